@@ -1,0 +1,45 @@
+//! Integrate a model's closed loop to t_end with no intermediate output and print the final
+//! state and the wall time as one JSON line. Used by `bench/scipy_compare.py`.
+//!
+//! Usage: `cargo run --release --example final_state -- MODEL.toml rk4 STEPS_PER_PERIOD`
+//!    or: `cargo run --release --example final_state -- MODEL.toml dp5 RTOL ATOL`
+
+use std::time::Instant;
+
+use vocesc::esc::ClosedLoop;
+use vocesc::integrate::{integrate, Options};
+use vocesc::Model;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let usage = "usage: final_state MODEL.toml (rk4 N | dp5 RTOL ATOL)";
+    let model = Model::load(args.first().ok_or_else(|| anyhow::anyhow!(usage))?)?;
+    let period = model.period();
+    let opts = match args.get(1).map(String::as_str) {
+        Some("rk4") => {
+            let n: f64 = args.get(2).ok_or_else(|| anyhow::anyhow!(usage))?.parse()?;
+            Options::rk4(period / n)
+        }
+        Some("dp5") => {
+            let rtol: f64 = args.get(2).ok_or_else(|| anyhow::anyhow!(usage))?.parse()?;
+            let atol: f64 = args.get(3).ok_or_else(|| anyhow::anyhow!(usage))?.parse()?;
+            Options::dp5(rtol, atol)
+        }
+        _ => anyhow::bail!(usage),
+    };
+    let t_end = model.simulation.t_end;
+    let mut best = f64::INFINITY;
+    let mut last = (Vec::new(), 0);
+    for _ in 0..5 {
+        let mut sys = ClosedLoop::new(&model);
+        let start = Instant::now();
+        let (traj, stats) = integrate(&mut sys, 0.0, &model.initial_state(), &[t_end], &opts)?;
+        best = best.min(start.elapsed().as_secs_f64());
+        last = (traj.row(0).to_vec(), stats.rhs_evals);
+    }
+    println!(
+        "{}",
+        serde_json::json!({"t_end": t_end, "state": last.0, "seconds": best, "rhs_evals": last.1})
+    );
+    Ok(())
+}

@@ -1,0 +1,172 @@
+//! The crate's error type: bad input is an error value with a location, never a panic.
+
+use std::fmt;
+
+use crate::integrate::IntegrateError;
+
+/// A position in a source file, 1-based line and column (columns count characters).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SourceLocation {
+    /// The file as the user named it.
+    pub file: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column, in characters.
+    pub column: usize,
+    /// The text of that line, for the snippet under the message.
+    pub line_text: String,
+    /// How many characters to underline (at least 1).
+    pub width: usize,
+}
+
+impl SourceLocation {
+    /// Locate the byte range `start..end` of `source`.
+    pub fn from_span(file: &str, source: &str, start: usize, end: usize) -> Self {
+        let start = floor_char_boundary(source, start.min(source.len()));
+        let end = floor_char_boundary(source, end.clamp(start, source.len()));
+        let line_start = source[..start].rfind('\n').map_or(0, |i| i + 1);
+        let line_end = source[start..]
+            .find('\n')
+            .map_or(source.len(), |i| start + i);
+        let line = source[..start].matches('\n').count() + 1;
+        let column = source[line_start..start].chars().count() + 1;
+        let shown_end = end.min(line_end);
+        let width = source[start..shown_end].chars().count().max(1);
+        let line_text: String = source[line_start..line_end]
+            .trim_end_matches('\r')
+            .chars()
+            .take(200)
+            .collect();
+        SourceLocation {
+            file: file.to_string(),
+            line,
+            column,
+            line_text,
+            width,
+        }
+    }
+}
+
+fn floor_char_boundary(s: &str, mut i: usize) -> usize {
+    while i > 0 && !s.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+impl fmt::Display for SourceLocation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}:{}", self.file, self.line, self.column)
+    }
+}
+
+/// A located problem in a model file, printed like a compiler diagnostic:
+/// `file:line:column: message`, then the line with the offending part underlined.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ModelError {
+    /// Where.
+    pub location: SourceLocation,
+    /// What was wrong and what was expected.
+    pub message: String,
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let loc = &self.location;
+        write!(f, "{loc}: {}", self.message)?;
+        if !loc.line_text.is_empty() {
+            let gutter = loc.line.to_string().len();
+            let pad: String = loc
+                .line_text
+                .chars()
+                .take(loc.column.saturating_sub(1))
+                .map(|c| if c == '\t' { '\t' } else { ' ' })
+                .collect();
+            let width = loc.width.min(120);
+            write!(
+                f,
+                "\n{:gutter$} |\n{} | {}\n{:gutter$} | {}{}",
+                "",
+                loc.line,
+                loc.line_text,
+                "",
+                pad,
+                "^".repeat(width)
+            )?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for ModelError {}
+
+/// Everything that can go wrong in the core crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The path as given.
+        path: String,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The path.
+        path: String,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A model file is malformed or inconsistent.
+    #[error("{0}")]
+    Model(Box<ModelError>),
+    /// A run setting (from the command line or an API caller) is out of range.
+    #[error("invalid setting: {0}")]
+    Setting(String),
+    /// The integrator failed (divergence, step-size underflow, ...).
+    #[error(transparent)]
+    Integrate(#[from] IntegrateError),
+}
+
+impl From<ModelError> for Error {
+    fn from(e: ModelError) -> Self {
+        Error::Model(Box::new(e))
+    }
+}
+
+/// Result alias for the core crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn location_counts_lines_and_char_columns() {
+        let src = "a = 1\nb = \"ä + x\"\n";
+        let start = src.find('x').unwrap();
+        let loc = SourceLocation::from_span("m.toml", src, start, start + 1);
+        assert_eq!((loc.line, loc.column), (2, 10));
+        assert_eq!(loc.line_text, "b = \"ä + x\"");
+        let shown = ModelError {
+            location: loc,
+            message: "unknown name `x`".into(),
+        }
+        .to_string();
+        assert!(
+            shown.starts_with("m.toml:2:10: unknown name `x`"),
+            "{shown}"
+        );
+        assert!(shown.ends_with("|          ^"), "{shown}");
+    }
+
+    #[test]
+    fn location_survives_out_of_range_spans() {
+        let loc = SourceLocation::from_span("m.toml", "ab", 10, 3);
+        assert_eq!((loc.line, loc.column), (1, 3));
+    }
+}

@@ -1,0 +1,640 @@
+//! Compilation of expressions to a flat register tape for fast evaluation.
+//!
+//! Register file layout: `[inputs | constants | temporaries]`. Instruction
+//! `k` writes temporary `k` and reads only inputs, constants and earlier
+//! temporaries, so one forward pass evaluates everything.
+
+use std::collections::HashMap;
+
+use crate::expr::ast::{pow, small_int, BinOp, Expr, Func};
+
+/// A symbol that is neither an input nor a known constant.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UnknownSymbol(pub String);
+
+impl std::fmt::Display for UnknownSymbol {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "unknown name `{}`", self.0)
+    }
+}
+
+impl std::error::Error for UnknownSymbol {}
+
+/// One instruction, generic over how registers are named: compile time uses
+/// [`Slot`], the finished tape plain `u32` register indices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Inst<R> {
+    Add(R, R),
+    Sub(R, R),
+    Mul(R, R),
+    Div(R, R),
+    Neg(R),
+    /// Integer power by repeated multiplication.
+    Powi(R, i32),
+    /// General power (same semantics as `Expr::eval`).
+    Powf(R, R),
+    Call(Func, R),
+}
+
+impl<R: Copy> Inst<R> {
+    fn operands(self) -> (R, Option<R>) {
+        match self {
+            Inst::Add(a, b) | Inst::Sub(a, b) | Inst::Mul(a, b) | Inst::Div(a, b) => (a, Some(b)),
+            Inst::Powf(a, b) => (a, Some(b)),
+            Inst::Neg(a) | Inst::Powi(a, _) | Inst::Call(_, a) => (a, None),
+        }
+    }
+
+    fn map<S>(self, f: impl Fn(R) -> S) -> Inst<S> {
+        match self {
+            Inst::Add(a, b) => Inst::Add(f(a), f(b)),
+            Inst::Sub(a, b) => Inst::Sub(f(a), f(b)),
+            Inst::Mul(a, b) => Inst::Mul(f(a), f(b)),
+            Inst::Div(a, b) => Inst::Div(f(a), f(b)),
+            Inst::Neg(a) => Inst::Neg(f(a)),
+            Inst::Powi(a, n) => Inst::Powi(f(a), n),
+            Inst::Powf(a, b) => Inst::Powf(f(a), f(b)),
+            Inst::Call(func, a) => Inst::Call(func, f(a)),
+        }
+    }
+}
+
+/// Register reference during compilation, before the number of constants
+/// (and so the position of the temporaries) is known.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+enum Slot {
+    Input(u32),
+    Const(u32),
+    Temp(u32),
+}
+
+/// Value of a compiled subtree: folded to a number, or held in a register.
+#[derive(Clone, Copy, Debug)]
+enum Val {
+    Const(f64),
+    Reg(Slot),
+}
+
+/// Index as `u32`; saturates only beyond 4 billion entries, far past what
+/// fits in memory as `Expr` nodes.
+fn index(i: usize) -> u32 {
+    u32::try_from(i).unwrap_or(u32::MAX)
+}
+
+struct Compiler<'a> {
+    inputs: &'a [&'a str],
+    constants: &'a dyn Fn(&str) -> Option<f64>,
+    const_values: Vec<f64>,
+    const_ids: HashMap<u64, u32>,
+    insts: Vec<Inst<Slot>>,
+    inst_ids: HashMap<Inst<Slot>, u32>,
+}
+
+impl Compiler<'_> {
+    fn register(&mut self, v: Val) -> Slot {
+        match v {
+            Val::Reg(s) => s,
+            Val::Const(c) => {
+                // Keyed by bits so that 0.0 / -0.0 and NaNs stay distinct.
+                let next = index(self.const_values.len());
+                let id = *self.const_ids.entry(c.to_bits()).or_insert(next);
+                if id == next {
+                    self.const_values.push(c);
+                }
+                Slot::Const(id)
+            }
+        }
+    }
+
+    /// Append an instruction unless an identical one exists (hash-consing).
+    fn emit(&mut self, inst: Inst<Slot>) -> Val {
+        // IEEE addition and multiplication are commutative, so ordering the
+        // operands lets `a*b` and `b*a` share one instruction.
+        let inst = match inst {
+            Inst::Add(a, b) if b < a => Inst::Add(b, a),
+            Inst::Mul(a, b) if b < a => Inst::Mul(b, a),
+            other => other,
+        };
+        let next = index(self.insts.len());
+        let id = *self.inst_ids.entry(inst).or_insert(next);
+        if id == next {
+            self.insts.push(inst);
+        }
+        Val::Reg(Slot::Temp(id))
+    }
+
+    fn symbol(&self, name: &str) -> Result<Val, UnknownSymbol> {
+        if let Some(i) = self.inputs.iter().position(|n| *n == name) {
+            return Ok(Val::Reg(Slot::Input(index(i))));
+        }
+        match (self.constants)(name) {
+            Some(v) => Ok(Val::Const(v)),
+            None if name == "pi" => Ok(Val::Const(std::f64::consts::PI)),
+            None => Err(UnknownSymbol(name.to_string())),
+        }
+    }
+
+    fn expr(&mut self, e: &Expr) -> Result<Val, UnknownSymbol> {
+        Ok(match e {
+            Expr::Num(v) => Val::Const(*v),
+            Expr::Sym(s) => self.symbol(s)?,
+            Expr::Neg(a) => {
+                let a = self.expr(a)?;
+                self.neg(a)
+            }
+            Expr::Call(f, a) => match self.expr(a)? {
+                Val::Const(c) => Val::Const(f.apply(c)),
+                Val::Reg(r) => self.emit(Inst::Call(*f, r)),
+            },
+            Expr::Bin(op, a, b) => {
+                let a = self.expr(a)?;
+                let b = self.expr(b)?;
+                self.binary(*op, a, b)
+            }
+        })
+    }
+
+    fn neg(&mut self, a: Val) -> Val {
+        match a {
+            Val::Const(c) => Val::Const(-c),
+            Val::Reg(r) => {
+                // --x is exactly x.
+                if let Slot::Temp(k) = r {
+                    if let Some(Inst::Neg(inner)) = self.insts.get(k as usize) {
+                        return Val::Reg(*inner);
+                    }
+                }
+                self.emit(Inst::Neg(r))
+            }
+        }
+    }
+
+    /// Emit `a op b`, folding constants and applying only rewrites that are
+    /// exact for every input (including NaN, infinities and signed zeros),
+    /// so the tape agrees with `Expr::eval`.
+    fn binary(&mut self, op: BinOp, a: Val, b: Val) -> Val {
+        let bits = |v: Val| match v {
+            Val::Const(c) => Some(c.to_bits()),
+            Val::Reg(_) => None,
+        };
+        let (one, minus_one) = (1f64.to_bits(), (-1f64).to_bits());
+        let (zero, minus_zero) = (0f64.to_bits(), (-0f64).to_bits());
+        match (op, a, b) {
+            (_, Val::Const(x), Val::Const(y)) => return Val::Const(op.apply(x, y)),
+            (BinOp::Add, x, y) if bits(y) == Some(minus_zero) => return x,
+            (BinOp::Add, x, y) if bits(x) == Some(minus_zero) => return y,
+            (BinOp::Sub, x, y) if bits(y) == Some(zero) => return x,
+            (BinOp::Mul | BinOp::Div, x, y) if bits(y) == Some(one) => return x,
+            (BinOp::Mul, x, y) if bits(x) == Some(one) => return y,
+            (BinOp::Mul, x, y) if bits(y) == Some(minus_one) => return self.neg(x),
+            (BinOp::Mul, x, y) if bits(x) == Some(minus_one) => return self.neg(y),
+            (BinOp::Pow, x, Val::Const(c)) => {
+                if let (Some(n), Val::Reg(r)) = (small_int(c), x) {
+                    // Same values as `pow`: powi(x, 0) = 1, powi(x, 1) = x,
+                    // powi(x, 2) = x*x exactly.
+                    return match n {
+                        0 => Val::Const(1.0),
+                        1 => x,
+                        2 => self.emit(Inst::Mul(r, r)),
+                        _ => self.emit(Inst::Powi(r, n)),
+                    };
+                }
+            }
+            _ => {}
+        }
+        let (ra, rb) = (self.register(a), self.register(b));
+        self.emit(match op {
+            BinOp::Add => Inst::Add(ra, rb),
+            BinOp::Sub => Inst::Sub(ra, rb),
+            BinOp::Mul => Inst::Mul(ra, rb),
+            BinOp::Div => Inst::Div(ra, rb),
+            BinOp::Pow => Inst::Powf(ra, rb),
+        })
+    }
+}
+
+/// Expressions compiled to a flat register tape.
+///
+/// Constant subtrees are folded, common subexpressions are shared across all
+/// outputs, and evaluation is a single loop over the instructions that does
+/// not allocate. Operations and folding use the same arithmetic as
+/// [`Expr::eval`] and only rewrites that are exact (`x*1`, `--x`, `x^2` as
+/// `x*x`), so results agree with it bit for bit.
+#[derive(Clone, Debug)]
+pub struct Tape {
+    ops: Vec<Inst<u32>>,
+    /// `[inputs | constants | temporaries]`, constants preloaded.
+    regs: Vec<f64>,
+    n_inputs: usize,
+    first_temp: usize,
+    outputs: Vec<u32>,
+}
+
+impl Tape {
+    /// Compile `exprs` (the outputs) over the ordered `inputs` (symbol names
+    /// bound to input slots; a repeated name binds to its first slot). Any
+    /// other symbol is looked up in `constants`, then `pi` = π; anything else
+    /// is an [`UnknownSymbol`] (the first one met, depth first).
+    ///
+    /// Subtrees that do not depend on inputs are folded to constants, common
+    /// subexpressions are shared, integer exponents up to
+    /// [`crate::expr::POWI_MAX`] use `powi` (`x^2` is `x*x`).
+    ///
+    /// Recursion depth equals the expression depth.
+    pub fn compile(
+        exprs: &[Expr],
+        inputs: &[&str],
+        constants: &dyn Fn(&str) -> Option<f64>,
+    ) -> Result<Tape, UnknownSymbol> {
+        let mut c = Compiler {
+            inputs,
+            constants,
+            const_values: Vec::new(),
+            const_ids: HashMap::new(),
+            insts: Vec::new(),
+            inst_ids: HashMap::new(),
+        };
+        let mut outs = Vec::with_capacity(exprs.len());
+        for e in exprs {
+            let v = c.expr(e)?;
+            outs.push(c.register(v));
+        }
+        // Drop instructions no output needs: peepholes such as `--x -> x`
+        // can orphan an instruction emitted just before.
+        let mut live = vec![false; c.insts.len()];
+        let mark = |s: Slot, live: &mut [bool]| {
+            if let Slot::Temp(k) = s {
+                live[k as usize] = true;
+            }
+        };
+        for &s in &outs {
+            mark(s, &mut live);
+        }
+        for k in (0..c.insts.len()).rev() {
+            if live[k] {
+                let (a, b) = c.insts[k].operands();
+                mark(a, &mut live);
+                if let Some(b) = b {
+                    mark(b, &mut live);
+                }
+            }
+        }
+        let mut renumber = vec![0u32; c.insts.len()];
+        let mut kept = Vec::new();
+        for (k, inst) in c.insts.iter().enumerate() {
+            if live[k] {
+                renumber[k] = index(kept.len());
+                kept.push(*inst);
+            }
+        }
+        let n_inputs = inputs.len();
+        let first_temp = n_inputs + c.const_values.len();
+        let resolve = |s: Slot| match s {
+            Slot::Input(i) => i,
+            Slot::Const(j) => index(n_inputs).saturating_add(j),
+            Slot::Temp(k) => index(first_temp).saturating_add(renumber[k as usize]),
+        };
+        let mut regs = vec![f64::NAN; n_inputs];
+        regs.extend_from_slice(&c.const_values);
+        regs.resize(first_temp + kept.len(), 0.0);
+        Ok(Tape {
+            ops: kept.iter().map(|i| i.map(resolve)).collect(),
+            regs,
+            n_inputs,
+            first_temp,
+            outputs: outs.into_iter().map(resolve).collect(),
+        })
+    }
+
+    /// Number of inputs expected by [`Tape::eval`].
+    pub fn n_inputs(&self) -> usize {
+        self.n_inputs
+    }
+
+    /// Number of outputs written by [`Tape::eval`].
+    pub fn n_outputs(&self) -> usize {
+        self.outputs.len()
+    }
+
+    /// Number of instructions.
+    pub fn len(&self) -> usize {
+        self.ops.len()
+    }
+
+    /// Whether there are no instructions (every output is an input or a
+    /// constant).
+    pub fn is_empty(&self) -> bool {
+        self.ops.is_empty()
+    }
+
+    /// Evaluate at `inputs`, writing `outputs`. Does not allocate.
+    ///
+    /// Slice lengths should equal [`Tape::n_inputs`] and [`Tape::n_outputs`];
+    /// a mismatch fails a `debug_assert!`. Without debug assertions it never
+    /// panics: missing inputs read as NaN, extra inputs are ignored, and only
+    /// the outputs that fit are written.
+    pub fn eval(&mut self, inputs: &[f64], outputs: &mut [f64]) {
+        debug_assert_eq!(
+            inputs.len(),
+            self.n_inputs,
+            "Tape::eval: wrong number of inputs"
+        );
+        debug_assert_eq!(
+            outputs.len(),
+            self.outputs.len(),
+            "Tape::eval: wrong number of outputs"
+        );
+        let regs = &mut self.regs;
+        let given = inputs.len().min(self.n_inputs);
+        regs[..given].copy_from_slice(&inputs[..given]);
+        regs[given..self.n_inputs].fill(f64::NAN);
+        let base = self.first_temp;
+        for (k, op) in self.ops.iter().enumerate() {
+            let r = |i: u32| i as usize;
+            let v = match *op {
+                Inst::Add(a, b) => regs[r(a)] + regs[r(b)],
+                Inst::Sub(a, b) => regs[r(a)] - regs[r(b)],
+                Inst::Mul(a, b) => regs[r(a)] * regs[r(b)],
+                Inst::Div(a, b) => regs[r(a)] / regs[r(b)],
+                Inst::Neg(a) => -regs[r(a)],
+                Inst::Powi(a, n) => regs[r(a)].powi(n),
+                Inst::Powf(a, b) => pow(regs[r(a)], regs[r(b)]),
+                Inst::Call(f, a) => f.apply(regs[r(a)]),
+            };
+            regs[base + k] = v;
+        }
+        for (out, &reg) in outputs.iter_mut().zip(&self.outputs) {
+            *out = regs[reg as usize];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expr::parse::parse;
+
+    fn p(src: &str) -> Expr {
+        parse(src).unwrap().expr
+    }
+
+    fn consts(s: &str) -> Option<f64> {
+        match s {
+            "alpha" => Some(20.0),
+            "m" => Some(1.0),
+            "beta" => Some(0.3),
+            "g" => Some(9.81),
+            "L" => Some(0.7),
+            "k_d1" => Some(2.575e-5),
+            "k_L" => Some(5.322e-13),
+            "a" => Some(1.7),
+            "b" => Some(-0.4),
+            _ => None,
+        }
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        a.to_bits() == b.to_bits()
+            || (a.is_nan() && b.is_nan())
+            || (a - b).abs() <= 1e-12 * a.abs().max(b.abs())
+    }
+
+    /// Evaluate each expression with `Expr::eval` and with the tape; compare.
+    fn agree(exprs: &[Expr], inputs: &[&str], points: &[Vec<f64>]) {
+        let mut tape = Tape::compile(exprs, inputs, &consts).unwrap();
+        let mut out = vec![0.0; exprs.len()];
+        for pt in points {
+            tape.eval(pt, &mut out);
+            for (e, &got) in exprs.iter().zip(&out) {
+                let env = |s: &str| {
+                    inputs
+                        .iter()
+                        .position(|n| *n == s)
+                        .map(|i| pt[i])
+                        .or_else(|| consts(s))
+                };
+                let want = e.eval(&env).unwrap();
+                assert!(close(want, got), "{e} at {pt:?}: eval {want}, tape {got}");
+            }
+        }
+    }
+
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() % n as u64) as usize
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * ((self.next() >> 11) as f64 / (1u64 << 53) as f64)
+        }
+    }
+
+    fn random_tree(rng: &mut Rng, depth: usize) -> Expr {
+        const NUMS: [f64; 9] = [0.0, 1.0, -1.0, 2.0, 3.0, 0.5, -0.0, 1e-7, 4.0];
+        const SYMS: [&str; 6] = ["x", "y", "z", "a", "b", "pi"];
+        const OPS: [BinOp; 5] = [BinOp::Add, BinOp::Sub, BinOp::Mul, BinOp::Div, BinOp::Pow];
+        if depth == 0 || rng.below(4) == 0 {
+            return if rng.below(3) == 0 {
+                Expr::Num(NUMS[rng.below(NUMS.len())])
+            } else {
+                Expr::sym(SYMS[rng.below(SYMS.len())])
+            };
+        }
+        let sub = |rng: &mut Rng| Box::new(random_tree(rng, depth - 1));
+        match rng.below(8) {
+            0 => Expr::Neg(sub(rng)),
+            1 => Expr::Call(Func::ALL[rng.below(Func::ALL.len())], sub(rng)),
+            _ => {
+                let op = OPS[rng.below(OPS.len())];
+                let l = sub(rng);
+                Expr::Bin(op, l, sub(rng))
+            }
+        }
+    }
+
+    #[test]
+    fn random_trees_match_eval() {
+        let mut rng = Rng(0x0123_4567_89ab_cdef);
+        for _ in 0..300 {
+            let exprs: Vec<Expr> = (0..3).map(|_| random_tree(&mut rng, 6)).collect();
+            let points: Vec<Vec<f64>> = (0..5)
+                .map(|_| {
+                    vec![
+                        rng.range(-2.0, 2.0),
+                        rng.range(-2.0, 2.0),
+                        rng.range(0.0, 3.0),
+                    ]
+                })
+                .collect();
+            agree(&exprs, &["x", "y", "z"], &points);
+        }
+    }
+
+    #[test]
+    fn examples_and_derivatives_match_eval() {
+        let srcs = [
+            "-(alpha/m)*x - (beta/m)*x_dot",
+            "(g/L)*sin(theta) - beta/(m*L)*theta_dot^3",
+            "-k_d1*abs(phi_dot)*z_dot + g - k_L*phi_dot^2",
+        ];
+        let inputs = ["x", "x_dot", "theta", "theta_dot", "phi_dot", "z_dot"];
+        let mut exprs: Vec<Expr> = srcs.iter().map(|s| p(s)).collect();
+        for s in srcs {
+            for v in inputs {
+                exprs.push(p(s).diff(v));
+            }
+        }
+        let mut rng = Rng(99);
+        let points: Vec<Vec<f64>> = (0..50)
+            .map(|_| (0..inputs.len()).map(|_| rng.range(-3.0, 3.0)).collect())
+            .collect();
+        agree(&exprs, &inputs, &points);
+    }
+
+    #[test]
+    fn constants_fold_to_a_single_multiply() {
+        let tape = Tape::compile(&[p("(alpha/m)*x")], &["x"], &consts).unwrap();
+        assert_eq!(tape.len(), 1);
+        let mut tape = Tape::compile(
+            &[p("-(alpha/m)*x - (beta/m)*x_dot")],
+            &["x", "x_dot"],
+            &consts,
+        )
+        .unwrap();
+        // -(20)*x, 0.3*x_dot, subtraction.
+        assert_eq!(tape.len(), 3);
+        let mut out = [0.0];
+        tape.eval(&[2.0, 10.0], &mut out);
+        assert_eq!(out[0], -20.0 * 2.0 - 0.3 * 10.0);
+        let tape = Tape::compile(&[p("sin(pi/2) * g^2 + ln(L)")], &[], &consts).unwrap();
+        assert!(tape.is_empty());
+    }
+
+    #[test]
+    fn common_subexpressions_are_shared() {
+        let e = p("sin(theta)*x + sin(theta)");
+        let tape = Tape::compile(&[e], &["theta", "x"], &consts).unwrap();
+        // sin, *, + : the second sin(theta) reuses the first.
+        assert_eq!(tape.len(), 3);
+        let calls = tape
+            .ops
+            .iter()
+            .filter(|op| matches!(op, Inst::Call(Func::Sin, _)))
+            .count();
+        assert_eq!(calls, 1);
+        // Shared across outputs, and across operand order of * and +.
+        let exprs = [
+            p("x*y + sin(theta)"),
+            p("sin(theta) + y*x"),
+            p("cos(theta)*sin(theta)"),
+        ];
+        let tape = Tape::compile(&exprs, &["theta", "x", "y"], &consts).unwrap();
+        assert_eq!(tape.len(), 5);
+        assert_eq!(tape.outputs[0], tape.outputs[1]);
+    }
+
+    #[test]
+    fn power_lowering() {
+        let ops = |src: &str| Tape::compile(&[p(src)], &["x", "y"], &consts).unwrap().ops;
+        assert!(matches!(ops("x^2").as_slice(), [Inst::Mul(a, b)] if a == b));
+        assert!(matches!(ops("x^3").as_slice(), [Inst::Powi(_, 3)]));
+        assert!(matches!(ops("x^-2").as_slice(), [Inst::Powi(_, -2)]));
+        assert!(matches!(ops("x^(alpha/4)").as_slice(), [Inst::Powi(_, 5)]));
+        assert!(ops("x^1").is_empty());
+        assert!(ops("x^0").is_empty());
+        assert!(matches!(ops("x^0.5").as_slice(), [Inst::Powf(..)]));
+        assert!(matches!(ops("x^100").as_slice(), [Inst::Powf(..)]));
+        assert!(matches!(ops("x^y").as_slice(), [Inst::Powf(..)]));
+        assert!(matches!(ops("--x*y").as_slice(), [Inst::Mul(..)]));
+        assert_eq!(ops("-(x*(-1)) + y").len(), 1, "dead Neg removed");
+        assert!(matches!(ops("x*(-1)").as_slice(), [Inst::Neg(_)]));
+        assert!(
+            matches!(ops("x + 0").as_slice(), [Inst::Add(..)]),
+            "x+0 is not exact for x = -0"
+        );
+        let mut t = Tape::compile(&[p("x^0"), p("x^2"), p("x^-3")], &["x"], &consts).unwrap();
+        let mut out = [0.0; 3];
+        t.eval(&[f64::NAN], &mut out);
+        assert_eq!(out[0], 1.0);
+        t.eval(&[-2.0], &mut out);
+        assert_eq!(out, [1.0, 4.0, -0.125]);
+    }
+
+    #[test]
+    fn outputs_may_be_inputs_or_constants() {
+        let mut tape =
+            Tape::compile(&[p("y"), p("alpha*2"), p("x")], &["x", "y"], &consts).unwrap();
+        assert!(tape.is_empty());
+        assert_eq!((tape.n_inputs(), tape.n_outputs()), (2, 3));
+        let mut out = [0.0; 3];
+        tape.eval(&[1.5, -2.5], &mut out);
+        assert_eq!(out, [-2.5, 40.0, 1.5]);
+    }
+
+    #[test]
+    fn symbol_resolution_order() {
+        // Inputs shadow constants, constants shadow pi.
+        let c = |s: &str| match s {
+            "x" => Some(100.0),
+            "pi" => Some(3.0),
+            _ => None,
+        };
+        let mut tape = Tape::compile(&[p("x + pi")], &["x"], &c).unwrap();
+        let mut out = [0.0];
+        tape.eval(&[1.0], &mut out);
+        assert_eq!(out[0], 4.0);
+        let mut tape = Tape::compile(&[p("pi")], &[], &|_| None).unwrap();
+        tape.eval(&[], &mut out);
+        assert_eq!(out[0], std::f64::consts::PI);
+        // Repeated input names bind to the first slot.
+        let mut tape = Tape::compile(&[p("x")], &["x", "x"], &|_| None).unwrap();
+        tape.eval(&[7.0, 8.0], &mut out);
+        assert_eq!(out[0], 7.0);
+    }
+
+    #[test]
+    fn unknown_symbol_is_reported() {
+        let err = Tape::compile(&[p("x + 1"), p("x*qq")], &["x"], &consts).unwrap_err();
+        assert_eq!(err, UnknownSymbol("qq".into()));
+        assert_eq!(err.to_string(), "unknown name `qq`");
+    }
+
+    #[test]
+    fn repeated_eval_reuses_registers() {
+        let mut tape = Tape::compile(&[p("x*x + y"), p("sin(x)")], &["x", "y"], &consts).unwrap();
+        let mut out = [0.0; 2];
+        for i in 0..100 {
+            let x = f64::from(i) * 0.1;
+            tape.eval(&[x, 1.0], &mut out);
+            assert_eq!(out, [x * x + 1.0, x.sin()]);
+        }
+    }
+
+    #[cfg(debug_assertions)]
+    #[test]
+    #[should_panic(expected = "wrong number of inputs")]
+    fn wrong_lengths_fail_debug_assert() {
+        let mut tape = Tape::compile(&[p("x + y")], &["x", "y"], &consts).unwrap();
+        tape.eval(&[1.0], &mut [0.0]);
+    }
+
+    #[cfg(not(debug_assertions))]
+    #[test]
+    fn wrong_lengths_evaluate_what_fits() {
+        let mut tape = Tape::compile(&[p("x + y"), p("x")], &["x", "y"], &consts).unwrap();
+        let mut out = [0.0; 1];
+        tape.eval(&[1.0, 2.0, 3.0], &mut out);
+        assert_eq!(out, [3.0]);
+        let mut out = [0.0; 3];
+        tape.eval(&[1.0], &mut out);
+        assert!(out[0].is_nan());
+        assert_eq!(out[1..], [1.0, 0.0]);
+    }
+}

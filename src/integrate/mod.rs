@@ -1,0 +1,468 @@
+//! ODE integrators for the closed-loop simulations.
+//!
+//! Two methods are provided behind one driver, [`integrate`]:
+//!
+//! * [`Method::Rk4`]: classical fourth-order Runge–Kutta on the fixed grid
+//!   `t0 + i·h`, the method the reference results were produced with;
+//! * [`Method::Dp5`]: adaptive Dormand–Prince 5(4) with FSAL, a PI step-size
+//!   controller and the fourth-order continuous extension for output.
+//!
+//! The single-step building blocks ([`Rk4Stepper`], [`Dp5Stepper`]) are public
+//! so that tests and tools can drive them directly. All buffers are allocated
+//! when a stepper or the driver is set up; the stepping loops allocate nothing
+//! and are monomorphised over the system type.
+
+pub mod dp5;
+pub mod rk4;
+
+#[cfg(test)]
+mod tests;
+
+pub use dp5::Dp5Stepper;
+pub use rk4::Rk4Stepper;
+
+/// A first-order system `dx/dt = f(t, x)`.
+pub trait OdeSystem {
+    /// Number of state components.
+    fn dim(&self) -> usize;
+    /// dx/dt at (t, x), written into dx (len dim). &mut self so systems can keep scratch buffers.
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]);
+}
+
+impl<S: OdeSystem + ?Sized> OdeSystem for &mut S {
+    fn dim(&self) -> usize {
+        (**self).dim()
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
+        (**self).rhs(t, x, dx)
+    }
+}
+
+impl<S: OdeSystem + ?Sized> OdeSystem for Box<S> {
+    fn dim(&self) -> usize {
+        (**self).dim()
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
+        (**self).rhs(t, x, dx)
+    }
+}
+
+/// Adapter turning a closure `f(t, x, dx)` into an [`OdeSystem`] of fixed dimension.
+#[derive(Clone, Debug)]
+pub struct FnSystem<F> {
+    dim: usize,
+    f: F,
+}
+
+impl<F: FnMut(f64, &[f64], &mut [f64])> FnSystem<F> {
+    /// Wraps `f`, which must write `dim` derivative components.
+    pub fn new(dim: usize, f: F) -> Self {
+        Self { dim, f }
+    }
+}
+
+impl<F: FnMut(f64, &[f64], &mut [f64])> OdeSystem for FnSystem<F> {
+    fn dim(&self) -> usize {
+        self.dim
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
+        (self.f)(t, x, dx)
+    }
+}
+
+/// Integration method and its parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Method {
+    /// Classical RK4, fixed step h, on the grid t0 + i·h (compute t as t0 + i as f64 * h, never by accumulation).
+    Rk4 {
+        /// Step size, finite and > 0.
+        h: f64,
+    },
+    /// Adaptive Dormand–Prince 5(4) (FSAL), error per component: |err_i| / (atol_i + rtol·max(|x_i|,|x_new_i|)), RMS norm; PI (or standard) step-size controller with safety factor, min/max growth; atol has length 1 (broadcast) or dim.
+    Dp5 {
+        /// Relative tolerance, finite and >= 0.
+        rtol: f64,
+        /// Absolute tolerance: one value for all components, or one per component (each finite, >= 0).
+        atol: Vec<f64>,
+        /// First trial step; `None` picks one from the problem (Hairer–Nørsett–Wanner heuristic).
+        h_init: Option<f64>,
+        /// Largest step allowed, > 0 (may be infinite).
+        h_max: f64,
+    },
+}
+
+/// Default divergence bound on |x_i|.
+pub const DEFAULT_BOUND: f64 = 1e12;
+
+/// What to integrate with and when to give up.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Method and its parameters.
+    pub method: Method,
+    /// divergence bound: stop when any |x_i| > bound or non-finite
+    /// (must be > 0; `f64::INFINITY` leaves only the non-finite check).
+    pub bound: f64,
+    /// Most steps the driver may take (for DP5 this counts rejected attempts too).
+    pub max_steps: u64,
+}
+
+impl Options {
+    /// Fixed-step RK4 with step `h`, bound 1e12 and at most 1e9 steps.
+    pub fn rk4(h: f64) -> Self {
+        Self {
+            method: Method::Rk4 { h },
+            bound: DEFAULT_BOUND,
+            max_steps: 1_000_000_000,
+        }
+    }
+
+    /// Adaptive DP5 with scalar tolerances, automatic first step, no step limit,
+    /// bound 1e12 and at most 1e8 step attempts.
+    pub fn dp5(rtol: f64, atol: f64) -> Self {
+        Self {
+            method: Method::Dp5 {
+                rtol,
+                atol: vec![atol],
+                h_init: None,
+                h_max: f64::INFINITY,
+            },
+            bound: DEFAULT_BOUND,
+            max_steps: 100_000_000,
+        }
+    }
+
+    /// Same options with another divergence bound.
+    pub fn with_bound(mut self, bound: f64) -> Self {
+        self.bound = bound;
+        self
+    }
+
+    /// Same options with another step limit.
+    pub fn with_max_steps(mut self, max_steps: u64) -> Self {
+        self.max_steps = max_steps;
+        self
+    }
+}
+
+/// Sampled solution: `t[i]` and the state row `x[i*dim .. (i+1)*dim]`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trajectory {
+    /// Number of state components per row.
+    pub dim: usize,
+    /// Sample times.
+    pub t: Vec<f64>,
+    /// States, row-major, `len = t.len() * dim`.
+    pub x: Vec<f64>,
+}
+
+impl Trajectory {
+    /// Empty trajectory for states of dimension `dim`.
+    pub fn new(dim: usize) -> Self {
+        Self {
+            dim,
+            t: Vec::new(),
+            x: Vec::new(),
+        }
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// State at sample `i`.
+    ///
+    /// # Panics
+    /// If `i >= self.len()`, like slice indexing; see [`Trajectory::get_row`].
+    pub fn row(&self, i: usize) -> &[f64] {
+        match self.get_row(i) {
+            Some(r) => r,
+            None => panic!(
+                "row {i} out of range for trajectory of {} samples",
+                self.len()
+            ),
+        }
+    }
+
+    /// State at sample `i`, or `None` when out of range.
+    pub fn get_row(&self, i: usize) -> Option<&[f64]> {
+        if i >= self.t.len() {
+            return None;
+        }
+        let start = i.checked_mul(self.dim)?;
+        self.x.get(start..start.checked_add(self.dim)?)
+    }
+
+    /// Component `j` over all samples (empty when `j >= dim`).
+    pub fn column(&self, j: usize) -> impl Iterator<Item = f64> + '_ {
+        // An out-of-range column starts past the end, so it is empty rather than a panic.
+        let (start, stride) = if j < self.dim {
+            (j, self.dim)
+        } else {
+            (self.x.len(), 1)
+        };
+        // `get` also keeps a hand-built, inconsistent trajectory from panicking.
+        self.x
+            .get(start..)
+            .unwrap_or(&[])
+            .iter()
+            .step_by(stride)
+            .copied()
+    }
+
+    /// Last sample time and state.
+    pub fn last(&self) -> Option<(f64, &[f64])> {
+        let i = self.t.len().checked_sub(1)?;
+        Some((self.t[i], self.get_row(i)?))
+    }
+
+    /// All samples as `(t, state)` pairs.
+    pub fn iter(&self) -> impl Iterator<Item = (f64, &[f64])> + '_ {
+        // max(1) keeps chunks_exact from panicking on a (degenerate) zero dimension.
+        self.t
+            .iter()
+            .copied()
+            .zip(self.x.chunks_exact(self.dim.max(1)))
+    }
+
+    /// Appends a sample; the caller guarantees `x.len() == dim` and that capacity was reserved.
+    pub(crate) fn push(&mut self, t: f64, x: &[f64]) {
+        self.t.push(t);
+        self.x.extend_from_slice(x);
+    }
+
+    /// Trajectory with room for `n` samples, reserved up front so the loops never reallocate.
+    pub(crate) fn with_capacity(dim: usize, n: usize) -> Result<Self, IntegrateError> {
+        let mut tr = Self::new(dim);
+        let total = n.checked_mul(dim).ok_or_else(|| {
+            IntegrateError::Invalid(format!("{n} samples of dimension {dim} overflow"))
+        })?;
+        tr.t.try_reserve_exact(n)
+            .and_then(|_| tr.x.try_reserve_exact(total))
+            .map_err(|e| {
+                IntegrateError::Invalid(format!("cannot allocate output for {n} samples: {e}"))
+            })?;
+        Ok(tr)
+    }
+}
+
+/// Work counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Accepted steps (for RK4: grid steps, not counting the partial steps to off-grid samples).
+    pub steps: u64,
+    /// Rejected step attempts (always 0 for RK4).
+    pub rejected: u64,
+    /// Right-hand side evaluations.
+    pub rhs_evals: u64,
+}
+
+/// Why an integration stopped early or did not start.
+#[derive(Debug, thiserror::Error)]
+pub enum IntegrateError {
+    /// A state component became non-finite or exceeded the bound.
+    #[error("solution diverged at t = {t}: {what}")]
+    Diverged {
+        /// Time of the step where it failed.
+        t: f64,
+        /// Which component and how, e.g. `x[2] = NaN` or `|x[0]| = 3.2e12 exceeds bound 1e12`.
+        what: String,
+        /// Every sample computed before the failure.
+        partial: Trajectory,
+        /// Work done up to the failure.
+        stats: Stats,
+    },
+    /// The adaptive controller needed a step too small to advance time.
+    #[error("step size underflow at t = {t} (h = {h})")]
+    StepSizeTooSmall {
+        /// Time reached.
+        t: f64,
+        /// The step size that was too small.
+        h: f64,
+        /// Every sample computed before the failure.
+        partial: Trajectory,
+        /// Work done up to the failure.
+        stats: Stats,
+    },
+    /// The step limit was reached before the last sample time.
+    #[error("more than {max_steps} steps before t = {t}")]
+    TooManySteps {
+        /// Time reached.
+        t: f64,
+        /// The limit from [`Options::max_steps`].
+        max_steps: u64,
+        /// Every sample computed before the failure.
+        partial: Trajectory,
+        /// Work done up to the failure.
+        stats: Stats,
+    },
+    /// Bad arguments; nothing was integrated.
+    #[error("invalid input: {0}")]
+    Invalid(String),
+}
+
+impl IntegrateError {
+    /// Samples computed before the failure (`None` for [`IntegrateError::Invalid`]).
+    pub fn partial(&self) -> Option<&Trajectory> {
+        match self {
+            Self::Diverged { partial, .. }
+            | Self::StepSizeTooSmall { partial, .. }
+            | Self::TooManySteps { partial, .. } => Some(partial),
+            Self::Invalid(_) => None,
+        }
+    }
+
+    /// Work done before the failure (`None` for [`IntegrateError::Invalid`]).
+    pub fn stats(&self) -> Option<Stats> {
+        match self {
+            Self::Diverged { stats, .. }
+            | Self::StepSizeTooSmall { stats, .. }
+            | Self::TooManySteps { stats, .. } => Some(*stats),
+            Self::Invalid(_) => None,
+        }
+    }
+}
+
+/// Integrate from (t0, x0) and return the state exactly at each of `times` (sorted non-decreasing, >= t0; t0 itself allowed and gives x0).
+///
+/// Rk4: steps on the grid; a sample time strictly between grid points t_i < s < t_{i+1} is obtained by one RK4 step of size s − t_i from the grid state at t_i (the main trajectory is not altered, so output sampling never changes the computed grid solution); a sample within 1e-9·h of a grid point is that grid point. Dp5: dense output (the 4th-order continuous extension of Dormand–Prince) for samples inside an accepted step; the last step is clipped to end exactly at the last sample time.
+///
+/// Divergence is checked after every step; on error, `partial` holds every sample computed before the failure, and `t` is the time of the step where it failed.
+///
+/// The returned trajectory's `t` is `times` itself. An empty `times` integrates nothing.
+pub fn integrate<S: OdeSystem + ?Sized>(
+    sys: &mut S,
+    t0: f64,
+    x0: &[f64],
+    times: &[f64],
+    opts: &Options,
+) -> Result<(Trajectory, Stats), IntegrateError> {
+    validate_common(sys.dim(), t0, x0, times, opts.bound)?;
+    match &opts.method {
+        Method::Rk4 { h } => rk4::integrate_rk4(sys, t0, x0, times, *h, opts),
+        Method::Dp5 {
+            rtol,
+            atol,
+            h_init,
+            h_max,
+        } => dp5::integrate_dp5(
+            sys,
+            t0,
+            x0,
+            times,
+            &dp5::Dp5Params {
+                rtol: *rtol,
+                atol,
+                h_init: *h_init,
+                h_max: *h_max,
+            },
+            opts,
+        ),
+    }
+}
+
+/// Checks shared by both methods, so the method loops can assume sane input.
+fn validate_common(
+    dim: usize,
+    t0: f64,
+    x0: &[f64],
+    times: &[f64],
+    bound: f64,
+) -> Result<(), IntegrateError> {
+    let invalid = |m: String| Err(IntegrateError::Invalid(m));
+    if dim == 0 {
+        return invalid("system dimension is 0".into());
+    }
+    if x0.len() != dim {
+        return invalid(format!(
+            "x0 has length {} but the system dimension is {dim}",
+            x0.len()
+        ));
+    }
+    if !t0.is_finite() {
+        return invalid(format!("t0 = {t0} is not finite"));
+    }
+    if !is_positive(bound) {
+        return invalid(format!("bound = {bound} must be > 0"));
+    }
+    if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
+        return invalid(format!("x0[{i}] = {} is not finite", x0[i]));
+    }
+    if let Some(i) = first_violation(x0, bound) {
+        return invalid(format!(
+            "|x0[{i}]| = {:e} exceeds bound {bound:e}",
+            x0[i].abs()
+        ));
+    }
+    let mut prev = t0;
+    for (k, &s) in times.iter().enumerate() {
+        if !s.is_finite() {
+            return invalid(format!("times[{k}] = {s} is not finite"));
+        }
+        if s < t0 {
+            return invalid(format!("times[{k}] = {s} is before t0 = {t0}"));
+        }
+        if s < prev {
+            return invalid(format!(
+                "times not sorted: times[{k}] = {s} < times[{}] = {prev}",
+                k - 1
+            ));
+        }
+        prev = s;
+    }
+    Ok(())
+}
+
+/// `v > 0` and not NaN (infinity allowed).
+pub(crate) fn is_positive(v: f64) -> bool {
+    v > 0.0
+}
+
+/// `v` finite and > 0.
+pub(crate) fn is_positive_finite(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+/// Index of the first component that is non-finite or beyond `bound`.
+#[inline]
+pub(crate) fn first_violation(x: &[f64], bound: f64) -> Option<usize> {
+    // Clamping an infinite bound to MAX makes the single comparison also reject ±inf.
+    let b = bound.min(f64::MAX);
+    x.iter().position(|v| v.is_nan() || v.abs() > b)
+}
+
+/// Human-readable reason for `first_violation`.
+pub(crate) fn describe_violation(j: usize, v: f64, bound: f64) -> String {
+    if v.is_finite() {
+        format!("|x[{j}]| = {:e} exceeds bound {bound:e}", v.abs())
+    } else {
+        format!("x[{j}] = {v}")
+    }
+}
+
+/// Length checks shared by the public single-step entry points.
+pub(crate) fn check_step_args(
+    stepper_dim: usize,
+    sys_dim: usize,
+    t: f64,
+    h: f64,
+    x_len: usize,
+    out_len: usize,
+) -> Result<(), IntegrateError> {
+    if sys_dim != stepper_dim || x_len != stepper_dim || out_len != stepper_dim {
+        return Err(IntegrateError::Invalid(format!(
+            "dimension mismatch: stepper {stepper_dim}, system {sys_dim}, x {x_len}, out {out_len}"
+        )));
+    }
+    if !t.is_finite() || !h.is_finite() {
+        return Err(IntegrateError::Invalid(format!(
+            "t = {t} and h = {h} must be finite"
+        )));
+    }
+    Ok(())
+}

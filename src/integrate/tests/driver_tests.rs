@@ -1,0 +1,372 @@
+//! Failure reporting, input validation and the Trajectory accessors.
+
+use super::problems::{Blowup, Kepler, NanAfterHalf, Oscillator, OSC_X0};
+use crate::integrate::{
+    integrate, FnSystem, IntegrateError, Method, Options, Rk4Stepper, Stats, Trajectory,
+};
+
+fn tenths(n: usize) -> Vec<f64> {
+    (0..=n).map(|k| k as f64 * 0.1).collect()
+}
+
+/// Checks that `partial` is exactly the leading samples of `times` before `t_fail`.
+fn check_partial(partial: &Trajectory, times: &[f64], t_fail: f64) {
+    assert_eq!(partial.dim, 1);
+    assert_eq!(partial.t, times[..partial.len()]);
+    assert_eq!(partial.x.len(), partial.len());
+    assert!(partial.t.iter().all(|&t| t < t_fail));
+    // Nothing computable before the failure was dropped.
+    if let Some(&next) = times.get(partial.len()) {
+        assert!(
+            next >= t_fail - 1e-3,
+            "sample {next} missing before failure at {t_fail}"
+        );
+    }
+}
+
+#[test]
+fn rk4_blowup_is_reported_near_singularity() {
+    let h = 1e-4;
+    let times = tenths(20);
+    let err = integrate(
+        &mut Blowup,
+        0.0,
+        &[1.0],
+        &times,
+        &Options::rk4(h).with_bound(1e6),
+    )
+    .unwrap_err();
+    match &err {
+        IntegrateError::Diverged {
+            t,
+            what,
+            partial,
+            stats,
+        } => {
+            eprintln!("rk4 blowup: t = {t}, {what}");
+            assert!((t - 1.0).abs() <= 5.0 * h, "t = {t}");
+            assert!(what.contains("exceeds bound 1e6"), "{what}");
+            assert!(partial.len() >= 10);
+            check_partial(partial, &times, *t);
+            for (s, x) in partial.iter() {
+                let exact = 1.0 / (1.0 - s);
+                assert!(
+                    (x[0] - exact).abs() <= 1e-8 * exact,
+                    "t {s}: {} vs {exact}",
+                    x[0]
+                );
+            }
+            assert_eq!(stats.rhs_evals, 4 * stats.steps);
+        }
+        other => panic!("expected Diverged, got {other:?}"),
+    }
+    assert!(err.to_string().starts_with("solution diverged at t = "));
+}
+
+#[test]
+fn dp5_blowup_is_reported_at_bound_crossing() {
+    let times = tenths(20);
+    let opts = Options::dp5(1e-8, 1e-8).with_bound(1e6);
+    match integrate(&mut Blowup, 0.0, &[1.0], &times, &opts).unwrap_err() {
+        IntegrateError::Diverged {
+            t, what, partial, ..
+        } => {
+            eprintln!("dp5 blowup: t = {t} (1 - t = {:e}), {what}", 1.0 - t);
+            // x = 1/(1 − t) crosses 1e6 at t = 1 − 1e-6.
+            assert!((t - (1.0 - 1e-6)).abs() < 1e-7, "t = {t}");
+            assert!(what.starts_with("|x[0]| = "), "{what}");
+            assert_eq!(partial.len(), 10);
+            check_partial(&partial, &times, t);
+        }
+        other => panic!("expected Diverged, got {other:?}"),
+    }
+}
+
+#[test]
+fn rk4_nan_is_reported_where_it_appears() {
+    let h = 1e-3;
+    let times = [0.25, 0.75];
+    match integrate(&mut NanAfterHalf, 0.0, &[1.0], &times, &Options::rk4(h)).unwrap_err() {
+        IntegrateError::Diverged {
+            t, what, partial, ..
+        } => {
+            assert!((t - 0.5).abs() <= 2.0 * h, "t = {t}");
+            assert_eq!(what, "x[0] = NaN");
+            check_partial(&partial, &times, t);
+            assert_eq!(partial.len(), 1);
+        }
+        other => panic!("expected Diverged, got {other:?}"),
+    }
+}
+
+#[test]
+fn dp5_nan_is_reported_where_it_appears() {
+    let times = [0.25, 0.75];
+    let opts = Options::dp5(1e-6, 1e-6);
+    match integrate(&mut NanAfterHalf, 0.0, &[1.0], &times, &opts).unwrap_err() {
+        IntegrateError::Diverged {
+            t,
+            what,
+            partial,
+            stats,
+        } => {
+            eprintln!("dp5 nan: t = {t}, {what}, {stats:?}");
+            assert!((t - 0.5).abs() < 1e-9, "t = {t}");
+            assert!(what.contains("NaN"), "{what}");
+            assert_eq!(partial.len(), 1);
+            check_partial(&partial, &times, t);
+        }
+        other => panic!("expected Diverged, got {other:?}"),
+    }
+}
+
+#[test]
+fn dp5_step_size_underflow_at_a_jump() {
+    // A jump in the forcing at t = 0.5 cannot be stepped over with this tolerance.
+    let mut sys = FnSystem::new(1, |t: f64, _x: &[f64], dx: &mut [f64]| {
+        dx[0] = if t > 0.5 { 1.0 } else { 0.0 };
+    });
+    let opts = Options::dp5(1e-20, 1e-20);
+    match integrate(&mut sys, 0.0, &[1.0], &[0.1, 1.0], &opts).unwrap_err() {
+        e @ IntegrateError::StepSizeTooSmall { .. } => {
+            let msg = e.to_string();
+            let IntegrateError::StepSizeTooSmall { t, h, partial, .. } = e else {
+                unreachable!()
+            };
+            assert!((t - 0.5).abs() < 1e-9, "t = {t}");
+            assert!(h < 1e-14, "h = {h}");
+            assert_eq!(partial.t, [0.1]);
+            assert!(msg.starts_with("step size underflow at t = "), "{msg}");
+        }
+        other => panic!("expected StepSizeTooSmall, got {other:?}"),
+    }
+}
+
+#[test]
+fn rk4_too_many_steps() {
+    let opts = Options::rk4(0.1).with_max_steps(10);
+    let err = integrate(&mut Oscillator, 0.0, &OSC_X0, &[0.55, 5.0], &opts).unwrap_err();
+    assert_eq!(err.to_string(), "more than 10 steps before t = 1");
+    match err {
+        IntegrateError::TooManySteps {
+            t,
+            max_steps,
+            partial,
+            stats,
+        } => {
+            assert_eq!(t, 1.0);
+            assert_eq!(max_steps, 10);
+            assert_eq!(partial.t, [0.55]);
+            assert_eq!(
+                stats,
+                Stats {
+                    steps: 10,
+                    rejected: 0,
+                    rhs_evals: 44
+                }
+            );
+        }
+        other => panic!("expected TooManySteps, got {other:?}"),
+    }
+    // Exactly enough steps is fine.
+    let opts = Options::rk4(0.1).with_max_steps(10);
+    assert!(integrate(&mut Oscillator, 0.0, &OSC_X0, &[1.0], &opts).is_ok());
+}
+
+#[test]
+fn dp5_too_many_steps() {
+    let x0 = super::problems::kepler_exact(0.0);
+    let opts = Options::dp5(1e-10, 1e-10).with_max_steps(20);
+    match integrate(&mut Kepler, 0.0, &x0, &[0.01, 6.0], &opts).unwrap_err() {
+        IntegrateError::TooManySteps {
+            t, partial, stats, ..
+        } => {
+            assert!(t > 0.01 && t < 6.0, "t = {t}");
+            assert_eq!(stats.steps + stats.rejected, 20);
+            assert_eq!(partial.t, [0.01]);
+        }
+        other => panic!("expected TooManySteps, got {other:?}"),
+    }
+}
+
+fn assert_invalid(r: Result<(Trajectory, Stats), IntegrateError>, what: &str) {
+    match r {
+        Err(IntegrateError::Invalid(msg)) => {
+            eprintln!("{what}: {msg}");
+            assert!(!msg.is_empty());
+        }
+        other => panic!("{what}: expected Invalid, got {other:?}"),
+    }
+}
+
+#[test]
+fn invalid_inputs_are_rejected() {
+    let x0 = OSC_X0;
+    let rk = Options::rk4(0.01);
+    let dp = Options::dp5(1e-6, 1e-6);
+    let osc = &mut Oscillator;
+    for opts in [&rk, &dp] {
+        assert_invalid(integrate(osc, 0.0, &x0, &[1.0, 0.5], opts), "unsorted");
+        assert_invalid(integrate(osc, 1.0, &x0, &[0.5, 2.0], opts), "before t0");
+        assert_invalid(integrate(osc, 0.0, &x0, &[f64::NAN], opts), "NaN time");
+        assert_invalid(integrate(osc, 0.0, &x0, &[f64::INFINITY], opts), "inf time");
+        assert_invalid(integrate(osc, 0.0, &[1.0], &[1.0], opts), "short x0");
+        assert_invalid(
+            integrate(osc, 0.0, &[1.0, 2.0, 3.0], &[1.0], opts),
+            "long x0",
+        );
+        assert_invalid(
+            integrate(osc, 0.0, &[f64::NAN, 0.0], &[1.0], opts),
+            "NaN x0",
+        );
+        assert_invalid(integrate(osc, f64::NAN, &x0, &[1.0], opts), "NaN t0");
+        assert_invalid(
+            integrate(osc, 0.0, &[2e12, 0.0], &[1.0], opts),
+            "x0 beyond bound",
+        );
+        let nan_bound = opts.clone().with_bound(f64::NAN);
+        assert_invalid(integrate(osc, 0.0, &x0, &[1.0], &nan_bound), "NaN bound");
+        let zero_bound = opts.clone().with_bound(0.0);
+        assert_invalid(integrate(osc, 0.0, &x0, &[1.0], &zero_bound), "zero bound");
+    }
+    for h in [0.0, -0.1, f64::NAN, f64::INFINITY, 1e-300] {
+        assert_invalid(integrate(osc, 0.0, &x0, &[1.0], &Options::rk4(h)), "bad h");
+    }
+    // A step that cannot resolve the magnitude of t.
+    assert_invalid(
+        integrate(osc, 1e10, &x0, &[1e10 + 1.0], &Options::rk4(1e-7)),
+        "h vs t",
+    );
+
+    let dp5 = |rtol: f64, atol: Vec<f64>, h_init: Option<f64>, h_max: f64| Options {
+        method: Method::Dp5 {
+            rtol,
+            atol,
+            h_init,
+            h_max,
+        },
+        ..Options::dp5(1e-6, 1e-6)
+    };
+    let cases = [
+        (dp5(1e-6, vec![1e-6; 3], None, f64::INFINITY), "atol length"),
+        (dp5(1e-6, vec![], None, f64::INFINITY), "empty atol"),
+        (dp5(-1e-6, vec![1e-6], None, f64::INFINITY), "negative rtol"),
+        (dp5(f64::NAN, vec![1e-6], None, f64::INFINITY), "NaN rtol"),
+        (dp5(1e-6, vec![-1.0], None, f64::INFINITY), "negative atol"),
+        (
+            dp5(1e-6, vec![1e-6, f64::NAN], None, f64::INFINITY),
+            "NaN atol",
+        ),
+        (
+            dp5(0.0, vec![0.0, 1e-6], None, f64::INFINITY),
+            "zero tolerance",
+        ),
+        (
+            dp5(1e-6, vec![1e-6], Some(0.0), f64::INFINITY),
+            "zero h_init",
+        ),
+        (
+            dp5(1e-6, vec![1e-6], Some(f64::NAN), f64::INFINITY),
+            "NaN h_init",
+        ),
+        (dp5(1e-6, vec![1e-6], None, 0.0), "zero h_max"),
+        (dp5(1e-6, vec![1e-6], None, f64::NAN), "NaN h_max"),
+    ];
+    for (opts, what) in &cases {
+        assert_invalid(integrate(osc, 0.0, &x0, &[1.0], opts), what);
+    }
+    let mut empty = FnSystem::new(0, |_t: f64, _x: &[f64], _dx: &mut [f64]| {});
+    assert_invalid(
+        integrate(&mut empty, 0.0, &[], &[1.0], &rk),
+        "zero dimension",
+    );
+}
+
+#[test]
+fn invalid_message_format() {
+    let err = integrate(
+        &mut Oscillator,
+        0.0,
+        &OSC_X0,
+        &[1.0, 0.5],
+        &Options::rk4(0.1),
+    )
+    .unwrap_err();
+    assert!(err.partial().is_none());
+    assert!(err.stats().is_none());
+    assert_eq!(
+        err.to_string(),
+        "invalid input: times not sorted: times[1] = 0.5 < times[0] = 1"
+    );
+}
+
+#[test]
+fn empty_times_integrate_nothing() {
+    for opts in [Options::rk4(0.1), Options::dp5(1e-6, 1e-6)] {
+        let (tr, stats) = integrate(&mut Oscillator, 0.0, &OSC_X0, &[], &opts).unwrap();
+        assert!(tr.is_empty());
+        assert_eq!(tr.dim, 2);
+        assert_eq!(stats, Stats::default());
+    }
+}
+
+#[test]
+fn rk4_stepper_rejects_bad_lengths() {
+    let mut st = Rk4Stepper::new(2);
+    let mut out = [0.0; 2];
+    let mut short = [0.0; 1];
+    let osc = &mut Oscillator;
+    assert!(matches!(
+        st.step(osc, 0.0, 0.1, &[1.0], &mut out),
+        Err(IntegrateError::Invalid(_))
+    ));
+    assert!(matches!(
+        st.step(osc, 0.0, 0.1, &OSC_X0, &mut short),
+        Err(IntegrateError::Invalid(_))
+    ));
+    assert!(matches!(
+        st.step(osc, f64::NAN, 0.1, &OSC_X0, &mut out),
+        Err(IntegrateError::Invalid(_))
+    ));
+    let mut wrong = Rk4Stepper::new(3);
+    let mut out3 = [0.0; 3];
+    assert!(matches!(
+        wrong.step(osc, 0.0, 0.1, &[0.0; 3], &mut out3),
+        Err(IntegrateError::Invalid(_))
+    ));
+}
+
+#[test]
+fn trajectory_accessors() {
+    let tr = Trajectory {
+        dim: 2,
+        t: vec![0.0, 1.0, 2.0],
+        x: vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+    };
+    assert_eq!(tr.len(), 3);
+    assert!(!tr.is_empty());
+    assert_eq!(tr.row(1), &[3.0, 4.0]);
+    assert_eq!(tr.get_row(3), None);
+    assert_eq!(tr.column(1).collect::<Vec<_>>(), [2.0, 4.0, 6.0]);
+    assert_eq!(tr.column(2).count(), 0);
+    assert_eq!(tr.last(), Some((2.0, &[5.0, 6.0][..])));
+    assert_eq!(tr.iter().count(), 3);
+    let empty = Trajectory::default();
+    assert!(empty.is_empty());
+    assert_eq!(empty.last(), None);
+    assert_eq!(empty.column(0).count(), 0);
+    assert_eq!(empty.iter().count(), 0);
+}
+
+#[test]
+fn inconsistent_trajectory_does_not_panic_in_accessors() {
+    let tr = Trajectory {
+        dim: 3,
+        t: vec![0.0, 1.0],
+        x: vec![1.0],
+    };
+    assert_eq!(tr.column(2).count(), 0);
+    assert_eq!(tr.get_row(0), None);
+    assert_eq!(tr.last(), None);
+    assert_eq!(tr.iter().count(), 0);
+}

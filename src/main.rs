@@ -1,0 +1,264 @@
+//! The `vocesc` command line.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand, ValueEnum};
+
+use vocesc::model::IntegratorChoice;
+use vocesc::{output, Model, RunOptions};
+
+/// Exit status for a run that failed (divergence, step-size underflow).
+const EXIT_RUN_FAILED: u8 = 1;
+/// Exit status for bad input (model file, options).
+const EXIT_BAD_INPUT: u8 = 2;
+
+#[derive(Parser)]
+#[command(
+    name = "vocesc",
+    version,
+    about = "Single-dither extremum-seeking control of mechanical systems (Elgohary & Eisa 2025)",
+    long_about = "Simulate the single-dither extremum-seeking loop of Elgohary & Eisa (IEEE CSL 2025)\n\
+                  on a plant written as a model file, beside its VOC-averaged system.\n\n\
+                  Exit status: 0 ok, 1 the run failed (e.g. diverged), 2 bad input."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum IntegratorArg {
+    /// Classical RK4, fixed step dividing the dither period.
+    Rk4,
+    /// Adaptive Dormand–Prince 5(4).
+    Dp5,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate the closed loop and its averaged system; write CSV trajectories and a JSON summary.
+    Simulate(SimulateArgs),
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// Model file (TOML), e.g. models/mass_spring.toml.
+    model: PathBuf,
+    /// Output directory [default: results/<model file stem>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// End time in seconds [default: the model's simulation.t_end].
+    #[arg(long, value_name = "T")]
+    t_end: Option<f64>,
+    /// Dither frequency ω in rad/s [default: the model's esc.omega].
+    #[arg(long, value_name = "W")]
+    omega: Option<f64>,
+    /// Output samples, evenly spaced on [0, t_end] [default: the model's simulation.samples].
+    #[arg(long, value_name = "N")]
+    samples: Option<usize>,
+    /// Integrator of the closed loop [default: the model's simulation.integrator].
+    #[arg(long, value_enum)]
+    integrator: Option<IntegratorArg>,
+    /// RK4 steps per dither period [default: smallest with h ≤ 1e-4 s].
+    #[arg(long, value_name = "N")]
+    steps_per_period: Option<u64>,
+    /// DP5 relative tolerance [default: 1e-8].
+    #[arg(long)]
+    rtol: Option<f64>,
+    /// DP5 absolute tolerance [default: 1e-10].
+    #[arg(long)]
+    atol: Option<f64>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+enum Failure {
+    BadInput(anyhow::Error),
+    RunFailed(anyhow::Error),
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure::BadInput(e.into())
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(args) => simulate(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::BadInput(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_BAD_INPUT)
+        }
+        Err(Failure::RunFailed(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_RUN_FAILED)
+        }
+    }
+}
+
+fn default_out(model_path: &Path) -> PathBuf {
+    let stem = model_path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    Path::new("results").join(stem)
+}
+
+fn run_options(model: &Model, a: &SimulateArgs) -> anyhow::Result<RunOptions> {
+    let mut o = RunOptions::from_model(model);
+    if let Some(t) = a.t_end {
+        o.t_end = t;
+    }
+    if let Some(w) = a.omega {
+        o.omega = w;
+    }
+    if let Some(n) = a.samples {
+        o.samples = n;
+    }
+    let kind = a.integrator.map_or_else(
+        || o.integrator.name(),
+        |k| match k {
+            IntegratorArg::Rk4 => "rk4",
+            IntegratorArg::Dp5 => "dp5",
+        },
+    );
+    o.integrator = match (kind, o.integrator) {
+        ("rk4", IntegratorChoice::Rk4 { steps_per_period }) => IntegratorChoice::Rk4 {
+            steps_per_period: a.steps_per_period.or(steps_per_period),
+        },
+        ("rk4", _) => IntegratorChoice::Rk4 {
+            steps_per_period: a.steps_per_period,
+        },
+        (_, IntegratorChoice::Dp5 { rtol, atol }) => IntegratorChoice::Dp5 {
+            rtol: a.rtol.unwrap_or(rtol),
+            atol: a.atol.unwrap_or(atol),
+        },
+        _ => IntegratorChoice::Dp5 {
+            rtol: a.rtol.unwrap_or(1e-8),
+            atol: a.atol.unwrap_or(1e-10),
+        },
+    };
+    if kind == "rk4" && (a.rtol.is_some() || a.atol.is_some()) {
+        anyhow::bail!("--rtol/--atol apply to --integrator dp5");
+    }
+    if kind == "dp5" && a.steps_per_period.is_some() {
+        anyhow::bail!("--steps-per-period applies to --integrator rk4");
+    }
+    if let IntegratorChoice::Dp5 { rtol, atol } = o.integrator {
+        if !(rtol > 0.0 && rtol.is_finite() && atol > 0.0 && atol.is_finite()) {
+            anyhow::bail!("--rtol and --atol must be positive");
+        }
+    }
+    o.validate()?;
+    Ok(o)
+}
+
+fn simulate(a: SimulateArgs) -> Result<(), Failure> {
+    let model = Model::load(&a.model)?;
+    let opts = run_options(&model, &a)?;
+    let out = a.out.clone().unwrap_or_else(|| default_out(&a.model));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let names = model.state_names();
+    if !a.quiet {
+        let step = match opts.integrator {
+            IntegratorChoice::Rk4 { .. } => format!(
+                "RK4, h = {:.4e} s ({} steps per period)",
+                opts.rk4_step().unwrap_or(f64::NAN),
+                opts.steps_per_period()
+            ),
+            IntegratorChoice::Dp5 { rtol, atol } => {
+                format!("DP5, rtol = {rtol:e}, atol = {atol:e}")
+            }
+        };
+        eprintln!(
+            "simulating {} to t = {} s at ω = {} rad/s, {step} ...",
+            model.name, opts.t_end, opts.omega
+        );
+    }
+    let files = |names: &[&str]| -> String {
+        names
+            .iter()
+            .map(|n| out.join(n).display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match vocesc::simulate(&model, &opts) {
+        Ok(run) => {
+            output::write_csv(&out.join("trajectory.csv"), &names, &run.full.output)?;
+            output::write_csv(&out.join("averaged.csv"), &names, &run.averaged.output)?;
+            output::write_json(&out.join("summary.json"), &output::summary_json(&run))?;
+            if !a.quiet {
+                print_summary(&run);
+                println!(
+                    "wrote {}",
+                    files(&["trajectory.csv", "averaged.csv", "summary.json"])
+                );
+            }
+            Ok(())
+        }
+        Err(failure) => {
+            // Keep what was computed: the partial trajectory and a summary saying where it stopped.
+            let name = if failure.system == "closed loop" {
+                "trajectory.csv"
+            } else {
+                "averaged.csv"
+            };
+            output::write_csv(&out.join(name), &names, &failure.partial)?;
+            output::write_json(&out.join("summary.json"), &output::failure_json(&failure))?;
+            if !a.quiet {
+                eprintln!(
+                    "wrote the samples computed before the failure to {}",
+                    files(&[name, "summary.json"])
+                );
+            }
+            Err(Failure::RunFailed(anyhow::anyhow!("{failure}")))
+        }
+    }
+}
+
+fn print_summary(run: &vocesc::Run) {
+    let m = &run.metrics;
+    let model = &run.model;
+    let n = model.n();
+    println!(
+        "{}: {} steps in {:.2} s (closed loop), averaged system {} steps in {:.2} s",
+        model.name,
+        run.full.stats.steps,
+        run.full.seconds,
+        run.averaged.stats.steps,
+        run.averaged.seconds
+    );
+    for i in 0..n {
+        let unit = model.units.coordinates[i]
+            .as_deref()
+            .map(|u| format!(" {u}"))
+            .unwrap_or_default();
+        let target = m.target[i].map_or_else(|| "free".to_string(), |t| format!("target {t}"));
+        println!(
+            "  {:<10} final period-mean {:.6}{unit} ({target}), averaged {:.6}, ripple {:.3e}{unit}",
+            model.coordinates[i], m.final_mean_q[i], m.final_q_averaged[i], m.ripple[i]
+        );
+    }
+    match (m.settling_time, m.settling_band) {
+        (Some(t), Some(b)) => println!("  settling time (band ±{b:.4}): {t:.3} s"),
+        (None, Some(b)) => println!("  settling time (band ±{b:.4}): not settled by t_end"),
+        _ => println!("  settling time: no minimizer in the model file"),
+    }
+    println!("  û final period-mean {:.6}", m.final_mean_u_hat);
+    println!("  ∫‖u‖² dt = {:.6e}", m.control_effort);
+    println!("  max ‖q − q̄‖ over the run: {:.3e}", m.max_deviation);
+    println!(
+        "  Lyapunov rate ∇J(q̄)·q̄̇ along the average: max {:.3e}, min {:.3e}, ≤ 0 on {:.1}% of the run",
+        m.lyapunov.max,
+        m.lyapunov.min,
+        100.0 * m.lyapunov.fraction_nonpositive
+    );
+}

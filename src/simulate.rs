@@ -1,0 +1,338 @@
+//! One run: the full closed loop and its averaged system from the same initial state, sampled
+//! for output and on a fine grid for the metrics.
+
+use std::time::Instant;
+
+use crate::average::{Autonomous, AveragedField, QuadratureAverage};
+use crate::error::{Error, Result};
+use crate::esc::ClosedLoop;
+use crate::integrate::{integrate, IntegrateError, Options, Stats, Trajectory};
+use crate::metrics::{self, Metrics};
+use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
+
+/// Samples per dither period of the grid the metrics are computed on. Period means on it are
+/// spectrally accurate (trapezoid rule on a periodic signal); peak-to-peak ripple is
+/// underestimated by at most 1 − cos(π/128) ≈ 3e-4 of the amplitude.
+pub const METRIC_SAMPLES_PER_PERIOD: usize = 128;
+
+/// Settings of one run; start from [`RunOptions::from_model`] and override.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunOptions {
+    /// End time (s).
+    pub t_end: f64,
+    /// Dither frequency ω (rad/s); overrides the model's.
+    pub omega: f64,
+    /// Output samples on [0, t_end].
+    pub samples: usize,
+    /// Integrator of the full loop.
+    pub integrator: IntegratorChoice,
+    /// Divergence bound on every state component.
+    pub bound: f64,
+    /// Gauss–Chebyshev nodes of the averaged system.
+    pub average_nodes: usize,
+}
+
+impl RunOptions {
+    /// The model file's own settings.
+    pub fn from_model(model: &Model) -> Self {
+        let s = &model.simulation;
+        RunOptions {
+            t_end: s.t_end,
+            omega: model.gains.omega.value,
+            samples: s.samples,
+            integrator: s.integrator,
+            bound: s.bound,
+            average_nodes: s.average_nodes,
+        }
+    }
+
+    /// Check ranges (values from the command line are not validated elsewhere).
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::Setting(m));
+        if !(self.t_end.is_finite() && self.t_end > 0.0) {
+            return bad(format!("t_end must be positive, got {}", self.t_end));
+        }
+        if !(self.omega.is_finite() && self.omega > 0.0) {
+            return bad(format!("omega must be positive, got {}", self.omega));
+        }
+        if self.samples < 2 {
+            return bad(format!("samples must be at least 2, got {}", self.samples));
+        }
+        if let IntegratorChoice::Rk4 {
+            steps_per_period: Some(n),
+        } = self.integrator
+        {
+            if n < 4 {
+                return bad(format!("steps per period must be at least 4, got {n}"));
+            }
+        }
+        let steps = self.t_end / self.period() * self.steps_per_period() as f64;
+        if matches!(self.integrator, IntegratorChoice::Rk4 { .. }) && steps > 2e9 {
+            return bad(format!(
+                "{steps:.3e} RK4 steps requested (t_end {} s at ω = {}); reduce t_end or steps per period",
+                self.t_end, self.omega
+            ));
+        }
+        Ok(())
+    }
+
+    /// T = 2π/ω.
+    pub fn period(&self) -> f64 {
+        std::f64::consts::TAU / self.omega
+    }
+
+    /// RK4 steps per period (given, or the smallest with h ≤ 1e-4 s).
+    pub fn steps_per_period(&self) -> u64 {
+        match self.integrator {
+            IntegratorChoice::Rk4 {
+                steps_per_period: Some(n),
+            } => n,
+            _ => ((self.period() / DEFAULT_MAX_STEP).ceil() as u64).max(4),
+        }
+    }
+
+    /// The RK4 step h = T/N, if the integrator is RK4.
+    pub fn rk4_step(&self) -> Option<f64> {
+        match self.integrator {
+            IntegratorChoice::Rk4 { .. } => Some(self.period() / self.steps_per_period() as f64),
+            IntegratorChoice::Dp5 { .. } => None,
+        }
+    }
+
+    fn integrator_options(&self) -> Options {
+        let mut o = match self.integrator {
+            IntegratorChoice::Rk4 { .. } => Options::rk4(self.rk4_step().unwrap_or(1e-4)),
+            IntegratorChoice::Dp5 { rtol, atol } => {
+                let mut o = Options::dp5(rtol, atol);
+                // Keep several steps per dither period so no oscillation is stepped over.
+                if let crate::integrate::Method::Dp5 { h_max, .. } = &mut o.method {
+                    *h_max = self.period() / 8.0;
+                }
+                o
+            }
+        };
+        o.bound = self.bound;
+        o
+    }
+}
+
+/// A sampled solution: output samples and the fine metric grid.
+#[derive(Clone, Debug, Default)]
+pub struct Sampled {
+    /// At the output sample times.
+    pub output: Trajectory,
+    /// On the metric grid t_end − (K−k)·T/128, k = 0..K.
+    pub fine: Trajectory,
+    /// Integrator statistics.
+    pub stats: Stats,
+    /// Wall time of the integration (s).
+    pub seconds: f64,
+}
+
+/// A completed run.
+#[derive(Clone, Debug)]
+pub struct Run {
+    /// The model as run (with the run's ω).
+    pub model: Model,
+    /// Settings.
+    pub options: RunOptions,
+    /// The full closed loop.
+    pub full: Sampled,
+    /// The averaged system.
+    pub averaged: Sampled,
+    /// What the averaged system is.
+    pub averaged_method: String,
+    /// Metrics of both.
+    pub metrics: Metrics,
+}
+
+/// A run that failed part-way: the error and what was computed before it.
+#[derive(Debug)]
+pub struct RunFailure {
+    /// The model as run.
+    pub model: Model,
+    /// Settings.
+    pub options: RunOptions,
+    /// Which system failed ("closed loop" or "averaged system").
+    pub system: &'static str,
+    /// The integrator's error (with the time).
+    pub error: IntegrateError,
+    /// Output samples computed before the failure.
+    pub partial: Trajectory,
+}
+
+impl std::fmt::Display for RunFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} of {}: {}", self.system, self.model.name, self.error)
+    }
+}
+
+impl std::error::Error for RunFailure {}
+
+/// Output sample times: `samples` evenly spaced points on [0, t_end].
+pub fn output_times(t_end: f64, samples: usize) -> Vec<f64> {
+    let last = (samples - 1) as f64;
+    (0..samples)
+        .map(|i| {
+            if i + 1 == samples {
+                t_end
+            } else {
+                t_end * i as f64 / last
+            }
+        })
+        .collect()
+}
+
+/// The metric grid: spacing T/128 ending exactly at t_end.
+pub fn metric_times(t_end: f64, period: f64) -> Vec<f64> {
+    let dt = period / METRIC_SAMPLES_PER_PERIOD as f64;
+    let k = (t_end / dt).floor() as usize;
+    (0..=k).map(|i| t_end - (k - i) as f64 * dt).collect()
+}
+
+/// Integrate `sys` on the union of the two time grids and split the result.
+fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
+    sys: &mut S,
+    x0: &[f64],
+    output: &[f64],
+    fine: &[f64],
+    opts: &Options,
+) -> std::result::Result<Sampled, Box<(IntegrateError, Trajectory)>> {
+    // Merge the two sorted grids, remembering which list each time came from.
+    let mut times = Vec::with_capacity(output.len() + fine.len());
+    let mut from_output = Vec::with_capacity(times.capacity());
+    let (mut i, mut j) = (0, 0);
+    while i < output.len() || j < fine.len() {
+        if j >= fine.len() || (i < output.len() && output[i] <= fine[j]) {
+            times.push(output[i]);
+            from_output.push(true);
+            i += 1;
+        } else {
+            times.push(fine[j]);
+            from_output.push(false);
+            j += 1;
+        }
+    }
+    let split = |all: &Trajectory| {
+        let dim = all.dim;
+        let (mut a, mut b) = (
+            Trajectory {
+                dim,
+                ..Default::default()
+            },
+            Trajectory {
+                dim,
+                ..Default::default()
+            },
+        );
+        for (k, &t) in all.t.iter().enumerate() {
+            let target = if from_output[k] { &mut a } else { &mut b };
+            target.t.push(t);
+            target.x.extend_from_slice(all.row(k));
+        }
+        (a, b)
+    };
+    let start = Instant::now();
+    match integrate(sys, 0.0, x0, &times, opts) {
+        Ok((all, stats)) => {
+            let (output, fine) = split(&all);
+            Ok(Sampled {
+                output,
+                fine,
+                stats,
+                seconds: start.elapsed().as_secs_f64(),
+            })
+        }
+        Err(e) => {
+            let partial = match &e {
+                IntegrateError::Diverged { partial, .. }
+                | IntegrateError::StepSizeTooSmall { partial, .. }
+                | IntegrateError::TooManySteps { partial, .. } => split(partial).0,
+                IntegrateError::Invalid(_) => Trajectory::default(),
+            };
+            Err(Box::new((e, partial)))
+        }
+    }
+}
+
+/// Options of the averaged system's integrator: it is smooth and slow, so an adaptive method
+/// with a tight tolerance is both faster and more accurate than the loop's fixed step.
+fn averaged_options(bound: f64) -> Options {
+    let mut o = Options::dp5(1e-10, 1e-12);
+    o.bound = bound;
+    o
+}
+
+/// Simulate the full loop of `model` and its exact first-order average.
+pub fn simulate(model: &Model, options: &RunOptions) -> std::result::Result<Run, Box<RunFailure>> {
+    let mut avg = QuadratureAverage::new(model, options.average_nodes);
+    simulate_with(model, options, &mut avg)
+}
+
+/// The model with another dither frequency.
+pub fn with_omega(model: &Model, omega: f64) -> Model {
+    let mut m = model.clone();
+    if m.gains.omega.value != omega {
+        m.gains.omega = crate::model::Value {
+            expr: crate::expr::Expr::Num(omega),
+            value: omega,
+        };
+    }
+    m
+}
+
+/// Simulate the full loop and the given averaged field (the hook for other averaged systems).
+pub fn simulate_with(
+    model: &Model,
+    options: &RunOptions,
+    averaged: &mut dyn AveragedField,
+) -> std::result::Result<Run, Box<RunFailure>> {
+    let model = with_omega(model, options.omega);
+    let fail = |system, error, partial| {
+        Box::new(RunFailure {
+            model: model.clone(),
+            options: options.clone(),
+            system,
+            error,
+            partial,
+        })
+    };
+    if let Err(e) = options.validate() {
+        return Err(fail(
+            "closed loop",
+            IntegrateError::Invalid(e.to_string()),
+            Trajectory::default(),
+        ));
+    }
+    let x0 = model.initial_state();
+    let out_t = output_times(options.t_end, options.samples);
+    let fine_t = metric_times(options.t_end, options.period());
+
+    let mut sys = ClosedLoop::new(&model);
+    let full = run_sampled(
+        &mut sys,
+        &x0,
+        &out_t,
+        &fine_t,
+        &options.integrator_options(),
+    )
+    .map_err(|b| fail("closed loop", b.0, b.1))?;
+    let averaged_method = averaged.describe();
+    let avg = run_sampled(
+        &mut Autonomous(averaged),
+        &x0,
+        &out_t,
+        &fine_t,
+        &averaged_options(options.bound),
+    )
+    .map_err(|b| fail("averaged system", b.0, b.1))?;
+    let metrics = metrics::compute(&model, &full.fine, &avg.fine);
+    Ok(Run {
+        model,
+        options: options.clone(),
+        full,
+        averaged: avg,
+        averaged_method,
+        metrics,
+    })
+}

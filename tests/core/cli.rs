@@ -1,0 +1,213 @@
+//! The `vocesc` binary: real runs, files and exit codes.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use super::model_path;
+
+fn vocesc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vocesc"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vocesc-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn simulate_writes_trajectory_averaged_and_summary() {
+    let out = scratch("simulate");
+    let status = vocesc()
+        .args(["simulate", model_path("flapper").to_str().unwrap()])
+        .args(["--t-end", "0.5", "--samples", "51", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let expected = ["t", "z", "phi", "z_dot", "phi_dot", "u_hat"];
+    for file in ["trajectory.csv", "averaged.csv"] {
+        let (header, rows) = read_csv(&out.join(file));
+        assert_eq!(header, expected, "{file}");
+        assert_eq!(rows.len(), 51, "{file}");
+        assert_eq!(rows[0][0], 0.0);
+        assert_eq!(rows[50][0], 0.5);
+        assert!(rows
+            .iter()
+            .all(|r| r.len() == 6 && r.iter().all(|v| v.is_finite())));
+        // Initial state of the flapper is all zeros.
+        assert!(
+            rows[0][1..].iter().all(|&v| v == 0.0),
+            "{file}: {:?}",
+            rows[0]
+        );
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["model"], "flapper");
+    assert_eq!(summary["status"], "ok");
+    assert_eq!(summary["settings"]["t_end"], 0.5);
+    assert_eq!(summary["settings"]["integrator"], "rk4");
+    let m = &summary["metrics"];
+    for key in [
+        "final_mean_q",
+        "settling_time",
+        "ripple",
+        "final_mean_u_hat",
+        "control_effort",
+        "lyapunov",
+    ] {
+        assert!(m.get(key).is_some(), "metrics.{key} missing: {m}");
+    }
+    assert_eq!(m["final_mean_q"].as_array().unwrap().len(), 2);
+    // The human summary names the coordinates.
+    let stdout = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        stdout.contains("settling time") && stdout.contains(" z "),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn overrides_change_the_run() {
+    let out = scratch("overrides");
+    let status = vocesc()
+        .args([
+            "simulate",
+            model_path("mass_spring").to_str().unwrap(),
+            "--quiet",
+        ])
+        .args([
+            "--t-end",
+            "1",
+            "--omega",
+            "80",
+            "--samples",
+            "11",
+            "--integrator",
+            "dp5",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["settings"]["omega"], 80.0);
+    assert_eq!(summary["settings"]["integrator"], "dp5");
+    let (_, rows) = read_csv(&out.join("trajectory.csv"));
+    assert_eq!(rows.len(), 11);
+}
+
+#[test]
+fn bad_model_exits_2_with_file_line_column() {
+    let dir = scratch("bad");
+    let path = dir.join("bad.toml");
+    let text = std::fs::read_to_string(model_path("mass_spring"))
+        .unwrap()
+        .replace("-(alpha/m)*x", "-(alpah/m)*x");
+    std::fs::write(&path, &text).unwrap();
+    let out = vocesc()
+        .args(["simulate", path.to_str().unwrap(), "--out"])
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let line = text.lines().position(|l| l.contains("alpah")).unwrap() + 1;
+    let col = text.lines().nth(line - 1).unwrap().find("alpah").unwrap() + 1;
+    let want = format!("{}:{line}:{col}:", path.display());
+    assert!(stderr.contains(&want), "want {want} in:\n{stderr}");
+    assert!(stderr.contains("unknown name `alpah`"), "{stderr}");
+}
+
+#[test]
+fn bad_option_exits_2() {
+    let out = vocesc()
+        .args([
+            "simulate",
+            model_path("mass_spring").to_str().unwrap(),
+            "--t-end",
+            "-3",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let missing = vocesc()
+        .args(["simulate", "no/such/model.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no/such/model.toml"));
+}
+
+/// ẍ = 10x with no useful control: x = cosh(√10 t), and ẋ = √10·sinh(√10 t) passes the bound
+/// 1e6 first, at t = asinh(1e6/√10)/√10 ≈ 4.2240 s. The run must stop there, say when, exit 1 and keep the samples.
+#[test]
+fn divergence_exits_1_and_says_when() {
+    let dir = scratch("diverge");
+    let path = dir.join("unstable.toml");
+    std::fs::write(
+        &path,
+        r#"
+[plant]
+coordinates = ["x"]
+f = ["10*x"]
+J = "x^2"
+[esc]
+c = [0]
+a = [0]
+k = 0
+omega = 50
+[initial]
+q = [1]
+[simulation]
+t_end = 10
+samples = 101
+bound = 1e6
+"#,
+    )
+    .unwrap();
+    let out = vocesc()
+        .args(["simulate", path.to_str().unwrap(), "--out"])
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let t_blow = (1e6 / 10f64.sqrt()).asinh() / 10f64.sqrt();
+    let t: f64 = stderr
+        .split("at t = ")
+        .nth(1)
+        .and_then(|s| {
+            s.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
+                .next()
+        })
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no time in: {stderr}"));
+    assert!(
+        (t - t_blow).abs() < 1e-3,
+        "diverged at {t}, expected {t_blow}"
+    );
+    let (_, rows) = read_csv(&dir.join("out").join("trajectory.csv"));
+    // Samples every 0.1 s up to the blow-up: 0.0 .. 4.2.
+    assert_eq!(rows.len(), 43);
+    let summary = std::fs::read_to_string(dir.join("out").join("summary.json")).unwrap();
+    assert!(summary.contains("\"status\": \"failed\""), "{summary}");
+}

@@ -1,0 +1,222 @@
+//! Bad model files: every error names file, line and column and says what was expected.
+//! Expected positions are found in the test text itself, independently of the code under test.
+
+use std::time::{Duration, Instant};
+
+use vocesc::Model;
+
+const GOOD: &str = r#"
+[parameters]
+m = 1
+alpha = 20
+beta = 2
+
+[plant]
+coordinates = ["x"]
+f = ["-(alpha/m)*x - (beta/m)*x_dot"]
+J = "(x - 1)^2"
+minimizer = { x = 1 }
+
+[esc]
+c = [3]
+a = [0.3]
+k = 5
+omega = 50
+
+[initial]
+q = [3]
+
+[simulation]
+t_end = 25
+"#;
+
+fn error_of(text: &str) -> String {
+    match Model::parse(text, "m.toml", "m") {
+        Ok(_) => panic!("accepted a bad model:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+/// `m.toml:line:column` of the first occurrence of `needle` (plus `offset` characters).
+fn at(text: &str, needle: &str, offset: usize) -> String {
+    let byte = text
+        .find(needle)
+        .unwrap_or_else(|| panic!("{needle} not in text"));
+    let line = text[..byte].matches('\n').count() + 1;
+    let line_start = text[..byte].rfind('\n').map_or(0, |i| i + 1);
+    let col = text[line_start..byte].chars().count() + 1 + offset;
+    format!("m.toml:{line}:{col}:")
+}
+
+fn check(text: &str, needle: &str, offset: usize, message: &str) {
+    let e = error_of(text);
+    let want = at(text, needle, offset);
+    assert!(e.starts_with(&want), "want {want} ... got:\n{e}");
+    assert!(e.contains(message), "want `{message}` in:\n{e}");
+}
+
+#[test]
+fn the_good_model_loads() {
+    let m = Model::parse(GOOD, "m.toml", "m").unwrap();
+    assert_eq!(m.name, "m");
+    assert_eq!(m.state_names(), ["x", "x_dot", "u_hat"]);
+    assert_eq!(m.initial_state(), [3.0, 0.0, 0.0]);
+    assert_eq!(m.minimizer, [Some(1.0)]);
+}
+
+#[test]
+fn unknown_parameter_in_f_points_inside_the_string() {
+    let text = GOOD.replace("(beta/m)", "(betta/m)");
+    check(&text, "betta", 0, "unknown name `betta`");
+    // And the message lists what would have been valid.
+    assert!(error_of(&text).contains("`beta`"));
+}
+
+#[test]
+fn unknown_variable_in_j() {
+    let text = GOOD.replace("(x - 1)^2", "(y - 1)^2");
+    check(&text, "(y - 1)", 1, "unknown name `y` in plant.J");
+}
+
+#[test]
+fn j_must_not_use_velocities() {
+    let text = GOOD.replace("(x - 1)^2", "(x - 1)^2 + x_dot^2");
+    check(&text, "x_dot^2", 0, "velocity `x_dot`");
+}
+
+#[test]
+fn f_of_the_wrong_length() {
+    let text = GOOD.replace(
+        r#"f = ["-(alpha/m)*x - (beta/m)*x_dot"]"#,
+        r#"f = ["-x", "-x_dot"]"#,
+    );
+    check(&text, r#"["-x""#, 0, "plant.f has 2 entries, expected 1");
+}
+
+#[test]
+fn gain_vector_of_the_wrong_length() {
+    let text = GOOD.replace("a = [0.3]", "a = [0.3, 1]");
+    check(&text, "[0.3, 1]", 0, "esc.a has 2 entries, expected 1");
+}
+
+#[test]
+fn non_finite_gains() {
+    let text = GOOD.replace("k = 5", "k = \"1/(m - 1)\"");
+    check(&text, "\"1/(m", 0, "esc.k must be a finite number");
+    let text = GOOD.replace("k = 5", "k = nan");
+    check(&text, "nan", 0, "esc.k must be a finite number");
+    let text = GOOD.replace("c = [3]", "c = [inf]");
+    check(&text, "inf]", 0, "esc.c[1] must be a finite number");
+}
+
+#[test]
+fn syntax_error_points_at_the_token() {
+    let text = GOOD.replace("(x - 1)^2", "(x - * 1)^2");
+    check(&text, "* 1)", 0, "expected");
+    let text = GOOD.replace("(x - 1)^2", "(x - 1^2");
+    let e = error_of(&text);
+    assert!(e.contains("m.toml:10:"), "{e}");
+    let text = GOOD.replace("(x - 1)^2", "sinn(x)");
+    check(&text, "sinn", 0, "unknown function `sinn`");
+    let text = GOOD.replace("(x - 1)^2", "x $ 1");
+    check(&text, "$", 0, "`$`");
+}
+
+#[test]
+fn multi_line_and_literal_strings_are_located_too() {
+    let text = GOOD.replace("J = \"(x - 1)^2\"", "J = '''\n(x - 1)^2 + qq'''");
+    check(&text, "qq", 0, "unknown name `qq`");
+    let text = GOOD.replace("J = \"(x - 1)^2\"", "J = '(x - 1)^2 + qq'");
+    check(&text, "qq", 0, "unknown name `qq`");
+}
+
+#[test]
+fn missing_fields() {
+    let text = GOOD.replace("k = 5\n", "");
+    let e = error_of(&text);
+    assert!(
+        e.starts_with(&at(&text, "c = [3]", 0)) || e.contains("m.toml:"),
+        "{e}"
+    );
+    assert!(e.contains("missing field `k`"), "{e}");
+    let text = GOOD.replace("[esc]", "[escc]");
+    let e = error_of(&text);
+    assert!(e.contains("m.toml:") && e.contains("escc"), "{e}");
+}
+
+#[test]
+fn unknown_fields() {
+    let text = GOOD.replace("omega = 50", "omega = 50\nomegaa = 3");
+    check(&text, "omegaa", 0, "unknown field `omegaa`");
+    let text = GOOD.replace("[simulation]\n", "[simulation]\nstep = 1e-4\n");
+    check(&text, "step = ", 0, "unknown field `step`");
+}
+
+#[test]
+fn wrong_types_and_unknown_integrator() {
+    let text = GOOD.replace("k = 5", "k = true");
+    check(&text, "true", 0, "a number or an expression");
+    let text = GOOD.replace("t_end = 25", "t_end = 25\nintegrator = \"rk5\"");
+    check(&text, "\"rk5\"", 0, "rk4");
+}
+
+#[test]
+fn parameters_may_only_use_earlier_parameters() {
+    let text = GOOD.replace("m = 1\n", "m = \"2*alpha\"\n");
+    check(&text, "\"2*alpha\"", 0, "defined below it");
+    let text = GOOD.replace("beta = 2", "beta = \"2*gamma\"");
+    check(&text, "gamma", 0, "unknown name `gamma`");
+    let text = GOOD.replace("beta = 2", "sin = 2");
+    check(&text, "sin = 2", 0, "reserved");
+}
+
+#[test]
+fn gains_cannot_use_state_variables() {
+    let text = GOOD.replace("k = 5", "k = \"5*x\"");
+    check(&text, "5*x", 2, "must be a constant");
+}
+
+#[test]
+fn bad_toml_syntax_is_located() {
+    let text = GOOD.replace("omega = 50", "omega = = 50");
+    let e = error_of(&text);
+    let line = text.lines().position(|l| l.contains("omega = =")).unwrap() + 1;
+    assert!(e.starts_with(&format!("m.toml:{line}:")), "{e}");
+}
+
+fn quick(text: &str, message: &str) {
+    let start = Instant::now();
+    let e = error_of(text);
+    assert!(
+        start.elapsed() < Duration::from_secs(2),
+        "took {:?}",
+        start.elapsed()
+    );
+    assert!(
+        e.contains(message),
+        "want `{message}` in: {}",
+        &e[..e.len().min(400)]
+    );
+}
+
+#[test]
+fn hostile_input_is_an_error_not_a_crash() {
+    let deep = format!("{}x{}", "(".repeat(40_000), ")".repeat(40_000));
+    let text = GOOD.replace("(x - 1)^2", &deep);
+    quick(&text, "deep");
+    let deeper = format!("{}x{}", "(".repeat(100_000), ")".repeat(100_000));
+    let text = GOOD.replace("(x - 1)^2", &deeper);
+    quick(&text, "long");
+    let long = vec!["x"; 5_000_000].join("+");
+    let text = GOOD.replace("(x - 1)^2", &long);
+    quick(&text, "long");
+    let chain = vec!["x"; 20_000].join("+");
+    let text = GOOD.replace("(x - 1)^2", &chain);
+    quick(&text, "deep");
+    let minus = format!("{}x", "-".repeat(50_000));
+    let text = GOOD.replace("(x - 1)^2", &minus);
+    quick(&text, "deep");
+    // The error still points at the expression's line.
+    let e = error_of(&text);
+    assert!(e.starts_with("m.toml:10:"), "{}", &e[..80]);
+}
