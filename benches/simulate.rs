@@ -14,7 +14,7 @@ use vocesc::Model;
 
 const T_END: f64 = 25.0;
 const STEPS_PER_PERIOD: u64 = 1257;
-const REPEATS: usize = 7;
+const REPEATS: usize = 15;
 
 /// Mass-spring ESC loop written out by hand: x'' = −20x − 2x' + 3û + 0.3·ω cos ωt,
 /// û' = 5(x − 1)²·ω cos ωt.
@@ -47,15 +47,23 @@ fn hand_rk4(h: f64, steps: u64) -> [f64; 3] {
     s
 }
 
-fn best_of<T>(mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut best = f64::INFINITY;
-    let mut out = f();
+/// Best wall time of each of two workloads, run alternately so that clock-frequency drift and
+/// other load affect both alike.
+fn best_of_interleaved<A, B>(
+    mut a: impl FnMut() -> A,
+    mut b: impl FnMut() -> B,
+) -> (f64, A, f64, B) {
+    let (mut best_a, mut best_b) = (f64::INFINITY, f64::INFINITY);
+    let (mut out_a, mut out_b) = (a(), b());
     for _ in 0..REPEATS {
         let start = Instant::now();
-        out = std::hint::black_box(f());
-        best = best.min(start.elapsed().as_secs_f64());
+        out_a = std::hint::black_box(a());
+        best_a = best_a.min(start.elapsed().as_secs_f64());
+        let start = Instant::now();
+        out_b = std::hint::black_box(b());
+        best_b = best_b.min(start.elapsed().as_secs_f64());
     }
-    (best, out)
+    (best_a, out_a, best_b, out_b)
 }
 
 fn main() {
@@ -66,19 +74,16 @@ fn main() {
     let steps = (T_END / h).floor() as u64;
     let t_end = steps as f64 * h;
 
-    let (t_hand, x_hand) = best_of(|| hand_rk4(h, steps));
-    let (t_model, x_model) = best_of(|| {
-        let mut sys = ClosedLoop::new(&model);
-        let (traj, _) = integrate(
-            &mut sys,
-            0.0,
-            &model.initial_state(),
-            &[t_end],
-            &Options::rk4(h),
-        )
-        .expect("mass_spring integrates");
-        traj.row(0).to_vec()
-    });
+    let (t_hand, x_hand, t_model, x_model) = best_of_interleaved(
+        || hand_rk4(h, steps),
+        || {
+            let mut sys = ClosedLoop::new(&model);
+            let x0 = model.initial_state();
+            let (traj, _) = integrate(&mut sys, 0.0, &x0, &[t_end], &Options::rk4(h))
+                .expect("mass_spring integrates");
+            traj.row(0).to_vec()
+        },
+    );
     let diff = x_hand
         .iter()
         .zip(&x_model)

@@ -265,10 +265,20 @@ impl Model {
 
     /// Compile f into a tape over (q, q̇); parameters folded in.
     pub fn compile_f(&self) -> Tape {
+        self.compile_over_state(&self.f)
+    }
+
+    /// Compile expressions of parameters, q and q̇ (such as f, J or their derivatives) into one
+    /// tape over (q, q̇).
+    ///
+    /// # Panics
+    /// If an expression uses a name that is not a parameter, coordinate or velocity; expressions
+    /// validated with the model never do.
+    pub fn compile_over_state(&self, exprs: &[Expr]) -> Tape {
         let inputs = self.f_inputs();
         let inputs: Vec<&str> = inputs.iter().map(String::as_str).collect();
-        Tape::compile(&self.f, &inputs, &self.constants())
-            .expect("model validation guarantees every name in f is known")
+        Tape::compile(exprs, &inputs, &self.constants())
+            .expect("expressions over the model's names compile")
     }
 
     /// Compile J into a tape over q.

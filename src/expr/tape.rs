@@ -34,14 +34,25 @@ enum Inst<R> {
     /// General power (same semantics as `Expr::eval`).
     Powf(R, R),
     Call(Func, R),
+    /// `a*b + c`, two roundings (no FMA), so bit-equal to the unfused pair.
+    MulAdd(R, R, R),
+    /// `a*b - c`.
+    MulSub(R, R, R),
+    /// `c - a*b`.
+    SubMul(R, R, R),
 }
 
 impl<R: Copy> Inst<R> {
-    fn operands(self) -> (R, Option<R>) {
+    fn operands(self) -> [Option<R>; 3] {
         match self {
-            Inst::Add(a, b) | Inst::Sub(a, b) | Inst::Mul(a, b) | Inst::Div(a, b) => (a, Some(b)),
-            Inst::Powf(a, b) => (a, Some(b)),
-            Inst::Neg(a) | Inst::Powi(a, _) | Inst::Call(_, a) => (a, None),
+            Inst::Add(a, b) | Inst::Sub(a, b) | Inst::Mul(a, b) | Inst::Div(a, b) => {
+                [Some(a), Some(b), None]
+            }
+            Inst::Powf(a, b) => [Some(a), Some(b), None],
+            Inst::Neg(a) | Inst::Powi(a, _) | Inst::Call(_, a) => [Some(a), None, None],
+            Inst::MulAdd(a, b, c) | Inst::MulSub(a, b, c) | Inst::SubMul(a, b, c) => {
+                [Some(a), Some(b), Some(c)]
+            }
         }
     }
 
@@ -55,6 +66,57 @@ impl<R: Copy> Inst<R> {
             Inst::Powi(a, n) => Inst::Powi(f(a), n),
             Inst::Powf(a, b) => Inst::Powf(f(a), f(b)),
             Inst::Call(func, a) => Inst::Call(func, f(a)),
+            Inst::MulAdd(a, b, c) => Inst::MulAdd(f(a), f(b), f(c)),
+            Inst::MulSub(a, b, c) => Inst::MulSub(f(a), f(b), f(c)),
+            Inst::SubMul(a, b, c) => Inst::SubMul(f(a), f(b), f(c)),
+        }
+    }
+}
+
+/// Fuse `x*y ± c` into one instruction where the product has no other use: fewer dispatches per
+/// evaluation, same arithmetic (two roundings, no FMA), so results stay bit-equal.
+fn fuse_multiply_add(insts: &mut [Inst<Slot>], outs: &[Slot]) {
+    let mut uses = vec![0u32; insts.len()];
+    let count = |s: Slot, uses: &mut [u32]| {
+        if let Slot::Temp(k) = s {
+            uses[k as usize] += 1;
+        }
+    };
+    for inst in insts.iter() {
+        for s in inst.operands().into_iter().flatten() {
+            count(s, &mut uses);
+        }
+    }
+    for &s in outs {
+        count(s, &mut uses);
+    }
+    let single_mul = |s: Slot, insts: &[Inst<Slot>], uses: &[u32]| match s {
+        Slot::Temp(k) if uses[k as usize] == 1 => match insts[k as usize] {
+            Inst::Mul(a, b) => Some((a, b)),
+            _ => None,
+        },
+        _ => None,
+    };
+    for k in 0..insts.len() {
+        let fused = match insts[k] {
+            Inst::Add(p, q) => single_mul(p, insts, &uses)
+                .map(|(a, b)| Inst::MulAdd(a, b, q))
+                .or_else(|| single_mul(q, insts, &uses).map(|(a, b)| Inst::MulAdd(a, b, p))),
+            Inst::Sub(p, q) => single_mul(p, insts, &uses)
+                .map(|(a, b)| Inst::MulSub(a, b, q))
+                .or_else(|| single_mul(q, insts, &uses).map(|(a, b)| Inst::SubMul(a, b, p))),
+            _ => None,
+        };
+        if let Some(f) = fused {
+            // The product's only use is gone; dead-code elimination drops it.
+            for s in insts[k].operands().into_iter().flatten() {
+                if let Slot::Temp(j) = s {
+                    if matches!(insts[j as usize], Inst::Mul(..)) && uses[j as usize] == 1 {
+                        uses[j as usize] = 0;
+                    }
+                }
+            }
+            insts[k] = f;
         }
     }
 }
@@ -259,6 +321,7 @@ impl Tape {
             let v = c.expr(e)?;
             outs.push(c.register(v));
         }
+        fuse_multiply_add(&mut c.insts, &outs);
         // Drop instructions no output needs: peepholes such as `--x -> x`
         // can orphan an instruction emitted just before.
         let mut live = vec![false; c.insts.len()];
@@ -272,10 +335,8 @@ impl Tape {
         }
         for k in (0..c.insts.len()).rev() {
             if live[k] {
-                let (a, b) = c.insts[k].operands();
-                mark(a, &mut live);
-                if let Some(b) = b {
-                    mark(b, &mut live);
+                for s in c.insts[k].operands().into_iter().flatten() {
+                    mark(s, &mut live);
                 }
             }
         }
@@ -333,6 +394,7 @@ impl Tape {
     /// a mismatch fails a `debug_assert!`. Without debug assertions it never
     /// panics: missing inputs read as NaN, extra inputs are ignored, and only
     /// the outputs that fit are written.
+    #[inline(always)]
     pub fn eval(&mut self, inputs: &[f64], outputs: &mut [f64]) {
         debug_assert_eq!(
             inputs.len(),
@@ -344,27 +406,41 @@ impl Tape {
             self.outputs.len(),
             "Tape::eval: wrong number of outputs"
         );
+        // Input registers are read straight from `inputs` (no copy: for a handful of values the
+        // memcpy call would cost more than the arithmetic). Missing inputs read as NaN.
+        let n_in = self.n_inputs;
         let regs = &mut self.regs;
-        let given = inputs.len().min(self.n_inputs);
-        regs[..given].copy_from_slice(&inputs[..given]);
-        regs[given..self.n_inputs].fill(f64::NAN);
+        #[inline(always)]
+        fn get(regs: &[f64], inputs: &[f64], n_in: usize, i: u32) -> f64 {
+            let i = i as usize;
+            if i < n_in {
+                inputs.get(i).copied().unwrap_or(f64::NAN)
+            } else {
+                regs[i]
+            }
+        }
         let base = self.first_temp;
         for (k, op) in self.ops.iter().enumerate() {
-            let r = |i: u32| i as usize;
-            let v = match *op {
-                Inst::Add(a, b) => regs[r(a)] + regs[r(b)],
-                Inst::Sub(a, b) => regs[r(a)] - regs[r(b)],
-                Inst::Mul(a, b) => regs[r(a)] * regs[r(b)],
-                Inst::Div(a, b) => regs[r(a)] / regs[r(b)],
-                Inst::Neg(a) => -regs[r(a)],
-                Inst::Powi(a, n) => regs[r(a)].powi(n),
-                Inst::Powf(a, b) => pow(regs[r(a)], regs[r(b)]),
-                Inst::Call(f, a) => f.apply(regs[r(a)]),
+            let v = {
+                let r = |i: u32| get(regs, inputs, n_in, i);
+                match *op {
+                    Inst::Add(a, b) => r(a) + r(b),
+                    Inst::Sub(a, b) => r(a) - r(b),
+                    Inst::Mul(a, b) => r(a) * r(b),
+                    Inst::Div(a, b) => r(a) / r(b),
+                    Inst::Neg(a) => -r(a),
+                    Inst::Powi(a, n) => r(a).powi(n),
+                    Inst::Powf(a, b) => pow(r(a), r(b)),
+                    Inst::Call(f, a) => f.apply(r(a)),
+                    Inst::MulAdd(a, b, c) => r(a) * r(b) + r(c),
+                    Inst::MulSub(a, b, c) => r(a) * r(b) - r(c),
+                    Inst::SubMul(a, b, c) => r(c) - r(a) * r(b),
+                }
             };
             regs[base + k] = v;
         }
         for (out, &reg) in outputs.iter_mut().zip(&self.outputs) {
-            *out = regs[reg as usize];
+            *out = get(regs, inputs, n_in, reg);
         }
     }
 }
@@ -508,8 +584,9 @@ mod tests {
             &consts,
         )
         .unwrap();
-        // -(20)*x, 0.3*x_dot, subtraction.
-        assert_eq!(tape.len(), 3);
+        // 0.3*x_dot, then (-20)*x minus it, fused into one instruction.
+        assert_eq!(tape.len(), 2);
+        assert!(matches!(tape.ops[1], Inst::MulSub(..)), "{:?}", tape.ops);
         let mut out = [0.0];
         tape.eval(&[2.0, 10.0], &mut out);
         assert_eq!(out[0], -20.0 * 2.0 - 0.3 * 10.0);
@@ -521,8 +598,8 @@ mod tests {
     fn common_subexpressions_are_shared() {
         let e = p("sin(theta)*x + sin(theta)");
         let tape = Tape::compile(&[e], &["theta", "x"], &consts).unwrap();
-        // sin, *, + : the second sin(theta) reuses the first.
-        assert_eq!(tape.len(), 3);
+        // sin, then * and + fused: the second sin(theta) reuses the first.
+        assert_eq!(tape.len(), 2);
         let calls = tape
             .ops
             .iter()
@@ -536,8 +613,53 @@ mod tests {
             p("cos(theta)*sin(theta)"),
         ];
         let tape = Tape::compile(&exprs, &["theta", "x", "y"], &consts).unwrap();
-        assert_eq!(tape.len(), 5);
+        // sin, x*y + sin (fused), cos, cos*sin.
+        assert_eq!(tape.len(), 4);
         assert_eq!(tape.outputs[0], tape.outputs[1]);
+    }
+
+    #[test]
+    fn fused_multiply_add_is_bit_equal_and_keeps_shared_products() {
+        let mut env_x: f64 = 0.0;
+        for src in [
+            "x*y + z",
+            "z + x*y",
+            "x*y - z",
+            "z - x*y",
+            "x*y - z*x",
+            "(x*y)^2 + x*y",
+        ] {
+            let e = p(src);
+            let mut tape =
+                Tape::compile(std::slice::from_ref(&e), &["x", "y", "z"], &consts).unwrap();
+            for k in 0..50 {
+                env_x += 0.37;
+                let (x, y, z) = (
+                    env_x.sin() * 1e3,
+                    (k as f64).cos() / 7.0,
+                    1.0 / (k as f64 + 0.3),
+                );
+                let want = e
+                    .eval(&|n| match n {
+                        "x" => Some(x),
+                        "y" => Some(y),
+                        "z" => Some(z),
+                        _ => None,
+                    })
+                    .unwrap();
+                let mut out = [0.0];
+                tape.eval(&[x, y, z], &mut out);
+                assert_eq!(out[0].to_bits(), want.to_bits(), "{src} at {x} {y} {z}");
+            }
+        }
+        // A product used twice is computed once and not fused away.
+        let tape = Tape::compile(&[p("(x*y)^2 + x*y")], &["x", "y"], &consts).unwrap();
+        let muls = tape
+            .ops
+            .iter()
+            .filter(|op| matches!(op, Inst::Mul(..)))
+            .count();
+        assert!(muls >= 1, "{:?}", tape.ops);
     }
 
     #[test]

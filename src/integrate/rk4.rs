@@ -99,6 +99,89 @@ impl Rk4Stepper {
     }
 }
 
+/// The step used by the grid driver: [`Rk4Stepper`] for any dimension, [`FixedRk4`] for small
+/// ones, where stage vectors are arrays the compiler can keep in registers.
+pub(crate) trait Rk4Kernel {
+    fn step_to<S: OdeSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        h: f64,
+        t_next: f64,
+        x: &[f64],
+        out: &mut [f64],
+    );
+}
+
+impl Rk4Kernel for Rk4Stepper {
+    #[inline]
+    fn step_to<S: OdeSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        h: f64,
+        t_next: f64,
+        x: &[f64],
+        out: &mut [f64],
+    ) {
+        Rk4Stepper::step_to(self, sys, t, h, t_next, x, out)
+    }
+}
+
+/// RK4 with stage vectors of a dimension known at compile time; same arithmetic, in the same
+/// order, as [`Rk4Stepper`], so both give bit-equal results.
+pub(crate) struct FixedRk4<const N: usize> {
+    k: [[f64; N]; 4],
+    tmp: [f64; N],
+}
+
+impl<const N: usize> FixedRk4<N> {
+    pub(crate) fn new() -> Self {
+        FixedRk4 {
+            k: [[0.0; N]; 4],
+            tmp: [0.0; N],
+        }
+    }
+}
+
+impl<const N: usize> Rk4Kernel for FixedRk4<N> {
+    #[inline]
+    fn step_to<S: OdeSystem + ?Sized>(
+        &mut self,
+        sys: &mut S,
+        t: f64,
+        h: f64,
+        t_next: f64,
+        x: &[f64],
+        out: &mut [f64],
+    ) {
+        let (Some(x), Some(out)) = (x.get(..N), out.get_mut(..N)) else {
+            return;
+        };
+        let hh = 0.5 * h;
+        let t_mid = t + hh;
+        let [k1, k2, k3, k4] = &mut self.k;
+        let tmp = &mut self.tmp;
+        sys.rhs(t, x, k1);
+        for i in 0..N {
+            tmp[i] = x[i] + hh * k1[i];
+        }
+        sys.rhs(t_mid, tmp, k2);
+        for i in 0..N {
+            tmp[i] = x[i] + hh * k2[i];
+        }
+        sys.rhs(t_mid, tmp, k3);
+        for i in 0..N {
+            tmp[i] = x[i] + h * k3[i];
+        }
+        sys.rhs(t_next, tmp, k4);
+        let h6 = h / 6.0;
+        for i in 0..N {
+            out[i] = x[i] + h6 * ((k1[i] + k4[i]) + 2.0 * (k2[i] + k3[i]));
+        }
+    }
+}
+
 /// Where a sample time sits on the grid.
 enum Slot {
     /// Exactly (within `SNAP·h`) grid point `i`.
@@ -152,8 +235,29 @@ impl Grid {
     }
 }
 
-/// Fixed-step driver; input already passed `validate_common`.
+/// Fixed-step driver; input already passed `validate_common`. Small systems get a stepper
+/// specialised to their dimension.
 pub(crate) fn integrate_rk4<S: OdeSystem + ?Sized>(
+    sys: &mut S,
+    t0: f64,
+    x0: &[f64],
+    times: &[f64],
+    h: f64,
+    opts: &Options,
+) -> Result<(Trajectory, Stats), IntegrateError> {
+    macro_rules! fixed {
+        ($($n:literal)*) => {
+            match x0.len() {
+                $($n => drive(FixedRk4::<$n>::new(), sys, t0, x0, times, h, opts),)*
+                n => drive(Rk4Stepper::new(n), sys, t0, x0, times, h, opts),
+            }
+        };
+    }
+    fixed!(1 2 3 4 5 6 7 8 9)
+}
+
+fn drive<K: Rk4Kernel, S: OdeSystem + ?Sized>(
+    mut stepper: K,
     sys: &mut S,
     t0: f64,
     x0: &[f64],
@@ -184,7 +288,6 @@ pub(crate) fn integrate_rk4<S: OdeSystem + ?Sized>(
     let grid = Grid { t0, h };
     let bound = opts.bound;
     let mut traj = Trajectory::with_capacity(n, times.len())?;
-    let mut stepper = Rk4Stepper::new(n);
     let mut x = x0.to_vec();
     let mut x_next = vec![0.0; n];
     let mut x_sample = vec![0.0; n];

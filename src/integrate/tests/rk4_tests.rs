@@ -165,3 +165,36 @@ fn works_through_dyn_system() {
     let (tr, _) = integrate(sys, 0.0, &OSC_X0, &[1.0], &Options::rk4(0.01)).unwrap();
     assert!(max_abs_diff(tr.row(0), &oscillator_exact(1.0)) < 1e-9);
 }
+
+/// The driver's dimension-specialised stepper does the same arithmetic in the same order as
+/// `Rk4Stepper`: a hand-driven `Rk4Stepper` loop gives bit-equal states, for a dimension that
+/// takes the specialised path (3) and one that does not (12).
+#[test]
+fn specialised_driver_matches_the_general_stepper_bit_for_bit() {
+    for dim in [3usize, 12] {
+        let rhs = move |t: f64, x: &[f64], dx: &mut [f64]| {
+            for i in 0..dim {
+                dx[i] = -(i as f64 + 1.0) * x[i] + (t * (i as f64 + 2.0)).sin() * x[(i + 1) % dim];
+            }
+        };
+        let x0: Vec<f64> = (0..dim).map(|i| 1.0 / (i as f64 + 1.0)).collect();
+        let h = 0.01;
+        let steps = 300u64;
+        let t_end = steps as f64 * h;
+        let mut sys = FnSystem::new(dim, rhs);
+        let (tr, _) = integrate(&mut sys, 0.0, &x0, &[t_end], &Options::rk4(h)).unwrap();
+        let mut stepper = Rk4Stepper::new(dim);
+        let mut x = x0.clone();
+        let mut next = vec![0.0; dim];
+        let mut sys = FnSystem::new(dim, rhs);
+        for i in 0..steps {
+            // The grid's own end time for the last stage, as the driver uses.
+            let (t, t_next) = (i as f64 * h, (i + 1) as f64 * h);
+            stepper.step_to(&mut sys, t, h, t_next, &x, &mut next);
+            std::mem::swap(&mut x, &mut next);
+        }
+        let got: Vec<u64> = tr.row(0).iter().map(|v| v.to_bits()).collect();
+        let want: Vec<u64> = x.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(got, want, "dim {dim}");
+    }
+}
