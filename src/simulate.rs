@@ -15,6 +15,9 @@ use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
 /// underestimated by at most 1 − cos(π/128) ≈ 3e-4 of the amplitude.
 pub const METRIC_SAMPLES_PER_PERIOD: usize = 128;
 
+/// Most samples a run keeps in memory, for the output and for the metric grid each.
+pub const MAX_SAMPLES: usize = 4_000_000;
+
 /// Settings of one run; start from [`RunOptions::from_model`] and override.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunOptions {
@@ -65,6 +68,24 @@ impl RunOptions {
             if n < 4 {
                 return bad(format!("steps per period must be at least 4, got {n}"));
             }
+        }
+        if self.samples > MAX_SAMPLES {
+            return bad(format!(
+                "{} output samples requested; the limit is {MAX_SAMPLES}",
+                self.samples
+            ));
+        }
+        let fine = self.t_end / self.period() * METRIC_SAMPLES_PER_PERIOD as f64;
+        if fine > MAX_SAMPLES as f64 {
+            return bad(format!(
+                "t_end = {} s at ω = {} rad/s spans {:.0} dither periods; metrics sample every \
+                 period {METRIC_SAMPLES_PER_PERIOD} times, so at most {} periods fit \
+                 (shorten t_end)",
+                self.t_end,
+                self.omega,
+                self.t_end / self.period(),
+                MAX_SAMPLES / METRIC_SAMPLES_PER_PERIOD
+            ));
         }
         let steps = self.t_end / self.period() * self.steps_per_period() as f64;
         if matches!(self.integrator, IntegratorChoice::Rk4 { .. }) && steps > 2e9 {

@@ -211,3 +211,21 @@ bound = 1e6
     let summary = std::fs::read_to_string(dir.join("out").join("summary.json")).unwrap();
     assert!(summary.contains("\"status\": \"failed\""), "{summary}");
 }
+
+#[test]
+fn runs_too_large_for_memory_are_refused_up_front() {
+    for args in [
+        ["--omega", "1e7", "--t-end", "25"],
+        ["--samples", "100000000", "--t-end", "1"],
+        ["--omega", "1e300", "--t-end", "1"],
+    ] {
+        let out = vocesc()
+            .args(["simulate", model_path("mass_spring").to_str().unwrap()])
+            .args(args)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains("invalid setting"), "{args:?}: {stderr}");
+    }
+}
