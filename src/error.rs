@@ -127,6 +127,9 @@ pub enum Error {
     /// A run setting (from the command line or an API caller) is out of range.
     #[error("invalid setting: {0}")]
     Setting(String),
+    /// A run failed part-way (divergence, step-size underflow, ...); the message says where.
+    #[error("{0}")]
+    Run(String),
     /// The integrator failed (divergence, step-size underflow, ...).
     #[error(transparent)]
     Integrate(#[from] IntegrateError),

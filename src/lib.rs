@@ -16,13 +16,18 @@
 //! ```
 
 pub mod average;
+pub mod baseline;
+pub mod compare;
 pub mod error;
 pub mod esc;
 pub mod expr;
+pub mod figures;
 pub mod integrate;
 pub mod metrics;
 pub mod model;
 pub mod output;
+pub mod plot;
+pub mod reproduce;
 pub mod simulate;
 
 pub use error::{Error, ModelError, Result, SourceLocation};

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 
+use vocesc::baseline::Variant;
 use vocesc::model::IntegratorChoice;
 use vocesc::{output, Model, RunOptions};
 
@@ -40,6 +41,52 @@ enum IntegratorArg {
 enum Command {
     /// Simulate the closed loop and its averaged system; write CSV trajectories and a JSON summary.
     Simulate(SimulateArgs),
+    /// Run the proposed ESC against the model's [baseline] controller (paper Section III.C).
+    Compare(CompareArgs),
+    /// Run every scenario in a models folder, evaluate the paper's claims, write REPORT.md.
+    Reproduce(ReproduceArgs),
+}
+
+#[derive(clap::Args)]
+struct ReproduceArgs {
+    /// Output directory for REPORT.md and every scenario's files.
+    #[arg(long, default_value = "results/reproduce")]
+    out: PathBuf,
+    /// Folder of model files.
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
+    /// No progress bar or summary.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum VariantArg {
+    /// As the paper's text states the baseline.
+    Paper,
+    /// As the authors' published comparison model implements it.
+    Authors,
+}
+
+#[derive(clap::Args)]
+struct CompareArgs {
+    /// Model file with a [baseline] section, e.g. models/compare_pendulum.toml.
+    model: PathBuf,
+    /// Output directory [default: results/<model file stem>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// End time in seconds [default: the model's simulation.t_end].
+    #[arg(long, value_name = "T")]
+    t_end: Option<f64>,
+    /// Output samples [default: the model's simulation.samples].
+    #[arg(long, value_name = "N")]
+    samples: Option<usize>,
+    /// Baseline variant [default: the model's baseline.variant].
+    #[arg(long, value_enum)]
+    variant: Option<VariantArg>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    quiet: bool,
 }
 
 #[derive(clap::Args)]
@@ -90,6 +137,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => simulate(args),
+        Command::Compare(args) => compare(args),
+        Command::Reproduce(args) => reproduce(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -195,12 +244,14 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
             output::write_csv(&out.join("trajectory.csv"), &names, &run.full.output)?;
             output::write_csv(&out.join("averaged.csv"), &names, &run.averaged.output)?;
             output::write_json(&out.join("summary.json"), &output::summary_json(&run))?;
+            let mut written = vec!["trajectory.csv", "averaged.csv", "summary.json"];
+            match vocesc::figures::run_figure(&run, &out.join("figure.png")) {
+                Ok(()) => written.push("figure.png"),
+                Err(e) => eprintln!("warning: no figure: {e}"),
+            }
             if !a.quiet {
                 print_summary(&run);
-                println!(
-                    "wrote {}",
-                    files(&["trajectory.csv", "averaged.csv", "summary.json"])
-                );
+                println!("wrote {}", files(&written));
             }
             Ok(())
         }
@@ -261,4 +312,97 @@ fn print_summary(run: &vocesc::Run) {
         m.lyapunov.min,
         100.0 * m.lyapunov.fraction_nonpositive
     );
+}
+
+fn compare(a: CompareArgs) -> Result<(), Failure> {
+    let mut model = Model::load(&a.model)?;
+    if let (Some(v), Some(spec)) = (a.variant, &model.baseline) {
+        model.baseline = Some(spec.with_variant(match v {
+            VariantArg::Paper => Variant::Paper,
+            VariantArg::Authors => Variant::Authors,
+        }));
+    }
+    let mut opts = RunOptions::from_model(&model);
+    if let Some(t) = a.t_end {
+        opts.t_end = t;
+    }
+    if let Some(n) = a.samples {
+        opts.samples = n;
+    }
+    opts.validate()?;
+    let out = a.out.clone().unwrap_or_else(|| default_out(&a.model));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    if !a.quiet {
+        eprintln!(
+            "comparing the proposed ESC with {} on {} to t = {} s ...",
+            model.baseline.as_ref().map_or("no baseline", |b| b.name()),
+            model.name,
+            opts.t_end
+        );
+    }
+    let c = match vocesc::compare::compare(&model, &opts) {
+        Ok(c) => c,
+        Err(e @ vocesc::Error::Run(_)) => return Err(Failure::RunFailed(e.into())),
+        Err(e) => return Err(Failure::BadInput(e.into())),
+    };
+    for (file, r) in [("proposed.csv", &c.proposed), ("baseline.csv", &c.baseline)] {
+        output::write_csv(&out.join(file), &r.table.0, &r.table.1)?;
+    }
+    output::write_json(&out.join("summary.json"), &output::comparison_json(&c))?;
+    let mut files = vec!["proposed.csv", "baseline.csv", "summary.json"];
+    if let Err(e) = vocesc::figures::comparison(&c, &out.join("comparison.png")) {
+        eprintln!("warning: no comparison.png: {e}");
+    } else {
+        files.push("comparison.png");
+    }
+    if !a.quiet {
+        print!("{}", output::comparison_table(&c));
+        println!(
+            "wrote {}",
+            files
+                .iter()
+                .map(|f| out.join(f).display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    match &c.baseline.failure {
+        Some(f) => Err(Failure::RunFailed(anyhow::anyhow!("{f}"))),
+        None => Ok(()),
+    }
+}
+
+fn reproduce(a: ReproduceArgs) -> Result<(), Failure> {
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(0)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {elapsed} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let report = vocesc::reproduce::reproduce(&a.models, &a.out, &|done, total, what| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(what.to_string());
+    })?;
+    bar.finish_and_clear();
+    let path = a.out.join("REPORT.md");
+    std::fs::write(&path, vocesc::reproduce::markdown(&report))
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    if !a.quiet {
+        for c in &report.claims {
+            println!("{:>14}  [{}] {}", c.verdict(), c.source, c.text);
+        }
+        println!(
+            "{} scenarios in {:.1} s; wrote {}",
+            report.scenarios.len(),
+            report.seconds,
+            path.display()
+        );
+    }
+    Ok(())
 }

@@ -252,3 +252,94 @@ mod tests {
         assert!((trapezoid(&t, &y) - (1.5 * 9.0 + 3.0)).abs() < 1e-12);
     }
 }
+
+/// Metrics of one controller in a comparison (Section III.C), from its fine grid (128 samples
+/// per its own dither period, ending at t_end).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ControllerMetrics {
+    /// Period mean of each q over the last dither period.
+    pub final_mean_q: Vec<f64>,
+    /// ‖period mean of q − q*‖ at t_end over the coordinates with a target.
+    pub final_error: Option<f64>,
+    /// Half-width of the settling band: 5% of ‖q0 − q*‖ (this controller's own q0).
+    pub settling_band: Option<f64>,
+    /// First time after which the period mean stays within the band.
+    pub settling_time: Option<f64>,
+    /// Peak-to-peak of each q over the last 10 dither periods.
+    pub ripple_last_10_periods: Vec<f64>,
+    /// Peak-to-peak of each q over the second half of the run.
+    pub ripple_second_half: Vec<f64>,
+    /// ∫‖u‖² dt of the force u entering q̈.
+    pub control_effort: f64,
+    /// max ‖u‖∞ over the run.
+    pub peak_force: f64,
+}
+
+/// A closure writing the force vector u(t, x) (len n).
+pub type ForceFn<'a> = dyn FnMut(f64, &[f64], &mut [f64]) + 'a;
+
+/// Compute [`ControllerMetrics`]; `force(t, x, u)` writes the force vector (len n).
+pub fn controller_metrics(
+    fine: &Trajectory,
+    n: usize,
+    q0: &[f64],
+    target: &[Option<f64>],
+    force: &mut ForceFn,
+) -> ControllerMetrics {
+    let p = METRIC_SAMPLES_PER_PERIOD;
+    let means: Vec<Vec<(f64, f64)>> = (0..n).map(|c| period_means(fine, c)).collect();
+    let final_mean_q: Vec<f64> = means
+        .iter()
+        .map(|m| m.last().map_or(f64::NAN, |&(_, v)| v))
+        .collect();
+    let constrained: Vec<usize> = (0..n).filter(|&i| target[i].is_some()).collect();
+    let dist = |q: &dyn Fn(usize) -> f64| -> f64 {
+        constrained
+            .iter()
+            .map(|&i| (q(i) - target[i].unwrap_or(0.0)).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let (final_error, settling_band, settling) = if constrained.is_empty() || means[0].is_empty() {
+        (None, None, None)
+    } else {
+        let band = SETTLING_FRACTION * dist(&|i| q0[i]);
+        let errors: Vec<(f64, f64)> = (0..means[0].len())
+            .map(|k| (means[0][k].0, dist(&|i| means[i][k].1)))
+            .collect();
+        (
+            Some(dist(&|i| final_mean_q[i])),
+            Some(band),
+            settling_time(&errors, band),
+        )
+    };
+    let t_end = fine.t.last().copied().unwrap_or(0.0);
+    let peak_to_peak = |col: usize, from: usize| -> f64 {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for v in fine.column(col).skip(from) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        hi - lo
+    };
+    let last10 = fine.len().saturating_sub(10 * p + 1);
+    let half = fine.t.partition_point(|&t| t < 0.5 * t_end);
+    let mut u = vec![0.0; n];
+    let mut sq = Vec::with_capacity(fine.len());
+    let mut peak: f64 = 0.0;
+    for k in 0..fine.len() {
+        force(fine.t[k], fine.row(k), &mut u);
+        sq.push(u.iter().map(|v| v * v).sum::<f64>());
+        peak = u.iter().fold(peak, |m, v| m.max(v.abs()));
+    }
+    ControllerMetrics {
+        final_mean_q,
+        final_error,
+        settling_band,
+        settling_time: settling,
+        ripple_last_10_periods: (0..n).map(|c| peak_to_peak(c, last10)).collect(),
+        ripple_second_half: (0..n).map(|c| peak_to_peak(c, half)).collect(),
+        control_effort: trapezoid(&fine.t, &sq),
+        peak_force: peak,
+    }
+}

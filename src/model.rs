@@ -160,8 +160,8 @@ pub struct Model {
     pub simulation: Simulation,
     /// Axis units.
     pub units: Units,
-    /// The raw `[baseline]` table, if any (interpreted by the comparison code).
-    pub baseline: Option<toml::Table>,
+    /// The comparison controller of the `[baseline]` section, if any.
+    pub baseline: Option<crate::baseline::BaselineSpec>,
     /// The raw `[verify]` table, if any (interpreted by the verify tool).
     pub verify: Option<toml::Table>,
 }
@@ -355,8 +355,36 @@ struct RawModel {
     esc: RawEsc,
     initial: RawInitial,
     simulation: RawSimulation,
-    baseline: Option<toml::Table>,
+    baseline: Option<RawBaseline>,
     verify: Option<toml::Table>,
+}
+
+/// `[baseline]`: one flat table for every kind; fields that do not apply to the kind are errors.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBaseline {
+    kind: Spanned<String>,
+    variant: Option<Spanned<String>>,
+    // Grushkovskaya & Ebenbauer 2021.
+    gamma: Option<SScalar>,
+    epsilon: Option<SScalar>,
+    eta: Option<SScalar>,
+    input: Option<SVec<RawScalar>>,
+    // Suttner 2022.
+    lambda: Option<SVec<RawScalar>>,
+    mu: Option<SVec<RawScalar>>,
+    omega: Option<SScalar>,
+    y1: Option<SVec<RawScalar>>,
+    y2: Option<SVec<RawScalar>>,
+    initial: RawBaselineInitial,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBaselineInitial {
+    q: SVec<RawScalar>,
+    q_dot: Option<SVec<RawScalar>>,
+    u: Option<SScalar>,
 }
 
 #[derive(Deserialize)]
@@ -904,6 +932,10 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         None => crate::average::DEFAULT_NODES,
     };
 
+    let baseline = match &raw.baseline {
+        Some(b) => Some(build_baseline(cx, b, &parameters, n, gains.omega.value)?),
+        None => None,
+    };
     let name = raw
         .name
         .as_ref()
@@ -932,7 +964,7 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
             average_nodes,
         },
         units,
-        baseline: raw.baseline,
+        baseline,
         verify: raw.verify,
     })
 }
@@ -942,4 +974,143 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
 pub fn velocities_used(model: &Model, e: &Expr) -> BTreeSet<String> {
     let vel: BTreeSet<String> = (0..model.n()).map(|i| model.velocity(i)).collect();
     e.symbols().intersection(&vel).cloned().collect()
+}
+
+fn build_baseline(
+    cx: &Cx,
+    b: &RawBaseline,
+    params: &[Parameter],
+    n: usize,
+    esc_omega: f64,
+) -> Result<crate::baseline::BaselineSpec> {
+    use crate::baseline::{BaselineInitial, BaselineSpec, Ge2021, Suttner2022, Variant};
+    let num = |s: &SScalar, what: &str| scalar(cx, s, params, what).map(|v| v.value);
+    let vec = |v: &SVec<RawScalar>, len: usize, what: &str| -> Result<Vec<f64>> {
+        Ok(scalar_vec(cx, v, len, params, what)?
+            .into_iter()
+            .map(|v| v.value)
+            .collect())
+    };
+    let variant = match &b.variant {
+        None => Variant::Paper,
+        Some(v) => match v.get_ref().as_str() {
+            "paper" => Variant::Paper,
+            "authors" => Variant::Authors,
+            other => {
+                return Err(cx.err(
+                    v.span(),
+                    format!("unknown baseline.variant `{other}`, expected `paper` or `authors`"),
+                ))
+            }
+        },
+    };
+    let init = &b.initial;
+    let q = vec(&init.q, n, "baseline.initial.q")?;
+    let q_dot = match &init.q_dot {
+        Some(v) => vec(v, n, "baseline.initial.q_dot")?,
+        None => vec![0.0; n],
+    };
+    let positive = |s: &Option<SScalar>, name: &str, default: Option<f64>| -> Result<f64> {
+        match s {
+            Some(s) => {
+                let what = format!("baseline.{name}");
+                let v = num(s, &what)?;
+                if v <= 0.0 {
+                    return Err(cx.err(s.span(), format!("{what} must be positive, got {v}")));
+                }
+                Ok(v)
+            }
+            None => default.ok_or_else(|| {
+                cx.err(
+                    b.kind.span(),
+                    format!("baseline of kind `{}` needs `{name}`", b.kind.get_ref()),
+                )
+            }),
+        }
+    };
+    // Fields of the other kind are mistakes, not silently ignored.
+    let reject = |present: &[(&str, Option<Range<usize>>)]| -> Result<()> {
+        for (name, span) in present {
+            if let Some(span) = span {
+                return Err(cx.err(
+                    span.clone(),
+                    format!(
+                        "baseline.{name} does not apply to kind `{}`",
+                        b.kind.get_ref()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    };
+    match b.kind.get_ref().as_str() {
+        "ge2021" => {
+            reject(&[
+                ("lambda", b.lambda.as_ref().map(|v| v.span())),
+                ("mu", b.mu.as_ref().map(|v| v.span())),
+                ("omega", b.omega.as_ref().map(|v| v.span())),
+                ("y1", b.y1.as_ref().map(|v| v.span())),
+                ("y2", b.y2.as_ref().map(|v| v.span())),
+            ])?;
+            let input = match &b.input {
+                Some(v) => vec(v, n, "baseline.input")?,
+                None => vec![1.0; n],
+            };
+            let u0 = match &init.u {
+                Some(s) => num(s, "baseline.initial.u")?,
+                None => 0.0,
+            };
+            Ok(BaselineSpec::Ge2021(Ge2021 {
+                variant,
+                gamma: positive(&b.gamma, "gamma", None)?,
+                epsilon: positive(&b.epsilon, "epsilon", None)?,
+                eta: positive(&b.eta, "eta", None)?,
+                input,
+                paper_omega: esc_omega,
+                initial: BaselineInitial { q, q_dot, u: u0 },
+            }))
+        }
+        "suttner2022" => {
+            reject(&[
+                ("gamma", b.gamma.as_ref().map(|v| v.span())),
+                ("epsilon", b.epsilon.as_ref().map(|v| v.span())),
+                ("eta", b.eta.as_ref().map(|v| v.span())),
+                ("input", b.input.as_ref().map(|v| v.span())),
+                ("initial.u", init.u.as_ref().map(|v| v.span())),
+            ])?;
+            let pair = |v: &Option<SVec<RawScalar>>, name: &str| -> Result<[f64; 2]> {
+                match v {
+                    Some(v) => {
+                        let x = vec(v, 2, &format!("baseline.{name}"))?;
+                        Ok([x[0], x[1]])
+                    }
+                    None => Err(cx.err(
+                        b.kind.span(),
+                        format!(
+                            "baseline of kind `suttner2022` needs `{name}` = [{name}1, {name}2]"
+                        ),
+                    )),
+                }
+            };
+            let field = |v: &Option<SVec<RawScalar>>, name: &str| -> Result<Vec<f64>> {
+                match v {
+                    Some(v) => vec(v, n, &format!("baseline.{name}")),
+                    None => Ok(vec![1.0; n]),
+                }
+            };
+            Ok(BaselineSpec::Suttner2022(Suttner2022 {
+                variant,
+                lambda: pair(&b.lambda, "lambda")?,
+                mu: pair(&b.mu, "mu")?,
+                omega: positive(&b.omega, "omega", Some(esc_omega))?,
+                y1: field(&b.y1, "y1")?,
+                y2: field(&b.y2, "y2")?,
+                initial: BaselineInitial { q, q_dot, u: 0.0 },
+            }))
+        }
+        other => Err(cx.err(
+            b.kind.span(),
+            format!("unknown baseline.kind `{other}`, expected `ge2021` or `suttner2022`"),
+        )),
+    }
 }

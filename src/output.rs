@@ -134,3 +134,90 @@ pub fn failure_json(f: &RunFailure) -> Json {
         "settings": settings_json(&f.options),
     })
 }
+
+/// One controller of a comparison as JSON.
+pub fn controller_json(r: &crate::compare::ControllerRun) -> Json {
+    json!({
+        "label": r.label,
+        "dither_period": r.period,
+        "status": if r.failure.is_some() { "failed" } else { "ok" },
+        "failure": r.failure,
+        "metrics": serde_json::to_value(&r.metrics).unwrap_or(Json::Null),
+        "seconds": r.seconds,
+    })
+}
+
+/// The summary of a comparison.
+pub fn comparison_json(c: &crate::compare::Comparison) -> Json {
+    json!({
+        "model": c.model.name,
+        "file": c.model.file,
+        "settings": settings_json(&c.options),
+        "baseline": {
+            "kind": c.spec.short(),
+            "variant": c.spec.variant().name(),
+            "omega": c.spec.omega(),
+        },
+        "controllers": {
+            "proposed": controller_json(&c.proposed),
+            "baseline": controller_json(&c.baseline),
+        },
+    })
+}
+
+/// Format an optional time for tables.
+pub fn opt_time(t: Option<f64>) -> String {
+    t.map_or_else(|| "not settled".into(), |t| format!("{t:.2} s"))
+}
+
+/// The comparison as a plain-text table (one row per metric, one column per controller).
+pub fn comparison_table(c: &crate::compare::Comparison) -> String {
+    use std::fmt::Write as _;
+    let (p, b) = (&c.proposed.metrics, &c.baseline.metrics);
+    let first = |v: &[f64]| v.first().copied().unwrap_or(f64::NAN);
+    let rows: Vec<(&str, String, String)> = vec![
+        (
+            "settling time (5% band)",
+            opt_time(p.settling_time),
+            opt_time(b.settling_time),
+        ),
+        (
+            "final error of period-mean",
+            format!("{:.3e}", p.final_error.unwrap_or(f64::NAN)),
+            format!("{:.3e}", b.final_error.unwrap_or(f64::NAN)),
+        ),
+        (
+            "ripple, last 10 periods",
+            format!("{:.3e}", first(&p.ripple_last_10_periods)),
+            format!("{:.3e}", first(&b.ripple_last_10_periods)),
+        ),
+        (
+            "ripple, second half",
+            format!("{:.3e}", first(&p.ripple_second_half)),
+            format!("{:.3e}", first(&b.ripple_second_half)),
+        ),
+        (
+            "control effort ∫u² dt",
+            format!("{:.3e}", p.control_effort),
+            format!("{:.3e}", b.control_effort),
+        ),
+        (
+            "peak |u|",
+            format!("{:.3e}", p.peak_force),
+            format!("{:.3e}", b.peak_force),
+        ),
+    ];
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:<28} {:>18} {:>18}",
+        c.model.name, c.proposed.short, c.baseline.short
+    );
+    for (name, a, bb) in rows {
+        let _ = writeln!(out, "  {name:<26} {a:>18} {bb:>18}");
+    }
+    if let Some(f) = &c.baseline.failure {
+        let _ = writeln!(out, "  note: {f}");
+    }
+    out
+}

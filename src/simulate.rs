@@ -120,7 +120,8 @@ impl RunOptions {
         }
     }
 
-    fn integrator_options(&self) -> Options {
+    /// Integrator options of the closed loop for these settings.
+    pub fn integrator_options(&self) -> Options {
         let mut o = match self.integrator {
             IntegratorChoice::Rk4 { .. } => Options::rk4(self.rk4_step().unwrap_or(1e-4)),
             IntegratorChoice::Dp5 { rtol, atol } => {
@@ -212,13 +213,13 @@ pub fn metric_times(t_end: f64, period: f64) -> Vec<f64> {
 }
 
 /// Integrate `sys` on the union of the two time grids and split the result.
-fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
+pub(crate) fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
     sys: &mut S,
     x0: &[f64],
     output: &[f64],
     fine: &[f64],
     opts: &Options,
-) -> std::result::Result<Sampled, Box<(IntegrateError, Trajectory)>> {
+) -> std::result::Result<Sampled, Box<(IntegrateError, Sampled)>> {
     // Merge the two sorted grids, remembering which list each time came from.
     let mut times = Vec::with_capacity(output.len() + fine.len());
     let mut from_output = Vec::with_capacity(times.capacity());
@@ -265,11 +266,17 @@ fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
             })
         }
         Err(e) => {
-            let partial = match &e {
+            let (output, fine) = match &e {
                 IntegrateError::Diverged { partial, .. }
                 | IntegrateError::StepSizeTooSmall { partial, .. }
-                | IntegrateError::TooManySteps { partial, .. } => split(partial).0,
-                IntegrateError::Invalid(_) => Trajectory::default(),
+                | IntegrateError::TooManySteps { partial, .. } => split(partial),
+                IntegrateError::Invalid(_) => Default::default(),
+            };
+            let partial = Sampled {
+                output,
+                fine,
+                stats: e.stats().unwrap_or_default(),
+                seconds: start.elapsed().as_secs_f64(),
             };
             Err(Box::new((e, partial)))
         }
@@ -337,7 +344,7 @@ pub fn simulate_with(
         &fine_t,
         &options.integrator_options(),
     )
-    .map_err(|b| fail("closed loop", b.0, b.1))?;
+    .map_err(|b| fail("closed loop", b.0, b.1.output))?;
     let averaged_method = averaged.describe();
     let avg = run_sampled(
         &mut Autonomous(averaged),
@@ -346,7 +353,7 @@ pub fn simulate_with(
         &fine_t,
         &averaged_options(options.bound),
     )
-    .map_err(|b| fail("averaged system", b.0, b.1))?;
+    .map_err(|b| fail("averaged system", b.0, b.1.output))?;
     let metrics = metrics::compute(&model, &full.fine, &avg.fine);
     Ok(Run {
         model,

@@ -1,8 +1,11 @@
 //! Integration tests of the core crate and the `vocesc` binary.
 
+mod baselines;
 mod cli;
+mod figures;
 mod model_errors;
 mod paper;
+mod reproduce;
 
 use std::path::PathBuf;
 

@@ -1,0 +1,158 @@
+//! Comparison runs (paper Section III.C): the proposed ESC against the model's baseline, each on
+//! its own dither period, with the same plant, objective and horizon.
+
+use crate::baseline::{BaselineSpec, Controlled};
+use crate::error::{Error, Result};
+use crate::esc::ClosedLoop;
+use crate::integrate::Trajectory;
+use crate::metrics::{controller_metrics, ControllerMetrics};
+use crate::model::Model;
+use crate::simulate::{
+    metric_times, output_times, run_sampled, simulate, with_omega, RunFailure, RunOptions,
+};
+
+/// One controller's run in a comparison.
+#[derive(Clone, Debug)]
+pub struct ControllerRun {
+    /// "proposed ESC" or the baseline's name.
+    pub label: String,
+    /// Short label for files and tables.
+    pub short: String,
+    /// State component names.
+    pub names: Vec<String>,
+    /// At the output samples.
+    pub output: Trajectory,
+    /// The output samples with the force on each coordinate appended (`u_<q>` columns), for CSV.
+    pub table: (Vec<String>, Trajectory),
+    /// On the controller's own metric grid (T/128).
+    pub fine: Trajectory,
+    /// Its dither period.
+    pub period: f64,
+    /// Metrics.
+    pub metrics: ControllerMetrics,
+    /// Wall time of the integration (s).
+    pub seconds: f64,
+    /// Why the run stopped early (divergence and its time), if it did; the trajectories and
+    /// metrics then cover what was computed.
+    pub failure: Option<String>,
+}
+
+/// A completed comparison.
+#[derive(Clone, Debug)]
+pub struct Comparison {
+    /// The model.
+    pub model: Model,
+    /// Settings of the proposed ESC's run (the baseline uses its own ω).
+    pub options: RunOptions,
+    /// The proposed ESC.
+    pub proposed: ControllerRun,
+    /// The baseline.
+    pub baseline: ControllerRun,
+    /// Which baseline.
+    pub spec: BaselineSpec,
+}
+
+/// Run the proposed ESC and the model's `[baseline]`.
+pub fn compare(model: &Model, options: &RunOptions) -> Result<Comparison> {
+    let spec = model.baseline.clone().ok_or_else(|| {
+        Error::Setting(format!(
+            "{} has no [baseline] section to compare against",
+            model.file
+        ))
+    })?;
+    let run = simulate(model, options).map_err(failure)?;
+    let n = model.n();
+    let mut sys = ClosedLoop::new(&run.model);
+    let metrics = controller_metrics(
+        &run.full.fine,
+        n,
+        &model.initial.q,
+        &model.minimizer,
+        &mut |t, x, u| sys.force(t, x, u),
+    );
+    let table = with_forces(model, model.state_names(), &run.full.output, &mut sys);
+    let proposed = ControllerRun {
+        label: "proposed ESC (Elgohary & Eisa 2025)".into(),
+        short: "proposed".into(),
+        names: model.state_names(),
+        table,
+        output: run.full.output,
+        fine: run.full.fine,
+        period: options.period(),
+        metrics,
+        seconds: run.full.seconds,
+        failure: None,
+    };
+
+    // The baseline on its own dither period, with the same integrator rule (steps per period).
+    let b_opts = RunOptions {
+        omega: spec.omega(),
+        ..options.clone()
+    };
+    let b_model = with_omega(model, spec.omega());
+    let mut sys = spec.system(&b_model);
+    let x0 = spec.initial_state();
+    let out_t = output_times(options.t_end, options.samples);
+    let fine_t = metric_times(options.t_end, b_opts.period());
+    // A baseline that blows up is a result, not an error: keep what it computed.
+    let (sampled, failure) =
+        match run_sampled(&mut sys, &x0, &out_t, &fine_t, &b_opts.integrator_options()) {
+            Ok(s) => (s, None),
+            Err(b) => {
+                let (error, partial) = *b;
+                (partial, Some(format!("{} diverged: {error}", spec.short())))
+            }
+        };
+    let q0 = &x0[..n];
+    let metrics = controller_metrics(&sampled.fine, n, q0, &model.minimizer, &mut |t, x, u| {
+        sys.force(t, x, u)
+    });
+    let table = with_forces(model, spec.state_names(model), &sampled.output, &mut sys);
+    let baseline = ControllerRun {
+        label: format!("{} [{} variant]", spec.name(), spec.variant().name()),
+        short: spec.short().into(),
+        names: spec.state_names(model),
+        table,
+        output: sampled.output,
+        fine: sampled.fine,
+        period: b_opts.period(),
+        metrics,
+        seconds: sampled.seconds,
+        failure,
+    };
+    Ok(Comparison {
+        model: model.clone(),
+        options: options.clone(),
+        proposed,
+        baseline,
+        spec,
+    })
+}
+
+/// Append the force u on each coordinate to every output sample.
+fn with_forces(
+    model: &Model,
+    mut names: Vec<String>,
+    output: &Trajectory,
+    sys: &mut dyn Controlled,
+) -> (Vec<String>, Trajectory) {
+    let n = model.n();
+    names.extend(model.coordinates.iter().map(|q| format!("u_{q}")));
+    let mut table = Trajectory {
+        dim: output.dim + n,
+        t: output.t.clone(),
+        x: Vec::with_capacity(output.t.len() * (output.dim + n)),
+    };
+    let mut u = vec![0.0; n];
+    for k in 0..output.len() {
+        let x = output.row(k);
+        sys.force(output.t[k], x, &mut u);
+        table.x.extend_from_slice(x);
+        table.x.extend_from_slice(&u);
+    }
+    (names, table)
+}
+
+fn failure(f: Box<RunFailure>) -> Error {
+    Error::Run(f.to_string())
+}

@@ -1,0 +1,47 @@
+//! `vocesc reproduce`: every scenario runs, the report lists every claim with a computed
+//! verdict, and the figures it links exist.
+
+use std::process::Command;
+
+#[test]
+fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
+    let out = std::env::temp_dir().join(format!("vocesc-repro-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/models");
+    let result = Command::new(env!("CARGO_BIN_EXE_vocesc"))
+        .args(["reproduce", "--quiet", "--models", models, "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    let rows: Vec<&str> = report
+        .lines()
+        .filter(|l| l.starts_with("| ") && l.matches('|').count() >= 7 && !l.starts_with("| #"))
+        .collect();
+    assert_eq!(rows.len(), 14, "{report}");
+    for row in &rows {
+        assert!(
+            row.ends_with("| **holds** |")
+                || row.ends_with("| **does not hold** |")
+                || row.ends_with("| not evaluated |"),
+            "{row}"
+        );
+    }
+    assert!(report.contains("s wall time"));
+    // Every linked figure exists and is a PNG.
+    for link in report.split("](").skip(1) {
+        let path = link.split(')').next().unwrap();
+        let bytes = std::fs::read(out.join(path)).unwrap_or_else(|e| panic!("{path}: {e}"));
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{path}");
+    }
+    // The paper-text Suttner variant blows up; the report must say so rather than hide it.
+    assert!(
+        report.contains("paper variant") && report.contains("diverged"),
+        "{report}"
+    );
+}
