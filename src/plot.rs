@@ -782,7 +782,7 @@ fn draw_figure<DB: DrawingBackend>(
             // join such sharp turns with long mitre spikes far outside the data, so dense series
             // are drawn 1 px wide (the envelope itself fills the band).
             let mut line = style.line_style();
-            if points.len() > plot_w as usize {
+            if points.len() > plot_w as usize && zigzags(points) {
                 line.stroke_width = 1;
             }
             chart
@@ -796,6 +796,16 @@ fn draw_figure<DB: DrawingBackend>(
         }
     }
     Ok(())
+}
+
+/// Whether a polyline turns back on itself at a large share of its points, as a min/max envelope
+/// of an oscillation does (a smooth curve turns at a handful of extrema).
+fn zigzags(points: &[(f64, f64)]) -> bool {
+    let turns = points
+        .windows(3)
+        .filter(|w| (w[1].1 - w[0].1) * (w[2].1 - w[1].1) < 0.0)
+        .count();
+    turns * 4 > points.len()
 }
 
 /// Decimates one series for a plot `plot_w` pixels wide spanning `x_range`.

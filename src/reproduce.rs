@@ -541,6 +541,11 @@ fn evaluate(s: &[Scenario]) -> Vec<Claim> {
 // ---------------------------------------------------------------------------------------------
 // REPORT.md.
 
+/// Text safe inside a Markdown table cell.
+fn cell(s: &str) -> String {
+    s.replace('|', "\\|").replace('\n', " ")
+}
+
 /// Render the report as Markdown (figure paths relative to the report).
 pub fn markdown(report: &Report) -> String {
     let mut md = String::new();
@@ -574,9 +579,9 @@ pub fn markdown(report: &Report) -> String {
             "| {} | {} | {} | {} | {} | {verdict} |",
             i + 1,
             c.source,
-            c.text,
-            c.measured.replace('|', "\\|"),
-            c.criterion
+            cell(&c.text),
+            cell(&c.measured),
+            cell(&c.criterion)
         );
     }
     let _ = writeln!(md, "\n## Scenarios\n");
