@@ -111,15 +111,7 @@ pub fn run_plot(run: &Run) -> Figure {
         ],
         reference: None,
     });
-    let mut grad = model.compile_grad_j();
-    let mut g = vec![0.0; n];
-    let v_dot: Vec<f64> = (0..avg.len())
-        .map(|k| {
-            let x = avg.row(k);
-            grad.eval(&x[..n], &mut g);
-            (0..n).map(|i| g[i] * x[n + i]).sum()
-        })
-        .collect();
+    let v_dot = crate::metrics::lyapunov_rate(model, avg);
     fig.panels.push(Panel {
         y_label: "dV/dt (average)".into(),
         series: vec![Series {

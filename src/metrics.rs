@@ -101,47 +101,31 @@ pub fn trapezoid(t: &[f64], y: &[f64]) -> f64 {
         .sum()
 }
 
+/// The Lyapunov rate V̇ = ∇J(q̄)·q̄̇ (Proposition 1) at every sample of an averaged trajectory.
+pub fn lyapunov_rate(model: &Model, avg: &Trajectory) -> Vec<f64> {
+    let n = model.n();
+    let mut grad = model.compile_grad_j();
+    let mut g = vec![0.0; n];
+    (0..avg.len())
+        .map(|k| {
+            let x = avg.row(k);
+            grad.eval(&x[..n], &mut g);
+            g.iter().zip(&x[n..2 * n]).map(|(g, v)| g * v).sum()
+        })
+        .collect()
+}
+
 /// Compute every metric of a run.
 pub fn compute(model: &Model, full: &Trajectory, avg: &Trajectory) -> Metrics {
     let n = model.n();
-    let means: Vec<Vec<(f64, f64)>> = (0..=2 * n).map(|c| period_means(full, c)).collect();
-    let final_mean = |c: usize| means[c].last().map_or(f64::NAN, |&(_, m)| m);
-    let final_mean_q: Vec<f64> = (0..n).map(final_mean).collect();
-    let target = model.minimizer.clone();
-    let constrained: Vec<usize> = (0..n).filter(|&i| target[i].is_some()).collect();
-
-    let dist = |q: &dyn Fn(usize) -> f64| -> f64 {
-        constrained
-            .iter()
-            .map(|&i| (q(i) - target[i].unwrap_or(0.0)).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
-    let (final_error, settling_band, settling) = if constrained.is_empty() || means[0].is_empty() {
-        (None, None, None)
-    } else {
-        let band = SETTLING_FRACTION * dist(&|i| model.initial.q[i]);
-        let errors: Vec<(f64, f64)> = (0..means[0].len())
-            .map(|k| (means[0][k].0, dist(&|i| means[i][k].1)))
-            .collect();
-        (
-            Some(dist(&|i| final_mean_q[i])),
-            Some(band),
-            settling_time(&errors, band),
-        )
-    };
-
-    let c = model.gains.c_values();
-    let a = model.gains.a_values();
-    let omega = model.gains.omega.value;
-    let effort: Vec<f64> = (0..full.len())
-        .map(|k| {
-            let (t, x) = (full.t[k], full.row(k));
-            let d = omega * (omega * t).cos();
-            (0..n).map(|i| (c[i] * x[2 * n] + a[i] * d).powi(2)).sum()
-        })
-        .collect();
-
+    let sys = crate::esc::ClosedLoop::new(model);
+    let common = controller_metrics(
+        full,
+        n,
+        &model.initial.q,
+        &model.minimizer,
+        &mut |t, x, u| sys.control(t, x, u),
+    );
     let max_deviation = (0..full.len().min(avg.len()))
         .map(|k| {
             (0..n)
@@ -150,16 +134,7 @@ pub fn compute(model: &Model, full: &Trajectory, avg: &Trajectory) -> Metrics {
                 .sqrt()
         })
         .fold(0.0, f64::max);
-
-    let mut grad = model.compile_grad_j();
-    let mut g = vec![0.0; n];
-    let v_dot: Vec<f64> = (0..avg.len())
-        .map(|k| {
-            let x = avg.row(k);
-            grad.eval(&x[..n], &mut g);
-            (0..n).map(|i| g[i] * x[n + i]).sum()
-        })
-        .collect();
+    let v_dot = lyapunov_rate(model, avg);
     let scale = v_dot.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let lyapunov = Lyapunov {
         max: v_dot.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
@@ -168,19 +143,20 @@ pub fn compute(model: &Model, full: &Trajectory, avg: &Trajectory) -> Metrics {
         fraction_nonpositive: v_dot.iter().filter(|&&v| v <= 1e-9 * scale).count() as f64
             / v_dot.len().max(1) as f64,
     };
-
     Metrics {
-        final_mean_q,
+        final_mean_q: common.final_mean_q,
         final_q_averaged: avg
             .last()
             .map_or(vec![f64::NAN; n], |(_, x)| x[..n].to_vec()),
-        target,
-        final_error,
-        settling_band,
-        settling_time: settling,
+        target: model.minimizer.clone(),
+        final_error: common.final_error,
+        settling_band: common.settling_band,
+        settling_time: common.settling_time,
         ripple: (0..n).map(|i| last_period_ripple(full, i)).collect(),
-        final_mean_u_hat: final_mean(2 * n),
-        control_effort: trapezoid(&full.t, &effort),
+        final_mean_u_hat: period_means(full, 2 * n)
+            .last()
+            .map_or(f64::NAN, |&(_, m)| m),
+        control_effort: common.control_effort,
         max_deviation,
         lyapunov,
     }
