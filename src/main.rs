@@ -72,7 +72,7 @@ enum VariantArg {
 struct CompareArgs {
     /// Model file with a [baseline] section, e.g. models/compare_pendulum.toml.
     model: PathBuf,
-    /// Output directory [default: results/<model file stem>].
+    /// Output directory [default: results/<model file stem>/compare].
     #[arg(long)]
     out: Option<PathBuf>,
     /// End time in seconds [default: the model's simulation.t_end].
@@ -330,7 +330,10 @@ fn compare(a: CompareArgs) -> Result<(), Failure> {
         opts.samples = n;
     }
     opts.validate()?;
-    let out = a.out.clone().unwrap_or_else(|| default_out(&a.model));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out(&a.model).join("compare"));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     if !a.quiet {
         eprintln!(
