@@ -1,0 +1,19 @@
+//! The ESC controller of Elgohary & Eisa (2025, eq. 3) and model-file plants as FMI 2.0
+//! co-simulation FMUs.
+//!
+//! One shared library serves both FMUs: `resources/vocesc-fmu.toml` says which one an instance
+//! is and names the model file next to it. The variable table ([`variables`]) is the single
+//! description from which the modelDescription.xml is written and through which values are
+//! read and written, so the two cannot drift.
+
+pub mod controller;
+pub mod description;
+mod error;
+pub mod ffi;
+pub mod instance;
+pub mod package;
+pub mod plant;
+pub mod uri;
+pub mod variables;
+
+pub use error::Error;

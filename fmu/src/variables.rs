@@ -1,0 +1,589 @@
+//! The one description of each FMU's variables. The modelDescription.xml is written from it
+//! ([`crate::description`]) and the instance reads and writes values through it
+//! ([`crate::instance`]), so the two cannot drift apart.
+
+use vocesc::Model;
+
+/// Which FMU a library instance is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// The ESC controller: input J, outputs u and û.
+    Esc,
+    /// The plant from the model file: inputs u, outputs q, q̇, J.
+    Plant,
+}
+
+impl Kind {
+    /// Suffix of the model identifier (`<stem>_esc`, `<stem>_plant`).
+    pub fn suffix(self) -> &'static str {
+        match self {
+            Kind::Esc => "esc",
+            Kind::Plant => "plant",
+        }
+    }
+
+    /// Parse [`Kind::suffix`].
+    pub fn from_suffix(s: &str) -> Option<Kind> {
+        match s {
+            "esc" => Some(Kind::Esc),
+            "plant" => Some(Kind::Plant),
+            _ => None,
+        }
+    }
+}
+
+/// FMI 2.0 causality.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    /// Set by the environment, fixed after initialization.
+    Parameter,
+    /// Computed from parameters during initialization.
+    CalculatedParameter,
+    /// Set by the environment at communication points.
+    Input,
+    /// Read by the environment.
+    Output,
+}
+
+impl Causality {
+    /// The attribute value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Causality::Parameter => "parameter",
+            Causality::CalculatedParameter => "calculatedParameter",
+            Causality::Input => "input",
+            Causality::Output => "output",
+        }
+    }
+}
+
+/// FMI 2.0 base type of a variable (value references are numbered per type).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BaseType {
+    /// fmi2Real.
+    Real,
+    /// fmi2Integer.
+    Integer,
+}
+
+/// One scalar variable.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Var {
+    /// Name (structured naming convention: `u[1]`).
+    pub name: String,
+    /// Base type.
+    pub base: BaseType,
+    /// Value reference, the index into the instance's array of that type.
+    pub vr: u32,
+    /// Causality.
+    pub causality: Causality,
+    /// Start value for parameters and inputs (and the default of a calculated variable, unused).
+    pub start: f64,
+    /// Free text.
+    pub description: String,
+    /// For initial unknowns: the variables (by position in the table) their initial value depends
+    /// on. Outputs and calculated parameters only.
+    pub initial_deps: Vec<usize>,
+    /// Lower bound written into the description (Integer substeps only).
+    pub min: Option<f64>,
+}
+
+impl Var {
+    fn real(name: impl Into<String>, vr: usize, causality: Causality, start: f64, d: &str) -> Var {
+        Var {
+            name: name.into(),
+            base: BaseType::Real,
+            vr: vr as u32,
+            causality,
+            start,
+            description: d.to_string(),
+            initial_deps: Vec::new(),
+            min: None,
+        }
+    }
+
+    /// `variability` attribute.
+    pub fn variability(&self) -> &'static str {
+        match self.causality {
+            Causality::Parameter | Causality::CalculatedParameter => "fixed",
+            Causality::Input | Causality::Output => match self.base {
+                BaseType::Real => "continuous",
+                BaseType::Integer => "discrete",
+            },
+        }
+    }
+
+    /// `initial` attribute, if any (inputs have none).
+    pub fn initial(&self) -> Option<&'static str> {
+        match self.causality {
+            Causality::Parameter => Some("exact"),
+            Causality::CalculatedParameter | Causality::Output => Some("calculated"),
+            Causality::Input => None,
+        }
+    }
+
+    /// Whether the description carries a start value.
+    pub fn has_start(&self) -> bool {
+        matches!(self.causality, Causality::Parameter | Causality::Input)
+    }
+}
+
+/// The variables of one FMU plus where the code finds them.
+#[derive(Clone, Debug)]
+pub struct Table {
+    /// FMU kind.
+    pub kind: Kind,
+    /// Number of coordinates n.
+    pub n: usize,
+    /// All variables, in description order (reals first, then integers).
+    pub vars: Vec<Var>,
+    /// Number of Real variables (value references 0..n_reals).
+    pub n_reals: usize,
+    /// Number of Integer variables.
+    pub n_integers: usize,
+    /// Position in `vars` of the Real with value reference r.
+    pub real_index: Vec<usize>,
+}
+
+/// Value references of the ESC controller (Real).
+pub mod esc {
+    /// J, the measured objective (input).
+    pub const J: usize = 0;
+    /// `u[i]` (output), i = 0..n-1.
+    pub fn u(i: usize) -> usize {
+        1 + i
+    }
+    /// û (output).
+    pub fn u_hat(n: usize) -> usize {
+        1 + n
+    }
+    /// Learning rate k.
+    pub fn k(n: usize) -> usize {
+        2 + n
+    }
+    /// Dither frequency ω.
+    pub fn omega(n: usize) -> usize {
+        3 + n
+    }
+    /// `c[i]`.
+    pub fn c(n: usize, i: usize) -> usize {
+        4 + n + i
+    }
+    /// `a[i]`.
+    pub fn a(n: usize, i: usize) -> usize {
+        4 + 2 * n + i
+    }
+    /// û(start).
+    pub fn u_hat_start(n: usize) -> usize {
+        4 + 3 * n
+    }
+    /// Number of Real variables.
+    pub fn count(n: usize) -> usize {
+        5 + 3 * n
+    }
+}
+
+/// Value references of the plant (Real); model parameters follow the fixed block.
+pub mod plant {
+    /// `u[i]` (input).
+    pub fn u(i: usize) -> usize {
+        i
+    }
+    /// q_i (output).
+    pub fn q(n: usize, i: usize) -> usize {
+        n + i
+    }
+    /// q̇_i (output).
+    pub fn q_dot(n: usize, i: usize) -> usize {
+        2 * n + i
+    }
+    /// J (output).
+    pub fn j(n: usize) -> usize {
+        3 * n
+    }
+    /// q_i(start).
+    pub fn q_start(n: usize, i: usize) -> usize {
+        3 * n + 1 + i
+    }
+    /// q̇_i(start).
+    pub fn q_dot_start(n: usize, i: usize) -> usize {
+        4 * n + 1 + i
+    }
+    /// Model parameter p.
+    pub fn parameter(n: usize, p: usize) -> usize {
+        5 * n + 1 + p
+    }
+    /// Integer value reference of the number of RK4 substeps per communication step.
+    pub const SUBSTEPS: usize = 0;
+    /// Default substeps per communication step.
+    pub const DEFAULT_SUBSTEPS: i32 = 10;
+}
+
+/// Whether a model parameter is computed from other parameters.
+pub fn is_dependent(model: &Model, p: usize) -> bool {
+    let e = &model.parameters[p].expr;
+    model.parameters.iter().any(|q| e.depends_on(&q.name))
+}
+
+/// Names an FMU of `kind` would declare beyond the model's parameters; a clash is an error.
+fn check_unique(vars: &[Var]) -> Result<(), String> {
+    let mut seen = std::collections::BTreeSet::new();
+    for v in vars {
+        if !seen.insert(v.name.as_str()) {
+            return Err(format!(
+                "variable name `{}` is used twice (a model parameter clashes with an FMU variable)",
+                v.name
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl Table {
+    /// The variable table of the `kind` FMU of `model`.
+    pub fn new(kind: Kind, model: &Model) -> Result<Table, String> {
+        let n = model.n();
+        let mut vars = Vec::new();
+        let mut ints = Vec::new();
+        match kind {
+            Kind::Esc => {
+                use Causality::*;
+                let c = model.gains.c_values();
+                let a = model.gains.a_values();
+                vars.push(Var::real("J", esc::J, Input, 0.0, "measured objective J"));
+                for i in 0..n {
+                    vars.push(Var::real(
+                        format!("u[{}]", i + 1),
+                        esc::u(i),
+                        Output,
+                        0.0,
+                        &format!(
+                            "control force on {}: c*u_hat + a*omega*cos(omega*t)",
+                            model.coordinates[i]
+                        ),
+                    ));
+                }
+                vars.push(Var::real(
+                    "u_hat",
+                    esc::u_hat(n),
+                    Output,
+                    0.0,
+                    "ESC estimate u_hat",
+                ));
+                vars.push(Var::real(
+                    "k",
+                    esc::k(n),
+                    Parameter,
+                    model.gains.k.value,
+                    "learning rate",
+                ));
+                vars.push(Var::real(
+                    "omega",
+                    esc::omega(n),
+                    Parameter,
+                    model.gains.omega.value,
+                    "dither frequency (rad/s)",
+                ));
+                for (i, ci) in c.iter().enumerate() {
+                    vars.push(Var::real(
+                        format!("c[{}]", i + 1),
+                        esc::c(n, i),
+                        Parameter,
+                        *ci,
+                        "gain of u_hat",
+                    ));
+                }
+                for (i, ai) in a.iter().enumerate() {
+                    vars.push(Var::real(
+                        format!("a[{}]", i + 1),
+                        esc::a(n, i),
+                        Parameter,
+                        *ai,
+                        "dither amplitude",
+                    ));
+                }
+                vars.push(Var::real(
+                    "u_hat_start",
+                    esc::u_hat_start(n),
+                    Parameter,
+                    model.initial.u_hat,
+                    "initial u_hat",
+                ));
+                // Initial values: u[i] from c[i], a[i], ω, û(start); û from û(start).
+                for i in 0..n {
+                    vars[esc::u(i)].initial_deps = vec![
+                        esc::omega(n),
+                        esc::c(n, i),
+                        esc::a(n, i),
+                        esc::u_hat_start(n),
+                    ];
+                }
+                vars[esc::u_hat(n)].initial_deps = vec![esc::u_hat_start(n)];
+            }
+            Kind::Plant => {
+                use Causality::*;
+                for i in 0..n {
+                    vars.push(Var::real(
+                        format!("u[{}]", i + 1),
+                        plant::u(i),
+                        Input,
+                        0.0,
+                        &format!(
+                            "force added to the acceleration of {}",
+                            model.coordinates[i]
+                        ),
+                    ));
+                }
+                for (i, q) in model.coordinates.iter().enumerate() {
+                    vars.push(Var::real(
+                        q.clone(),
+                        plant::q(n, i),
+                        Output,
+                        0.0,
+                        "coordinate",
+                    ));
+                }
+                for i in 0..n {
+                    vars.push(Var::real(
+                        model.velocity(i),
+                        plant::q_dot(n, i),
+                        Output,
+                        0.0,
+                        "velocity",
+                    ));
+                }
+                vars.push(Var::real("J", plant::j(n), Output, 0.0, "objective J(q)"));
+                for (i, q) in model.coordinates.iter().enumerate() {
+                    vars.push(Var::real(
+                        format!("{q}_start"),
+                        plant::q_start(n, i),
+                        Parameter,
+                        model.initial.q[i],
+                        "initial coordinate",
+                    ));
+                }
+                for i in 0..n {
+                    vars.push(Var::real(
+                        format!("{}_start", model.velocity(i)),
+                        plant::q_dot_start(n, i),
+                        Parameter,
+                        model.initial.q_dot[i],
+                        "initial velocity",
+                    ));
+                }
+                let first_param = vars.len();
+                for (p, par) in model.parameters.iter().enumerate() {
+                    let dependent = is_dependent(model, p);
+                    vars.push(Var::real(
+                        par.name.clone(),
+                        plant::parameter(n, p),
+                        if dependent {
+                            CalculatedParameter
+                        } else {
+                            Parameter
+                        },
+                        par.value,
+                        if dependent {
+                            "model parameter (computed from others)"
+                        } else {
+                            "model parameter"
+                        },
+                    ));
+                }
+                // Which independent parameters each parameter depends on, transitively.
+                let mut reach: Vec<Vec<usize>> = Vec::new();
+                for (p, par) in model.parameters.iter().enumerate() {
+                    let mut r = Vec::new();
+                    if is_dependent(model, p) {
+                        for (q, other) in model.parameters.iter().enumerate().take(p) {
+                            if par.expr.depends_on(&other.name) {
+                                if is_dependent(model, q) {
+                                    r.extend(reach[q].iter().copied());
+                                } else {
+                                    r.push(first_param + q);
+                                }
+                            }
+                        }
+                        r.sort_unstable();
+                        r.dedup();
+                    }
+                    reach.push(r);
+                }
+                for (p, r) in reach.iter().enumerate() {
+                    if is_dependent(model, p) {
+                        vars[first_param + p].initial_deps = r.clone();
+                    }
+                }
+                for i in 0..n {
+                    vars[plant::q(n, i)].initial_deps = vec![plant::q_start(n, i)];
+                    vars[plant::q_dot(n, i)].initial_deps = vec![plant::q_dot_start(n, i)];
+                }
+                let mut jdeps: Vec<usize> = (0..n).map(|i| plant::q_start(n, i)).collect();
+                for (p, par) in model.parameters.iter().enumerate() {
+                    if model.j.depends_on(&par.name) {
+                        if is_dependent(model, p) {
+                            jdeps.extend(reach[p].iter().copied());
+                        } else {
+                            jdeps.push(first_param + p);
+                        }
+                    }
+                }
+                jdeps.sort_unstable();
+                jdeps.dedup();
+                vars[plant::j(n)].initial_deps = jdeps;
+                ints.push(Var {
+                    name: "substeps".into(),
+                    base: BaseType::Integer,
+                    vr: plant::SUBSTEPS as u32,
+                    causality: Parameter,
+                    start: plant::DEFAULT_SUBSTEPS as f64,
+                    description: "RK4 substeps per communication step".into(),
+                    initial_deps: Vec::new(),
+                    min: Some(1.0),
+                });
+            }
+        }
+        let n_reals = vars.len();
+        let n_integers = ints.len();
+        vars.extend(ints);
+        check_unique(&vars)?;
+        let mut real_index = vec![usize::MAX; n_reals];
+        for (pos, v) in vars.iter().enumerate() {
+            if v.base == BaseType::Real {
+                real_index[v.vr as usize] = pos;
+            }
+        }
+        debug_assert!(real_index.iter().all(|&p| p != usize::MAX));
+        Ok(Table {
+            kind,
+            n,
+            vars,
+            n_reals,
+            n_integers,
+            real_index,
+        })
+    }
+
+    /// The Real variable with value reference `vr`.
+    pub fn real(&self, vr: u32) -> Option<&Var> {
+        self.real_index.get(vr as usize).map(|&p| &self.vars[p])
+    }
+
+    /// The Integer variable with value reference `vr`.
+    pub fn integer(&self, vr: u32) -> Option<&Var> {
+        if (vr as usize) < self.n_integers {
+            Some(&self.vars[self.n_reals + vr as usize])
+        } else {
+            None
+        }
+    }
+
+    /// Start values of the Reals (0 for calculated variables).
+    pub fn real_starts(&self) -> Vec<f64> {
+        (0..self.n_reals)
+            .map(|r| {
+                let v = &self.vars[self.real_index[r]];
+                if v.has_start() {
+                    v.start
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    /// Start values of the Integers.
+    pub fn integer_starts(&self) -> Vec<i32> {
+        self.vars[self.n_reals..]
+            .iter()
+            .map(|v| v.start as i32)
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MODEL: &str = r#"
+[parameters]
+m = 2
+k = 8
+w = "sqrt(k/m)"
+w2 = "2*w"
+x_desired = 0.5
+[plant]
+coordinates = ["x", "y"]
+f = ["-w^2*x", "-w2*y"]
+J = "(x - x_desired)^2 + y^2"
+[esc]
+c = [1, 2]
+a = [0.1, 0.2]
+k = 1
+omega = 20
+[initial]
+q = [1, 0]
+q_dot = [0, 0]
+u_hat = 0.5
+[simulation]
+t_end = 5
+samples = 501
+"#;
+
+    fn model() -> Model {
+        Model::parse(MODEL, "t.toml", "t").unwrap()
+    }
+
+    #[test]
+    fn esc_value_references_are_dense_and_in_order() {
+        let t = Table::new(Kind::Esc, &model()).unwrap();
+        assert_eq!(t.n_reals, esc::count(2));
+        let names: Vec<&str> = t.vars.iter().map(|v| v.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "J",
+                "u[1]",
+                "u[2]",
+                "u_hat",
+                "k",
+                "omega",
+                "c[1]",
+                "c[2]",
+                "a[1]",
+                "a[2]",
+                "u_hat_start"
+            ]
+        );
+        assert!(t.vars.iter().enumerate().all(|(i, v)| v.vr as usize == i));
+        assert_eq!(t.vars[esc::u_hat_start(2)].start, 0.5);
+        assert_eq!(t.vars[esc::c(2, 1)].start, 2.0);
+    }
+
+    #[test]
+    fn dependent_parameters_are_calculated_with_transitive_dependencies() {
+        let m = model();
+        let t = Table::new(Kind::Plant, &m).unwrap();
+        let pos = |name: &str| t.vars.iter().position(|v| v.name == name).unwrap();
+        assert_eq!(t.vars[pos("w")].causality, Causality::CalculatedParameter);
+        assert_eq!(t.vars[pos("w2")].causality, Causality::CalculatedParameter);
+        assert_eq!(t.vars[pos("k")].causality, Causality::Parameter);
+        // w2 depends on w, which depends on m and k: the knowns are m and k.
+        assert_eq!(t.vars[pos("w2")].initial_deps, vec![pos("m"), pos("k")]);
+        assert_eq!(
+            t.vars[pos("J")].initial_deps,
+            vec![pos("x_start"), pos("y_start"), pos("x_desired")]
+        );
+        assert_eq!(t.integer(0).unwrap().name, "substeps");
+    }
+
+    #[test]
+    fn a_parameter_named_like_an_fmu_variable_is_rejected() {
+        let text = MODEL
+            .replace("x_desired = 0.5", "x_start = 0.5")
+            .replace("x_desired", "x_start");
+        let m = Model::parse(&text, "t.toml", "t").unwrap();
+        let e = Table::new(Kind::Plant, &m).unwrap_err();
+        assert!(e.contains("`x_start` is used twice"), "{e}");
+    }
+}
