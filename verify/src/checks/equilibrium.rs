@@ -1,0 +1,452 @@
+//! Check 4: equilibrium x̄* = (q*, 0, û*) of the closed-form averaged system, its linearization
+//! (eigenvalues), the predicted slowest decay rate, and the decay rate measured from the full
+//! loop's period means.
+//!
+//! A coordinate on which the averaged field does not depend (cyclic, such as the flapper's wing
+//! angle φ) is left out of the linearization together with its equation q_i' = q̇_i, so its
+//! velocity may settle at a non-zero value (a relative equilibrium).
+
+use nalgebra::{DMatrix, DVector};
+use vocesc::average::{AveragedField, QuadratureAverage};
+use vocesc::expr::Expr;
+use vocesc::metrics::period_means;
+
+use super::{g, CheckResult, Context, Verdict};
+use crate::average::compile_state;
+
+/// Accepted ratio between measured and predicted decay rates.
+pub const RATE_RATIO: (f64, f64) = (0.5, 2.0);
+/// Accepted ratio between the full loop's and the closed-form trajectory's measured rates.
+pub const SAME_METHOD_RATIO: (f64, f64) = (0.67, 1.5);
+
+/// Least-squares fit of the decay rate of the envelope of `d(t)` (suffix maximum), over the part
+/// between 30% of its start (near the equilibrium, where the linearization holds) and 3× its
+/// final level.
+pub fn measured_decay_rate(series: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
+    if series.len() < 8 {
+        return None;
+    }
+    let mut env: Vec<f64> = series.iter().map(|p| p.1).collect();
+    for k in (0..env.len() - 1).rev() {
+        env[k] = env[k].max(env[k + 1]);
+    }
+    // The fit stops at 3× the final level: the noise floor if the means have flattened, or
+    // the signal itself if it is still decaying at the end of the horizon.
+    let floor = *env.last()?;
+    let top = 0.3 * env[0];
+    let lo = (3.0 * floor).max(1e-12 * env[0]);
+    if top.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+        return None;
+    }
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .zip(&env)
+        .filter(|(_, &e)| e <= top && e >= lo && e > 0.0)
+        .map(|(p, &e)| (p.0, e.ln()))
+        .collect();
+    if pts.len() < 32 || pts[0].1 - pts[pts.len() - 1].1 < 0.5 {
+        return None;
+    }
+    let (t_first, t_last) = (pts[0].0, pts[pts.len() - 1].0);
+    let m = pts.len() as f64;
+    let (st, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mt, my) = (st / m, sy / m);
+    let (sxy, sxx) = pts.iter().fold((0.0, 0.0), |a, p| {
+        (a.0 + (p.0 - mt) * (p.1 - my), a.1 + (p.0 - mt).powi(2))
+    });
+    if sxx <= 0.0 {
+        return None;
+    }
+    Some((-sxy / sxx, t_first, t_last))
+}
+
+/// max |F_m(x)| over the free equations.
+type Eval<'a> = &'a mut dyn FnMut(&[f64], &mut [f64]);
+
+fn residual(field: Eval, free: &[usize], x: &[f64], fx: &mut [f64]) -> f64 {
+    field(x, fx);
+    free.iter().map(|&m| fx[m].abs()).fold(0.0, f64::max)
+}
+
+/// Newton's method with backtracking on the free unknowns; the step solves the linearization
+/// in the least-squares sense (SVD), so a singular Jacobian does not stop it. Returns the last
+/// iterate, its residual and the starting residual.
+fn newton(
+    field: Eval,
+    jac: Eval,
+    mut x: Vec<f64>,
+    free: &[usize],
+    fx: &mut [f64],
+    jx: &mut [f64],
+) -> (Vec<f64>, f64, f64) {
+    let dim = x.len();
+    let r0 = residual(field, free, &x, fx);
+    let mut res = r0;
+    for _ in 0..100 {
+        if res.is_nan() || res <= 1e-13 * (1.0 + r0) {
+            break;
+        }
+        field(&x, fx);
+        jac(&x, jx);
+        let a = DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
+        let b = DVector::from_iterator(free.len(), free.iter().map(|&m| -fx[m]));
+        let Ok(step) = a.svd(true, true).solve(&b, 1e-12) else {
+            break;
+        };
+        let mut t = 1.0;
+        let mut improved = false;
+        for _ in 0..30 {
+            let mut trial = x.clone();
+            for (k, &m) in free.iter().enumerate() {
+                trial[m] += t * step[k];
+            }
+            let rt = residual(field, free, &trial, fx);
+            if rt < res {
+                x = trial;
+                res = rt;
+                improved = true;
+                break;
+            }
+            t *= 0.5;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (x, res, r0)
+}
+
+/// Row-major Jacobian of an averaged field by central differences.
+fn difference_jacobian(field: &mut dyn AveragedField, x: &[f64], out: &mut [f64]) {
+    let dim = x.len();
+    let mut p = x.to_vec();
+    let (mut plus, mut minus) = (vec![0.0; dim], vec![0.0; dim]);
+    for m in 0..dim {
+        let h = 1e-6 * (1.0 + x[m].abs());
+        p[m] = x[m] + h;
+        field.field(&p, &mut plus);
+        p[m] = x[m] - h;
+        field.field(&p, &mut minus);
+        p[m] = x[m];
+        for i in 0..dim {
+            out[i * dim + m] = (plus[i] - minus[i]) / (2.0 * h);
+        }
+    }
+}
+
+/// Run check 4.
+pub fn check_equilibrium(cx: &Context) -> CheckResult {
+    let mut r = CheckResult::new(
+        4,
+        "equilibrium",
+        "equilibrium and local stability of the averaged system",
+    );
+    let model = cx.model;
+    let n = model.n();
+    let dim = 2 * n + 1;
+    let names = model.state_names();
+    let avg = &cx.derivation.averaged;
+    let cyclic: Vec<bool> = model
+        .coordinates
+        .iter()
+        .map(|c| avg.iter().all(|e| !e.depends_on(c)))
+        .collect();
+    // Unknowns and equations: everything but the positions of cyclic coordinates.
+    let free: Vec<usize> = (0..dim).filter(|&m| !(m < n && cyclic[m])).collect();
+    let jac_exprs: Vec<Expr> = avg
+        .iter()
+        .flat_map(|e| names.iter().map(move |v| e.diff(v)))
+        .collect();
+    let mut field = match compile_state(model, avg) {
+        Ok(t) => t,
+        Err(e) => return r.failed(format!("averaged field does not compile: {}", e.0)),
+    };
+    let mut jac = match compile_state(model, &jac_exprs) {
+        Ok(t) => t,
+        Err(e) => return r.failed(format!("Jacobian does not compile: {}", e.0)),
+    };
+
+    // Initial guess: the minimizer (or the full loop's final period mean), q̇ = 0, and the full
+    // loop's final period mean of û.
+    let mut x = model.initial_state();
+    if let Ok(run) = &cx.base {
+        for (xi, (m, mean)) in x
+            .iter_mut()
+            .zip(model.minimizer.iter().zip(&run.metrics.final_mean_q))
+        {
+            *xi = m.unwrap_or(*mean);
+        }
+        if let Some(&(_, u)) = period_means(&run.full.fine, 2 * n).last() {
+            x[2 * n] = u;
+        }
+    } else {
+        for (xi, m) in x.iter_mut().zip(&model.minimizer) {
+            if let Some(v) = m {
+                *xi = *v;
+            }
+        }
+    }
+    for v in &mut x[n..2 * n] {
+        *v = 0.0;
+    }
+    let mut fx = vec![0.0; dim];
+    let mut jx = vec![0.0; dim * dim];
+    // Several starts for the velocities of cyclic coordinates (a relative equilibrium may need a
+    // non-zero one, and a kink at zero can stall Newton there).
+    let starts: &[f64] = if cyclic.iter().any(|c| *c) {
+        &[0.0, 1.0, -1.0, 10.0, -10.0, 100.0, -100.0]
+    } else {
+        &[0.0]
+    };
+    let x_start = x.clone();
+    let mut best: Option<(Vec<f64>, f64, f64)> = None;
+    for &v0 in starts {
+        let mut x0 = x.clone();
+        for i in 0..n {
+            if cyclic[i] {
+                x0[n + i] = v0;
+            }
+        }
+        let (xs, res, r0) = newton(
+            &mut |x, o| field.eval(x, o),
+            &mut |x, o| jac.eval(x, o),
+            x0,
+            &free,
+            &mut fx,
+            &mut jx,
+        );
+        if best.as_ref().map_or(true, |b| res < b.1) {
+            best = Some((xs, res, r0));
+        }
+    }
+    let Some((x_best, res, r0)) = best else {
+        return r.failed("no start for Newton's method".into());
+    };
+    let x = x_best;
+    let tol = 1e-8 * (1.0 + r0);
+    let found = res <= tol;
+    r.num("residual", res);
+    r.details.push(format!(
+        "equilibrium {}: x̄* = [{}] ({}), residual {}",
+        if found { "found" } else { "NOT found" },
+        x.iter().map(|v| g(*v)).collect::<Vec<_>>().join(", "),
+        names.join(", "),
+        g(res)
+    ));
+    if cyclic.iter().any(|c| *c) {
+        r.details.push(format!(
+            "cyclic coordinates (the averaged field does not depend on them; left out of the \
+             linearization): {}",
+            (0..n)
+                .filter(|&i| cyclic[i])
+                .map(|i| model.coordinates[i].as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    let offset = (0..n)
+        .filter_map(|i| model.minimizer[i].map(|q| (x[i] - q).abs()))
+        .fold(0.0, f64::max);
+    r.num("q_offset_from_minimizer", offset);
+
+    jac.eval(&x, &mut jx);
+    let a = DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
+    let eig = a.complex_eigenvalues();
+    let max_re = eig.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+    let stable = found && max_re < 0.0;
+    let predicted = -max_re;
+    r.num("max_real_eigenvalue", max_re);
+    r.num("predicted_decay_rate", predicted);
+    r.details.push(format!(
+        "eigenvalues: {}; {}",
+        eig.iter()
+            .map(|z| if z.im.abs() < 1e-12 * z.re.abs().max(1.0) {
+                g(z.re)
+            } else {
+                format!(
+                    "{}{}{}i",
+                    g(z.re),
+                    if z.im < 0.0 { "-" } else { "+" },
+                    g(z.im.abs())
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", "),
+        if stable {
+            format!(
+                "locally asymptotically stable, slowest decay rate {} 1/s",
+                g(predicted)
+            )
+        } else if found {
+            "NOT asymptotically stable".into()
+        } else {
+            "(linearized at the last iterate)".into()
+        }
+    ));
+
+    // For reference: the same analysis of core's exact first-order average (quadrature), with a
+    // difference Jacobian, so a failure can be told apart from a fault of the closed form.
+    {
+        let mut quad = QuadratureAverage::new(model, cx.options.average_nodes);
+        let mut quad_j = quad.clone();
+        let mut best: Option<(Vec<f64>, f64)> = None;
+        for &v0 in starts {
+            let mut x0 = x_start.clone();
+            for i in 0..n {
+                if cyclic[i] {
+                    x0[n + i] = v0;
+                }
+            }
+            let (xs, res_q, _) = newton(
+                &mut |p, o| quad.field(p, o),
+                &mut |p, o| difference_jacobian(&mut quad_j, p, o),
+                x0,
+                &free,
+                &mut fx,
+                &mut jx,
+            );
+            if best.as_ref().map_or(true, |b| res_q < b.1) {
+                best = Some((xs, res_q));
+            }
+        }
+        if let Some((xq, res_q)) = best {
+            difference_jacobian(&mut quad, &xq, &mut jx);
+            let a = DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
+            let max_re_q = a
+                .complex_eigenvalues()
+                .iter()
+                .map(|z| z.re)
+                .fold(f64::NEG_INFINITY, f64::max);
+            r.num("quadrature_residual", res_q);
+            r.num("quadrature_max_real_eigenvalue", max_re_q);
+            r.details.push(format!(
+                "exact first-order average (quadrature, for reference): equilibrium {} at [{}], \
+                 residual {}, largest real part of the eigenvalues {}",
+                if res_q <= tol { "found" } else { "NOT found" },
+                xq.iter().map(|v| g(*v)).collect::<Vec<_>>().join(", "),
+                g(res_q),
+                g(max_re_q)
+            ));
+        }
+    }
+
+    // Measured: decay of the full loop's period means toward q* over the non-cyclic coordinates.
+    let mut measured = None;
+    if let Ok(run) = &cx.base {
+        let means: Vec<Vec<(f64, f64)>> = (0..n)
+            .filter(|&i| !cyclic[i])
+            .map(|i| period_means(&run.full.fine, i))
+            .collect();
+        let targets: Vec<f64> = (0..n).filter(|&i| !cyclic[i]).map(|i| x[i]).collect();
+        if let Some(first) = means.first() {
+            let series: Vec<(f64, f64)> = (0..first.len())
+                .map(|k| {
+                    let d = means
+                        .iter()
+                        .zip(&targets)
+                        .map(|(m, q)| (m[k].1 - q).abs())
+                        .fold(0.0, f64::max);
+                    (first[k].0, d)
+                })
+                .collect();
+            measured = measured_decay_rate(&series);
+        }
+    }
+    // The same fit on the closed-form averaged trajectory: the linear rate holds only near x̄*,
+    // so a short horizon can end before the linear regime; this compares like with like.
+    let averaged_measured = cx.closed_run.as_ref().ok().and_then(|traj| {
+        let series: Vec<(f64, f64)> = traj
+            .iter()
+            .map(|(t, row)| {
+                let d = (0..n)
+                    .filter(|&i| !cyclic[i])
+                    .map(|i| (row[i] - x[i]).abs())
+                    .fold(0.0, f64::max);
+                (t, d)
+            })
+            .collect();
+        measured_decay_rate(&series)
+    });
+    let same_method_ratio = match (measured, averaged_measured) {
+        (Some((m, _, _)), Some((a, _, _))) => m / a,
+        _ => f64::NAN,
+    };
+    r.num(
+        "averaged_measured_decay_rate",
+        averaged_measured.map_or(f64::NAN, |a| a.0),
+    );
+    r.num("same_method_ratio", same_method_ratio);
+    if let Some((a, t0, t1)) = averaged_measured {
+        r.details.push(format!(
+            "the same fit on the closed-form averaged trajectory: {} 1/s (t = {}..{} s); \
+             full/averaged = {}",
+            g(a),
+            g(t0),
+            g(t1),
+            g(same_method_ratio)
+        ));
+    }
+    match measured {
+        Some((rate, t0, t1)) => {
+            r.num("measured_decay_rate", rate);
+            r.num("rate_ratio", rate / predicted);
+            r.details.push(format!(
+                "measured decay rate of the full loop's period means toward q*: {} 1/s \
+                 (fit over t = {}..{} s); measured/predicted = {}",
+                g(rate),
+                g(t0),
+                g(t1),
+                g(rate / predicted)
+            ));
+        }
+        None => {
+            r.num("measured_decay_rate", f64::NAN);
+            r.num("rate_ratio", f64::NAN);
+            r.details.push(
+                "decay rate not measurable: the full loop's period means do not decay by a \
+                 factor e toward q* within the horizon"
+                    .into(),
+            );
+        }
+    }
+    r.criterion = format!(
+        "equilibrium found, all eigenvalues Re < 0, and the full loop's measured decay rate \
+         within [{}, {}] of the linear prediction or within [{}, {}] of the same fit on the \
+         closed-form trajectory",
+        RATE_RATIO.0, RATE_RATIO.1, SAME_METHOD_RATIO.0, SAME_METHOD_RATIO.1
+    );
+    let ratio_ok = measured
+        .map(|(m, _, _)| (RATE_RATIO.0..=RATE_RATIO.1).contains(&(m / predicted)))
+        .unwrap_or(false)
+        || (SAME_METHOD_RATIO.0..=SAME_METHOD_RATIO.1).contains(&same_method_ratio);
+    r.verdict = if stable && ratio_ok {
+        Verdict::Pass
+    } else {
+        Verdict::Fail
+    };
+    r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fits_an_exponential_envelope() {
+        // d(t) = e^{-0.8 t}|cos 3t| + 1e-9: oscillating decay with rate 0.8.
+        let series: Vec<(f64, f64)> = (0..4000)
+            .map(|k| {
+                let t = k as f64 * 0.005;
+                (t, (-0.8 * t).exp() * (3.0 * t).cos().abs() + 1e-9)
+            })
+            .collect();
+        let (rate, _, _) = measured_decay_rate(&series).unwrap();
+        assert!((rate - 0.8).abs() < 0.05, "{rate}");
+    }
+
+    #[test]
+    fn no_decay_is_not_measurable() {
+        let series: Vec<(f64, f64)> = (0..1000).map(|k| (k as f64 * 0.01, 1.0)).collect();
+        assert!(measured_decay_rate(&series).is_none());
+    }
+}

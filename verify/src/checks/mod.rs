@@ -1,0 +1,209 @@
+//! The five numerical checks of the derivation (issue 4), each with numbers and a verdict.
+
+mod assumptions;
+mod brackets;
+mod closed_form;
+mod equilibrium;
+mod trajectories;
+
+use vocesc::average::Autonomous;
+use vocesc::integrate::{integrate, Options, Trajectory};
+use vocesc::{Model, Run, RunOptions};
+
+use crate::average::ClosedForm;
+use crate::bracket::Derivation;
+
+pub use assumptions::check_assumptions;
+pub use brackets::check_brackets;
+pub use closed_form::check_closed_form;
+pub use equilibrium::check_equilibrium;
+pub use trajectories::check_trajectories;
+
+/// Pass or fail, before expectations are applied.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// The check's criterion holds.
+    Pass,
+    /// It does not (or the check could not be carried out).
+    Fail,
+}
+
+/// The result of one check.
+#[derive(Clone, Debug)]
+pub struct CheckResult {
+    /// Check number 1–5 as in the issue.
+    pub number: usize,
+    /// Stable identifier used in `[verify.expect.<id>]`.
+    pub id: &'static str,
+    /// What is checked.
+    pub title: &'static str,
+    /// Verdict.
+    pub verdict: Verdict,
+    /// Named numbers (the ones expectations may bound).
+    pub numbers: Vec<(String, f64)>,
+    /// The criterion, in words ("max relative error ≤ 1e-6").
+    pub criterion: String,
+    /// Further lines for the report.
+    pub details: Vec<String>,
+    /// A plain-words remark, when the numbers need one.
+    pub note: Option<String>,
+}
+
+impl CheckResult {
+    fn new(number: usize, id: &'static str, title: &'static str) -> Self {
+        CheckResult {
+            number,
+            id,
+            title,
+            verdict: Verdict::Fail,
+            numbers: Vec::new(),
+            criterion: String::new(),
+            details: Vec::new(),
+            note: None,
+        }
+    }
+
+    fn num(&mut self, name: &str, v: f64) {
+        self.numbers.push((name.to_string(), v));
+    }
+
+    /// A named number.
+    pub fn number(&self, name: &str) -> Option<f64> {
+        self.numbers
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| *v)
+    }
+
+    fn failed(mut self, why: String) -> Self {
+        self.verdict = Verdict::Fail;
+        self.details.push(why);
+        self
+    }
+}
+
+/// The identifiers of the checks, in order.
+pub const CHECK_IDS: [&str; 5] = [
+    "brackets",
+    "closed_form",
+    "trajectories",
+    "equilibrium",
+    "assumptions",
+];
+
+/// What the checks share: the model, its derivation, the compiled closed form, one run of the
+/// full loop and core's exact (quadrature) average at the model's own settings, and the
+/// closed-form averaged trajectory on the same output times.
+pub struct Context<'a> {
+    /// The model.
+    pub model: &'a Model,
+    /// Its derivation.
+    pub derivation: &'a Derivation,
+    /// The compiled closed-form average.
+    pub closed: ClosedForm,
+    /// The model's run settings.
+    pub options: RunOptions,
+    /// Full loop and quadrature average at the model's ω (or why it failed).
+    pub base: Result<Run, String>,
+    /// The closed-form averaged system from the same initial state, on the base run's output
+    /// times (or why it failed).
+    pub closed_run: Result<Trajectory, String>,
+}
+
+/// Integrate the closed form with fixed-step RK4 on `times` (step: the model's RK4 step, at most
+/// 1e-4 s). Fixed steps, not an adaptive method: the closed form can be discontinuous (sign(q̇)
+/// in the flapper), where an adaptive method grinds to a halt in a sliding motion.
+pub fn closed_trajectory(
+    model: &Model,
+    options: &RunOptions,
+    closed: &ClosedForm,
+    times: &[f64],
+) -> Result<Trajectory, String> {
+    let h = options
+        .rk4_step()
+        .unwrap_or(options.period() / 64.0)
+        .min(1e-4);
+    let mut opts = Options::rk4(h);
+    opts.bound = options.bound;
+    let mut field = closed.clone();
+    integrate(
+        &mut Autonomous(&mut field),
+        0.0,
+        &model.initial_state(),
+        times,
+        &opts,
+    )
+    .map(|(traj, _)| traj)
+    .map_err(|e| format!("closed-form averaged system of {}: {e}", model.name))
+}
+
+impl<'a> Context<'a> {
+    /// Simulate the base runs and assemble the context.
+    pub fn new(model: &'a Model, derivation: &'a Derivation, closed: ClosedForm) -> Self {
+        let options = RunOptions::from_model(model);
+        let base = vocesc::simulate(model, &options).map_err(|e| e.to_string());
+        let closed_run = match &base {
+            Ok(run) => closed_trajectory(model, &options, &closed, &run.full.output.t),
+            Err(e) => Err(format!("no base run: {e}")),
+        };
+        Context {
+            model,
+            derivation,
+            closed,
+            options,
+            base,
+            closed_run,
+        }
+    }
+}
+
+/// Run every check.
+pub fn run_all(cx: &Context) -> Vec<CheckResult> {
+    vec![
+        check_brackets(cx),
+        check_closed_form(cx),
+        check_trajectories(cx),
+        check_equilibrium(cx),
+        check_assumptions(cx),
+    ]
+}
+
+/// A deterministic generator for sample points (so reports are reproducible).
+pub(crate) struct Rng(u64);
+
+impl Rng {
+    pub(crate) fn new(seed: u64) -> Self {
+        Rng(seed ^ 0x9e37_79b9_7f4a_7c15)
+    }
+    pub(crate) fn unit(&mut self) -> f64 {
+        // xorshift64*
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let v = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
+        (v >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Per-component (min, max) of a trajectory.
+pub(crate) fn ranges(traj: &Trajectory) -> Vec<(f64, f64)> {
+    (0..traj.dim)
+        .map(|j| {
+            traj.column(j)
+                .filter(|v| v.is_finite())
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(v), hi.max(v))
+                })
+        })
+        .map(|(lo, hi)| if lo > hi { (0.0, 0.0) } else { (lo, hi) })
+        .collect()
+}
+
+/// Format a number for reports.
+pub(crate) fn g(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.3e}")
+    }
+}

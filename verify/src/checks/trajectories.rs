@@ -1,0 +1,176 @@
+//! Check 3 (paper Corollary 1): the full loop and the closed-form averaged system from the same
+//! state at ω, 2ω and 4ω; max ‖q − q̄‖ for each and the observed order in 1/ω (≈ 1 expected).
+
+use vocesc::integrate::Trajectory;
+use vocesc::Run;
+
+use super::{g, CheckResult, Context, Verdict};
+
+/// Lowest acceptable observed order (Corollary 1 predicts 1).
+pub const MIN_ORDER: f64 = 0.7;
+
+/// max over common output samples of max_{i ∈ coords} |q_i − q̄_i|.
+fn max_q_error(coords: &[usize], full: &Trajectory, avg: &Trajectory) -> f64 {
+    let mut worst = 0.0f64;
+    for k in 0..full.len().min(avg.len()) {
+        let (a, b) = (full.row(k), avg.row(k));
+        for &i in coords {
+            let d = (a[i] - b[i]).abs();
+            worst = worst.max(if d.is_nan() { f64::INFINITY } else { d });
+        }
+    }
+    if avg.len() < full.len() {
+        f64::INFINITY
+    } else {
+        worst
+    }
+}
+
+fn order(a: f64, b: f64) -> f64 {
+    let o = (a / b).log2();
+    if o.is_nan() {
+        0.0
+    } else {
+        o
+    }
+}
+
+/// Run check 3.
+pub fn check_trajectories(cx: &Context) -> CheckResult {
+    let mut r = CheckResult::new(
+        3,
+        "trajectories",
+        "full loop vs closed-form average at ω, 2ω, 4ω (Corollary 1)",
+    );
+    let n = cx.model.n();
+    let omega = cx.options.omega;
+    let closed = match &cx.closed_run {
+        Ok(t) => Some(t),
+        Err(e) => {
+            r.details.push(e.clone());
+            None
+        }
+    };
+    // Errors of the closed form and of core's exact first-order average (quadrature).
+    let all: Vec<usize> = (0..n).collect();
+    let mut closed_err = Vec::new();
+    let mut quad_err = Vec::new();
+    // Per coordinate (only reported when n > 1): [coordinate][ω index] for closed, quadrature.
+    let mut per_coord = vec![(Vec::new(), Vec::new()); n];
+    for factor in [1.0, 2.0, 4.0] {
+        let run: Result<Run, String> = if factor == 1.0 {
+            cx.base.clone()
+        } else {
+            let mut opts = cx.options.clone();
+            opts.omega = factor * omega;
+            vocesc::simulate(cx.model, &opts).map_err(|e| e.to_string())
+        };
+        match run {
+            Ok(run) => {
+                let (full, quad) = (&run.full.output, &run.averaged.output);
+                closed_err.push(closed.map_or(f64::INFINITY, |c| max_q_error(&all, full, c)));
+                quad_err.push(max_q_error(&all, full, quad));
+                for (i, pc) in per_coord.iter_mut().enumerate() {
+                    pc.0.push(closed.map_or(f64::INFINITY, |c| max_q_error(&[i], full, c)));
+                    pc.1.push(max_q_error(&[i], full, quad));
+                }
+            }
+            Err(e) => {
+                r.details.push(format!("at ω = {}: {e}", g(factor * omega)));
+                closed_err.push(f64::INFINITY);
+                quad_err.push(f64::INFINITY);
+                for pc in per_coord.iter_mut() {
+                    pc.0.push(f64::INFINITY);
+                    pc.1.push(f64::INFINITY);
+                }
+            }
+        }
+    }
+    for (name, e) in ["max_q_error_1w", "max_q_error_2w", "max_q_error_4w"]
+        .iter()
+        .zip(&closed_err)
+    {
+        r.num(name, *e);
+    }
+    let p1 = order(closed_err[0], closed_err[1]);
+    let p2 = order(closed_err[1], closed_err[2]);
+    r.num("order_1w_2w", p1);
+    r.num("order_2w_4w", p2);
+    for (name, e) in [
+        "quadrature_max_q_error_1w",
+        "quadrature_max_q_error_2w",
+        "quadrature_max_q_error_4w",
+    ]
+    .iter()
+    .zip(&quad_err)
+    {
+        r.num(name, *e);
+    }
+    let q1 = order(quad_err[0], quad_err[1]);
+    let q2 = order(quad_err[1], quad_err[2]);
+    r.num("quadrature_order_1w_2w", q1);
+    r.num("quadrature_order_2w_4w", q2);
+    r.details.push(format!(
+        "closed form: max ‖q − q̄‖∞ over [0, {}] s: {} (ω = {}), {} (2ω), {} (4ω); observed \
+         orders {} and {}",
+        g(cx.options.t_end),
+        g(closed_err[0]),
+        g(omega),
+        g(closed_err[1]),
+        g(closed_err[2]),
+        g(p1),
+        g(p2)
+    ));
+    r.details.push(format!(
+        "exact first-order average (quadrature, for reference): {} (ω), {} (2ω), {} (4ω); \
+         observed orders {} and {}",
+        g(quad_err[0]),
+        g(quad_err[1]),
+        g(quad_err[2]),
+        g(q1),
+        g(q2)
+    ));
+    if n > 1 {
+        for (i, (c, q)) in per_coord.iter().enumerate() {
+            let name = &cx.model.coordinates[i];
+            for (k, w) in ["1w", "2w", "4w"].iter().enumerate() {
+                r.num(&format!("max_error_{name}_{w}"), c[k]);
+            }
+            for (k, w) in ["1w", "2w", "4w"].iter().enumerate() {
+                r.num(&format!("quadrature_max_error_{name}_{w}"), q[k]);
+            }
+            r.details.push(format!(
+                "coordinate {name}: closed form {} / {} / {} (orders {}, {}); quadrature {} / {} \
+                 / {} (orders {}, {})",
+                g(c[0]),
+                g(c[1]),
+                g(c[2]),
+                g(order(c[0], c[1])),
+                g(order(c[1], c[2])),
+                g(q[0]),
+                g(q[1]),
+                g(q[2]),
+                g(order(q[0], q[1])),
+                g(order(q[1], q[2]))
+            ));
+        }
+    }
+    r.criterion = format!("closed form: observed order ≥ {MIN_ORDER} for both doublings of ω");
+    let pass = closed_err.iter().all(|e| e.is_finite()) && p1 >= MIN_ORDER && p2 >= MIN_ORDER;
+    r.verdict = if pass { Verdict::Pass } else { Verdict::Fail };
+    let quad_ok = quad_err.iter().all(|e| e.is_finite()) && q1 >= MIN_ORDER && q2 >= MIN_ORDER;
+    if !pass {
+        r.note = Some(format!(
+            "The closed-form averaged trajectory does not approach the full loop as O(1/ω), so \
+             the closed form does not describe this loop at these gains. {}",
+            if quad_ok {
+                "The exact first-order average (quadrature) does converge at first order: the \
+                 fault is the closed form, not averaging."
+            } else {
+                "Neither does the exact first-order average (quadrature): first-order averaging \
+                 itself does not describe this loop at these gains and this horizon."
+            }
+        ));
+    }
+    r
+}

@@ -1,0 +1,192 @@
+//! # verify — the paper's Lie brackets and closed-form averaged system, derived and checked
+//!
+//! For a model file (see `models/README.md`), [`bracket::derive`] forms the drift Z and the
+//! dither field Ŷ of paper eq. (3) with the parameters kept as symbols, computes
+//! ad_Ŷ^j Z = \[Ŷ, ad_Ŷ^{j−1} Z\] (convention of eq. lie_bracket) until it is identically zero, and
+//! the closed-form average Z + Σ_{j even} (⟨sin^j⟩/j!)·ad_Ŷ^j Z (eq. x̄-dot when ad³ = 0).
+//! "Identically zero" is decided by the canonical polynomial normal form of [`normal`]; the
+//! e-graph ([`lang`], crate `egg`) only makes the printed expressions short. The five
+//! [`checks`] then test the derivation numerically against core's compiled model, its exact
+//! quadrature average and its simulator.
+//!
+//! ```
+//! let model = vocesc::Model::parse(
+//!     include_str!("../../models/mass_spring.toml"), "mass_spring.toml", "mass_spring")?;
+//! let d = verify::bracket::derive(&model, 8, &verify::lang::Limits::default()).unwrap();
+//! assert_eq!(d.vanishing, Some(3)); // ad³Z ≡ 0: assumption A2
+//! # Ok::<(), vocesc::Error>(())
+//! ```
+
+pub mod average;
+pub mod bracket;
+pub mod checks;
+pub mod expect;
+pub mod lang;
+pub mod normal;
+pub mod numeric;
+pub mod rational;
+pub mod report;
+
+use std::path::Path;
+use std::time::Instant;
+
+use vocesc::Model;
+
+use crate::average::ClosedForm;
+use crate::bracket::Derivation;
+use crate::checks::{CheckResult, Context};
+use crate::expect::{outcome, ExpectError, Expectations, Outcome};
+use crate::lang::Limits;
+
+/// What to do.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Highest bracket order tried.
+    pub max_order: usize,
+    /// E-graph limits per simplification.
+    pub limits: Limits,
+    /// Derive only; run no checks.
+    pub derive_only: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            max_order: bracket::DEFAULT_MAX_ORDER,
+            limits: Limits::default(),
+            derive_only: false,
+        }
+    }
+}
+
+/// Why verification could not be carried out (bad input; exit status 2).
+#[derive(Debug, thiserror::Error)]
+pub enum VerifyError {
+    /// The model file is invalid.
+    #[error("{0}")]
+    Model(#[from] vocesc::Error),
+    /// The `[verify]` table is invalid.
+    #[error("{0}")]
+    Expect(#[from] ExpectError),
+    /// The derivation could not be done.
+    #[error("{file}: {message}")]
+    Derive {
+        /// The model file.
+        file: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// Wall times (s).
+#[derive(Clone, Debug, Default)]
+pub struct Timings {
+    /// The symbolic derivation (brackets, zero tests, e-graph, averaged system).
+    pub derive: f64,
+    /// The base simulation shared by the checks.
+    pub base_run: f64,
+    /// Each check.
+    pub checks: Vec<(&'static str, f64)>,
+    /// Everything, including reading the model.
+    pub total: f64,
+}
+
+/// A finished verification.
+pub struct Verification {
+    /// The model.
+    pub model: Model,
+    /// The derivation.
+    pub derivation: Derivation,
+    /// Each check with its outcome after expectations.
+    pub results: Vec<(CheckResult, Outcome)>,
+    /// The model's expectations.
+    pub expectations: Expectations,
+    /// Wall times.
+    pub timings: Timings,
+}
+
+impl Verification {
+    /// Whether every check passed or failed as declared.
+    pub fn ok(&self) -> bool {
+        self.results.iter().all(|(_, o)| o.ok())
+            && self
+                .derivation
+                .orders
+                .iter()
+                .all(|o| o.mismatched.is_empty())
+            && self.derivation.averaged_mismatched.is_empty()
+    }
+}
+
+/// Load, derive and check one model file.
+pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyError> {
+    let start = Instant::now();
+    let model = Model::load(path)?;
+    let expectations = Expectations::of(&model)?;
+    let derive_error = |message: String| VerifyError::Derive {
+        file: model.file.clone(),
+        message,
+    };
+    let derivation =
+        bracket::derive(&model, settings.max_order, &settings.limits).map_err(derive_error)?;
+    let mut timings = Timings {
+        derive: derivation.seconds,
+        ..Default::default()
+    };
+    let mut results = Vec::new();
+    if !settings.derive_only {
+        let closed = ClosedForm::new(&model, &derivation.averaged, &averaged_label(&derivation))
+            .map_err(|e| {
+                derive_error(format!(
+                    "the averaged system uses an unknown name `{}`",
+                    e.0
+                ))
+            })?;
+        let t = Instant::now();
+        let cx = Context::new(&model, &derivation, closed);
+        timings.base_run = t.elapsed().as_secs_f64();
+        type Check = fn(&Context) -> CheckResult;
+        let all: [Check; 5] = [
+            checks::check_brackets,
+            checks::check_closed_form,
+            checks::check_trajectories,
+            checks::check_equilibrium,
+            checks::check_assumptions,
+        ];
+        let mut raw = Vec::new();
+        for check in all {
+            let t = Instant::now();
+            let r = check(&cx);
+            timings.checks.push((r.id, t.elapsed().as_secs_f64()));
+            raw.push(r);
+        }
+        expectations.validate(&raw)?;
+        results = raw
+            .into_iter()
+            .map(|r| {
+                let o = outcome(&r, expectations.for_check(r.id));
+                (r, o)
+            })
+            .collect();
+    }
+    timings.total = start.elapsed().as_secs_f64();
+    Ok(Verification {
+        model,
+        derivation,
+        results,
+        expectations,
+        timings,
+    })
+}
+
+/// "Z + 1/4·ad²Z"-style description of the closed form.
+pub fn averaged_label(d: &Derivation) -> String {
+    let mut s = String::from("closed form Z");
+    for (j, w) in &d.weights {
+        s.push_str(&format!(" + ({w})·ad^{j}Z"));
+    }
+    if d.truncated() {
+        s.push_str(&format!(" (series cut at order {})", d.max_order));
+    }
+    s
+}

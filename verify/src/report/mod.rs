@@ -1,0 +1,323 @@
+//! Reports of a verification: plain text (stdout), LaTeX (`--latex`) and JSON (`--json FILE`).
+
+pub mod latex;
+
+use std::fmt::Write;
+
+use serde_json::{json, Value};
+use vocesc::expr::Expr;
+
+use crate::bracket::{Derivation, Zero};
+use crate::checks::{g, Verdict};
+use crate::lang::RunInfo;
+use crate::{averaged_label, Verification};
+
+/// How "identically zero" is decided, for reports.
+pub const ZERO_TEST: &str = "canonical polynomial normal form with exact rational coefficients \
+    over atoms (symbols, f(P) for built-in f, 1/P, P^E), independent of the e-graph";
+
+fn vanishing_text(d: &Derivation) -> String {
+    match d.vanishing {
+        Some(j) => format!(
+            "ad^{j} Z ≡ 0{}: the bracket series ends after order {}{}",
+            if d.almost_everywhere {
+                " almost everywhere (d|u| = sign(u)·u', d sign = 0)"
+            } else {
+                ""
+            },
+            j - 1,
+            if j <= 3 {
+                " (A2-type: the paper's Z + ¼[Ŷ,[Ŷ,Z]] is the whole average)"
+            } else {
+                ""
+            }
+        ),
+        None => format!(
+            "FLAG: ad^j Z did not vanish up to the maximum order {} (the closed form is truncated)",
+            d.max_order
+        ),
+    }
+}
+
+fn egg_text(info: &RunInfo) -> String {
+    format!(
+        "egg: {}, {} iterations, {} e-nodes, {:.1} ms",
+        info.stop,
+        info.iterations,
+        info.nodes,
+        info.seconds * 1e3
+    )
+}
+
+fn components(out: &mut String, names: &[String], exprs: &[Expr], suffix: &str) {
+    let width = names.iter().map(|n| n.len()).max().unwrap_or(0) + suffix.len();
+    for (name, e) in names.iter().zip(exprs) {
+        let label = format!("{name}{suffix}");
+        let _ = writeln!(out, "    {label:<width$} = {e}");
+    }
+}
+
+/// The derivation as text.
+pub fn derivation_text(d: &Derivation) -> String {
+    let mut out = String::new();
+    let names = &d.fields.state;
+    let _ = writeln!(out, "  drift Z:");
+    components(&mut out, names, &d.fields.z, "");
+    let _ = writeln!(out, "  dither field Ŷ (times ω·cos ωt):");
+    components(&mut out, names, &d.fields.y, "");
+    for o in &d.orders {
+        if o.vanishes() {
+            // Reported once, by the summary line below.
+            continue;
+        }
+        let _ = writeln!(
+            out,
+            "  ad^{} Z ({}):",
+            o.j,
+            o.egg.as_ref().map(egg_text).unwrap_or_default()
+        );
+        components(&mut out, names, &o.exprs, "");
+        for (i, z) in o.zero.iter().enumerate() {
+            if let Zero::Undecided(u) = z {
+                let _ = writeln!(out, "    ({}: zero test undecided: {u})", names[i]);
+            }
+        }
+        if !o.mismatched.is_empty() {
+            let _ = writeln!(
+                out,
+                "    DEFECT: simplified components {:?} differ from the raw normal form",
+                o.mismatched
+            );
+        }
+    }
+    let _ = writeln!(out, "  {}", vanishing_text(d));
+    let _ = writeln!(out, "  zero test: {ZERO_TEST}");
+    let _ = writeln!(
+        out,
+        "  averaged system, {} ({}):",
+        averaged_label(d),
+        egg_text(&d.averaged_egg)
+    );
+    components(&mut out, names, &d.averaged, "'");
+    if !d.averaged_mismatched.is_empty() {
+        let _ = writeln!(
+            out,
+            "    DEFECT: simplified components {:?} differ from the raw normal form",
+            d.averaged_mismatched
+        );
+    }
+    out
+}
+
+/// The whole verification as text.
+pub fn text(v: &Verification) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "verify {} ({})", v.model.file, v.model.name);
+    out.push_str(&derivation_text(&v.derivation));
+    if !v.results.is_empty() {
+        let _ = writeln!(out, "  checks:");
+    }
+    for (r, o) in &v.results {
+        let numbers = r
+            .numbers
+            .iter()
+            .map(|(n, x)| format!("{n} = {}", g(*x)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let _ = writeln!(out, "  {}. {} — {}", r.number, r.title, o.label());
+        let _ = writeln!(out, "       {numbers}");
+        let _ = writeln!(out, "       criterion: {}", r.criterion);
+        for d in &r.details {
+            let _ = writeln!(out, "       {d}");
+        }
+        if let Some(n) = &r.note {
+            let _ = writeln!(out, "       note: {n}");
+        }
+        if let Some(e) = v.expectations.for_check(r.id) {
+            let _ = writeln!(out, "       declared expected failure: {}", e.reason);
+        }
+        if let crate::expect::Outcome::BoundCrossed(why) = o {
+            let _ = writeln!(out, "       {why}");
+        }
+    }
+    let t = &v.timings;
+    if t.checks.is_empty() {
+        let _ = writeln!(
+            out,
+            "  time: derivation {:.1} ms, total {:.0} ms",
+            t.derive * 1e3,
+            t.total * 1e3
+        );
+    } else {
+        let _ = writeln!(
+            out,
+            "  time: derivation {:.1} ms, base run {:.0} ms, checks {} ms, total {:.0} ms",
+            t.derive * 1e3,
+            t.base_run * 1e3,
+            t.checks
+                .iter()
+                .map(|(id, s)| format!("{id} {:.0}", s * 1e3))
+                .collect::<Vec<_>>()
+                .join(", "),
+            t.total * 1e3
+        );
+    }
+    let failed: Vec<String> = v
+        .results
+        .iter()
+        .filter(|(_, o)| !o.ok())
+        .map(|(r, _)| r.id.to_string())
+        .collect();
+    let _ = writeln!(
+        out,
+        "  result: {}",
+        if v.ok() {
+            "ok".to_string()
+        } else if failed.is_empty() {
+            "FAILED (derivation defect)".to_string()
+        } else {
+            format!("FAILED ({})", failed.join(", "))
+        }
+    );
+    out
+}
+
+/// The derivation as LaTeX (an `aligned` block per order and for the averaged system).
+pub fn latex_text(d: &Derivation) -> String {
+    let mut out = String::new();
+    let names: Vec<String> = d.fields.state.iter().map(|n| latex::name(n)).collect();
+    let block = |out: &mut String, title: &str, exprs: &[Expr], dot: bool| {
+        let _ = writeln!(out, "% {title}");
+        let _ = writeln!(out, "\\begin{{aligned}}");
+        for (k, (n, e)) in names.iter().zip(exprs).enumerate() {
+            let lhs = if dot {
+                format!("\\frac{{d}}{{dt}}\\bar{{{n}}}")
+            } else {
+                n.clone()
+            };
+            let end = if k + 1 < exprs.len() { " \\\\" } else { "" };
+            let _ = writeln!(out, "  {lhs} &= {}{end}", latex::latex(e));
+        }
+        let _ = writeln!(out, "\\end{{aligned}}");
+    };
+    block(&mut out, "drift Z", &d.fields.z, false);
+    block(
+        &mut out,
+        "dither field Y (times omega cos omega t)",
+        &d.fields.y,
+        false,
+    );
+    for o in &d.orders {
+        if o.vanishes() {
+            let _ = writeln!(out, "% ad^{} Z = 0", o.j);
+        } else {
+            block(&mut out, &format!("ad^{} Z", o.j), &o.exprs, false);
+        }
+    }
+    block(&mut out, &averaged_label(d), &d.averaged, true);
+    out
+}
+
+fn named(names: &[String], exprs: &[Expr]) -> Value {
+    Value::Array(
+        names
+            .iter()
+            .zip(exprs)
+            .map(|(n, e)| json!({ "state": n, "expr": e.to_string() }))
+            .collect(),
+    )
+}
+
+fn egg_json(info: &RunInfo) -> Value {
+    json!({
+        "stop": info.stop,
+        "iterations": info.iterations,
+        "nodes": info.nodes,
+        "seconds": info.seconds,
+    })
+}
+
+/// The JSON report.
+pub fn json(v: &Verification) -> Value {
+    let d = &v.derivation;
+    let names = &d.fields.state;
+    let orders: Vec<Value> = d
+        .orders
+        .iter()
+        .map(|o| {
+            json!({
+                "j": o.j,
+                "vanishes": o.vanishes(),
+                "components": named(names, &o.exprs),
+                "zero_test": o.zero.iter().map(|z| match z {
+                    Zero::Yes => "zero".to_string(),
+                    Zero::No => "nonzero".to_string(),
+                    Zero::Undecided(u) => format!("undecided: {u}"),
+                }).collect::<Vec<_>>(),
+                "tree_nodes": o.exprs.iter().map(Expr::node_count).collect::<Vec<_>>(),
+                "egg": o.egg.as_ref().map(egg_json),
+                "mismatched": o.mismatched,
+            })
+        })
+        .collect();
+    let checks: Vec<Value> = v
+        .results
+        .iter()
+        .map(|(r, o)| {
+            let numbers: serde_json::Map<String, Value> = r
+                .numbers
+                .iter()
+                .map(|(n, x)| (n.clone(), json!(x)))
+                .collect();
+            json!({
+                "number": r.number,
+                "id": r.id,
+                "title": r.title,
+                "verdict": if r.verdict == Verdict::Pass { "pass" } else { "fail" },
+                "outcome": o.label(),
+                "ok": o.ok(),
+                "numbers": numbers,
+                "criterion": r.criterion,
+                "details": r.details,
+                "note": r.note,
+                "expected_failure": v.expectations.for_check(r.id).map(|e| json!({
+                    "reason": e.reason,
+                    "bounds": e.bounds.iter().map(|b| json!({
+                        "number": b.name,
+                        "bound": b.value,
+                        "kind": if b.at_least { "at_least" } else { "at_most" },
+                    })).collect::<Vec<_>>(),
+                })),
+            })
+        })
+        .collect();
+    let t = &v.timings;
+    json!({
+        "model": v.model.name,
+        "file": v.model.file,
+        "state": names,
+        "fields": { "Z": named(names, &d.fields.z), "Y": named(names, &d.fields.y) },
+        "brackets": orders,
+        "vanishing_order": d.vanishing,
+        "max_order": d.max_order,
+        "almost_everywhere": d.almost_everywhere,
+        "zero_test": ZERO_TEST,
+        "averaged": {
+            "label": averaged_label(d),
+            "weights": d.weights.iter().map(|(j, w)| json!({"j": j, "weight": w.to_string()})).collect::<Vec<_>>(),
+            "truncated": d.truncated(),
+            "components": named(names, &d.averaged),
+            "tree_nodes": d.averaged.iter().map(Expr::node_count).collect::<Vec<_>>(),
+            "egg": egg_json(&d.averaged_egg),
+            "mismatched": d.averaged_mismatched,
+        },
+        "checks": checks,
+        "timings": {
+            "derive_s": t.derive,
+            "base_run_s": t.base_run,
+            "checks_s": t.checks.iter().map(|(id, s)| (id.to_string(), json!(s))).collect::<serde_json::Map<_, _>>(),
+            "total_s": t.total,
+        },
+        "ok": v.ok(),
+    })
+}

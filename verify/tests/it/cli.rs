@@ -1,0 +1,246 @@
+//! Every exit-status path of the `verify` binary, through the real executable.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use crate::model_path;
+
+fn verify(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_verify"))
+        .args(args)
+        .output()
+        .expect("the verify binary runs")
+}
+
+fn code(o: &Output) -> i32 {
+    o.status.code().expect("exited normally")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// A scratch model file in the target directory.
+fn scratch(name: &str, body: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("verify-cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, body).unwrap();
+    path
+}
+
+/// The cubic pendulum without its declared expectation (A2 fails).
+const CUBIC: &str = r#"
+name = "cubic"
+[parameters]
+beta = 10
+[plant]
+coordinates = ["theta"]
+f = ["9.81*sin(theta) - beta*theta_dot^3"]
+J = "(theta - 2)^2"
+minimizer = { theta = 2 }
+[esc]
+c = [1]
+a = [0.5]
+k = 2
+omega = 50
+[initial]
+q = [0]
+[simulation]
+t_end = 25
+samples = 501
+"#;
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn exit_0_when_every_check_passes() {
+    let o = verify(&[s(&model_path("mass_spring"))]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("ad^3 Z ≡ 0"), "{t}");
+    assert!(t.contains("result: ok"), "{t}");
+    for n in 1..=5 {
+        assert!(t.contains(&format!("  {n}. ")), "check {n} missing: {t}");
+    }
+}
+
+#[test]
+fn exit_0_when_a_failure_is_declared_and_stays_beyond_its_bound() {
+    let o = verify(&[s(&model_path("inverted_pendulum_cubic"))]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    assert!(text(&o).contains("EXPECTED FAIL"), "{}", text(&o));
+}
+
+#[test]
+fn exit_1_when_a_check_fails_undeclared() {
+    let p = scratch("cubic.toml", CUBIC);
+    let o = verify(&[s(&p)]);
+    assert_eq!(code(&o), 1, "{}", text(&o));
+    assert!(text(&o).contains("FAILED (assumptions)"), "{}", text(&o));
+    assert!(text(&o).contains("A2 fails"), "{}", text(&o));
+}
+
+#[test]
+fn exit_1_when_a_declared_failure_disappears() {
+    let body = std::fs::read_to_string(model_path("mass_spring")).unwrap()
+        + "\n[verify.expect.closed_form]\nverdict = \"fail\"\nreason = \"test\"\nat_least = { max_rel_diff = 1 }\n";
+    let p = scratch("disappears.toml", &body);
+    let o = verify(&[s(&p)]);
+    assert_eq!(code(&o), 1, "{}", text(&o));
+    assert!(
+        text(&o).contains("expected failure disappeared"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn exit_1_when_a_declared_failure_moves_past_its_bound() {
+    let body = format!(
+        "{CUBIC}\n[verify.expect.assumptions]\nverdict = \"fail\"\nreason = \"cubic\"\nat_least = {{ a2_nonzero_third_derivatives = 5 }}\n"
+    );
+    let p = scratch("bound.toml", &body);
+    let o = verify(&[s(&p)]);
+    assert_eq!(code(&o), 1, "{}", text(&o));
+    assert!(
+        text(&o).contains("moved past declared bound"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn exit_2_for_a_missing_file_and_a_bad_model() {
+    let o = verify(&["/nonexistent/model.toml"]);
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    let p = scratch("bad.toml", &CUBIC.replace("theta_dot^3", "theta_dot^*3"));
+    let o = verify(&[s(&p)]);
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    assert!(text(&o).contains("bad.toml:7:"), "{}", text(&o));
+}
+
+#[test]
+fn exit_2_for_bad_verify_tables_with_located_messages() {
+    let cases = [
+        ("[verify.expect.nonsense]\nverdict = \"fail\"\nreason = \"r\"\nat_least = { x = 1 }\n", "unknown check `nonsense`"),
+        ("[verify.expect.assumptions]\nverdict = \"pass\"\nreason = \"r\"\nat_least = { x = 1 }\n", "verdict must be \"fail\""),
+        ("[verify.expect.assumptions]\nverdict = \"fail\"\nreason = \"r\"\n", "at least one bound"),
+        ("[verify.expect.assumptions]\nverdict = \"fail\"\nreason = \"r\"\nat_least = { no_such_number = 1 }\n", "reports no number `no_such_number`"),
+        ("[verify]\nexpectations = 3\n", "unknown field"),
+    ];
+    let lines = CUBIC.lines().count();
+    for (k, (table, want)) in cases.iter().enumerate() {
+        let p = scratch(&format!("table{k}.toml"), &format!("{CUBIC}{table}"));
+        let o = verify(&[s(&p)]);
+        assert_eq!(code(&o), 2, "{table}: {}", text(&o));
+        let t = text(&o);
+        assert!(t.contains(want), "{table}: {t}");
+        // Located: file:line:col with a line inside the [verify] table.
+        let name = format!("table{k}.toml:");
+        let at = t.find(&name).unwrap_or_else(|| panic!("{t}"));
+        let line: usize = t[at + name.len()..]
+            .split(':')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(line > lines, "{table}: line {line} in {t}");
+    }
+}
+
+#[test]
+fn exit_2_for_bad_arguments_and_0_for_help() {
+    let o = verify(&[]);
+    assert_eq!(code(&o), 2);
+    let o = verify(&["--max-order", "0", s(&model_path("mass_spring"))]);
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    let o = verify(&["--help"]);
+    assert_eq!(code(&o), 0);
+    assert!(text(&o).contains("Exit status"), "{}", text(&o));
+}
+
+#[test]
+fn exit_2_when_the_json_report_cannot_be_written() {
+    let o = verify(&[
+        "--derive-only",
+        "--json",
+        "/nonexistent/dir/report.json",
+        s(&model_path("mass_spring")),
+    ]);
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    assert!(
+        text(&o).contains("cannot write the JSON report"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn json_report_lists_orders_averaged_system_and_checks() {
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("flapper.json");
+    let o = verify(&["--json", s(&out), s(&model_path("flapper"))]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(v["vanishing_order"], 3);
+    assert_eq!(v["almost_everywhere"], true);
+    let orders = v["brackets"].as_array().unwrap();
+    assert_eq!(orders.len(), 3);
+    for o in orders {
+        for c in o["components"].as_array().unwrap() {
+            vocesc::expr::parse(c["expr"].as_str().unwrap()).unwrap();
+        }
+    }
+    for c in v["averaged"]["components"].as_array().unwrap() {
+        vocesc::expr::parse(c["expr"].as_str().unwrap()).unwrap();
+    }
+    let checks = v["checks"].as_array().unwrap();
+    assert_eq!(checks.len(), 5);
+    let closed = &checks[1];
+    assert_eq!(closed["id"], "closed_form");
+    assert_eq!(closed["verdict"], "fail");
+    assert_eq!(closed["outcome"], "EXPECTED FAIL");
+    assert!(closed["numbers"]["max_rel_diff"].as_f64().unwrap() > 10.0);
+    assert!(closed["expected_failure"]["reason"]
+        .as_str()
+        .unwrap()
+        .contains("kink"));
+}
+
+#[test]
+fn latex_output_has_one_block_per_order() {
+    let o = verify(&[
+        "--derive-only",
+        "--latex",
+        s(&model_path("inverted_pendulum")),
+    ]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let t = text(&o);
+    // Z, Y, ad^1, ad^2 and the averaged system.
+    assert_eq!(t.matches("\\begin{aligned}").count(), 5, "{t}");
+    assert!(t.contains("\\dot{\\theta}"), "{t}");
+}
+
+#[test]
+fn a_series_that_does_not_vanish_by_the_maximum_order_is_flagged() {
+    let o = verify(&[
+        "--derive-only",
+        "--max-order",
+        "3",
+        s(&model_path("inverted_pendulum_cubic")),
+    ]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("FLAG: ad^j Z did not vanish up to the maximum order 3"),
+        "{t}"
+    );
+    assert!(t.contains("series cut at order 3"), "{t}");
+}
