@@ -118,10 +118,41 @@ impl Verification {
     }
 }
 
+/// The model with every gain written as a plain number turned into a named parameter — c1…cn for
+/// C, a1…an for A, k — so the derivation reads like the paper (eq. system9: A, (∂f/∂q̇)A + kJC,
+/// −k∇J·q̇) instead of carrying bare numbers. A name already used by the model keeps the number.
+pub fn symbolic_gains(model: &Model) -> Model {
+    let mut m = model.clone();
+    let mut taken: Vec<String> = m.parameters.iter().map(|p| p.name.clone()).collect();
+    taken.extend(m.state_names());
+    taken.push("pi".into());
+    let mut name_gain = |value: &mut vocesc::model::Value, name: String, params: &mut Vec<_>| {
+        if matches!(value.expr, vocesc::expr::Expr::Num(_)) && !taken.contains(&name) {
+            params.push(vocesc::model::Parameter {
+                name: name.clone(),
+                expr: value.expr.clone(),
+                value: value.value,
+            });
+            value.expr = vocesc::expr::Expr::Sym(name.clone());
+            taken.push(name);
+        }
+    };
+    let mut params = std::mem::take(&mut m.parameters);
+    for (i, c) in m.gains.c.iter_mut().enumerate() {
+        name_gain(c, format!("c{}", i + 1), &mut params);
+    }
+    for (i, a) in m.gains.a.iter_mut().enumerate() {
+        name_gain(a, format!("a{}", i + 1), &mut params);
+    }
+    name_gain(&mut m.gains.k, "k".into(), &mut params);
+    m.parameters = params;
+    m
+}
+
 /// Load, derive and check one model file.
 pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyError> {
     let start = Instant::now();
-    let model = Model::load(path)?;
+    let model = symbolic_gains(&Model::load(path)?);
     let expectations = Expectations::of(&model)?;
     let derive_error = |message: String| VerifyError::Derive {
         file: model.file.clone(),
@@ -189,4 +220,35 @@ pub fn averaged_label(d: &Derivation) -> String {
         s.push_str(&format!(" (series cut at order {})", d.max_order));
     }
     s
+}
+
+#[cfg(test)]
+mod symbolic_gain_tests {
+    use super::*;
+
+    fn load(stem: &str) -> Model {
+        Model::load(format!(
+            "{}/../models/{stem}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap()
+    }
+
+    #[test]
+    fn numeric_gains_become_named_parameters_with_the_same_values() {
+        let m = symbolic_gains(&load("mass_spring"));
+        assert_eq!(m.gains.c[0].expr, vocesc::expr::Expr::sym("c1"));
+        assert_eq!(m.gains.a[0].expr, vocesc::expr::Expr::sym("a1"));
+        assert_eq!(m.gains.k.expr, vocesc::expr::Expr::sym("k"));
+        assert_eq!(
+            (m.parameter("c1"), m.parameter("a1"), m.parameter("k")),
+            (Some(3.0), Some(0.3), Some(5.0))
+        );
+        // Gains written as expressions stay as written; names the model uses are not taken.
+        let f = symbolic_gains(&load("flapper"));
+        assert_eq!(f.gains.a[1].expr.to_string(), "a2/I_F");
+        assert_eq!(f.parameter("a1"), Some(5.322e-13));
+        assert_eq!(f.gains.c[1].expr, vocesc::expr::Expr::sym("c2"));
+        assert_eq!(f.parameter("c2"), Some(1.0));
+    }
 }
