@@ -3,13 +3,13 @@
 
 use std::path::Path;
 
-use crate::compare::Comparison;
-use crate::error::{Error, Result};
-use crate::integrate::Trajectory;
-use crate::metrics::period_means;
-use crate::model::Model;
 use crate::plot::{render, Figure, Panel, Series, Style};
-use crate::simulate::Run;
+use vocesc_core::compare::Comparison;
+use vocesc_core::error::{Error, Result};
+use vocesc_core::integrate::Trajectory;
+use vocesc_core::metrics::period_means;
+use vocesc_core::model::Model;
+use vocesc_core::simulate::Run;
 
 fn label(model: &Model, i: usize, velocity: bool) -> String {
     let name = &model.coordinates[i];
@@ -111,7 +111,7 @@ pub fn run_plot(run: &Run) -> Figure {
         ],
         reference: None,
     });
-    let v_dot = crate::metrics::lyapunov_rate(model, avg);
+    let v_dot = vocesc_core::metrics::lyapunov_rate(model, avg);
     fig.panels.push(Panel {
         y_label: "dV/dt (average)".into(),
         series: vec![Series {

@@ -1,35 +1,9 @@
-//! # vocesc — single-dither extremum-seeking control of mechanical systems
+//! # vocesc — the application side of the toolkit
 //!
-//! Implements Elgohary & Eisa, "Extremum Seeking for Controlled Vibrational Stabilization of
-//! Mechanical Systems: A Variation-of-Constant Averaging Approach" (IEEE CSL, 2025).
-//!
-//! Data flows one way: model file → [`Model`] → closed loop ([`esc::ClosedLoop`]) and averaged
-//! system ([`average`]) → [`integrate`] → [`metrics`] → [`output`].
-//!
-//! ```
-//! let model = vocesc::Model::parse(include_str!("../models/mass_spring.toml"), "mass_spring.toml", "mass_spring")?;
-//! let mut opts = vocesc::RunOptions::from_model(&model);
-//! opts.t_end = 2.0;
-//! let run = vocesc::simulate(&model, &opts).expect("mass_spring runs");
-//! assert!(run.metrics.final_mean_q[0] < 3.0);
-//! # Ok::<(), vocesc::Error>(())
-//! ```
+//! The physics, model files and simulator live in [`vocesc_core`]; this crate holds what only the
+//! `vocesc` binary needs: figures ([`plot`], [`figures`]) and the reproduction of the paper
+//! ([`reproduce`]).
 
-pub mod average;
-pub mod baseline;
-pub mod compare;
-pub mod error;
-pub mod esc;
-pub mod expr;
 pub mod figures;
-pub mod integrate;
-pub mod metrics;
-pub mod model;
-pub mod output;
 pub mod plot;
 pub mod reproduce;
-pub mod simulate;
-
-pub use error::{Error, ModelError, Result, SourceLocation};
-pub use model::Model;
-pub use simulate::{simulate, simulate_with, Run, RunFailure, RunOptions};

@@ -6,9 +6,9 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 
-use vocesc::baseline::Variant;
-use vocesc::model::IntegratorChoice;
-use vocesc::{output, Model, RunOptions};
+use vocesc_core::baseline::Variant;
+use vocesc_core::model::IntegratorChoice;
+use vocesc_core::{output, Model, RunOptions};
 
 /// Exit status for a run that failed (divergence, step-size underflow).
 const EXIT_RUN_FAILED: u8 = 1;
@@ -239,7 +239,7 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
             .collect::<Vec<_>>()
             .join(", ")
     };
-    match vocesc::simulate(&model, &opts) {
+    match vocesc_core::simulate(&model, &opts) {
         Ok(run) => {
             output::write_csv(&out.join("trajectory.csv"), &names, &run.full.output)?;
             output::write_csv(&out.join("averaged.csv"), &names, &run.averaged.output)?;
@@ -275,7 +275,7 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
     }
 }
 
-fn print_summary(run: &vocesc::Run) {
+fn print_summary(run: &vocesc_core::Run) {
     let m = &run.metrics;
     let model = &run.model;
     let n = model.n();
@@ -343,9 +343,9 @@ fn compare(a: CompareArgs) -> Result<(), Failure> {
             opts.t_end
         );
     }
-    let c = match vocesc::compare::compare(&model, &opts) {
+    let c = match vocesc_core::compare::compare(&model, &opts) {
         Ok(c) => c,
-        Err(e @ vocesc::Error::Run(_)) => return Err(Failure::RunFailed(e.into())),
+        Err(e @ vocesc_core::Error::Run(_)) => return Err(Failure::RunFailed(e.into())),
         Err(e) => return Err(Failure::BadInput(e.into())),
     };
     for (file, r) in [("proposed.csv", &c.proposed), ("baseline.csv", &c.baseline)] {

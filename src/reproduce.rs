@@ -8,12 +8,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use crate::baseline::Variant;
-use crate::compare::{compare, Comparison};
-use crate::error::{Error, Result};
-use crate::model::Model;
-use crate::output;
-use crate::simulate::{simulate, Run, RunOptions};
+use vocesc_core::baseline::Variant;
+use vocesc_core::compare::{compare, Comparison};
+use vocesc_core::error::{Error, Result};
+use vocesc_core::model::Model;
+use vocesc_core::output;
+use vocesc_core::simulate::{simulate, Run, RunOptions};
 
 /// "Far lower" ripple, as a factor: the claim holds when the baseline's ripple is at least this
 /// many times the proposed ESC's.
@@ -303,7 +303,7 @@ fn predicted_u_hat(run: &Run) -> Option<f64> {
         return None;
     }
     let q = model.minimizer[0]?;
-    let mut avg = crate::average::QuadratureAverage::new(model, run.options.average_nodes);
+    let mut avg = vocesc_core::average::QuadratureAverage::new(model, run.options.average_nodes);
     let mut f = [0.0];
     avg.mean_f(&[q], &[0.0], &mut f);
     Some(-f[0] / model.gains.c[0].value)
@@ -419,7 +419,7 @@ fn ripple_claim(scenarios: &[Scenario], stem: &str, text: &str, near_equilibrium
     match comparison_of(scenarios, stem) {
         Err(why) => not_evaluated("III.C", text.into(), criterion, why),
         Ok((c, note)) => {
-            let pick = |m: &crate::metrics::ControllerMetrics| {
+            let pick = |m: &vocesc_core::metrics::ControllerMetrics| {
                 let v = if near_equilibrium {
                     &m.ripple_last_10_periods
                 } else {

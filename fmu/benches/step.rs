@@ -69,7 +69,7 @@ fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let model_path = root.join("models/mass_spring.toml");
     let dir = std::env::temp_dir().join(format!("vocesc-fmu-bench-{}", std::process::id()));
-    let model = vocesc::Model::load(&model_path).expect("model");
+    let model = vocesc_core::Model::load(&model_path).expect("model");
     let h = model.period() / 100.0;
 
     // ESC: fmi2DoStep alone, and with the J/u exchange of a master around it.

@@ -5,7 +5,7 @@
 pub enum Error {
     /// The model file is invalid (located message from core).
     #[error(transparent)]
-    Model(#[from] vocesc::Error),
+    Model(#[from] vocesc_core::Error),
     /// The variable table cannot be built (a name clash).
     #[error("{model}: {message}")]
     Variables {

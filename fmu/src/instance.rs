@@ -5,7 +5,7 @@
 use std::ffi::CString;
 use std::path::{Path, PathBuf};
 
-use vocesc::Model;
+use vocesc_core::Model;
 
 use crate::controller::{self, EscGains, LinearInput, Phase};
 use crate::description::{guid, LOG_CATEGORIES};

@@ -1,5 +1,5 @@
 //! `fmu MODEL.toml [--out DIR]`: build `<stem>_esc.fmu`, `<stem>_plant.fmu` and `<stem>.ssp`.
-//! `--reference FILE` also writes the in-process reference (core's `vocesc::simulate`): the
+//! `--reference FILE` also writes the in-process reference (core's `vocesc_core::simulate`): the
 //! period means of each coordinate and of û on the T/128 metric grid, for the host tests.
 
 use std::path::PathBuf;
@@ -54,14 +54,14 @@ fn main() -> Result<()> {
 }
 
 fn write_reference(model: &std::path::Path, path: &std::path::Path) -> Result<()> {
-    let model = vocesc::Model::load(model)?;
-    let run = vocesc::simulate(&model, &vocesc::RunOptions::from_model(&model))
+    let model = vocesc_core::Model::load(model)?;
+    let run = vocesc_core::simulate(&model, &vocesc_core::RunOptions::from_model(&model))
         .map_err(|f| anyhow::anyhow!("{f}"))?;
     // State columns: q (0..n), q_dot (n..2n), u_hat (2n).
     let n = model.n();
     let cols: Vec<Vec<(f64, f64)>> = (0..n)
         .chain([2 * n])
-        .map(|i| vocesc::metrics::period_means(&run.full.fine, i))
+        .map(|i| vocesc_core::metrics::period_means(&run.full.fine, i))
         .collect();
     let mut s = String::from("t");
     for q in &model.coordinates {

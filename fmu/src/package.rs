@@ -3,7 +3,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use vocesc::Model;
+use vocesc_core::Model;
 use zip::write::SimpleFileOptions;
 
 use crate::description::{guid, model_description, Header};

@@ -1,9 +1,9 @@
 //! The plant of a model file as a co-simulation slave: q̈ = f(q, q̇) + u with u linear over a
 //! communication step, RK4 substeps inside it; outputs q, q̇ and J(q).
 
-use vocesc::expr::Tape;
-use vocesc::integrate::{OdeSystem, Rk4Stepper};
-use vocesc::Model;
+use vocesc_core::expr::Tape;
+use vocesc_core::integrate::{OdeSystem, Rk4Stepper};
+use vocesc_core::Model;
 
 use crate::variables::is_dependent;
 

@@ -2,7 +2,7 @@
 //! ([`crate::description`]) and the instance reads and writes values through it
 //! ([`crate::instance`]), so the two cannot drift apart.
 
-use vocesc::Model;
+use vocesc_core::Model;
 
 /// Which FMU a library instance is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -71,10 +71,10 @@ fn deviation(stem: &str, per_period: usize) -> f64 {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../models")
         .join(format!("{stem}.toml"));
-    let model = vocesc::Model::load(&path).unwrap();
+    let model = vocesc_core::Model::load(&path).unwrap();
     assert_eq!(model.n(), 1);
-    let run = vocesc::simulate(&model, &vocesc::RunOptions::from_model(&model)).unwrap();
-    let reference = vocesc::metrics::period_means(&run.full.fine, 0);
+    let run = vocesc_core::simulate(&model, &vocesc_core::RunOptions::from_model(&model)).unwrap();
+    let reference = vocesc_core::metrics::period_means(&run.full.fine, 0);
 
     let dir = std::env::temp_dir().join(format!(
         "vocesc-fmu-loop-{}-{stem}-{per_period}",

@@ -2,10 +2,10 @@
 //! paper's comparison claims as assertions on computed metrics.
 
 use super::model;
-use vocesc::baseline::Variant;
-use vocesc::compare::compare;
-use vocesc::metrics::period_means;
-use vocesc::{Model, RunOptions};
+use vocesc_core::baseline::Variant;
+use vocesc_core::compare::compare;
+use vocesc_core::metrics::period_means;
+use vocesc_core::{Model, RunOptions};
 
 /// GE2021 on a plant much faster than its dither, ẍ = −10⁴x − 200ẋ + 10⁴u (x settles to u), with
 /// J = (x − 1)². Lie-bracket averaging of Eq. 6, u' = κ√ω_b (g1 cos + g2 sin), κ² = A²/ω_b,
@@ -117,7 +117,7 @@ fn suttner2022_as_written_in_the_paper_blows_up_on_the_pendulum() {
     o.t_end = 2.0;
     for integrator in [
         o.integrator,
-        vocesc::model::IntegratorChoice::Dp5 {
+        vocesc_core::model::IntegratorChoice::Dp5 {
             rtol: 1e-10,
             atol: 1e-10,
         },

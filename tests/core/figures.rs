@@ -81,8 +81,8 @@ fn simulate_figure_has_every_panel_and_matches_the_csv() {
 
     // The plotted series span the same values as the CSV columns of the same run (the figure
     // uses the finer metric grid, so its extremes may exceed the CSV's by a sliver).
-    let m = vocesc::Model::load(model_path("mass_spring")).unwrap();
-    let run = vocesc::simulate(&m, &vocesc::RunOptions::from_model(&m)).unwrap();
+    let m = vocesc_core::Model::load(model_path("mass_spring")).unwrap();
+    let run = vocesc_core::simulate(&m, &vocesc_core::RunOptions::from_model(&m)).unwrap();
     let fig = vocesc::figures::run_plot(&run);
     let trajectory = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let averaged = std::fs::read_to_string(out.join("averaged.csv")).unwrap();

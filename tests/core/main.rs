@@ -17,6 +17,6 @@ pub fn model_path(name: &str) -> PathBuf {
 }
 
 /// Load a shipped model.
-pub fn model(name: &str) -> vocesc::Model {
-    vocesc::Model::load(model_path(name)).unwrap_or_else(|e| panic!("{e}"))
+pub fn model(name: &str) -> vocesc_core::Model {
+    vocesc_core::Model::load(model_path(name)).unwrap_or_else(|e| panic!("{e}"))
 }

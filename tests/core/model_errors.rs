@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use vocesc::Model;
+use vocesc_core::Model;
 
 const GOOD: &str = r#"
 [parameters]

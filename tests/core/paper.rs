@@ -4,7 +4,7 @@
 //! damping linear in q̇), so ū* = −f(q*, 0)/c1.
 
 use super::model;
-use vocesc::{simulate, RunOptions};
+use vocesc_core::{simulate, RunOptions};
 
 #[test]
 fn mass_spring_converges_to_x_1_with_u_hat_20_over_3() {

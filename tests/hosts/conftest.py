@@ -96,7 +96,7 @@ class Slave:
 
 
 def reference(stem):
-    """In-process `vocesc::simulate` period means (t, q_1..q_n) on the T/128 grid."""
+    """In-process `vocesc_core::simulate` period means (t, q_1..q_n) on the T/128 grid."""
     data = np.genfromtxt(fmu_dir() / f"{stem}_reference.csv", delimiter=",", names=True)
     return data
 

@@ -1,9 +1,9 @@
 //! The closed-form averaged system (paper eq. x̄-dot, generalized to every even order that does
 //! not vanish) as a compiled vector field, pluggable into core's simulator.
 
-use vocesc::average::AveragedField;
-use vocesc::expr::{Expr, Tape, UnknownSymbol};
-use vocesc::Model;
+use vocesc_core::average::AveragedField;
+use vocesc_core::expr::{Expr, Tape, UnknownSymbol};
+use vocesc_core::Model;
 
 /// Compile expressions over the full state (q, q̇, û) of `model`, parameters folded in.
 pub fn compile_state(model: &Model, exprs: &[Expr]) -> Result<Tape, UnknownSymbol> {

@@ -13,8 +13,8 @@
 
 use std::time::Instant;
 
-use vocesc::expr::{BinOp, Expr, Func};
-use vocesc::Model;
+use vocesc_core::expr::{BinOp, Expr, Func};
+use vocesc_core::Model;
 
 use crate::lang::{simplify_with_alternatives, Const, Limits, RunInfo};
 use crate::normal::{Poly, Undecided};
@@ -350,7 +350,9 @@ mod tests {
 
     #[test]
     fn nonsmooth_detection() {
-        let e = vocesc::expr::parse("-k*abs(phi_dot)*z_dot").unwrap().expr;
+        let e = vocesc_core::expr::parse("-k*abs(phi_dot)*z_dot")
+            .unwrap()
+            .expr;
         assert!(nonsmooth_in(&e, "phi_dot"));
         assert!(!nonsmooth_in(&e, "z_dot"));
     }

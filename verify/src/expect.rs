@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 
 use serde::Deserialize;
 use toml::Spanned;
-use vocesc::{Model, SourceLocation};
+use vocesc_core::{Model, SourceLocation};
 
 use crate::checks::{CheckResult, Verdict, CHECK_IDS};
 

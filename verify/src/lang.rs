@@ -20,7 +20,7 @@ use egg::{
     define_language, rewrite, Analysis, CostFunction, DidMerge, EGraph, Extractor, Id, Language,
     RecExpr, Rewrite, Runner, StopReason, Subst, Symbol, Var,
 };
-use vocesc::expr::{BinOp, Expr, Func};
+use vocesc_core::expr::{BinOp, Expr, Func};
 
 use crate::rational::Rational;
 
@@ -455,7 +455,7 @@ pub fn simplify_with_alternatives(groups: &[Vec<Expr>], limits: &Limits) -> (Vec
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vocesc::expr::parse;
+    use vocesc_core::expr::parse;
 
     fn simp(src: &str) -> String {
         let e = parse(src).unwrap().expr;

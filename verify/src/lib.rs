@@ -10,11 +10,11 @@
 //! quadrature average and its simulator.
 //!
 //! ```
-//! let model = vocesc::Model::parse(
+//! let model = vocesc_core::Model::parse(
 //!     include_str!("../../models/mass_spring.toml"), "mass_spring.toml", "mass_spring")?;
 //! let d = verify::bracket::derive(&model, 8, &verify::lang::Limits::default()).unwrap();
 //! assert_eq!(d.vanishing, Some(3)); // ad³Z ≡ 0: assumption A2
-//! # Ok::<(), vocesc::Error>(())
+//! # Ok::<(), vocesc_core::Error>(())
 //! ```
 
 pub mod average;
@@ -30,7 +30,7 @@ pub mod report;
 use std::path::Path;
 use std::time::Instant;
 
-use vocesc::Model;
+use vocesc_core::Model;
 
 use crate::average::ClosedForm;
 use crate::bracket::Derivation;
@@ -64,7 +64,7 @@ impl Default for Settings {
 pub enum VerifyError {
     /// The model file is invalid.
     #[error("{0}")]
-    Model(#[from] vocesc::Error),
+    Model(#[from] vocesc_core::Error),
     /// The `[verify]` table is invalid.
     #[error("{0}")]
     Expect(#[from] ExpectError),
@@ -126,17 +126,18 @@ pub fn symbolic_gains(model: &Model) -> Model {
     let mut taken: Vec<String> = m.parameters.iter().map(|p| p.name.clone()).collect();
     taken.extend(m.state_names());
     taken.push("pi".into());
-    let mut name_gain = |value: &mut vocesc::model::Value, name: String, params: &mut Vec<_>| {
-        if matches!(value.expr, vocesc::expr::Expr::Num(_)) && !taken.contains(&name) {
-            params.push(vocesc::model::Parameter {
-                name: name.clone(),
-                expr: value.expr.clone(),
-                value: value.value,
-            });
-            value.expr = vocesc::expr::Expr::Sym(name.clone());
-            taken.push(name);
-        }
-    };
+    let mut name_gain =
+        |value: &mut vocesc_core::model::Value, name: String, params: &mut Vec<_>| {
+            if matches!(value.expr, vocesc_core::expr::Expr::Num(_)) && !taken.contains(&name) {
+                params.push(vocesc_core::model::Parameter {
+                    name: name.clone(),
+                    expr: value.expr.clone(),
+                    value: value.value,
+                });
+                value.expr = vocesc_core::expr::Expr::Sym(name.clone());
+                taken.push(name);
+            }
+        };
     let mut params = std::mem::take(&mut m.parameters);
     for (i, c) in m.gains.c.iter_mut().enumerate() {
         name_gain(c, format!("c{}", i + 1), &mut params);
@@ -237,9 +238,9 @@ mod symbolic_gain_tests {
     #[test]
     fn numeric_gains_become_named_parameters_with_the_same_values() {
         let m = symbolic_gains(&load("mass_spring"));
-        assert_eq!(m.gains.c[0].expr, vocesc::expr::Expr::sym("c1"));
-        assert_eq!(m.gains.a[0].expr, vocesc::expr::Expr::sym("a1"));
-        assert_eq!(m.gains.k.expr, vocesc::expr::Expr::sym("k"));
+        assert_eq!(m.gains.c[0].expr, vocesc_core::expr::Expr::sym("c1"));
+        assert_eq!(m.gains.a[0].expr, vocesc_core::expr::Expr::sym("a1"));
+        assert_eq!(m.gains.k.expr, vocesc_core::expr::Expr::sym("k"));
         assert_eq!(
             (m.parameter("c1"), m.parameter("a1"), m.parameter("k")),
             (Some(3.0), Some(0.3), Some(5.0))
@@ -248,7 +249,7 @@ mod symbolic_gain_tests {
         let f = symbolic_gains(&load("flapper"));
         assert_eq!(f.gains.a[1].expr.to_string(), "a2/I_F");
         assert_eq!(f.parameter("a1"), Some(5.322e-13));
-        assert_eq!(f.gains.c[1].expr, vocesc::expr::Expr::sym("c2"));
+        assert_eq!(f.gains.c[1].expr, vocesc_core::expr::Expr::sym("c2"));
         assert_eq!(f.parameter("c2"), Some(1.0));
     }
 }

@@ -19,7 +19,7 @@
 use std::collections::BTreeMap;
 use std::fmt;
 
-use vocesc::expr::{BinOp, Expr, Func};
+use vocesc_core::expr::{BinOp, Expr, Func};
 
 use crate::rational::Rational;
 
@@ -576,7 +576,7 @@ pub fn same(a: &Expr, b: &Expr) -> Result<bool, Undecided> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vocesc::expr::parse;
+    use vocesc_core::expr::parse;
 
     fn zero(src: &str) -> bool {
         is_zero(&parse(src).unwrap().expr).unwrap()

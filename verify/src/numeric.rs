@@ -2,8 +2,8 @@
 //! and dither fields are evaluated through core's tapes for f and J, and every Jacobian–vector
 //! product is assembled from central differences with one Richardson step (error O(h⁴)).
 
-use vocesc::expr::Tape;
-use vocesc::Model;
+use vocesc_core::expr::Tape;
+use vocesc_core::Model;
 
 /// Relative step of the directional differences.
 pub const STEP: f64 = 1e-2;

@@ -2,7 +2,7 @@
 //! zero, decided by the normal form) and A3 (∇J vanishes only at q*, checked on a grid over a
 //! box around the trajectory).
 
-use vocesc::expr::Expr;
+use vocesc_core::expr::Expr;
 
 use super::{g, ranges, CheckResult, Context, Verdict};
 use crate::bracket::nonsmooth_in;

@@ -1,7 +1,7 @@
 //! Check 1: the symbolic ad¹Z and ad²Z against brackets computed numerically from the compiled
 //! model at random states in a box around the simulated trajectory.
 
-use vocesc::expr::Expr;
+use vocesc_core::expr::Expr;
 
 use super::{g, ranges, CheckResult, Context, Rng, Verdict};
 use crate::average::compile_state;

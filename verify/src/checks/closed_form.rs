@@ -1,7 +1,7 @@
 //! Check 2: the closed-form averaged field against core's exact first-order average (quadrature
 //! over the dither phase of the pulled-back field) at states along the simulated trajectory.
 
-use vocesc::average::{AveragedField, QuadratureAverage};
+use vocesc_core::average::{AveragedField, QuadratureAverage};
 
 use super::{g, CheckResult, Context, Verdict};
 

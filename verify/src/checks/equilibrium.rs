@@ -7,9 +7,9 @@
 //! velocity may settle at a non-zero value (a relative equilibrium).
 
 use nalgebra::{DMatrix, DVector};
-use vocesc::average::{AveragedField, QuadratureAverage};
-use vocesc::expr::Expr;
-use vocesc::metrics::period_means;
+use vocesc_core::average::{AveragedField, QuadratureAverage};
+use vocesc_core::expr::Expr;
+use vocesc_core::metrics::period_means;
 
 use super::{g, CheckResult, Context, Verdict};
 use crate::average::compile_state;

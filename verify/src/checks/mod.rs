@@ -6,9 +6,9 @@ mod closed_form;
 mod equilibrium;
 mod trajectories;
 
-use vocesc::average::Autonomous;
-use vocesc::integrate::{integrate, Options, Trajectory};
-use vocesc::{Model, Run, RunOptions};
+use vocesc_core::average::Autonomous;
+use vocesc_core::integrate::{integrate, Options, Trajectory};
+use vocesc_core::{Model, Run, RunOptions};
 
 use crate::average::ClosedForm;
 use crate::bracket::Derivation;
@@ -141,7 +141,7 @@ impl<'a> Context<'a> {
     /// Simulate the base runs and assemble the context.
     pub fn new(model: &'a Model, derivation: &'a Derivation, closed: ClosedForm) -> Self {
         let options = RunOptions::from_model(model);
-        let base = vocesc::simulate(model, &options).map_err(|e| e.to_string());
+        let base = vocesc_core::simulate(model, &options).map_err(|e| e.to_string());
         let closed_run = match &base {
             Ok(run) => closed_trajectory(model, &options, &closed, &run.full.output.t),
             Err(e) => Err(format!("no base run: {e}")),

@@ -1,8 +1,8 @@
 //! Check 3 (paper Corollary 1): the full loop and the closed-form averaged system from the same
 //! state at ω, 2ω and 4ω; max ‖q − q̄‖ for each and the observed order in 1/ω (≈ 1 expected).
 
-use vocesc::integrate::Trajectory;
-use vocesc::Run;
+use vocesc_core::integrate::Trajectory;
+use vocesc_core::Run;
 
 use super::{g, CheckResult, Context, Verdict};
 
@@ -63,7 +63,7 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
         } else {
             let mut opts = cx.options.clone();
             opts.omega = factor * omega;
-            vocesc::simulate(cx.model, &opts).map_err(|e| e.to_string())
+            vocesc_core::simulate(cx.model, &opts).map_err(|e| e.to_string())
         };
         match run {
             Ok(run) => {

@@ -1,6 +1,6 @@
 //! Expressions as LaTeX (`--latex`).
 
-use vocesc::expr::{BinOp, Expr, Func};
+use vocesc_core::expr::{BinOp, Expr, Func};
 
 const GREEK: [&str; 24] = [
     "alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta", "iota", "kappa",
@@ -126,7 +126,7 @@ pub fn latex(e: &Expr) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vocesc::expr::parse;
+    use vocesc_core::expr::parse;
 
     fn tex(src: &str) -> String {
         latex(&parse(src).unwrap().expr)

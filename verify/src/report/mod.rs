@@ -5,7 +5,7 @@ pub mod latex;
 use std::fmt::Write;
 
 use serde_json::{json, Value};
-use vocesc::expr::Expr;
+use vocesc_core::expr::Expr;
 
 use crate::bracket::{Derivation, Zero};
 use crate::checks::{g, Verdict};

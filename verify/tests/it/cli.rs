@@ -195,11 +195,11 @@ fn json_report_lists_orders_averaged_system_and_checks() {
     assert_eq!(orders.len(), 3);
     for o in orders {
         for c in o["components"].as_array().unwrap() {
-            vocesc::expr::parse(c["expr"].as_str().unwrap()).unwrap();
+            vocesc_core::expr::parse(c["expr"].as_str().unwrap()).unwrap();
         }
     }
     for c in v["averaged"]["components"].as_array().unwrap() {
-        vocesc::expr::parse(c["expr"].as_str().unwrap()).unwrap();
+        vocesc_core::expr::parse(c["expr"].as_str().unwrap()).unwrap();
     }
     let checks = v["checks"].as_array().unwrap();
     assert_eq!(checks.len(), 5);

@@ -5,8 +5,8 @@
 use verify::average::compile_state;
 use verify::bracket::{derive, Derivation};
 use verify::lang::Limits;
-use vocesc::expr::Expr;
-use vocesc::Model;
+use vocesc_core::expr::Expr;
+use vocesc_core::Model;
 
 use crate::{model_path, Rng};
 
@@ -217,7 +217,7 @@ fn every_shipped_model_derives_soundly_and_fast() {
             .flat_map(|o| o.exprs.iter())
             .chain(&d.averaged)
         {
-            let back = vocesc::expr::parse(&e.to_string()).unwrap().expr;
+            let back = vocesc_core::expr::parse(&e.to_string()).unwrap().expr;
             assert!(verify::normal::same(e, &back).unwrap(), "{stem}: {e}");
         }
     }

@@ -6,8 +6,8 @@
 use verify::average::compile_state;
 use verify::bracket::derive;
 use verify::lang::Limits;
-use vocesc::expr::Expr;
-use vocesc::Model;
+use vocesc_core::expr::Expr;
+use vocesc_core::Model;
 
 use crate::model_path;
 

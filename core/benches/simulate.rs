@@ -8,9 +8,9 @@
 
 use std::time::Instant;
 
-use vocesc::esc::ClosedLoop;
-use vocesc::integrate::{integrate, Options};
-use vocesc::Model;
+use vocesc_core::esc::ClosedLoop;
+use vocesc_core::integrate::{integrate, Options};
+use vocesc_core::Model;
 
 const T_END: f64 = 25.0;
 const STEPS_PER_PERIOD: u64 = 1257;
@@ -67,7 +67,7 @@ fn best_of_interleaved<A, B>(
 }
 
 fn main() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/models/mass_spring.toml");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/mass_spring.toml");
     let model = Model::load(path).unwrap_or_else(|e| panic!("{e}"));
     let period = std::f64::consts::TAU / 50.0;
     let h = period / STEPS_PER_PERIOD as f64;

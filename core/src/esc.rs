@@ -100,7 +100,7 @@ mod tests {
     #[test]
     fn rhs_is_paper_eq_3() {
         let m = Model::parse(
-            include_str!("../models/mass_spring.toml"),
+            include_str!("../../models/mass_spring.toml"),
             "mass_spring.toml",
             "mass_spring",
         )

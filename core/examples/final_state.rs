@@ -6,9 +6,9 @@
 
 use std::time::Instant;
 
-use vocesc::esc::ClosedLoop;
-use vocesc::integrate::{integrate, Options};
-use vocesc::Model;
+use vocesc_core::esc::ClosedLoop;
+use vocesc_core::integrate::{integrate, Options};
+use vocesc_core::Model;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
