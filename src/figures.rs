@@ -111,7 +111,11 @@ pub fn run_plot(run: &Run) -> Figure {
         ],
         reference: None,
     });
-    let v_dot = vocesc_core::metrics::lyapunov_rate(model, avg);
+    // The plant of a model that was simulated compiles; NaN (not drawn) covers the impossible.
+    let v_dot = match vocesc_core::Plant::new(model) {
+        Ok(mut plant) => vocesc_core::metrics::lyapunov_rate(&mut plant, avg),
+        Err(_) => vec![f64::NAN; avg.len()],
+    };
     fig.panels.push(Panel {
         y_label: "dV/dt (average)".into(),
         series: vec![Series {

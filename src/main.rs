@@ -345,7 +345,7 @@ fn compare(a: CompareArgs) -> Result<(), Failure> {
     }
     let c = match vocesc_core::compare::compare(&model, &opts) {
         Ok(c) => c,
-        Err(e @ vocesc_core::Error::Run(_)) => return Err(Failure::RunFailed(e.into())),
+        Err(e @ vocesc_core::Error::Run { .. }) => return Err(Failure::RunFailed(e.into())),
         Err(e) => return Err(Failure::BadInput(e.into())),
     };
     for (file, r) in [("proposed.csv", &c.proposed), ("baseline.csv", &c.baseline)] {

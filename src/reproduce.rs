@@ -99,10 +99,13 @@ pub fn reproduce(
         .collect();
     files.sort();
     if files.is_empty() {
-        return Err(Error::Setting(format!(
-            "no model files (*.toml) in {}",
-            models_dir.display()
-        )));
+        return Err(Error::Read {
+            path: models_dir.display().to_string(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                "no model files (*.toml) in this folder",
+            ),
+        });
     }
     let mut scenarios: Vec<Scenario> = files
         .iter()
@@ -303,7 +306,8 @@ fn predicted_u_hat(run: &Run) -> Option<f64> {
         return None;
     }
     let q = model.minimizer[0]?;
-    let mut avg = vocesc_core::average::QuadratureAverage::new(model, run.options.average_nodes);
+    let mut avg =
+        vocesc_core::average::QuadratureAverage::new(model, run.options.average_nodes).ok()?;
     let mut f = [0.0];
     avg.mean_f(&[q], &[0.0], &mut f);
     Some(-f[0] / model.gains.c[0].value)

@@ -77,7 +77,7 @@ fn main() {
     let (t_hand, x_hand, t_model, x_model) = best_of_interleaved(
         || hand_rk4(h, steps),
         || {
-            let mut sys = ClosedLoop::new(&model);
+            let mut sys = ClosedLoop::new(&model).expect("the shipped model compiles");
             let x0 = model.initial_state();
             let (traj, _) = integrate(&mut sys, 0.0, &x0, &[t_end], &Options::rk4(h))
                 .expect("mass_spring integrates");

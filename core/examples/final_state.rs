@@ -31,7 +31,7 @@ fn main() -> anyhow::Result<()> {
     let mut best = f64::INFINITY;
     let mut last = (Vec::new(), 0);
     for _ in 0..5 {
-        let mut sys = ClosedLoop::new(&model);
+        let mut sys = ClosedLoop::new(&model)?;
         let start = Instant::now();
         let (traj, stats) = integrate(&mut sys, 0.0, &model.initial_state(), &[t_end], &opts)?;
         best = best.min(start.elapsed().as_secs_f64());

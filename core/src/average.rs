@@ -17,12 +17,14 @@
 //! the dither path (|·|, as in the flapper) the error falls as O(M⁻²); for analytic f it falls
 //! geometrically.
 
-use crate::expr::Tape;
+use crate::error::Result;
+use crate::esc::EscLaw;
 use crate::integrate::OdeSystem;
 use crate::model::Model;
+use crate::plant::Plant;
 
 /// Default number of Gauss–Chebyshev nodes M.
-pub const DEFAULT_NODES: usize = 32;
+pub const DEFAULT_NODES: usize = crate::model::DEFAULT_AVERAGE_NODES;
 
 /// The nodes s_j = sin θ of M-node Gauss–Chebyshev quadrature (all weights 1/M).
 pub fn chebyshev_nodes(m: usize) -> Vec<f64> {
@@ -66,11 +68,8 @@ impl<F: AveragedField + ?Sized> OdeSystem for Autonomous<'_, F> {
 #[derive(Clone, Debug)]
 pub struct QuadratureAverage {
     n: usize,
-    f: Tape,
-    grad_j: Tape,
-    c: Vec<f64>,
-    a: Vec<f64>,
-    k: f64,
+    plant: Plant,
+    law: EscLaw,
     nodes: Vec<f64>,
     inputs: Vec<f64>,
     f_out: Vec<f64>,
@@ -79,15 +78,21 @@ pub struct QuadratureAverage {
 
 impl QuadratureAverage {
     /// The average for `model` with `m` quadrature nodes.
-    pub fn new(model: &Model, m: usize) -> Self {
-        let n = model.n();
+    pub fn new(model: &Model, m: usize) -> Result<Self> {
+        Ok(QuadratureAverage::from_parts(
+            Plant::new(model)?,
+            EscLaw::from_model(model)?,
+            m,
+        ))
+    }
+
+    /// The average of a plant under a law, with `m` quadrature nodes.
+    pub fn from_parts(plant: Plant, law: EscLaw, m: usize) -> Self {
+        let n = plant.n();
         QuadratureAverage {
             n,
-            f: model.compile_f(),
-            grad_j: model.compile_grad_j(),
-            c: model.gains.c_values(),
-            a: model.gains.a_values(),
-            k: model.gains.k.value,
+            plant,
+            law,
             nodes: chebyshev_nodes(m.max(1)),
             inputs: vec![0.0; 2 * n],
             f_out: vec![0.0; n],
@@ -101,10 +106,10 @@ impl QuadratureAverage {
         out.iter_mut().for_each(|o| *o = 0.0);
         self.inputs[..n].copy_from_slice(q);
         for &s in &self.nodes {
-            for ((v, qd), a) in self.inputs[n..].iter_mut().zip(q_dot).zip(&self.a) {
+            for ((v, qd), a) in self.inputs[n..].iter_mut().zip(q_dot).zip(self.law.a()) {
                 *v = qd + a * s;
             }
-            self.f.eval(&self.inputs, &mut self.f_out);
+            self.plant.f(&self.inputs, &mut self.f_out);
             for (o, v) in out.iter_mut().zip(&self.f_out) {
                 *o += v;
             }
@@ -115,7 +120,7 @@ impl QuadratureAverage {
 
     /// ∇J(q), written into `out` (len n).
     pub fn grad_j(&mut self, q: &[f64], out: &mut [f64]) {
-        self.grad_j.eval(q, out);
+        self.plant.grad_j(q, out);
     }
 }
 
@@ -138,11 +143,11 @@ impl AveragedField for QuadratureAverage {
         self.mean_f(&x[..n], &x[n..2 * n], &mut mean);
         dx[..n].copy_from_slice(&x[n..2 * n]);
         for i in 0..n {
-            dx[n + i] = mean[i] + self.c[i] * u;
+            dx[n + i] = mean[i] + self.law.c()[i] * u;
         }
-        self.grad_j.eval(&x[..n], &mut mean);
-        let g_dot_a: f64 = mean.iter().zip(&self.a).map(|(g, a)| g * a).sum();
-        dx[2 * n] = -0.5 * self.k * g_dot_a;
+        self.plant.grad_j(&x[..n], &mut mean);
+        let g_dot_a: f64 = mean.iter().zip(self.law.a()).map(|(g, a)| g * a).sum();
+        dx[2 * n] = -0.5 * self.law.k() * g_dot_a;
         self.g_out = mean;
     }
 }

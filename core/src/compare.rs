@@ -1,15 +1,13 @@
 //! Comparison runs (paper Section III.C): the proposed ESC against the model's baseline, each on
 //! its own dither period, with the same plant, objective and horizon.
 
-use crate::baseline::{BaselineSpec, Controlled};
+use crate::baseline::{BaselineLoop, BaselineSpec};
 use crate::error::{Error, Result};
-use crate::esc::ClosedLoop;
+use crate::esc::{ClosedLoop, Controlled};
 use crate::integrate::Trajectory;
 use crate::metrics::{controller_metrics, ControllerMetrics};
 use crate::model::Model;
-use crate::simulate::{
-    metric_times, output_times, run_sampled, simulate, with_omega, RunFailure, RunOptions,
-};
+use crate::simulate::{metric_times, output_times, run_sampled, simulate, with_omega, RunOptions};
 
 /// One controller's run in a comparison.
 #[derive(Clone, Debug)]
@@ -54,15 +52,12 @@ pub struct Comparison {
 
 /// Run the proposed ESC and the model's `[baseline]`.
 pub fn compare(model: &Model, options: &RunOptions) -> Result<Comparison> {
-    let spec = model.baseline.clone().ok_or_else(|| {
-        Error::Setting(format!(
-            "{} has no [baseline] section to compare against",
-            model.file
-        ))
+    let spec = model.baseline.clone().ok_or_else(|| Error::NoBaseline {
+        file: model.file.clone(),
     })?;
-    let run = simulate(model, options).map_err(failure)?;
+    let run = simulate(model, options).map_err(|f| f.into_error())?;
     let n = model.n();
-    let mut sys = ClosedLoop::new(&run.model);
+    let mut sys = ClosedLoop::new(&run.model)?;
     let metrics = controller_metrics(
         &run.full.fine,
         n,
@@ -90,7 +85,7 @@ pub fn compare(model: &Model, options: &RunOptions) -> Result<Comparison> {
         ..options.clone()
     };
     let b_model = with_omega(model, spec.omega());
-    let mut sys = spec.system(&b_model);
+    let mut sys = BaselineLoop::new(&spec, &b_model)?;
     let x0 = spec.initial_state();
     let out_t = output_times(options.t_end, options.samples);
     let fine_t = metric_times(options.t_end, b_opts.period());
@@ -151,8 +146,4 @@ fn with_forces(
         table.x.extend_from_slice(&u);
     }
     (names, table)
-}
-
-fn failure(f: Box<RunFailure>) -> Error {
-    Error::Run(f.to_string())
 }

@@ -124,12 +124,118 @@ pub enum Error {
     /// A model file is malformed or inconsistent.
     #[error("{0}")]
     Model(Box<ModelError>),
+    /// A model file is larger than [`crate::model::MAX_FILE_BYTES`].
+    #[error("{path}: file is {bytes} bytes; model files are limited to {limit} bytes")]
+    FileTooLarge {
+        /// The file as given.
+        path: String,
+        /// Its size.
+        bytes: u64,
+        /// The limit.
+        limit: usize,
+    },
     /// A run setting (from the command line or an API caller) is out of range.
-    #[error("invalid setting: {0}")]
-    Setting(String),
-    /// A run failed part-way (divergence, step-size underflow, ...); the message says where.
-    #[error("{0}")]
-    Run(String),
+    #[error("invalid setting: {setting} must be {expected}, got {value}")]
+    InvalidSetting {
+        /// The setting's name.
+        setting: &'static str,
+        /// The value given.
+        value: f64,
+        /// What it must be.
+        expected: &'static str,
+    },
+    /// More output samples than fit in memory.
+    #[error("invalid setting: {requested} output samples requested; the limit is {limit}")]
+    TooManySamples {
+        /// Samples requested.
+        requested: usize,
+        /// [`crate::simulate::MAX_SAMPLES`].
+        limit: usize,
+    },
+    /// The metric grid of a run would not fit in memory.
+    #[error(
+        "invalid setting: t_end = {t_end} s at ω = {omega} rad/s spans {periods:.0} dither periods; \
+         metrics sample every period {per_period} times, so at most {limit} periods fit (shorten t_end)"
+    )]
+    TooManyPeriods {
+        /// End time.
+        t_end: f64,
+        /// Dither frequency.
+        omega: f64,
+        /// Periods in [0, t_end].
+        periods: f64,
+        /// Samples per period of the metric grid.
+        per_period: usize,
+        /// Most periods that fit.
+        limit: usize,
+    },
+    /// More fixed steps than a run may take.
+    #[error(
+        "invalid setting: {steps:.3e} RK4 steps requested (t_end {t_end} s at ω = {omega}); \
+         reduce t_end or steps per period"
+    )]
+    TooManyFixedSteps {
+        /// Steps requested.
+        steps: f64,
+        /// End time.
+        t_end: f64,
+        /// Dither frequency.
+        omega: f64,
+    },
+    /// `compare` on a model without a `[baseline]` section.
+    #[error("invalid setting: {file} has no [baseline] section to compare against")]
+    NoBaseline {
+        /// The model file.
+        file: String,
+    },
+    /// C and A of an ESC law have different lengths (or differ from the plant's n).
+    #[error("the ESC gains do not fit: C has {c} entries, A (or the plant) {a}")]
+    GainLengths {
+        /// Entries of C.
+        c: usize,
+        /// Entries of A, or the plant's n.
+        a: usize,
+    },
+    /// A gain is NaN or infinite.
+    #[error("the ESC gains must be finite numbers")]
+    NonFiniteGain,
+    /// A parameter vector of the wrong length.
+    #[error("{model}: {given} parameter values given, the model has {expected}")]
+    ParameterCount {
+        /// The model's name.
+        model: String,
+        /// Values given.
+        given: usize,
+        /// Parameters of the model.
+        expected: usize,
+    },
+    /// A parameter's value is not finite (e.g. a dependent parameter divides by zero).
+    #[error("parameter `{name}` evaluates to {value}")]
+    NonFiniteParameter {
+        /// The parameter.
+        name: String,
+        /// Its value.
+        value: f64,
+    },
+    /// An expression uses a name that is neither an input nor a parameter.
+    #[error("cannot compile {what}: unknown name `{name}`")]
+    UnknownName {
+        /// The name.
+        name: String,
+        /// Which expressions.
+        what: String,
+    },
+    /// A run failed part-way (divergence, step-size underflow, ...); [`crate::simulate::RunFailure`]
+    /// keeps the partial trajectory, this keeps what and when.
+    #[error("{system} of {model}: {error}")]
+    Run {
+        /// Which system failed ("closed loop" or "averaged system").
+        system: &'static str,
+        /// The model's name.
+        model: String,
+        /// The integrator's error, with the time.
+        error: IntegrateError,
+    },
     /// The integrator failed (divergence, step-size underflow, ...).
     #[error(transparent)]
     Integrate(#[from] IntegrateError),

@@ -1,21 +1,188 @@
-//! The closed loop of paper eq. (3) for any n, with one dither ω·cos ωt:
+//! The ESC law of paper eq. (3), written once, and the closed loop it makes with a plant.
 //!
-//! q̈ = f(q, q̇) + C·û + A·ω·cos ωt,  dû/dt = k·J(q)·ω·cos ωt,  state x = (q, q̇, û).
+//! With one dither d(t) = ω·cos ωt the loop is
+//!
+//! q̈ = f(q, q̇) + u,  u = C·û + A·d(t),  dû/dt = k·J(q)·d(t),  state x = (q, q̇, û),
+//!
+//! i.e. ẋ = Z(x) + Ŷ(x)·d(t) with the drift Z = (q̇, f + C û, 0) and the dither field
+//! Ŷ = (0, A, k J). [`EscLaw`] holds the gains and gives u, dû/dt, du/dt and the exact increment
+//! of û over a step with J held or linear; [`ClosedLoop`] joins it to a compiled [`Plant`]. The
+//! simulator, the FMU slaves and verify's numerical checks all call these; verify's symbolic
+//! derivation of the brackets is the one independent restatement, on purpose.
 
-use crate::expr::Tape;
+use crate::error::{Error, Result};
 use crate::integrate::OdeSystem;
 use crate::model::Model;
+use crate::plant::Plant;
 
-/// The ESC closed loop as an ODE, with compiled f and J.
-#[derive(Clone, Debug)]
-pub struct ClosedLoop {
-    n: usize,
-    /// f_1..f_n and J in one tape over (q, q̇): one pass per right-hand side, shared subexpressions.
-    fj: Tape,
+/// sin ωt and cos ωt at one time (a step's end is the next step's start, so callers cache it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Phase {
+    /// The time.
+    pub t: f64,
+    /// sin ωt.
+    pub sin: f64,
+    /// cos ωt.
+    pub cos: f64,
+}
+
+/// The objective J over a step, J(s) = j0 + j1·(s − t0) on [t0, t0 + h] (j1 = 0: held).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearInput {
+    /// Value at the step start.
+    pub j0: f64,
+    /// Slope.
+    pub j1: f64,
+}
+
+/// The gains of eq. (3): C, A (one entry per coordinate), the learning rate k and the dither
+/// frequency ω.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EscLaw {
     c: Vec<f64>,
     a: Vec<f64>,
     k: f64,
     omega: f64,
+}
+
+impl EscLaw {
+    /// A law with these gains; C and A must have one entry per coordinate, all gains finite and
+    /// ω positive.
+    pub fn new(c: Vec<f64>, a: Vec<f64>, k: f64, omega: f64) -> Result<EscLaw> {
+        if c.len() != a.len() {
+            return Err(Error::GainLengths {
+                c: c.len(),
+                a: a.len(),
+            });
+        }
+        let finite = c.iter().chain(&a).chain([&k]).all(|v| v.is_finite());
+        if !finite {
+            return Err(Error::NonFiniteGain);
+        }
+        if !(omega.is_finite() && omega > 0.0) {
+            return Err(Error::InvalidSetting {
+                setting: "omega",
+                value: omega,
+                expected: "a positive dither frequency in rad/s",
+            });
+        }
+        Ok(EscLaw { c, a, k, omega })
+    }
+
+    /// The gains of a model file (validated when the model was read).
+    pub fn from_model(model: &Model) -> Result<EscLaw> {
+        let g = &model.gains;
+        EscLaw::new(g.c_values(), g.a_values(), g.k.value, g.omega.value)
+    }
+
+    /// The same law with another dither frequency.
+    pub fn with_omega(&self, omega: f64) -> Result<EscLaw> {
+        EscLaw::new(self.c.clone(), self.a.clone(), self.k, omega)
+    }
+
+    /// Number of coordinates n.
+    pub fn n(&self) -> usize {
+        self.c.len()
+    }
+
+    /// C.
+    pub fn c(&self) -> &[f64] {
+        &self.c
+    }
+
+    /// A.
+    pub fn a(&self) -> &[f64] {
+        &self.a
+    }
+
+    /// The learning rate k.
+    pub fn k(&self) -> f64 {
+        self.k
+    }
+
+    /// The dither frequency ω (rad/s).
+    pub fn omega(&self) -> f64 {
+        self.omega
+    }
+
+    /// The dither period T = 2π/ω.
+    pub fn period(&self) -> f64 {
+        std::f64::consts::TAU / self.omega
+    }
+
+    /// The phase at t.
+    #[inline]
+    pub fn phase(&self, t: f64) -> Phase {
+        let (sin, cos) = (self.omega * t).sin_cos();
+        Phase { t, sin, cos }
+    }
+
+    /// The dither signal d(t) = ω·cos ωt.
+    #[inline(always)]
+    pub fn dither(&self, t: f64) -> f64 {
+        self.omega * (self.omega * t).cos()
+    }
+
+    /// d at a phase already computed.
+    #[inline(always)]
+    pub fn dither_at(&self, p: Phase) -> f64 {
+        self.omega * p.cos
+    }
+
+    /// The force on coordinate i, u_i = c_i·û + a_i·d.
+    #[inline(always)]
+    pub fn force(&self, i: usize, u_hat: f64, d: f64) -> f64 {
+        self.c[i] * u_hat + self.a[i] * d
+    }
+
+    /// The closed-loop acceleration of coordinate i, q̈_i = f_i + c_i·û + a_i·d (eq. 3, summed
+    /// in this order).
+    #[inline(always)]
+    pub fn acceleration(&self, i: usize, f_i: f64, u_hat: f64, d: f64) -> f64 {
+        f_i + self.c[i] * u_hat + self.a[i] * d
+    }
+
+    /// The learning law dû/dt = k·J·d.
+    #[inline(always)]
+    pub fn u_hat_rate(&self, j: f64, d: f64) -> f64 {
+        self.k * j * d
+    }
+
+    /// du_i/dt = c_i·dû/dt − a_i·ω²·sin ωt, given dû/dt at the same phase.
+    #[inline]
+    pub fn force_rate(&self, i: usize, u_hat_rate: f64, p: Phase) -> f64 {
+        self.c[i] * u_hat_rate - self.a[i] * self.omega * self.omega * p.sin
+    }
+
+    /// û(t0 + h) − û(t0) for J linear over the step, exactly:
+    /// k·∫ (j0 + j1·(s − t0))·ω·cos ωs ds
+    ///   = k·[ j0·(sin ωt1 − sin ωt0) + j1·(h·sin ωt1 + (cos ωt1 − cos ωt0)/ω) ]
+    /// (the second term by parts).
+    #[inline]
+    pub fn increment(&self, input: LinearInput, p0: Phase, p1: Phase) -> f64 {
+        let h = p1.t - p0.t;
+        let mut d = input.j0 * (p1.sin - p0.sin);
+        if input.j1 != 0.0 {
+            d += input.j1 * (h * p1.sin + (p1.cos - p0.cos) / self.omega);
+        }
+        self.k * d
+    }
+}
+
+/// A closed loop whose control force on the plant (the u in q̈ = f + u) can be read off, for
+/// effort metrics; the proposed ESC and the baselines implement it.
+pub trait Controlled: OdeSystem {
+    /// Number of coordinates n.
+    fn coordinates(&self) -> usize;
+    /// The force vector u(t, x) entering q̈ (len n).
+    fn force(&mut self, t: f64, x: &[f64], u: &mut [f64]);
+}
+
+/// The ESC closed loop of eq. (3) as an ODE: a compiled plant under an [`EscLaw`].
+#[derive(Clone, Debug)]
+pub struct ClosedLoop {
+    plant: Plant,
+    law: EscLaw,
     fj_out: Vec<f64>,
     /// The last two (t, ω·cos ωt): RK4's midpoint stages share t, and a step's end is the next
     /// step's start, so half of the cos evaluations are saved.
@@ -23,35 +190,70 @@ pub struct ClosedLoop {
 }
 
 impl ClosedLoop {
-    /// Build the loop from a model, with its gains.
-    pub fn new(model: &Model) -> Self {
-        let n = model.n();
-        let mut exprs = model.f.clone();
-        exprs.push(model.j.clone());
-        ClosedLoop {
-            n,
-            fj: model.compile_over_state(&exprs),
-            c: model.gains.c_values(),
-            a: model.gains.a_values(),
-            k: model.gains.k.value,
-            omega: model.gains.omega.value,
+    /// The loop of a model file, with its parameters and gains.
+    pub fn new(model: &Model) -> Result<Self> {
+        ClosedLoop::from_parts(Plant::new(model)?, EscLaw::from_model(model)?)
+    }
+
+    /// A plant under a law of the same dimension.
+    pub fn from_parts(plant: Plant, law: EscLaw) -> Result<Self> {
+        if plant.n() != law.n() {
+            return Err(Error::GainLengths {
+                c: law.n(),
+                a: plant.n(),
+            });
+        }
+        let n = plant.n();
+        Ok(ClosedLoop {
+            plant,
+            law,
             fj_out: vec![0.0; n + 1],
             dither_cache: [(f64::NAN, f64::NAN); 2],
-        }
+        })
     }
 
     /// Number of coordinates.
     pub fn n(&self) -> usize {
-        self.n
+        self.plant.n()
+    }
+
+    /// The law.
+    pub fn law(&self) -> &EscLaw {
+        &self.law
+    }
+
+    /// The plant.
+    pub fn plant_mut(&mut self) -> &mut Plant {
+        &mut self.plant
     }
 
     /// The control force u = C·û + A·ω·cos ωt at time t for state x (written into `u`, len n).
     pub fn control(&self, t: f64, x: &[f64], u: &mut [f64]) {
-        let d = self.omega * (self.omega * t).cos();
-        let u_hat = x[2 * self.n];
-        for ((u, c), a) in u.iter_mut().zip(&self.c).zip(&self.a) {
-            *u = c * u_hat + a * d;
+        let d = self.law.dither(t);
+        let u_hat = x[2 * self.n()];
+        for (i, u) in u.iter_mut().enumerate() {
+            *u = self.law.force(i, u_hat, d);
         }
+    }
+
+    /// The drift Z(x) = (q̇, f(q, q̇) + C û, 0) (eq. 3), written into `out` (len 2n + 1).
+    pub fn drift(&mut self, x: &[f64], out: &mut [f64]) {
+        let n = self.n();
+        out[..n].copy_from_slice(&x[n..2 * n]);
+        self.plant.f(&x[..2 * n], &mut out[n..2 * n]);
+        for i in 0..n {
+            out[n + i] += self.law.c[i] * x[2 * n];
+        }
+        out[2 * n] = 0.0;
+    }
+
+    /// The dither field Ŷ(x) = (0, A, k J(q)) that multiplies ω·cos ωt (eq. 3), written into
+    /// `out` (len 2n + 1).
+    pub fn dither_field(&mut self, x: &[f64], out: &mut [f64]) {
+        let n = self.n();
+        out[..n].iter_mut().for_each(|o| *o = 0.0);
+        out[n..2 * n].copy_from_slice(&self.law.a);
+        out[2 * n] = self.law.k * self.plant.j(&x[..n]);
     }
 
     /// ω·cos ωt, from the two-entry cache when t repeats.
@@ -64,7 +266,7 @@ impl ClosedLoop {
         if t == b.0 {
             return b.1;
         }
-        let d = self.omega * (self.omega * t).cos();
+        let d = self.law.dither(t);
         self.dither_cache = [b, (t, d)];
         d
     }
@@ -72,23 +274,32 @@ impl ClosedLoop {
 
 impl OdeSystem for ClosedLoop {
     fn dim(&self) -> usize {
-        2 * self.n + 1
+        2 * self.n() + 1
     }
 
     #[inline(always)]
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
-        let n = self.n;
+        let n = self.n();
         let d = self.dither(t);
         let u_hat = x[2 * n];
-        self.fj.eval(&x[..2 * n], &mut self.fj_out);
+        self.plant.f_and_j(&x[..2 * n], &mut self.fj_out);
         let (pos, rest) = dx.split_at_mut(n);
         // One loop for both halves: a lone copy loop would become a memcpy call, which costs
         // more than the handful of values it moves.
         for i in 0..n.min(pos.len()).min(rest.len()) {
             pos[i] = x[n + i];
-            rest[i] = self.fj_out[i] + self.c[i] * u_hat + self.a[i] * d;
+            rest[i] = self.law.acceleration(i, self.fj_out[i], u_hat, d);
         }
-        rest[n] = self.k * self.fj_out[n] * d;
+        rest[n] = self.law.u_hat_rate(self.fj_out[n], d);
+    }
+}
+
+impl Controlled for ClosedLoop {
+    fn coordinates(&self) -> usize {
+        self.n()
+    }
+    fn force(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
+        self.control(t, x, u)
     }
 }
 
@@ -105,7 +316,7 @@ mod tests {
             "mass_spring",
         )
         .unwrap();
-        let mut sys = ClosedLoop::new(&m);
+        let mut sys = ClosedLoop::new(&m).unwrap();
         let mut dx = [0.0; 3];
         for (t, x) in [
             (0.0, [3.0, 0.0, 0.0]),
@@ -129,5 +340,60 @@ mod tests {
         let mut u = [0.0];
         sys.control(0.1, &[0.0, 0.0, 2.0], &mut u);
         assert!((u[0] - (6.0 + 0.3 * 50.0 * 5f64.cos())).abs() < 1e-12);
+    }
+
+    /// Midpoint-rule quadrature of k·J(s)·ω·cos ωs: an independent reference.
+    fn quadrature(law: &EscLaw, input: LinearInput, t0: f64, t1: f64) -> f64 {
+        let m = 200_000;
+        let h = (t1 - t0) / m as f64;
+        (0..m)
+            .map(|i| {
+                let s = t0 + (i as f64 + 0.5) * h;
+                law.k() * (input.j0 + input.j1 * (s - t0)) * law.dither(s) * h
+            })
+            .sum()
+    }
+
+    #[test]
+    fn increment_matches_quadrature_for_held_and_linear_j() {
+        let law = EscLaw::new(vec![1.0], vec![0.1], 5.0, 50.0).unwrap();
+        for (j0, j1, t0, t1) in [
+            (4.0, 0.0, 0.3, 0.41),
+            (1.5, -2.0, 1.0, 1.2),
+            (0.0, 3.0, 2.0, 2.013),
+        ] {
+            let input = LinearInput { j0, j1 };
+            let exact = law.increment(input, law.phase(t0), law.phase(t1));
+            let q = quadrature(&law, input, t0, t1);
+            assert!((exact - q).abs() < 1e-9, "{exact} vs {q}");
+        }
+    }
+
+    #[test]
+    fn rates_are_derivatives_of_the_increment_and_the_force() {
+        let law = EscLaw::new(vec![0.7], vec![0.3], 2.0, 50.0).unwrap();
+        let input = LinearInput { j0: 0.7, j1: 0.0 };
+        let (t, e) = (0.37, 1e-6);
+        let d = law.increment(input, law.phase(t - e), law.phase(t + e)) / (2.0 * e);
+        let r = law.u_hat_rate(0.7, law.dither(t));
+        assert!((d - r).abs() < 1e-6 * r.abs().max(1.0), "{d} vs {r}");
+        // du/dt by central differences of u(t) = c·û(t) + a·d(t) with û following the increment.
+        let u = |s: f64| {
+            let u_hat = 1.0 + law.increment(input, law.phase(t), law.phase(s));
+            law.force(0, u_hat, law.dither(s))
+        };
+        let numeric = (u(t + e) - u(t - e)) / (2.0 * e);
+        let closed = law.force_rate(0, r, law.phase(t));
+        assert!(
+            (numeric - closed).abs() < 1e-5 * closed.abs(),
+            "{numeric} vs {closed}"
+        );
+    }
+
+    #[test]
+    fn bad_gains_are_errors() {
+        assert!(EscLaw::new(vec![1.0], vec![1.0, 2.0], 1.0, 1.0).is_err());
+        assert!(EscLaw::new(vec![1.0], vec![1.0], f64::NAN, 1.0).is_err());
+        assert!(EscLaw::new(vec![1.0], vec![1.0], 1.0, 0.0).is_err());
     }
 }

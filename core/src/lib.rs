@@ -25,8 +25,11 @@ pub mod integrate;
 pub mod metrics;
 pub mod model;
 pub mod output;
+pub mod plant;
 pub mod simulate;
 
 pub use error::{Error, ModelError, Result, SourceLocation};
+pub use esc::{ClosedLoop, EscLaw};
 pub use model::Model;
+pub use plant::Plant;
 pub use simulate::{simulate, simulate_with, Run, RunFailure, RunOptions};

@@ -5,9 +5,15 @@
 
 use serde::Serialize;
 
+use crate::esc::ClosedLoop;
 use crate::integrate::Trajectory;
 use crate::model::Model;
-use crate::simulate::METRIC_SAMPLES_PER_PERIOD;
+use crate::plant::Plant;
+
+/// Samples per dither period of the grid the metrics are computed on. Period means on it are
+/// spectrally accurate (trapezoid rule on a periodic signal); peak-to-peak ripple is
+/// underestimated by at most 1 − cos(π/128) ≈ 3e-4 of the amplitude.
+pub const METRIC_SAMPLES_PER_PERIOD: usize = 128;
 
 /// Fraction of |q0 − q*| that defines the settling band.
 pub const SETTLING_FRACTION: f64 = 0.05;
@@ -102,23 +108,26 @@ pub fn trapezoid(t: &[f64], y: &[f64]) -> f64 {
 }
 
 /// The Lyapunov rate V̇ = ∇J(q̄)·q̄̇ (Proposition 1) at every sample of an averaged trajectory.
-pub fn lyapunov_rate(model: &Model, avg: &Trajectory) -> Vec<f64> {
-    let n = model.n();
-    let mut grad = model.compile_grad_j();
+pub fn lyapunov_rate(plant: &mut Plant, avg: &Trajectory) -> Vec<f64> {
+    let n = plant.n();
     let mut g = vec![0.0; n];
     (0..avg.len())
         .map(|k| {
             let x = avg.row(k);
-            grad.eval(&x[..n], &mut g);
+            plant.grad_j(&x[..n], &mut g);
             g.iter().zip(&x[n..2 * n]).map(|(g, v)| g * v).sum()
         })
         .collect()
 }
 
-/// Compute every metric of a run.
-pub fn compute(model: &Model, full: &Trajectory, avg: &Trajectory) -> Metrics {
+/// Compute every metric of a run of `model`'s loop `sys`.
+pub fn compute(
+    model: &Model,
+    sys: &mut ClosedLoop,
+    full: &Trajectory,
+    avg: &Trajectory,
+) -> Metrics {
     let n = model.n();
-    let sys = crate::esc::ClosedLoop::new(model);
     let common = controller_metrics(
         full,
         n,
@@ -134,7 +143,7 @@ pub fn compute(model: &Model, full: &Trajectory, avg: &Trajectory) -> Metrics {
                 .sqrt()
         })
         .fold(0.0, f64::max);
-    let v_dot = lyapunov_rate(model, avg);
+    let v_dot = lyapunov_rate(sys.plant_mut(), avg);
     let scale = v_dot.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let lyapunov = Lyapunov {
         max: v_dot.iter().cloned().fold(f64::NEG_INFINITY, f64::max),

@@ -10,10 +10,7 @@ use crate::integrate::{integrate, IntegrateError, Options, Stats, Trajectory};
 use crate::metrics::{self, Metrics};
 use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
 
-/// Samples per dither period of the grid the metrics are computed on. Period means on it are
-/// spectrally accurate (trapezoid rule on a periodic signal); peak-to-peak ripple is
-/// underestimated by at most 1 − cos(π/128) ≈ 3e-4 of the amplitude.
-pub const METRIC_SAMPLES_PER_PERIOD: usize = 128;
+pub use crate::metrics::METRIC_SAMPLES_PER_PERIOD;
 
 /// Most samples a run keeps in memory, for the output and for the metric grid each.
 pub const MAX_SAMPLES: usize = 4_000_000;
@@ -51,48 +48,53 @@ impl RunOptions {
 
     /// Check ranges (values from the command line are not validated elsewhere).
     pub fn validate(&self) -> Result<()> {
-        let bad = |m: String| Err(Error::Setting(m));
+        let bad = |setting, value, expected| {
+            Err(Error::InvalidSetting {
+                setting,
+                value,
+                expected,
+            })
+        };
         if !(self.t_end.is_finite() && self.t_end > 0.0) {
-            return bad(format!("t_end must be positive, got {}", self.t_end));
+            return bad("t_end", self.t_end, "positive");
         }
         if !(self.omega.is_finite() && self.omega > 0.0) {
-            return bad(format!("omega must be positive, got {}", self.omega));
+            return bad("omega", self.omega, "positive");
         }
         if self.samples < 2 {
-            return bad(format!("samples must be at least 2, got {}", self.samples));
+            return bad("samples", self.samples as f64, "at least 2");
         }
         if let IntegratorChoice::Rk4 {
             steps_per_period: Some(n),
         } = self.integrator
         {
             if n < 4 {
-                return bad(format!("steps per period must be at least 4, got {n}"));
+                return bad("steps per period", n as f64, "at least 4");
             }
         }
         if self.samples > MAX_SAMPLES {
-            return bad(format!(
-                "{} output samples requested; the limit is {MAX_SAMPLES}",
-                self.samples
-            ));
+            return Err(Error::TooManySamples {
+                requested: self.samples,
+                limit: MAX_SAMPLES,
+            });
         }
         let fine = self.t_end / self.period() * METRIC_SAMPLES_PER_PERIOD as f64;
         if fine > MAX_SAMPLES as f64 {
-            return bad(format!(
-                "t_end = {} s at ω = {} rad/s spans {:.0} dither periods; metrics sample every \
-                 period {METRIC_SAMPLES_PER_PERIOD} times, so at most {} periods fit \
-                 (shorten t_end)",
-                self.t_end,
-                self.omega,
-                self.t_end / self.period(),
-                MAX_SAMPLES / METRIC_SAMPLES_PER_PERIOD
-            ));
+            return Err(Error::TooManyPeriods {
+                t_end: self.t_end,
+                omega: self.omega,
+                periods: self.t_end / self.period(),
+                per_period: METRIC_SAMPLES_PER_PERIOD,
+                limit: MAX_SAMPLES / METRIC_SAMPLES_PER_PERIOD,
+            });
         }
         let steps = self.t_end / self.period() * self.steps_per_period() as f64;
         if matches!(self.integrator, IntegratorChoice::Rk4 { .. }) && steps > 2e9 {
-            return bad(format!(
-                "{steps:.3e} RK4 steps requested (t_end {} s at ω = {}); reduce t_end or steps per period",
-                self.t_end, self.omega
-            ));
+            return Err(Error::TooManyFixedSteps {
+                steps,
+                t_end: self.t_end,
+                omega: self.omega,
+            });
         }
         Ok(())
     }
@@ -190,6 +192,17 @@ impl std::fmt::Display for RunFailure {
 }
 
 impl std::error::Error for RunFailure {}
+
+impl RunFailure {
+    /// The failure as a core [`Error`] (what and when; the partial trajectory stays here).
+    pub fn into_error(self) -> Error {
+        Error::Run {
+            system: self.system,
+            model: self.model.name,
+            error: self.error,
+        }
+    }
+}
 
 /// Output sample times: `samples` evenly spaced points on [0, t_end].
 pub fn output_times(t_end: f64, samples: usize) -> Vec<f64> {
@@ -293,7 +306,18 @@ fn averaged_options(bound: f64) -> Options {
 
 /// Simulate the full loop of `model` and its exact first-order average.
 pub fn simulate(model: &Model, options: &RunOptions) -> std::result::Result<Run, Box<RunFailure>> {
-    let mut avg = QuadratureAverage::new(model, options.average_nodes);
+    let mut avg = match QuadratureAverage::new(model, options.average_nodes) {
+        Ok(a) => a,
+        Err(e) => {
+            return Err(Box::new(RunFailure {
+                model: model.clone(),
+                options: options.clone(),
+                system: "averaged system",
+                error: IntegrateError::Invalid(e.to_string()),
+                partial: Trajectory::default(),
+            }))
+        }
+    };
     simulate_with(model, options, &mut avg)
 }
 
@@ -336,7 +360,13 @@ pub fn simulate_with(
     let out_t = output_times(options.t_end, options.samples);
     let fine_t = metric_times(options.t_end, options.period());
 
-    let mut sys = ClosedLoop::new(&model);
+    let mut sys = ClosedLoop::new(&model).map_err(|e| {
+        fail(
+            "closed loop",
+            IntegrateError::Invalid(e.to_string()),
+            Trajectory::default(),
+        )
+    })?;
     let full = run_sampled(
         &mut sys,
         &x0,
@@ -354,7 +384,7 @@ pub fn simulate_with(
         &averaged_options(options.bound),
     )
     .map_err(|b| fail("averaged system", b.0, b.1.output))?;
-    let metrics = metrics::compute(&model, &full.fine, &avg.fine);
+    let metrics = metrics::compute(&model, &mut sys, &full.fine, &avg.fine);
     Ok(Run {
         model,
         options: options.clone(),

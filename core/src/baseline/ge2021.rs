@@ -9,59 +9,17 @@
 //! the authors' model uses ω_b = 2π/(ηε) = 3.0913 rad/s for γ = 100, ε = 1/12.3, η = 25 and
 //! feeds the plant ẍ = −10x − 5ẋ − u, s = −1 ([`Variant::Authors`]).
 
-use super::{BaselineInitial, Controlled, Variant};
-use crate::expr::Tape;
+use crate::error::Result;
+use crate::esc::Controlled;
 use crate::integrate::OdeSystem;
-use crate::model::Model;
-
-/// Parameters of the GE2021 baseline.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Ge2021 {
-    /// Paper text or authors' model.
-    pub variant: Variant,
-    /// γ.
-    pub gamma: f64,
-    /// ε.
-    pub epsilon: f64,
-    /// η.
-    pub eta: f64,
-    /// Input direction b (len n).
-    pub input: Vec<f64>,
-    /// The proposed ESC's ω, which the paper text says GE2021's frequency equals.
-    pub paper_omega: f64,
-    /// Initial state (q, q̇, u).
-    pub initial: BaselineInitial,
-}
-
-impl Ge2021 {
-    /// Dither frequency ω_b.
-    pub fn omega(&self) -> f64 {
-        match self.variant {
-            Variant::Paper => self.paper_omega,
-            Variant::Authors => std::f64::consts::TAU / (self.eta * self.epsilon),
-        }
-    }
-
-    /// The amplitude 2√π/(η√ε) of Eq. 6.
-    pub fn amplitude(&self) -> f64 {
-        2.0 * std::f64::consts::PI.sqrt() / (self.eta * self.epsilon.sqrt())
-    }
-
-    /// The sign s with which u enters the plant.
-    pub fn sign(&self) -> f64 {
-        match self.variant {
-            Variant::Paper => 1.0,
-            Variant::Authors => -1.0,
-        }
-    }
-}
+use crate::model::{Ge2021, Model};
+use crate::plant::Plant;
 
 /// The GE2021 closed loop, state (q, q̇, u).
 #[derive(Clone, Debug)]
 pub struct Ge2021Loop {
     n: usize,
-    f: Tape,
-    j: Tape,
+    plant: Plant,
     f_out: Vec<f64>,
     j_out: [f64; 1],
     b: Vec<f64>,
@@ -71,18 +29,17 @@ pub struct Ge2021Loop {
 
 impl Ge2021Loop {
     /// The loop on `model`'s plant.
-    pub fn new(model: &Model, p: &Ge2021) -> Self {
+    pub fn new(model: &Model, p: &Ge2021) -> Result<Self> {
         let n = model.n();
-        Ge2021Loop {
+        Ok(Ge2021Loop {
             n,
-            f: model.compile_f(),
-            j: model.compile_j(),
+            plant: Plant::new(model)?,
             f_out: vec![0.0; n],
             j_out: [0.0],
             b: p.input.iter().map(|b| b * p.sign()).collect(),
             amp_sqrt_gamma: p.amplitude() * p.gamma.sqrt(),
             omega: p.omega(),
-        }
+        })
     }
 }
 
@@ -94,8 +51,8 @@ impl OdeSystem for Ge2021Loop {
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
         let n = self.n;
         let u = x[2 * n];
-        self.f.eval(&x[..2 * n], &mut self.f_out);
-        self.j.eval(&x[..n], &mut self.j_out);
+        self.plant.f(&x[..2 * n], &mut self.f_out);
+        self.j_out[0] = self.plant.j(&x[..n]);
         for i in 0..n {
             dx[i] = x[n + i];
             dx[n + i] = self.f_out[i] + self.b[i] * u;

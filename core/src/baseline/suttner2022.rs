@@ -8,10 +8,12 @@
 //! u1 = μ1α² + √2·λ1·ω·α·sin ωt, u2 = μ2α² + √2·λ2·ω·α·cos ωt, whose sum is the authors' u
 //! when λ1 = λ2 and μ1 = μ2 ([`Variant::Authors`]).
 
-use super::{BaselineInitial, Controlled, Variant};
-use crate::expr::Tape;
+use crate::error::Result;
+use crate::esc::Controlled;
 use crate::integrate::OdeSystem;
-use crate::model::Model;
+use crate::model::Variant;
+use crate::model::{Model, Suttner2022};
+use crate::plant::Plant;
 
 /// log(2 cosh J) without overflow: |J| + ln(1 + e^(−2|J|)).
 pub fn log_2cosh(j: f64) -> f64 {
@@ -24,31 +26,11 @@ pub fn alpha(j: f64) -> f64 {
     (j + log_2cosh(j)).max(0.0).sqrt()
 }
 
-/// Parameters of the Suttner 2022 baseline.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Suttner2022 {
-    /// Paper text or authors' model.
-    pub variant: Variant,
-    /// (λ1, λ2).
-    pub lambda: [f64; 2],
-    /// (μ1, μ2).
-    pub mu: [f64; 2],
-    /// Dither frequency ω (default: the proposed ESC's).
-    pub omega: f64,
-    /// Input field Y1 (len n).
-    pub y1: Vec<f64>,
-    /// Input field Y2 (len n).
-    pub y2: Vec<f64>,
-    /// Initial state (q, q̇).
-    pub initial: BaselineInitial,
-}
-
 /// The Suttner 2022 closed loop, state (q, q̇).
 #[derive(Clone, Debug)]
 pub struct Suttner2022Loop {
     n: usize,
-    f: Tape,
-    j: Tape,
+    plant: Plant,
     f_out: Vec<f64>,
     j_out: [f64; 1],
     p: Suttner2022,
@@ -56,16 +38,15 @@ pub struct Suttner2022Loop {
 
 impl Suttner2022Loop {
     /// The loop on `model`'s plant.
-    pub fn new(model: &Model, p: &Suttner2022) -> Self {
+    pub fn new(model: &Model, p: &Suttner2022) -> Result<Self> {
         let n = model.n();
-        Suttner2022Loop {
+        Ok(Suttner2022Loop {
             n,
-            f: model.compile_f(),
-            j: model.compile_j(),
+            plant: Plant::new(model)?,
             f_out: vec![0.0; n],
             j_out: [0.0],
             p: p.clone(),
-        }
+        })
     }
 
     /// The two inputs (u1, u2) at time t for objective value J.
@@ -98,8 +79,8 @@ impl OdeSystem for Suttner2022Loop {
 
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
         let n = self.n;
-        self.f.eval(&x[..2 * n], &mut self.f_out);
-        self.j.eval(&x[..n], &mut self.j_out);
+        self.plant.f(&x[..2 * n], &mut self.f_out);
+        self.j_out[0] = self.plant.j(&x[..n]);
         let (u1, u2) = self.inputs(t, self.j_out[0]);
         for i in 0..n {
             dx[i] = x[n + i];
@@ -113,7 +94,7 @@ impl Controlled for Suttner2022Loop {
         self.n
     }
     fn force(&mut self, t: f64, x: &[f64], u: &mut [f64]) {
-        self.j.eval(&x[..self.n], &mut self.j_out);
+        self.j_out[0] = self.plant.j(&x[..self.n]);
         let (u1, u2) = self.inputs(t, self.j_out[0]);
         for ((u, y1), y2) in u.iter_mut().zip(&self.p.y1).zip(&self.p.y2) {
             *u = u1 * y1 + u2 * y2;

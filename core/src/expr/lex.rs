@@ -4,7 +4,7 @@
 //! without scanning the rest of a hostile input.
 
 use crate::expr::ast::Span;
-use crate::expr::parse::{ParseError, ParseErrorKind};
+use crate::expr::error::{ParseError, ParseErrorKind};
 
 /// Kind of a token; identifiers borrow from the source.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -13,6 +13,7 @@
 
 mod ast;
 mod diff;
+mod error;
 mod lex;
 mod parse;
 mod print;
@@ -20,5 +21,6 @@ mod simplify;
 mod tape;
 
 pub use ast::{BinOp, Expr, Func, Span, POWI_MAX};
-pub use parse::{parse, ParseError, ParseErrorKind, Parsed, MAX_DEPTH, MAX_LEN};
+pub use error::{ParseError, ParseErrorKind};
+pub use parse::{parse, Parsed, MAX_DEPTH, MAX_LEN};
 pub use tape::{Tape, UnknownSymbol};
