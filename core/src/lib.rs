@@ -27,6 +27,8 @@ pub mod model;
 pub mod output;
 pub mod plant;
 pub mod simulate;
+#[cfg(test)]
+mod test_rng;
 
 pub use error::{Error, ModelError, Result, SourceLocation};
 pub use esc::{ClosedLoop, EscLaw};

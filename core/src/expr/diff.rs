@@ -122,25 +122,11 @@ mod tests {
         );
     }
 
-    /// Deterministic PRNG for sample points.
-    struct Rng(u64);
-
-    impl Rng {
-        fn unit(&mut self) -> f64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            lo + (hi - lo) * self.unit()
-        }
-    }
+    use crate::test_rng::Rng;
 
     #[test]
     fn every_function_against_finite_differences() {
-        let mut rng = Rng(7);
+        let mut rng = Rng::new(7);
         for f in Func::ALL {
             // An inner function of x and y keeps the chain rule in play; it
             // stays in (0.25, 1.3), inside every function's smooth domain.
@@ -163,7 +149,7 @@ mod tests {
 
     #[test]
     fn powers_against_finite_differences() {
-        let mut rng = Rng(11);
+        let mut rng = Rng::new(11);
         for src in [
             "x^y",
             "2^x",
@@ -189,7 +175,7 @@ mod tests {
 
     #[test]
     fn examples_against_finite_differences() {
-        let mut rng = Rng(3);
+        let mut rng = Rng::new(3);
         let cases: [(&str, &[&str]); 3] = [
             (
                 "-(alpha/m)*x - (beta/m)*x_dot",

@@ -719,24 +719,18 @@ mod tests {
 
     #[test]
     fn hostile_random_soup_never_panics() {
-        // Deterministic xorshift; random token soups must give Ok or Err.
+        // Seeded random token soups must give Ok or Err.
         let alphabet: Vec<&str> = vec![
             "x", "1", ".", "e", "(", ")", "+", "-", "*", "/", "^", " ", "sin", "2.5e-3", "é", "$",
             "ln(", "pi", "1e", "_",
         ];
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rng = crate::test_rng::Rng::new(0x9e37_79b9_7f4a_7c15);
         let mut ok = 0;
         for _ in 0..3000 {
             let mut src = String::new();
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let n = (state % 24) as usize;
+            let n = rng.below(24);
             for _ in 0..n {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                src.push_str(alphabet[(state % alphabet.len() as u64) as usize]);
+                src.push_str(alphabet[rng.below(alphabet.len())]);
             }
             match parse(&src) {
                 Ok(parsed) => {

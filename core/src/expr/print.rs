@@ -252,23 +252,7 @@ mod tests {
         }
     }
 
-    /// Small deterministic PRNG (xorshift64*) for random trees.
-    struct Rng(u64);
-
-    impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-        }
-        fn below(&mut self, n: usize) -> usize {
-            (self.next() % n as u64) as usize
-        }
-        fn unit(&mut self) -> f64 {
-            (self.next() >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::test_rng::Rng;
 
     fn random_tree(rng: &mut Rng, depth: usize, negative_literals: bool) -> Expr {
         const NUMS: [f64; 8] = [0.0, 1.0, 2.0, 3.0, 0.3, 1e-7, 2.575e-5, 12.5];
@@ -303,7 +287,7 @@ mod tests {
     #[test]
     fn random_trees_round_trip_structurally() {
         // With non-negative literals the printed form parses to the same tree.
-        let mut rng = Rng(0x1234_5678_9abc_def1);
+        let mut rng = Rng::new(0x1234_5678_9abc_def1);
         for _ in 0..2000 {
             let e = random_tree(&mut rng, 7, false);
             let printed = e.to_string();
@@ -315,7 +299,7 @@ mod tests {
     #[test]
     fn random_trees_round_trip_by_value() {
         // Negative literals come back as unary minus: compare values instead.
-        let mut rng = Rng(0xdead_beef_cafe_f00d);
+        let mut rng = Rng::new(0xdead_beef_cafe_f00d);
         for _ in 0..2000 {
             let e = random_tree(&mut rng, 7, true);
             let printed = e.to_string();
@@ -346,7 +330,7 @@ mod tests {
 
     #[test]
     fn simplified_trees_round_trip_by_value() {
-        let mut rng = Rng(42);
+        let mut rng = Rng::new(42);
         for _ in 0..1000 {
             let e = random_tree(&mut rng, 6, false).simplify();
             let printed = e.to_string();

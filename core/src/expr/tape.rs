@@ -495,22 +495,7 @@ mod tests {
         }
     }
 
-    struct Rng(u64);
-
-    impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            self.0
-        }
-        fn below(&mut self, n: usize) -> usize {
-            (self.next() % n as u64) as usize
-        }
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            lo + (hi - lo) * ((self.next() >> 11) as f64 / (1u64 << 53) as f64)
-        }
-    }
+    use crate::test_rng::Rng;
 
     fn random_tree(rng: &mut Rng, depth: usize) -> Expr {
         const NUMS: [f64; 9] = [0.0, 1.0, -1.0, 2.0, 3.0, 0.5, -0.0, 1e-7, 4.0];
@@ -537,7 +522,7 @@ mod tests {
 
     #[test]
     fn random_trees_match_eval() {
-        let mut rng = Rng(0x0123_4567_89ab_cdef);
+        let mut rng = Rng::new(0x0123_4567_89ab_cdef);
         for _ in 0..300 {
             let exprs: Vec<Expr> = (0..3).map(|_| random_tree(&mut rng, 6)).collect();
             let points: Vec<Vec<f64>> = (0..5)
@@ -567,7 +552,7 @@ mod tests {
                 exprs.push(p(s).diff(v));
             }
         }
-        let mut rng = Rng(99);
+        let mut rng = Rng::new(99);
         let points: Vec<Vec<f64>> = (0..50)
             .map(|_| (0..inputs.len()).map(|_| rng.range(-3.0, 3.0)).collect())
             .collect();
