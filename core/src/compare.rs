@@ -90,14 +90,9 @@ pub fn compare(model: &Model, options: &RunOptions) -> Result<Comparison> {
     let out_t = output_times(options.t_end, options.samples);
     let fine_t = metric_times(options.t_end, b_opts.period());
     // A baseline that blows up is a result, not an error: keep what it computed.
-    let (sampled, failure) =
-        match run_sampled(&mut sys, &x0, &out_t, &fine_t, &b_opts.integrator_options()) {
-            Ok(s) => (s, None),
-            Err(b) => {
-                let (error, partial) = *b;
-                (partial, Some(format!("{} diverged: {error}", spec.short())))
-            }
-        };
+    let (sampled, stopped) =
+        run_sampled(&mut sys, &x0, &out_t, &fine_t, &b_opts.integrator_options()).into_parts();
+    let failure = stopped.map(|error| format!("{} diverged: {error}", spec.short()));
     let q0 = &x0[..n];
     let metrics = controller_metrics(&sampled.fine, n, q0, &model.minimizer, &mut |t, x, u| {
         sys.force(t, x, u)

@@ -225,14 +225,55 @@ pub fn metric_times(t_end: f64, period: f64) -> Vec<f64> {
     (0..=k).map(|i| t_end - (k - i) as f64 * dt).collect()
 }
 
+/// How one integration ended: it reached its last sample, or it stopped early (diverged at a
+/// time, step size underflow, step limit) and keeps what it computed before. Simulate, compare
+/// and verify all read their runs through this.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Every sample was computed.
+    Completed(Sampled),
+    /// The integrator stopped at the time its error names.
+    Stopped {
+        /// Why and when.
+        error: IntegrateError,
+        /// The samples computed before.
+        partial: Sampled,
+    },
+}
+
+impl Outcome {
+    /// The samples, complete or partial.
+    pub fn sampled(&self) -> &Sampled {
+        match self {
+            Outcome::Completed(s) | Outcome::Stopped { partial: s, .. } => s,
+        }
+    }
+
+    /// Why it stopped, if it did.
+    pub fn error(&self) -> Option<&IntegrateError> {
+        match self {
+            Outcome::Completed(_) => None,
+            Outcome::Stopped { error, .. } => Some(error),
+        }
+    }
+
+    /// The samples and, if the run stopped early, why.
+    pub fn into_parts(self) -> (Sampled, Option<IntegrateError>) {
+        match self {
+            Outcome::Completed(s) => (s, None),
+            Outcome::Stopped { error, partial } => (partial, Some(error)),
+        }
+    }
+}
+
 /// Integrate `sys` on the union of the two time grids and split the result.
-pub(crate) fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
+pub fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
     sys: &mut S,
     x0: &[f64],
     output: &[f64],
     fine: &[f64],
     opts: &Options,
-) -> std::result::Result<Sampled, Box<(IntegrateError, Sampled)>> {
+) -> Outcome {
     // Merge the two sorted grids, remembering which list each time came from.
     let mut times = Vec::with_capacity(output.len() + fine.len());
     let mut from_output = Vec::with_capacity(times.capacity());
@@ -271,7 +312,7 @@ pub(crate) fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
     match integrate(sys, 0.0, x0, &times, opts) {
         Ok((all, stats)) => {
             let (output, fine) = split(&all);
-            Ok(Sampled {
+            Outcome::Completed(Sampled {
                 output,
                 fine,
                 stats,
@@ -291,7 +332,7 @@ pub(crate) fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
                 stats: e.stats().unwrap_or_default(),
                 seconds: start.elapsed().as_secs_f64(),
             };
-            Err(Box::new((e, partial)))
+            Outcome::Stopped { error: e, partial }
         }
     }
 }
@@ -367,23 +408,31 @@ pub fn simulate_with(
             Trajectory::default(),
         )
     })?;
-    let full = run_sampled(
+    let full = match run_sampled(
         &mut sys,
         &x0,
         &out_t,
         &fine_t,
         &options.integrator_options(),
-    )
-    .map_err(|b| fail("closed loop", b.0, b.1.output))?;
+    ) {
+        Outcome::Completed(s) => s,
+        Outcome::Stopped { error, partial } => {
+            return Err(fail("closed loop", error, partial.output))
+        }
+    };
     let averaged_method = averaged.describe();
-    let avg = run_sampled(
+    let avg = match run_sampled(
         &mut Autonomous(averaged),
         &x0,
         &out_t,
         &fine_t,
         &averaged_options(options.bound),
-    )
-    .map_err(|b| fail("averaged system", b.0, b.1.output))?;
+    ) {
+        Outcome::Completed(s) => s,
+        Outcome::Stopped { error, partial } => {
+            return Err(fail("averaged system", error, partial.output))
+        }
+    };
     let metrics = metrics::compute(&model, &mut sys, &full.fine, &avg.fine);
     Ok(Run {
         model,
