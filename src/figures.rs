@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
+use crate::error::{Error, Result};
 use crate::plot::{render, Figure, Panel, Series, Style};
 use vocesc_core::compare::Comparison;
-use vocesc_core::error::{Error, Result};
 use vocesc_core::integrate::Trajectory;
 use vocesc_core::metrics::period_means;
 use vocesc_core::model::Model;
@@ -46,10 +46,11 @@ fn from_start(fine: &Trajectory, output: &Trajectory) -> Trajectory {
     t
 }
 
-fn to_error(path: &Path, e: crate::plot::PlotError) -> Error {
-    Error::Write {
-        path: path.display().to_string(),
-        source: std::io::Error::other(e.to_string()),
+/// A rendering failure, named by the image it was drawing.
+fn to_error(path: &Path, source: crate::plot::PlotError) -> Error {
+    Error::Plot {
+        path: path.to_path_buf(),
+        source,
     }
 }
 

@@ -1,9 +1,11 @@
 //! # vocesc — the application side of the toolkit
 //!
 //! The physics, model files and simulator live in [`vocesc_core`]; this crate holds what only the
-//! `vocesc` binary needs: figures ([`plot`], [`figures`]) and the reproduction of the paper
-//! ([`reproduce`]).
+//! `vocesc` binary needs: figures ([`plot`], [`figures`]), the files a run leaves in its folder
+//! ([`files`]), the reproduction of the paper ([`reproduce`]) and their errors ([`error`]).
 
+pub mod error;
 pub mod figures;
+pub mod files;
 pub mod plot;
 pub mod reproduce;

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 
+use vocesc::files;
 use vocesc_core::baseline::Variant;
 use vocesc_core::model::IntegratorChoice;
 use vocesc_core::{output, Model, RunOptions};
@@ -215,7 +216,6 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
     let opts = run_options(&model, &a)?;
     let out = a.out.clone().unwrap_or_else(|| default_out(&a.model));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let names = model.state_names();
     if !a.quiet {
         let step = match opts.integrator {
             IntegratorChoice::Rk4 { .. } => format!(
@@ -232,42 +232,26 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
             model.name, opts.t_end, opts.omega
         );
     }
-    let files = |names: &[&str]| -> String {
-        names
-            .iter()
-            .map(|n| out.join(n).display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
     match vocesc_core::simulate(&model, &opts) {
         Ok(run) => {
-            output::write_csv(&out.join("trajectory.csv"), &names, &run.full.output)?;
-            output::write_csv(&out.join("averaged.csv"), &names, &run.averaged.output)?;
-            output::write_json(&out.join("summary.json"), &output::summary_json(&run))?;
-            let mut written = vec!["trajectory.csv", "averaged.csv", "summary.json"];
-            match vocesc::figures::run_figure(&run, &out.join("figure.png")) {
-                Ok(()) => written.push("figure.png"),
-                Err(e) => eprintln!("warning: no figure: {e}"),
+            // A figure that cannot be drawn only costs the figure: the data files are the result.
+            let written = files::write_run(&run, &out)?;
+            if let Err(e) = &written.figure {
+                eprintln!("warning: no figure: {e}");
             }
             if !a.quiet {
                 print_summary(&run);
-                println!("wrote {}", files(&written));
+                println!("wrote {}", files::listing(&out, &written.files()));
             }
             Ok(())
         }
         Err(failure) => {
             // Keep what was computed: the partial trajectory and a summary saying where it stopped.
-            let name = if failure.system == "closed loop" {
-                "trajectory.csv"
-            } else {
-                "averaged.csv"
-            };
-            output::write_csv(&out.join(name), &names, &failure.partial)?;
-            output::write_json(&out.join("summary.json"), &output::failure_json(&failure))?;
+            let written = files::write_failure(&failure, &out)?;
             if !a.quiet {
                 eprintln!(
                     "wrote the samples computed before the failure to {}",
-                    files(&[name, "summary.json"])
+                    files::listing(&out, &written)
                 );
             }
             Err(Failure::RunFailed(anyhow::anyhow!("{failure}")))
@@ -348,26 +332,13 @@ fn compare(a: CompareArgs) -> Result<(), Failure> {
         Err(e @ vocesc_core::Error::Run(_)) => return Err(Failure::RunFailed(e.into())),
         Err(e) => return Err(Failure::BadInput(e.into())),
     };
-    for (file, r) in [("proposed.csv", &c.proposed), ("baseline.csv", &c.baseline)] {
-        output::write_csv(&out.join(file), &r.table.0, &r.table.1)?;
-    }
-    output::write_json(&out.join("summary.json"), &output::comparison_json(&c))?;
-    let mut files = vec!["proposed.csv", "baseline.csv", "summary.json"];
-    if let Err(e) = vocesc::figures::comparison(&c, &out.join("comparison.png")) {
+    let written = files::write_comparison(&c, &out)?;
+    if let Err(e) = &written.figure {
         eprintln!("warning: no comparison.png: {e}");
-    } else {
-        files.push("comparison.png");
     }
     if !a.quiet {
         print!("{}", output::comparison_table(&c));
-        println!(
-            "wrote {}",
-            files
-                .iter()
-                .map(|f| out.join(f).display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
+        println!("wrote {}", files::listing(&out, &written.files()));
     }
     match &c.baseline.failure {
         Some(f) => Err(Failure::RunFailed(anyhow::anyhow!("{f}"))),

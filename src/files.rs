@@ -1,0 +1,115 @@
+//! The output-file contract: which files a simulate run or a comparison leaves in its folder.
+//! `vocesc simulate`, `vocesc compare` and `vocesc reproduce` all write through here, so the
+//! folders they produce cannot drift apart.
+//!
+//! - a completed run: [`TRAJECTORY`], [`AVERAGED`], [`SUMMARY`], then [`RUN_FIGURE`];
+//! - a run that failed part-way: the failed system's CSV (the samples computed before the
+//!   failure) and [`SUMMARY`] saying where it stopped;
+//! - a comparison: [`PROPOSED`], [`BASELINE`], [`SUMMARY`], then [`COMPARISON_FIGURE`].
+
+use std::path::Path;
+
+use vocesc_core::compare::Comparison;
+use vocesc_core::output;
+use vocesc_core::simulate::{Run, RunFailure};
+
+use crate::error::{Error, Result};
+use crate::figures;
+
+/// The closed loop's output samples.
+pub const TRAJECTORY: &str = "trajectory.csv";
+/// The averaged system's output samples.
+pub const AVERAGED: &str = "averaged.csv";
+/// Settings, metrics and solver statistics of a run or a comparison (or where a run failed).
+pub const SUMMARY: &str = "summary.json";
+/// The figure of a run.
+pub const RUN_FIGURE: &str = "figure.png";
+/// The proposed ESC's samples in a comparison.
+pub const PROPOSED: &str = "proposed.csv";
+/// The baseline controller's samples in a comparison.
+pub const BASELINE: &str = "baseline.csv";
+/// The figure of a comparison.
+pub const COMPARISON_FIGURE: &str = "comparison.png";
+
+/// What a completed run or comparison wrote into its folder.
+#[derive(Debug)]
+pub struct Written {
+    /// The data files (CSV and JSON), by name, in the order written.
+    pub data: Vec<&'static str>,
+    /// The figure's file name, or why it could not be drawn. The data files are kept either
+    /// way; each caller decides whether a missing figure is fatal.
+    pub figure: Result<&'static str>,
+}
+
+impl Written {
+    /// Every file written: the data files, then the figure if it was drawn.
+    pub fn files(&self) -> Vec<&'static str> {
+        let mut files = self.data.clone();
+        files.extend(self.figure.as_ref().ok());
+        files
+    }
+}
+
+/// Create `dir` and its parents (nothing happens if it exists).
+pub fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|source| Error::Write {
+        path: dir.to_path_buf(),
+        source,
+    })
+}
+
+/// Write a completed run into `dir` (created if needed): both trajectories, the summary, then
+/// the figure. A data file that cannot be written is an error; a figure that cannot be drawn is
+/// reported in [`Written::figure`].
+pub fn write_run(run: &Run, dir: &Path) -> Result<Written> {
+    create_dir(dir)?;
+    let names = run.model.state_names();
+    output::write_csv(&dir.join(TRAJECTORY), &names, &run.full.output)?;
+    output::write_csv(&dir.join(AVERAGED), &names, &run.averaged.output)?;
+    output::write_json(&dir.join(SUMMARY), &output::summary_json(run))?;
+    let figure = figures::run_figure(run, &dir.join(RUN_FIGURE)).map(|()| RUN_FIGURE);
+    Ok(Written {
+        data: vec![TRAJECTORY, AVERAGED, SUMMARY],
+        figure,
+    })
+}
+
+/// Write what a failed run computed into `dir` (created if needed): the samples before the
+/// failure, in the CSV of the system that failed, and a summary saying where it stopped.
+/// Returns the names of the files written.
+pub fn write_failure(failure: &RunFailure, dir: &Path) -> Result<Vec<&'static str>> {
+    create_dir(dir)?;
+    let csv = if failure.system == "closed loop" {
+        TRAJECTORY
+    } else {
+        AVERAGED
+    };
+    let names = failure.model.state_names();
+    output::write_csv(&dir.join(csv), &names, &failure.partial)?;
+    output::write_json(&dir.join(SUMMARY), &output::failure_json(failure))?;
+    Ok(vec![csv, SUMMARY])
+}
+
+/// Write a comparison into `dir` (created if needed): both controllers' samples, the summary,
+/// then the figure, with the same error rules as [`write_run`].
+pub fn write_comparison(c: &Comparison, dir: &Path) -> Result<Written> {
+    create_dir(dir)?;
+    for (file, r) in [(PROPOSED, &c.proposed), (BASELINE, &c.baseline)] {
+        output::write_csv(&dir.join(file), &r.table.0, &r.table.1)?;
+    }
+    output::write_json(&dir.join(SUMMARY), &output::comparison_json(c))?;
+    let figure = figures::comparison(c, &dir.join(COMPARISON_FIGURE)).map(|()| COMPARISON_FIGURE);
+    Ok(Written {
+        data: vec![PROPOSED, BASELINE, SUMMARY],
+        figure,
+    })
+}
+
+/// The files `names` in `dir` as the command line lists them: full paths, comma-separated.
+pub fn listing(dir: &Path, names: &[&str]) -> String {
+    names
+        .iter()
+        .map(|n| dir.join(n).display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
