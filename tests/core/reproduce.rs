@@ -45,3 +45,36 @@ fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
         "{report}"
     );
 }
+
+/// Claims find their scenario by the model's `name`, not by the file it is in: a renamed file
+/// still counts, and a model that is absent is named in the verdict's reason.
+#[test]
+fn claims_look_scenarios_up_by_model_name() {
+    let base = std::env::temp_dir().join(format!("vocesc-repro-names-{}", std::process::id()));
+    let (models, out) = (base.join("models"), base.join("out"));
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&models).unwrap();
+    std::fs::copy(
+        super::model_path("mass_spring"),
+        models.join("renamed_file.toml"),
+    )
+    .unwrap();
+    let report = vocesc::reproduce::reproduce(&models, &out, &|_, _, _| {}).unwrap();
+    // The output folder still follows the file.
+    assert!(out.join("renamed_file").join("figure.png").exists());
+    let by_text = |t: &str| report.claims.iter().find(|c| c.text == t).unwrap();
+    let settles = by_text("mass-spring: x → 1");
+    assert_eq!(settles.holds, Some(true), "{}", settles.measured);
+    assert!(
+        settles.measured.starts_with("mass_spring: "),
+        "{}",
+        settles.measured
+    );
+    let absent = by_text("inverted pendulum: θ → 2");
+    assert_eq!(absent.holds, None);
+    assert!(
+        absent.measured.contains("`inverted_pendulum`"),
+        "{}",
+        absent.measured
+    );
+}
