@@ -331,8 +331,8 @@ fn build_verify(cx: &Cx, raw: &RawVerify) -> VerifySection {
     }
 }
 
-fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
-    // Parameters, in order; each may use the ones above it.
+/// Parameters, in file order; each may use the ones above it.
+fn build_parameters(cx: &Cx, raw: &RawModel) -> Result<Vec<Parameter>> {
     let mut parameters: Vec<Parameter> = Vec::new();
     for (name, value) in &raw.parameters {
         let taken: Vec<&str> = parameters.iter().map(|p| p.name.as_str()).collect();
@@ -363,8 +363,11 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         });
     }
 
-    // Coordinates.
-    let plant = &raw.plant;
+    Ok(parameters)
+}
+
+/// Coordinate names (each also names its velocity `<q>_dot`).
+fn build_coordinates(cx: &Cx, plant: &RawPlant, parameters: &[Parameter]) -> Result<Vec<String>> {
     let coords = plant.coordinates.get_ref();
     if coords.is_empty() {
         return Err(cx.err(
@@ -393,13 +396,29 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         }
         coordinates.push(c.get_ref().clone());
     }
+    Ok(coordinates)
+}
+
+/// What the `[plant]` table defines besides the coordinates.
+struct PlantParts {
+    f: Vec<Expr>,
+    j: Expr,
+    minimizer: Vec<Option<f64>>,
+    units: Units,
+}
+
+/// f(q, q̇), J(q), the minimizer q* and the units of `[plant]`.
+fn build_plant(
+    cx: &Cx,
+    plant: &RawPlant,
+    parameters: &[Parameter],
+    coordinates: &[String],
+) -> Result<PlantParts> {
     let n = coordinates.len();
     let velocities: Vec<String> = coordinates
         .iter()
         .map(|q| format!("{q}{VELOCITY_SUFFIX}"))
         .collect();
-
-    // f(q, q̇).
     if plant.f.get_ref().len() != n {
         return Err(cx.err(
             plant.f.span(),
@@ -411,8 +430,8 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         ));
     }
     let scope_f = Scope {
-        parameters: &parameters,
-        positions: &coordinates,
+        parameters,
+        positions: coordinates,
         velocities: velocities.clone(),
         allow_velocities: true,
         allow_positions: true,
@@ -449,7 +468,7 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
                 ));
             };
             let what = format!("plant.minimizer.{}", name.get_ref());
-            minimizer[i] = Some(scalar(cx, value, &parameters, &what)?.value);
+            minimizer[i] = Some(scalar(cx, value, parameters, &what)?.value);
         }
     }
 
@@ -475,13 +494,21 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         }
     }
 
-    // Gains.
-    let esc = &raw.esc;
+    Ok(PlantParts {
+        f,
+        j,
+        minimizer,
+        units,
+    })
+}
+
+/// C, A, k and ω of `[esc]`.
+fn build_gains(cx: &Cx, esc: &RawEsc, n: usize, parameters: &[Parameter]) -> Result<Gains> {
     let gains = Gains {
-        c: scalar_vec(cx, &esc.c, n, &parameters, "esc.c")?,
-        a: scalar_vec(cx, &esc.a, n, &parameters, "esc.a")?,
-        k: scalar(cx, &esc.k, &parameters, "esc.k")?,
-        omega: scalar(cx, &esc.omega, &parameters, "esc.omega")?,
+        c: scalar_vec(cx, &esc.c, n, parameters, "esc.c")?,
+        a: scalar_vec(cx, &esc.a, n, parameters, "esc.a")?,
+        k: scalar(cx, &esc.k, parameters, "esc.k")?,
+        omega: scalar(cx, &esc.omega, parameters, "esc.omega")?,
     };
     if gains.omega.value <= 0.0 {
         return Err(cx.err(
@@ -493,24 +520,39 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         ));
     }
 
-    // Initial state.
-    let init = &raw.initial;
-    let q0 = scalar_vec(cx, &init.q, n, &parameters, "initial.q")?;
+    Ok(gains)
+}
+
+/// q(0), q̇(0) and û(0) of `[initial]`.
+fn build_initial(
+    cx: &Cx,
+    init: &RawInitial,
+    n: usize,
+    parameters: &[Parameter],
+) -> Result<Initial> {
+    let q0 = scalar_vec(cx, &init.q, n, parameters, "initial.q")?;
     let q_dot0 = match &init.q_dot {
-        Some(v) => scalar_vec(cx, v, n, &parameters, "initial.q_dot")?
+        Some(v) => scalar_vec(cx, v, n, parameters, "initial.q_dot")?
             .into_iter()
             .map(|v| v.value)
             .collect(),
         None => vec![0.0; n],
     };
     let u_hat0 = match &init.u_hat {
-        Some(v) => scalar(cx, v, &parameters, "initial.u_hat")?.value,
+        Some(v) => scalar(cx, v, parameters, "initial.u_hat")?.value,
         None => 0.0,
     };
 
-    // Simulation settings.
-    let sim = &raw.simulation;
-    let t_end = scalar(cx, &sim.t_end, &parameters, "simulation.t_end")?.value;
+    Ok(Initial {
+        q: q0.into_iter().map(|v| v.value).collect(),
+        q_dot: q_dot0,
+        u_hat: u_hat0,
+    })
+}
+
+/// `[simulation]`: horizon, samples, integrator, bound, averaging nodes.
+fn build_simulation(cx: &Cx, sim: &RawSimulation, parameters: &[Parameter]) -> Result<Simulation> {
+    let t_end = scalar(cx, &sim.t_end, parameters, "simulation.t_end")?.value;
     if t_end <= 0.0 {
         return Err(cx.err(
             sim.t_end.span(),
@@ -576,6 +618,28 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         None => DEFAULT_AVERAGE_NODES,
     };
 
+    Ok(Simulation {
+        t_end,
+        samples,
+        integrator,
+        bound,
+        average_nodes,
+    })
+}
+
+fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
+    let parameters = build_parameters(cx, &raw)?;
+    let coordinates = build_coordinates(cx, &raw.plant, &parameters)?;
+    let n = coordinates.len();
+    let PlantParts {
+        f,
+        j,
+        minimizer,
+        units,
+    } = build_plant(cx, &raw.plant, &parameters, &coordinates)?;
+    let gains = build_gains(cx, &raw.esc, n, &parameters)?;
+    let initial = build_initial(cx, &raw.initial, n, &parameters)?;
+    let simulation = build_simulation(cx, &raw.simulation, &parameters)?;
     let baseline = match &raw.baseline {
         Some(b) => Some(build_baseline(cx, b, &parameters, n, gains.omega.value)?),
         None => None,
@@ -594,18 +658,8 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         j,
         minimizer,
         gains,
-        initial: Initial {
-            q: q0.into_iter().map(|v| v.value).collect(),
-            q_dot: q_dot0,
-            u_hat: u_hat0,
-        },
-        simulation: Simulation {
-            t_end,
-            samples,
-            integrator,
-            bound,
-            average_nodes,
-        },
+        initial,
+        simulation,
         units,
         baseline,
         verify: raw.verify.as_ref().map(|v| build_verify(cx, v)),
