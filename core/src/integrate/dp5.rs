@@ -8,7 +8,7 @@
 
 use super::{
     check_step_args, describe_violation, first_violation, is_positive, is_positive_finite,
-    IntegrateError, OdeSystem, Options, Stats, Trajectory,
+    IntegrateError, OdeSystem, Options, Stats, Trajectory, Violation,
 };
 
 // Nodes (c6 = c7 = 1, so stages 6 and 7 are evaluated at the step end).
@@ -513,8 +513,14 @@ pub(crate) fn integrate_dp5<S: OdeSystem + ?Sized>(
             if st.last_nonfinite() {
                 let x1 = st.end_state();
                 let what = match first_violation(x1, f64::INFINITY) {
-                    Some(j) => format!("x[{j}] = {} in every step attempted", x1[j]),
-                    None => "non-finite derivative in every step attempted".to_string(),
+                    Some(j) => Violation::EveryAttemptNonFinite {
+                        component: Some(j),
+                        value: x1[j],
+                    },
+                    None => Violation::EveryAttemptNonFinite {
+                        component: None,
+                        value: f64::NAN,
+                    },
                 };
                 return Err(IntegrateError::Diverged {
                     t,

@@ -270,8 +270,9 @@ pub enum IntegrateError {
     Diverged {
         /// Time of the step where it failed.
         t: f64,
-        /// Which component and how, e.g. `x[2] = NaN` or `|x[0]| = 3.2e12 exceeds bound 1e12`.
-        what: String,
+        /// Which component and how; prints as e.g. `x[2] = NaN` or
+        /// `|x[0]| = 3.2e12 exceeds bound 1e12`.
+        what: Violation,
         /// Every sample computed before the failure.
         partial: Trajectory,
         /// Work done up to the failure.
@@ -437,11 +438,72 @@ pub(crate) fn first_violation(x: &[f64], bound: f64) -> Option<usize> {
 }
 
 /// Human-readable reason for `first_violation`.
-pub(crate) fn describe_violation(j: usize, v: f64, bound: f64) -> String {
+/// How a state left the allowed region, as data.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Violation {
+    /// Component `component` became NaN or infinite.
+    NonFinite {
+        /// Index in the state vector.
+        component: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// |x[component]| exceeded the divergence bound.
+    ExceedsBound {
+        /// Index in the state vector.
+        component: usize,
+        /// Its value.
+        value: f64,
+        /// The bound.
+        bound: f64,
+    },
+    /// Every step the adaptive controller tried, down to the smallest, gave a non-finite state
+    /// (at `component`, if a state component was to blame) or derivative.
+    EveryAttemptNonFinite {
+        /// The component, when a state component was non-finite.
+        component: Option<usize>,
+        /// Its value.
+        value: f64,
+    },
+}
+
+impl std::fmt::Display for Violation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Violation::NonFinite { component, value } => write!(f, "x[{component}] = {value}"),
+            Violation::ExceedsBound {
+                component,
+                value,
+                bound,
+            } => write!(
+                f,
+                "|x[{component}]| = {:e} exceeds bound {bound:e}",
+                value.abs()
+            ),
+            Violation::EveryAttemptNonFinite {
+                component: Some(j),
+                value,
+            } => write!(f, "x[{j}] = {value} in every step attempted"),
+            Violation::EveryAttemptNonFinite {
+                component: None, ..
+            } => write!(f, "non-finite derivative in every step attempted"),
+        }
+    }
+}
+
+/// The violation of component j with value v against the bound.
+pub(crate) fn describe_violation(j: usize, v: f64, bound: f64) -> Violation {
     if v.is_finite() {
-        format!("|x[{j}]| = {:e} exceeds bound {bound:e}", v.abs())
+        Violation::ExceedsBound {
+            component: j,
+            value: v,
+            bound,
+        }
     } else {
-        format!("x[{j}] = {v}")
+        Violation::NonFinite {
+            component: j,
+            value: v,
+        }
     }
 }
 

@@ -43,6 +43,7 @@ fn rk4_blowup_is_reported_near_singularity() {
             partial,
             stats,
         } => {
+            let what = what.to_string();
             eprintln!("rk4 blowup: t = {t}, {what}");
             assert!((t - 1.0).abs() <= 5.0 * h, "t = {t}");
             assert!(what.contains("exceeds bound 1e6"), "{what}");
@@ -71,6 +72,7 @@ fn dp5_blowup_is_reported_at_bound_crossing() {
         IntegrateError::Diverged {
             t, what, partial, ..
         } => {
+            let what = what.to_string();
             eprintln!("dp5 blowup: t = {t} (1 - t = {:e}), {what}", 1.0 - t);
             // x = 1/(1 − t) crosses 1e6 at t = 1 − 1e-6.
             assert!((t - (1.0 - 1e-6)).abs() < 1e-7, "t = {t}");
@@ -91,7 +93,7 @@ fn rk4_nan_is_reported_where_it_appears() {
             t, what, partial, ..
         } => {
             assert!((t - 0.5).abs() <= 2.0 * h, "t = {t}");
-            assert_eq!(what, "x[0] = NaN");
+            assert_eq!(what.to_string(), "x[0] = NaN");
             check_partial(&partial, &times, t);
             assert_eq!(partial.len(), 1);
         }
@@ -110,6 +112,7 @@ fn dp5_nan_is_reported_where_it_appears() {
             partial,
             stats,
         } => {
+            let what = what.to_string();
             eprintln!("dp5 nan: t = {t}, {what}, {stats:?}");
             assert!((t - 0.5).abs() < 1e-9, "t = {t}");
             assert!(what.contains("NaN"), "{what}");
