@@ -136,25 +136,7 @@ fn compile_with(
 mod tests {
     use super::*;
 
-    const SPRING: &str = r#"
-[parameters]
-m = 2
-k = 8
-w = "sqrt(k/m)"
-[plant]
-coordinates = ["x"]
-f = ["-w^2*x - x_dot/m"]
-J = "(x - 1)^2"
-[esc]
-c = [1]
-a = [0.1]
-k = 1
-omega = 10
-[initial]
-q = [1]
-[simulation]
-t_end = 1
-"#;
+    const SPRING: &str = include_str!("../../tests/fixtures/spring_dependent.toml");
 
     #[test]
     fn evaluates_f_j_and_gradient_by_hand() {

@@ -1,19 +1,20 @@
 //! The `vocesc` binary: real runs, files and exit codes.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use assert_cmd::Command;
+use std::path::Path;
 
 use super::model_path;
 
 fn vocesc() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_vocesc"))
+    Command::cargo_bin("vocesc").expect("the vocesc binary is built for its tests")
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("vocesc-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh scratch folder, removed when the guard drops.
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("vocesc-cli-{name}-"))
+        .tempdir()
+        .expect("a scratch folder")
 }
 
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
@@ -28,7 +29,8 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 #[test]
 fn simulate_writes_trajectory_averaged_and_summary() {
-    let out = scratch("simulate");
+    let guard = scratch("simulate");
+    let out = guard.path().to_path_buf();
     let status = vocesc()
         .args(["simulate", model_path("flapper").to_str().unwrap()])
         .args(["--t-end", "0.5", "--samples", "51", "--out"])
@@ -85,7 +87,8 @@ fn simulate_writes_trajectory_averaged_and_summary() {
 
 #[test]
 fn overrides_change_the_run() {
-    let out = scratch("overrides");
+    let guard = scratch("overrides");
+    let out = guard.path().to_path_buf();
     let status = vocesc()
         .args([
             "simulate",
@@ -104,9 +107,13 @@ fn overrides_change_the_run() {
         ])
         .arg("--out")
         .arg(&out)
-        .status()
+        .output()
         .unwrap();
-    assert!(status.success());
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["settings"]["omega"], 80.0);
@@ -117,7 +124,8 @@ fn overrides_change_the_run() {
 
 #[test]
 fn bad_model_exits_2_with_file_line_column() {
-    let dir = scratch("bad");
+    let guard = scratch("bad");
+    let dir = guard.path().to_path_buf();
     let path = dir.join("bad.toml");
     let text = std::fs::read_to_string(model_path("mass_spring"))
         .unwrap()
@@ -161,7 +169,8 @@ fn bad_option_exits_2() {
 /// 1e6 first, at t = asinh(1e6/√10)/√10 ≈ 4.2240 s. The run must stop there, say when, exit 1 and keep the samples.
 #[test]
 fn divergence_exits_1_and_says_when() {
-    let dir = scratch("diverge");
+    let guard = scratch("diverge");
+    let dir = guard.path().to_path_buf();
     let path = dir.join("unstable.toml");
     std::fs::write(
         &path,

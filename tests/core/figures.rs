@@ -49,7 +49,11 @@ fn range(y: &[f64]) -> (f64, f64) {
 
 #[test]
 fn simulate_figure_has_every_panel_and_matches_the_csv() {
-    let out = std::env::temp_dir().join(format!("vocesc-fig-{}", std::process::id()));
+    let guard = tempfile::Builder::new()
+        .prefix("vocesc-fig-")
+        .tempdir()
+        .expect("a scratch folder");
+    let out = guard.path().to_path_buf();
     let status = Command::new(env!("CARGO_BIN_EXE_vocesc"))
         .args([
             "simulate",
@@ -106,7 +110,11 @@ fn simulate_figure_has_every_panel_and_matches_the_csv() {
 
 #[test]
 fn comparison_figure_shows_both_controllers() {
-    let out = std::env::temp_dir().join(format!("vocesc-cmpfig-{}", std::process::id()));
+    let guard = tempfile::Builder::new()
+        .prefix("vocesc-cmpfig-")
+        .tempdir()
+        .expect("a scratch folder");
+    let out = guard.path().to_path_buf();
     let status = Command::new(env!("CARGO_BIN_EXE_vocesc"))
         .args(["compare", model_path("compare_pendulum").to_str().unwrap()])
         .args(["--variant", "authors", "--t-end", "20", "--quiet", "--out"])

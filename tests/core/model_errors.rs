@@ -5,30 +5,16 @@ use std::time::{Duration, Instant};
 
 use vocesc_core::Model;
 
-const GOOD: &str = r#"
-[parameters]
-m = 1
-alpha = 20
-beta = 2
+const GOOD: &str = include_str!("../fixtures/mass_spring.toml");
 
-[plant]
-coordinates = ["x"]
-f = ["-(alpha/m)*x - (beta/m)*x_dot"]
-J = "(x - 1)^2"
-minimizer = { x = 1 }
-
-[esc]
-c = [3]
-a = [0.3]
-k = 5
-omega = 50
-
-[initial]
-q = [3]
-
-[simulation]
-t_end = 25
-"#;
+/// `m.toml:<line>:` of the fixture's `J = ...` line.
+fn j_line() -> String {
+    let line = GOOD[..GOOD.find("\nJ = ").expect("the fixture defines J") + 1]
+        .matches('\n')
+        .count()
+        + 1;
+    format!("m.toml:{line}:")
+}
 
 fn error_of(text: &str) -> String {
     match Model::parse(text, "m.toml", "m") {
@@ -115,7 +101,7 @@ fn syntax_error_points_at_the_token() {
     check(&text, "* 1)", 0, "expected");
     let text = GOOD.replace("(x - 1)^2", "(x - 1^2");
     let e = error_of(&text);
-    assert!(e.contains("m.toml:10:"), "{e}");
+    assert!(e.contains(&j_line()), "{e}");
     let text = GOOD.replace("(x - 1)^2", "sinn(x)");
     check(&text, "sinn", 0, "unknown function `sinn`");
     let text = GOOD.replace("(x - 1)^2", "x $ 1");
@@ -218,5 +204,5 @@ fn hostile_input_is_an_error_not_a_crash() {
     quick(&text, "deep");
     // The error still points at the expression's line.
     let e = error_of(&text);
-    assert!(e.starts_with("m.toml:10:"), "{}", &e[..80]);
+    assert!(e.starts_with(&j_line()), "{}", &e[..80]);
 }

@@ -5,8 +5,11 @@ use std::process::Command;
 
 #[test]
 fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
-    let out = std::env::temp_dir().join(format!("vocesc-repro-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    let guard = tempfile::Builder::new()
+        .prefix("vocesc-repro-")
+        .tempdir()
+        .expect("a scratch folder");
+    let out = guard.path().to_path_buf();
     let models = concat!(env!("CARGO_MANIFEST_DIR"), "/models");
     let result = Command::new(env!("CARGO_BIN_EXE_vocesc"))
         .args(["reproduce", "--quiet", "--models", models, "--out"])
@@ -50,9 +53,12 @@ fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
 /// still counts, and a model that is absent is named in the verdict's reason.
 #[test]
 fn claims_look_scenarios_up_by_model_name() {
-    let base = std::env::temp_dir().join(format!("vocesc-repro-names-{}", std::process::id()));
+    let guard = tempfile::Builder::new()
+        .prefix("vocesc-repro-names-")
+        .tempdir()
+        .expect("a scratch folder");
+    let base = guard.path().to_path_buf();
     let (models, out) = (base.join("models"), base.join("out"));
-    let _ = std::fs::remove_dir_all(&base);
     std::fs::create_dir_all(&models).unwrap();
     std::fs::copy(
         super::model_path("mass_spring"),
