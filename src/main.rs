@@ -45,6 +45,8 @@ enum Command {
     Compare(CompareArgs),
     /// Run every scenario in a models folder, evaluate the paper's claims, write REPORT.md.
     Reproduce(ReproduceArgs),
+    /// Build the ESC and plant FMUs (FMI 2.0 co-simulation) and the SSP of a model file
+    Fmu(vocesc::cli::fmu::FmuArgs),
 }
 
 #[derive(clap::Args)]
@@ -139,6 +141,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate(args),
         Command::Compare(args) => compare(args),
         Command::Reproduce(args) => reproduce(args),
+        Command::Fmu(args) => vocesc::cli::fmu::run(args).map_err(Failure::from),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -5,18 +5,20 @@
 //! `cargo bench -p fmu` (or `cargo run --release -p fmu --bench step`).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::ffi::CString;
 use std::hint::black_box;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use fmi_sys::fmi2::*;
-use fmu::controller::{increment, EscGains, LinearInput, Phase};
 use fmu::ffi::*;
-use fmu::package::unpack_resources;
-use fmu::plant::{resolve_parameters, PlantSystem};
+use fmu::slave::plant::PlantSystem;
 use fmu::variables::{esc, plant, Kind};
+use vocesc_core::esc::LinearInput;
+use vocesc_core::{EscLaw, Plant};
 
 /// Counts allocations so the loops can show they allocate nothing (bench binary only).
 struct Counting;
@@ -34,41 +36,13 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn instance(kind: Kind, model: &Path, dir: &Path) -> fmi2Component {
-    let (uri, guid) = unpack_resources(kind, model, dir).expect("resources");
-    let cb = Box::leak(Box::new(fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    }));
-    let (n, g, u) = (
-        c"bench",
-        CString::new(guid).unwrap(),
-        CString::new(uri).unwrap(),
-    );
-    unsafe {
-        let c = fmi2Instantiate(
-            n.as_ptr(),
-            fmi2Type_fmi2CoSimulation,
-            g.as_ptr(),
-            u.as_ptr(),
-            cb,
-            0,
-            0,
-        );
-        assert!(!c.is_null());
-        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
-        assert_eq!(fmi2EnterInitializationMode(c), 0);
-        assert_eq!(fmi2ExitInitializationMode(c), 0);
-        c
-    }
+    common::initialized(c"bench", kind, model, dir)
 }
 
 fn main() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let model_path = root.join("models/mass_spring.toml");
-    let dir = std::env::temp_dir().join(format!("vocesc-fmu-bench-{}", std::process::id()));
+    let model_path = common::model("mass_spring");
+    let scratch = common::scratch("vocesc-fmu-bench-");
+    let dir = scratch.path();
     let model = vocesc_core::Model::load(&model_path).expect("model");
     let h = model.period() / 100.0;
 
@@ -109,18 +83,14 @@ fn main() {
     unsafe { fmi2FreeInstance(c) };
 
     // Baseline: the same closed-form update called directly.
-    let g = EscGains {
-        k: model.gains.k.value,
-        omega: model.gains.omega.value,
-    };
-    let (c1, a1) = (model.gains.c[0].value, model.gains.a[0].value);
+    let law = EscLaw::from_model(&model).expect("gains");
     let t0 = Instant::now();
     let mut u_hat = 0.0;
-    let mut p0 = Phase::at(g.omega, 0.0);
+    let mut p0 = law.phase(0.0);
     for k in 0..steps {
-        let p1 = Phase::at(g.omega, black_box((k + 1) as f64 * h));
-        u_hat += increment(g, LinearInput { j0: 1.5, j1: 0.0 }, p0, p1);
-        black_box(c1 * u_hat + a1 * g.omega * p1.cos);
+        let p1 = law.phase(black_box((k + 1) as f64 * h));
+        u_hat += law.increment(LinearInput { j0: 1.5, j1: 0.0 }, p0, p1);
+        black_box(law.force(0, u_hat, law.dither_at(p1)));
         p0 = p1;
     }
     let base_ns = t0.elapsed().as_nanos() as f64 / steps as f64;
@@ -148,9 +118,8 @@ fn main() {
     let plant_allocs = ALLOCS.load(Ordering::Relaxed) - a0;
     unsafe { fmi2FreeInstance(c) };
 
-    let params: Vec<f64> = model.parameters.iter().map(|p| p.value).collect();
-    let values = resolve_parameters(&model, &params).unwrap();
-    let mut sys = PlantSystem::new(&model, &values).unwrap();
+    let values = model.resolve_parameters(&|_| None).unwrap();
+    let mut sys = PlantSystem::new(Plant::with_parameters(&model, &values).unwrap());
     sys.u0[0] = 20.0;
     let mut x = vec![3.0, 0.0];
     let t0 = Instant::now();
@@ -159,7 +128,6 @@ fn main() {
     }
     let plant_base_ns = t0.elapsed().as_nanos() as f64 / (psteps * m) as f64;
     black_box(&x);
-    let _ = std::fs::remove_dir_all(&dir);
 
     println!("ESC FMU   fmi2DoStep                      {esc_ns:7.1} ns/step   ({steps} steps, {esc_allocs} allocations)");
     println!("ESC FMU   SetReal J + DoStep + GetReal u  {esc_exchange_ns:7.1} ns/step");

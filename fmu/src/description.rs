@@ -1,58 +1,25 @@
-//! modelDescription.xml, written from the variable [`Table`], and the GUID that ties an FMU's
-//! description to its resources.
+//! modelDescription.xml, written from the variable [`Table`] with `quick-xml`, and the GUID that
+//! ties an FMU's description to its resources.
 
-use std::fmt::Write as _;
+use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, BytesText, Event};
+use quick_xml::Writer;
+use uuid::Uuid;
 
+use crate::error::Error;
+use crate::log::LOG_CATEGORIES;
 use crate::variables::{BaseType, Causality, Kind, Table};
 
-/// Log categories the FMU understands (fmi2SetDebugLogging).
-pub const LOG_CATEGORIES: [(&str, &str); 3] = [
-    (
-        "logStatusError",
-        "errors: misuse of the API and failed computations",
-    ),
-    ("logStatusWarning", "warnings"),
-    ("logCalls", "every call of the FMI API"),
-];
-
-/// The GUID of the `kind` FMU built from the model text: a 128-bit FNV-1a hash of the crate
-/// version, the kind and the model file, so a changed model or library shows as a mismatch.
+/// The GUID of the `kind` FMU built from the model text: a name-based (v5, SHA-1) UUID of the
+/// crate version, the kind and the model file, so a changed model or library shows as a
+/// mismatch. Written in braces, `{xxxxxxxx-xxxx-5xxx-yxxx-xxxxxxxxxxxx}`.
 pub fn guid(kind: Kind, model_text: &str) -> String {
-    let mut h: u128 = 0x6c62272e07bb014262b821756295c58d;
-    const PRIME: u128 = 0x0000000001000000000000000000013B;
+    let namespace = Uuid::new_v5(&Uuid::NAMESPACE_OID, b"vocesc-fmu");
+    let mut name = Vec::with_capacity(model_text.len() + 32);
     for part in [env!("CARGO_PKG_VERSION"), kind.suffix(), model_text] {
-        for b in part.bytes().chain([0xff]) {
-            h ^= b as u128;
-            h = h.wrapping_mul(PRIME);
-        }
+        name.extend_from_slice(part.as_bytes());
+        name.push(0xff);
     }
-    let x = format!("{h:032x}");
-    format!(
-        "{{{}-{}-{}-{}-{}}}",
-        &x[0..8],
-        &x[8..12],
-        &x[12..16],
-        &x[16..20],
-        &x[20..32]
-    )
-}
-
-/// Escape text for an XML attribute value.
-pub fn xml_escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            '\n' => out.push_str("&#10;"),
-            c if (c as u32) < 0x20 => {}
-            c => out.push(c),
-        }
-    }
-    out
+    format!("{{{}}}", Uuid::new_v5(&namespace, &name).hyphenated())
 }
 
 /// A number as the shortest text that reads back to the same f64.
@@ -74,102 +41,170 @@ pub struct Header<'a> {
     pub step_size: f64,
 }
 
-/// The modelDescription.xml text.
-pub fn model_description(table: &Table, h: &Header) -> String {
-    let mut x = String::new();
-    let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
-    let _ = writeln!(
-        x,
-        r#"<fmiModelDescription fmiVersion="2.0" modelName="{id}" guid="{guid}" description="{d}" generationTool="vocesc-fmu {v}" variableNamingConvention="structured" numberOfEventIndicators="0">"#,
-        id = xml_escape(h.model_identifier),
-        guid = h.guid,
-        d = xml_escape(h.description),
-        v = env!("CARGO_PKG_VERSION"),
-    );
-    let _ = writeln!(
-        x,
-        r#"  <CoSimulation modelIdentifier="{}" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="1" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>"#,
-        xml_escape(h.model_identifier)
-    );
-    let _ = writeln!(x, "  <LogCategories>");
-    for (name, d) in LOG_CATEGORIES {
-        let _ = writeln!(
-            x,
-            r#"    <Category name="{name}" description="{}"/>"#,
-            xml_escape(d)
-        );
+/// An indenting XML writer into memory; its errors are I/O errors of a `Vec`, i.e. none in
+/// practice, reported as [`Error::Xml`] naming the document.
+pub(crate) struct Xml {
+    w: Writer<Vec<u8>>,
+    what: &'static str,
+}
+
+impl Xml {
+    pub(crate) fn new(what: &'static str) -> Result<Xml, Error> {
+        let mut x = Xml {
+            w: Writer::new_with_indent(Vec::new(), b' ', 2),
+            what,
+        };
+        x.event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
+        Ok(x)
     }
-    let _ = writeln!(x, "  </LogCategories>");
-    let _ = writeln!(
-        x,
-        r#"  <DefaultExperiment startTime="0.0" stopTime="{}" stepSize="{}"/>"#,
-        num(h.stop_time),
-        num(h.step_size)
-    );
-    let _ = writeln!(x, "  <ModelVariables>");
+
+    fn event(&mut self, e: Event<'_>) -> Result<(), Error> {
+        let what = self.what;
+        self.w
+            .write_event(e)
+            .map_err(|source| Error::Xml { what, source })
+    }
+
+    /// `<name attrs...>`.
+    pub(crate) fn open(&mut self, name: &str, attrs: &[(&str, &str)]) -> Result<(), Error> {
+        self.event(Event::Start(
+            BytesStart::new(name).with_attributes(attrs.iter().copied()),
+        ))
+    }
+
+    /// `<name attrs.../>`.
+    pub(crate) fn empty(&mut self, name: &str, attrs: &[(&str, &str)]) -> Result<(), Error> {
+        self.event(Event::Empty(
+            BytesStart::new(name).with_attributes(attrs.iter().copied()),
+        ))
+    }
+
+    /// `</name>`.
+    pub(crate) fn close(&mut self, name: &str) -> Result<(), Error> {
+        self.event(Event::End(BytesEnd::new(name)))
+    }
+
+    /// `<!--text-->`.
+    pub(crate) fn comment(&mut self, text: &str) -> Result<(), Error> {
+        self.event(Event::Comment(BytesText::new(text)))
+    }
+
+    /// The document, with a final newline.
+    pub(crate) fn finish(self) -> String {
+        let mut s = String::from_utf8(self.w.into_inner()).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+}
+
+/// The modelDescription.xml text.
+pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
+    let mut x = Xml::new("modelDescription.xml")?;
+    let tool = format!("vocesc-fmu {}", env!("CARGO_PKG_VERSION"));
+    x.open(
+        "fmiModelDescription",
+        &[
+            ("fmiVersion", "2.0"),
+            ("modelName", h.model_identifier),
+            ("guid", h.guid),
+            ("description", h.description),
+            ("generationTool", &tool),
+            ("variableNamingConvention", "structured"),
+            ("numberOfEventIndicators", "0"),
+        ],
+    )?;
+    x.empty(
+        "CoSimulation",
+        &[
+            ("modelIdentifier", h.model_identifier),
+            ("needsExecutionTool", "false"),
+            ("canHandleVariableCommunicationStepSize", "true"),
+            ("canInterpolateInputs", "true"),
+            ("maxOutputDerivativeOrder", "1"),
+            ("canRunAsynchronuously", "false"),
+            ("canBeInstantiatedOnlyOncePerProcess", "false"),
+            ("canNotUseMemoryManagementFunctions", "true"),
+            ("canGetAndSetFMUstate", "true"),
+            ("canSerializeFMUstate", "true"),
+            ("providesDirectionalDerivative", "false"),
+        ],
+    )?;
+    x.open("LogCategories", &[])?;
+    for (name, d) in LOG_CATEGORIES {
+        x.empty("Category", &[("name", name), ("description", d)])?;
+    }
+    x.close("LogCategories")?;
+    x.empty(
+        "DefaultExperiment",
+        &[
+            ("startTime", "0.0"),
+            ("stopTime", &num(h.stop_time)),
+            ("stepSize", &num(h.step_size)),
+        ],
+    )?;
+    x.open("ModelVariables", &[])?;
     for (pos, v) in table.vars.iter().enumerate() {
-        let _ = write!(
-            x,
-            r#"    <!-- {} --><ScalarVariable name="{}" valueReference="{}" description="{}" causality="{}" variability="{}""#,
-            pos + 1,
-            xml_escape(&v.name),
-            v.vr,
-            xml_escape(&v.description),
-            v.causality.as_str(),
-            v.variability()
-        );
+        x.comment(&format!(" {} ", pos + 1))?;
+        let vr = v.vr.to_string();
+        let mut attrs = vec![
+            ("name", v.name.as_str()),
+            ("valueReference", vr.as_str()),
+            ("description", v.description.as_str()),
+            ("causality", v.causality.as_str()),
+            ("variability", v.variability()),
+        ];
         if let Some(i) = v.initial() {
-            let _ = write!(x, r#" initial="{i}""#);
+            attrs.push(("initial", i));
         }
+        x.open("ScalarVariable", &attrs)?;
         let ty = match v.base {
             BaseType::Real => "Real",
             BaseType::Integer => "Integer",
         };
-        let _ = write!(x, "><{ty}");
-        if let Some(m) = v.min {
-            let _ = write!(x, r#" min="{}""#, m as i64);
+        let min = v.min.map(|m| (m as i64).to_string());
+        let start = v.has_start().then(|| match v.base {
+            BaseType::Real => num(v.start),
+            BaseType::Integer => (v.start as i64).to_string(),
+        });
+        let mut attrs = Vec::new();
+        if let Some(m) = &min {
+            attrs.push(("min", m.as_str()));
         }
-        if v.has_start() {
-            match v.base {
-                BaseType::Real => {
-                    let _ = write!(x, r#" start="{}""#, num(v.start));
-                }
-                BaseType::Integer => {
-                    let _ = write!(x, r#" start="{}""#, v.start as i64);
-                }
-            }
+        if let Some(s) = &start {
+            attrs.push(("start", s.as_str()));
         }
-        let _ = writeln!(x, "/></ScalarVariable>");
+        x.empty(ty, &attrs)?;
+        x.close("ScalarVariable")?;
     }
-    let _ = writeln!(x, "  </ModelVariables>");
-    let _ = writeln!(x, "  <ModelStructure>");
-    let _ = writeln!(x, "    <Outputs>");
+    x.close("ModelVariables")?;
+    x.open("ModelStructure", &[])?;
+    x.open("Outputs", &[])?;
     for (pos, v) in table.vars.iter().enumerate() {
         if v.causality == Causality::Output {
             // No output depends directly on an input: both FMUs integrate their inputs.
-            let _ = writeln!(x, r#"      <Unknown index="{}" dependencies=""/>"#, pos + 1);
+            let index = (pos + 1).to_string();
+            x.empty("Unknown", &[("index", &index), ("dependencies", "")])?;
         }
     }
-    let _ = writeln!(x, "    </Outputs>");
-    let _ = writeln!(x, "    <InitialUnknowns>");
+    x.close("Outputs")?;
+    x.open("InitialUnknowns", &[])?;
     for (pos, v) in table.vars.iter().enumerate() {
         if matches!(
             v.causality,
             Causality::Output | Causality::CalculatedParameter
         ) {
             let deps: Vec<String> = v.initial_deps.iter().map(|d| (d + 1).to_string()).collect();
-            let _ = writeln!(
-                x,
-                r#"      <Unknown index="{}" dependencies="{}"/>"#,
-                pos + 1,
-                deps.join(" ")
-            );
+            let index = (pos + 1).to_string();
+            x.empty(
+                "Unknown",
+                &[("index", &index), ("dependencies", &deps.join(" "))],
+            )?;
         }
     }
-    let _ = writeln!(x, "    </InitialUnknowns>");
-    let _ = writeln!(x, "  </ModelStructure>");
-    let _ = writeln!(x, "</fmiModelDescription>");
-    x
+    x.close("InitialUnknowns")?;
+    x.close("ModelStructure")?;
+    x.close("fmiModelDescription")?;
+    Ok(x.finish())
 }
 
 #[cfg(test)]
@@ -180,6 +215,7 @@ mod tests {
     fn guid_depends_on_kind_and_text() {
         let a = guid(Kind::Esc, "x");
         assert_eq!(a.len(), 38);
+        assert_eq!(&a[15..16], "5", "a version-5 UUID: {a}");
         assert_ne!(a, guid(Kind::Plant, "x"));
         assert_ne!(a, guid(Kind::Esc, "y"));
         assert_eq!(a, guid(Kind::Esc, "x"));
@@ -187,6 +223,11 @@ mod tests {
 
     #[test]
     fn escapes_markup() {
-        assert_eq!(xml_escape(r#"a<b & "c""#), "a&lt;b &amp; &quot;c&quot;");
+        let mut x = Xml::new("test").unwrap();
+        x.empty("a", &[("d", r#"a<b & "c""#)]).unwrap();
+        assert!(
+            x.finish().contains(r#"d="a&lt;b &amp; &quot;c&quot;""#),
+            "attribute text is escaped"
+        );
     }
 }

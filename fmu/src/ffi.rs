@@ -14,7 +14,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use fmi_sys::fmi2::*;
 
-use crate::instance::{error, status_code, Call, Failure, Instance, Logger, Status, MAGIC};
+use crate::instance::{error, status_code, Call, CallError, Instance, Status, MAGIC};
+use crate::log::Logger;
 
 const OK: fmi2Status = fmi2Status_fmi2OK;
 const ERROR: fmi2Status = fmi2Status_fmi2Error;
@@ -36,7 +37,7 @@ unsafe fn with(
     c: fmi2Component,
     name: &str,
     call: Call,
-    f: impl FnOnce(&mut Instance) -> Result<Status, Failure>,
+    f: impl FnOnce(&mut Instance) -> Result<Status, CallError>,
 ) -> fmi2Status {
     // SAFETY: forwarded contract.
     let Some(inst) = (unsafe { instance(c) }) else {
@@ -68,7 +69,7 @@ unsafe fn with(
 }
 
 /// A slice from a C array; null with a nonzero count is an error.
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Failure> {
+unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], CallError> {
     if n == 0 {
         return Ok(&[]);
     }
@@ -81,7 +82,7 @@ unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Fai
 }
 
 /// A mutable slice from a C array.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], Failure> {
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], CallError> {
     if n == 0 {
         return Ok(&mut []);
     }
@@ -127,7 +128,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
             let cats = slice(categories, nCategories, "categories")?;
             let mut names = Vec::with_capacity(cats.len());
             for &p in cats {
-                names.push(text(p).ok_or_else(|| Failure {
+                names.push(text(p).ok_or_else(|| CallError {
                     status: Status::Error,
                     message: "a category is NULL".into(),
                 })?);
@@ -292,7 +293,7 @@ pub unsafe extern "C" fn fmi2GetInteger(
 const _: fmi2GetIntegerTYPE = Some(fmi2GetInteger);
 
 /// There are no Boolean or String variables: any value reference is unknown.
-fn no_variables(vr: &[u32], ty: &str) -> Result<Status, Failure> {
+fn no_variables(vr: &[u32], ty: &str) -> Result<Status, CallError> {
     match vr.first() {
         None => Ok(Status::Ok),
         Some(v) => error(format!(

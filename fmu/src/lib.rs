@@ -6,14 +6,18 @@
 //! description from which the modelDescription.xml is written and through which values are
 //! read and written, so the two cannot drift.
 
-pub mod controller;
 pub mod description;
 mod error;
 pub mod ffi;
 pub mod instance;
+pub mod log;
 pub mod package;
-pub mod plant;
+pub mod resources;
+pub mod slave;
+pub mod snapshot;
+pub mod state;
 pub mod uri;
 pub mod variables;
 
 pub use error::Error;
+pub use state::CallError;

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use vocesc_core::Model;
 use zip::write::SimpleFileOptions;
 
-use crate::description::{guid, model_description, Header};
+use crate::description::{guid, model_description, Header, Xml};
 use crate::error::Error;
-use crate::instance::CONFIG_FILE;
+use crate::resources::CONFIG_FILE;
 use crate::variables::{Causality, Kind, Table};
 
 /// The files of one FMU, before zipping.
@@ -54,10 +54,7 @@ pub fn fmu_files(
     model_text: &str,
     stem: &str,
 ) -> Result<FmuFiles, Error> {
-    let table = Table::new(kind, model).map_err(|message| Error::Variables {
-        model: model.file.clone(),
-        message,
-    })?;
+    let table = table(kind, model)?;
     let id = model_identifier(stem, kind);
     let g = guid(kind, model_text);
     let description = match kind {
@@ -76,7 +73,7 @@ pub fn fmu_files(
             stop_time: model.simulation.t_end,
             step_size: model.period() / 100.0,
         },
-    );
+    )?;
     let model_file = format!("{stem}.toml");
     let config = format!(
         "# Read by the vocesc FMU at fmi2Instantiate.\nkind = \"{}\"\nmodel = \"{model_file}\"\n",
@@ -92,16 +89,23 @@ pub fn fmu_files(
     })
 }
 
+fn table(kind: Kind, model: &Model) -> Result<Table, Error> {
+    Table::new(kind, model).map_err(|source| Error::Variables {
+        model: model.file.clone(),
+        source,
+    })
+}
+
 fn zip_err(path: &Path) -> impl Fn(zip::result::ZipError) -> Error + '_ {
-    move |e| Error::Zip {
-        path: path.display().to_string(),
-        message: e.to_string(),
+    move |source| Error::Zip {
+        path: path.to_path_buf(),
+        source,
     }
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
     move |source| Error::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     }
 }
@@ -129,53 +133,78 @@ pub fn write_fmu(files: &FmuFiles, library: &[u8], out: &Path) -> Result<(), Err
 
 /// SystemStructure.ssd connecting `<stem>_esc` and `<stem>_plant`: `J` → `J`, `u[i]` → `u[i]`.
 pub fn system_structure(model: &Model, stem: &str) -> Result<String, Error> {
-    use crate::description::xml_escape as x;
-    let mut s = String::new();
-    s.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-    s.push_str(&format!(
-        "<ssd:SystemStructureDescription xmlns:ssc=\"http://ssp-standard.org/SSP1/SystemStructureCommon\" xmlns:ssd=\"http://ssp-standard.org/SSP1/SystemStructureDescription\" version=\"1.0\" name=\"{}\">\n",
-        x(stem)
-    ));
-    s.push_str(&format!(
-        "  <ssd:System name=\"{}\">\n    <ssd:Elements>\n",
-        x(stem)
-    ));
+    let mut x = Xml::new("SystemStructure.ssd")?;
+    x.open(
+        "ssd:SystemStructureDescription",
+        &[
+            (
+                "xmlns:ssc",
+                "http://ssp-standard.org/SSP1/SystemStructureCommon",
+            ),
+            (
+                "xmlns:ssd",
+                "http://ssp-standard.org/SSP1/SystemStructureDescription",
+            ),
+            ("version", "1.0"),
+            ("name", stem),
+        ],
+    )?;
+    x.open("ssd:System", &[("name", stem)])?;
+    x.open("ssd:Elements", &[])?;
     for kind in [Kind::Esc, Kind::Plant] {
-        let table = Table::new(kind, model).map_err(|message| Error::Variables {
-            model: model.file.clone(),
-            message,
-        })?;
-        let name = kind.suffix();
-        s.push_str(&format!(
-            "      <ssd:Component name=\"{name}\" type=\"application/x-fmu-sharedlibrary\" source=\"resources/{}.fmu\">\n        <ssd:Connectors>\n",
-            x(&model_identifier(stem, kind))
-        ));
+        let table = table(kind, model)?;
+        let source = format!("resources/{}.fmu", model_identifier(stem, kind));
+        x.open(
+            "ssd:Component",
+            &[
+                ("name", kind.suffix()),
+                ("type", "application/x-fmu-sharedlibrary"),
+                ("source", &source),
+            ],
+        )?;
+        x.open("ssd:Connectors", &[])?;
         for v in &table.vars {
             let kind = match v.causality {
                 Causality::Input => "input",
                 Causality::Output => "output",
                 _ => continue,
             };
-            s.push_str(&format!(
-                "          <ssd:Connector name=\"{}\" kind=\"{kind}\"><ssc:Real/></ssd:Connector>\n",
-                x(&v.name)
-            ));
+            x.open("ssd:Connector", &[("name", &v.name), ("kind", kind)])?;
+            x.empty("ssc:Real", &[])?;
+            x.close("ssd:Connector")?;
         }
-        s.push_str("        </ssd:Connectors>\n      </ssd:Component>\n");
+        x.close("ssd:Connectors")?;
+        x.close("ssd:Component")?;
     }
-    s.push_str("    </ssd:Elements>\n    <ssd:Connections>\n");
-    s.push_str("      <ssd:Connection startElement=\"plant\" startConnector=\"J\" endElement=\"esc\" endConnector=\"J\"/>\n");
+    x.close("ssd:Elements")?;
+    x.open("ssd:Connections", &[])?;
+    let connect = |x: &mut Xml, from: &str, out: &str, to: &str, input: &str| {
+        x.empty(
+            "ssd:Connection",
+            &[
+                ("startElement", from),
+                ("startConnector", out),
+                ("endElement", to),
+                ("endConnector", input),
+            ],
+        )
+    };
+    connect(&mut x, "plant", "J", "esc", "J")?;
     for i in 1..=model.n() {
-        s.push_str(&format!(
-            "      <ssd:Connection startElement=\"esc\" startConnector=\"u[{i}]\" endElement=\"plant\" endConnector=\"u[{i}]\"/>\n"
-        ));
+        let u = format!("u[{i}]");
+        connect(&mut x, "esc", &u, "plant", &u)?;
     }
-    s.push_str("    </ssd:Connections>\n  </ssd:System>\n");
-    s.push_str(&format!(
-        "  <ssd:DefaultExperiment startTime=\"0.0\" stopTime=\"{:?}\"/>\n</ssd:SystemStructureDescription>\n",
-        model.simulation.t_end
-    ));
-    Ok(s)
+    x.close("ssd:Connections")?;
+    x.close("ssd:System")?;
+    x.empty(
+        "ssd:DefaultExperiment",
+        &[
+            ("startTime", "0.0"),
+            ("stopTime", &format!("{:?}", model.simulation.t_end)),
+        ],
+    )?;
+    x.close("ssd:SystemStructureDescription")?;
+    Ok(x.finish())
 }
 
 /// Write the SSP archive holding the SSD and both FMUs.
@@ -252,7 +281,43 @@ pub fn unpack_resources(
         std::fs::write(&p, body).map_err(io_err(&p))?;
     }
     let res = std::fs::canonicalize(&res).map_err(io_err(&res))?;
-    Ok((format!("file://{}", res.display()), guid(kind, &text)))
+    let uri = crate::uri::path_to_file_uri(&res).ok_or_else(|| Error::Io {
+        path: res.clone(),
+        source: std::io::Error::other("not an absolute path"),
+    })?;
+    Ok((uri, guid(kind, &text)))
+}
+
+/// Write the in-process reference of a model file (core's `vocesc_core::simulate`) as CSV: the
+/// period means of each coordinate and of û on the T/128 metric grid, columns
+/// `t, <coordinates...>, u_hat`, numbers in their shortest round-trip form.
+pub fn write_reference(model_path: &Path, out: &Path) -> Result<(), Error> {
+    let model = Model::load(model_path)?;
+    let run = vocesc_core::simulate(&model, &vocesc_core::RunOptions::from_model(&model)).map_err(
+        |f| Error::Reference {
+            model: model.file.clone(),
+            message: f.to_string(),
+        },
+    )?;
+    // State columns: q (0..n), q_dot (n..2n), u_hat (2n).
+    let n = model.n();
+    let cols: Vec<Vec<(f64, f64)>> = (0..n)
+        .chain([2 * n])
+        .map(|i| vocesc_core::metrics::period_means(&run.full.fine, i))
+        .collect();
+    let mut s = String::from("t");
+    for q in &model.coordinates {
+        s.push_str(&format!(",{q}"));
+    }
+    s.push_str(",u_hat\n");
+    for k in 0..cols[0].len() {
+        s.push_str(&format!("{:?}", cols[0][k].0));
+        for c in &cols {
+            s.push_str(&format!(",{:?}", c[k].1));
+        }
+        s.push('\n');
+    }
+    std::fs::write(out, s).map_err(io_err(out))
 }
 
 #[cfg(test)]

@@ -1,51 +1,77 @@
 //! `fmuResourceLocation` URIs to paths. Hosts write `file:///abs/path`, `file:/abs/path`,
 //! `file://localhost/abs/path`, with or without a trailing slash, percent-encoded or not.
+//!
+//! Parsing and percent-decoding are the `url` crate's; two checks stay here because the WHATWG
+//! URL rules are lenient where FMI hosts must not be: `file:relative` would resolve to
+//! `/relative`, and a malformed escape such as `%zz` would pass through as text.
 
 use std::path::PathBuf;
 
-/// The local path of a `file:` URI; `Err` says why it is not one.
-pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, String> {
-    let rest = uri
-        .strip_prefix("file:")
-        .or_else(|| uri.strip_prefix("FILE:"))
-        .ok_or_else(|| format!("resource location `{uri}` is not a file: URI"))?;
-    let path = if let Some(after) = rest.strip_prefix("//") {
-        // Authority: empty or localhost; anything else is a remote host.
-        let slash = after.find('/').unwrap_or(after.len());
-        let host = &after[..slash];
-        if !(host.is_empty() || host.eq_ignore_ascii_case("localhost")) {
-            return Err(format!(
-                "resource location `{uri}` names the remote host `{host}`"
-            ));
-        }
-        &after[slash..]
-    } else {
-        rest
-    };
-    if !path.starts_with('/') {
-        return Err(format!("resource location `{uri}` is not an absolute path"));
-    }
-    Ok(PathBuf::from(percent_decode(path)?))
+/// Why a resource location is not a local `file:` URI.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum UriError {
+    /// Another scheme, or no URI at all.
+    #[error("resource location `{uri}` is not a file: URI")]
+    NotFile {
+        /// The location given.
+        uri: String,
+    },
+    /// A host other than localhost.
+    #[error("resource location `{uri}` names the remote host `{host}`")]
+    RemoteHost {
+        /// The location given.
+        uri: String,
+        /// Its host.
+        host: String,
+    },
+    /// The path is not absolute.
+    #[error("resource location `{uri}` is not an absolute path")]
+    NotAbsolute {
+        /// The location given.
+        uri: String,
+    },
+    /// A `%` not followed by two hex digits.
+    #[error("bad percent escape in `{uri}`")]
+    BadEscape {
+        /// The location given.
+        uri: String,
+    },
 }
 
-fn percent_decode(s: &str) -> Result<String, String> {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%' {
-            let hex = s
-                .get(i + 1..i + 3)
-                .and_then(|h| u8::from_str_radix(h, 16).ok())
-                .ok_or_else(|| format!("bad percent escape in `{s}`"))?;
-            out.push(hex);
-            i += 3;
-        } else {
-            out.push(b[i]);
-            i += 1;
+/// The local path of a `file:` URI; `Err` says why it is not one.
+pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, UriError> {
+    let not_file = || UriError::NotFile { uri: uri.into() };
+    let scheme_end = uri.find(':').ok_or_else(not_file)?;
+    if !uri[..scheme_end].eq_ignore_ascii_case("file") {
+        return Err(not_file());
+    }
+    if !uri[scheme_end + 1..].starts_with('/') {
+        return Err(UriError::NotAbsolute { uri: uri.into() });
+    }
+    let b = uri.as_bytes();
+    for (i, _) in uri.match_indices('%') {
+        let hex = |k: usize| b.get(k).is_some_and(u8::is_ascii_hexdigit);
+        if !(hex(i + 1) && hex(i + 2)) {
+            return Err(UriError::BadEscape { uri: uri.into() });
         }
     }
-    String::from_utf8(out).map_err(|_| format!("`{s}` does not decode to UTF-8"))
+    let url = url::Url::parse(uri).map_err(|_| not_file())?;
+    match url.host_str() {
+        None | Some("") | Some("localhost") => {}
+        Some(host) => {
+            return Err(UriError::RemoteHost {
+                uri: uri.into(),
+                host: host.into(),
+            })
+        }
+    }
+    url.to_file_path()
+        .map_err(|()| UriError::NotAbsolute { uri: uri.into() })
+}
+
+/// The `file:` URI of an absolute path (percent-encoded as needed).
+pub fn path_to_file_uri(path: &std::path::Path) -> Option<String> {
+    url::Url::from_file_path(path).ok().map(String::from)
 }
 
 #[cfg(test)]
@@ -76,5 +102,12 @@ mod tests {
         ] {
             assert!(file_uri_to_path(uri).is_err(), "{uri}");
         }
+    }
+
+    #[test]
+    fn paths_round_trip() {
+        let p = std::path::Path::new("/tmp/a b/é");
+        let uri = path_to_file_uri(p).unwrap();
+        assert_eq!(file_uri_to_path(&uri).unwrap(), p);
     }
 }

@@ -219,21 +219,27 @@ pub mod plant {
     pub const DEFAULT_SUBSTEPS: i32 = 10;
 }
 
-/// Whether a model parameter is computed from other parameters.
-pub fn is_dependent(model: &Model, p: usize) -> bool {
-    let e = &model.parameters[p].expr;
-    model.parameters.iter().any(|q| e.depends_on(&q.name))
+/// Why a model's variable table cannot be built.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum TableError {
+    /// Two variables would share a name.
+    #[error(
+        "variable name `{name}` is used twice (a model parameter clashes with an FMU variable)"
+    )]
+    DuplicateName {
+        /// The name.
+        name: String,
+    },
 }
 
 /// Names an FMU of `kind` would declare beyond the model's parameters; a clash is an error.
-fn check_unique(vars: &[Var]) -> Result<(), String> {
+fn check_unique(vars: &[Var]) -> Result<(), TableError> {
     let mut seen = std::collections::BTreeSet::new();
     for v in vars {
         if !seen.insert(v.name.as_str()) {
-            return Err(format!(
-                "variable name `{}` is used twice (a model parameter clashes with an FMU variable)",
-                v.name
-            ));
+            return Err(TableError::DuplicateName {
+                name: v.name.clone(),
+            });
         }
     }
     Ok(())
@@ -241,7 +247,7 @@ fn check_unique(vars: &[Var]) -> Result<(), String> {
 
 impl Table {
     /// The variable table of the `kind` FMU of `model`.
-    pub fn new(kind: Kind, model: &Model) -> Result<Table, String> {
+    pub fn new(kind: Kind, model: &Model) -> Result<Table, TableError> {
         let n = model.n();
         let mut vars = Vec::new();
         let mut ints = Vec::new();
@@ -373,7 +379,7 @@ impl Table {
                 }
                 let first_param = vars.len();
                 for (p, par) in model.parameters.iter().enumerate() {
-                    let dependent = is_dependent(model, p);
+                    let dependent = model.is_dependent(p);
                     vars.push(Var::real(
                         par.name.clone(),
                         plant::parameter(n, p),
@@ -394,10 +400,10 @@ impl Table {
                 let mut reach: Vec<Vec<usize>> = Vec::new();
                 for (p, par) in model.parameters.iter().enumerate() {
                     let mut r = Vec::new();
-                    if is_dependent(model, p) {
+                    if model.is_dependent(p) {
                         for (q, other) in model.parameters.iter().enumerate().take(p) {
                             if par.expr.depends_on(&other.name) {
-                                if is_dependent(model, q) {
+                                if model.is_dependent(q) {
                                     r.extend(reach[q].iter().copied());
                                 } else {
                                     r.push(first_param + q);
@@ -410,7 +416,7 @@ impl Table {
                     reach.push(r);
                 }
                 for (p, r) in reach.iter().enumerate() {
-                    if is_dependent(model, p) {
+                    if model.is_dependent(p) {
                         vars[first_param + p].initial_deps = r.clone();
                     }
                 }
@@ -421,7 +427,7 @@ impl Table {
                 let mut jdeps: Vec<usize> = (0..n).map(|i| plant::q_start(n, i)).collect();
                 for (p, par) in model.parameters.iter().enumerate() {
                     if model.j.depends_on(&par.name) {
-                        if is_dependent(model, p) {
+                        if model.is_dependent(p) {
                             jdeps.extend(reach[p].iter().copied());
                         } else {
                             jdeps.push(first_param + p);
@@ -584,6 +590,12 @@ samples = 501
             .replace("x_desired", "x_start");
         let m = Model::parse(&text, "t.toml", "t").unwrap();
         let e = Table::new(Kind::Plant, &m).unwrap_err();
-        assert!(e.contains("`x_start` is used twice"), "{e}");
+        assert_eq!(
+            e,
+            TableError::DuplicateName {
+                name: "x_start".into()
+            }
+        );
+        assert!(e.to_string().contains("`x_start` is used twice"), "{e}");
     }
 }

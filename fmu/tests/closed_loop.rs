@@ -3,12 +3,12 @@
 //! simulation of paper eq. (3): period means of q within 1e-2 at step T/100, and the
 //! co-simulation error shrinking ~4x (first-order hold: O(h²)) when the step is halved.
 
-use std::ffi::CString;
 use std::path::Path;
+
+mod common;
 
 use fmi_sys::fmi2::*;
 use fmu::ffi::*;
-use fmu::package::unpack_resources;
 use fmu::variables::{esc, plant, Kind};
 
 struct Fmu(fmi2Component);
@@ -20,23 +20,7 @@ impl Drop for Fmu {
 }
 
 fn load(kind: Kind, model: &Path, dir: &Path) -> Fmu {
-    let (uri, guid) = unpack_resources(kind, model, dir).unwrap();
-    let cb = Box::leak(Box::new(fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    }));
-    let (g, u) = (CString::new(guid).unwrap(), CString::new(uri).unwrap());
-    unsafe {
-        let c = fmi2Instantiate(c"loop".as_ptr(), 1, g.as_ptr(), u.as_ptr(), cb, 0, 0);
-        assert!(!c.is_null());
-        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
-        assert_eq!(fmi2EnterInitializationMode(c), 0);
-        assert_eq!(fmi2ExitInitializationMode(c), 0);
-        Fmu(c)
-    }
+    Fmu(common::initialized(c"loop", kind, model, dir))
 }
 
 fn get(f: &Fmu, vr: usize) -> f64 {
@@ -68,18 +52,14 @@ fn set(f: &Fmu, vr: usize, v: f64, dv: f64) {
 
 /// Max over the run of |period mean of q (master, per_period samples a period) − core's|.
 fn deviation(stem: &str, per_period: usize) -> f64 {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(format!("{stem}.toml"));
+    let path = common::model(stem);
     let model = vocesc_core::Model::load(&path).unwrap();
     assert_eq!(model.n(), 1);
     let run = vocesc_core::simulate(&model, &vocesc_core::RunOptions::from_model(&model)).unwrap();
     let reference = vocesc_core::metrics::period_means(&run.full.fine, 0);
 
-    let dir = std::env::temp_dir().join(format!(
-        "vocesc-fmu-loop-{}-{stem}-{per_period}",
-        std::process::id()
-    ));
+    let scratch = common::scratch(&format!("vocesc-fmu-loop-{stem}-{per_period}-"));
+    let dir = scratch.path();
     let e = load(Kind::Esc, &path, &dir.join("esc"));
     let p = load(Kind::Plant, &path, &dir.join("plant"));
     let h = model.period() / per_period as f64;
@@ -96,7 +76,6 @@ fn deviation(stem: &str, per_period: usize) -> f64 {
         }
         q.push(get(&p, plant::q(1, 0)));
     }
-    let _ = std::fs::remove_dir_all(&dir);
 
     // Trailing trapezoid period means; the reference (smooth) is interpolated linearly.
     let mut worst: f64 = 0.0;

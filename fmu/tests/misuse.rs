@@ -16,9 +16,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
 
+mod common;
+
 use fmi_sys::fmi2::*;
 use fmu::ffi::*;
-use fmu::package::unpack_resources;
 use fmu::variables::{esc, plant, Kind};
 
 // -- log capture ------------------------------------------------------------------------------
@@ -78,10 +79,14 @@ fn callbacks() -> fmi2CallbackFunctions {
 // -- resources --------------------------------------------------------------------------------
 
 fn model(stem: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join("models")
-        .join(format!("{stem}.toml"))
+    common::model(stem)
+}
+
+/// The scratch folder of the cached resources (removed at the end of `main`).
+fn scratch_root() -> &'static Path {
+    static ROOT: OnceLock<tempfile::TempDir> = OnceLock::new();
+    ROOT.get_or_init(|| common::scratch("vocesc-fmu-misuse-"))
+        .path()
 }
 
 /// (resource URI, GUID) of an unpacked FMU of `kind` for `stem`, once per process.
@@ -91,10 +96,8 @@ fn resources(kind: Kind, stem: &str) -> (String, String) {
     let mut m = CACHE.get_or_init(Default::default).lock().unwrap();
     m.entry(key.clone())
         .or_insert_with(|| {
-            let dir = std::env::temp_dir()
-                .join(format!("vocesc-fmu-misuse-{}", std::process::id()))
-                .join(&key);
-            unpack_resources(kind, &model(stem), &dir).unwrap()
+            let r = common::unpack(kind, &model(stem), &scratch_root().join(&key));
+            (r.uri, r.guid)
         })
         .clone()
 }
@@ -874,8 +877,10 @@ fn instantiation_problems_return_null_with_a_log_line() {
         )
     });
     case!(c, "bad model file gives a located error", || {
-        let dir = std::env::temp_dir().join(format!("vocesc-fmu-badmodel-{}", std::process::id()));
-        let (uri, g) = unpack_resources(Kind::Plant, &model("mass_spring"), &dir).unwrap();
+        let scratch = common::scratch("vocesc-fmu-badmodel-");
+        let dir = scratch.path();
+        let common::Unpacked { uri, guid: g, .. } =
+            common::unpack(Kind::Plant, &model("mass_spring"), dir);
         let p = dir.join("resources").join("mass_spring.toml");
         let text = std::fs::read_to_string(&p)
             .unwrap()
@@ -1144,9 +1149,11 @@ fn fmu_state_round_trips_are_bit_exact() {
 
 fn resource_uri_forms_are_accepted() {
     // file:///p, file:/p, file://localhost/p, a trailing slash, percent-encoding (a space).
-    let dir = std::env::temp_dir().join(format!("vocesc fmu uri {}", std::process::id()));
-    let (uri, guid) = unpack_resources(Kind::Esc, &model("mass_spring"), &dir).unwrap();
-    let path = uri.strip_prefix("file://").unwrap().to_string();
+    let scratch = common::scratch("vocesc fmu uri ");
+    let r = common::unpack(Kind::Esc, &model("mass_spring"), scratch.path());
+    let guid = r.guid;
+    let path = r.resources.display().to_string();
+    assert!(path.contains(' '), "the scratch path has a space: {path}");
     let encoded = path.replace(' ', "%20");
     let forms = [
         format!("file://{encoded}"),
@@ -1172,11 +1179,7 @@ fn main() {
     two_instances_stepped_alternately_do_not_cross_talk();
     fmu_state_round_trips_are_bit_exact();
     resource_uri_forms_are_accepted();
-    let pid = std::process::id();
-    for d in ["vocesc-fmu-misuse", "vocesc-fmu-badmodel", "vocesc fmu uri"] {
-        let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("{d}-{pid}")));
-        let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("{d} {pid}")));
-    }
+    let _ = std::fs::remove_dir_all(scratch_root());
     let total = TOTAL.load(Ordering::Relaxed);
     println!("misuse: {total} cases passed");
     assert!(total >= 100, "the suite shrank to {total} cases");

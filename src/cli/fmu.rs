@@ -1,0 +1,56 @@
+//! `vocesc fmu MODEL.toml [--out DIR]`: build `<stem>_esc.fmu`, `<stem>_plant.fmu` and
+//! `<stem>.ssp`. `--reference FILE` also writes the in-process reference (core's
+//! `vocesc_core::simulate`): the period means of each coordinate and of û on the T/128 metric
+//! grid, for the host tests.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+
+/// Options of `vocesc fmu`.
+#[derive(clap::Args)]
+pub struct FmuArgs {
+    /// The model file.
+    pub model: PathBuf,
+    /// Output directory.
+    #[arg(long, default_value = "target/fmu")]
+    pub out: PathBuf,
+    /// The shared library to package (default: libfmu.so next to this executable).
+    #[arg(long)]
+    pub library: Option<PathBuf>,
+    /// Also write the in-process reference period means (CSV: t, one column per coordinate, u_hat).
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+}
+
+/// libfmu.so next to the running executable (target/release/libfmu.so for
+/// target/release/vocesc), or one folder up (for executables in deps/ or examples/).
+fn default_library() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate this executable")?;
+    let dir = exe.parent().context("executable has no directory")?;
+    let cand = [dir.join("libfmu.so"), dir.join("../libfmu.so")];
+    match cand.iter().find(|p| p.is_file()) {
+        Some(p) => Ok(p.clone()),
+        None => bail!(
+            "libfmu.so not found next to {} (build with `cargo build --release -p fmu`, or pass --library)",
+            exe.display()
+        ),
+    }
+}
+
+/// Run `vocesc fmu`.
+pub fn run(args: FmuArgs) -> Result<()> {
+    let library = match args.library {
+        Some(l) => l,
+        None => default_library()?,
+    };
+    let built = fmu::package::build(&args.model, &library, &args.out)?;
+    for p in [&built.esc, &built.plant, &built.ssp] {
+        println!("wrote {}", p.display());
+    }
+    if let Some(path) = args.reference {
+        fmu::package::write_reference(&args.model, &path)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}

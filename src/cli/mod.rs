@@ -1,0 +1,3 @@
+//! Subcommands of the `vocesc` binary that live in the library so they can be tested.
+
+pub mod fmu;
