@@ -233,12 +233,12 @@ pub enum Error {
         system: &'static str,
         /// The model's name.
         model: String,
-        /// The integrator's error, with the time.
-        error: IntegrateError,
+        /// The integrator's error, with the time (boxed: it carries the partial trajectory).
+        error: Box<IntegrateError>,
     },
     /// The integrator failed (divergence, step-size underflow, ...).
     #[error(transparent)]
-    Integrate(#[from] IntegrateError),
+    Integrate(#[from] Box<IntegrateError>),
 }
 
 impl From<ModelError> for Error {

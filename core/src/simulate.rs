@@ -199,7 +199,7 @@ impl RunFailure {
         Error::Run {
             system: self.system,
             model: self.model.name,
-            error: self.error,
+            error: Box::new(self.error),
         }
     }
 }
