@@ -2,14 +2,16 @@
 //! not vanish) as a compiled vector field, pluggable into core's simulator.
 
 use vocesc_core::average::AveragedField;
-use vocesc_core::expr::{Expr, Tape, UnknownSymbol};
-use vocesc_core::Model;
+use vocesc_core::expr::{Expr, Tape};
+use vocesc_core::{Model, Plant};
 
-/// Compile expressions over the full state (q, q̇, û) of `model`, parameters folded in.
-pub fn compile_state(model: &Model, exprs: &[Expr]) -> Result<Tape, UnknownSymbol> {
-    let names = model.state_names();
-    let inputs: Vec<&str> = names.iter().map(String::as_str).collect();
-    Tape::compile(exprs, &inputs, &|name| model.parameter(name))
+/// The name an error from [`Plant::compile`] is about, or its text (for "unknown name `x`"
+/// messages).
+pub fn unknown_name(e: &vocesc_core::Error) -> String {
+    match e {
+        vocesc_core::Error::UnknownName { name, .. } => name.clone(),
+        other => other.to_string(),
+    }
 }
 
 /// The closed-form averaged field x̄' = Z + Σ_{j even} (⟨sin^j⟩/j!)·ad_Ŷ^j Z.
@@ -21,10 +23,17 @@ pub struct ClosedForm {
 }
 
 impl ClosedForm {
-    /// Compile the averaged components (as derived by [`crate::bracket::derive`]).
-    pub fn new(model: &Model, components: &[Expr], label: &str) -> Result<Self, UnknownSymbol> {
+    /// Compile the averaged components (as derived by [`crate::bracket::derive`]) over the state
+    /// names of `model` with core's [`Plant::compile`].
+    pub fn new(
+        model: &Model,
+        components: &[Expr],
+        label: &str,
+    ) -> Result<Self, vocesc_core::Error> {
+        let names = model.state_names();
+        let inputs: Vec<&str> = names.iter().map(String::as_str).collect();
         Ok(ClosedForm {
-            tape: compile_state(model, components)?,
+            tape: Plant::new(model)?.compile(components, &inputs, "the averaged system")?,
             dim: components.len(),
             label: label.to_string(),
         })

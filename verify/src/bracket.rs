@@ -10,10 +10,16 @@
 //! paper. Each order is differentiated structurally (core), tested for zero by the normal form
 //! of [`crate::normal`], and only then simplified by equality saturation ([`crate::lang`]); the
 //! simplified form is checked against the raw one by the same normal form.
+//!
+//! This derivation is deliberately independent of core's physics: it restates Z and Ŷ from the
+//! model's expressions and gains and never calls core's `EscLaw`, `ClosedLoop` or `Plant`, so the
+//! numerical checks (which evaluate exactly those) test core against an independent statement of
+//! eq. (3). It shares with core only the expression tree, its structural derivative and the
+//! smart constructors [`add`], [`sub`], [`mul`] that build the bracket sums.
 
 use std::time::Instant;
 
-use vocesc_core::expr::{BinOp, Expr, Func};
+use vocesc_core::expr::{add, mul, sub, Expr, Func};
 use vocesc_core::Model;
 
 use crate::lang::{simplify_with_alternatives, Const, Limits, RunInfo};
@@ -26,6 +32,25 @@ pub const U_HAT: &str = "u_hat";
 /// Default highest bracket order tried.
 pub const DEFAULT_MAX_ORDER: usize = 8;
 
+/// Why a derivation could not be carried out.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum DeriveError {
+    /// A parameter or coordinate uses the name of the ESC state.
+    #[error(
+        "the name `{name}` is reserved for the ESC state û; rename the parameter or coordinate"
+    )]
+    ReservedName {
+        /// The name (`u_hat`).
+        name: String,
+    },
+    /// The exact weight ⟨sin^j⟩/j! of an order does not fit an `i128` fraction.
+    #[error("the weight of order {order} overflows")]
+    WeightOverflow {
+        /// The order j.
+        order: usize,
+    },
+}
+
 /// The two vector fields of paper eq. (3) over the state names.
 #[derive(Clone, Debug)]
 pub struct Fields {
@@ -37,44 +62,21 @@ pub struct Fields {
     pub y: Vec<Expr>,
 }
 
-fn add(a: Expr, b: Expr) -> Expr {
-    match (&a, &b) {
-        (Expr::Num(x), _) if *x == 0.0 => b,
-        (_, Expr::Num(y)) if *y == 0.0 => a,
-        _ => Expr::Bin(BinOp::Add, Box::new(a), Box::new(b)),
-    }
-}
-
-fn sub(a: Expr, b: Expr) -> Expr {
-    match (&a, &b) {
-        (_, Expr::Num(y)) if *y == 0.0 => a,
-        (Expr::Num(x), _) if *x == 0.0 => Expr::Neg(Box::new(b)),
-        _ => Expr::Bin(BinOp::Sub, Box::new(a), Box::new(b)),
-    }
-}
-
-fn mul(a: Expr, b: Expr) -> Expr {
-    match (&a, &b) {
-        (Expr::Num(x), _) | (_, Expr::Num(x)) if *x == 0.0 => Expr::Num(0.0),
-        (Expr::Num(x), _) if *x == 1.0 => b,
-        (_, Expr::Num(y)) if *y == 1.0 => a,
-        _ => Expr::Bin(BinOp::Mul, Box::new(a), Box::new(b)),
-    }
-}
-
 fn is_zero_literal(e: &Expr) -> bool {
     matches!(e, Expr::Num(v) if *v == 0.0)
 }
 
 impl Fields {
     /// Z and Ŷ of `model`. Fails when a model name collides with the state name `u_hat`.
-    pub fn of(model: &Model) -> Result<Fields, String> {
-        if model.parameters.iter().any(|p| p.name == U_HAT)
-            || model.coordinates.iter().any(|c| c == U_HAT)
+    pub fn of(model: &Model) -> Result<Fields, DeriveError> {
+        if let Some(name) = model
+            .parameters
+            .iter()
+            .map(|p| &p.name)
+            .chain(&model.coordinates)
+            .find(|n| *n == U_HAT)
         {
-            return Err(format!(
-                "the name `{U_HAT}` is reserved for the ESC state û; rename the parameter or coordinate"
-            ));
+            return Err(DeriveError::ReservedName { name: name.clone() });
         }
         let n = model.n();
         let mut z: Vec<Expr> = (0..n).map(|i| Expr::Sym(model.velocity(i))).collect();
@@ -266,7 +268,7 @@ fn simplify_checked(
 }
 
 /// Derive ad_Ŷ^j Z for j = 1, 2, … until it vanishes or `max_order`, and the closed-form average.
-pub fn derive(model: &Model, max_order: usize, limits: &Limits) -> Result<Derivation, String> {
+pub fn derive(model: &Model, max_order: usize, limits: &Limits) -> Result<Derivation, DeriveError> {
     let start = Instant::now();
     let fields = Fields::of(model)?;
     let mut orders = Vec::new();
@@ -309,8 +311,7 @@ pub fn derive(model: &Model, max_order: usize, limits: &Limits) -> Result<Deriva
         if order.j % 2 == 1 || order.vanishes() {
             continue;
         }
-        let w = average_weight(order.j)
-            .ok_or_else(|| format!("the weight of order {} overflows", order.j))?;
+        let w = average_weight(order.j).ok_or(DeriveError::WeightOverflow { order: order.j })?;
         weights.push((order.j, w));
         let w_expr = Const::Rat(w).to_expr();
         for (acc, e) in raw_avg.iter_mut().zip(&order.exprs) {

@@ -12,46 +12,55 @@
 //! A declared failure is accepted only while the check still fails and every bound holds; if the
 //! check passes (the failure disappeared) or a number moves past its bound, verify fails.
 
-use std::collections::BTreeMap;
-
-use serde::Deserialize;
-use toml::Spanned;
+use vocesc_core::model::verify::ExpectEntry;
 use vocesc_core::{Model, SourceLocation};
 
 use crate::checks::{CheckResult, Verdict, CHECK_IDS};
 
-/// A located problem in the `[verify]` table.
-#[derive(Debug, thiserror::Error)]
-#[error("{location}: {message}")]
+/// A located problem in the `[verify]` table. Core reads the table (so unknown fields and wrong
+/// types are core's located errors); this is what verify refuses in a well-formed table.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{location}: {kind}")]
 pub struct ExpectError {
     /// Where.
     pub location: SourceLocation,
     /// What.
-    pub message: String,
+    pub kind: ExpectErrorKind,
 }
 
-#[derive(Deserialize)]
-struct RawFile {
-    #[serde(default)]
-    verify: Option<RawVerify>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawVerify {
-    #[serde(default)]
-    expect: BTreeMap<String, Spanned<RawExpect>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawExpect {
-    verdict: Spanned<String>,
-    reason: Spanned<String>,
-    #[serde(default)]
-    at_least: BTreeMap<String, Spanned<f64>>,
-    #[serde(default)]
-    at_most: BTreeMap<String, Spanned<f64>>,
+/// What is wrong with a `[verify.expect.<check>]` table.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ExpectErrorKind {
+    /// The table names no check.
+    #[error("unknown check `{check}` in [verify.expect]; the checks are {}", CHECK_IDS.join(", "))]
+    UnknownCheck {
+        /// The name given.
+        check: String,
+    },
+    /// A verdict other than "fail".
+    #[error("verdict must be \"fail\" (only failures are declared), got {verdict:?}")]
+    Verdict {
+        /// The verdict given.
+        verdict: String,
+    },
+    /// An empty reason.
+    #[error("reason must not be empty")]
+    EmptyReason,
+    /// Neither `at_least` nor `at_most`.
+    #[error(
+        "an expected failure needs at least one bound (at_least or at_most) on the measured numbers"
+    )]
+    NoBounds,
+    /// A bound on a number the check does not report.
+    #[error("check `{check}` reports no number `{name}`; it reports {}", reported.join(", "))]
+    UnknownNumber {
+        /// The check.
+        check: String,
+        /// The number bounded.
+        name: String,
+        /// The numbers the check reports.
+        reported: Vec<String>,
+    },
 }
 
 /// A bound on one named number of a check.
@@ -63,7 +72,8 @@ pub struct Bound {
     pub value: f64,
     /// `true`: the number must be ≥ value; `false`: ≤ value.
     pub at_least: bool,
-    span: (usize, usize),
+    /// Where the bound is written.
+    pub location: SourceLocation,
 }
 
 /// A declared expected failure of one check.
@@ -73,102 +83,88 @@ pub struct Expectation {
     pub check: String,
     /// Why the failure is expected.
     pub reason: String,
-    /// Bounds the numbers must stay beyond.
+    /// Bounds the numbers must stay beyond, by name (at_least before at_most).
     pub bounds: Vec<Bound>,
-    span: (usize, usize),
+    /// Where the table is.
+    pub location: SourceLocation,
 }
 
 /// Every expectation of a model file.
 #[derive(Clone, Debug, Default)]
 pub struct Expectations {
-    /// By check.
+    /// By check id.
     pub list: Vec<Expectation>,
-    file: String,
-    source: String,
+}
+
+fn error(location: &SourceLocation, kind: ExpectErrorKind) -> ExpectError {
+    ExpectError {
+        location: location.clone(),
+        kind,
+    }
+}
+
+impl Expectation {
+    /// One `[verify.expect.<check>]` table as core read it.
+    fn of(entry: &ExpectEntry) -> Result<Expectation, ExpectError> {
+        let check = &entry.check.value;
+        if !CHECK_IDS.contains(&check.as_str()) {
+            return Err(error(
+                &entry.location,
+                ExpectErrorKind::UnknownCheck {
+                    check: check.clone(),
+                },
+            ));
+        }
+        if entry.verdict.value != "fail" {
+            return Err(error(
+                &entry.verdict.location,
+                ExpectErrorKind::Verdict {
+                    verdict: entry.verdict.value.clone(),
+                },
+            ));
+        }
+        if entry.reason.value.trim().is_empty() {
+            return Err(error(&entry.reason.location, ExpectErrorKind::EmptyReason));
+        }
+        let mut bounds = Vec::new();
+        for (map, at_least) in [(&entry.at_least, true), (&entry.at_most, false)] {
+            let mut sorted: Vec<_> = map.iter().collect();
+            sorted.sort_by(|a, b| a.0.value.cmp(&b.0.value));
+            for (name, v) in sorted {
+                bounds.push(Bound {
+                    name: name.value.clone(),
+                    value: v.value,
+                    at_least,
+                    location: v.location.clone(),
+                });
+            }
+        }
+        if bounds.is_empty() {
+            return Err(error(&entry.location, ExpectErrorKind::NoBounds));
+        }
+        Ok(Expectation {
+            check: check.clone(),
+            reason: entry.reason.value.clone(),
+            bounds,
+            location: entry.location.clone(),
+        })
+    }
 }
 
 impl Expectations {
-    /// Read the `[verify]` table of `model` (from its source text, so errors are located).
+    /// The expectations of `model`'s `[verify]` section (typed and located by core), in the
+    /// order of their check ids.
     pub fn of(model: &Model) -> Result<Expectations, ExpectError> {
-        let mut out = Expectations {
-            list: Vec::new(),
-            file: model.file.clone(),
-            source: model.source.clone(),
+        let Some(section) = &model.verify else {
+            return Ok(Expectations::default());
         };
-        if model.verify.is_none() {
-            return Ok(out);
-        }
-        let raw: RawFile = toml::from_str(&model.source).map_err(|e| {
-            let span = e.span().unwrap_or(0..0);
-            out.error(
-                (span.start, span.end),
-                e.message().trim().replace('\n', "; "),
-            )
-        })?;
-        let Some(verify) = raw.verify else {
-            return Ok(out);
-        };
-        for (check, spanned) in verify.expect {
-            let span = (spanned.span().start, spanned.span().end);
-            let raw = spanned.into_inner();
-            if !CHECK_IDS.contains(&check.as_str()) {
-                return Err(out.error(
-                    span,
-                    format!(
-                        "unknown check `{check}` in [verify.expect]; the checks are {}",
-                        CHECK_IDS.join(", ")
-                    ),
-                ));
-            }
-            if raw.verdict.get_ref() != "fail" {
-                let s = raw.verdict.span();
-                return Err(out.error(
-                    (s.start, s.end),
-                    format!(
-                        "verdict must be \"fail\" (only failures are declared), got {:?}",
-                        raw.verdict.get_ref()
-                    ),
-                ));
-            }
-            if raw.reason.get_ref().trim().is_empty() {
-                let s = raw.reason.span();
-                return Err(out.error((s.start, s.end), "reason must not be empty".into()));
-            }
-            let mut bounds = Vec::new();
-            for (map, at_least) in [(raw.at_least, true), (raw.at_most, false)] {
-                for (name, v) in map {
-                    let s = v.span();
-                    bounds.push(Bound {
-                        name,
-                        value: *v.get_ref(),
-                        at_least,
-                        span: (s.start, s.end),
-                    });
-                }
-            }
-            if bounds.is_empty() {
-                return Err(out.error(
-                    span,
-                    "an expected failure needs at least one bound (at_least or at_most) on the \
-                     measured numbers"
-                        .into(),
-                ));
-            }
-            out.list.push(Expectation {
-                check,
-                reason: raw.reason.into_inner(),
-                bounds,
-                span,
-            });
-        }
-        Ok(out)
-    }
-
-    fn error(&self, span: (usize, usize), message: String) -> ExpectError {
-        ExpectError {
-            location: SourceLocation::from_span(&self.file, &self.source, span.0, span.1),
-            message,
-        }
+        let mut entries: Vec<&ExpectEntry> = section.expect.iter().collect();
+        entries.sort_by(|a, b| a.check.value.cmp(&b.check.value));
+        let list = entries
+            .into_iter()
+            .map(Expectation::of)
+            .collect::<Result<_, _>>()?;
+        Ok(Expectations { list })
     }
 
     /// The expectation for a check.
@@ -184,22 +180,16 @@ impl Expectations {
             };
             for b in &e.bounds {
                 if r.number(&b.name).is_none() {
-                    return Err(self.error(
-                        b.span,
-                        format!(
-                            "check `{}` reports no number `{}`; it reports {}",
-                            e.check,
-                            b.name,
-                            r.numbers
-                                .iter()
-                                .map(|(n, _)| n.as_str())
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
+                    return Err(error(
+                        &b.location,
+                        ExpectErrorKind::UnknownNumber {
+                            check: e.check.clone(),
+                            name: b.name.clone(),
+                            reported: r.numbers.iter().map(|(n, _)| n.clone()).collect(),
+                        },
                     ));
                 }
             }
-            let _ = e.span;
         }
         Ok(())
     }

@@ -33,7 +33,7 @@ use std::time::Instant;
 use vocesc_core::Model;
 
 use crate::average::ClosedForm;
-use crate::bracket::Derivation;
+use crate::bracket::{Derivation, DeriveError};
 use crate::checks::{CheckResult, Context};
 use crate::expect::{outcome, ExpectError, Expectations, Outcome};
 use crate::lang::Limits;
@@ -69,12 +69,20 @@ pub enum VerifyError {
     #[error("{0}")]
     Expect(#[from] ExpectError),
     /// The derivation could not be done.
-    #[error("{file}: {message}")]
+    #[error("{file}: {reason}")]
     Derive {
         /// The model file.
         file: String,
-        /// What went wrong.
-        message: String,
+        /// What went wrong (part of this message, so not also a `source`).
+        reason: DeriveError,
+    },
+    /// The derived averaged system names something that is neither a state nor a parameter.
+    #[error("{file}: the averaged system uses an unknown name `{name}`")]
+    UnknownName {
+        /// The model file.
+        file: String,
+        /// The name.
+        name: String,
     },
 }
 
@@ -155,12 +163,13 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
     let start = Instant::now();
     let model = symbolic_gains(&Model::load(path)?);
     let expectations = Expectations::of(&model)?;
-    let derive_error = |message: String| VerifyError::Derive {
-        file: model.file.clone(),
-        message,
-    };
     let derivation =
-        bracket::derive(&model, settings.max_order, &settings.limits).map_err(derive_error)?;
+        bracket::derive(&model, settings.max_order, &settings.limits).map_err(|reason| {
+            VerifyError::Derive {
+                file: model.file.clone(),
+                reason,
+            }
+        })?;
     let mut timings = Timings {
         derive: derivation.seconds,
         ..Default::default()
@@ -168,14 +177,15 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
     let mut results = Vec::new();
     if !settings.derive_only {
         let closed = ClosedForm::new(&model, &derivation.averaged, &averaged_label(&derivation))
-            .map_err(|e| {
-                derive_error(format!(
-                    "the averaged system uses an unknown name `{}`",
-                    e.0
-                ))
+            .map_err(|e| match e {
+                vocesc_core::Error::UnknownName { name, .. } => VerifyError::UnknownName {
+                    file: model.file.clone(),
+                    name,
+                },
+                other => VerifyError::Model(other),
             })?;
         let t = Instant::now();
-        let cx = Context::new(&model, &derivation, closed);
+        let cx = Context::new(&model, &derivation, closed)?;
         timings.base_run = t.elapsed().as_secs_f64();
         type Check = fn(&Context) -> CheckResult;
         let all: [Check; 5] = [

@@ -1,61 +1,40 @@
-//! Lie brackets computed numerically from the compiled model (no symbolic algebra): the drift
-//! and dither fields are evaluated through core's tapes for f and J, and every Jacobian–vector
-//! product is assembled from central differences with one Richardson step (error O(h⁴)).
+//! Lie brackets computed numerically from core's closed loop (no symbolic algebra): the drift Z
+//! and the dither field Ŷ are core's own [`ClosedLoop::drift`] and [`ClosedLoop::dither_field`]
+//! (the physics the simulator integrates), and every Jacobian–vector product is assembled from
+//! central differences with one Richardson step (error O(h⁴)).
 
-use vocesc_core::expr::Tape;
-use vocesc_core::Model;
+use vocesc_core::{ClosedLoop, Model};
 
 /// Relative step of the directional differences.
 pub const STEP: f64 = 1e-2;
 
-/// Z and Ŷ of paper eq. (3), evaluated numerically.
+/// Z and Ŷ of paper eq. (3), evaluated numerically by core.
 #[derive(Clone, Debug)]
 pub struct NumericFields {
-    n: usize,
-    f: Tape,
-    j: Tape,
-    c: Vec<f64>,
-    a: Vec<f64>,
-    k: f64,
+    closed_loop: ClosedLoop,
 }
 
 impl NumericFields {
-    /// From the model's compiled f and J.
-    pub fn new(model: &Model) -> Self {
-        NumericFields {
-            n: model.n(),
-            f: model.compile_f(),
-            j: model.compile_j(),
-            c: model.gains.c_values(),
-            a: model.gains.a_values(),
-            k: model.gains.k.value,
-        }
+    /// From the model's closed loop (its compiled plant and ESC law).
+    pub fn new(model: &Model) -> Result<Self, vocesc_core::Error> {
+        Ok(NumericFields {
+            closed_loop: ClosedLoop::new(model)?,
+        })
     }
 
     /// State dimension 2n + 1.
     pub fn dim(&self) -> usize {
-        2 * self.n + 1
+        2 * self.closed_loop.n() + 1
     }
 
     /// Z(x) = (q̇, f(q, q̇) + C û, 0).
     pub fn z(&mut self, x: &[f64], out: &mut [f64]) {
-        let n = self.n;
-        out[..n].copy_from_slice(&x[n..2 * n]);
-        self.f.eval(&x[..2 * n], &mut out[n..2 * n]);
-        for i in 0..n {
-            out[n + i] += self.c[i] * x[2 * n];
-        }
-        out[2 * n] = 0.0;
+        self.closed_loop.drift(x, out);
     }
 
     /// Ŷ(x) = (0, A, k J(q)).
     pub fn y(&mut self, x: &[f64], out: &mut [f64]) {
-        let n = self.n;
-        out[..n].iter_mut().for_each(|o| *o = 0.0);
-        out[n..2 * n].copy_from_slice(&self.a);
-        let mut j = [0.0];
-        self.j.eval(&x[..n], &mut j);
-        out[2 * n] = self.k * j[0];
+        self.closed_loop.dither_field(x, out);
     }
 
     /// ad_Ŷ^order Z at x, by nested differences: ad^j = D(ad^{j−1})·Ŷ − DŶ·ad^{j−1}.

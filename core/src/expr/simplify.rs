@@ -2,7 +2,9 @@
 //!
 //! The constructors fold numbers and the 0/1 identities as nodes are built,
 //! so the derivative code (which uses them directly) produces small trees
-//! without a separate pass.
+//! without a separate pass. They are public (re-exported from [`crate::expr`])
+//! so that other crates building expressions (verify's Lie brackets) get the
+//! same trees as core's derivatives.
 
 use crate::expr::ast::{BinOp, Expr, Func};
 
@@ -23,8 +25,8 @@ fn folded(v: f64) -> Option<Expr> {
     v.is_finite().then_some(Expr::Num(v))
 }
 
-/// `-a`, folding numbers and double negation.
-pub(crate) fn neg(a: Expr) -> Expr {
+/// `-a`, folding numbers and double negation: `-(3)` is the number `-3`, `--x` is `x`.
+pub fn neg(a: Expr) -> Expr {
     match a {
         Expr::Num(v) => Expr::Num(-v),
         Expr::Neg(inner) => *inner,
@@ -32,16 +34,19 @@ pub(crate) fn neg(a: Expr) -> Expr {
     }
 }
 
-/// `f(a)`, folding a numeric argument.
-pub(crate) fn call(f: Func, a: Expr) -> Expr {
+/// `f(a)`, folding a numeric argument when the result is finite (`sin(0)` is `0`,
+/// `ln(0)` stays as written).
+pub fn call(f: Func, a: Expr) -> Expr {
     if let Some(v) = num_of(&a).and_then(|v| folded(f.apply(v))) {
         return v;
     }
     Expr::Call(f, Box::new(a))
 }
 
-/// `a op b` with numeric folding and the 0/1 identities.
-pub(crate) fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
+/// `a op b` with numeric folding (when the result is finite) and the 0/1 identities
+/// x+0, 0+x, x−0, 0−x → −x, x·0, 0·x → 0, x·1, 1·x, x/1, x^1, x^0 → 1; otherwise the node as given.
+/// Sound for finite values (see [`Expr::simplify`]).
+pub fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
     if let (Some(x), Some(y)) = (num_of(&a), num_of(&b)) {
         if let Some(v) = folded(op.apply(x, y)) {
             return v;
@@ -62,28 +67,28 @@ pub(crate) fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
     }
 }
 
-/// `a + b`
-pub(crate) fn add(a: Expr, b: Expr) -> Expr {
+/// `a + b`, through [`bin`] (numbers folded, 0/1 identities applied).
+pub fn add(a: Expr, b: Expr) -> Expr {
     bin(BinOp::Add, a, b)
 }
 
-/// `a - b`
-pub(crate) fn sub(a: Expr, b: Expr) -> Expr {
+/// `a - b`, through [`bin`] (numbers folded, 0/1 identities applied).
+pub fn sub(a: Expr, b: Expr) -> Expr {
     bin(BinOp::Sub, a, b)
 }
 
-/// `a * b`
-pub(crate) fn mul(a: Expr, b: Expr) -> Expr {
+/// `a * b`, through [`bin`] (numbers folded, 0/1 identities applied).
+pub fn mul(a: Expr, b: Expr) -> Expr {
     bin(BinOp::Mul, a, b)
 }
 
-/// `a / b`
-pub(crate) fn div(a: Expr, b: Expr) -> Expr {
+/// `a / b`, through [`bin`] (numbers folded, 0/1 identities applied).
+pub fn div(a: Expr, b: Expr) -> Expr {
     bin(BinOp::Div, a, b)
 }
 
-/// `a ^ b`
-pub(crate) fn pow(a: Expr, b: Expr) -> Expr {
+/// `a ^ b`, through [`bin`] (numbers folded, 0/1 identities applied).
+pub fn pow(a: Expr, b: Expr) -> Expr {
     bin(BinOp::Pow, a, b)
 }
 

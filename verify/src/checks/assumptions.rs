@@ -124,8 +124,7 @@ fn check_a3(cx: &Context, dep: &[usize]) -> (bool, String, usize, f64) {
     }
     let per = ((GRID_POINTS as f64).powf(1.0 / dep.len() as f64).floor() as usize).max(3);
     let total = per.pow(dep.len() as u32);
-    let mut j_tape = model.compile_j();
-    let mut grad = model.compile_grad_j();
+    let mut plant = cx.plant.clone();
     let point = |idx: usize| -> Vec<f64> {
         let mut q = q_star.clone();
         let mut rest = idx;
@@ -141,9 +140,7 @@ fn check_a3(cx: &Context, dep: &[usize]) -> (bool, String, usize, f64) {
         .iter()
         .map(|(lo, hi)| (hi - lo) / (per - 1) as f64)
         .collect();
-    let mut jv = [0.0];
-    j_tape.eval(&q_star[..n], &mut jv);
-    let j_star = jv[0];
+    let j_star = plant.j(&q_star[..n]);
     let mut gv = vec![0.0; n];
     let mut signs: Vec<Vec<f64>> = Vec::with_capacity(total);
     let mut min_rise = f64::INFINITY;
@@ -152,17 +149,17 @@ fn check_a3(cx: &Context, dep: &[usize]) -> (bool, String, usize, f64) {
     let mut near = vec![false; total];
     for (idx, near_k) in near.iter_mut().enumerate() {
         let q = point(idx);
-        grad.eval(&q, &mut gv);
-        j_tape.eval(&q, &mut jv);
+        plant.grad_j(&q, &mut gv);
+        let jq = plant.j(&q);
         signs.push(dep.iter().map(|&i| gv[i]).collect());
-        j_scale = j_scale.max((jv[0] - j_star).abs());
+        j_scale = j_scale.max((jq - j_star).abs());
         let close = dep
             .iter()
             .enumerate()
             .all(|(d, &i)| (q[i] - q_star[i]).abs() <= 1.01 * spacing[d]);
         *near_k = close;
         if !close {
-            let rise = jv[0] - j_star;
+            let rise = jq - j_star;
             if rise <= 0.0 {
                 below += 1;
             }

@@ -1,10 +1,12 @@
 //! Check 1: the symbolic ad¹Z and ad²Z against brackets computed numerically from the compiled
 //! model at random states in a box around the simulated trajectory.
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use vocesc_core::expr::Expr;
 
-use super::{g, ranges, CheckResult, Context, Rng, Verdict};
-use crate::average::compile_state;
+use super::{g, ranges, CheckResult, Context, Verdict};
+use crate::average::unknown_name;
 use crate::numeric::NumericFields;
 
 /// Sample states.
@@ -34,16 +36,19 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         let w = 0.1 * (b.1 - b.0) + 0.1;
         *b = (b.0 - w, b.1 + w);
     }
-    let mut rng = Rng::new(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
     let points: Vec<Vec<f64>> = (0..POINTS)
         .map(|_| {
             bounds
                 .iter()
-                .map(|(lo, hi)| lo + (hi - lo) * rng.unit())
+                .map(|(lo, hi)| lo + (hi - lo) * rng.gen::<f64>())
                 .collect()
         })
         .collect();
-    let mut numeric = NumericFields::new(model);
+    let mut numeric = match NumericFields::new(model) {
+        Ok(n) => n,
+        Err(e) => return r.failed(format!("the closed loop does not compile: {e}")),
+    };
     let mut pass = true;
     for (j, tol) in [(1usize, TOL_AD1), (2, TOL_AD2)] {
         let exprs: Vec<Expr> = match cx.derivation.order(j) {
@@ -51,10 +56,13 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
             // Vanished earlier: every higher order is zero.
             None => vec![Expr::Num(0.0); dim],
         };
-        let mut tape = match compile_state(model, &exprs) {
+        let mut tape = match cx.compile_state(&exprs, "the bracket") {
             Ok(t) => t,
             Err(e) => {
-                return r.failed(format!("ad^{j} Z does not compile: unknown symbol {}", e.0))
+                return r.failed(format!(
+                    "ad^{j} Z does not compile: unknown symbol {}",
+                    unknown_name(&e)
+                ))
             }
         };
         let mut sym = vec![vec![0.0; dim]; POINTS];

@@ -25,7 +25,10 @@ pub fn check_closed_form(cx: &Context) -> CheckResult {
     let traj = &run.full.output;
     let dim = traj.dim;
     let names = model.state_names();
-    let mut quad = QuadratureAverage::new(model, cx.options.average_nodes);
+    let mut quad = match QuadratureAverage::new(model, cx.options.average_nodes) {
+        Ok(q) => q,
+        Err(e) => return r.failed(format!("no quadrature average: {e}")),
+    };
     let mut closed = cx.closed.clone();
     let step = (traj.len() / POINTS).max(1);
     let rows: Vec<usize> = (0..traj.len()).step_by(step).collect();

@@ -12,7 +12,7 @@ use vocesc_core::expr::Expr;
 use vocesc_core::metrics::period_means;
 
 use super::{g, CheckResult, Context, Verdict};
-use crate::average::compile_state;
+use crate::average::unknown_name;
 
 /// Accepted ratio between measured and predicted decay rates.
 pub const RATE_RATIO: (f64, f64) = (0.5, 2.0);
@@ -157,13 +157,18 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         .iter()
         .flat_map(|e| names.iter().map(move |v| e.diff(v)))
         .collect();
-    let mut field = match compile_state(model, avg) {
+    let mut field = match cx.compile_state(avg, "the averaged field") {
         Ok(t) => t,
-        Err(e) => return r.failed(format!("averaged field does not compile: {}", e.0)),
+        Err(e) => {
+            return r.failed(format!(
+                "averaged field does not compile: {}",
+                unknown_name(&e)
+            ))
+        }
     };
-    let mut jac = match compile_state(model, &jac_exprs) {
+    let mut jac = match cx.compile_state(&jac_exprs, "the Jacobian of the averaged field") {
         Ok(t) => t,
-        Err(e) => return r.failed(format!("Jacobian does not compile: {}", e.0)),
+        Err(e) => return r.failed(format!("Jacobian does not compile: {}", unknown_name(&e))),
     };
 
     // Initial guess: the minimizer (or the full loop's final period mean), q̇ = 0, and the full
@@ -286,40 +291,42 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
 
     // For reference: the same analysis of core's exact first-order average (quadrature), with a
     // difference Jacobian, so a failure can be told apart from a fault of the closed form.
-    {
-        let mut quad = QuadratureAverage::new(model, cx.options.average_nodes);
-        let mut quad_j = quad.clone();
-        let mut best: Option<(Vec<f64>, f64)> = None;
-        for &v0 in starts {
-            let mut x0 = x_start.clone();
-            for i in 0..n {
-                if cyclic[i] {
-                    x0[n + i] = v0;
+    match QuadratureAverage::new(model, cx.options.average_nodes) {
+        Err(e) => r.details.push(format!("quadrature average: {e}")),
+        Ok(mut quad) => {
+            let mut quad_j = quad.clone();
+            let mut best: Option<(Vec<f64>, f64)> = None;
+            for &v0 in starts {
+                let mut x0 = x_start.clone();
+                for i in 0..n {
+                    if cyclic[i] {
+                        x0[n + i] = v0;
+                    }
+                }
+                let (xs, res_q, _) = newton(
+                    &mut |p, o| quad.field(p, o),
+                    &mut |p, o| difference_jacobian(&mut quad_j, p, o),
+                    x0,
+                    &free,
+                    &mut fx,
+                    &mut jx,
+                );
+                if best.as_ref().map_or(true, |b| res_q < b.1) {
+                    best = Some((xs, res_q));
                 }
             }
-            let (xs, res_q, _) = newton(
-                &mut |p, o| quad.field(p, o),
-                &mut |p, o| difference_jacobian(&mut quad_j, p, o),
-                x0,
-                &free,
-                &mut fx,
-                &mut jx,
-            );
-            if best.as_ref().map_or(true, |b| res_q < b.1) {
-                best = Some((xs, res_q));
-            }
-        }
-        if let Some((xq, res_q)) = best {
-            difference_jacobian(&mut quad, &xq, &mut jx);
-            let a = DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
-            let max_re_q = a
-                .complex_eigenvalues()
-                .iter()
-                .map(|z| z.re)
-                .fold(f64::NEG_INFINITY, f64::max);
-            r.num("quadrature_residual", res_q);
-            r.num("quadrature_max_real_eigenvalue", max_re_q);
-            r.details.push(format!(
+            if let Some((xq, res_q)) = best {
+                difference_jacobian(&mut quad, &xq, &mut jx);
+                let a =
+                    DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
+                let max_re_q = a
+                    .complex_eigenvalues()
+                    .iter()
+                    .map(|z| z.re)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                r.num("quadrature_residual", res_q);
+                r.num("quadrature_max_real_eigenvalue", max_re_q);
+                r.details.push(format!(
                 "exact first-order average (quadrature, for reference): equilibrium {} at [{}], \
                  residual {}, largest real part of the eigenvalues {}",
                 if res_q <= tol { "found" } else { "NOT found" },
@@ -327,6 +334,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
                 g(res_q),
                 g(max_re_q)
             ));
+            }
         }
     }
 

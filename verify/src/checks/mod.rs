@@ -6,9 +6,12 @@ mod closed_form;
 mod equilibrium;
 mod trajectories;
 
+use std::sync::Arc;
+
 use vocesc_core::average::Autonomous;
-use vocesc_core::integrate::{integrate, Options, Trajectory};
-use vocesc_core::{Model, Run, RunOptions};
+use vocesc_core::expr::{Expr, Tape};
+use vocesc_core::integrate::{integrate, IntegrateError, Options, Trajectory};
+use vocesc_core::{Model, Plant, Run, RunFailure, RunOptions};
 
 use crate::average::ClosedForm;
 use crate::bracket::Derivation;
@@ -91,12 +94,40 @@ pub const CHECK_IDS: [&str; 5] = [
     "assumptions",
 ];
 
+/// Why a run the checks share could not be made (shared, so it is cheap to clone).
+#[derive(Clone, Debug, thiserror::Error)]
+pub enum RunError {
+    /// Core's simulator failed (the full loop or its quadrature average).
+    #[error("{0}")]
+    Simulate(Arc<RunFailure>),
+    /// The closed-form averaged system could not be integrated.
+    #[error("closed-form averaged system of {model}: {source}")]
+    ClosedForm {
+        /// The model's name.
+        model: String,
+        /// The integrator's error.
+        #[source]
+        source: Arc<IntegrateError>,
+    },
+    /// The closed form was not integrated because the base run failed.
+    #[error("no base run: {0}")]
+    NoBaseRun(Arc<RunFailure>),
+}
+
+impl From<Box<RunFailure>> for RunError {
+    fn from(e: Box<RunFailure>) -> Self {
+        RunError::Simulate(Arc::from(e))
+    }
+}
+
 /// What the checks share: the model, its derivation, the compiled closed form, one run of the
 /// full loop and core's exact (quadrature) average at the model's own settings, and the
 /// closed-form averaged trajectory on the same output times.
 pub struct Context<'a> {
     /// The model.
     pub model: &'a Model,
+    /// Its compiled plant (core), for J, ∇J and compiling derived expressions.
+    pub plant: Plant,
     /// Its derivation.
     pub derivation: &'a Derivation,
     /// The compiled closed-form average.
@@ -104,10 +135,10 @@ pub struct Context<'a> {
     /// The model's run settings.
     pub options: RunOptions,
     /// Full loop and quadrature average at the model's ω (or why it failed).
-    pub base: Result<Run, String>,
+    pub base: Result<Run, RunError>,
     /// The closed-form averaged system from the same initial state, on the base run's output
     /// times (or why it failed).
-    pub closed_run: Result<Trajectory, String>,
+    pub closed_run: Result<Trajectory, RunError>,
 }
 
 /// Integrate the closed form with fixed-step RK4 on `times` (step: the model's RK4 step, at most
@@ -118,7 +149,7 @@ pub fn closed_trajectory(
     options: &RunOptions,
     closed: &ClosedForm,
     times: &[f64],
-) -> Result<Trajectory, String> {
+) -> Result<Trajectory, RunError> {
     let h = options
         .rk4_step()
         .unwrap_or(options.period() / 64.0)
@@ -134,26 +165,45 @@ pub fn closed_trajectory(
         &opts,
     )
     .map(|(traj, _)| traj)
-    .map_err(|e| format!("closed-form averaged system of {}: {e}", model.name))
+    .map_err(|e| RunError::ClosedForm {
+        model: model.name.clone(),
+        source: Arc::new(e),
+    })
 }
 
 impl<'a> Context<'a> {
-    /// Simulate the base runs and assemble the context.
-    pub fn new(model: &'a Model, derivation: &'a Derivation, closed: ClosedForm) -> Self {
+    /// Compile the plant, simulate the base runs and assemble the context. Fails only when the
+    /// model's plant does not compile.
+    pub fn new(
+        model: &'a Model,
+        derivation: &'a Derivation,
+        closed: ClosedForm,
+    ) -> Result<Self, vocesc_core::Error> {
+        let plant = Plant::new(model)?;
         let options = RunOptions::from_model(model);
-        let base = vocesc_core::simulate(model, &options).map_err(|e| e.to_string());
+        let base = vocesc_core::simulate(model, &options).map_err(RunError::from);
         let closed_run = match &base {
             Ok(run) => closed_trajectory(model, &options, &closed, &run.full.output.t),
-            Err(e) => Err(format!("no base run: {e}")),
+            Err(RunError::Simulate(e)) => Err(RunError::NoBaseRun(e.clone())),
+            Err(e) => Err(e.clone()),
         };
-        Context {
+        Ok(Context {
             model,
+            plant,
             derivation,
             closed,
             options,
             base,
             closed_run,
-        }
+        })
+    }
+
+    /// Compile expressions over the full state (q, q̇, û) with the model's parameters folded in
+    /// (core's [`Plant::compile`]); `what` names them in the error.
+    pub fn compile_state(&self, exprs: &[Expr], what: &str) -> Result<Tape, vocesc_core::Error> {
+        let names = self.model.state_names();
+        let inputs: Vec<&str> = names.iter().map(String::as_str).collect();
+        self.plant.compile(exprs, &inputs, what)
     }
 }
 
@@ -166,23 +216,6 @@ pub fn run_all(cx: &Context) -> Vec<CheckResult> {
         check_equilibrium(cx),
         check_assumptions(cx),
     ]
-}
-
-/// A deterministic generator for sample points (so reports are reproducible).
-pub(crate) struct Rng(u64);
-
-impl Rng {
-    pub(crate) fn new(seed: u64) -> Self {
-        Rng(seed ^ 0x9e37_79b9_7f4a_7c15)
-    }
-    pub(crate) fn unit(&mut self) -> f64 {
-        // xorshift64*
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let v = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
-        (v >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 /// Per-component (min, max) of a trajectory.

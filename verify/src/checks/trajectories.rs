@@ -4,7 +4,7 @@
 use vocesc_core::integrate::Trajectory;
 use vocesc_core::Run;
 
-use super::{g, CheckResult, Context, Verdict};
+use super::{g, CheckResult, Context, RunError, Verdict};
 
 /// Lowest acceptable observed order (Corollary 1 predicts 1).
 pub const MIN_ORDER: f64 = 0.7;
@@ -47,7 +47,7 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
     let closed = match &cx.closed_run {
         Ok(t) => Some(t),
         Err(e) => {
-            r.details.push(e.clone());
+            r.details.push(e.to_string());
             None
         }
     };
@@ -58,12 +58,12 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
     // Per coordinate (only reported when n > 1): [coordinate][ω index] for closed, quadrature.
     let mut per_coord = vec![(Vec::new(), Vec::new()); n];
     for factor in [1.0, 2.0, 4.0] {
-        let run: Result<Run, String> = if factor == 1.0 {
+        let run: Result<Run, RunError> = if factor == 1.0 {
             cx.base.clone()
         } else {
             let mut opts = cx.options.clone();
             opts.omega = factor * omega;
-            vocesc_core::simulate(cx.model, &opts).map_err(|e| e.to_string())
+            vocesc_core::simulate(cx.model, &opts).map_err(RunError::from)
         };
         match run {
             Ok(run) => {

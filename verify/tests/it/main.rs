@@ -7,6 +7,11 @@ mod sympy;
 
 use std::path::PathBuf;
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use vocesc_core::expr::{Expr, Tape};
+use vocesc_core::{Model, Plant};
+
 /// A shipped model file.
 pub fn model_path(stem: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -15,18 +20,17 @@ pub fn model_path(stem: &str) -> PathBuf {
         .join(format!("{stem}.toml"))
 }
 
-/// Deterministic sample points.
-pub struct Rng(pub u64);
+/// Deterministic sample points: a seeded ChaCha8 generator (portable across `rand` versions).
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
 
-impl Rng {
-    pub fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
+/// Compile expressions over the full state (q, q̇, û) of `model` with core's `Plant::compile`.
+pub fn compile_state(model: &Model, exprs: &[Expr]) -> Tape {
+    let names = model.state_names();
+    let inputs: Vec<&str> = names.iter().map(String::as_str).collect();
+    Plant::new(model)
+        .unwrap()
+        .compile(exprs, &inputs, "test expressions")
+        .unwrap()
 }

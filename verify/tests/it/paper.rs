@@ -2,13 +2,14 @@
 //! (0, M22·A, −2k∇J·A) and eq. (x̄-dot) with the ¼·M22·A term, each written out by hand for the
 //! model at hand (never taken from the code under test).
 
-use verify::average::compile_state;
 use verify::bracket::{derive, Derivation};
 use verify::lang::Limits;
 use vocesc_core::expr::Expr;
 use vocesc_core::Model;
 
-use crate::{model_path, Rng};
+use rand::Rng;
+
+use crate::{compile_state, model_path, rng};
 
 fn load(stem: &str) -> (Model, Derivation) {
     let model = Model::load(model_path(stem)).unwrap();
@@ -17,7 +18,7 @@ fn load(stem: &str) -> (Model, Derivation) {
 }
 
 fn eval(model: &Model, exprs: &[Expr], x: &[f64]) -> Vec<f64> {
-    let mut tape = compile_state(model, exprs).unwrap();
+    let mut tape = compile_state(model, exprs);
     let mut out = vec![0.0; exprs.len()];
     tape.eval(x, &mut out);
     out
@@ -69,12 +70,12 @@ fn check_1dof(case: Case) {
             o.j
         );
     }
-    let mut rng = Rng(17);
+    let mut rng = rng(17);
     for _ in 0..50 {
         let (q, v, u) = (
-            rng.range(-3.0, 3.0),
-            rng.range(-3.0, 3.0),
-            rng.range(-10.0, 10.0),
+            rng.gen_range(-3.0..3.0),
+            rng.gen_range(-3.0..3.0),
+            rng.gen_range(-10.0..10.0),
         );
         let x = [q, v, u];
         let j = (q - q_d).powi(2);
@@ -171,11 +172,11 @@ fn flapper_averaged_field_is_the_almost_everywhere_formula() {
     let (i_f, kd1, kl, kd2, kd3, g) = (p("I_F"), p("k_d1"), p("k_L"), p("k_d2"), p("k_d3"), p("g"));
     let (a1, a2) = (p("a1") / i_f, p("a2") / i_f);
     let (c1, c2, k) = (0.15, 1.0, 7.12e3);
-    let mut rng = Rng(5);
+    let mut rng = rng(5);
     for _ in 0..50 {
         let x: Vec<f64> = [2.0, 10.0, 3.0, 300.0, 50.0]
             .iter()
-            .map(|s| rng.range(-s, *s))
+            .map(|s| rng.gen_range(-s..*s))
             .collect();
         let (z, zd, pd, u) = (x[0], x[2], x[3], x[4]);
         let s = pd.signum();

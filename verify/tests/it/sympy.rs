@@ -3,13 +3,12 @@
 //! differentiated almost everywhere as here); they hold ad¹Z, ad²Z and the averaged field
 //! evaluated by SymPy at 20 random states per model.
 
-use verify::average::compile_state;
 use verify::bracket::derive;
 use verify::lang::Limits;
 use vocesc_core::expr::Expr;
 use vocesc_core::Model;
 
-use crate::model_path;
+use crate::{compile_state, model_path};
 
 fn check(stem: &str) {
     let path = format!(
@@ -25,7 +24,7 @@ fn check(stem: &str) {
         golden["vanishing_order"].as_u64(),
         "{stem}"
     );
-    let compile = |e: &[Expr]| compile_state(&model, e).unwrap();
+    let compile = |e: &[Expr]| compile_state(&model, e);
     let mut tapes = [
         ("ad1", compile(&d.orders[0].exprs)),
         ("ad2", compile(&d.orders[1].exprs)),
