@@ -29,7 +29,7 @@ impl ClosedForm {
         model: &Model,
         components: &[Expr],
         label: &str,
-    ) -> Result<Self, vocesc_core::Error> {
+    ) -> Result<Self, Box<vocesc_core::Error>> {
         let names = model.state_names();
         let inputs: Vec<&str> = names.iter().map(String::as_str).collect();
         Ok(ClosedForm {

@@ -22,10 +22,10 @@ use crate::checks::{CheckResult, Verdict, CHECK_IDS};
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("{location}: {kind}")]
 pub struct ExpectError {
-    /// Where.
-    pub location: SourceLocation,
+    /// Where (boxed, like `kind`, so results carrying this error stay small).
+    pub location: Box<SourceLocation>,
     /// What.
-    pub kind: ExpectErrorKind,
+    pub kind: Box<ExpectErrorKind>,
 }
 
 /// What is wrong with a `[verify.expect.<check>]` table.
@@ -98,8 +98,8 @@ pub struct Expectations {
 
 fn error(location: &SourceLocation, kind: ExpectErrorKind) -> ExpectError {
     ExpectError {
-        location: location.clone(),
-        kind,
+        location: Box::new(location.clone()),
+        kind: Box::new(kind),
     }
 }
 

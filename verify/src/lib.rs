@@ -6,8 +6,13 @@
 //! the closed-form average Z + Σ_{j even} (⟨sin^j⟩/j!)·ad_Ŷ^j Z (eq. x̄-dot when ad³ = 0).
 //! "Identically zero" is decided by the canonical polynomial normal form of [`normal`]; the
 //! e-graph ([`lang`], crate `egg`) only makes the printed expressions short. The five
-//! [`checks`] then test the derivation numerically against core's compiled model, its exact
-//! quadrature average and its simulator.
+//! [`checks`] then test the derivation numerically against core's physics — the drift and dither
+//! field of its `ClosedLoop`, its `Plant`, its exact quadrature average and its simulator.
+//!
+//! The symbolic derivation ([`bracket`], [`lang`], [`normal`]) is deliberately independent of
+//! core's `EscLaw` and `Plant`: it restates eq. (3) from the model's expressions, so that the
+//! numerical checks compare core against a second statement of the law rather than against
+//! itself. [`cli`] is the command line (`verify MODEL`, or `vocesc verify MODEL`).
 //!
 //! ```
 //! let model = vocesc_core::Model::parse(
@@ -20,6 +25,7 @@
 pub mod average;
 pub mod bracket;
 pub mod checks;
+pub mod cli;
 pub mod expect;
 pub mod lang;
 pub mod normal;
@@ -64,7 +70,7 @@ impl Default for Settings {
 pub enum VerifyError {
     /// The model file is invalid.
     #[error("{0}")]
-    Model(#[from] vocesc_core::Error),
+    Model(#[from] Box<vocesc_core::Error>),
     /// The `[verify]` table is invalid.
     #[error("{0}")]
     Expect(#[from] ExpectError),
@@ -161,7 +167,7 @@ pub fn symbolic_gains(model: &Model) -> Model {
 /// Load, derive and check one model file.
 pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyError> {
     let start = Instant::now();
-    let model = symbolic_gains(&Model::load(path)?);
+    let model = symbolic_gains(&Model::load(path).map_err(Box::new)?);
     let expectations = Expectations::of(&model)?;
     let derivation =
         bracket::derive(&model, settings.max_order, &settings.limits).map_err(|reason| {
@@ -177,12 +183,12 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
     let mut results = Vec::new();
     if !settings.derive_only {
         let closed = ClosedForm::new(&model, &derivation.averaged, &averaged_label(&derivation))
-            .map_err(|e| match e {
+            .map_err(|e| match *e {
                 vocesc_core::Error::UnknownName { name, .. } => VerifyError::UnknownName {
                     file: model.file.clone(),
                     name,
                 },
-                other => VerifyError::Model(other),
+                other => VerifyError::Model(Box::new(other)),
             })?;
         let t = Instant::now();
         let cx = Context::new(&model, &derivation, closed)?;

@@ -16,7 +16,7 @@ pub struct NumericFields {
 
 impl NumericFields {
     /// From the model's closed loop (its compiled plant and ESC law).
-    pub fn new(model: &Model) -> Result<Self, vocesc_core::Error> {
+    pub fn new(model: &Model) -> Result<Self, Box<vocesc_core::Error>> {
         Ok(NumericFields {
             closed_loop: ClosedLoop::new(model)?,
         })

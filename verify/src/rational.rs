@@ -1,77 +1,79 @@
-//! Exact rational numbers on `i128`, with checked arithmetic.
+//! Exact rational numbers on `i128` (`num_rational::Ratio<i128>`), with checked arithmetic.
 //!
 //! Both the e-graph's constant folding and the polynomial normal form compute with these, so a
 //! folded constant is exact and the two agree. Every operation returns `None` on overflow; the
 //! callers then keep the expression unfolded (e-graph) or report "undecided" (normal form).
 
+use std::cmp::Ordering;
 use std::fmt;
 
-/// A reduced fraction `n/d` with `d > 0` and `gcd(n, d) = 1`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub struct Rational {
-    n: i128,
-    d: i128,
+use num_rational::Ratio;
+use num_traits::{CheckedAdd, CheckedDiv, CheckedMul, CheckedSub, Zero};
+
+/// A reduced fraction `n/d` with `d > 0` and `gcd(n, d) = 1`: a `num_rational::Ratio<i128>`
+/// used only through its checked operations (its unchecked ones panic on overflow).
+///
+/// The order is by (numerator, denominator), not by value: it only has to be a total order for
+/// the e-graph's node keys, and this one keeps the e-graph's tie-breaking (and hence the printed
+/// output) as it was.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Rational(Ratio<i128>);
+
+impl PartialOrd for Rational {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
 }
 
-fn gcd(mut a: i128, mut b: i128) -> i128 {
-    a = a.abs();
-    b = b.abs();
-    while b != 0 {
-        let t = a % b;
-        a = b;
-        b = t;
+impl Ord for Rational {
+    fn cmp(&self, other: &Self) -> Ordering {
+        (self.numer(), self.denom()).cmp(&(other.numer(), other.denom()))
     }
-    a
 }
 
 impl Rational {
     /// Zero.
-    pub const ZERO: Rational = Rational { n: 0, d: 1 };
+    pub const ZERO: Rational = Rational(Ratio::new_raw(0, 1));
     /// One.
-    pub const ONE: Rational = Rational { n: 1, d: 1 };
+    pub const ONE: Rational = Rational(Ratio::new_raw(1, 1));
 
     /// `n/d`, reduced; `None` when `d = 0` or on overflow.
     pub fn new(n: i128, d: i128) -> Option<Rational> {
+        // `Ratio::new` panics on d = 0 and overflows negating i128::MIN; reduce checked here.
         if d == 0 {
             return None;
         }
-        let g = gcd(n, d);
-        let (mut n, mut d) = (n / g, d / g);
-        if d < 0 {
-            n = n.checked_neg()?;
-            d = d.checked_neg()?;
-        }
-        Some(Rational { n, d })
+        Rational::int(n).checked_div(Rational::int(d))
     }
 
     /// An integer.
     pub fn int(n: i128) -> Rational {
-        Rational { n, d: 1 }
+        Rational(Ratio::from_integer(n))
     }
 
     /// Numerator.
     pub fn numer(self) -> i128 {
-        self.n
+        *self.0.numer()
     }
 
     /// Denominator (positive).
     pub fn denom(self) -> i128 {
-        self.d
+        *self.0.denom()
     }
 
     /// Whether this is zero.
     pub fn is_zero(self) -> bool {
-        self.n == 0
+        self.0.is_zero()
     }
 
     /// The integer value, if this is an integer.
     pub fn as_integer(self) -> Option<i128> {
-        (self.d == 1).then_some(self.n)
+        self.0.is_integer().then_some(self.numer())
     }
 
     /// Nearest `f64`.
     pub fn to_f64(self) -> f64 {
-        self.n as f64 / self.d as f64
+        self.numer() as f64 / self.denom() as f64
     }
 
     /// The exact value of the decimal literal that `v` prints as (shortest round-trip form), so
@@ -105,43 +107,36 @@ impl Rational {
 
     /// `-self`.
     pub fn checked_neg(self) -> Option<Rational> {
-        Some(Rational {
-            n: self.n.checked_neg()?,
-            d: self.d,
-        })
+        // Reduced with a positive denominator stays so when only the numerator changes sign.
+        Some(Rational(Ratio::new_raw(
+            self.numer().checked_neg()?,
+            self.denom(),
+        )))
     }
 
     /// `self + o`.
     pub fn checked_add(self, o: Rational) -> Option<Rational> {
-        let g = gcd(self.d, o.d);
-        let (da, db) = (self.d / g, o.d / g);
-        let n = self.n.checked_mul(db)?.checked_add(o.n.checked_mul(da)?)?;
-        Rational::new(n, self.d.checked_mul(db)?)
+        self.0.checked_add(&o.0).map(Rational)
     }
 
     /// `self - o`.
     pub fn checked_sub(self, o: Rational) -> Option<Rational> {
-        self.checked_add(o.checked_neg()?)
+        self.0.checked_sub(&o.0).map(Rational)
     }
 
     /// `self * o`.
     pub fn checked_mul(self, o: Rational) -> Option<Rational> {
-        // Cross-reduce first so products of reduced fractions overflow as late as possible.
-        let g1 = gcd(self.n, o.d).max(1);
-        let g2 = gcd(o.n, self.d).max(1);
-        let n = (self.n / g1).checked_mul(o.n / g2)?;
-        let d = (self.d / g2).checked_mul(o.d / g1)?;
-        Rational::new(n, d)
+        self.0.checked_mul(&o.0).map(Rational)
     }
 
     /// `1/self`; `None` for zero.
     pub fn recip(self) -> Option<Rational> {
-        Rational::new(self.d, self.n)
+        Rational::ONE.checked_div(self)
     }
 
     /// `self / o`; `None` when `o = 0`.
     pub fn checked_div(self, o: Rational) -> Option<Rational> {
-        self.checked_mul(o.recip()?)
+        self.0.checked_div(&o.0).map(Rational)
     }
 
     /// `self^e` for an integer exponent; `None` for `0^negative` and on overflow.
@@ -156,7 +151,7 @@ impl Rational {
 
     /// Whether the denominator has only the prime factors 2 and 5 (a terminating decimal).
     pub fn is_terminating_decimal(self) -> bool {
-        let mut d = self.d;
+        let mut d = self.denom();
         while d % 2 == 0 {
             d /= 2;
         }
@@ -169,10 +164,10 @@ impl Rational {
 
 impl fmt::Display for Rational {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.d == 1 {
-            write!(f, "{}", self.n)
+        if self.denom() == 1 {
+            write!(f, "{}", self.numer())
         } else {
-            write!(f, "{}/{}", self.n, self.d)
+            write!(f, "{}/{}", self.numer(), self.denom())
         }
     }
 }

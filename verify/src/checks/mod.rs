@@ -178,7 +178,7 @@ impl<'a> Context<'a> {
         model: &'a Model,
         derivation: &'a Derivation,
         closed: ClosedForm,
-    ) -> Result<Self, vocesc_core::Error> {
+    ) -> Result<Self, Box<vocesc_core::Error>> {
         let plant = Plant::new(model)?;
         let options = RunOptions::from_model(model);
         let base = vocesc_core::simulate(model, &options).map_err(RunError::from);
@@ -200,10 +200,14 @@ impl<'a> Context<'a> {
 
     /// Compile expressions over the full state (q, q̇, û) with the model's parameters folded in
     /// (core's [`Plant::compile`]); `what` names them in the error.
-    pub fn compile_state(&self, exprs: &[Expr], what: &str) -> Result<Tape, vocesc_core::Error> {
+    pub fn compile_state(
+        &self,
+        exprs: &[Expr],
+        what: &str,
+    ) -> Result<Tape, Box<vocesc_core::Error>> {
         let names = self.model.state_names();
         let inputs: Vec<&str> = names.iter().map(String::as_str).collect();
-        self.plant.compile(exprs, &inputs, what)
+        Ok(self.plant.compile(exprs, &inputs, what)?)
     }
 }
 
