@@ -68,11 +68,12 @@ impl Default for Settings {
 /// Why verification could not be carried out (bad input; exit status 2).
 #[derive(Debug, thiserror::Error)]
 pub enum VerifyError {
-    /// The model file is invalid.
-    #[error("{0}")]
+    /// The model file is invalid. (Transparent: the message is core's, printed once, not
+    /// again as its own cause.)
+    #[error(transparent)]
     Model(#[from] Box<vocesc_core::Error>),
     /// The `[verify]` table is invalid.
-    #[error("{0}")]
+    #[error(transparent)]
     Expect(#[from] ExpectError),
     /// The derivation could not be done.
     #[error("{file}: {reason}")]

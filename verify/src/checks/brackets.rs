@@ -1,5 +1,7 @@
 //! Check 1: the symbolic ad¹Z and ad²Z against brackets computed numerically from the compiled
-//! model at random states in a box around the simulated trajectory.
+//! model at random states in a box around the simulated trajectory. The states come from a
+//! seeded ChaCha8 generator (`seed_from_u64` is portable across `rand` versions), so reports are
+//! reproducible.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
