@@ -46,7 +46,9 @@ enum Command {
     Compare(CompareArgs),
     /// Run every scenario in a models folder, evaluate the paper's claims, write REPORT.md.
     Reproduce(ReproduceArgs),
-    /// Build the ESC and plant FMUs (FMI 2.0 co-simulation) and the SSP of a model file
+    /// Derive the Lie brackets and the closed-form averaged system, and check them (as `verify`).
+    Verify(verify::cli::VerifyArgs),
+    /// Build the ESC and plant FMUs (FMI 2.0 co-simulation) and the SSP of a model file.
     Fmu(vocesc::cli::fmu::FmuArgs),
 }
 
@@ -139,6 +141,8 @@ impl<E: Into<anyhow::Error>> From<E> for Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        // verify has its own exit statuses (0 ok, 1 a check failed, 2 bad input).
+        Command::Verify(args) => return verify::cli::run(args),
         Command::Simulate(args) => simulate(args),
         Command::Compare(args) => compare(args),
         Command::Reproduce(args) => reproduce(args),

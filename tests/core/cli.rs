@@ -238,3 +238,36 @@ fn runs_too_large_for_memory_are_refused_up_front() {
         assert!(stderr.contains("invalid setting"), "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn verify_and_fmu_are_subcommands_of_vocesc() {
+    let ok = vocesc()
+        .args([
+            "verify",
+            "--quiet",
+            model_path("mass_spring").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("result: ok"));
+    let guard = scratch("verify-bad");
+    let bad = guard.path().join("bad.toml");
+    std::fs::write(&bad, "[plant]\ncoordinates = [\"x\"]\n").unwrap();
+    let o = vocesc().args(["verify"]).arg(&bad).output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bad.toml:"));
+    let help = vocesc().args(["fmu", "--help"]).output().unwrap();
+    assert!(help.status.success());
+    assert!(String::from_utf8_lossy(&help.stdout).contains("--reference"));
+}

@@ -6,8 +6,13 @@
 //! the closed-form average Z + Σ_{j even} (⟨sin^j⟩/j!)·ad_Ŷ^j Z (eq. x̄-dot when ad³ = 0).
 //! "Identically zero" is decided by the canonical polynomial normal form of [`normal`]; the
 //! e-graph ([`lang`], crate `egg`) only makes the printed expressions short. The five
-//! [`checks`] then test the derivation numerically against core's compiled model, its exact
-//! quadrature average and its simulator.
+//! [`checks`] then test the derivation numerically against core's physics — the drift and dither
+//! field of its `ClosedLoop`, its `Plant`, its exact quadrature average and its simulator.
+//!
+//! The symbolic derivation ([`bracket`], [`lang`], [`normal`]) is deliberately independent of
+//! core's `EscLaw` and `Plant`: it restates eq. (3) from the model's expressions, so that the
+//! numerical checks compare core against a second statement of the law rather than against
+//! itself. [`cli`] is the command line (`verify MODEL`, or `vocesc verify MODEL`).
 //!
 //! ```
 //! let model = vocesc_core::Model::parse(
@@ -20,6 +25,7 @@
 pub mod average;
 pub mod bracket;
 pub mod checks;
+pub mod cli;
 pub mod expect;
 pub mod lang;
 pub mod normal;
@@ -33,7 +39,7 @@ use std::time::Instant;
 use vocesc_core::Model;
 
 use crate::average::ClosedForm;
-use crate::bracket::Derivation;
+use crate::bracket::{Derivation, DeriveError};
 use crate::checks::{CheckResult, Context};
 use crate::expect::{outcome, ExpectError, Expectations, Outcome};
 use crate::lang::Limits;
@@ -62,19 +68,28 @@ impl Default for Settings {
 /// Why verification could not be carried out (bad input; exit status 2).
 #[derive(Debug, thiserror::Error)]
 pub enum VerifyError {
-    /// The model file is invalid.
-    #[error("{0}")]
-    Model(#[from] vocesc_core::Error),
+    /// The model file is invalid. (Transparent: the message is core's, printed once, not
+    /// again as its own cause.)
+    #[error(transparent)]
+    Model(#[from] Box<vocesc_core::Error>),
     /// The `[verify]` table is invalid.
-    #[error("{0}")]
+    #[error(transparent)]
     Expect(#[from] ExpectError),
     /// The derivation could not be done.
-    #[error("{file}: {message}")]
+    #[error("{file}: {reason}")]
     Derive {
         /// The model file.
         file: String,
-        /// What went wrong.
-        message: String,
+        /// What went wrong (part of this message, so not also a `source`).
+        reason: DeriveError,
+    },
+    /// The derived averaged system names something that is neither a state nor a parameter.
+    #[error("{file}: the averaged system uses an unknown name `{name}`")]
+    UnknownName {
+        /// The model file.
+        file: String,
+        /// The name.
+        name: String,
     },
 }
 
@@ -153,14 +168,15 @@ pub fn symbolic_gains(model: &Model) -> Model {
 /// Load, derive and check one model file.
 pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyError> {
     let start = Instant::now();
-    let model = symbolic_gains(&Model::load(path)?);
+    let model = symbolic_gains(&Model::load(path).map_err(Box::new)?);
     let expectations = Expectations::of(&model)?;
-    let derive_error = |message: String| VerifyError::Derive {
-        file: model.file.clone(),
-        message,
-    };
     let derivation =
-        bracket::derive(&model, settings.max_order, &settings.limits).map_err(derive_error)?;
+        bracket::derive(&model, settings.max_order, &settings.limits).map_err(|reason| {
+            VerifyError::Derive {
+                file: model.file.clone(),
+                reason,
+            }
+        })?;
     let mut timings = Timings {
         derive: derivation.seconds,
         ..Default::default()
@@ -168,14 +184,15 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
     let mut results = Vec::new();
     if !settings.derive_only {
         let closed = ClosedForm::new(&model, &derivation.averaged, &averaged_label(&derivation))
-            .map_err(|e| {
-                derive_error(format!(
-                    "the averaged system uses an unknown name `{}`",
-                    e.0
-                ))
+            .map_err(|e| match *e {
+                vocesc_core::Error::UnknownName { name, .. } => VerifyError::UnknownName {
+                    file: model.file.clone(),
+                    name,
+                },
+                other => VerifyError::Model(Box::new(other)),
             })?;
         let t = Instant::now();
-        let cx = Context::new(&model, &derivation, closed);
+        let cx = Context::new(&model, &derivation, closed)?;
         timings.base_run = t.elapsed().as_secs_f64();
         type Check = fn(&Context) -> CheckResult;
         let all: [Check; 5] = [
