@@ -448,7 +448,7 @@ pub enum Violation {
         /// Its value.
         value: f64,
     },
-    /// |x[component]| exceeded the divergence bound.
+    /// |x\[component\]| exceeded the divergence bound.
     ExceedsBound {
         /// Index in the state vector.
         component: usize,
