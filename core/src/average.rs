@@ -16,6 +16,19 @@
 //! polynomials in sin θ of degree ≤ 2M−1** (default M = 32: degree 63). For f with a kink along
 //! the dither path (|·|, as in the flapper) the error falls as O(M⁻²); for analytic f it falls
 //! geometrically.
+//!
+//! # Kinks placed exactly
+//! When f has kinks that the dither can cross (`abs`, `sign`, `sat` of a velocity; see
+//! [`crate::plant::velocity_kinks`]) the mean is instead taken as (1/π)∫_{−π/2}^{π/2} g(sin φ) dφ
+//! (the same fold), split at every φ where a kink argument changes sign, with L-node
+//! Gauss–Legendre on each arc (L = M/2, at least 8). The arcs are found by sampling each kink
+//! argument at [`KINK_SAMPLES`] + 1 phases and refining every sign change by regula falsi (exact
+//! in one step when the argument is affine in sin φ, as v + A sin φ is). On each arc the integrand
+//! is smooth, so the mean is accurate to rounding (≈ 1e-14) instead of O(M⁻²), and — what matters
+//! for integrating it — it is a continuous function of the state: ⟨sign(v + A sin θ)⟩ =
+//! (2/π)·asin(v/A) rather than a staircase with a jump at every node crossing. A kink argument
+//! that changes sign twice between two samples is missed; with 64 samples this needs a kink
+//! argument that is not monotone in sin φ on a scale finer than π/64.
 
 use crate::error::Result;
 use crate::esc::EscLaw;
@@ -25,6 +38,45 @@ use crate::plant::Plant;
 
 /// Default number of Gauss–Chebyshev nodes M.
 pub const DEFAULT_NODES: usize = crate::model::DEFAULT_AVERAGE_NODES;
+
+/// Phases at which each kink argument is sampled to find its sign changes.
+pub const KINK_SAMPLES: usize = 64;
+
+/// The nodes x_j and weights w_j of n-point Gauss–Legendre quadrature on [−1, 1] (exact for
+/// polynomials of degree ≤ 2n − 1), by Newton's method on the Legendre polynomial P_n.
+pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = n.max(1);
+    let mut x = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    for i in 0..n.div_ceil(2) {
+        // Tricomi's initial guess for the i-th largest root.
+        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        let mut dp = 1.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, z);
+            for k in 2..=n {
+                let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                p0 = p1;
+                p1 = p2;
+            }
+            dp = n as f64 * (z * p1 - p0) / (z * z - 1.0);
+            let dz = p1 / dp;
+            z -= dz;
+            if dz.abs() < 1e-16 {
+                break;
+            }
+        }
+        let wi = 2.0 / ((1.0 - z * z) * dp * dp);
+        x[i] = -z;
+        x[n - 1 - i] = z;
+        w[i] = wi;
+        w[n - 1 - i] = wi;
+    }
+    if n % 2 == 1 {
+        x[n / 2] = 0.0;
+    }
+    (x, w)
+}
 
 /// The nodes s_j = sin θ of M-node Gauss–Chebyshev quadrature (all weights 1/M).
 pub fn chebyshev_nodes(m: usize) -> Vec<f64> {
@@ -74,6 +126,20 @@ pub struct QuadratureAverage {
     inputs: Vec<f64>,
     f_out: Vec<f64>,
     g_out: Vec<f64>,
+    /// Gauss–Legendre rule per arc, when f has kinks on the dither path.
+    arcs: Option<ArcRule>,
+}
+
+/// Quadrature split at the kinks: Gauss–Legendre on each arc between sign changes.
+#[derive(Clone, Debug)]
+struct ArcRule {
+    x: Vec<f64>,
+    w: Vec<f64>,
+    /// Kink argument values, one row of `kink_count` per sample phase.
+    samples: Vec<f64>,
+    /// Arc boundaries in φ ∈ [−π/2, π/2].
+    breaks: Vec<f64>,
+    kink_out: Vec<f64>,
 }
 
 impl QuadratureAverage {
@@ -87,8 +153,22 @@ impl QuadratureAverage {
     }
 
     /// The average of a plant under a law, with `m` quadrature nodes.
+    /// With kinks of f on the dither path ([`Plant::kink_count`] > 0) the phase is split at them
+    /// (module doc); otherwise `m`-node Gauss–Chebyshev.
     pub fn from_parts(plant: Plant, law: EscLaw, m: usize) -> Self {
         let n = plant.n();
+        let kinks = plant.kink_count();
+        let dithered = law.a().iter().any(|&a| a != 0.0);
+        let arcs = (kinks > 0 && dithered).then(|| {
+            let (x, w) = gauss_legendre((m / 2).max(8));
+            ArcRule {
+                x,
+                w,
+                samples: vec![0.0; (KINK_SAMPLES + 1) * kinks],
+                breaks: Vec::with_capacity(KINK_SAMPLES + 2),
+                kink_out: vec![0.0; kinks],
+            }
+        });
         QuadratureAverage {
             n,
             plant,
@@ -97,11 +177,27 @@ impl QuadratureAverage {
             inputs: vec![0.0; 2 * n],
             f_out: vec![0.0; n],
             g_out: vec![0.0; n],
+            arcs,
+        }
+    }
+
+    /// Whether the phase is split at kinks of f (module doc) rather than Gauss–Chebyshev.
+    pub fn splits_at_kinks(&self) -> bool {
+        self.arcs.is_some()
+    }
+
+    /// Set the dithered velocities q̇ + A·s in `inputs`.
+    fn dither_inputs(inputs: &mut [f64], n: usize, q_dot: &[f64], a: &[f64], s: f64) {
+        for ((v, qd), a) in inputs[n..].iter_mut().zip(q_dot).zip(a) {
+            *v = qd + a * s;
         }
     }
 
     /// ⟨f(q, q̇ + A sin θ)⟩_θ at (q, q̇), written into `out` (len n).
     pub fn mean_f(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) {
+        if self.arcs.is_some() {
+            return self.mean_f_split(q, q_dot, out);
+        }
         let n = self.n;
         out.iter_mut().for_each(|o| *o = 0.0);
         self.inputs[..n].copy_from_slice(q);
@@ -118,6 +214,90 @@ impl QuadratureAverage {
         out.iter_mut().for_each(|o| *o *= w);
     }
 
+    /// The kink-split mean (module doc).
+    fn mean_f_split(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let n = self.n;
+        let Some(rule) = self.arcs.as_mut() else {
+            return;
+        };
+        let kinks = self.plant.kink_count();
+        let a = self.law.a();
+        self.inputs[..n].copy_from_slice(q);
+        let phase = |i: usize| -FRAC_PI_2 + PI * i as f64 / KINK_SAMPLES as f64;
+        for i in 0..=KINK_SAMPLES {
+            Self::dither_inputs(&mut self.inputs, n, q_dot, a, phase(i).sin());
+            self.plant
+                .kinks(&self.inputs, &mut rule.samples[i * kinks..(i + 1) * kinks]);
+        }
+        rule.breaks.clear();
+        rule.breaks.push(-FRAC_PI_2);
+        for k in 0..kinks {
+            for i in 0..KINK_SAMPLES {
+                let (g0, g1) = (
+                    rule.samples[i * kinks + k],
+                    rule.samples[(i + 1) * kinks + k],
+                );
+                if g0 == 0.0 && i > 0 {
+                    rule.breaks.push(phase(i));
+                } else if g0 * g1 < 0.0 {
+                    // Regula falsi (Illinois) in φ on [φ_i, φ_{i+1}].
+                    let (mut lo, mut hi, mut glo, mut ghi) = (phase(i), phase(i + 1), g0, g1);
+                    let mut side = 0i8;
+                    let mut root = 0.5 * (lo + hi);
+                    for _ in 0..60 {
+                        root = (lo * ghi - hi * glo) / (ghi - glo);
+                        if !(root > lo && root < hi) {
+                            root = 0.5 * (lo + hi);
+                        }
+                        Self::dither_inputs(&mut self.inputs, n, q_dot, a, root.sin());
+                        self.plant.kinks(&self.inputs, &mut rule.kink_out);
+                        let g = rule.kink_out[k];
+                        if g == 0.0 || hi - lo < 1e-15 {
+                            break;
+                        }
+                        if (g < 0.0) == (glo < 0.0) {
+                            lo = root;
+                            glo = g;
+                            if side == -1 {
+                                ghi *= 0.5;
+                            }
+                            side = -1;
+                        } else {
+                            hi = root;
+                            ghi = g;
+                            if side == 1 {
+                                glo *= 0.5;
+                            }
+                            side = 1;
+                        }
+                        if (hi - lo).abs() < 4.0 * f64::EPSILON {
+                            break;
+                        }
+                    }
+                    rule.breaks.push(root);
+                }
+            }
+        }
+        rule.breaks.push(FRAC_PI_2);
+        rule.breaks.sort_by(f64::total_cmp);
+        out.iter_mut().for_each(|o| *o = 0.0);
+        for arc in rule.breaks.windows(2) {
+            let (mid, half) = (0.5 * (arc[0] + arc[1]), 0.5 * (arc[1] - arc[0]));
+            if half <= 0.0 {
+                continue;
+            }
+            for (x, w) in rule.x.iter().zip(&rule.w) {
+                Self::dither_inputs(&mut self.inputs, n, q_dot, a, (mid + half * x).sin());
+                self.plant.f(&self.inputs, &mut self.f_out);
+                for (o, v) in out.iter_mut().zip(&self.f_out) {
+                    *o += half * w * v;
+                }
+            }
+        }
+        out.iter_mut().for_each(|o| *o /= PI);
+    }
+
     /// ∇J(q), written into `out` (len n).
     pub fn grad_j(&mut self, q: &[f64], out: &mut [f64]) {
         self.plant.grad_j(q, out);
@@ -126,10 +306,18 @@ impl QuadratureAverage {
 
 impl AveragedField for QuadratureAverage {
     fn describe(&self) -> String {
-        format!(
-            "exact first-order average, Gauss–Chebyshev quadrature over the dither phase (M = {})",
-            self.nodes.len()
-        )
+        match &self.arcs {
+            Some(rule) => format!(
+                "exact first-order average, Gauss–Legendre quadrature over the dither phase split \
+                 at the kinks of f ({} nodes per arc)",
+                rule.x.len()
+            ),
+            None => format!(
+                "exact first-order average, Gauss–Chebyshev quadrature over the dither phase \
+                 (M = {})",
+                self.nodes.len()
+            ),
+        }
     }
 
     fn dim(&self) -> usize {
@@ -180,6 +368,124 @@ mod tests {
         // Degree 2M is where exactness ends.
         let got = phase_mean(m, |s| s.powi(16));
         assert!((got - sin_moment(16)).abs() > 1e-6);
+    }
+
+    /// Gauss–Legendre: weights sum to 2, exact up to degree 2n − 1, not at 2n.
+    #[test]
+    fn gauss_legendre_exactness() {
+        for n in [1usize, 2, 5, 8, 16, 33] {
+            let (x, w) = gauss_legendre(n);
+            assert!((w.iter().sum::<f64>() - 2.0).abs() < 1e-14, "n = {n}");
+            for d in 0..2 * n as i32 {
+                let got: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(d)).sum();
+                let exact = if d % 2 == 1 {
+                    0.0
+                } else {
+                    2.0 / (d + 1) as f64
+                };
+                assert!((got - exact).abs() < 1e-13, "n = {n}, degree {d}: {got}");
+            }
+            if n <= 2 {
+                // The error at degree 2n is 1/3 (n = 1) and 7.4e-3 (n = 2).
+                let d = 2 * n as i32;
+                let got: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(d)).sum();
+                assert!(
+                    (got - 2.0 / (d + 1) as f64).abs() > 1e-3,
+                    "n = {n}, degree {d}"
+                );
+            }
+        }
+    }
+
+    /// A two-coordinate model with dither amplitudes 0.5 and 0.7 and the given f.
+    fn kinked(f0: &str, f1: &str) -> Model {
+        let src = format!(
+            r#"
+name = "kinked"
+[parameters]
+mu = 0.5
+[plant]
+coordinates = ["x", "y"]
+f = ["{f0}", "{f1}"]
+J = "(x - 2)^2 + y^2"
+[esc]
+c = [2, 1]
+a = [0.5, 0.7]
+k = 1
+omega = 40
+[initial]
+q = [0, 0]
+q_dot = [0, 0]
+u_hat = 0
+[simulation]
+t_end = 1
+"#
+        );
+        Model::parse(&src, "kinked.toml", "kinked").unwrap()
+    }
+
+    /// The kink-split mean of a continuous f with kinks (|·|, sat) against the midpoint rule in θ
+    /// with 2·10⁶ points (error O(N⁻²) at a kink, ≈ 1e-12 here), at states where the kinks are
+    /// crossed, touched and not reached.
+    #[test]
+    fn kink_split_mean_matches_fine_midpoint_rule() {
+        let model = kinked(
+            "-0.3*x_dot*abs(x_dot) - x",
+            "-sat(2*y_dot) + abs(x_dot)*y_dot^2",
+        );
+        let mut avg = QuadratureAverage::new(&model, DEFAULT_NODES).unwrap();
+        assert!(avg.splits_at_kinks());
+        let mut plant = Plant::new(&model).unwrap();
+        let a = [0.5, 0.7];
+        for (q, v) in [
+            ([0.1, -0.2], [0.2, -0.1]),
+            ([0.0, 0.0], [0.0, 0.0]),
+            ([1.0, 2.0], [-0.45, 0.3]),
+            ([1.0, 2.0], [0.5, 0.7]),
+            ([-1.0, 0.5], [0.9, -2.0]),
+        ] {
+            let mut got = [0.0; 2];
+            avg.mean_f(&q, &v, &mut got);
+            let big = 2_000_000;
+            let mut want = [0.0; 2];
+            let mut x = [q[0], q[1], 0.0, 0.0];
+            let mut f = [0.0; 2];
+            for i in 0..big {
+                let s = (std::f64::consts::TAU * (i as f64 + 0.5) / big as f64).sin();
+                x[2] = v[0] + a[0] * s;
+                x[3] = v[1] + a[1] * s;
+                plant.f(&x, &mut f);
+                want[0] += f[0] / big as f64;
+                want[1] += f[1] / big as f64;
+            }
+            for i in 0..2 {
+                assert!(
+                    (got[i] - want[i]).abs() < 1e-10,
+                    "q = {q:?}, v = {v:?}, f_{i}: {} vs {}",
+                    got[i],
+                    want[i]
+                );
+            }
+        }
+    }
+
+    /// A jump (Coulomb friction): the midpoint rule would only be O(1/N) there, so the reference
+    /// is the closed form of each arc, ⟨sign(v + A sin θ)⟩ = (2/π)·asin(v/A) and
+    /// ⟨(v + A s)|v + A s|⟩ = (2/π)[(v² + A²/2)·asin(v/A) + (3v/2)·√(A² − v²)].
+    #[test]
+    fn kink_split_mean_of_coulomb_friction_and_drag_is_exact() {
+        let model = kinked("-0.3*x_dot*abs(x_dot) - mu*sign(x_dot)", "0");
+        let mut avg = QuadratureAverage::new(&model, DEFAULT_NODES).unwrap();
+        let mut got = [0.0; 2];
+        avg.mean_f(&[0.0, 0.0], &[0.2, 0.0], &mut got);
+        let v: f64 = 0.2;
+        let sign_mean = 2.0 / std::f64::consts::PI * (v / 0.5).asin();
+        // ⟨(v + A s)|v + A s|⟩ by its arcs: (2/π)[(v² + A²/2)·asin(v/A) + (3v/2)·√(A² − v²)].
+        let a0: f64 = 0.5;
+        let drag = 2.0 / std::f64::consts::PI
+            * ((v * v + a0 * a0 / 2.0) * (v / a0).asin() + 1.5 * v * (a0 * a0 - v * v).sqrt());
+        let want = -0.3 * drag - 0.5 * sign_mean;
+        assert!((got[0] - want).abs() < 1e-14, "{} vs {want}", got[0]);
     }
 
     /// ⟨|r + sin θ|⟩ = (2/π)(√(1−r²) + r·asin r) for |r| ≤ 1: the kink converges as O(M⁻²).

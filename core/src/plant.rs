@@ -7,7 +7,7 @@
 //! (q, q̇) in the order of [`Model::f_inputs`], J and ∇J take q.
 
 use crate::error::{Error, Result};
-use crate::expr::{Expr, Tape};
+use crate::expr::{Expr, Func, Tape};
 use crate::model::Model;
 
 /// The compiled plant of one model, for one set of parameter values.
@@ -28,6 +28,49 @@ pub struct Plant {
     j: Tape,
     /// ∂J/∂q_1..∂J/∂q_n over q (structural derivatives of J).
     grad_j: Tape,
+    /// The kink arguments of f along the dither path ([`velocity_kinks`]) over (q, q̇).
+    kinks: Tape,
+    kink_count: usize,
+}
+
+/// The arguments g of f's kinks that a velocity dither can cross: every `abs(g)` and `sign(g)`
+/// whose g depends on a velocity, and `g − 1`, `g + 1` for every such `sat(g)`; each once.
+/// f is smooth in the velocities away from the zeros of these.
+pub fn velocity_kinks(f: &[Expr], velocities: &[String]) -> Vec<Expr> {
+    fn walk(e: &Expr, vel: &[String], out: &mut Vec<Expr>) {
+        match e {
+            Expr::Num(_) | Expr::Sym(_) => {}
+            Expr::Neg(a) => walk(a, vel, out),
+            Expr::Bin(_, a, b) => {
+                walk(a, vel, out);
+                walk(b, vel, out);
+            }
+            Expr::Call(func, a) => {
+                walk(a, vel, out);
+                if !vel.iter().any(|v| a.depends_on(v)) {
+                    return;
+                }
+                let mut push = |g: Expr| {
+                    if !out.contains(&g) {
+                        out.push(g);
+                    }
+                };
+                match func {
+                    Func::Abs | Func::Sign => push((**a).clone()),
+                    Func::Sat => {
+                        push(crate::expr::sub((**a).clone(), Expr::Num(1.0)));
+                        push(crate::expr::add((**a).clone(), Expr::Num(1.0)));
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for e in f {
+        walk(e, velocities, &mut out);
+    }
+    out
 }
 
 impl Plant {
@@ -56,8 +99,12 @@ impl Plant {
         let compile = |exprs: &[Expr], over: &[&str], what: &str| {
             compile_with(&names, values, exprs, over, what)
         };
+        let velocities: Vec<String> = (0..model.n()).map(|i| model.velocity(i)).collect();
+        let kinks = velocity_kinks(&model.f, &velocities);
         let plant = Plant {
             n: model.n(),
+            kinks: compile(&kinks, &state, "the kinks of f")?,
+            kink_count: kinks.len(),
             fj: compile(&fj, &state, "f and J")?,
             f: compile(&model.f, &state, "f")?,
             j: compile(std::slice::from_ref(&model.j), &q, "J")?,
@@ -115,6 +162,19 @@ impl Plant {
     pub fn grad_j(&mut self, q: &[f64], out: &mut [f64]) {
         self.grad_j.eval(q, out);
     }
+
+    /// Number of kink arguments of f that a velocity dither can cross ([`velocity_kinks`]);
+    /// 0 when f is smooth in the velocities.
+    pub fn kink_count(&self) -> usize {
+        self.kink_count
+    }
+
+    /// The kink arguments at x = (q, q̇), written into `out` (len [`Plant::kink_count`]): f is
+    /// smooth in q̇ where none of them changes sign.
+    #[inline]
+    pub fn kinks(&mut self, x: &[f64], out: &mut [f64]) {
+        self.kinks.eval(x, out);
+    }
 }
 
 /// Compile `exprs` over `inputs` with the named parameter values folded in.
@@ -153,6 +213,29 @@ mod tests {
         let mut g = [0.0];
         p.grad_j(&[3.0], &mut g);
         assert_eq!(g, [4.0]);
+    }
+
+    #[test]
+    fn kinks_are_the_velocity_arguments_of_abs_sign_and_sat() {
+        let p = |s: &str| crate::expr::parse(s).unwrap().expr;
+        let vel = vec!["x_dot".to_string(), "y_dot".to_string()];
+        let f = [
+            p("-abs(x_dot)*x_dot - 0.5*sign(x_dot) + abs(x)"),
+            p("sat(2*y_dot) + abs(x_dot)"),
+        ];
+        let got = velocity_kinks(&f, &vel);
+        let want = [p("x_dot"), p("2*y_dot - 1"), p("2*y_dot + 1")];
+        assert_eq!(got.len(), 3, "{got:?}");
+        for (g, w) in got.iter().zip(&want) {
+            for (a, b) in [(0.3, -0.7), (-1.1, 2.0)] {
+                let env = |n: &str| match n {
+                    "x_dot" => Some(a),
+                    "y_dot" => Some(b),
+                    _ => None,
+                };
+                assert_eq!(g.eval(&env), w.eval(&env));
+            }
+        }
     }
 
     #[test]

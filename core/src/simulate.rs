@@ -337,13 +337,25 @@ pub fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
     }
 }
 
-/// Options of the averaged system's integrator: it is smooth and slow, so an adaptive method
-/// with a tight tolerance is both faster and more accurate than the loop's fixed step.
-fn averaged_options(bound: f64) -> Options {
-    let mut o = Options::dp5(1e-10, 1e-12);
+/// Options of the averaged system's integrator: it is usually smooth and slow, so an adaptive
+/// method with a tight tolerance is both faster and more accurate than the loop's fixed step.
+/// Its step budget is a small multiple of the full loop's ([`AVERAGED_STEP_BUDGET`]).
+fn averaged_options(bound: f64, full_steps: u64) -> Options {
+    let budget = full_steps.saturating_mul(AVERAGED_STEP_BUDGET).max(100_000);
+    let mut o = Options::dp5(1e-10, 1e-12).with_max_steps(budget);
     o.bound = bound;
     o
 }
+
+/// The averaged system may take at most this many times the full loop's steps adaptively (times
+/// 7 right-hand sides per DP5 step against RK4's 4: about 2× its cost). A field that is only
+/// piecewise smooth (a jump, a kink) can make the adaptive method crawl; it is then integrated
+/// again with fixed-step RK4 at h = T/[`AVERAGED_FALLBACK_STEPS_PER_PERIOD`] (T the dither
+/// period: the averaged system has no faster time scale of its own), which cannot stall.
+pub const AVERAGED_STEP_BUDGET: u64 = 1;
+
+/// Steps per dither period of the averaged system's fixed-step fallback.
+pub const AVERAGED_FALLBACK_STEPS_PER_PERIOD: f64 = 8.0;
 
 /// Simulate the full loop of `model` and its exact first-order average.
 pub fn simulate(model: &Model, options: &RunOptions) -> std::result::Result<Run, Box<RunFailure>> {
@@ -420,14 +432,37 @@ pub fn simulate_with(
             return Err(fail("closed loop", error, partial.output))
         }
     };
-    let averaged_method = averaged.describe();
-    let avg = match run_sampled(
-        &mut Autonomous(averaged),
+    let mut averaged_method = averaged.describe();
+    let adaptive = averaged_options(options.bound, full.stats.steps);
+    let mut outcome = run_sampled(
+        &mut Autonomous(&mut *averaged),
         &x0,
         &out_t,
         &fine_t,
-        &averaged_options(options.bound),
-    ) {
+        &adaptive,
+    );
+    if let Outcome::Stopped {
+        error: IntegrateError::TooManySteps { .. },
+        ..
+    } = outcome
+    {
+        let h = options.period() / AVERAGED_FALLBACK_STEPS_PER_PERIOD;
+        let mut fixed = Options::rk4(h);
+        fixed.bound = options.bound;
+        averaged_method = format!(
+            "{averaged_method}; integrated with fixed-step RK4 (h = T/{}) after the adaptive \
+             method exceeded its budget of {} steps",
+            AVERAGED_FALLBACK_STEPS_PER_PERIOD, adaptive.max_steps
+        );
+        outcome = run_sampled(
+            &mut Autonomous(&mut *averaged),
+            &x0,
+            &out_t,
+            &fine_t,
+            &fixed,
+        );
+    }
+    let avg = match outcome {
         Outcome::Completed(s) => s,
         Outcome::Stopped { error, partial } => {
             return Err(fail("averaged system", error, partial.output))
@@ -442,4 +477,59 @@ pub fn simulate_with(
         averaged_method,
         metrics,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An averaged field that slides on a discontinuity: x' = −sign(x − 0.5) on every component
+    /// (x' = 0 on û). An adaptive method crawls there; the run must still finish, on the
+    /// fixed-step fallback, and say so.
+    struct Sliding(usize);
+
+    impl AveragedField for Sliding {
+        fn describe(&self) -> String {
+            "sliding test field".into()
+        }
+        fn dim(&self) -> usize {
+            self.0
+        }
+        fn field(&mut self, x: &[f64], dx: &mut [f64]) {
+            for (d, v) in dx.iter_mut().zip(x) {
+                *d = -crate::expr::Func::Sign.apply(v - 0.5);
+            }
+            dx[self.0 - 1] = 0.0;
+        }
+    }
+
+    #[test]
+    fn a_crawling_averaged_system_falls_back_to_fixed_steps() {
+        let model = Model::parse(
+            include_str!("../../tests/fixtures/mass_spring.toml"),
+            "mass_spring.toml",
+            "mass_spring",
+        )
+        .unwrap();
+        let mut options = RunOptions::from_model(&model);
+        options.t_end = 5.0;
+        let mut field = Sliding(2 * model.n() + 1);
+        let run = simulate_with(&model, &options, &mut field).unwrap();
+        assert!(
+            run.averaged_method.contains("fixed-step RK4"),
+            "{}",
+            run.averaged_method
+        );
+        let steps_per_period = AVERAGED_FALLBACK_STEPS_PER_PERIOD;
+        let expected = (options.t_end / options.period() * steps_per_period).round();
+        let got = run.averaged.stats.steps as f64;
+        assert!(
+            (got - expected).abs() <= 2.0,
+            "{got} steps, expected {expected}"
+        );
+        // x(0) = 3 slides down to 0.5 at t = 2.5 and stays there (within one step's chatter).
+        let last = run.averaged.output.row(run.averaged.output.t.len() - 1)[0];
+        let h = options.period() / steps_per_period;
+        assert!((last - 0.5).abs() <= 2.0 * h, "x(t_end) = {last}");
+    }
 }

@@ -129,7 +129,8 @@ pub fn nonsmooth_in(e: &Expr, var: &str) -> bool {
         Expr::Num(_) | Expr::Sym(_) => false,
         Expr::Neg(a) => nonsmooth_in(a, var),
         Expr::Call(f, a) => {
-            (matches!(f, Func::Abs | Func::Sign) && a.depends_on(var)) || nonsmooth_in(a, var)
+            (matches!(f, Func::Abs | Func::Sign | Func::Sat) && a.depends_on(var))
+                || nonsmooth_in(a, var)
         }
         Expr::Bin(_, a, b) => nonsmooth_in(a, var) || nonsmooth_in(b, var),
     }

@@ -106,6 +106,10 @@ define_language! {
         "cosh" = Cosh(Id),
         "sinh" = Sinh(Id),
         "atan" = Atan(Id),
+        "asin" = Asin(Id),
+        "sat" = Sat(Id),
+        "besselj0" = BesselJ0(Id),
+        "besselj1" = BesselJ1(Id),
         Num(Const),
         Symbol(Symbol),
     }
@@ -125,6 +129,10 @@ fn call_node(f: Func, a: Id) -> Math {
         Func::Cosh => Math::Cosh(a),
         Func::Sinh => Math::Sinh(a),
         Func::Atan => Math::Atan(a),
+        Func::Asin => Math::Asin(a),
+        Func::Sat => Math::Sat(a),
+        Func::BesselJ0 => Math::BesselJ0(a),
+        Func::BesselJ1 => Math::BesselJ1(a),
     }
 }
 
@@ -142,6 +150,10 @@ fn node_call(n: &Math) -> Option<(Func, Id)> {
         Math::Cosh(a) => (Func::Cosh, a),
         Math::Sinh(a) => (Func::Sinh, a),
         Math::Atan(a) => (Func::Atan, a),
+        Math::Asin(a) => (Func::Asin, a),
+        Math::Sat(a) => (Func::Sat, a),
+        Math::BesselJ0(a) => (Func::BesselJ0, a),
+        Math::BesselJ1(a) => (Func::BesselJ1, a),
         _ => return None,
     })
 }

@@ -537,8 +537,16 @@ enum Parity {
 
 fn parity(f: Func) -> Parity {
     match f {
-        Func::Sin | Func::Tan | Func::Sign | Func::Tanh | Func::Sinh | Func::Atan => Parity::Odd,
-        Func::Cos | Func::Cosh | Func::Abs => Parity::Even,
+        Func::Sin
+        | Func::Tan
+        | Func::Sign
+        | Func::Tanh
+        | Func::Sinh
+        | Func::Atan
+        | Func::Asin
+        | Func::Sat
+        | Func::BesselJ1 => Parity::Odd,
+        Func::Cos | Func::Cosh | Func::Abs | Func::BesselJ0 => Parity::Even,
         Func::Exp | Func::Ln | Func::Sqrt => Parity::Neither,
     }
 }

@@ -114,11 +114,19 @@ pub enum Func {
     Sinh,
     /// Arctangent.
     Atan,
+    /// Arcsine (NaN outside [−1, 1]).
+    Asin,
+    /// Saturation: the argument clamped to [−1, 1] (`sat(x) = max(−1, min(1, x))`); NaN stays NaN.
+    Sat,
+    /// Bessel function of the first kind of order 0, J₀ (⟨cos(A sin θ)⟩_θ = J₀(A)).
+    BesselJ0,
+    /// Bessel function of the first kind of order 1, J₁ (⟨sin θ·sin(A sin θ)⟩_θ = J₁(A)).
+    BesselJ1,
 }
 
 impl Func {
     /// Every function, in a fixed order.
-    pub const ALL: [Func; 12] = [
+    pub const ALL: [Func; 16] = [
         Func::Sin,
         Func::Cos,
         Func::Tan,
@@ -131,6 +139,10 @@ impl Func {
         Func::Cosh,
         Func::Sinh,
         Func::Atan,
+        Func::Asin,
+        Func::Sat,
+        Func::BesselJ0,
+        Func::BesselJ1,
     ];
 
     /// The name used in source text.
@@ -148,6 +160,10 @@ impl Func {
             Func::Cosh => "cosh",
             Func::Sinh => "sinh",
             Func::Atan => "atan",
+            Func::Asin => "asin",
+            Func::Sat => "sat",
+            Func::BesselJ0 => "besselj0",
+            Func::BesselJ1 => "besselj1",
         }
     }
 
@@ -172,6 +188,10 @@ impl Func {
             Func::Cosh => x.cosh(),
             Func::Sinh => x.sinh(),
             Func::Atan => x.atan(),
+            Func::Asin => x.asin(),
+            Func::Sat => sat(x),
+            Func::BesselJ0 => libm::j0(x),
+            Func::BesselJ1 => libm::j1(x),
         }
     }
 }
@@ -188,6 +208,12 @@ fn sign(x: f64) -> f64 {
     } else {
         x // NaN propagates
     }
+}
+
+/// `x` clamped to [−1, 1]; NaN propagates.
+#[inline]
+fn sat(x: f64) -> f64 {
+    x.clamp(-1.0, 1.0)
 }
 
 /// An expression tree.
@@ -348,10 +374,28 @@ mod tests {
             x.cosh(),
             x.sinh(),
             x.atan(),
+            x.asin(),
+            x,
+            libm::j0(x),
+            libm::j1(x),
         ];
         for (f, e) in Func::ALL.iter().zip(expect) {
             assert_eq!(f.apply(x), e, "{}", f.name());
         }
+    }
+
+    /// J₀ and J₁ against tabulated values (Abramowitz & Stegun, Table 9.1) and sat at its corners.
+    #[test]
+    fn bessel_and_sat_values() {
+        assert!((Func::BesselJ0.apply(1.0) - 0.765_197_686_557_966_6).abs() < 1e-15);
+        assert!((Func::BesselJ1.apply(1.0) - 0.440_050_585_744_933_5).abs() < 1e-15);
+        assert!((Func::BesselJ0.apply(2.404_825_557_695_773)).abs() < 1e-15);
+        assert_eq!(Func::BesselJ0.apply(-3.0), Func::BesselJ0.apply(3.0));
+        assert_eq!(Func::BesselJ1.apply(-3.0), -Func::BesselJ1.apply(3.0));
+        assert_eq!(Func::Sat.apply(2.5), 1.0);
+        assert_eq!(Func::Sat.apply(-7.0), -1.0);
+        assert_eq!(Func::Sat.apply(0.25), 0.25);
+        assert!(Func::Sat.apply(f64::NAN).is_nan());
     }
 
     #[test]

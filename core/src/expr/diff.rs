@@ -37,6 +37,27 @@ impl Expr {
                     Func::Cosh => mul(call(Func::Sinh, u()), du),
                     Func::Sinh => mul(call(Func::Cosh, u()), du),
                     Func::Atan => div(du, add(one(), pow(u(), two()))),
+                    Func::Asin => div(du, call(Func::Sqrt, sub(one(), pow(u(), two())))),
+                    // Almost everywhere: 1 inside (−1, 1), 0 outside.
+                    Func::Sat => mul(
+                        div(
+                            sub(
+                                call(Func::Sign, add(u(), one())),
+                                call(Func::Sign, sub(u(), one())),
+                            ),
+                            two(),
+                        ),
+                        du,
+                    ),
+                    Func::BesselJ0 => mul(neg(call(Func::BesselJ1, u())), du),
+                    // J₁' = J₀ − J₁/u (undefined as written at u = 0, where the limit is ½).
+                    Func::BesselJ1 => mul(
+                        sub(
+                            call(Func::BesselJ0, u()),
+                            div(call(Func::BesselJ1, u()), u()),
+                        ),
+                        du,
+                    ),
                 }
             }
             Expr::Bin(op, a, b) => {
@@ -129,8 +150,14 @@ mod tests {
         let mut rng = Rng::new(7);
         for f in Func::ALL {
             // An inner function of x and y keeps the chain rule in play; it
-            // stays in (0.25, 1.3), inside every function's smooth domain.
-            let src = format!("{}(0.5*x + 0.2*y^2 + 0.1*x*y)", f.name());
+            // stays in (0.25, 1.3), inside every function's smooth domain; asin and sat get half
+            // of it, inside (−1, 1).
+            let scale = if matches!(f, Func::Asin | Func::Sat) {
+                0.5
+            } else {
+                1.0
+            };
+            let src = format!("{}({scale}*(0.5*x + 0.2*y^2 + 0.1*x*y))", f.name());
             for _ in 0..20 {
                 let point = [("x", rng.range(0.5, 1.5)), ("y", rng.range(0.1, 1.0))];
                 check(&src, "x", &point);

@@ -555,7 +555,7 @@ mod tests {
         assert_eq!(e.span, Span::new(0, 4));
         assert_eq!(
             e.to_string(),
-            "unknown function `sinn` (known: sin, cos, tan, exp, ln, sqrt, abs, sign, tanh, cosh, sinh, atan)"
+            "unknown function `sinn` (known: sin, cos, tan, exp, ln, sqrt, abs, sign, tanh, cosh, sinh, atan, asin, sat, besselj0, besselj1)"
         );
         let e = err("x (y)");
         assert_eq!(e.kind, ParseErrorKind::UnknownFunction("x".into()));

@@ -98,6 +98,10 @@ pub fn latex(e: &Expr) -> String {
             Func::Exp => format!("e^{{{}}}", latex(a)),
             Func::Sign => format!("\\operatorname{{sign}}\\left({}\\right)", latex(a)),
             Func::Atan => format!("\\arctan\\left({}\\right)", latex(a)),
+            Func::Asin => format!("\\arcsin\\left({}\\right)", latex(a)),
+            Func::Sat => format!("\\operatorname{{sat}}\\left({}\\right)", latex(a)),
+            Func::BesselJ0 => format!("J_0\\left({}\\right)", latex(a)),
+            Func::BesselJ1 => format!("J_1\\left({}\\right)", latex(a)),
             f => format!("\\{}\\left({}\\right)", f.name(), latex(a)),
         },
         Expr::Bin(op, a, b) => match op {
