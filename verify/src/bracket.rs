@@ -194,6 +194,9 @@ pub struct Derivation {
     pub averaged_egg: RunInfo,
     /// Components of the averaged field whose simplified form did not match the raw one.
     pub averaged_mismatched: Vec<usize>,
+    /// The exact first-order average ⟨F⟩ (kinks and Bessel terms in closed form), or why it
+    /// could not be formed.
+    pub exact: Result<crate::exact::ExactAverage, crate::exact::ExactError>,
     /// Wall time of the whole derivation (s).
     pub seconds: f64,
 }
@@ -323,7 +326,9 @@ pub fn derive(model: &Model, max_order: usize, limits: &Limits) -> Result<Deriva
     }
     let polys: Vec<_> = raw_avg.iter().map(Poly::from_expr).collect();
     let (averaged, averaged_egg, averaged_mismatched) = simplify_checked(&raw_avg, &polys, limits);
+    let exact = crate::exact::derive(&fields);
     Ok(Derivation {
+        exact,
         fields,
         orders,
         vanishing,

@@ -26,6 +26,7 @@ pub mod average;
 pub mod bracket;
 pub mod checks;
 pub mod cli;
+pub mod exact;
 pub mod expect;
 pub mod lang;
 pub mod normal;

@@ -127,7 +127,31 @@ impl Mono {
     }
 }
 
+impl Mono {
+    /// The atoms and their (non-zero) exponents, in canonical order.
+    pub fn factors(&self) -> impl Iterator<Item = (&Atom, i64)> {
+        self.0.iter().map(|(a, e)| (a, *e))
+    }
+}
+
+impl Atom {
+    /// The atom as an expression (arguments in factored form).
+    pub fn to_expr(&self) -> Expr {
+        atom_factored(self)
+    }
+}
+
+/// A rational number as an expression (`p/q`, or an integer).
+pub fn rational_to_expr(c: Rational) -> Expr {
+    rational_expr(c)
+}
+
 impl Poly {
+    /// The monomials and their coefficients, in canonical order.
+    pub fn terms(&self) -> impl Iterator<Item = (&Mono, Rational)> {
+        self.0.iter().map(|(m, c)| (m, *c))
+    }
+
     /// The zero polynomial.
     pub fn zero() -> Poly {
         Poly::default()

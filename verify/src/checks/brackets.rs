@@ -6,6 +6,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vocesc_core::expr::Expr;
+use vocesc_core::Plant;
 
 use super::{g, ranges, CheckResult, Context, Verdict};
 use crate::average::unknown_name;
@@ -25,6 +26,28 @@ pub const FLOOR: f64 = 1e-6;
 pub const ZERO_SCALE: f64 = 1e-7;
 
 /// Run check 1.
+/// Whether a kink argument of f changes sign within 3 difference steps of `x` along a velocity.
+fn near_kink(plant: &mut Plant, x: &[f64]) -> bool {
+    let n = plant.n();
+    let k = plant.kink_count();
+    let mut base = vec![0.0; k];
+    let mut moved = vec![0.0; k];
+    let mut p = x[..2 * n].to_vec();
+    plant.kinks(&p, &mut base);
+    for m in n..2 * n {
+        let h = 3.0 * crate::numeric::STEP * (1.0 + x[m].abs());
+        for d in [-h, h] {
+            p[m] = x[m] + d;
+            plant.kinks(&p, &mut moved);
+            if base.iter().zip(&moved).any(|(a, b)| a * b <= 0.0) {
+                return true;
+            }
+        }
+        p[m] = x[m];
+    }
+    false
+}
+
 pub fn check_brackets(cx: &Context) -> CheckResult {
     let mut r = CheckResult::new(1, "brackets", "symbolic brackets vs numerical brackets");
     let model = cx.model;
@@ -39,14 +62,22 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         *b = (b.0 - w, b.1 + w);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let points: Vec<Vec<f64>> = (0..POINTS)
-        .map(|_| {
-            bounds
-                .iter()
-                .map(|(lo, hi)| lo + (hi - lo) * rng.random::<f64>())
-                .collect()
-        })
-        .collect();
+    // The brackets of a nonsmooth f hold almost everywhere: keep the points whose difference
+    // stencils (nested, so up to twice the step) stay on one side of every kink of f.
+    let mut plant = Plant::new(model).ok().filter(|p| p.kink_count() > 0);
+    let mut points: Vec<Vec<f64>> = Vec::with_capacity(POINTS);
+    let mut skipped = 0usize;
+    while points.len() < POINTS && skipped < 100 * POINTS {
+        let x: Vec<f64> = bounds
+            .iter()
+            .map(|(lo, hi)| lo + (hi - lo) * rng.random::<f64>())
+            .collect();
+        if plant.as_mut().is_some_and(|p| near_kink(p, &x)) {
+            skipped += 1;
+        } else {
+            points.push(x);
+        }
+    }
     let mut numeric = match NumericFields::new(model) {
         Ok(n) => n,
         Err(e) => return r.failed(format!("the closed loop does not compile: {e}")),
@@ -67,22 +98,22 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
                 ))
             }
         };
-        let mut sym = vec![vec![0.0; dim]; POINTS];
-        let mut num = vec![vec![0.0; dim]; POINTS];
+        let mut sym = vec![vec![0.0; dim]; points.len()];
+        let mut num = vec![vec![0.0; dim]; points.len()];
         for (k, x) in points.iter().enumerate() {
             tape.eval(x, &mut sym[k]);
             numeric.ad(j, x, &mut num[k]);
         }
         let scale: Vec<f64> = (0..dim)
             .map(|i| {
-                (0..POINTS)
+                (0..points.len())
                     .map(|k| num[k][i].abs().max(sym[k][i].abs()))
                     .fold(0.0, f64::max)
             })
             .collect();
         let overall = scale.iter().copied().fold(0.0, f64::max);
         let mut worst = (0.0f64, 0usize, 0usize);
-        for k in 0..POINTS {
+        for k in 0..points.len() {
             for i in 0..dim {
                 let diff = (sym[k][i] - num[k][i]).abs();
                 // A component that is zero up to difference noise (≤ ZERO_SCALE of the vector's
@@ -123,8 +154,15 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         ));
         pass &= err <= tol;
     }
+    if skipped > 0 {
+        r.details.push(format!(
+            "{skipped} random states skipped: a kink of f lies within their difference stencil \
+             (the brackets hold almost everywhere)"
+        ));
+    }
     r.details.push(format!(
-        "{POINTS} random states in the box [{}] (full-loop range widened by 10% + 0.1)",
+        "{} random states in the box [{}] (full-loop range widened by 10% + 0.1)",
+        points.len(),
         bounds
             .iter()
             .map(|(lo, hi)| format!("{}..{}", g(*lo), g(*hi)))

@@ -1,21 +1,62 @@
-//! Check 2: the closed-form averaged field against core's exact first-order average (quadrature
-//! over the dither phase of the pulled-back field) at states along the simulated trajectory.
+//! Check 2: verify's exact average ⟨F⟩ in closed form ([`crate::exact`]) against core's
+//! first-order average (quadrature over the dither phase of the pulled-back field, split at the
+//! kinks of f) at states along the simulated trajectory; the paper's Taylor form Z + ¼ad²Z is
+//! compared with the same reference and its difference reported beside it.
 
 use vocesc_core::average::{AveragedField, QuadratureAverage};
 
 use super::{g, CheckResult, Context, Verdict};
+use crate::exact::{ExactField, Method};
 
 /// States sampled along the trajectory.
 pub const POINTS: usize = 200;
 /// Agreement required when the closed form is exact.
 pub const TOL: f64 = 1e-9;
 
+/// The worst relative (and absolute) difference between two fields over the sampled states.
+struct Worst {
+    rel: f64,
+    abs: f64,
+    point: usize,
+    component: usize,
+}
+
+/// Worst difference relative to the reference field's size at each point (floored at 1e-9 of
+/// its largest size along the trajectory, for points near an equilibrium); NaN counts as ∞.
+fn worst_difference(vals: &[&[f64]], reference: &[&[f64]]) -> Worst {
+    let scale = reference
+        .iter()
+        .flat_map(|b| b.iter().map(|v| v.abs()))
+        .fold(0.0, f64::max);
+    let mut w = Worst {
+        rel: 0.0,
+        abs: 0.0,
+        point: 0,
+        component: 0,
+    };
+    for (p, (a, b)) in vals.iter().zip(reference).enumerate() {
+        let norm = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let denom = norm.max(1e-9 * scale).max(f64::MIN_POSITIVE);
+        for i in 0..a.len() {
+            let d = (a[i] - b[i]).abs();
+            let d = if d.is_nan() { f64::INFINITY } else { d };
+            w.abs = w.abs.max(d);
+            if d / denom > w.rel {
+                w.rel = d / denom;
+                w.point = p;
+                w.component = i;
+            }
+        }
+    }
+    w
+}
+
 /// Run check 2.
 pub fn check_closed_form(cx: &Context) -> CheckResult {
     let mut r = CheckResult::new(
         2,
         "closed_form",
-        "closed-form average vs numerical (quadrature) average",
+        "exact average (closed form) vs numerical (quadrature) average",
     );
     let model = cx.model;
     let run = match &cx.base {
@@ -29,81 +70,107 @@ pub fn check_closed_form(cx: &Context) -> CheckResult {
         Ok(q) => q,
         Err(e) => return r.failed(format!("no quadrature average: {e}")),
     };
-    let mut closed = cx.closed.clone();
+    let exact = match &cx.derivation.exact {
+        Ok(e) => e,
+        Err(e) => return r.failed(format!("no exact average: {e}")),
+    };
+    let mut exact_field = match ExactField::new(model, exact) {
+        Ok(f) => f,
+        Err(e) => return r.failed(format!("the exact average does not compile: {e}")),
+    };
+    let mut taylor = cx.closed.clone();
     let step = (traj.len() / POINTS).max(1);
     let rows: Vec<usize> = (0..traj.len()).step_by(step).collect();
-    let mut a = vec![0.0; dim];
-    let mut b = vec![0.0; dim];
-    let mut fields = Vec::with_capacity(rows.len());
+    let mut samples = Vec::with_capacity(rows.len());
     for &k in &rows {
         let x = traj.row(k);
-        closed.field(x, &mut a);
-        quad.field(x, &mut b);
-        fields.push((a.clone(), b.clone()));
+        let mut e = vec![0.0; dim];
+        let mut t = vec![0.0; dim];
+        let mut q = vec![0.0; dim];
+        exact_field.field(x, &mut e);
+        taylor.field(x, &mut t);
+        quad.field(x, &mut q);
+        samples.push((e, t, q));
     }
-    let scale = fields
-        .iter()
-        .flat_map(|(_, b)| b.iter().map(|v| v.abs()))
-        .fold(0.0, f64::max);
-    // Worst point: relative to the quadrature field's size there (floored at 1e-9 of its
-    // largest size along the trajectory, for points near an equilibrium).
-    let mut worst = (0.0f64, 0usize, 0usize);
-    let mut worst_abs = 0.0f64;
-    for (p, (a, b)) in fields.iter().enumerate() {
-        let norm = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        let denom = norm.max(1e-9 * scale).max(f64::MIN_POSITIVE);
-        for i in 0..dim {
-            let d = (a[i] - b[i]).abs();
-            let d = if d.is_nan() { f64::INFINITY } else { d };
-            worst_abs = worst_abs.max(d);
-            if d / denom > worst.0 {
-                worst = (d / denom, p, i);
-            }
+    let reference: Vec<&[f64]> = samples.iter().map(|(_, _, q)| q.as_slice()).collect();
+    let exact_vals: Vec<&[f64]> = samples.iter().map(|(e, _, _)| e.as_slice()).collect();
+    let taylor_vals: Vec<&[f64]> = samples.iter().map(|(_, t, _)| t.as_slice()).collect();
+    let ex = worst_difference(&exact_vals, &reference);
+    let ty = worst_difference(&taylor_vals, &reference);
+    r.num("max_rel_diff", ex.rel);
+    r.num("max_abs_diff", ex.abs);
+    r.num("taylor_max_rel_diff", ty.rel);
+    let (moments, kinks, bessel, numeric) = exact.counts();
+    r.details.push(format!(
+        "exact average ⟨F⟩: {} terms of F by the moments of sin θ, {kinks} split at a kink, \
+         {bessel} by Bessel functions, {numeric} by quadrature",
+        moments
+    ));
+    for t in &exact.terms {
+        if let Method::Quadrature { reason } = &t.method {
+            r.details.push(format!(
+                "  averaged numerically ({}): {} — {reason}",
+                names[t.component], t.term
+            ));
         }
     }
-    let (err, p, i) = worst;
-    r.num("max_rel_diff", err);
-    r.num("max_abs_diff", worst_abs);
-    let k = rows[p];
     r.details.push(format!(
-        "{} states of the full loop (every {step}th output sample); quadrature M = {}",
+        "{} states of the full loop (every {step}th output sample); reference: {}",
         rows.len(),
-        cx.options.average_nodes
+        quad.describe()
     ));
-    r.details.push(format!(
-        "largest difference at t = {} s, component {}: closed form {}, quadrature {} \
-         (relative {}); state [{}]",
-        g(traj.t[k]),
-        names[i],
-        g(fields[p].0[i]),
-        g(fields[p].1[i]),
-        g(err),
-        traj.row(k)
-            .iter()
-            .map(|v| g(*v))
-            .collect::<Vec<_>>()
-            .join(", ")
+    let describe = |w: &Worst, what: &str, vals: &[&[f64]]| {
+        let k = rows[w.point];
+        format!(
+            "{what}: largest difference at t = {} s, component {}: {} vs quadrature {} \
+             (relative {}); state [{}]",
+            g(traj.t[k]),
+            names[w.component],
+            g(vals[w.point][w.component]),
+            g(reference[w.point][w.component]),
+            g(w.rel),
+            traj.row(k)
+                .iter()
+                .map(|v| g(*v))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    r.details.push(describe(&ex, "exact average", &exact_vals));
+    r.details.push(describe(
+        &ty,
+        "paper's Taylor form Z + Σ w_j ad^j Z",
+        &taylor_vals,
     ));
-    r.criterion = format!("relative difference ≤ {}", g(TOL));
-    r.verdict = if err <= TOL {
+    r.criterion = format!(
+        "exact average vs quadrature: relative difference ≤ {}",
+        g(TOL)
+    );
+    r.verdict = if ex.rel <= TOL {
         Verdict::Pass
     } else {
         Verdict::Fail
     };
     if r.verdict == Verdict::Fail {
+        r.note = Some(
+            "The exact average and core's quadrature average are two independent statements of \
+             the same first-order average and disagree; this points to a defect."
+                .into(),
+        );
+    } else if ty.rel > TOL {
         r.note = Some(if cx.derivation.almost_everywhere {
-            "The closed form was derived with d|u| = sign(u)·u' and d sign = 0, which holds only \
-             away from the kinks; the dither moves the state across a kink, so the Taylor series \
-             behind the closed form does not converge to the phase average there. The quadrature \
-             average is the exact first-order average; trust it (and check 3), not the closed form."
+            "The paper's Taylor form was derived with d|u| = sign(u)·u' and d sign = 0, which \
+             holds only away from the kinks; the dither moves the state across a kink, so the \
+             Taylor series does not converge to the phase average there. The exact average is \
+             the first-order average."
                 .into()
         } else if cx.derivation.truncated() {
-            "The bracket series did not vanish within the maximum order, so the closed form is a \
-             truncation of the phase average."
+            "The bracket series did not vanish within the maximum order, so the Taylor form is \
+             a truncation of the phase average."
                 .into()
         } else {
-            "The closed form and the exact first-order average disagree although the series \
-             vanished; this points to a defect."
+            "The Taylor form and the exact average disagree although the series vanished; this \
+             points to a defect."
                 .into()
         });
     }
