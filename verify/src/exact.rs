@@ -93,6 +93,19 @@ impl ExactAverage {
             .all(|e| matches!(e, Expr::Num(v) if *v == 0.0))
     }
 
+    /// The closed part for printing: each component in the factored normal form of
+    /// [`crate::normal`] (equal to [`ExactAverage::closed`] by that normal form), plus, where
+    /// some terms have no closed form, `⟨…⟩` of them as a note-free sum (see [`Self::terms`]).
+    pub fn printed(&self) -> Vec<Expr> {
+        self.closed
+            .iter()
+            .map(|e| match Poly::from_expr(e) {
+                Ok(p) => p.to_factored_expr(),
+                Err(_) => e.clone(),
+            })
+            .collect()
+    }
+
     /// Number of terms averaged with each method: (moments, kinks, Bessel, quadrature).
     pub fn counts(&self) -> (usize, usize, usize, usize) {
         let mut c = (0, 0, 0, 0);
@@ -396,6 +409,9 @@ fn average_component(component: usize, f: &Expr, terms: &mut Vec<Term>) -> (Expr
 pub struct ExactField {
     closed: Tape,
     numeric: Option<Tape>,
+    /// F over (state, s): averaged by quadrature in a component where the closed form is not a
+    /// number (0/0 when a dither amplitude is 0 and its velocity too).
+    transformed: Tape,
     dim: usize,
     nodes: Vec<f64>,
     inputs: Vec<f64>,
@@ -416,10 +432,12 @@ impl ExactField {
         } else {
             Some(plant.compile(&avg.numeric, &inputs, "the terms averaged numerically")?)
         };
+        let transformed = plant.compile(&avg.transformed, &inputs, "the pulled-back field")?;
         let dim = avg.closed.len();
         Ok(ExactField {
             closed,
             numeric,
+            transformed,
             dim,
             nodes: vocesc_core::average::chebyshev_nodes(FALLBACK_NODES),
             inputs: vec![0.0; dim + 1],
@@ -443,9 +461,9 @@ impl AveragedField for ExactField {
     }
     fn field(&mut self, x: &[f64], dx: &mut [f64]) {
         self.closed.eval(x, dx);
+        let w = 1.0 / self.nodes.len() as f64;
+        self.inputs[..self.dim].copy_from_slice(x);
         if let Some(tape) = &mut self.numeric {
-            self.inputs[..self.dim].copy_from_slice(x);
-            let w = 1.0 / self.nodes.len() as f64;
             for &s in &self.nodes {
                 self.inputs[self.dim] = s;
                 tape.eval(&self.inputs, &mut self.out);
@@ -453,6 +471,170 @@ impl AveragedField for ExactField {
                     *d += w * v;
                 }
             }
+        }
+        if dx.iter().any(|v| v.is_nan()) && x.iter().all(|v| v.is_finite()) {
+            let mut mean = vec![0.0; self.dim];
+            for &s in &self.nodes {
+                self.inputs[self.dim] = s;
+                self.transformed.eval(&self.inputs, &mut self.out);
+                for (m, v) in mean.iter_mut().zip(&self.out) {
+                    *m += w * v;
+                }
+            }
+            for (d, m) in dx.iter_mut().zip(mean) {
+                if d.is_nan() {
+                    *d = m;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{PI, TAU};
+
+    /// A one-coordinate model with dither amplitude `a` and acceleration `f`.
+    fn model(f: &str, a: f64) -> Model {
+        let src = format!(
+            "[plant]\ncoordinates = [\"x\"]\nf = [\"{f}\"]\nJ = \"(x - 1)^2\"\n\
+             [esc]\nc = [1]\na = [{a}]\nk = 1\nomega = 50\n[initial]\nq = [0]\n[simulation]\nt_end = 1\n"
+        );
+        Model::parse(&src, "t.toml", "t").unwrap()
+    }
+
+    /// ⟨F⟩ of the x_dot component at (x, v, û = 0), and the average plus its terms.
+    fn exact(f: &str, a: f64) -> (ExactAverage, ExactField) {
+        let m = model(f, a);
+        let avg = derive(&Fields::of(&m).unwrap()).unwrap();
+        let field = ExactField::new(&m, &avg).unwrap();
+        (avg, field)
+    }
+
+    fn mean_accel(field: &mut ExactField, x: f64, v: f64) -> f64 {
+        let mut dx = [0.0; 3];
+        field.field(&[x, v, 0.0], &mut dx);
+        dx[1]
+    }
+
+    /// (1/N)Σ g(sin θ_j) at N midpoints: spectral for smooth g, O(N⁻²) at a kink.
+    fn midpoint(n: usize, g: impl Fn(f64) -> f64) -> f64 {
+        (0..n)
+            .map(|j| g((TAU * (j as f64 + 0.5) / n as f64).sin()))
+            .sum::<f64>()
+            / n as f64
+    }
+
+    /// The issue's closed form ⟨|v + A sin θ|⟩ = (2/π)(v·asin(v/A) + √(A² − v²)) for |v| ≤ A,
+    /// |v| otherwise, and ⟨sign(v + A sin θ)⟩ = (2/π)·asin(v/A).
+    #[test]
+    fn abs_and_sign_match_the_closed_forms() {
+        let a = 0.5;
+        let (avg, mut abs_field) = exact("-abs(x_dot)", a);
+        assert!(avg.is_closed());
+        assert_eq!(avg.counts().1, 2, "{:?}", avg.terms);
+        let (_, mut sign_field) = exact("-sign(x_dot)", a);
+        for v in [-0.9f64, -0.5, -0.3, 0.0, 0.1, 0.49, 0.5, 0.8] {
+            let want = if v.abs() <= a {
+                2.0 / PI * (v * (v / a).asin() + (a * a - v * v).sqrt())
+            } else {
+                v.abs()
+            };
+            let got = -mean_accel(&mut abs_field, 0.0, v);
+            assert!((got - want).abs() < 1e-15, "v = {v}: {got} vs {want}");
+            let want = 2.0 / PI * (v / a).clamp(-1.0, 1.0).asin();
+            let got = -mean_accel(&mut sign_field, 0.0, v);
+            assert!((got - want).abs() < 1e-15, "sign, v = {v}: {got} vs {want}");
+        }
+    }
+
+    /// Higher powers next to a kink (K_n for n up to 5) and a negative amplitude, against the
+    /// midpoint rule: v⁵·sign and v⁴·|v| are C⁴ at the kink, so 20 000 points give ~1e-13.
+    #[test]
+    fn kink_moments_of_high_order_and_negative_amplitude() {
+        for a in [0.7, -0.7] {
+            let (_, mut field) = exact(
+                "x_dot^5*sign(x_dot) + x_dot^4*abs(x_dot) - x_dot^3*abs(x_dot)",
+                a,
+            );
+            for v in [-1.0f64, -0.3, 0.0, 0.2, 0.69] {
+                let got = mean_accel(&mut field, 0.0, v);
+                let want = midpoint(20_000, |s| {
+                    let u = v + a * s;
+                    u.powi(5) * u.signum() + u.powi(4) * u.abs() - u.powi(3) * u.abs()
+                });
+                assert!(
+                    (got - want).abs() < 1e-12,
+                    "a = {a}, v = {v}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    /// ⟨sin(v + A s)⟩ = J₀(A) sin v and ⟨s·cos(v + A s)⟩ = −J₁(A) sin v, against the midpoint rule
+    /// (spectrally accurate for these analytic integrands).
+    #[test]
+    fn sin_and_cos_of_a_velocity_by_bessel_functions() {
+        let a = 1.3;
+        let (avg, mut field) = exact("sin(x_dot) + x*cos(2*x_dot + x)", a);
+        assert!(avg.is_closed());
+        assert_eq!(avg.counts().2, 2, "{:?}", avg.terms);
+        for (x, v) in [(0.0, 0.4), (0.7, -1.1), (-2.0, 3.0)] {
+            let got = mean_accel(&mut field, x, v);
+            let want = midpoint(256, |s| {
+                (v + a * s).sin() + x * (2.0 * (v + a * s) + x).cos()
+            });
+            assert!((got - want).abs() < 1e-14, "({x}, {v}): {got} vs {want}");
+        }
+        // The transformed field's û row carries s·(v + A s)·∇J: s¹ and s² moments only.
+        let (_, mut field) = exact("-x", a);
+        let mut dx = [0.0; 3];
+        field.field(&[3.0, 0.2, 0.0], &mut dx);
+        assert!(
+            (dx[2] - (-0.5 * 2.0 * (3.0 - 1.0) * a)).abs() < 1e-14,
+            "{dx:?}"
+        );
+    }
+
+    /// Terms without a closed form are averaged by quadrature and labelled with a reason; a zero
+    /// amplitude (0/0 in the closed form at v = 0) falls back to quadrature, not NaN.
+    #[test]
+    fn fallback_terms_are_labelled_and_averaged_numerically() {
+        let a = 0.6;
+        let (avg, mut field) = exact("exp(x_dot) - abs(x_dot)*sign(x_dot - 0.1) + x_dot^2", a);
+        assert!(!avg.is_closed());
+        let reasons: Vec<&str> = avg
+            .terms
+            .iter()
+            .filter_map(|t| match &t.method {
+                Method::Quadrature { reason } => Some(reason.as_str()),
+                _ => None,
+            })
+            .collect();
+        // (v + A s)·sign(v + A s − 0.1)·sign(v + A s) expands into two monomials, plus exp.
+        assert_eq!(reasons.len(), 3, "{:?}", avg.terms);
+        assert!(
+            reasons.iter().any(|r| r.contains("two different kinks")),
+            "{reasons:?}"
+        );
+        assert!(reasons.iter().any(|r| r.contains("exp")), "{reasons:?}");
+        let v = 0.25;
+        let got = mean_accel(&mut field, 0.0, v);
+        let want = midpoint(400_000, |s| {
+            let u = v + a * s;
+            u.exp() - u.abs() * (u - 0.1).signum() + u * u
+        });
+        // The two-kink term is averaged with 64 Chebyshev nodes: O(M⁻¹) at its jump.
+        assert!((got - want).abs() < 5e-2, "{got} vs {want}");
+        let (_, mut still) = exact("-abs(x_dot) - sign(x_dot)", 0.0);
+        for v in [0.0, 0.3, -0.2] {
+            let got = mean_accel(&mut still, 0.0, v);
+            let want = -f64::abs(v) - if v == 0.0 { 0.0 } else { v.signum() };
+            assert!(
+                (got - want).abs() < 1e-15,
+                "A = 0, v = {v}: {got} vs {want}"
+            );
         }
     }
 }

@@ -106,6 +106,30 @@ pub fn derivation_text(d: &Derivation) -> String {
             d.averaged_mismatched
         );
     }
+    match &d.exact {
+        Ok(e) => {
+            let (_, kinks, bessel, numeric) = e.counts();
+            let _ = writeln!(
+                out,
+                "  exact first-order average ⟨F⟩ (F = Z(x + sŶ) − s·∂Ŷ/∂x·Z(x + sŶ), s = sin θ; \
+                 {kinks} terms split at a kink, {bessel} by Bessel functions, {numeric} by \
+                 quadrature; sat(x) clamps x to [−1, 1]):"
+            );
+            components(&mut out, names, &e.printed(), "'");
+            for t in &e.terms {
+                if let crate::exact::Method::Quadrature { reason } = &t.method {
+                    let _ = writeln!(
+                        out,
+                        "    + ⟨{}⟩ by quadrature in {}' ({reason})",
+                        t.term, names[t.component]
+                    );
+                }
+            }
+        }
+        Err(e) => {
+            let _ = writeln!(out, "  exact first-order average: not formed ({e})");
+        }
+    }
     out
 }
 
@@ -215,6 +239,14 @@ pub fn latex_text(d: &Derivation) -> String {
         }
     }
     block(&mut out, &averaged_label(d), &d.averaged, true);
+    if let Ok(e) = &d.exact {
+        block(
+            &mut out,
+            "exact first-order average <F> (sat clamps to [-1, 1])",
+            &e.printed(),
+            true,
+        );
+    }
     out
 }
 
@@ -235,6 +267,33 @@ fn egg_json(info: &RunInfo) -> Value {
         "nodes": info.nodes,
         "seconds": info.seconds,
     })
+}
+
+fn exact_json(d: &Derivation, names: &[String]) -> Value {
+    use crate::exact::Method;
+    match &d.exact {
+        Ok(e) => json!({
+            "components": named(names, &e.printed()),
+            "transformed_field": named(names, &e.transformed),
+            "phase_symbol": crate::exact::PHASE,
+            "closed": e.is_closed(),
+            "terms": e.terms.iter().map(|t| {
+                let (method, detail) = match &t.method {
+                    Method::Moments => ("moments", Value::Null),
+                    Method::Kink { argument } => ("kink", json!(argument.to_string())),
+                    Method::Bessel => ("bessel", Value::Null),
+                    Method::Quadrature { reason } => ("quadrature", json!(reason)),
+                };
+                json!({
+                    "state": names[t.component],
+                    "term": t.term.to_string(),
+                    "method": method,
+                    "detail": detail,
+                })
+            }).collect::<Vec<_>>(),
+        }),
+        Err(e) => json!({ "error": e.to_string() }),
+    }
 }
 
 /// The JSON report.
@@ -311,6 +370,7 @@ pub fn json(v: &Verification) -> Value {
             "egg": egg_json(&d.averaged_egg),
             "mismatched": d.averaged_mismatched,
         },
+        "exact_average": exact_json(d, names),
         "checks": checks,
         "timings": {
             "derive_s": t.derive,
