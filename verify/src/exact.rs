@@ -200,7 +200,7 @@ fn depends_on_phase(a: &Atom) -> bool {
 }
 
 /// c·Π atom^e over the factors of `m` for which `keep` holds.
-fn mono_expr(m: &Mono, c: Rational, keep: impl Fn(&Atom) -> bool) -> Expr {
+pub(crate) fn mono_expr(m: &Mono, c: Rational, keep: impl Fn(&Atom) -> bool) -> Expr {
     let mut e = rational_to_expr(c);
     for (a, k) in m.factors() {
         if keep(a) {

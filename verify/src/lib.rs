@@ -28,6 +28,7 @@ pub mod checks;
 pub mod cli;
 pub mod exact;
 pub mod expect;
+pub mod higher;
 pub mod lang;
 pub mod normal;
 pub mod numeric;
@@ -196,12 +197,13 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
         let cx = Context::new(&model, &derivation, closed)?;
         timings.base_run = t.elapsed().as_secs_f64();
         type Check = fn(&Context) -> CheckResult;
-        let all: [Check; 5] = [
+        let all: [Check; 6] = [
             checks::check_brackets,
             checks::check_closed_form,
             checks::check_trajectories,
             checks::check_equilibrium,
             checks::check_assumptions,
+            checks::check_higher_order,
         ];
         let mut raw = Vec::new();
         for check in all {

@@ -4,6 +4,7 @@ mod assumptions;
 mod brackets;
 mod closed_form;
 mod equilibrium;
+mod higher;
 mod trajectories;
 
 use std::sync::Arc;
@@ -20,6 +21,7 @@ pub use assumptions::check_assumptions;
 pub use brackets::check_brackets;
 pub use closed_form::check_closed_form;
 pub use equilibrium::check_equilibrium;
+pub use higher::check_higher_order;
 pub use trajectories::check_trajectories;
 
 /// Pass or fail, before expectations are applied.
@@ -86,12 +88,13 @@ impl CheckResult {
 }
 
 /// The identifiers of the checks, in order.
-pub const CHECK_IDS: [&str; 5] = [
+pub const CHECK_IDS: [&str; 6] = [
     "brackets",
     "closed_form",
     "trajectories",
     "equilibrium",
     "assumptions",
+    "higher_order",
 ];
 
 /// Why a run the checks share could not be made (shared, so it is cheap to clone).
@@ -219,6 +222,7 @@ pub fn run_all(cx: &Context) -> Vec<CheckResult> {
         check_trajectories(cx),
         check_equilibrium(cx),
         check_assumptions(cx),
+        check_higher_order(cx),
     ]
 }
 

@@ -1,0 +1,286 @@
+//! Check 6: higher-order averaging ([`crate::higher`]). The O(1/ω) term g₂ of the averaged field
+//! must vanish (symbolically by the normal form when F is polynomial in sin θ, numerically
+//! otherwise); the O(1/ω²) correction g₃ is simulated where it has a closed form, and the loop is
+//! compared at ω, 2ω, 4ω with the first-order lift Φ(z + u₁/ω), z' = g₁, and the second-order
+//! lift Φ(z + u₁/ω + u₂/ω²), z' = g₁ + g₃/ω² (observed orders ≈ 2 and ≈ 3 expected on smooth
+//! models), and by period means with the bare average (z(0) = x(0)), the first-order average
+//! started on the transformed state, and the corrected average.
+
+use vocesc_core::average::Autonomous;
+use vocesc_core::integrate::{integrate, Options, Trajectory};
+use vocesc_core::metrics::period_means;
+use vocesc_core::Run;
+
+use super::{g, CheckResult, Context, RunError, Verdict};
+use crate::higher::{Compiled, Spectral, Symbolic};
+
+/// Lowest acceptable observed order of the second-order lift (3 predicted).
+pub const MIN_ORDER: f64 = 2.5;
+/// Largest acceptable |g₂| relative to max_τ |DF·u₁| (the terms it is the mean of), when
+/// computed numerically: rounding level.
+pub const G2_TOL: f64 = 1e-8;
+/// Phases of the spectral route.
+pub const NODES: usize = 64;
+/// States of the base run at which the spectral terms are evaluated.
+const POINTS: usize = 50;
+
+fn order(a: f64, b: f64) -> f64 {
+    let o = (a / b).log2();
+    if o.is_nan() {
+        0.0
+    } else {
+        o
+    }
+}
+
+/// Integrate an averaged field from z0 on `times` (DP5, tight tolerances).
+fn averaged(
+    field: &mut dyn vocesc_core::average::AveragedField,
+    z0: &[f64],
+    times: &[f64],
+    bound: f64,
+) -> Option<Trajectory> {
+    let mut o = Options::dp5(1e-11, 1e-13).with_max_steps(2_000_000);
+    o.bound = bound;
+    integrate(&mut Autonomous(field), 0.0, z0, times, &o)
+        .ok()
+        .map(|(t, _)| t)
+}
+
+/// Errors of one frequency: (lift 1, lift 2, period-mean bare, period-mean order 1, order 2).
+fn errors(cx: &Context, c: &mut Compiled, run: &Run, omega: f64) -> Option<[f64; 5]> {
+    let n = cx.model.n();
+    let x0 = cx.model.initial_state();
+    let full = &run.full.output;
+    let mut e = [0.0f64; 5];
+    for (order, slot) in [(1usize, 0usize), (2, 1)] {
+        let z0 = c.initial(&x0, omega, order);
+        let mut field = c.field(omega, order);
+        let z = averaged(&mut field, &z0, &full.t, cx.options.bound)?;
+        for k in 0..full.len() {
+            let lifted = c.lift(full.t[k], z.row(k), omega, order);
+            for i in 0..n {
+                e[slot] = e[slot].max((full.row(k)[i] - lifted[i]).abs());
+            }
+        }
+    }
+    // Period means of the loop (window [t − T, t]) against z at the window's centre.
+    let period = std::f64::consts::TAU / omega;
+    let means: Vec<Vec<(f64, f64)>> = (0..n).map(|i| period_means(&run.full.fine, i)).collect();
+    let centres: Vec<f64> = means[0].iter().map(|(t, _)| t - 0.5 * period).collect();
+    if centres.is_empty() {
+        return Some(e);
+    }
+    let starts = [
+        (x0.clone(), 1usize),
+        (c.initial(&x0, omega, 1), 1),
+        (c.initial(&x0, omega, 2), 2),
+    ];
+    let mut times = vec![0.0];
+    times.extend(centres.iter().copied().filter(|t| *t > 0.0));
+    let skip = times.len() - centres.len();
+    for (slot, (z0, order)) in starts.iter().enumerate() {
+        let mut field = c.field(omega, *order);
+        let z = averaged(&mut field, z0, &times, cx.options.bound)?;
+        for k in skip..times.len() {
+            for (i, m) in means.iter().enumerate() {
+                let d = (m[k - skip].1 - z.row(k)[i]).abs();
+                e[2 + slot] = e[2 + slot].max(d);
+            }
+        }
+    }
+    Some(e)
+}
+
+/// Run check 6.
+pub fn check_higher_order(cx: &Context) -> CheckResult {
+    let mut r = CheckResult::new(
+        6,
+        "higher_order",
+        "higher-order averaging: the O(1/ω) term vanishes; the O(1/ω²) correction",
+    );
+    let exact = match &cx.derivation.exact {
+        Ok(e) => e,
+        Err(e) => return r.failed(format!("no pulled-back field: {e}")),
+    };
+    let fields = &cx.derivation.fields;
+    let Some(sym) = Symbolic::derive(fields, &exact.transformed) else {
+        return spectral_only(cx, r, &exact.transformed);
+    };
+    r.num("g2_vanishes", if sym.g2_vanishes { 1.0 } else { 0.0 });
+    r.details.push(format!(
+        "g2 = ⟨DF·u1⟩ {} by the normal form (F is a polynomial in sin θ: closed form)",
+        if sym.g2_vanishes {
+            "≡ 0"
+        } else {
+            "NOT identically zero"
+        }
+    ));
+    let names = cx.model.state_names();
+    for (name, e) in names.iter().zip(&sym.g3) {
+        r.details.push(format!("g3 {name} = {e}"));
+    }
+    let mut c = match Compiled::new(cx.model, fields, &sym) {
+        Ok(c) => c,
+        Err(e) => return r.failed(format!("the higher-order terms do not compile: {e}")),
+    };
+    let omega = cx.options.omega;
+    let mut rows = Vec::new();
+    for factor in [1.0, 2.0, 4.0] {
+        let run: Result<Run, RunError> = if factor == 1.0 {
+            cx.base.clone()
+        } else {
+            let mut opts = cx.options.clone();
+            opts.omega = factor * omega;
+            vocesc_core::simulate(cx.model, &opts).map_err(RunError::from)
+        };
+        let e = match &run {
+            Ok(run) => errors(cx, &mut c, run, factor * omega),
+            Err(err) => {
+                r.details
+                    .push(format!("at ω = {}: {err}", g(factor * omega)));
+                None
+            }
+        };
+        rows.push(e.unwrap_or([f64::INFINITY; 5]));
+    }
+    let labels = ["1w", "2w", "4w"];
+    for (row, l) in rows.iter().zip(labels) {
+        r.num(&format!("lift1_max_q_error_{l}"), row[0]);
+        r.num(&format!("lift2_max_q_error_{l}"), row[1]);
+    }
+    let o1 = [order(rows[0][0], rows[1][0]), order(rows[1][0], rows[2][0])];
+    let o2 = [order(rows[0][1], rows[1][1]), order(rows[1][1], rows[2][1])];
+    r.num("lift1_order_1w_2w", o1[0]);
+    r.num("lift1_order_2w_4w", o1[1]);
+    r.num("lift2_order_1w_2w", o2[0]);
+    r.num("lift2_order_2w_4w", o2[1]);
+    for (row, l) in rows.iter().zip(labels) {
+        r.num(&format!("mean_error_bare_{l}"), row[2]);
+        r.num(&format!("mean_error_first_{l}"), row[3]);
+        r.num(&format!("mean_error_corrected_{l}"), row[4]);
+    }
+    r.details.push(format!(
+        "first-order lift Φ(z + u1/ω), z' = g1: max ‖q − q_lift‖∞ {} / {} / {} at ω, 2ω, 4ω \
+         (orders {}, {})",
+        g(rows[0][0]),
+        g(rows[1][0]),
+        g(rows[2][0]),
+        g(o1[0]),
+        g(o1[1])
+    ));
+    r.details.push(format!(
+        "second-order lift Φ(z + u1/ω + u2/ω²), z' = g1 + g3/ω²: {} / {} / {} (orders {}, {})",
+        g(rows[0][1]),
+        g(rows[1][1]),
+        g(rows[2][1]),
+        g(o2[0]),
+        g(o2[1])
+    ));
+    r.details.push(format!(
+        "period means of q against z: bare average from x(0) {} / {} / {}; first order from the \
+         transformed state {} / {} / {}; corrected {} / {} / {}",
+        g(rows[0][2]),
+        g(rows[1][2]),
+        g(rows[2][2]),
+        g(rows[0][3]),
+        g(rows[1][3]),
+        g(rows[2][3]),
+        g(rows[0][4]),
+        g(rows[1][4]),
+        g(rows[2][4]),
+    ));
+    r.criterion = format!(
+        "g2 ≡ 0, and the second-order lift converges at observed order ≥ {MIN_ORDER} for both \
+         doublings of ω"
+    );
+    r.verdict = if sym.g2_vanishes && o2.iter().all(|o| *o >= MIN_ORDER) {
+        Verdict::Pass
+    } else {
+        Verdict::Fail
+    };
+    r
+}
+
+/// The spectral route (F not polynomial in sin θ): g₂ ≈ 0 and the size of g₃/ω² along the base
+/// run, without simulating the correction.
+fn spectral_only(
+    cx: &Context,
+    mut r: CheckResult,
+    transformed: &[vocesc_core::expr::Expr],
+) -> CheckResult {
+    let mut spec = match Spectral::new(cx.model, transformed, NODES) {
+        Ok(s) => s,
+        Err(e) => return r.failed(format!("the pulled-back field does not compile: {e}")),
+    };
+    let run = match &cx.base {
+        Ok(run) => run,
+        Err(e) => return r.failed(format!("no trajectory to sample: {e}")),
+    };
+    let traj = &run.full.output;
+    let step = (traj.len() / POINTS).max(1);
+    let omega = cx.options.omega;
+    let d = cx.model.state_names().len();
+    let (mut g1max, mut g3max) = (vec![0.0f64; d], vec![0.0f64; d]);
+    let mut g2_rel = 0.0f64;
+    for k in (0..traj.len()).step_by(step) {
+        let t = spec.terms(traj.row(k));
+        for i in 0..d {
+            g1max[i] = g1max[i].max(t.g1[i].abs());
+            g3max[i] = g3max[i].max(t.g3[i].abs());
+            if t.g2_scale[i] > 0.0 {
+                g2_rel = g2_rel.max(t.g2[i].abs() / t.g2_scale[i]);
+            }
+        }
+    }
+    // Per component, against the largest size of g₁ in that component along the run (and of
+    // g₁ overall, for a component whose g₁ vanishes).
+    let overall = g1max.iter().copied().fold(f64::MIN_POSITIVE, f64::max);
+    let (mut ratio, mut worst) = (0.0f64, 0usize);
+    let mut per = Vec::with_capacity(d);
+    for i in 0..d {
+        let scale = g1max[i].max(1e-6 * overall);
+        let rho = g3max[i] / (omega * omega) / scale;
+        per.push(format!("{} {}", cx.model.state_names()[i], g(rho)));
+        if rho > ratio {
+            ratio = rho;
+            worst = i;
+        }
+    }
+    let worst_name = cx.model.state_names()[worst].clone();
+    r.num("g2_max_rel", g2_rel);
+    r.num("g3_over_omega2_max_rel", ratio);
+    r.details.push(format!(
+        "F is not a polynomial in sin θ (a kink or a function of a dithered velocity): g2 and g3 \
+         by spectral quadrature at {NODES} phases (structural derivatives, almost everywhere at \
+         kinks; the harmonics of a kink decay only algebraically), at {} states of the loop",
+        traj.len().div_ceil(step)
+    ));
+    r.details.push(format!(
+        "g2 against the size of its terms |DF·u1|: ≤ {}; max |g3|/ω² against max |g1| per \
+         component: {} (largest in {})",
+        g(g2_rel),
+        per.join(", "),
+        worst_name
+    ));
+    r.note = Some(if ratio < 0.1 {
+        "The O(1/ω²) correction is small against the first-order field along the loop, so it \
+         does not explain a departure of the loop from the first-order average; what does lies \
+         beyond this expansion (e.g. the kink's harmonics or a horizon long against ω²)."
+            .into()
+    } else {
+        "The O(1/ω²) correction is not small against the first-order field along the loop: the \
+         expansion in 1/ω is not in its regime at these gains."
+            .into()
+    });
+    r.criterion = format!(
+        "g2 = 0 numerically: |g2| ≤ {} of the size of the terms it averages",
+        g(G2_TOL)
+    );
+    r.verdict = if g2_rel <= G2_TOL {
+        Verdict::Pass
+    } else {
+        Verdict::Fail
+    };
+    r
+}
