@@ -320,12 +320,7 @@ pub fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
             })
         }
         Err(e) => {
-            let (output, fine) = match &e {
-                IntegrateError::Diverged { partial, .. }
-                | IntegrateError::StepSizeTooSmall { partial, .. }
-                | IntegrateError::TooManySteps { partial, .. } => split(partial),
-                IntegrateError::Invalid(_) => Default::default(),
-            };
+            let (output, fine) = e.partial().map(split).unwrap_or_default();
             let partial = Sampled {
                 output,
                 fine,
@@ -354,7 +349,7 @@ pub fn simulate(model: &Model, options: &RunOptions) -> std::result::Result<Run,
                 model: model.clone(),
                 options: options.clone(),
                 system: "averaged system",
-                error: IntegrateError::Invalid(e.to_string()),
+                error: IntegrateError::Setup(std::sync::Arc::new(e)),
                 partial: Trajectory::default(),
             }))
         }
@@ -393,7 +388,7 @@ pub fn simulate_with(
     if let Err(e) = options.validate() {
         return Err(fail(
             "closed loop",
-            IntegrateError::Invalid(e.to_string()),
+            IntegrateError::Setup(std::sync::Arc::new(e)),
             Trajectory::default(),
         ));
     }
@@ -404,7 +399,7 @@ pub fn simulate_with(
     let mut sys = ClosedLoop::new(&model).map_err(|e| {
         fail(
             "closed loop",
-            IntegrateError::Invalid(e.to_string()),
+            IntegrateError::Setup(std::sync::Arc::new(e)),
             Trajectory::default(),
         )
     })?;

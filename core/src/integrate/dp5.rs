@@ -8,7 +8,7 @@
 
 use super::{
     check_step_args, describe_violation, first_violation, is_positive, is_positive_finite,
-    IntegrateError, OdeSystem, Options, Stats, Trajectory, Violation,
+    IntegrateError, OdeSystem, Options, Stats, Tolerance, Trajectory, Violation,
 };
 
 // Nodes (c6 = c7 = 1, so stages 6 and 7 are evaluated at the step end).
@@ -105,32 +105,34 @@ impl Dp5Stepper {
     /// Stepper for dimension `dim` with error weights from `rtol` and `atol`
     /// (length 1, broadcast, or `dim`).
     ///
-    /// Returns [`IntegrateError::Invalid`] for `dim == 0`, a wrong `atol` length,
-    /// negative or non-finite tolerances, or a component whose tolerance is zero
-    /// both ways.
+    /// Returns [`IntegrateError::ZeroDimension`] for `dim == 0`,
+    /// [`IntegrateError::AtolLength`] for a wrong `atol` length,
+    /// [`IntegrateError::BadTolerance`] for negative or non-finite tolerances, or
+    /// [`IntegrateError::NoTolerance`] for a component whose tolerance is zero both ways.
     pub fn new(dim: usize, rtol: f64, atol: &[f64]) -> Result<Self, IntegrateError> {
-        let invalid = |m: String| Err(IntegrateError::Invalid(m));
         if dim == 0 {
-            return invalid("system dimension is 0".into());
+            return Err(IntegrateError::ZeroDimension);
         }
         if !(rtol.is_finite() && rtol >= 0.0) {
-            return invalid(format!("rtol = {rtol} must be finite and >= 0"));
+            return Err(IntegrateError::BadTolerance {
+                tolerance: Tolerance::Rtol,
+                value: rtol,
+            });
         }
         let atol: Vec<f64> = match atol.len() {
             1 => vec![atol[0]; dim],
             len if len == dim => atol.to_vec(),
-            len => {
-                return invalid(format!(
-                    "atol has length {len}; expected 1 or the dimension {dim}"
-                ))
-            }
+            len => return Err(IntegrateError::AtolLength { len, dim }),
         };
         if let Some(i) = atol.iter().position(|a| !(a.is_finite() && *a >= 0.0)) {
-            return invalid(format!("atol[{i}] = {} must be finite and >= 0", atol[i]));
+            return Err(IntegrateError::BadTolerance {
+                tolerance: Tolerance::Atol(i),
+                value: atol[i],
+            });
         }
         if rtol == 0.0 {
             if let Some(i) = atol.iter().position(|&a| a == 0.0) {
-                return invalid(format!("rtol = 0 and atol[{i}] = 0: no error tolerance"));
+                return Err(IntegrateError::NoTolerance { component: i });
             }
         }
         Ok(Self {
@@ -174,7 +176,8 @@ impl Dp5Stepper {
     /// result into `out` and returning the RMS-weighted error norm (accept when
     /// `<= 1`; `+inf` when the result or the estimate is not finite).
     ///
-    /// Returns [`IntegrateError::Invalid`] on length mismatches or non-finite `t`, `h`.
+    /// Returns [`IntegrateError::StepDimensions`] on length mismatches or
+    /// [`IntegrateError::NonFiniteStep`] for non-finite `t`, `h`.
     pub fn step<S: OdeSystem + ?Sized>(
         &mut self,
         sys: &mut S,
@@ -205,25 +208,24 @@ impl Dp5Stepper {
     /// Interpolates the last attempted step at `t + θ·h` (θ ∈ [0, 1]; the
     /// polynomial is also evaluated outside, as an extrapolation), into `out`.
     ///
-    /// Returns [`IntegrateError::Invalid`] before any step, on a length mismatch,
-    /// or for non-finite θ.
+    /// Returns [`IntegrateError::DenseBeforeStep`] before any step,
+    /// [`IntegrateError::DenseBufferLength`] on a length mismatch, or
+    /// [`IntegrateError::NonFinite`] for non-finite θ.
     pub fn dense(&self, theta: f64, out: &mut [f64]) -> Result<(), IntegrateError> {
         if self.phase != Phase::Attempted {
-            return Err(IntegrateError::Invalid(
-                "dense output requested before any step".into(),
-            ));
+            return Err(IntegrateError::DenseBeforeStep);
         }
         if out.len() != self.dim {
-            return Err(IntegrateError::Invalid(format!(
-                "dense output buffer has length {}, expected {}",
-                out.len(),
-                self.dim
-            )));
+            return Err(IntegrateError::DenseBufferLength {
+                len: out.len(),
+                dim: self.dim,
+            });
         }
         if !theta.is_finite() {
-            return Err(IntegrateError::Invalid(format!(
-                "theta = {theta} is not finite"
-            )));
+            return Err(IntegrateError::NonFinite {
+                what: "theta",
+                value: theta,
+            });
         }
         self.dense_into(theta, out);
         Ok(())
@@ -454,16 +456,17 @@ pub(crate) fn integrate_dp5<S: OdeSystem + ?Sized>(
     let mut st = Dp5Stepper::new(n, p.rtol, p.atol)?;
     if let Some(h) = p.h_init {
         if !is_positive_finite(h) {
-            return Err(IntegrateError::Invalid(format!(
-                "h_init = {h} must be finite and > 0"
-            )));
+            return Err(IntegrateError::NotPositiveFinite {
+                what: "h_init",
+                value: h,
+            });
         }
     }
     if !is_positive(p.h_max) {
-        return Err(IntegrateError::Invalid(format!(
-            "h_max = {} must be > 0",
-            p.h_max
-        )));
+        return Err(IntegrateError::NotPositive {
+            what: "h_max",
+            value: p.h_max,
+        });
     }
 
     let bound = opts.bound;

@@ -239,14 +239,12 @@ impl Trajectory {
     /// Trajectory with room for `n` samples, reserved up front so the loops never reallocate.
     pub(crate) fn with_capacity(dim: usize, n: usize) -> Result<Self, IntegrateError> {
         let mut tr = Self::new(dim);
-        let total = n.checked_mul(dim).ok_or_else(|| {
-            IntegrateError::Invalid(format!("{n} samples of dimension {dim} overflow"))
-        })?;
+        let total = n
+            .checked_mul(dim)
+            .ok_or(IntegrateError::OutputOverflow { samples: n, dim })?;
         tr.t.try_reserve_exact(n)
             .and_then(|_| tr.x.try_reserve_exact(total))
-            .map_err(|e| {
-                IntegrateError::Invalid(format!("cannot allocate output for {n} samples: {e}"))
-            })?;
+            .map_err(|error| IntegrateError::Allocation { samples: n, error })?;
         Ok(tr)
     }
 }
@@ -263,7 +261,7 @@ pub struct Stats {
 }
 
 /// Why an integration stopped early or did not start.
-#[derive(Debug, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 pub enum IntegrateError {
     /// A state component became non-finite or exceeded the bound.
     #[error("solution diverged at t = {t}: {what}")]
@@ -302,29 +300,229 @@ pub enum IntegrateError {
         /// Work done up to the failure.
         stats: Stats,
     },
-    /// Bad arguments; nothing was integrated.
+    // Bad arguments below: nothing was integrated, so there is no partial trajectory.
+    /// The system has no state components.
+    #[error("invalid input: system dimension is 0")]
+    ZeroDimension,
+    /// `x0` does not have the system's dimension.
+    #[error("invalid input: x0 has length {len} but the system dimension is {dim}")]
+    InitialStateLength {
+        /// Length of `x0`.
+        len: usize,
+        /// The system's dimension.
+        dim: usize,
+    },
+    /// A scalar input (`t0`, θ of dense output) is NaN or infinite.
+    #[error("invalid input: {what} = {value} is not finite")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A component of `x0` is NaN or infinite.
+    #[error("invalid input: x0[{component}] = {value} is not finite")]
+    NonFiniteInitialState {
+        /// Index in `x0`.
+        component: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A component of `x0` is already beyond the divergence bound.
+    #[error("invalid input: |x0[{component}]| = {:e} exceeds bound {bound:e}", .value.abs())]
+    InitialStateOutOfBound {
+        /// Index in `x0`.
+        component: usize,
+        /// Its value.
+        value: f64,
+        /// The bound.
+        bound: f64,
+    },
+    /// A sample time is NaN or infinite.
+    #[error("invalid input: times[{index}] = {value} is not finite")]
+    NonFiniteTime {
+        /// Index in `times`.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A sample time lies before `t0`.
+    #[error("invalid input: times[{index}] = {time} is before t0 = {t0}")]
+    TimeBeforeStart {
+        /// Index in `times`.
+        index: usize,
+        /// The sample time.
+        time: f64,
+        /// The start time.
+        t0: f64,
+    },
+    /// `times[index] < times[index - 1]`.
+    #[error(
+        "invalid input: times not sorted: times[{index}] = {time} < times[{}] = {previous}",
+        .index - 1
+    )]
+    TimesNotSorted {
+        /// Index of the first sample out of order (>= 1).
+        index: usize,
+        /// Its time.
+        time: f64,
+        /// The time of the sample before it.
+        previous: f64,
+    },
+    /// A setting that must be > 0 (infinity allowed) is not: the bound, DP5's `h_max`.
+    #[error("invalid input: {what} = {value} must be > 0")]
+    NotPositive {
+        /// Which setting.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A step size that must be finite and > 0 is not: RK4's h, DP5's `h_init`.
+    #[error("invalid input: {what} = {value} must be finite and > 0")]
+    NotPositiveFinite {
+        /// Which step size.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// The RK4 step cannot be resolved against the magnitude of the times.
+    #[error(
+        "invalid input: RK4 step h = {h} is too small to resolve times of magnitude {t_scale:e}"
+    )]
+    StepUnresolvable {
+        /// The step.
+        h: f64,
+        /// Largest |t| of the integration.
+        t_scale: f64,
+    },
+    /// The RK4 grid to the last sample would exceed 2^52 steps.
+    #[error(
+        "invalid input: RK4 with h = {h} would need more than 2^52 steps to reach t = {t_last}"
+    )]
+    GridTooLong {
+        /// The step.
+        h: f64,
+        /// The last sample time.
+        t_last: f64,
+    },
+    /// A DP5 tolerance is negative or not finite.
+    #[error("invalid input: {tolerance} = {value} must be finite and >= 0")]
+    BadTolerance {
+        /// Which tolerance.
+        tolerance: Tolerance,
+        /// Its value.
+        value: f64,
+    },
+    /// `atol` has neither length 1 nor the system's dimension.
+    #[error("invalid input: atol has length {len}; expected 1 or the dimension {dim}")]
+    AtolLength {
+        /// Length of `atol`.
+        len: usize,
+        /// The system's dimension.
+        dim: usize,
+    },
+    /// rtol = 0 and atol\[component\] = 0: that component has no error tolerance at all.
+    #[error("invalid input: rtol = 0 and atol[{component}] = 0: no error tolerance")]
+    NoTolerance {
+        /// The component.
+        component: usize,
+    },
+    /// A single-step call got buffers or a system of another dimension than the stepper's.
+    #[error(
+        "invalid input: dimension mismatch: stepper {stepper}, system {system}, x {x}, out {out}"
+    )]
+    StepDimensions {
+        /// The stepper's dimension.
+        stepper: usize,
+        /// The system's dimension.
+        system: usize,
+        /// Length of `x`.
+        x: usize,
+        /// Length of `out`.
+        out: usize,
+    },
+    /// A single-step call got a non-finite t or h.
+    #[error("invalid input: t = {t} and h = {h} must be finite")]
+    NonFiniteStep {
+        /// The time.
+        t: f64,
+        /// The step.
+        h: f64,
+    },
+    /// [`Dp5Stepper::dense`] before any step was attempted.
+    #[error("invalid input: dense output requested before any step")]
+    DenseBeforeStep,
+    /// [`Dp5Stepper::dense`] with an output buffer of the wrong length.
+    #[error("invalid input: dense output buffer has length {len}, expected {dim}")]
+    DenseBufferLength {
+        /// Length of the buffer.
+        len: usize,
+        /// The stepper's dimension.
+        dim: usize,
+    },
+    /// `samples × dim` output values overflow `usize`.
+    #[error("invalid input: {samples} samples of dimension {dim} overflow")]
+    OutputOverflow {
+        /// Samples requested.
+        samples: usize,
+        /// State dimension.
+        dim: usize,
+    },
+    /// The output buffers could not be allocated.
+    // The inner errors below are printed in the message and deliberately not exposed as
+    // `source()`, so an error chain (`{:#}` in the binaries) prints each message once.
+    #[error("invalid input: cannot allocate output for {samples} samples: {error}")]
+    Allocation {
+        /// Samples requested.
+        samples: usize,
+        /// The allocator's error.
+        error: std::collections::TryReserveError,
+    },
+    /// The system to integrate could not be set up (bad run settings, a closed loop or an
+    /// averaged system that does not build). It holds a [`crate::Error`] (downcast to match
+    /// on it), as a trait object because the crate's error type already contains this one
+    /// (a direct reference would be an import cycle); shared so the error stays `Clone`.
     #[error("invalid input: {0}")]
-    Invalid(String),
+    Setup(std::sync::Arc<dyn std::error::Error + Send + Sync + 'static>),
+}
+
+/// A DP5 tolerance, as named in [`IntegrateError::BadTolerance`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Tolerance {
+    /// The relative tolerance.
+    Rtol,
+    /// The absolute tolerance of one component (after broadcasting).
+    Atol(usize),
+}
+
+impl std::fmt::Display for Tolerance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Tolerance::Rtol => write!(f, "rtol"),
+            Tolerance::Atol(i) => write!(f, "atol[{i}]"),
+        }
+    }
 }
 
 impl IntegrateError {
-    /// Samples computed before the failure (`None` for [`IntegrateError::Invalid`]).
+    /// Samples computed before the failure (`None` for bad input, where nothing was
+    /// integrated).
     pub fn partial(&self) -> Option<&Trajectory> {
         match self {
             Self::Diverged { partial, .. }
             | Self::StepSizeTooSmall { partial, .. }
             | Self::TooManySteps { partial, .. } => Some(partial),
-            Self::Invalid(_) => None,
+            _ => None,
         }
     }
 
-    /// Work done before the failure (`None` for [`IntegrateError::Invalid`]).
+    /// Work done before the failure (`None` for bad input, where nothing was integrated).
     pub fn stats(&self) -> Option<Stats> {
         match self {
             Self::Diverged { stats, .. }
             | Self::StepSizeTooSmall { stats, .. }
             | Self::TooManySteps { stats, .. } => Some(*stats),
-            Self::Invalid(_) => None,
+            _ => None,
         }
     }
 }
@@ -375,44 +573,55 @@ fn validate_common(
     times: &[f64],
     bound: f64,
 ) -> Result<(), IntegrateError> {
-    let invalid = |m: String| Err(IntegrateError::Invalid(m));
     if dim == 0 {
-        return invalid("system dimension is 0".into());
+        return Err(IntegrateError::ZeroDimension);
     }
     if x0.len() != dim {
-        return invalid(format!(
-            "x0 has length {} but the system dimension is {dim}",
-            x0.len()
-        ));
+        return Err(IntegrateError::InitialStateLength { len: x0.len(), dim });
     }
     if !t0.is_finite() {
-        return invalid(format!("t0 = {t0} is not finite"));
+        return Err(IntegrateError::NonFinite {
+            what: "t0",
+            value: t0,
+        });
     }
     if !is_positive(bound) {
-        return invalid(format!("bound = {bound} must be > 0"));
+        return Err(IntegrateError::NotPositive {
+            what: "bound",
+            value: bound,
+        });
     }
     if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
-        return invalid(format!("x0[{i}] = {} is not finite", x0[i]));
+        return Err(IntegrateError::NonFiniteInitialState {
+            component: i,
+            value: x0[i],
+        });
     }
     if let Some(i) = first_violation(x0, bound) {
-        return invalid(format!(
-            "|x0[{i}]| = {:e} exceeds bound {bound:e}",
-            x0[i].abs()
-        ));
+        return Err(IntegrateError::InitialStateOutOfBound {
+            component: i,
+            value: x0[i],
+            bound,
+        });
     }
     let mut prev = t0;
     for (k, &s) in times.iter().enumerate() {
         if !s.is_finite() {
-            return invalid(format!("times[{k}] = {s} is not finite"));
+            return Err(IntegrateError::NonFiniteTime { index: k, value: s });
         }
         if s < t0 {
-            return invalid(format!("times[{k}] = {s} is before t0 = {t0}"));
+            return Err(IntegrateError::TimeBeforeStart {
+                index: k,
+                time: s,
+                t0,
+            });
         }
         if s < prev {
-            return invalid(format!(
-                "times not sorted: times[{k}] = {s} < times[{}] = {prev}",
-                k - 1
-            ));
+            return Err(IntegrateError::TimesNotSorted {
+                index: k,
+                time: s,
+                previous: prev,
+            });
         }
         prev = s;
     }
@@ -517,14 +726,15 @@ pub(crate) fn check_step_args(
     out_len: usize,
 ) -> Result<(), IntegrateError> {
     if sys_dim != stepper_dim || x_len != stepper_dim || out_len != stepper_dim {
-        return Err(IntegrateError::Invalid(format!(
-            "dimension mismatch: stepper {stepper_dim}, system {sys_dim}, x {x_len}, out {out_len}"
-        )));
+        return Err(IntegrateError::StepDimensions {
+            stepper: stepper_dim,
+            system: sys_dim,
+            x: x_len,
+            out: out_len,
+        });
     }
     if !t.is_finite() || !h.is_finite() {
-        return Err(IntegrateError::Invalid(format!(
-            "t = {t} and h = {h} must be finite"
-        )));
+        return Err(IntegrateError::NonFiniteStep { t, h });
     }
     Ok(())
 }

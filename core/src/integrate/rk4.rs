@@ -43,8 +43,9 @@ impl Rk4Stepper {
 
     /// Advances `x` at time `t` by one step of size `h`, writing the result into `out`.
     ///
-    /// Returns [`IntegrateError::Invalid`] if the lengths of `x`, `out` or the system
-    /// differ from [`Rk4Stepper::dim`], or `t`/`h` are not finite.
+    /// Returns [`IntegrateError::StepDimensions`] if the lengths of `x`, `out` or the
+    /// system differ from [`Rk4Stepper::dim`], or [`IntegrateError::NonFiniteStep`] if
+    /// `t`/`h` are not finite.
     pub fn step<S: OdeSystem + ?Sized>(
         &mut self,
         sys: &mut S,
@@ -266,23 +267,20 @@ fn drive<K: Rk4Kernel, S: OdeSystem + ?Sized>(
     opts: &Options,
 ) -> Result<(Trajectory, Stats), IntegrateError> {
     if !is_positive_finite(h) {
-        return Err(IntegrateError::Invalid(format!(
-            "RK4 step h = {h} must be finite and > 0"
-        )));
+        return Err(IntegrateError::NotPositiveFinite {
+            what: "RK4 step h",
+            value: h,
+        });
     }
     let n = x0.len();
     let t_last = times.last().copied().unwrap_or(t0);
     // h must stay resolvable against |t|, or consecutive grid times would coincide.
     let t_scale = t0.abs().max(t_last.abs());
     if h <= 8.0 * f64::EPSILON * t_scale {
-        return Err(IntegrateError::Invalid(format!(
-            "RK4 step h = {h} is too small to resolve times of magnitude {t_scale:e}"
-        )));
+        return Err(IntegrateError::StepUnresolvable { h, t_scale });
     }
     if (t_last - t0) / h >= MAX_GRID_INDEX {
-        return Err(IntegrateError::Invalid(format!(
-            "RK4 with h = {h} would need more than 2^52 steps to reach t = {t_last}"
-        )));
+        return Err(IntegrateError::GridTooLong { h, t_last });
     }
 
     let grid = Grid { t0, h };

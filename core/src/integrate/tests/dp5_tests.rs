@@ -3,7 +3,7 @@
 use super::problems::{
     kepler_exact, logistic_exact, max_abs_diff, order, Counting, Kepler, Logistic, ECC,
 };
-use crate::integrate::{integrate, Dp5Stepper, IntegrateError, Method, Options};
+use crate::integrate::{integrate, Dp5Stepper, IntegrateError, Method, Options, Tolerance};
 use std::f64::consts::PI;
 
 fn kepler_x0() -> [f64; 4] {
@@ -330,45 +330,85 @@ fn last_sample_is_hit_exactly_and_t0_samples_are_x0() {
 fn dense_rejects_bad_use() {
     let mut st = Dp5Stepper::new(4, 1e-6, &[1e-6]).unwrap();
     let mut y = [0.0; 4];
-    assert!(matches!(
-        st.dense(0.5, &mut y),
-        Err(IntegrateError::Invalid(_))
-    ));
+    let err = st.dense(0.5, &mut y).unwrap_err();
+    assert!(matches!(err, IntegrateError::DenseBeforeStep), "{err:?}");
+    assert_eq!(
+        err.to_string(),
+        "invalid input: dense output requested before any step"
+    );
     let mut out = [0.0; 4];
     st.step(&mut Kepler, 0.0, 0.1, &kepler_x0(), &mut out)
         .unwrap();
     let mut short = [0.0; 3];
-    assert!(matches!(
-        st.dense(0.5, &mut short),
-        Err(IntegrateError::Invalid(_))
-    ));
-    assert!(matches!(
-        st.dense(f64::NAN, &mut y),
-        Err(IntegrateError::Invalid(_))
-    ));
+    let err = st.dense(0.5, &mut short).unwrap_err();
+    assert!(
+        matches!(err, IntegrateError::DenseBufferLength { len: 3, dim: 4 }),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "invalid input: dense output buffer has length 3, expected 4"
+    );
+    let err = st.dense(f64::NAN, &mut y).unwrap_err();
+    assert!(
+        matches!(err, IntegrateError::NonFinite { what: "theta", value } if value.is_nan()),
+        "{err:?}"
+    );
+    assert_eq!(err.to_string(), "invalid input: theta = NaN is not finite");
     assert!(matches!(
         st.step(&mut Kepler, 0.0, 0.1, &[0.0; 3], &mut out),
-        Err(IntegrateError::Invalid(_))
+        Err(IntegrateError::StepDimensions {
+            stepper: 4,
+            system: 4,
+            x: 3,
+            out: 4
+        })
     ));
     assert!(matches!(
         st.step(&mut Kepler, 0.0, f64::NAN, &kepler_x0(), &mut out),
-        Err(IntegrateError::Invalid(_))
+        Err(IntegrateError::NonFiniteStep { .. })
     ));
-    assert!(matches!(
-        Dp5Stepper::new(4, 1e-6, &[1e-6; 3]),
-        Err(IntegrateError::Invalid(_))
-    ));
-    assert!(matches!(
-        Dp5Stepper::new(4, -1.0, &[1e-6]),
-        Err(IntegrateError::Invalid(_))
-    ));
-    assert!(matches!(
-        Dp5Stepper::new(4, 0.0, &[0.0]),
-        Err(IntegrateError::Invalid(_))
-    ));
+    let err = Dp5Stepper::new(4, 1e-6, &[1e-6; 3]).unwrap_err();
+    assert!(
+        matches!(err, IntegrateError::AtolLength { len: 3, dim: 4 }),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "invalid input: atol has length 3; expected 1 or the dimension 4"
+    );
+    let err = Dp5Stepper::new(4, -1.0, &[1e-6]).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            IntegrateError::BadTolerance {
+                tolerance: Tolerance::Rtol,
+                value: -1.0
+            }
+        ),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "invalid input: rtol = -1 must be finite and >= 0"
+    );
+    let err = Dp5Stepper::new(4, 1e-6, &[1e-6, 1e-6, -2.0, 1e-6]).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "invalid input: atol[2] = -2 must be finite and >= 0"
+    );
+    let err = Dp5Stepper::new(4, 0.0, &[0.0]).unwrap_err();
+    assert!(
+        matches!(err, IntegrateError::NoTolerance { component: 0 }),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "invalid input: rtol = 0 and atol[0] = 0: no error tolerance"
+    );
     assert!(matches!(
         Dp5Stepper::new(0, 1e-6, &[1e-6]),
-        Err(IntegrateError::Invalid(_))
+        Err(IntegrateError::ZeroDimension)
     ));
 }
 

@@ -2,7 +2,7 @@
 
 use super::problems::{Blowup, Kepler, NanAfterHalf, Oscillator, OSC_X0};
 use crate::integrate::{
-    integrate, FnSystem, IntegrateError, Method, Options, Rk4Stepper, Stats, Trajectory,
+    integrate, FnSystem, IntegrateError, Method, Options, Rk4Stepper, Stats, Tolerance, Trajectory,
 };
 
 fn tenths(n: usize) -> Vec<f64> {
@@ -192,53 +192,119 @@ fn dp5_too_many_steps() {
     }
 }
 
-fn assert_invalid(r: Result<(Trajectory, Stats), IntegrateError>, what: &str) {
+/// Asserts that `r` is the bad-input error `expected` accepts: nothing integrated, the
+/// message under the "invalid input: " prefix.
+fn assert_invalid(
+    r: Result<(Trajectory, Stats), IntegrateError>,
+    what: &str,
+    expected: impl Fn(&IntegrateError) -> bool,
+) {
     match r {
-        Err(IntegrateError::Invalid(msg)) => {
-            eprintln!("{what}: {msg}");
-            assert!(!msg.is_empty());
+        Err(e) if expected(&e) => {
+            eprintln!("{what}: {e}");
+            assert!(
+                e.partial().is_none() && e.stats().is_none(),
+                "{what}: {e:?}"
+            );
+            assert!(e.to_string().starts_with("invalid input: "), "{what}: {e}");
         }
-        other => panic!("{what}: expected Invalid, got {other:?}"),
+        other => panic!("{what}: unexpected {other:?}"),
     }
+}
+
+/// A predicate matching one shape of [`IntegrateError`].
+macro_rules! is {
+    ($p:pat) => {
+        |e: &IntegrateError| matches!(e, $p)
+    };
 }
 
 #[test]
 fn invalid_inputs_are_rejected() {
+    use IntegrateError as E;
     let x0 = OSC_X0;
     let rk = Options::rk4(0.01);
     let dp = Options::dp5(1e-6, 1e-6);
     let osc = &mut Oscillator;
     for opts in [&rk, &dp] {
-        assert_invalid(integrate(osc, 0.0, &x0, &[1.0, 0.5], opts), "unsorted");
-        assert_invalid(integrate(osc, 1.0, &x0, &[0.5, 2.0], opts), "before t0");
-        assert_invalid(integrate(osc, 0.0, &x0, &[f64::NAN], opts), "NaN time");
-        assert_invalid(integrate(osc, 0.0, &x0, &[f64::INFINITY], opts), "inf time");
-        assert_invalid(integrate(osc, 0.0, &[1.0], &[1.0], opts), "short x0");
+        assert_invalid(
+            integrate(osc, 0.0, &x0, &[1.0, 0.5], opts),
+            "unsorted",
+            is!(E::TimesNotSorted { index: 1, .. }),
+        );
+        assert_invalid(
+            integrate(osc, 1.0, &x0, &[0.5, 2.0], opts),
+            "before t0",
+            is!(E::TimeBeforeStart { index: 0, .. }),
+        );
+        assert_invalid(
+            integrate(osc, 0.0, &x0, &[f64::NAN], opts),
+            "NaN time",
+            is!(E::NonFiniteTime { index: 0, .. }),
+        );
+        assert_invalid(
+            integrate(osc, 0.0, &x0, &[0.5, f64::INFINITY], opts),
+            "inf time",
+            is!(E::NonFiniteTime { index: 1, .. }),
+        );
+        assert_invalid(
+            integrate(osc, 0.0, &[1.0], &[1.0], opts),
+            "short x0",
+            is!(E::InitialStateLength { len: 1, dim: 2 }),
+        );
         assert_invalid(
             integrate(osc, 0.0, &[1.0, 2.0, 3.0], &[1.0], opts),
             "long x0",
+            is!(E::InitialStateLength { len: 3, dim: 2 }),
         );
         assert_invalid(
-            integrate(osc, 0.0, &[f64::NAN, 0.0], &[1.0], opts),
+            integrate(osc, 0.0, &[0.0, f64::NAN], &[1.0], opts),
             "NaN x0",
+            is!(E::NonFiniteInitialState { component: 1, .. }),
         );
-        assert_invalid(integrate(osc, f64::NAN, &x0, &[1.0], opts), "NaN t0");
+        assert_invalid(
+            integrate(osc, f64::NAN, &x0, &[1.0], opts),
+            "NaN t0",
+            is!(E::NonFinite { what: "t0", .. }),
+        );
         assert_invalid(
             integrate(osc, 0.0, &[2e12, 0.0], &[1.0], opts),
             "x0 beyond bound",
+            is!(E::InitialStateOutOfBound { component: 0, .. }),
         );
         let nan_bound = opts.clone().with_bound(f64::NAN);
-        assert_invalid(integrate(osc, 0.0, &x0, &[1.0], &nan_bound), "NaN bound");
+        assert_invalid(
+            integrate(osc, 0.0, &x0, &[1.0], &nan_bound),
+            "NaN bound",
+            is!(E::NotPositive { what: "bound", .. }),
+        );
         let zero_bound = opts.clone().with_bound(0.0);
-        assert_invalid(integrate(osc, 0.0, &x0, &[1.0], &zero_bound), "zero bound");
+        assert_invalid(
+            integrate(osc, 0.0, &x0, &[1.0], &zero_bound),
+            "zero bound",
+            is!(E::NotPositive { what: "bound", .. }),
+        );
     }
-    for h in [0.0, -0.1, f64::NAN, f64::INFINITY, 1e-300] {
-        assert_invalid(integrate(osc, 0.0, &x0, &[1.0], &Options::rk4(h)), "bad h");
+    for h in [0.0, -0.1, f64::NAN, f64::INFINITY] {
+        assert_invalid(
+            integrate(osc, 0.0, &x0, &[1.0], &Options::rk4(h)),
+            "bad h",
+            is!(E::NotPositiveFinite {
+                what: "RK4 step h",
+                ..
+            }),
+        );
     }
+    assert_invalid(
+        integrate(osc, 0.0, &x0, &[1.0], &Options::rk4(1e-300)),
+        "tiny h",
+        is!(E::StepUnresolvable { .. }),
+    );
     // A step that cannot resolve the magnitude of t.
     assert_invalid(
         integrate(osc, 1e10, &x0, &[1e10 + 1.0], &Options::rk4(1e-7)),
         "h vs t",
+        is!(E::StepUnresolvable { .. }),
     );
 
     let dp5 = |rtol: f64, atol: Vec<f64>, h_init: Option<f64>, h_max: f64| Options {
@@ -250,39 +316,175 @@ fn invalid_inputs_are_rejected() {
         },
         ..Options::dp5(1e-6, 1e-6)
     };
-    let cases = [
-        (dp5(1e-6, vec![1e-6; 3], None, f64::INFINITY), "atol length"),
-        (dp5(1e-6, vec![], None, f64::INFINITY), "empty atol"),
-        (dp5(-1e-6, vec![1e-6], None, f64::INFINITY), "negative rtol"),
-        (dp5(f64::NAN, vec![1e-6], None, f64::INFINITY), "NaN rtol"),
-        (dp5(1e-6, vec![-1.0], None, f64::INFINITY), "negative atol"),
+    type Expected = fn(&IntegrateError) -> bool;
+    let cases: [(Options, &str, Expected); 11] = [
+        (
+            dp5(1e-6, vec![1e-6; 3], None, f64::INFINITY),
+            "atol length",
+            is!(E::AtolLength { len: 3, dim: 2 }),
+        ),
+        (
+            dp5(1e-6, vec![], None, f64::INFINITY),
+            "empty atol",
+            is!(E::AtolLength { len: 0, dim: 2 }),
+        ),
+        (
+            dp5(-1e-6, vec![1e-6], None, f64::INFINITY),
+            "negative rtol",
+            is!(E::BadTolerance {
+                tolerance: Tolerance::Rtol,
+                ..
+            }),
+        ),
+        (
+            dp5(f64::NAN, vec![1e-6], None, f64::INFINITY),
+            "NaN rtol",
+            is!(E::BadTolerance {
+                tolerance: Tolerance::Rtol,
+                ..
+            }),
+        ),
+        (
+            dp5(1e-6, vec![-1.0], None, f64::INFINITY),
+            "negative atol",
+            is!(E::BadTolerance {
+                tolerance: Tolerance::Atol(0),
+                ..
+            }),
+        ),
         (
             dp5(1e-6, vec![1e-6, f64::NAN], None, f64::INFINITY),
             "NaN atol",
+            is!(E::BadTolerance {
+                tolerance: Tolerance::Atol(1),
+                ..
+            }),
         ),
         (
             dp5(0.0, vec![0.0, 1e-6], None, f64::INFINITY),
             "zero tolerance",
+            is!(E::NoTolerance { component: 0 }),
         ),
         (
             dp5(1e-6, vec![1e-6], Some(0.0), f64::INFINITY),
             "zero h_init",
+            is!(E::NotPositiveFinite { what: "h_init", .. }),
         ),
         (
             dp5(1e-6, vec![1e-6], Some(f64::NAN), f64::INFINITY),
             "NaN h_init",
+            is!(E::NotPositiveFinite { what: "h_init", .. }),
         ),
-        (dp5(1e-6, vec![1e-6], None, 0.0), "zero h_max"),
-        (dp5(1e-6, vec![1e-6], None, f64::NAN), "NaN h_max"),
+        (
+            dp5(1e-6, vec![1e-6], None, 0.0),
+            "zero h_max",
+            is!(E::NotPositive { what: "h_max", .. }),
+        ),
+        (
+            dp5(1e-6, vec![1e-6], None, f64::NAN),
+            "NaN h_max",
+            is!(E::NotPositive { what: "h_max", .. }),
+        ),
     ];
-    for (opts, what) in &cases {
-        assert_invalid(integrate(osc, 0.0, &x0, &[1.0], opts), what);
+    for (opts, what, expected) in &cases {
+        assert_invalid(integrate(osc, 0.0, &x0, &[1.0], opts), what, expected);
     }
     let mut empty = FnSystem::new(0, |_t: f64, _x: &[f64], _dx: &mut [f64]| {});
     assert_invalid(
         integrate(&mut empty, 0.0, &[], &[1.0], &rk),
         "zero dimension",
+        is!(E::ZeroDimension),
     );
+}
+
+/// The typed errors print the messages the stringly typed ones did (the CLI and reports show
+/// them).
+#[test]
+fn invalid_messages_keep_their_text() {
+    let osc = &mut Oscillator;
+    let x0 = OSC_X0;
+    let msg = |r: Result<(Trajectory, Stats), IntegrateError>| r.unwrap_err().to_string();
+    let rk = Options::rk4(0.1);
+    let cases = [
+        (
+            msg(integrate(osc, 0.0, &[1.0], &[1.0], &rk)),
+            "x0 has length 1 but the system dimension is 2",
+        ),
+        (
+            msg(integrate(osc, f64::NAN, &x0, &[1.0], &rk)),
+            "t0 = NaN is not finite",
+        ),
+        (
+            msg(integrate(
+                osc,
+                0.0,
+                &x0,
+                &[1.0],
+                &rk.clone().with_bound(0.0),
+            )),
+            "bound = 0 must be > 0",
+        ),
+        (
+            msg(integrate(osc, 0.0, &[0.0, f64::NAN], &[1.0], &rk)),
+            "x0[1] = NaN is not finite",
+        ),
+        (
+            msg(integrate(osc, 0.0, &[-2e12, 0.0], &[1.0], &rk)),
+            "|x0[0]| = 2e12 exceeds bound 1e12",
+        ),
+        (
+            msg(integrate(osc, 0.0, &x0, &[f64::INFINITY], &rk)),
+            "times[0] = inf is not finite",
+        ),
+        (
+            msg(integrate(osc, 1.0, &x0, &[0.5], &rk)),
+            "times[0] = 0.5 is before t0 = 1",
+        ),
+        (
+            msg(integrate(osc, 0.0, &x0, &[1.0], &Options::rk4(-0.5))),
+            "RK4 step h = -0.5 must be finite and > 0",
+        ),
+        (
+            msg(integrate(
+                osc,
+                1e10,
+                &x0,
+                &[1e10 + 1.0],
+                &Options::rk4(1e-7),
+            )),
+            "RK4 step h = 0.0000001 is too small to resolve times of magnitude 1.0000000001e10",
+        ),
+        // Not reachable through `integrate` (a step that small is unresolvable first).
+        (
+            IntegrateError::GridTooLong {
+                h: 1e-13,
+                t_last: 1e3,
+            }
+            .to_string(),
+            "RK4 with h = 0.0000000000001 would need more than 2^52 steps to reach t = 1000",
+        ),
+        (
+            IntegrateError::OutputOverflow {
+                samples: 7,
+                dim: usize::MAX,
+            }
+            .to_string(),
+            "7 samples of dimension 18446744073709551615 overflow",
+        ),
+        (
+            msg(integrate(
+                osc,
+                0.0,
+                &x0,
+                &[1.0],
+                &Options::dp5(1e-6, 1e-6).with_bound(f64::NAN),
+            )),
+            "bound = NaN must be > 0",
+        ),
+    ];
+    for (got, want) in cases {
+        assert_eq!(got, format!("invalid input: {want}"));
+    }
 }
 
 #[test]
@@ -321,22 +523,45 @@ fn rk4_stepper_rejects_bad_lengths() {
     let osc = &mut Oscillator;
     assert!(matches!(
         st.step(osc, 0.0, 0.1, &[1.0], &mut out),
-        Err(IntegrateError::Invalid(_))
+        Err(IntegrateError::StepDimensions {
+            stepper: 2,
+            system: 2,
+            x: 1,
+            out: 2
+        })
     ));
     assert!(matches!(
         st.step(osc, 0.0, 0.1, &OSC_X0, &mut short),
-        Err(IntegrateError::Invalid(_))
+        Err(IntegrateError::StepDimensions { x: 2, out: 1, .. })
     ));
-    assert!(matches!(
-        st.step(osc, f64::NAN, 0.1, &OSC_X0, &mut out),
-        Err(IntegrateError::Invalid(_))
-    ));
+    let err = st.step(osc, f64::NAN, 0.1, &OSC_X0, &mut out).unwrap_err();
+    assert!(
+        matches!(err, IntegrateError::NonFiniteStep { t, h } if t.is_nan() && h == 0.1),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "invalid input: t = NaN and h = 0.1 must be finite"
+    );
     let mut wrong = Rk4Stepper::new(3);
     let mut out3 = [0.0; 3];
-    assert!(matches!(
-        wrong.step(osc, 0.0, 0.1, &[0.0; 3], &mut out3),
-        Err(IntegrateError::Invalid(_))
-    ));
+    let err = wrong.step(osc, 0.0, 0.1, &[0.0; 3], &mut out3).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            IntegrateError::StepDimensions {
+                stepper: 3,
+                system: 2,
+                x: 3,
+                out: 3
+            }
+        ),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "invalid input: dimension mismatch: stepper 3, system 2, x 3, out 3"
+    );
 }
 
 #[test]
