@@ -4,7 +4,7 @@
 use crate::baseline::{BaselineLoop, BaselineSpec};
 use crate::error::{Error, Result};
 use crate::esc::{ClosedLoop, Controlled};
-use crate::integrate::Trajectory;
+use crate::integrate::{IntegrateError, Trajectory};
 use crate::metrics::{controller_metrics, ControllerMetrics};
 use crate::model::Model;
 use crate::simulate::{metric_times, output_times, run_sampled, simulate, with_omega, RunOptions};
@@ -32,7 +32,17 @@ pub struct ControllerRun {
     pub seconds: f64,
     /// Why the run stopped early (divergence and its time), if it did; the trajectories and
     /// metrics then cover what was computed.
-    pub failure: Option<String>,
+    pub failure: Option<ControllerFailure>,
+}
+
+/// A controller's run that stopped early; prints as `<short> diverged: <error>`.
+#[derive(Clone, Debug, thiserror::Error)]
+#[error("{controller} diverged: {error}")]
+pub struct ControllerFailure {
+    /// The controller's short label ([`ControllerRun::short`]).
+    pub controller: String,
+    /// Why and when the integrator stopped (it also holds the samples computed before).
+    pub error: IntegrateError,
 }
 
 /// A completed comparison.
@@ -92,7 +102,10 @@ pub fn compare(model: &Model, options: &RunOptions) -> Result<Comparison> {
     // A baseline that blows up is a result, not an error: keep what it computed.
     let (sampled, stopped) =
         run_sampled(&mut sys, &x0, &out_t, &fine_t, &b_opts.integrator_options()).into_parts();
-    let failure = stopped.map(|error| format!("{} diverged: {error}", spec.short()));
+    let failure = stopped.map(|error| ControllerFailure {
+        controller: spec.short().into(),
+        error,
+    });
     let q0 = &x0[..n];
     let metrics = controller_metrics(&sampled.fine, n, q0, &model.minimizer, &mut |t, x, u| {
         sys.force(t, x, u)

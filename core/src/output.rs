@@ -141,7 +141,7 @@ pub fn controller_json(r: &crate::compare::ControllerRun) -> Json {
         "label": r.label,
         "dither_period": r.period,
         "status": if r.failure.is_some() { "failed" } else { "ok" },
-        "failure": r.failure,
+        "failure": r.failure.as_ref().map(ToString::to_string),
         "metrics": serde_json::to_value(&r.metrics).unwrap_or(Json::Null),
         "seconds": r.seconds,
     })

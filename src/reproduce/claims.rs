@@ -145,7 +145,10 @@ fn comparison_of<'a>(
             Ok(c) => notes.push(format!(
                 "the {} variant {}",
                 variant.name(),
-                c.baseline.failure.as_deref().unwrap_or("failed")
+                c.baseline
+                    .failure
+                    .as_ref()
+                    .map_or_else(|| "failed".into(), ToString::to_string)
             )),
             Err(e) => notes.push(format!("the {} variant failed: {e}", variant.name())),
         }

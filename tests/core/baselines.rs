@@ -4,6 +4,7 @@
 use super::model;
 use vocesc_core::baseline::Variant;
 use vocesc_core::compare::compare;
+use vocesc_core::integrate::IntegrateError;
 use vocesc_core::metrics::period_means;
 use vocesc_core::{Model, RunOptions};
 
@@ -127,8 +128,24 @@ fn suttner2022_as_written_in_the_paper_blows_up_on_the_pendulum() {
             ..o.clone()
         };
         let c = compare(&m, &opts).unwrap();
-        let failure = c.baseline.failure.as_deref().expect("diverges");
-        assert!(failure.contains("diverged at t = 0.4"), "{failure}");
+        let failure = c.baseline.failure.as_ref().expect("diverges");
+        assert_eq!(failure.controller, c.baseline.short);
+        assert!(
+            matches!(failure.error, IntegrateError::Diverged { t, .. } if (0.4..0.5).contains(&t)),
+            "{failure:?}"
+        );
+        let failure = failure.to_string();
+        assert!(
+            failure.starts_with(&format!(
+                "{} diverged: solution diverged at t = 0.4",
+                c.baseline.short
+            )),
+            "{failure}"
+        );
+        // The summary JSON carries the message, as a string.
+        let json = vocesc_core::output::controller_json(&c.baseline);
+        assert_eq!(json["failure"].as_str(), Some(failure.as_str()));
+        assert_eq!(json["status"], "failed");
         assert!(c.proposed.failure.is_none());
     }
 }
