@@ -10,7 +10,8 @@ use std::sync::Arc;
 
 use vocesc_core::average::Autonomous;
 use vocesc_core::expr::{Expr, Tape};
-use vocesc_core::integrate::{integrate, IntegrateError, Options, Trajectory};
+use vocesc_core::integrate::{IntegrateError, Options, Trajectory};
+use vocesc_core::simulate::{run_sampled, Outcome};
 use vocesc_core::{Model, Plant, Run, RunFailure, RunOptions};
 
 use crate::average::ClosedForm;
@@ -141,9 +142,17 @@ pub struct Context<'a> {
     pub closed_run: Result<Trajectory, RunError>,
 }
 
+/// Core's run of the full loop and its quadrature average with `options` (the base run, and
+/// check 3's runs at 2ω and 4ω).
+pub(crate) fn core_run(model: &Model, options: &RunOptions) -> Result<Run, RunError> {
+    vocesc_core::simulate(model, options).map_err(RunError::from)
+}
+
 /// Integrate the closed form with fixed-step RK4 on `times` (step: the model's RK4 step, at most
-/// 1e-4 s). Fixed steps, not an adaptive method: the closed form can be discontinuous (sign(q̇)
-/// in the flapper), where an adaptive method grinds to a halt in a sliding motion.
+/// 1e-4 s), through core's [`run_sampled`]. Fixed steps, not an adaptive method: the closed form
+/// can be discontinuous (sign(q̇) in the flapper), where an adaptive method grinds to a halt in a
+/// sliding motion. A run that stops early is an error here: the checks compare whole
+/// trajectories.
 pub fn closed_trajectory(
     model: &Model,
     options: &RunOptions,
@@ -157,18 +166,14 @@ pub fn closed_trajectory(
     let mut opts = Options::rk4(h);
     opts.bound = options.bound;
     let mut field = closed.clone();
-    integrate(
-        &mut Autonomous(&mut field),
-        0.0,
-        &model.initial_state(),
-        times,
-        &opts,
-    )
-    .map(|(traj, _)| traj)
-    .map_err(|e| RunError::ClosedForm {
-        model: model.name.clone(),
-        source: Arc::new(e),
-    })
+    let x0 = model.initial_state();
+    match run_sampled(&mut Autonomous(&mut field), &x0, times, &[], &opts) {
+        Outcome::Completed(sampled) => Ok(sampled.output),
+        Outcome::Stopped { error, .. } => Err(RunError::ClosedForm {
+            model: model.name.clone(),
+            source: Arc::new(error),
+        }),
+    }
 }
 
 impl<'a> Context<'a> {
@@ -181,7 +186,7 @@ impl<'a> Context<'a> {
     ) -> Result<Self, Box<vocesc_core::Error>> {
         let plant = Plant::new(model)?;
         let options = RunOptions::from_model(model);
-        let base = vocesc_core::simulate(model, &options).map_err(RunError::from);
+        let base = core_run(model, &options);
         let closed_run = match &base {
             Ok(run) => closed_trajectory(model, &options, &closed, &run.full.output.t),
             Err(RunError::Simulate(e)) => Err(RunError::NoBaseRun(e.clone())),

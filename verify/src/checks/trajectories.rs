@@ -4,7 +4,7 @@
 use vocesc_core::integrate::Trajectory;
 use vocesc_core::Run;
 
-use super::{g, CheckResult, Context, RunError, Verdict};
+use super::{core_run, g, CheckResult, Context, RunError, Verdict};
 
 /// Lowest acceptable observed order (Corollary 1 predicts 1).
 pub const MIN_ORDER: f64 = 0.7;
@@ -63,7 +63,7 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
         } else {
             let mut opts = cx.options.clone();
             opts.omega = factor * omega;
-            vocesc_core::simulate(cx.model, &opts).map_err(RunError::from)
+            core_run(cx.model, &opts)
         };
         match run {
             Ok(run) => {
