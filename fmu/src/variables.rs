@@ -511,30 +511,7 @@ impl Table {
 mod tests {
     use super::*;
 
-    const MODEL: &str = r#"
-[parameters]
-m = 2
-k = 8
-w = "sqrt(k/m)"
-w2 = "2*w"
-x_desired = 0.5
-[plant]
-coordinates = ["x", "y"]
-f = ["-w^2*x", "-w2*y"]
-J = "(x - x_desired)^2 + y^2"
-[esc]
-c = [1, 2]
-a = [0.1, 0.2]
-k = 1
-omega = 20
-[initial]
-q = [1, 0]
-q_dot = [0, 0]
-u_hat = 0.5
-[simulation]
-t_end = 5
-samples = 501
-"#;
+    const MODEL: &str = include_str!("../../tests/fixtures/fmu_variables.toml");
 
     fn model() -> Model {
         Model::parse(MODEL, "t.toml", "t").unwrap()

@@ -34,26 +34,7 @@ fn scratch(name: &str, body: &str) -> PathBuf {
 }
 
 /// The cubic pendulum without its declared expectation (A2 fails).
-const CUBIC: &str = r#"
-name = "cubic"
-[parameters]
-beta = 10
-[plant]
-coordinates = ["theta"]
-f = ["9.81*sin(theta) - beta*theta_dot^3"]
-J = "(theta - 2)^2"
-minimizer = { theta = 2 }
-[esc]
-c = [1]
-a = [0.5]
-k = 2
-omega = 50
-[initial]
-q = [0]
-[simulation]
-t_end = 25
-samples = 501
-"#;
+const CUBIC: &str = include_str!("../../../tests/fixtures/cubic.toml");
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
