@@ -73,25 +73,36 @@ pub enum Mode {
 }
 
 impl Mode {
-    pub(crate) fn bit(self) -> u8 {
+    /// Every mode, in the order of its serialized byte (`mode as u8`).
+    pub const ALL: [Mode; 7] = [
+        Mode::Instantiated,
+        Mode::Initialization,
+        Mode::StepComplete,
+        Mode::StepFailed,
+        Mode::Terminated,
+        Mode::Error,
+        Mode::Fatal,
+    ];
+
+    pub(crate) const fn bit(self) -> u8 {
         1 << (self as u8)
     }
 
     /// The mode of a serialized byte.
     pub fn from_u8(b: u8) -> Option<Mode> {
-        use Mode::*;
-        [
-            Instantiated,
-            Initialization,
-            StepComplete,
-            StepFailed,
-            Terminated,
-            Error,
-            Fatal,
-        ]
-        .get(b as usize)
-        .copied()
+        Mode::ALL.get(b as usize).copied()
     }
+}
+
+/// The set of `modes` as a bit mask of [`Mode::bit`].
+const fn modes(modes: &[Mode]) -> u8 {
+    let mut set = 0;
+    let mut i = 0;
+    while i < modes.len() {
+        set |= modes[i].bit();
+        i += 1;
+    }
+    set
 }
 
 /// An API function, for the state table.
@@ -119,38 +130,75 @@ pub enum Call {
 
 impl Call {
     /// Modes in which the standard allows the call (FMI 2.0, section 4.2.4, state table).
-    fn allowed(self) -> u8 {
+    const fn allowed(self) -> u8 {
         use Mode::*;
-        let set = |m: &[Mode]| m.iter().fold(0u8, |a, m| a | m.bit());
-        let all = set(&[
-            Instantiated,
-            Initialization,
-            StepComplete,
-            StepFailed,
-            Terminated,
-            Error,
-        ]);
+        // After fmi2Fatal nothing is allowed; every other mode admits these calls.
+        const ANY: u8 = modes(&Mode::ALL) & !Fatal.bit();
+        const GET: u8 = modes(&[Initialization, StepComplete, StepFailed, Terminated, Error]);
+        const SET: u8 = modes(&[Instantiated, Initialization, StepComplete]);
         match self {
-            Call::SetDebugLogging | Call::Reset | Call::FreeInstance => all,
-            Call::GetFmuState | Call::SetFmuState => all,
-            Call::SetupExperiment | Call::EnterInitializationMode => set(&[Instantiated]),
-            Call::ExitInitializationMode => set(&[Initialization]),
-            Call::Terminate => set(&[StepComplete, StepFailed]),
-            Call::Get | Call::GetDirectionalDerivative => {
-                set(&[Initialization, StepComplete, StepFailed, Terminated, Error])
-            }
-            Call::Set | Call::SetRealInputDerivatives => {
-                set(&[Instantiated, Initialization, StepComplete])
-            }
-            Call::GetRealOutputDerivatives => set(&[StepComplete, StepFailed, Terminated, Error]),
-            Call::DoStep => set(&[StepComplete]),
+            Call::SetDebugLogging | Call::Reset | Call::FreeInstance => ANY,
+            Call::GetFmuState | Call::SetFmuState => ANY,
+            Call::SetupExperiment | Call::EnterInitializationMode => modes(&[Instantiated]),
+            Call::ExitInitializationMode => modes(&[Initialization]),
+            Call::Terminate => modes(&[StepComplete, StepFailed]),
+            Call::Get | Call::GetDirectionalDerivative => GET,
+            Call::Set | Call::SetRealInputDerivatives => SET,
+            Call::GetRealOutputDerivatives => modes(&[StepComplete, StepFailed, Terminated, Error]),
+            Call::DoStep => modes(&[StepComplete]),
             Call::CancelStep => 0,
-            Call::GetStatus => set(&[StepComplete, StepFailed, Terminated]),
+            Call::GetStatus => modes(&[StepComplete, StepFailed, Terminated]),
         }
     }
 
     /// Whether the standard allows this call in `mode`.
     pub fn allowed_in(self, mode: Mode) -> bool {
         self.allowed() & mode.bit() != 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn modes_round_trip_through_their_byte() {
+        for (i, m) in Mode::ALL.iter().enumerate() {
+            assert_eq!(*m as usize, i);
+            assert_eq!(Mode::from_u8(i as u8), Some(*m));
+        }
+        assert_eq!(Mode::from_u8(7), None);
+        assert_eq!(Mode::from_u8(255), None);
+    }
+
+    /// The table as it stood before it was folded onto `Mode::ALL` (bit i: `Mode::ALL[i]`).
+    #[test]
+    fn state_table_is_unchanged() {
+        use Call::*;
+        let table = [
+            (SetDebugLogging, 0b0111111),
+            (SetupExperiment, 0b0000001),
+            (EnterInitializationMode, 0b0000001),
+            (ExitInitializationMode, 0b0000010),
+            (Terminate, 0b0001100),
+            (Reset, 0b0111111),
+            (FreeInstance, 0b0111111),
+            (Get, 0b0111110),
+            (Set, 0b0000111),
+            (GetFmuState, 0b0111111),
+            (SetFmuState, 0b0111111),
+            (SetRealInputDerivatives, 0b0000111),
+            (GetRealOutputDerivatives, 0b0111100),
+            (GetDirectionalDerivative, 0b0111110),
+            (DoStep, 0b0000100),
+            (CancelStep, 0b0000000),
+            (GetStatus, 0b0011100),
+        ];
+        for (call, bits) in table {
+            assert_eq!(call.allowed(), bits, "{call:?}");
+            for m in Mode::ALL {
+                assert_eq!(call.allowed_in(m), bits & m.bit() != 0, "{call:?} in {m:?}");
+            }
+        }
     }
 }
