@@ -357,10 +357,12 @@ impl Compiled {
     }
 
     /// The state y0 maps to under the near-identity transformation at τ = 0 (the averaged
-    /// system's initial value): z with y0 = z + u₁(0, z)/ω [+ u₂(0, z)/ω²], by fixed point.
+    /// system's initial value): z with y0 = z + u₁(0, z)/ω [+ u₂(0, z)/ω²], by `order` + 1
+    /// fixed-point steps from y0 (each gains one power of 1/ω, so this is exact to the order
+    /// the lift needs; iterating on would diverge where 1/ω is not small).
     pub fn initial(&mut self, y0: &[f64], omega: f64, order: usize) -> Vec<f64> {
         let mut z = y0.to_vec();
-        for _ in 0..6 {
+        for _ in 0..=order {
             let u1 = self.u(1, 0.0, &z);
             let u2 = if order >= 2 {
                 self.u(2, 0.0, &z)
@@ -426,8 +428,9 @@ impl AveragedField for CorrectedField {
     fn field(&mut self, x: &[f64], dx: &mut [f64]) {
         let c = &mut self.compiled;
         c.g.eval(x, &mut c.out);
-        for i in 0..c.dim {
-            dx[i] = c.out[i] + self.inv_omega2 * c.out[c.dim + i];
+        let (g1, g3) = c.out.split_at(c.dim);
+        for ((d, a), b) in dx.iter_mut().zip(g1).zip(g3) {
+            *d = a + self.inv_omega2 * b;
         }
     }
 }

@@ -39,16 +39,17 @@ fn averaged(
     z0: &[f64],
     times: &[f64],
     bound: f64,
-) -> Option<Trajectory> {
+) -> Result<Trajectory, String> {
     let mut o = Options::dp5(1e-11, 1e-13).with_max_steps(2_000_000);
     o.bound = bound;
+    let what = field.describe();
     integrate(&mut Autonomous(field), 0.0, z0, times, &o)
-        .ok()
         .map(|(t, _)| t)
+        .map_err(|e| format!("{what}: {e}"))
 }
 
 /// Errors of one frequency: (lift 1, lift 2, period-mean bare, period-mean order 1, order 2).
-fn errors(cx: &Context, c: &mut Compiled, run: &Run, omega: f64) -> Option<[f64; 5]> {
+fn errors(cx: &Context, c: &mut Compiled, run: &Run, omega: f64) -> Result<[f64; 5], String> {
     let n = cx.model.n();
     let x0 = cx.model.initial_state();
     let full = &run.full.output;
@@ -59,8 +60,8 @@ fn errors(cx: &Context, c: &mut Compiled, run: &Run, omega: f64) -> Option<[f64;
         let z = averaged(&mut field, &z0, &full.t, cx.options.bound)?;
         for k in 0..full.len() {
             let lifted = c.lift(full.t[k], z.row(k), omega, order);
-            for i in 0..n {
-                e[slot] = e[slot].max((full.row(k)[i] - lifted[i]).abs());
+            for (a, b) in full.row(k)[..n].iter().zip(&lifted) {
+                e[slot] = e[slot].max((a - b).abs());
             }
         }
     }
@@ -69,7 +70,7 @@ fn errors(cx: &Context, c: &mut Compiled, run: &Run, omega: f64) -> Option<[f64;
     let means: Vec<Vec<(f64, f64)>> = (0..n).map(|i| period_means(&run.full.fine, i)).collect();
     let centres: Vec<f64> = means[0].iter().map(|(t, _)| t - 0.5 * period).collect();
     if centres.is_empty() {
-        return Some(e);
+        return Ok(e);
     }
     let starts = [
         (x0.clone(), 1usize),
@@ -89,7 +90,7 @@ fn errors(cx: &Context, c: &mut Compiled, run: &Run, omega: f64) -> Option<[f64;
             }
         }
     }
-    Some(e)
+    Ok(e)
 }
 
 /// Run check 6.
@@ -127,22 +128,16 @@ pub fn check_higher_order(cx: &Context) -> CheckResult {
     let omega = cx.options.omega;
     let mut rows = Vec::new();
     for factor in [1.0, 2.0, 4.0] {
-        let run: Result<Run, RunError> = if factor == 1.0 {
-            cx.base.clone()
-        } else {
-            let mut opts = cx.options.clone();
-            opts.omega = factor * omega;
-            vocesc_core::simulate(cx.model, &opts).map_err(RunError::from)
-        };
+        let run: Result<Run, RunError> = cx.run_at(factor);
         let e = match &run {
             Ok(run) => errors(cx, &mut c, run, factor * omega),
-            Err(err) => {
-                r.details
-                    .push(format!("at ω = {}: {err}", g(factor * omega)));
-                None
-            }
+            Err(err) => Err(err.to_string()),
         };
-        rows.push(e.unwrap_or([f64::INFINITY; 5]));
+        rows.push(e.unwrap_or_else(|err| {
+            r.details
+                .push(format!("at ω = {}: {err}", g(factor * omega)));
+            [f64::INFINITY; 5]
+        }));
     }
     let labels = ["1w", "2w", "4w"];
     for (row, l) in rows.iter().zip(labels) {
@@ -264,14 +259,19 @@ fn spectral_only(
         worst_name
     ));
     r.note = Some(if ratio < 0.1 {
-        "The O(1/ω²) correction is small against the first-order field along the loop, so it \
-         does not explain a departure of the loop from the first-order average; what does lies \
-         beyond this expansion (e.g. the kink's harmonics or a horizon long against ω²)."
+        "The O(1/ω²) correction is small against the first-order field along the loop in every \
+         component: where the loop departs from the first-order average, the cause lies beyond \
+         this expansion (the kink's slowly decaying harmonics, or a horizon long against ω²)."
             .into()
     } else {
-        "The O(1/ω²) correction is not small against the first-order field along the loop: the \
-         expansion in 1/ω is not in its regime at these gains."
-            .into()
+        format!(
+            "The O(1/ω²) correction in {worst_name} reaches {} times the first-order field there: \
+             the expansion in 1/ω is not in its regime at these gains, so neither the \
+             first-order average nor its O(1/ω²) correction describes that component; the \
+             departure of the loop is not explained by a next term but by the breakdown of the \
+             expansion.",
+            g(ratio)
+        )
     });
     r.criterion = format!(
         "g2 = 0 numerically: |g2| ≤ {} of the size of the terms it averages",

@@ -143,6 +143,8 @@ pub struct Context<'a> {
     /// The closed-form averaged system from the same initial state, on the base run's output
     /// times (or why it failed).
     pub closed_run: Result<Trajectory, RunError>,
+    /// The runs at 2ω and 4ω, made on first use and shared by checks 3 and 6.
+    scaled: [std::sync::OnceLock<Result<Run, RunError>>; 2],
 }
 
 /// Core's run of the full loop and its quadrature average with `options` (the base run, and
@@ -203,7 +205,30 @@ impl<'a> Context<'a> {
             options,
             base,
             closed_run,
+            scaled: Default::default(),
         })
+    }
+
+    /// The full loop and its quadrature average at `factor`·ω for factor 1, 2 or 4 (the base run
+    /// for 1; the others simulated once and shared).
+    pub fn run_at(&self, factor: f64) -> Result<Run, RunError> {
+        let slot = if factor == 1.0 {
+            return self.base.clone();
+        } else if factor == 2.0 {
+            &self.scaled[0]
+        } else if factor == 4.0 {
+            &self.scaled[1]
+        } else {
+            let mut opts = self.options.clone();
+            opts.omega = factor * self.options.omega;
+            return core_run(self.model, &opts);
+        };
+        slot.get_or_init(|| {
+            let mut opts = self.options.clone();
+            opts.omega = factor * self.options.omega;
+            core_run(self.model, &opts)
+        })
+        .clone()
     }
 
     /// Compile expressions over the full state (q, q̇, û) with the model's parameters folded in

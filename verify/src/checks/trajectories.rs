@@ -4,7 +4,7 @@
 use vocesc_core::integrate::Trajectory;
 use vocesc_core::Run;
 
-use super::{core_run, g, CheckResult, Context, RunError, Verdict};
+use super::{g, CheckResult, Context, RunError, Verdict};
 
 /// Lowest acceptable observed order (Corollary 1 predicts 1).
 pub const MIN_ORDER: f64 = 0.7;
@@ -58,13 +58,7 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
     // Per coordinate (only reported when n > 1): [coordinate][ω index] for closed, quadrature.
     let mut per_coord = vec![(Vec::new(), Vec::new()); n];
     for factor in [1.0, 2.0, 4.0] {
-        let run: Result<Run, RunError> = if factor == 1.0 {
-            cx.base.clone()
-        } else {
-            let mut opts = cx.options.clone();
-            opts.omega = factor * omega;
-            core_run(cx.model, &opts)
-        };
+        let run: Result<Run, RunError> = cx.run_at(factor);
         match run {
             Ok(run) => {
                 let (full, quad) = (&run.full.output, &run.averaged.output);

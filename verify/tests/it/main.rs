@@ -1,6 +1,7 @@
 //! Integration tests of the verify crate: the derivation against the paper's formulas written
 //! out by hand, against SymPy (golden values), and every exit-status path of the binary.
 
+mod averaging;
 mod cli;
 mod paper;
 mod sympy;
