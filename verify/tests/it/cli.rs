@@ -182,17 +182,33 @@ fn json_report_lists_orders_averaged_system_and_checks() {
     for c in v["averaged"]["components"].as_array().unwrap() {
         vocesc_core::expr::parse(c["expr"].as_str().unwrap()).unwrap();
     }
+    // The exact average parses in the model syntax, and its kink terms are listed.
+    for c in v["exact_average"]["components"].as_array().unwrap() {
+        vocesc_core::expr::parse(c["expr"].as_str().unwrap()).unwrap();
+    }
+    assert_eq!(v["exact_average"]["closed"], true);
+    let kinks = v["exact_average"]["terms"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|t| t["method"] == "kink")
+        .count();
+    assert_eq!(kinks, 7);
     let checks = v["checks"].as_array().unwrap();
-    assert_eq!(checks.len(), 5);
+    assert_eq!(checks.len(), 6);
     let closed = &checks[1];
     assert_eq!(closed["id"], "closed_form");
-    assert_eq!(closed["verdict"], "fail");
-    assert_eq!(closed["outcome"], "EXPECTED FAIL");
-    assert!(closed["numbers"]["max_rel_diff"].as_f64().unwrap() > 10.0);
-    assert!(closed["expected_failure"]["reason"]
+    assert_eq!(closed["verdict"], "pass");
+    assert!(closed["numbers"]["max_rel_diff"].as_f64().unwrap() < 1e-9);
+    // The paper's Taylor form, measured 41.36 relative off, is reported beside it.
+    let taylor = closed["numbers"]["taylor_max_rel_diff"].as_f64().unwrap();
+    assert!((37.0..46.0).contains(&taylor), "{taylor}");
+    let trajectories = &checks[2];
+    assert_eq!(trajectories["outcome"], "EXPECTED FAIL");
+    assert!(trajectories["expected_failure"]["reason"]
         .as_str()
         .unwrap()
-        .contains("kink"));
+        .contains("diverges"));
 }
 
 #[test]
@@ -204,8 +220,8 @@ fn latex_output_has_one_block_per_order() {
     ]);
     assert_eq!(code(&o), 0, "{}", text(&o));
     let t = text(&o);
-    // Z, Y, ad^1, ad^2 and the averaged system.
-    assert_eq!(t.matches("\\begin{aligned}").count(), 5, "{t}");
+    // Z, Y, ad^1, ad^2, the averaged system and the exact average.
+    assert_eq!(t.matches("\\begin{aligned}").count(), 6, "{t}");
     assert!(t.contains("\\dot{\\theta}"), "{t}");
 }
 
