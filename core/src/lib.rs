@@ -22,6 +22,7 @@ pub mod error;
 pub mod esc;
 pub mod expr;
 pub mod integrate;
+pub mod lifted;
 pub mod metrics;
 pub mod model;
 pub mod output;
