@@ -430,20 +430,23 @@ mod tests {
         }
     }
 
-    /// max ‖q − q_approx‖∞ over the common samples.
-    fn max_q_error(n: usize, full: &Trajectory, approx: &Trajectory) -> f64 {
+    /// max over the common samples and the components `cols` of |x − x_approx|.
+    fn max_error(cols: std::ops::Range<usize>, full: &Trajectory, approx: &Trajectory) -> f64 {
         full.iter()
             .zip(approx.iter())
-            .flat_map(|((_, a), (_, b))| (0..n).map(move |i| (a[i] - b[i]).abs()))
+            .flat_map(|((_, a), (_, b))| cols.clone().map(move |i| (a[i] - b[i]).abs()))
             .fold(0.0, f64::max)
     }
 
-    /// Against the full loop (RK4) at ω, 2ω, 4ω: the lift converges at second order, the bare
-    /// average at first.
+    /// Against the full loop (RK4) at ω, 2ω, 4ω: the lift converges at second order, in q and
+    /// in the whole state, the bare average at first order in q. In q alone the w/ω term
+    /// (−A cos ωt/ω, 6e-3 here) is buried under the O(1/ω²) error at these ω (c·k·J = 60 at the
+    /// start); in q̇ and û it is not (they carry the O(1) dither motion and its O(1/ω)
+    /// correction), so the whole-state order tells a lift without w/ω apart.
     #[test]
     fn lifted_trajectory_converges_at_second_order() {
         let base = model("mass_spring");
-        let (mut lifted, mut bare) = (Vec::new(), Vec::new());
+        let (mut lifted_q, mut lifted_x, mut bare) = (Vec::new(), Vec::new(), Vec::new());
         for factor in [1.0, 2.0, 4.0] {
             let mut opts = RunOptions::from_model(&base);
             opts.omega *= factor;
@@ -458,13 +461,17 @@ mod tests {
                 &averaged_options(opts.bound),
             )
             .unwrap();
-            lifted.push(max_q_error(1, &run.full.output, &lift));
-            bare.push(max_q_error(1, &run.full.output, &run.averaged.output));
+            lifted_q.push(max_error(0..1, &run.full.output, &lift));
+            lifted_x.push(max_error(0..3, &run.full.output, &lift));
+            bare.push(max_error(0..1, &run.full.output, &run.averaged.output));
         }
         let order = |e: &[f64], i: usize| (e[i] / e[i + 1]).log2();
         for i in 0..2 {
-            let (p, q) = (order(&lifted, i), order(&bare, i));
-            assert!((1.8..=2.6).contains(&p), "lifted {lifted:?}: order {p}");
+            for (what, e) in [("q", &lifted_q), ("state", &lifted_x)] {
+                let p = order(e, i);
+                assert!((1.8..=2.6).contains(&p), "lifted {what} {e:?}: order {p}");
+            }
+            let q = order(&bare, i);
             assert!((0.7..=1.3).contains(&q), "bare {bare:?}: order {q}");
         }
     }
