@@ -11,6 +11,7 @@ use vocesc_core::average::{AveragedField, QuadratureAverage};
 use vocesc_core::expr::Expr;
 use vocesc_core::metrics::period_means;
 
+use super::trajectories::lifted;
 use super::{g, CheckResult, Context, Verdict};
 use crate::average::unknown_name;
 
@@ -291,6 +292,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
 
     // For reference: the same analysis of core's exact first-order average (quadrature), with a
     // difference Jacobian, so a failure can be told apart from a fault of the closed form.
+    let mut quad_equilibrium = None;
     match QuadratureAverage::new(model, cx.options.average_nodes) {
         Err(e) => r.details.push(format!("quadrature average: {e}")),
         Ok(mut quad) => {
@@ -324,6 +326,9 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
                     .iter()
                     .map(|z| z.re)
                     .fold(f64::NEG_INFINITY, f64::max);
+                if res_q <= tol {
+                    quad_equilibrium = Some(xq.clone());
+                }
                 r.num("quadrature_residual", res_q);
                 r.num("quadrature_max_real_eigenvalue", max_re_q);
                 r.details.push(format!(
@@ -417,17 +422,28 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
             );
         }
     }
+    let ripple_ok = lifted::report_ripple(
+        &mut r,
+        model,
+        cx.base.as_ref().ok(),
+        quad_equilibrium.as_deref(),
+    );
     r.criterion = format!(
         "equilibrium found, all eigenvalues Re < 0, and the full loop's measured decay rate \
          within [{}, {}] of the linear prediction or within [{}, {}] of the same fit on the \
-         closed-form trajectory",
-        RATE_RATIO.0, RATE_RATIO.1, SAME_METHOD_RATIO.0, SAME_METHOD_RATIO.1
+         closed-form trajectory; where check 3 passes, predicted ripple within {} of the \
+         measured one",
+        RATE_RATIO.0,
+        RATE_RATIO.1,
+        SAME_METHOD_RATIO.0,
+        SAME_METHOD_RATIO.1,
+        lifted::RIPPLE_TOLERANCE
     );
     let ratio_ok = measured
         .map(|(m, _, _)| (RATE_RATIO.0..=RATE_RATIO.1).contains(&(m / predicted)))
         .unwrap_or(false)
         || (SAME_METHOD_RATIO.0..=SAME_METHOD_RATIO.1).contains(&same_method_ratio);
-    r.verdict = if stable && ratio_ok {
+    r.verdict = if stable && ratio_ok && ripple_ok {
         Verdict::Pass
     } else {
         Verdict::Fail

@@ -6,6 +6,9 @@ use vocesc_core::Run;
 
 use super::{g, CheckResult, Context, RunError, Verdict};
 
+#[path = "lifted.rs"]
+pub(super) mod lifted;
+
 /// Lowest acceptable observed order (Corollary 1 predicts 1).
 pub const MIN_ORDER: f64 = 0.7;
 
@@ -57,7 +60,8 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
     let mut quad_err = Vec::new();
     // Per coordinate (only reported when n > 1): [coordinate][ω index] for closed, quadrature.
     let mut per_coord = vec![(Vec::new(), Vec::new()); n];
-    for factor in [1.0, 2.0, 4.0] {
+    let mut lifted_err = [f64::INFINITY; 3];
+    for (w, factor) in [1.0, 2.0, 4.0].into_iter().enumerate() {
         let run: Result<Run, RunError> = if factor == 1.0 {
             cx.base.clone()
         } else {
@@ -70,6 +74,10 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
                 let (full, quad) = (&run.full.output, &run.averaged.output);
                 closed_err.push(closed.map_or(f64::INFINITY, |c| max_q_error(&all, full, c)));
                 quad_err.push(max_q_error(&all, full, quad));
+                match lifted::lifted_error(&run) {
+                    Ok(e) => lifted_err[w] = e,
+                    Err(e) => r.details.push(e),
+                }
                 for (i, pc) in per_coord.iter_mut().enumerate() {
                     pc.0.push(closed.map_or(f64::INFINITY, |c| max_q_error(&[i], full, c)));
                     pc.1.push(max_q_error(&[i], full, quad));
@@ -155,11 +163,26 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
             ));
         }
     }
-    r.criterion = format!("closed form: observed order ≥ {MIN_ORDER} for both doublings of ω");
-    let pass = closed_err.iter().all(|e| e.is_finite()) && p1 >= MIN_ORDER && p2 >= MIN_ORDER;
+    let lifted_ok = lifted::report_lifted(&mut r, cx.model, &lifted_err);
+    r.criterion = format!(
+        "closed form: observed order ≥ {MIN_ORDER} for both doublings of ω; lifted trajectory \
+         (smooth f only): observed order ≥ {}",
+        lifted::MIN_LIFTED_ORDER
+    );
+    let closed_ok = closed_err.iter().all(|e| e.is_finite()) && p1 >= MIN_ORDER && p2 >= MIN_ORDER;
+    let pass = closed_ok && lifted_ok;
     r.verdict = if pass { Verdict::Pass } else { Verdict::Fail };
+    lifted::remember_trajectories_verdict(cx.model, omega, cx.options.t_end, r.verdict);
     let quad_ok = quad_err.iter().all(|e| e.is_finite()) && q1 >= MIN_ORDER && q2 >= MIN_ORDER;
-    if !pass {
+    if closed_ok && !lifted_ok {
+        r.note = Some(
+            "The closed form converges at first order, but the lifted trajectory does not reach \
+             second order on this smooth model: the first near-identity correction does not \
+             describe the loop's ripple at these gains."
+                .into(),
+        );
+    }
+    if !closed_ok {
         r.note = Some(format!(
             "The closed-form averaged trajectory does not approach the full loop as O(1/ω), so \
              the closed form does not describe this loop at these gains. {}",

@@ -1,0 +1,173 @@
+//! The lifted trajectory (core's [`vocesc_core::lifted`]) held against the full loop, for
+//! check 3, and the ripple it predicts at the averaged equilibrium, for check 4.
+//!
+//! Check 3 already runs the full loop and core's quadrature average at ω, 2ω and 4ω; for each,
+//! the averaged system is integrated once more from the shifted start z(0) = x(0) − w(0, x(0))/ω
+//! (the lift must reproduce x(0) exactly, and an unshifted start would cost an O(1/ω) error) and
+//! lifted on the same output samples. On models whose f and J are smooth the lifted error must
+//! fall at least as (1/ω)^[`MIN_LIFTED_ORDER`]; with abs/sign the orders are reported as
+//! measured.
+//!
+//! Check 4 compares the predicted ripple at the quadrature average's equilibrium with the
+//! measured ripple of the base run. The comparison is a criterion only when check 3 passed on the
+//! same model (the averaged system describes the loop there), which check 3 records for it in a
+//! per-thread note ([`remember_trajectories_verdict`]): the checks receive only the shared
+//! context, and recomputing check 3 would double its cost.
+
+use std::cell::RefCell;
+
+use vocesc_core::lifted::{averaged_options, lifted_trajectory, Lift, DEFAULT_PHASES};
+use vocesc_core::{Model, Run};
+
+use super::{g, max_q_error, order, CheckResult, Verdict};
+use crate::bracket::nonsmooth_in;
+
+/// Lowest acceptable observed order of the lifted trajectory on smooth models (theory: 2).
+pub const MIN_LIFTED_ORDER: f64 = 1.8;
+
+/// Largest accepted relative difference between predicted and measured ripple.
+pub const RIPPLE_TOLERANCE: f64 = 0.1;
+
+/// Whether f and J are smooth: no abs or sign of any state variable.
+pub fn smooth(model: &Model) -> bool {
+    let names = model.state_names();
+    !model
+        .f
+        .iter()
+        .chain(std::iter::once(&model.j))
+        .any(|e| names.iter().any(|v| nonsmooth_in(e, v)))
+}
+
+/// max ‖q − q_lift‖∞ over the run's output samples, with q_lift lifted from the quadrature
+/// average at the run's ω.
+pub fn lifted_error(run: &Run) -> Result<f64, String> {
+    let n = run.model.n();
+    let all: Vec<usize> = (0..n).collect();
+    let full = &run.full.output;
+    let (_, lift) = lifted_trajectory(
+        &run.model,
+        run.options.average_nodes,
+        &full.t,
+        &averaged_options(run.options.bound),
+    )
+    .map_err(|e| format!("lifted trajectory at ω = {}: {e}", g(run.options.omega)))?;
+    Ok(max_q_error(&all, full, &lift))
+}
+
+/// Add the lifted errors at ω, 2ω, 4ω and their orders to check 3; returns whether the
+/// sub-criterion holds (always true on nonsmooth models, where the orders are only reported).
+pub fn report_lifted(r: &mut CheckResult, model: &Model, errors: &[f64; 3]) -> bool {
+    for (name, e) in [
+        "lifted_max_q_error_1w",
+        "lifted_max_q_error_2w",
+        "lifted_max_q_error_4w",
+    ]
+    .iter()
+    .zip(errors)
+    {
+        r.num(name, *e);
+    }
+    let (p1, p2) = (order(errors[0], errors[1]), order(errors[1], errors[2]));
+    r.num("lifted_order_1w_2w", p1);
+    r.num("lifted_order_2w_4w", p2);
+    let smooth = smooth(model);
+    let ok = errors.iter().all(|e| e.is_finite()) && p1 >= MIN_LIFTED_ORDER && p2 >= MIN_LIFTED_ORDER;
+    r.details.push(format!(
+        "lifted trajectory (average from the shifted start, lifted through the dither flow and \
+         the first near-identity correction): max ‖q − q_lift‖∞ {} (ω), {} (2ω), {} (4ω); \
+         observed orders {} and {}; {}",
+        g(errors[0]),
+        g(errors[1]),
+        g(errors[2]),
+        g(p1),
+        g(p2),
+        match (smooth, ok) {
+            (true, true) => format!("≥ {MIN_LIFTED_ORDER} as required for smooth f"),
+            (true, false) => format!("BELOW {MIN_LIFTED_ORDER}, required for smooth f"),
+            (false, _) => "f has abs/sign: reported as measured".into(),
+        }
+    ));
+    !smooth || ok
+}
+
+thread_local! {
+    /// (model file, model name, ω, t_end) → check 3's verdict, for check 4.
+    static TRAJECTORIES: RefCell<Vec<(String, bool)>> = const { RefCell::new(Vec::new()) };
+}
+
+fn key(model: &Model, omega: f64, t_end: f64) -> String {
+    format!("{}\u{0}{}\u{0}{omega:e}\u{0}{t_end:e}", model.file, model.name)
+}
+
+/// Note check 3's verdict for check 4 of the same model and settings.
+pub fn remember_trajectories_verdict(model: &Model, omega: f64, t_end: f64, verdict: Verdict) {
+    let k = key(model, omega, t_end);
+    TRAJECTORIES.with(|m| {
+        let mut m = m.borrow_mut();
+        m.retain(|(key, _)| *key != k);
+        m.push((k, verdict == Verdict::Pass));
+    });
+}
+
+/// Check 3's verdict on this model and settings, if it ran on this thread.
+fn trajectories_passed(model: &Model, omega: f64, t_end: f64) -> Option<bool> {
+    let k = key(model, omega, t_end);
+    TRAJECTORIES.with(|m| m.borrow().iter().find(|(key, _)| *key == k).map(|e| e.1))
+}
+
+/// Add the predicted ripple at the quadrature equilibrium `z_star` and the measured ripple of
+/// the base run to check 4; returns whether the sub-criterion holds (true when it does not
+/// apply: check 3 did not pass, or no equilibrium or run to compare).
+pub fn report_ripple(
+    r: &mut CheckResult,
+    model: &Model,
+    run: Option<&Run>,
+    z_star: Option<&[f64]>,
+) -> bool {
+    let (Some(run), Some(z)) = (run, z_star) else {
+        r.details.push(
+            "ripple: not predicted (no quadrature equilibrium or no base run to compare with)"
+                .into(),
+        );
+        return true;
+    };
+    let predicted = match Lift::from_model(&run.model, DEFAULT_PHASES) {
+        Ok(mut lift) => lift.predicted_ripple(z),
+        Err(e) => {
+            r.details.push(format!("ripple: not predicted: {e}"));
+            return true;
+        }
+    };
+    let measured = &run.metrics.ripple;
+    let mut worst = 0.0f64;
+    let mut parts = Vec::new();
+    for (i, name) in model.coordinates.iter().enumerate() {
+        let (p, m) = (predicted[i], measured[i]);
+        let scale = p.abs().max(m.abs());
+        let rel = if scale > 0.0 { (p - m).abs() / scale } else { 0.0 };
+        worst = worst.max(if rel.is_nan() { f64::INFINITY } else { rel });
+        r.num(&format!("predicted_ripple_{name}"), p);
+        r.num(&format!("measured_ripple_{name}"), m);
+        parts.push(format!(
+            "{name}: predicted {}, measured {} (relative difference {})",
+            g(p),
+            g(m),
+            g(rel)
+        ));
+    }
+    r.num("ripple_rel_diff", worst);
+    let applies = trajectories_passed(model, run.options.omega, run.options.t_end);
+    let ok = worst <= RIPPLE_TOLERANCE;
+    r.details.push(format!(
+        "ripple over one period at the quadrature equilibrium (lifted: max − min of w_q/ω), \
+         against the full loop's last period: {}; {}",
+        parts.join("; "),
+        match applies {
+            Some(true) if ok => format!("within {RIPPLE_TOLERANCE} as required (check 3 passes)"),
+            Some(true) => format!("NOT within {RIPPLE_TOLERANCE}, required since check 3 passes"),
+            Some(false) => "check 3 fails on this model: reported as measured".into(),
+            None => "check 3 did not run: reported as measured".into(),
+        }
+    ));
+    applies != Some(true) || ok
+}
