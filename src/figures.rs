@@ -72,7 +72,42 @@ fn shown(model: &Model) -> Vec<(usize, bool)> {
 
 /// `figure.png` of a run.
 pub fn run_figure(run: &Run, path: &Path) -> Result<()> {
-    render(&run_plot(run), path).map_err(|e| to_error(path, e))
+    run_figure_with(run, None, path)
+}
+
+/// `figure.png` of a run, with the lifted trajectory overlaid when given.
+pub fn run_figure_with(run: &Run, lifted: Option<&Trajectory>, path: &Path) -> Result<()> {
+    let mut fig = run_plot(run);
+    if let Some(lifted) = lifted {
+        overlay_lifted(&mut fig, run, lifted);
+    }
+    render(&fig, path).map_err(|e| to_error(path, e))
+}
+
+/// The lifted trajectory of a run ([`vocesc_core::lifted`]) on the figure's times (the first
+/// output sample, then the fine metric grid), so its ripple is drawn like the loop's.
+pub fn lifted_for_figure(
+    run: &Run,
+) -> std::result::Result<Trajectory, vocesc_core::integrate::IntegrateError> {
+    let times = from_start(&run.full.fine, &run.full.output).t;
+    let opts = vocesc_core::lifted::averaged_options(run.options.bound);
+    vocesc_core::lifted::lifted_trajectory(&run.model, run.options.average_nodes, &times, &opts)
+        .map(|(_, lifted)| lifted)
+}
+
+/// Add the lifted trajectory to every state panel of a run figure (they come first, in the
+/// order of [`shown`], then û; the Lyapunov panel is left alone).
+fn overlay_lifted(fig: &mut Figure, run: &Run, lifted: &Trajectory) {
+    let n = run.model.n();
+    let cols = shown(&run.model)
+        .into_iter()
+        .map(|(i, velocity)| if velocity { n + i } else { i })
+        .chain(std::iter::once(2 * n));
+    for (panel, col) in fig.panels.iter_mut().zip(cols) {
+        panel
+            .series
+            .push(series("lifted", lifted, col, Style::Quaternary));
+    }
 }
 
 /// The figure of a run, before rendering: panels q (with target), q̇ and û, each with the

@@ -62,12 +62,21 @@ pub fn create_dir(dir: &Path) -> Result<()> {
 /// the figure. A data file that cannot be written is an error; a figure that cannot be drawn is
 /// reported in [`Written::figure`].
 pub fn write_run(run: &Run, dir: &Path) -> Result<Written> {
+    write_run_with(run, None, dir)
+}
+
+/// [`write_run`], with the lifted trajectory overlaid on the figure when given.
+pub fn write_run_with(
+    run: &Run,
+    lifted: Option<&vocesc_core::integrate::Trajectory>,
+    dir: &Path,
+) -> Result<Written> {
     create_dir(dir)?;
     let names = run.model.state_names();
     output::write_csv(&dir.join(TRAJECTORY), &names, &run.full.output)?;
     output::write_csv(&dir.join(AVERAGED), &names, &run.averaged.output)?;
     output::write_json(&dir.join(SUMMARY), &output::summary_json(run))?;
-    let figure = figures::run_figure(run, &dir.join(RUN_FIGURE)).map(|()| RUN_FIGURE);
+    let figure = figures::run_figure_with(run, lifted, &dir.join(RUN_FIGURE)).map(|()| RUN_FIGURE);
     Ok(Written {
         data: vec![TRAJECTORY, AVERAGED, SUMMARY],
         figure,

@@ -122,6 +122,10 @@ struct SimulateArgs {
     /// DP5 absolute tolerance [default: 1e-10].
     #[arg(long)]
     atol: Option<f64>,
+    /// Overlay the lifted trajectory (the average mapped back through the dither flow and the
+    /// first near-identity correction, ripple included) on figure.png.
+    #[arg(long)]
+    lifted: bool,
     /// Print nothing but errors.
     #[arg(long, short)]
     quiet: bool,
@@ -242,7 +246,18 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
     match vocesc_core::simulate(&model, &opts) {
         Ok(run) => {
             // A figure that cannot be drawn only costs the figure: the data files are the result.
-            let written = files::write_run(&run, &out)?;
+            let lifted = if a.lifted {
+                match vocesc::figures::lifted_for_figure(&run) {
+                    Ok(l) => Some(l),
+                    Err(e) => {
+                        eprintln!("warning: no lifted trajectory: {e}");
+                        None
+                    }
+                }
+            } else {
+                None
+            };
+            let written = files::write_run_with(&run, lifted.as_ref(), &out)?;
             if let Err(e) = &written.figure {
                 eprintln!("warning: no figure: {e}");
             }

@@ -48,6 +48,9 @@ pub struct Metrics {
     pub settling_time: Option<f64>,
     /// Peak-to-peak of each q over the last dither period.
     pub ripple: Vec<f64>,
+    /// The ripple the lifted trajectory predicts at the averaged system's final state (its
+    /// equilibrium once it has settled): 2|A_i|/ω to leading order ([`crate::lifted`]).
+    pub predicted_ripple: Vec<f64>,
     /// Period mean of û over the last dither period.
     pub final_mean_u_hat: f64,
     /// ∫‖u‖² dt over the run, u = C·û + A·ω·cos ωt.
@@ -120,6 +123,16 @@ pub fn lyapunov_rate(plant: &mut Plant, avg: &Trajectory) -> Vec<f64> {
         .collect()
 }
 
+/// The lifted trajectory's ripple at the last state of the averaged trajectory `avg` (NaN when
+/// there is none).
+fn predicted_ripple(model: &Model, avg: &Trajectory) -> Vec<f64> {
+    let lift = crate::lifted::Lift::from_model(model, crate::lifted::DEFAULT_PHASES);
+    match (lift, avg.last()) {
+        (Ok(mut lift), Some((_, z))) => lift.predicted_ripple(z),
+        _ => vec![f64::NAN; model.n()],
+    }
+}
+
 /// Compute every metric of a run of `model`'s loop `sys`.
 pub fn compute(
     model: &Model,
@@ -162,6 +175,7 @@ pub fn compute(
         settling_band: common.settling_band,
         settling_time: common.settling_time,
         ripple: (0..n).map(|i| last_period_ripple(full, i)).collect(),
+        predicted_ripple: predicted_ripple(model, avg),
         final_mean_u_hat: period_means(full, 2 * n)
             .last()
             .map_or(f64::NAN, |&(_, m)| m),

@@ -70,6 +70,7 @@ fn simulate_writes_trajectory_averaged_and_summary() {
         "final_mean_q",
         "settling_time",
         "ripple",
+        "predicted_ripple",
         "final_mean_u_hat",
         "control_effort",
         "lyapunov",
@@ -270,4 +271,46 @@ fn verify_and_fmu_are_subcommands_of_vocesc() {
     let help = vocesc().args(["fmu", "--help"]).output().unwrap();
     assert!(help.status.success());
     assert!(String::from_utf8_lossy(&help.stdout).contains("--reference"));
+}
+
+/// `--lifted` adds the lifted trajectory to figure.png and changes nothing else; summary.json
+/// carries the predicted ripple (2|A|/ω for mass_spring: 2·0.3/50) either way.
+#[test]
+fn lifted_overlay_changes_only_the_figure() {
+    let guard = scratch("lifted");
+    let run = |dir: &str, lifted: bool| {
+        let out = guard.path().join(dir);
+        let mut cmd = vocesc();
+        cmd.args([
+            "simulate",
+            model_path("mass_spring").to_str().unwrap(),
+            "--quiet",
+            "--t-end",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        if lifted {
+            cmd.arg("--lifted");
+        }
+        assert!(cmd.status().unwrap().success());
+        out
+    };
+    let (plain, lifted) = (run("plain", false), run("lifted", true));
+    for file in ["trajectory.csv", "averaged.csv", "summary.json"] {
+        assert_eq!(
+            std::fs::read(plain.join(file)).unwrap(),
+            std::fs::read(lifted.join(file)).unwrap(),
+            "{file}"
+        );
+    }
+    assert_ne!(
+        std::fs::read(plain.join("figure.png")).unwrap(),
+        std::fs::read(lifted.join("figure.png")).unwrap()
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(plain.join("summary.json")).unwrap())
+            .unwrap();
+    let predicted = summary["metrics"]["predicted_ripple"][0].as_f64().unwrap();
+    assert!((predicted - 0.012).abs() < 1e-9, "{predicted}");
 }
