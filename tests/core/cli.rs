@@ -273,7 +273,7 @@ fn verify_and_fmu_are_subcommands_of_vocesc() {
     assert!(String::from_utf8_lossy(&help.stdout).contains("--reference"));
 }
 
-/// `--lifted` adds the lifted trajectory to figure.png and changes nothing else; summary.json
+/// `--lifted` adds the lifted trajectory to figure.png and changes no data; summary.json
 /// carries the predicted ripple (2|A|/ω for mass_spring: 2·0.3/50) either way.
 #[test]
 fn lifted_overlay_changes_only_the_figure() {
@@ -297,7 +297,7 @@ fn lifted_overlay_changes_only_the_figure() {
         out
     };
     let (plain, lifted) = (run("plain", false), run("lifted", true));
-    for file in ["trajectory.csv", "averaged.csv", "summary.json"] {
+    for file in ["trajectory.csv", "averaged.csv"] {
         assert_eq!(
             std::fs::read(plain.join(file)).unwrap(),
             std::fs::read(lifted.join(file)).unwrap(),
@@ -308,9 +308,12 @@ fn lifted_overlay_changes_only_the_figure() {
         std::fs::read(plain.join("figure.png")).unwrap(),
         std::fs::read(lifted.join("figure.png")).unwrap()
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(plain.join("summary.json")).unwrap())
-            .unwrap();
+    let summary = |dir: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    };
+    // The summaries differ only in wall-clock times.
+    assert_eq!(summary(&plain)["metrics"], summary(&lifted)["metrics"]);
+    let summary = summary(&plain);
     let predicted = summary["metrics"]["predicted_ripple"][0].as_f64().unwrap();
     assert!((predicted - 0.012).abs() < 1e-9, "{predicted}");
 }
