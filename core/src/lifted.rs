@@ -308,7 +308,10 @@ impl Lift {
         let mut lo = vec![f64::INFINITY; n];
         let mut hi = vec![f64::NEG_INFINITY; n];
         for k in 0..RIPPLE_GRID {
-            w.eval(std::f64::consts::TAU * k as f64 / RIPPLE_GRID as f64, &mut row);
+            w.eval(
+                std::f64::consts::TAU * k as f64 / RIPPLE_GRID as f64,
+                &mut row,
+            );
             for i in 0..n {
                 lo[i] = lo[i].min(row[i] / omega);
                 hi[i] = hi[i].max(row[i] / omega);
@@ -409,7 +412,10 @@ mod tests {
                     k * dj * y[1] * theta.cos() + k * dj * a / 4.0 * (2.0 * theta).sin(),
                 ];
                 for (g, h) in out.iter().zip(want) {
-                    assert!(close(*g, h, 1e-12), "{out:?} vs {want:?} at {y:?}, θ {theta}");
+                    assert!(
+                        close(*g, h, 1e-12),
+                        "{out:?} vs {want:?} at {y:?}, θ {theta}"
+                    );
                 }
             }
         }

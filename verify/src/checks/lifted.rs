@@ -71,7 +71,8 @@ pub fn report_lifted(r: &mut CheckResult, model: &Model, errors: &[f64; 3]) -> b
     r.num("lifted_order_1w_2w", p1);
     r.num("lifted_order_2w_4w", p2);
     let smooth = smooth(model);
-    let ok = errors.iter().all(|e| e.is_finite()) && p1 >= MIN_LIFTED_ORDER && p2 >= MIN_LIFTED_ORDER;
+    let ok =
+        errors.iter().all(|e| e.is_finite()) && p1 >= MIN_LIFTED_ORDER && p2 >= MIN_LIFTED_ORDER;
     r.details.push(format!(
         "lifted trajectory (average from the shifted start, lifted through the dither flow and \
          the first near-identity correction): max ‖q − q_lift‖∞ {} (ω), {} (2ω), {} (4ω); \
@@ -96,7 +97,10 @@ thread_local! {
 }
 
 fn key(model: &Model, omega: f64, t_end: f64) -> String {
-    format!("{}\u{0}{}\u{0}{omega:e}\u{0}{t_end:e}", model.file, model.name)
+    format!(
+        "{}\u{0}{}\u{0}{omega:e}\u{0}{t_end:e}",
+        model.file, model.name
+    )
 }
 
 /// Note check 3's verdict for check 4 of the same model and settings.
@@ -144,7 +148,11 @@ pub fn report_ripple(
     for (i, name) in model.coordinates.iter().enumerate() {
         let (p, m) = (predicted[i], measured[i]);
         let scale = p.abs().max(m.abs());
-        let rel = if scale > 0.0 { (p - m).abs() / scale } else { 0.0 };
+        let rel = if scale > 0.0 {
+            (p - m).abs() / scale
+        } else {
+            0.0
+        };
         worst = worst.max(if rel.is_nan() { f64::INFINITY } else { rel });
         r.num(&format!("predicted_ripple_{name}"), p);
         r.num(&format!("measured_ripple_{name}"), m);
