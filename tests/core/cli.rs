@@ -293,7 +293,7 @@ fn lifted_overlay_changes_only_the_figure() {
         if lifted {
             cmd.arg("--lifted");
         }
-        assert!(cmd.status().unwrap().success());
+        assert!(cmd.output().unwrap().status.success());
         out
     };
     let (plain, lifted) = (run("plain", false), run("lifted", true));

@@ -83,7 +83,13 @@ fn exit_1_when_a_check_fails_undeclared() {
     let p = scratch("cubic.toml", CUBIC);
     let o = verify(&[s(&p)]);
     assert_eq!(code(&o), 1, "{}", text(&o));
-    assert!(text(&o).contains("FAILED (assumptions)"), "{}", text(&o));
+    // Trajectories too: the lifted trajectory is pre-asymptotic at ω = 50 (order 1.6 from ω to
+    // 2ω; models/inverted_pendulum_cubic.toml declares it).
+    assert!(
+        text(&o).contains("FAILED (trajectories, assumptions)"),
+        "{}",
+        text(&o)
+    );
     assert!(text(&o).contains("A2 fails"), "{}", text(&o));
 }
 
