@@ -272,12 +272,38 @@ impl Lift {
         x0.iter().zip(&w0).map(|(x, w)| x - w / omega).collect()
     }
 
+    /// w(θ, y) at one phase, written into `out`: the same sum as [`Correction::eval`] of
+    /// [`Lift::correction`], rearranged as Σ_j K(θ − θ_j)·F(θ_j, y) with the kernel
+    /// K(φ) = (2/N) Σ_m sin(mφ)/m, which costs N·H operations instead of (2n + 1)·N·H.
+    pub fn correction_at(&mut self, theta: f64, y: &[f64], out: &mut [f64]) {
+        self.sample(y);
+        let (dim, np) = (self.dim(), self.phases);
+        let h = np / 2 - 1;
+        let mut kernel = vec![0.0; np];
+        for m in 0..h {
+            let (s, c) = ((m + 1) as f64 * theta).sin_cos();
+            let inv = 2.0 / (np * (m + 1)) as f64;
+            let (ct, st) = (
+                &self.cos_table[m * np..(m + 1) * np],
+                &self.sin_table[m * np..(m + 1) * np],
+            );
+            for ((k, cj), sj) in kernel.iter_mut().zip(ct).zip(st) {
+                *k += (s * cj - c * sj) * inv;
+            }
+        }
+        out.iter_mut().for_each(|o| *o = 0.0);
+        for (row, k) in self.samples.chunks_exact(dim).zip(&kernel) {
+            for (o, v) in out.iter_mut().zip(row) {
+                *o += k * v;
+            }
+        }
+    }
+
     /// One lifted state x_lift(t) = Φ_{sin ωt}(z + w(ωt, z)/ω), written into `out`.
     pub fn lift_state(&mut self, t: f64, z: &[f64], out: &mut [f64]) {
         let omega = self.law.omega();
-        let w = self.correction(z);
         let mut y = vec![0.0; self.dim()];
-        w.eval(omega * t, &mut y);
+        self.correction_at(omega * t, z, &mut y);
         for (y, z) in y.iter_mut().zip(z) {
             *y = z + *y / omega;
         }
@@ -417,6 +443,23 @@ mod tests {
                         "{out:?} vs {want:?} at {y:?}, θ {theta}"
                     );
                 }
+            }
+        }
+    }
+
+    /// The kernel form of w at one phase is the Fourier sum (the lift uses the first).
+    #[test]
+    fn correction_at_one_phase_is_the_fourier_sum() {
+        let m = model("inverted_pendulum_cubic");
+        let mut lift = Lift::from_model(&m, DEFAULT_PHASES).unwrap();
+        let y = [0.7, -1.3, 2.0];
+        let w = lift.correction(&y);
+        let (mut a, mut b) = ([0.0; 3], [0.0; 3]);
+        for theta in [0.0, 0.4, 2.9, 5.5] {
+            w.eval(theta, &mut a);
+            lift.correction_at(theta, &y, &mut b);
+            for (x, v) in a.iter().zip(&b) {
+                assert!(close(*x, *v, 1e-12), "{a:?} vs {b:?} at θ {theta}");
             }
         }
     }
