@@ -179,3 +179,59 @@ pub fn report_ripple(
     ));
     applies != Some(true) || ok
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use super::*;
+    use crate::{verify, Settings};
+
+    fn run(stem: &str) -> Vec<CheckResult> {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../models/{stem}.toml"));
+        let v = verify(&path, &Settings::default()).unwrap();
+        v.results.into_iter().map(|(r, _)| r).collect()
+    }
+
+    fn number(results: &[CheckResult], id: &str, name: &str) -> f64 {
+        let r = results.iter().find(|r| r.id == id).unwrap();
+        r.number(name).unwrap_or_else(|| panic!("{id}: no {name}"))
+    }
+
+    /// mass_spring: second order for the lift, the ripple within 10%, both checks pass.
+    #[test]
+    fn mass_spring_lifts_at_second_order_and_predicts_its_ripple() {
+        let r = run("mass_spring");
+        for name in ["lifted_order_1w_2w", "lifted_order_2w_4w"] {
+            let p = number(&r, "trajectories", name);
+            assert!((1.8..=2.6).contains(&p), "{name} = {p}");
+        }
+        let d = number(&r, "equilibrium", "ripple_rel_diff");
+        assert!(d <= RIPPLE_TOLERANCE, "{d}");
+        // Predicted 2|A|/ω = 0.012; measured 0.0121 (relative 1.1%).
+        assert!((number(&r, "equilibrium", "predicted_ripple_x") - 0.012).abs() < 1e-9);
+        assert!(r.iter().all(|c| c.verdict == Verdict::Pass));
+    }
+
+    /// The cubic pendulum is pre-asymptotic from ω to 2ω (pinned both sides) and so fails
+    /// check 3; check 4 then reports its ripple without judging it.
+    #[test]
+    fn cubic_pendulum_is_pre_asymptotic_from_omega_to_2_omega() {
+        let r = run("inverted_pendulum_cubic");
+        let p = number(&r, "trajectories", "lifted_order_1w_2w");
+        assert!((1.4..=1.75).contains(&p), "{p}");
+        let t = r.iter().find(|c| c.id == "trajectories").unwrap();
+        assert_eq!(t.verdict, Verdict::Fail);
+        let e = r.iter().find(|c| c.id == "equilibrium").unwrap();
+        assert!(e.details.iter().any(|d| d.contains("reported as measured")));
+    }
+
+    #[test]
+    fn smoothness_is_read_from_f_and_j() {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let load = |stem: &str| Model::load(&path.join(format!("../models/{stem}.toml"))).unwrap();
+        assert!(smooth(&load("mass_spring")));
+        assert!(smooth(&load("compare_pendulum")));
+        assert!(!smooth(&load("flapper")));
+    }
+}
