@@ -1,6 +1,7 @@
 //! Check 4: equilibrium x̄* = (q*, 0, û*) of the closed-form averaged system, its linearization
 //! (eigenvalues), the predicted slowest decay rate, and the decay rate measured from the full
-//! loop's period means.
+//! loop's period means. Beside them, the ripple predicted by the lifted trajectory at the
+//! quadrature average's equilibrium against the full loop's measured ripple.
 //!
 //! A coordinate on which the averaged field does not depend (cyclic, such as the flapper's wing
 //! angle φ) is left out of the linearization together with its equation q_i' = q̇_i, so its

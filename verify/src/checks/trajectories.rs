@@ -1,5 +1,6 @@
 //! Check 3 (paper Corollary 1): the full loop and the closed-form averaged system from the same
 //! state at ω, 2ω and 4ω; max ‖q − q̄‖ for each and the observed order in 1/ω (≈ 1 expected).
+//! Beside it, the lifted trajectory (`lifted.rs`): order ≈ 2 expected, required on smooth f.
 
 use vocesc_core::integrate::Trajectory;
 use vocesc_core::Run;
@@ -177,8 +178,8 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
     if closed_ok && !lifted_ok {
         r.note = Some(
             "The closed form converges at first order, but the lifted trajectory does not reach \
-             second order on this smooth model: the first near-identity correction does not \
-             describe the loop's ripple at these gains."
+             second order on this smooth model: at these gains the terms of order 1/ω³ that the \
+             first near-identity correction leaves out are not yet small against its 1/ω² error."
                 .into(),
         );
     }
