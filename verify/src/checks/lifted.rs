@@ -229,7 +229,7 @@ mod tests {
     #[test]
     fn smoothness_is_read_from_f_and_j() {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-        let load = |stem: &str| Model::load(&path.join(format!("../models/{stem}.toml"))).unwrap();
+        let load = |stem: &str| Model::load(path.join(format!("../models/{stem}.toml"))).unwrap();
         assert!(smooth(&load("mass_spring")));
         assert!(smooth(&load("compare_pendulum")));
         assert!(!smooth(&load("flapper")));
