@@ -5,6 +5,7 @@ mod brackets;
 mod closed_form;
 mod equilibrium;
 mod higher;
+mod lifted;
 mod trajectories;
 
 use std::sync::Arc;
@@ -145,6 +146,9 @@ pub struct Context<'a> {
     pub closed_run: Result<Trajectory, RunError>,
     /// The runs at 2ω and 4ω, made on first use and shared by checks 3 and 6.
     scaled: [std::sync::OnceLock<Result<Run, RunError>>; 2],
+    /// Check 3's verdict, left for check 4 (whose ripple criterion applies only where the
+    /// averaged system describes the loop); the checks run in order.
+    pub(crate) trajectories_verdict: std::sync::OnceLock<Verdict>,
 }
 
 /// Core's run of the full loop and its quadrature average with `options` (the base run, and
@@ -206,6 +210,7 @@ impl<'a> Context<'a> {
             base,
             closed_run,
             scaled: Default::default(),
+            trajectories_verdict: std::sync::OnceLock::new(),
         })
     }
 

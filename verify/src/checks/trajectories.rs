@@ -1,16 +1,19 @@
 //! Check 3 (paper Corollary 1): the full loop and the closed-form averaged system from the same
 //! state at ω, 2ω and 4ω; max ‖q − q̄‖ for each and the observed order in 1/ω (≈ 1 expected).
+//! Beside it, the lifted trajectory (`lifted.rs`): order ≈ 2 expected, required on smooth f.
 
 use vocesc_core::integrate::Trajectory;
 use vocesc_core::Run;
 
 use super::{g, CheckResult, Context, RunError, Verdict};
 
+use super::lifted;
+
 /// Lowest acceptable observed order (Corollary 1 predicts 1).
 pub const MIN_ORDER: f64 = 0.7;
 
 /// max over common output samples of max_{i ∈ coords} |q_i − q̄_i|.
-fn max_q_error(coords: &[usize], full: &Trajectory, avg: &Trajectory) -> f64 {
+pub(super) fn max_q_error(coords: &[usize], full: &Trajectory, avg: &Trajectory) -> f64 {
     let mut worst = 0.0f64;
     for k in 0..full.len().min(avg.len()) {
         let (a, b) = (full.row(k), avg.row(k));
@@ -26,7 +29,7 @@ fn max_q_error(coords: &[usize], full: &Trajectory, avg: &Trajectory) -> f64 {
     }
 }
 
-fn order(a: f64, b: f64) -> f64 {
+pub(super) fn order(a: f64, b: f64) -> f64 {
     let o = (a / b).log2();
     if o.is_nan() {
         0.0
@@ -57,13 +60,18 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
     let mut quad_err = Vec::new();
     // Per coordinate (only reported when n > 1): [coordinate][ω index] for closed, quadrature.
     let mut per_coord = vec![(Vec::new(), Vec::new()); n];
-    for factor in [1.0, 2.0, 4.0] {
+    let mut lifted_err = [f64::INFINITY; 3];
+    for (w, factor) in [1.0, 2.0, 4.0].into_iter().enumerate() {
         let run: Result<Run, RunError> = cx.run_at(factor);
         match run {
             Ok(run) => {
                 let (full, quad) = (&run.full.output, &run.averaged.output);
                 closed_err.push(closed.map_or(f64::INFINITY, |c| max_q_error(&all, full, c)));
                 quad_err.push(max_q_error(&all, full, quad));
+                match lifted::lifted_error(&run) {
+                    Ok(e) => lifted_err[w] = e,
+                    Err(e) => r.details.push(e),
+                }
                 for (i, pc) in per_coord.iter_mut().enumerate() {
                     pc.0.push(closed.map_or(f64::INFINITY, |c| max_q_error(&[i], full, c)));
                     pc.1.push(max_q_error(&[i], full, quad));
@@ -149,11 +157,26 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
             ));
         }
     }
-    r.criterion = format!("closed form: observed order ≥ {MIN_ORDER} for both doublings of ω");
-    let pass = closed_err.iter().all(|e| e.is_finite()) && p1 >= MIN_ORDER && p2 >= MIN_ORDER;
+    let lifted_ok = lifted::report_lifted(&mut r, cx.model, &lifted_err);
+    r.criterion = format!(
+        "closed form: observed order ≥ {MIN_ORDER} for both doublings of ω; lifted trajectory \
+         (smooth f only): observed order ≥ {}",
+        lifted::MIN_LIFTED_ORDER
+    );
+    let closed_ok = closed_err.iter().all(|e| e.is_finite()) && p1 >= MIN_ORDER && p2 >= MIN_ORDER;
+    let pass = closed_ok && lifted_ok;
     r.verdict = if pass { Verdict::Pass } else { Verdict::Fail };
+    let _ = cx.trajectories_verdict.set(r.verdict);
     let quad_ok = quad_err.iter().all(|e| e.is_finite()) && q1 >= MIN_ORDER && q2 >= MIN_ORDER;
-    if !pass {
+    if closed_ok && !lifted_ok {
+        r.note = Some(
+            "The closed form converges at first order, but the lifted trajectory does not reach \
+             second order on this smooth model: at these gains the terms of order 1/ω³ that the \
+             first near-identity correction leaves out are not yet small against its 1/ω² error."
+                .into(),
+        );
+    }
+    if !closed_ok {
         r.note = Some(format!(
             "The closed-form averaged trajectory does not approach the full loop as O(1/ω), so \
              the closed form does not describe this loop at these gains. {}",
