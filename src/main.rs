@@ -38,6 +38,17 @@ enum IntegratorArg {
     Dp5,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum AveragedArg {
+    /// Core's exact first-order average, by quadrature over the dither phase (split at the kinks
+    /// of f).
+    Quadrature,
+    /// The same average in closed form, as derived by verify (kinks by asin/√, sin/cos of a
+    /// velocity by Bessel functions); integrated with fixed steps where it is only piecewise
+    /// smooth.
+    Exact,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Simulate the closed loop and its averaged system; write CSV trajectories and a JSON summary.
@@ -122,6 +133,9 @@ struct SimulateArgs {
     /// DP5 absolute tolerance [default: 1e-10].
     #[arg(long)]
     atol: Option<f64>,
+    /// The averaged system simulated beside the loop.
+    #[arg(long, value_enum, default_value = "quadrature")]
+    averaged: AveragedArg,
     /// Overlay the lifted trajectory (the average mapped back through the dither flow and the
     /// first near-identity correction, ripple included) on figure.png.
     #[arg(long)]
@@ -243,7 +257,17 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
             model.name, opts.t_end, opts.omega
         );
     }
-    match vocesc_core::simulate(&model, &opts) {
+    let result = match a.averaged {
+        AveragedArg::Quadrature => vocesc_core::simulate(&model, &opts),
+        AveragedArg::Exact => {
+            let fields = verify::bracket::Fields::of(&model).map_err(anyhow::Error::from)?;
+            let exact = verify::exact::derive(&fields).map_err(anyhow::Error::from)?;
+            let mut field = verify::exact::ExactField::new(&model, &exact)
+                .map_err(|e| anyhow::anyhow!("the exact average does not compile: {e}"))?;
+            vocesc_core::simulate_with(&model, &opts, &mut field)
+        }
+    };
+    match result {
         Ok(run) => {
             // A figure that cannot be drawn only costs the figure: the data files are the result.
             let lifted = if a.lifted {

@@ -102,6 +102,12 @@ pub trait AveragedField {
     fn dim(&self) -> usize;
     /// Evaluate F̄(x) into dx.
     fn field(&mut self, x: &[f64], dx: &mut [f64]);
+    /// Whether the field is only piecewise smooth (a jump or a kink in the state, e.g. a closed
+    /// form with sign(q̇), or an exact average with asin/√ at |q̇| = A): the simulator then
+    /// integrates it with fixed steps, which cannot stall where an adaptive method would.
+    fn piecewise_smooth(&self) -> bool {
+        false
+    }
 }
 
 /// Adapter: an averaged field as an (autonomous) ODE for the integrators.

@@ -429,13 +429,34 @@ pub fn simulate_with(
     };
     let mut averaged_method = averaged.describe();
     let adaptive = averaged_options(options.bound, full.stats.steps);
-    let mut outcome = run_sampled(
-        &mut Autonomous(&mut *averaged),
-        &x0,
-        &out_t,
-        &fine_t,
-        &adaptive,
-    );
+    let mut outcome = if averaged.piecewise_smooth() {
+        // The full loop's step (it resolves the dither, so it resolves the slow field too).
+        let h = options
+            .rk4_step()
+            .unwrap_or(options.period() / 64.0)
+            .min(DEFAULT_MAX_STEP);
+        let mut fixed = Options::rk4(h);
+        fixed.bound = options.bound;
+        averaged_method = format!(
+            "{averaged_method}; only piecewise smooth, so integrated with fixed-step RK4 \
+             (h = {h:.4e} s)"
+        );
+        run_sampled(
+            &mut Autonomous(&mut *averaged),
+            &x0,
+            &out_t,
+            &fine_t,
+            &fixed,
+        )
+    } else {
+        run_sampled(
+            &mut Autonomous(&mut *averaged),
+            &x0,
+            &out_t,
+            &fine_t,
+            &adaptive,
+        )
+    };
     if let Outcome::Stopped {
         error: IntegrateError::TooManySteps { .. },
         ..

@@ -317,3 +317,42 @@ fn lifted_overlay_changes_only_the_figure() {
     let predicted = summary["metrics"]["predicted_ripple"][0].as_f64().unwrap();
     assert!((predicted - 0.012).abs() < 1e-9, "{predicted}");
 }
+
+/// `--averaged exact` integrates verify's closed-form average (fixed steps: it has kinks) and
+/// lands where core's quadrature average does on the friction + drag plant; the JSON says which.
+#[test]
+fn exact_average_matches_the_quadrature_average_in_simulate() {
+    let guard = scratch("exact");
+    let run = |averaged: &str| {
+        let out = guard.path().join(averaged);
+        let o = vocesc()
+            .args([
+                "simulate",
+                model_path("friction_drag").to_str().unwrap(),
+                "--quiet",
+                "--t-end",
+                "10",
+                "--averaged",
+                averaged,
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let (_, rows) = read_csv(&out.join("averaged.csv"));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        (rows, s.to_string())
+    };
+    let (quad, _) = run("quadrature");
+    let (exact, summary) = run("exact");
+    assert!(summary.contains("fixed-step RK4"), "{summary}");
+    assert_eq!(quad.len(), exact.len());
+    for (a, b) in quad.iter().zip(&exact) {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() <= 1e-7 * (1.0 + x.abs()), "{a:?} vs {b:?}");
+        }
+    }
+}

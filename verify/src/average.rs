@@ -14,9 +14,22 @@ pub fn unknown_name(e: &vocesc_core::Error) -> String {
     }
 }
 
+/// Whether `e` calls abs, sign or sat.
+fn has_kink(e: &Expr) -> bool {
+    use vocesc_core::expr::Func;
+    match e {
+        Expr::Num(_) | Expr::Sym(_) => false,
+        Expr::Neg(a) => has_kink(a),
+        Expr::Bin(_, a, b) => has_kink(a) || has_kink(b),
+        Expr::Call(f, a) => matches!(f, Func::Abs | Func::Sign | Func::Sat) || has_kink(a),
+    }
+}
+
 /// The closed-form averaged field x̄' = Z + Σ_{j even} (⟨sin^j⟩/j!)·ad_Ŷ^j Z.
 #[derive(Clone, Debug)]
 pub struct ClosedForm {
+    /// abs/sign/sat of the state somewhere in the components.
+    piecewise: bool,
     tape: Tape,
     dim: usize,
     label: String,
@@ -32,7 +45,9 @@ impl ClosedForm {
     ) -> Result<Self, Box<vocesc_core::Error>> {
         let names = model.state_names();
         let inputs: Vec<&str> = names.iter().map(String::as_str).collect();
+        let piecewise = components.iter().any(has_kink);
         Ok(ClosedForm {
+            piecewise,
             tape: Plant::new(model)?.compile(components, &inputs, "the averaged system")?,
             dim: components.len(),
             label: label.to_string(),
@@ -46,6 +61,9 @@ impl AveragedField for ClosedForm {
     }
     fn dim(&self) -> usize {
         self.dim
+    }
+    fn piecewise_smooth(&self) -> bool {
+        self.piecewise
     }
     fn field(&mut self, x: &[f64], dx: &mut [f64]) {
         self.tape.eval(x, dx);

@@ -407,6 +407,8 @@ fn average_component(component: usize, f: &Expr, terms: &mut Vec<Term>) -> (Expr
 /// the terms without a closed form.
 #[derive(Clone, Debug)]
 pub struct ExactField {
+    /// Kink terms (asin/√ with an infinite slope at |v| = |A|) or quadrature terms present.
+    piecewise: bool,
     closed: Tape,
     numeric: Option<Tape>,
     /// F over (state, s): averaged by quadrature in a component where the closed form is not a
@@ -434,7 +436,12 @@ impl ExactField {
         };
         let transformed = plant.compile(&avg.transformed, &inputs, "the pulled-back field")?;
         let dim = avg.closed.len();
+        let piecewise = avg
+            .terms
+            .iter()
+            .any(|t| matches!(t.method, Method::Kink { .. } | Method::Quadrature { .. }));
         Ok(ExactField {
+            piecewise,
             closed,
             numeric,
             transformed,
@@ -458,6 +465,9 @@ impl AveragedField for ExactField {
     }
     fn dim(&self) -> usize {
         self.dim
+    }
+    fn piecewise_smooth(&self) -> bool {
+        self.piecewise
     }
     fn field(&mut self, x: &[f64], dx: &mut [f64]) {
         self.closed.eval(x, dx);
