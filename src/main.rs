@@ -257,6 +257,7 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
             model.name, opts.t_end, opts.omega
         );
     }
+    let display = (!a.quiet).then(|| ProgressDisplay::start(opts.progress.clone()));
     let result = match a.averaged {
         AveragedArg::Quadrature => vocesc_core::simulate(&model, &opts),
         AveragedArg::Exact => {
@@ -267,6 +268,7 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
             vocesc_core::simulate_with(&model, &opts, &mut field)
         }
     };
+    drop(display);
     match result {
         Ok(run) => {
             // A figure that cannot be drawn only costs the figure: the data files are the result.
@@ -389,6 +391,63 @@ fn compare(a: CompareArgs) -> Result<(), Failure> {
     match &c.baseline.failure {
         Some(f) => Err(Failure::RunFailed(anyhow::anyhow!("{f}"))),
         None => Ok(()),
+    }
+}
+
+/// A progress bar for one simulation, drawn from another thread once the run has taken more than
+/// two seconds (short runs stay quiet); it ends when dropped.
+struct ProgressDisplay {
+    done: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl ProgressDisplay {
+    fn start(progress: vocesc_core::simulate::Progress) -> ProgressDisplay {
+        use std::sync::atomic::Ordering;
+        let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = done.clone();
+        let thread = std::thread::spawn(move || {
+            let start = std::time::Instant::now();
+            let mut bar: Option<indicatif::ProgressBar> = None;
+            while !flag.load(Ordering::Relaxed) {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+                if start.elapsed() < std::time::Duration::from_secs(2) {
+                    continue;
+                }
+                let b = bar.get_or_insert_with(|| {
+                    let b = indicatif::ProgressBar::new(1000).with_elapsed(start.elapsed());
+                    b.set_style(
+                        indicatif::ProgressStyle::with_template(
+                            "{bar:30} {percent:>3}% {elapsed} {msg}",
+                        )
+                        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                    );
+                    b
+                });
+                let f = progress.fraction();
+                b.set_position((f * 1000.0) as u64);
+                if f > 0.0 {
+                    let eta = start.elapsed().as_secs_f64() * (1.0 - f) / f;
+                    b.set_message(format!("(about {eta:.0} s left)"));
+                }
+            }
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+        });
+        ProgressDisplay {
+            done,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for ProgressDisplay {
+    fn drop(&mut self) {
+        self.done.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 

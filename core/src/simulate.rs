@@ -30,7 +30,63 @@ pub struct RunOptions {
     pub bound: f64,
     /// Gauss–Chebyshev nodes of the averaged system.
     pub average_nodes: usize,
+    /// Where the run is, for a progress display in another thread (shared by clones).
+    pub progress: Progress,
 }
+
+/// The fraction of a run done, written by the simulator and read by a display (another thread).
+/// Every clone shares one counter; comparing two is always equal (it is not a setting).
+#[derive(Clone, Debug, Default)]
+pub struct Progress(std::sync::Arc<std::sync::atomic::AtomicU64>);
+
+impl PartialEq for Progress {
+    fn eq(&self, _: &Progress) -> bool {
+        true
+    }
+}
+
+impl Progress {
+    /// The fraction done, in [0, 1].
+    pub fn fraction(&self) -> f64 {
+        f64::from_bits(self.0.load(std::sync::atomic::Ordering::Relaxed))
+    }
+
+    fn set(&self, f: f64) {
+        self.0.store(
+            f.clamp(0.0, 1.0).to_bits(),
+            std::sync::atomic::Ordering::Relaxed,
+        );
+    }
+}
+
+/// An ODE system that reports its time to a [`Progress`] every 4096 right-hand sides, as the
+/// fraction `offset + weight·t/t_end`.
+struct Probed<'a, S: ?Sized> {
+    inner: &'a mut S,
+    progress: &'a Progress,
+    offset: f64,
+    weight: f64,
+    t_end: f64,
+    calls: u32,
+}
+
+impl<S: crate::integrate::OdeSystem + ?Sized> crate::integrate::OdeSystem for Probed<'_, S> {
+    fn dim(&self) -> usize {
+        self.inner.dim()
+    }
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
+        self.calls = self.calls.wrapping_add(1);
+        if self.calls % 4096 == 0 {
+            self.progress
+                .set(self.offset + self.weight * t / self.t_end);
+        }
+        self.inner.rhs(t, x, dx)
+    }
+}
+
+/// Share of the progress bar given to the full loop (the averaged system and the metrics get
+/// the rest).
+const FULL_LOOP_SHARE: f64 = 0.8;
 
 impl RunOptions {
     /// The model file's own settings.
@@ -43,6 +99,7 @@ impl RunOptions {
             integrator: s.integrator,
             bound: s.bound,
             average_nodes: s.average_nodes,
+            progress: Progress::default(),
         }
     }
 
@@ -415,8 +472,17 @@ pub fn simulate_with(
             Trajectory::default(),
         )
     })?;
+    options.progress.set(0.0);
+    let mut probed = Probed {
+        inner: &mut sys,
+        progress: &options.progress,
+        offset: 0.0,
+        weight: FULL_LOOP_SHARE,
+        t_end: options.t_end,
+        calls: 0,
+    };
     let full = match run_sampled(
-        &mut sys,
+        &mut probed,
         &x0,
         &out_t,
         &fine_t,
@@ -428,8 +494,18 @@ pub fn simulate_with(
         }
     };
     let mut averaged_method = averaged.describe();
+    let piecewise = averaged.piecewise_smooth();
+    let mut auto = Autonomous(&mut *averaged);
+    let mut averaged = Probed {
+        inner: &mut auto,
+        progress: &options.progress,
+        offset: FULL_LOOP_SHARE,
+        weight: 1.0 - FULL_LOOP_SHARE,
+        t_end: options.t_end,
+        calls: 0,
+    };
     let adaptive = averaged_options(options.bound, full.stats.steps);
-    let mut outcome = if averaged.piecewise_smooth() {
+    let mut outcome = if piecewise {
         // The full loop's step (it resolves the dither, so it resolves the slow field too).
         let h = options
             .rk4_step()
@@ -441,21 +517,9 @@ pub fn simulate_with(
             "{averaged_method}; only piecewise smooth, so integrated with fixed-step RK4 \
              (h = {h:.4e} s)"
         );
-        run_sampled(
-            &mut Autonomous(&mut *averaged),
-            &x0,
-            &out_t,
-            &fine_t,
-            &fixed,
-        )
+        run_sampled(&mut averaged, &x0, &out_t, &fine_t, &fixed)
     } else {
-        run_sampled(
-            &mut Autonomous(&mut *averaged),
-            &x0,
-            &out_t,
-            &fine_t,
-            &adaptive,
-        )
+        run_sampled(&mut averaged, &x0, &out_t, &fine_t, &adaptive)
     };
     if let Outcome::Stopped {
         error: IntegrateError::TooManySteps { .. },
@@ -470,13 +534,7 @@ pub fn simulate_with(
              method exceeded its budget of {} steps",
             AVERAGED_FALLBACK_STEPS_PER_PERIOD, adaptive.max_steps
         );
-        outcome = run_sampled(
-            &mut Autonomous(&mut *averaged),
-            &x0,
-            &out_t,
-            &fine_t,
-            &fixed,
-        );
+        outcome = run_sampled(&mut averaged, &x0, &out_t, &fine_t, &fixed);
     }
     let avg = match outcome {
         Outcome::Completed(s) => s,
@@ -485,6 +543,7 @@ pub fn simulate_with(
         }
     };
     let metrics = metrics::compute(&model, &mut sys, &full.fine, &avg.fine);
+    options.progress.set(1.0);
     Ok(Run {
         model,
         options: options.clone(),
@@ -517,6 +576,42 @@ mod tests {
             }
             dx[self.0 - 1] = 0.0;
         }
+    }
+
+    /// The progress counter is shared by clones of the options, moves while the run goes (read
+    /// from another thread) and ends at 1.
+    #[test]
+    fn progress_is_reported_to_another_thread() {
+        let model = Model::parse(
+            include_str!("../../tests/fixtures/mass_spring.toml"),
+            "mass_spring.toml",
+            "mass_spring",
+        )
+        .unwrap();
+        let options = RunOptions::from_model(&model);
+        let probe = options.progress.clone();
+        let seen = std::thread::scope(|s| {
+            let watcher = s.spawn(|| {
+                let mut seen = Vec::new();
+                while probe.fraction() < 1.0 {
+                    seen.push(probe.fraction());
+                    std::thread::sleep(std::time::Duration::from_micros(200));
+                }
+                seen
+            });
+            simulate(&model, &options).unwrap();
+            watcher.join().unwrap()
+        });
+        assert_eq!(options.progress.fraction(), 1.0);
+        assert!(
+            seen.windows(2).all(|w| w[0] <= w[1]),
+            "not monotone: {seen:?}"
+        );
+        assert!(
+            seen.iter().any(|&f| f > 0.0 && f < FULL_LOOP_SHARE),
+            "no intermediate value among {} readings",
+            seen.len()
+        );
     }
 
     #[test]
