@@ -33,6 +33,7 @@ pub mod normal;
 pub mod numeric;
 pub mod rational;
 pub mod report;
+pub mod validity;
 
 use std::path::Path;
 use std::time::Instant;

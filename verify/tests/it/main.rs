@@ -4,6 +4,7 @@
 mod cli;
 mod paper;
 mod sympy;
+mod validity;
 
 use std::path::PathBuf;
 

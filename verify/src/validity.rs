@@ -1,0 +1,405 @@
+//! Validity indicators: dimensionless numbers, from the model alone, that say how far a loop is
+//! from the regime where first-order averaging describes it (issue 9, part 4).
+//!
+//! # What is measured
+//! Pulled back along the dither (s = sin ωt), the loop state y = (q, q̇, û) obeys y' = F(θ, y),
+//!
+//! F = (q̇ + A s,  f(q, q̇ + A s) + C(û + k J(q) s),  −k s ∇J(q)·(q̇ + A s))
+//!
+//! (the transformed field of [`crate::exact`]). First-order averaging replaces F by its phase
+//! mean ⟨F⟩; it is accurate when F changes little over one dither period T = 2π/ω along the
+//! solution, i.e. when T·L ≪ 1 for a Lipschitz constant L of F in y. The Jacobian ∂F/∂y has
+//! blocks of different units (q, q̇ and û have their own), so a single norm of it depends on the
+//! units chosen. What does not depend on units are its **cycles**: a product of entries
+//! ∂F_a/∂y_b·∂F_b/∂y_c·…·∂F_z/∂y_a around a closed path, of units 1/sᵐ for a path of m
+//! entries; its m-th root is a rate, and T times that rate is dimensionless. Each indicator below
+//! is one cycle of ∂F/∂y (or the spectral radius of a block, which is built from the block's
+//! cycles), named for the physics it carries:
+//!
+//! | term | cycle of ∂F/∂y | number |
+//! |---|---|---|
+//! | damping/drag | q̇ → q̇ (∂F_q̇/∂q̇ = ∂f/∂q̇) | T·ρ(∂f/∂q̇) |
+//! | stiffness | q → q̇ → q (∂f/∂q · I) | T·√ρ(∂f/∂q) |
+//! | learning loop gain | q̇ → û → q̇ (−k s ∇J · C) | T·√(k·\|C·∇J\|) |
+//! | learning rate | q → û → q̇ → q (−k s (q̇ + A s)ᵀ∇²J · C · I) | T·(k·max_s \|s·(q̇ + A s)ᵀ∇²J C\|)^⅓ |
+//! | resonance | the linearized plant driven at ω | ρ((K − ω²I + iωB)⁻¹(K + iωB)) |
+//!
+//! ρ is the spectral radius (similarity invariant, so unit free for n > 1 too). The first four
+//! are maximized over s ∈ [−1, 1] (33 phases) at the representative states: the initial state
+//! and the minimizer q* (coordinates without one keep their initial value) at q̇ = 0. Derivatives
+//! of f are central differences on core's [`Plant::f`]; a stencil that straddles a kink of f
+//! ([`Plant::kinks`]) is skipped, and the damping term also takes the phase-mean damping
+//! ∂⟨f⟩/∂q̇ of core's kink-split [`QuadratureAverage::mean_f`], which is finite at a Coulomb
+//! friction kink (the describing-function gain 2μ/(πA)) where the pointwise derivative is not.
+//!
+//! The resonance term asks how much the plant itself bends the dither: averaging assumes the
+//! force A·ω cos ωt goes entirely into velocity, q̇ ≈ q̄̇ + A sin ωt (pure inertia). For the
+//! plant linearized at the state, q̈ = −K q − B q̇ + u with K = −∂⟨f⟩/∂q and B = −∂⟨f⟩/∂q̇,
+//! the velocity response to the dither is (iω)²(K − ω²I + iωB)⁻¹ times the inertial one; the
+//! term is the spectral radius of the relative deviation, (K − ω²I + iωB)⁻¹(K + iωB). It is
+//! ≈ ω_n²/ω² + β/ω far above the natural frequencies and peaks near ω = ω_n (the shipped
+//! `compare_mass_spring` runs at ω = 3.2 against ω_n = √10: 1.18).
+//!
+//! All terms scale as 1/ω for large ω (the resonance term as 1/ω or faster), so doubling ω
+//! halves the largest one.
+//!
+//! # Reading, and why these thresholds
+//! [`Reading`]: *averaging holds* when the largest number is below [`HOLDS_BELOW`] = 0.1,
+//! *marginal* up to [`FAILS_FROM`] = 1, *does not hold* from 1 on, naming the largest term.
+//! Measured over the shipped models at ω, 2ω and 4ω (check 3's multipliers; the relative error
+//! is max_t |q_i − q̄_i| over the loop's range of q_i, worst coordinate, against core's exact
+//! first-order average; `verify/tests/it/validity.rs`):
+//!
+//! - every case whose largest number is below 1 has a relative error below 0.1, and check 3's
+//!   error there falls as 1/ω (mass_spring, the pendulums, friction_drag): averaging is useful
+//!   but its O(1/ω) error is still visible — marginal, not "holds", unless the number is below
+//!   0.1, where the error is at the percent level;
+//! - every case at or above 1 (compare_mass_spring and its cubic variant at ω, 2ω — resonant
+//!   and overdamped at the dither period; both flappers, whose wing drag 2k_d2·|φ̇| is larger than
+//!   ω) has relative errors of 0.1 up to order 1, and those are exactly the models whose check 3
+//!   is a declared expected failure.
+//!
+//! The rank correlation of the largest number with the measured error over all 27 cases is
+//! pinned by the test (Spearman ρ, value and tolerance).
+
+use std::f64::consts::TAU;
+
+use nalgebra::{Complex, DMatrix};
+use vocesc_core::average::QuadratureAverage;
+use vocesc_core::{EscLaw, Model, Plant};
+
+/// Below this largest number, "averaging holds" (module doc).
+pub const HOLDS_BELOW: f64 = 0.1;
+/// From this largest number on, "averaging does not hold" (module doc).
+pub const FAILS_FROM: f64 = 1.0;
+/// Phases s = cos(jπ/PHASES), j = 0..=PHASES, at which the orbit terms are evaluated.
+pub const PHASES: usize = 32;
+
+/// One named dimensionless number.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Term {
+    /// Stable identifier (JSON key): `damping`, `stiffness`, `loop_gain`, `learning`,
+    /// `resonance`.
+    pub id: &'static str,
+    /// What it is, in words, with its formula.
+    pub name: &'static str,
+    /// The value (maximum over the representative states and phases).
+    pub value: f64,
+    /// Where the maximum is attained ("initial state, s = −1").
+    pub at: String,
+}
+
+/// The plain-words reading of the largest number.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Reading {
+    /// Largest number < [`HOLDS_BELOW`].
+    Holds,
+    /// Between the thresholds; the largest term is named.
+    Marginal {
+        /// The largest term's name.
+        term: &'static str,
+    },
+    /// Largest number ≥ [`FAILS_FROM`], because of this term.
+    DoesNotHold {
+        /// The largest term's name.
+        term: &'static str,
+    },
+}
+
+impl std::fmt::Display for Reading {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Reading::Holds => write!(f, "averaging holds"),
+            Reading::Marginal { term } => write!(f, "marginal (largest: {term})"),
+            Reading::DoesNotHold { term } => write!(f, "does not hold, because of {term}"),
+        }
+    }
+}
+
+/// The indicators of one model at one dither frequency.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Validity {
+    /// The dither frequency ω (rad/s).
+    pub omega: f64,
+    /// T = 2π/ω (s).
+    pub period: f64,
+    /// Every term.
+    pub terms: Vec<Term>,
+    /// Index of the largest term in `terms`.
+    pub largest: usize,
+    /// The reading.
+    pub reading: Reading,
+}
+
+impl Validity {
+    /// The largest number.
+    pub fn largest_value(&self) -> f64 {
+        self.terms[self.largest].value
+    }
+
+    /// A term by id.
+    pub fn term(&self, id: &str) -> Option<&Term> {
+        self.terms.iter().find(|t| t.id == id)
+    }
+}
+
+/// The indicators of a model at its own ω.
+pub fn indicators(model: &Model) -> vocesc_core::Result<Validity> {
+    indicators_at(model, model.gains.omega.value)
+}
+
+/// A running maximum with where it was attained.
+struct Max {
+    value: f64,
+    at: String,
+}
+
+impl Max {
+    fn new() -> Self {
+        Max {
+            value: 0.0,
+            at: "everywhere 0".into(),
+        }
+    }
+    fn offer(&mut self, v: f64, at: impl FnOnce() -> String) {
+        // NaN counts as infinite: a number that cannot be formed is no evidence of validity.
+        let v = if v.is_nan() { f64::INFINITY } else { v };
+        if v > self.value {
+            self.value = v;
+            self.at = at();
+        }
+    }
+}
+
+/// Spectral radius of a square complex matrix by Gelfand's formula ρ = lim ‖M^p‖^{1/p} with
+/// p = 2^12 (repeated squaring, renormalized each time); the overestimate is at most a factor
+/// (√n·cond)^{1/4096}.
+pub fn spectral_radius(m: &DMatrix<Complex<f64>>) -> f64 {
+    let mut a = m.clone();
+    let c = a.norm();
+    if c == 0.0 || !c.is_finite() {
+        return c;
+    }
+    a /= Complex::from(c);
+    let mut log = c.ln();
+    let squarings = 12;
+    for _ in 0..squarings {
+        a = &a * &a;
+        let c = a.norm();
+        if c == 0.0 {
+            return 0.0;
+        }
+        if !c.is_finite() {
+            return f64::INFINITY;
+        }
+        a /= Complex::from(c);
+        log = 2.0 * log + c.ln();
+    }
+    (log / f64::from(1u32 << squarings)).exp()
+}
+
+fn real(n: usize, entries: &[f64]) -> DMatrix<Complex<f64>> {
+    DMatrix::from_row_iterator(n, n, entries.iter().map(|&v| Complex::from(v)))
+}
+
+/// Central-difference step for a coordinate of size x.
+fn step(x: f64) -> f64 {
+    1e-6 * x.abs().max(1.0)
+}
+
+/// ∂f/∂q (row-major n×n) and ∂f/∂q̇ at z = (q, q̇) by central differences; `None` when a stencil
+/// straddles a kink of f.
+fn jacobians(plant: &mut Plant, z: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+    let n = plant.n();
+    let kinks = plant.kink_count();
+    let mut k0 = vec![0.0; kinks];
+    let mut k1 = vec![0.0; kinks];
+    plant.kinks(z, &mut k0);
+    let (mut dq, mut dv) = (vec![0.0; n * n], vec![0.0; n * n]);
+    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+    let mut x = z.to_vec();
+    for j in 0..2 * n {
+        let h = step(z[j]);
+        for (sign, out) in [(1.0, &mut fp), (-1.0, &mut fm)] {
+            x[j] = z[j] + sign * h;
+            plant.kinks(&x, &mut k1);
+            if k0.iter().zip(&k1).any(|(a, b)| a * b <= 0.0 && a != b) {
+                return None;
+            }
+            plant.f(&x, out);
+        }
+        x[j] = z[j];
+        let block = if j < n { &mut dq } else { &mut dv };
+        for i in 0..n {
+            block[i * n + j % n] = (fp[i] - fm[i]) / (2.0 * h);
+        }
+    }
+    Some((dq, dv))
+}
+
+/// ∂⟨f⟩/∂q and ∂⟨f⟩/∂q̇ at (q, q̇) by central differences of core's phase mean.
+fn mean_jacobians(avg: &mut QuadratureAverage, n: usize, z: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let (mut dq, mut dv) = (vec![0.0; n * n], vec![0.0; n * n]);
+    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+    let mut x = z.to_vec();
+    for j in 0..2 * n {
+        let h = step(z[j]);
+        x[j] = z[j] + h;
+        avg.mean_f(&x[..n], &x[n..], &mut fp);
+        x[j] = z[j] - h;
+        avg.mean_f(&x[..n], &x[n..], &mut fm);
+        x[j] = z[j];
+        let block = if j < n { &mut dq } else { &mut dv };
+        for i in 0..n {
+            block[i * n + j % n] = (fp[i] - fm[i]) / (2.0 * h);
+        }
+    }
+    (dq, dv)
+}
+
+/// The resonance number ρ((K − ω²I + iωB)⁻¹(K + iωB)), K = −∂⟨f⟩/∂q, B = −∂⟨f⟩/∂q̇.
+pub fn resonance(n: usize, dfq: &[f64], dfv: &[f64], omega: f64) -> f64 {
+    let i_w = Complex::new(0.0, omega);
+    let kb = DMatrix::from_fn(n, n, |r, c| {
+        -Complex::from(dfq[r * n + c]) - i_w * dfv[r * n + c]
+    });
+    let p = &kb - DMatrix::<Complex<f64>>::identity(n, n) * Complex::from(omega * omega);
+    match p.lu().solve(&kb) {
+        Some(r) => spectral_radius(&r),
+        None => f64::INFINITY,
+    }
+}
+
+/// The indicators of a model at dither frequency `omega` (the model's other gains and
+/// parameters as written). Costs a few thousand evaluations of f: no simulation.
+pub fn indicators_at(model: &Model, omega: f64) -> vocesc_core::Result<Validity> {
+    let mut plant = Plant::new(model)?;
+    let law = EscLaw::from_model(model)?.with_omega(omega)?;
+    let mut avg = QuadratureAverage::from_parts(
+        plant.clone(),
+        law.clone(),
+        model.simulation.average_nodes,
+    );
+    let n = plant.n();
+    let period = law.period();
+    let (a, c, k) = (law.a().to_vec(), law.c().to_vec(), law.k());
+    let x0 = model.initial_state();
+    let q_star: Vec<f64> = (0..n)
+        .map(|i| model.minimizer[i].unwrap_or(x0[i]))
+        .collect();
+    let mut states: Vec<(&str, Vec<f64>)> = vec![("initial state", x0[..2 * n].to_vec())];
+    let mut at_min = q_star.clone();
+    at_min.resize(2 * n, 0.0);
+    if at_min != states[0].1 {
+        states.push(("minimizer, q̇ = 0", at_min));
+    }
+
+    let (mut damping, mut stiffness, mut loop_gain, mut learning, mut reso) =
+        (Max::new(), Max::new(), Max::new(), Max::new(), Max::new());
+    let mut grad = vec![0.0; n];
+    let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
+    for (label, z) in &states {
+        let (q, v) = z.split_at(n);
+        // ∇J and ∇²J (central differences of core's ∇J).
+        plant.grad_j(q, &mut grad);
+        let mut hess = vec![0.0; n * n];
+        let mut qq = q.to_vec();
+        for j in 0..n {
+            let h = step(q[j]);
+            qq[j] = q[j] + h;
+            plant.grad_j(&qq, &mut gp);
+            qq[j] = q[j] - h;
+            plant.grad_j(&qq, &mut gm);
+            qq[j] = q[j];
+            for i in 0..n {
+                hess[i * n + j] = (gp[i] - gm[i]) / (2.0 * h);
+            }
+        }
+        let c_grad: f64 = c.iter().zip(&grad).map(|(c, g)| c * g).sum();
+        loop_gain.offer(period * (k * c_grad).abs().sqrt(), || {
+            format!("{label}, s = ±1")
+        });
+        // H·C, then (q̇ + A s)ᵀ H C along the phases.
+        let hc: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| hess[i * n + j] * c[j]).sum())
+            .collect();
+        let mut zs = z.clone();
+        for jp in 0..=PHASES {
+            let s = (jp as f64 * std::f64::consts::PI / PHASES as f64).cos();
+            for i in 0..n {
+                zs[n + i] = v[i] + a[i] * s;
+            }
+            let w: f64 = (0..n).map(|i| zs[n + i] * hc[i]).sum();
+            learning.offer(period * (k * s * w).abs().cbrt(), || {
+                format!("{label}, s = {s:.2}")
+            });
+            if let Some((dq, dv)) = jacobians(&mut plant, &zs) {
+                damping.offer(period * spectral_radius(&real(n, &dv)), || {
+                    format!("{label}, s = {s:.2}")
+                });
+                stiffness.offer(period * spectral_radius(&real(n, &dq)).sqrt(), || {
+                    format!("{label}, s = {s:.2}")
+                });
+            }
+        }
+        let (mq, mv) = mean_jacobians(&mut avg, n, z);
+        damping.offer(period * spectral_radius(&real(n, &mv)), || {
+            format!("{label}, phase mean ∂⟨f⟩/∂q̇")
+        });
+        reso.offer(resonance(n, &mq, &mv, omega), || label.to_string());
+    }
+    let terms = vec![
+        Term {
+            id: "damping",
+            name: "damping/drag T·ρ(∂f/∂q̇)",
+            value: damping.value,
+            at: damping.at,
+        },
+        Term {
+            id: "stiffness",
+            name: "stiffness T·√ρ(∂f/∂q)",
+            value: stiffness.value,
+            at: stiffness.at,
+        },
+        Term {
+            id: "loop_gain",
+            name: "learning loop gain T·√(k·|C·∇J|)",
+            value: loop_gain.value,
+            at: loop_gain.at,
+        },
+        Term {
+            id: "learning",
+            name: "learning rate T·(k·|s(q̇ + As)ᵀ∇²J·C|)^(1/3)",
+            value: learning.value,
+            at: learning.at,
+        },
+        Term {
+            id: "resonance",
+            name: "resonance ρ((K − ω² + iωB)⁻¹(K + iωB))",
+            value: reso.value,
+            at: reso.at,
+        },
+    ];
+    let largest = (0..terms.len())
+        .max_by(|&i, &j| terms[i].value.total_cmp(&terms[j].value))
+        .unwrap_or(0);
+    let top = terms[largest].value;
+    let reading = if top < HOLDS_BELOW {
+        Reading::Holds
+    } else if top < FAILS_FROM {
+        Reading::Marginal {
+            term: terms[largest].name,
+        }
+    } else {
+        Reading::DoesNotHold {
+            term: terms[largest].name,
+        }
+    };
+    Ok(Validity {
+        omega,
+        period,
+        terms,
+        largest,
+        reading,
+    })
+}
