@@ -120,6 +120,8 @@ pub struct Verification {
     pub expectations: Expectations,
     /// Wall times.
     pub timings: Timings,
+    /// How far the model is from the averaging regime (`None` if its plant does not compile).
+    pub validity: Option<validity::Validity>,
 }
 
 impl Verification {
@@ -183,6 +185,7 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
         derive: derivation.seconds,
         ..Default::default()
     };
+    let validity = validity::indicators(&model).ok();
     let mut results = Vec::new();
     if !settings.derive_only {
         let closed = ClosedForm::new(&model, &derivation.averaged, &averaged_label(&derivation))
@@ -227,6 +230,7 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
         results,
         expectations,
         timings,
+        validity,
     })
 }
 

@@ -172,8 +172,8 @@ impl Max {
 }
 
 /// Spectral radius of a square complex matrix by Gelfand's formula ρ = lim ‖M^p‖^{1/p} with
-/// p = 2^12 (repeated squaring, renormalized each time); the overestimate is at most a factor
-/// (√n·cond)^{1/4096}.
+/// p = 2^20 (repeated squaring, renormalized each time; Frobenius norm): the overestimate is at
+/// most a factor (√n·cond)^{1/2^20}, and a Jordan block's polynomial growth p^{1/p} is as small.
 pub fn spectral_radius(m: &DMatrix<Complex<f64>>) -> f64 {
     let mut a = m.clone();
     let c = a.norm();
@@ -182,7 +182,7 @@ pub fn spectral_radius(m: &DMatrix<Complex<f64>>) -> f64 {
     }
     a /= Complex::from(c);
     let mut log = c.ln();
-    let squarings = 12;
+    let squarings = 20;
     for _ in 0..squarings {
         a = &a * &a;
         let c = a.norm();
@@ -275,11 +275,8 @@ pub fn resonance(n: usize, dfq: &[f64], dfv: &[f64], omega: f64) -> f64 {
 pub fn indicators_at(model: &Model, omega: f64) -> vocesc_core::Result<Validity> {
     let mut plant = Plant::new(model)?;
     let law = EscLaw::from_model(model)?.with_omega(omega)?;
-    let mut avg = QuadratureAverage::from_parts(
-        plant.clone(),
-        law.clone(),
-        model.simulation.average_nodes,
-    );
+    let mut avg =
+        QuadratureAverage::from_parts(plant.clone(), law.clone(), model.simulation.average_nodes);
     let n = plant.n();
     let period = law.period();
     let (a, c, k) = (law.a().to_vec(), law.c().to_vec(), law.k());
@@ -402,4 +399,119 @@ pub fn indicators_at(model: &Model, omega: f64) -> vocesc_core::Result<Validity>
         largest,
         reading,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A linear plant q̈ = −κq − βq̇ + u with J = (q − 1)², started at (q0, v0).
+    fn linear(
+        kappa: f64,
+        beta: f64,
+        (c, a, k, omega): (f64, f64, f64, f64),
+        q0: f64,
+        v0: f64,
+    ) -> Model {
+        let text = format!(
+            "name = \"linear\"\n\
+             [parameters]\nkappa = {kappa}\nbeta = {beta}\n\
+             [plant]\ncoordinates = [\"x\"]\nf = [\"-kappa*x - beta*x_dot\"]\nJ = \"(x - 1)^2\"\n\
+             minimizer = {{ x = 1 }}\n\
+             [esc]\nc = [{c}]\na = [{a}]\nk = {k}\nomega = {omega}\n\
+             [initial]\nq = [{q0}]\nq_dot = [{v0}]\nu_hat = 0\n\
+             [simulation]\nt_end = 10\nsamples = 101\nintegrator = \"rk4\"\n"
+        );
+        Model::parse(&text, "linear.toml", "linear").unwrap()
+    }
+
+    fn close(got: f64, want: f64, what: &str) {
+        assert!(
+            (got - want).abs() <= 1e-6 * want.abs().max(1e-12),
+            "{what}: got {got}, want {want}"
+        );
+    }
+
+    /// Every term against its closed form for the linear plant: damping β·T, stiffness √κ·T,
+    /// loop gain T·√(2k|c|·|q0 − 1|) (largest at the initial state), learning
+    /// T·(2k|c|·(|v0| + |a|))^⅓ (s = ±1 at the initial state), resonance
+    /// |κ + iωβ| / |κ − ω² + iωβ|.
+    #[test]
+    fn linear_plant_matches_closed_forms() {
+        for (kappa, beta, gains, q0, v0) in [
+            (20.0, 2.0, (3.0, 0.3, 5.0, 50.0), 3.0, 0.0),
+            (10.0, 5.0, (6.0, 1.0, 0.72, 3.2), 2.0, -1.0),
+            (4.0, 0.1, (-2.0, -0.5, 1.5, 2.1), -0.5, 0.7),
+        ] {
+            let (c, a, k, omega) = gains;
+            let v = indicators(&linear(kappa, beta, gains, q0, v0)).unwrap();
+            let t = std::f64::consts::TAU / omega;
+            close(v.period, t, "period");
+            close(v.term("damping").unwrap().value, beta * t, "damping");
+            close(
+                v.term("stiffness").unwrap().value,
+                kappa.sqrt() * t,
+                "stiffness",
+            );
+            let lg = t * (2.0 * k * c.abs() * (q0 - 1.0f64).abs()).sqrt();
+            close(v.term("loop_gain").unwrap().value, lg, "loop gain");
+            let lr = t * (2.0 * k * c.abs() * (v0.abs() + a.abs())).cbrt();
+            close(v.term("learning").unwrap().value, lr, "learning");
+            let num = Complex::new(kappa, omega * beta).norm();
+            let den = Complex::new(kappa - omega * omega, omega * beta).norm();
+            close(v.term("resonance").unwrap().value, num / den, "resonance");
+            let top = v.terms.iter().map(|t| t.value).fold(0.0, f64::max);
+            assert_eq!(v.largest_value(), top);
+        }
+    }
+
+    /// The reading follows the thresholds and names the largest term.
+    #[test]
+    fn reading_names_the_largest_term() {
+        // mass_spring-like at ω = 50: the loop gain at the initial state (0.97) leads.
+        let v = indicators(&linear(20.0, 2.0, (3.0, 0.3, 5.0, 50.0), 3.0, 0.0)).unwrap();
+        assert_eq!(v.terms[v.largest].id, "loop_gain");
+        assert!(matches!(v.reading, Reading::Marginal { term } if term.contains("loop gain")));
+        // At 100ω every term is below 0.1.
+        let v = indicators_at(&linear(20.0, 2.0, (3.0, 0.3, 5.0, 50.0), 3.0, 0.0), 5000.0).unwrap();
+        assert_eq!(v.reading, Reading::Holds);
+        // Near resonance, heavily damped: does not hold.
+        let v = indicators(&linear(10.0, 5.0, (6.0, 1.0, 0.72, 3.2), 2.0, -1.0)).unwrap();
+        assert!(
+            matches!(v.reading, Reading::DoesNotHold { .. }),
+            "{}",
+            v.reading
+        );
+    }
+
+    /// Gelfand's formula against known spectra (a rotation-scaling, a Jordan block, zero).
+    #[test]
+    fn spectral_radius_of_known_matrices() {
+        let r = spectral_radius(&real(2, &[0.0, -3.0, 3.0, 0.0]));
+        assert!((r - 3.0).abs() < 1e-6 * 3.0, "{r}");
+        let r = spectral_radius(&real(2, &[2.0, 100.0, 0.0, 2.0]));
+        assert!((r - 2.0).abs() < 1e-4 * 2.0, "{r}");
+        let r = spectral_radius(&real(2, &[-5.0, 1.0, 0.0, 3.0]));
+        assert!((r - 5.0).abs() < 1e-6 * 5.0, "{r}");
+        assert_eq!(spectral_radius(&real(2, &[0.0, 1.0, 0.0, 0.0])), 0.0);
+    }
+
+    /// The friction kink: the pointwise derivative of μ·sign(q̇) is skipped where the stencil
+    /// straddles the kink, and the phase-mean damping 2μ/(πA) (describing function) counts.
+    #[test]
+    fn coulomb_friction_counts_through_the_phase_mean() {
+        let m = Model::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../models/friction_drag.toml"
+        ))
+        .unwrap();
+        let v = indicators(&m).unwrap();
+        let t = std::f64::consts::TAU / 40.0;
+        // At q̇ = 0, A = 0.5: d⟨μ·sign⟩/dq̇ = 2μ/(πA), d⟨(c_d/m)·q̇|q̇|⟩/dq̇ = (c_d/m)·2A·⟨|s|⟩
+        // = (c_d/m)·4A/π; the pointwise drag 2(c_d/m)|q̇ + As| ≤ 0.15 is smaller.
+        let pi = std::f64::consts::PI;
+        let want = 2.0 * 0.5 / (pi * 0.5) + 0.15 * 4.0 * 0.5 / pi;
+        close(v.term("damping").unwrap().value, want * t, "damping");
+        assert!(v.term("damping").unwrap().at.contains("phase mean"));
+    }
 }

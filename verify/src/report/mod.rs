@@ -1,6 +1,7 @@
 //! Reports of a verification: plain text (stdout), LaTeX (`--latex`) and JSON (`--json FILE`).
 
 pub mod latex;
+pub mod validity;
 
 use std::fmt::Write;
 
@@ -138,6 +139,9 @@ pub fn text(v: &Verification) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "verify {} ({})", v.model.file, v.model.name);
     out.push_str(&derivation_text(&v.derivation));
+    if let Some(val) = &v.validity {
+        out.push_str(&validity::text(val));
+    }
     if !v.results.is_empty() {
         let _ = writeln!(out, "  checks:");
     }
@@ -371,6 +375,7 @@ pub fn json(v: &Verification) -> Value {
             "mismatched": d.averaged_mismatched,
         },
         "exact_average": exact_json(d, names),
+        "validity": v.validity.as_ref().map(validity::json),
         "checks": checks,
         "timings": {
             "derive_s": t.derive,

@@ -3,7 +3,6 @@
 //! of first-order averaging; and a closed-form reference for a linear plant.
 
 use verify::validity::{indicators_at, Reading};
-use vocesc_core::model::IntegratorChoice;
 use vocesc_core::{simulate, Model, RunOptions};
 
 use crate::model_path;
@@ -24,23 +23,41 @@ const MODELS: [&str; 9] = [
 /// Check 3's ω multipliers.
 const MULTIPLIERS: [f64; 3] = [1.0, 2.0, 4.0];
 
-/// Test horizon cap (s) and RK4 steps per dither period (see `measured`).
-const HORIZON: f64 = 100.0;
-const STEPS_PER_PERIOD: u64 = 128;
+/// Spearman's ρ over all 27 cases, as measured (value, tolerance). A change of the indicators,
+/// of core's runs or of the error measure that reorders the cases moves it.
+const OVERALL_RHO: (f64, f64) = (0.83, 0.05);
+
+/// The same over the 21 cases of the seven models other than the flappers, whose errors do not
+/// fall with ω (below), as measured.
+const WITHOUT_FLAPPERS_RHO: (f64, f64) = (0.90, 0.05);
+
+/// Per model, Spearman's ρ over its three ω (three points: ±1 or ±0.5), as measured. The six
+/// models whose averaging error falls as 1/ω are ranked exactly. compare_mass_spring's error
+/// is not monotone in ω (0.21, 0.33, 0.12: resonance at ω = 3.2 ≈ √10), and both flappers'
+/// errors grow with ω (4.5, 6.5, 7.7 and 2.8, 3.6, 4.0 ranges: their z error of ~10 m does not
+/// shrink with ω, check 3's declared failure) while every indicator falls as 1/ω, as the test
+/// requires — no such number can rank those three cases.
+const PER_MODEL_RHO: [(&str, f64); 9] = [
+    ("compare_mass_spring", 0.5),
+    ("compare_mass_spring_cubic", 1.0),
+    ("compare_pendulum", 1.0),
+    ("flapper", -1.0),
+    ("flapper_authors", -1.0),
+    ("friction_drag", 1.0),
+    ("inverted_pendulum", 1.0),
+    ("inverted_pendulum_cubic", 1.0),
+    ("mass_spring", 1.0),
+];
 
 /// max_t |q_i − q̄_i| / (range of the loop's q_i), worst coordinate: the error of core's exact
-/// first-order average against the full loop (check 3's quadrature numbers), relative to how far
-/// the loop itself travels in that coordinate — a unit-free number, comparable across models,
-/// that is ≈ 1 when the average says nothing about where the loop goes.
+/// first-order average against the full loop — the run check 3 makes at ω·m (the model's own
+/// horizon and integrator, core's `simulate`; its `quadrature_max_error_*` numbers are the
+/// numerators) — relative to how far the loop itself travels in that coordinate. That makes it
+/// unit free and comparable across models (the flapper's z in m and φ in rad), and ≈ 1 when
+/// the average says nothing about where the loop goes.
 fn measured(model: &Model, m: f64) -> f64 {
     let mut opts = RunOptions::from_model(model);
     opts.omega *= m;
-    let t_end = opts.t_end.min(HORIZON);
-    opts.samples = ((opts.samples - 1) as f64 * t_end / opts.t_end).round() as usize + 1;
-    opts.t_end = t_end;
-    opts.integrator = IntegratorChoice::Rk4 {
-        steps_per_period: Some(STEPS_PER_PERIOD),
-    };
     let run = simulate(model, &opts).unwrap_or_else(|e| panic!("{}: {e}", model.name));
     let (full, avg) = (&run.full.output, &run.averaged.output);
     (0..model.n())
@@ -98,6 +115,7 @@ fn spearman_of_known_orders() {
 fn largest_indicator_ranks_the_measured_errors() {
     let mut all_ind = Vec::new();
     let mut all_err = Vec::new();
+    let mut smooth = (Vec::new(), Vec::new());
     for stem in MODELS {
         let model = Model::load(model_path(stem)).unwrap();
         let omega = model.gains.omega.value;
@@ -116,17 +134,56 @@ fn largest_indicator_ranks_the_measured_errors() {
                     .collect::<Vec<_>>()
                     .join(", ")
             );
+            // The reading against the error: a relative error of 10% or more is never read as
+            // "holds" or "marginal", and "holds" means below 1%.
+            if e >= 0.1 {
+                assert!(
+                    matches!(v.reading, Reading::DoesNotHold { .. }),
+                    "{stem} {m}ω: {e}"
+                );
+            }
+            if v.reading == Reading::Holds {
+                assert!(e < 0.01, "{stem} {m}ω: reads 'holds' at error {e}");
+            }
             ind.push(v.largest_value());
             err.push(e);
         }
-        println!("{stem:>26}: Spearman {:.3}", spearman(&ind, &err));
+        let rho = spearman(&ind, &err);
+        println!("{stem:>26}: Spearman {rho:.3}");
+        let want = PER_MODEL_RHO.iter().find(|(s, _)| *s == stem).unwrap().1;
+        assert!(
+            (rho - want).abs() < 1e-9,
+            "{stem}: Spearman {rho}, measured {want}"
+        );
         assert!(
             ind[0] > ind[1] && ind[1] > ind[2],
             "{stem}: the indicator must decrease strictly with ω: {ind:?}"
         );
+        if !stem.starts_with("flapper") {
+            smooth.0.extend(&ind);
+            smooth.1.extend(&err);
+        }
         all_ind.extend(ind);
         all_err.extend(err);
     }
     let rho = spearman(&all_ind, &all_err);
-    println!("all models: Spearman ρ = {rho:.4} over {} cases", all_ind.len());
+    println!(
+        "all models: Spearman ρ = {rho:.4} over {} cases",
+        all_ind.len()
+    );
+    let rho_rest = spearman(&smooth.0, &smooth.1);
+    println!(
+        "without the flappers: Spearman ρ = {rho_rest:.4} over {} cases",
+        smooth.0.len()
+    );
+    let (want, tol) = WITHOUT_FLAPPERS_RHO;
+    assert!(
+        (rho_rest - want).abs() <= tol,
+        "Spearman ρ without the flappers = {rho_rest}, measured {want} ± {tol}"
+    );
+    let (want, tol) = OVERALL_RHO;
+    assert!(
+        (rho - want).abs() <= tol,
+        "Spearman ρ = {rho}, measured {want} ± {tol}"
+    );
 }
