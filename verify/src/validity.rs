@@ -46,21 +46,32 @@
 //! # Reading, and why these thresholds
 //! [`Reading`]: *averaging holds* when the largest number is below [`HOLDS_BELOW`] = 0.1,
 //! *marginal* up to [`FAILS_FROM`] = 1, *does not hold* from 1 on, naming the largest term.
-//! Measured over the shipped models at ω, 2ω and 4ω (check 3's multipliers; the relative error
-//! is max_t |q_i − q̄_i| over the loop's range of q_i, worst coordinate, against core's exact
-//! first-order average; `verify/tests/it/validity.rs`):
+//! T·L = 1 means the fastest rate of the pulled-back field is ω/2π, i.e. the field changes by a
+//! factor e within one dither period: there is no time-scale separation left to average over.
+//! Measured over the shipped models at ω, 2ω and 4ω (check 3's runs; the relative error is
+//! max_t |q_i − q̄_i| over the loop's range of q_i, worst coordinate, of core's exact
+//! first-order average against the full loop; `verify/tests/it/validity.rs`):
 //!
-//! - every case whose largest number is below 1 has a relative error below 0.1, and check 3's
-//!   error there falls as 1/ω (mass_spring, the pendulums, friction_drag): averaging is useful
-//!   but its O(1/ω) error is still visible — marginal, not "holds", unless the number is below
-//!   0.1, where the error is at the percent level;
-//! - every case at or above 1 (compare_mass_spring and its cubic variant at ω, 2ω — resonant
-//!   and overdamped at the dither period; both flappers, whose wing drag 2k_d2·|φ̇| is larger than
-//!   ω) has relative errors of 0.1 up to order 1, and those are exactly the models whose check 3
-//!   is a declared expected failure.
+//! | largest number | cases | relative error |
+//! |---|---|---|
+//! | < 0.1 (holds) | friction_drag 4ω (0.079) | 0.007 |
+//! | 0.1 – 1 (marginal) | mass_spring, the pendulums, friction_drag (0.16 – 0.97) | 0.007 – 0.063 |
+//! | ≥ 1 (does not hold) | compare_mass_spring(_cubic) (2.5 – 118), the flappers (1.26 – 5.3) | 0.12 – 7.7 |
+//! | ≥ 1 (false alarm) | compare_pendulum, inverted_pendulum at ω (1.26, linear damping β·T) | 0.038 |
 //!
-//! The rank correlation of the largest number with the measured error over all 27 cases is
-//! pinned by the test (Spearman ρ, value and tolerance).
+//! So: "holds" has meant an error below 1% of the distance travelled, "marginal" a few percent
+//! (averaging is usable and its error still visibly O(1/ω)), and every case with an error of 10%
+//! or more — exactly the models whose check 3 is a declared expected failure — reads "does not
+//! hold". The one overlap is linear damping: the pendulums at ω = 50 have β·T = 1.26 and only a
+//! 3.8% error, the flappers at 4ω (wing drag 2k_d2·|φ̇|·T = 1.26 – 1.32) are off by several
+//! ranges. A linear damper shifts the dither's phase without rectifying it; the nonlinear drag
+//! turns the dither into a mean force. A threshold cannot separate equal numbers, so the reading
+//! errs on the side of "does not hold" there.
+//!
+//! Spearman's rank correlation of the largest number with the relative error is 0.83 over all
+//! 27 cases and 0.90 without the flappers, whose error *grows* with ω (the z error of ~10 m does
+//! not shrink, check 3's declared failure) while every number here falls as 1/ω; the test pins
+//! both, and the per-model values.
 
 use std::f64::consts::TAU;
 
