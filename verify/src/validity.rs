@@ -73,8 +73,6 @@
 //! not shrink, check 3's declared failure) while every number here falls as 1/ω; the test pins
 //! both, and the per-model values.
 
-use std::f64::consts::TAU;
-
 use nalgebra::{Complex, DMatrix};
 use vocesc_core::average::QuadratureAverage;
 use vocesc_core::{EscLaw, Model, Plant};
@@ -114,6 +112,8 @@ pub enum Reading {
     DoesNotHold {
         /// The largest term's name.
         term: &'static str,
+        /// The other terms at or above [`FAILS_FROM`], largest first.
+        also: Vec<&'static str>,
     },
 }
 
@@ -122,7 +122,13 @@ impl std::fmt::Display for Reading {
         match self {
             Reading::Holds => write!(f, "averaging holds"),
             Reading::Marginal { term } => write!(f, "marginal (largest: {term})"),
-            Reading::DoesNotHold { term } => write!(f, "does not hold, because of {term}"),
+            Reading::DoesNotHold { term, also } => {
+                write!(f, "does not hold, because of {term}")?;
+                if !also.is_empty() {
+                    write!(f, " (also ≥ {FAILS_FROM}: {})", also.join(", "))?;
+                }
+                Ok(())
+            }
         }
     }
 }
@@ -399,8 +405,16 @@ pub fn indicators_at(model: &Model, omega: f64) -> vocesc_core::Result<Validity>
             term: terms[largest].name,
         }
     } else {
+        let mut others: Vec<&Term> = terms
+            .iter()
+            .enumerate()
+            .filter(|&(i, t)| i != largest && t.value >= FAILS_FROM)
+            .map(|(_, t)| t)
+            .collect();
+        others.sort_by(|a, b| b.value.total_cmp(&a.value));
         Reading::DoesNotHold {
             term: terms[largest].name,
+            also: others.iter().map(|t| t.name).collect(),
         }
     };
     Ok(Validity {

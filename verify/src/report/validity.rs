@@ -42,10 +42,10 @@ pub fn text(v: &Validity) -> String {
 
 /// The `"validity"` object of the JSON report.
 pub fn json(v: &Validity) -> Value {
-    let (reading, term) = match &v.reading {
-        Reading::Holds => ("holds", None),
-        Reading::Marginal { term } => ("marginal", Some(*term)),
-        Reading::DoesNotHold { term } => ("does_not_hold", Some(*term)),
+    let (reading, term, also) = match &v.reading {
+        Reading::Holds => ("holds", None, Vec::new()),
+        Reading::Marginal { term } => ("marginal", Some(*term), Vec::new()),
+        Reading::DoesNotHold { term, also } => ("does_not_hold", Some(*term), also.clone()),
     };
     json!({
         "omega": v.omega,
@@ -60,6 +60,7 @@ pub fn json(v: &Validity) -> Value {
         "largest_value": v.largest_value(),
         "reading": reading,
         "because": term,
+        "also": also,
         "text": v.reading.to_string(),
         "thresholds": { "holds_below": HOLDS_BELOW, "fails_from": FAILS_FROM },
     })

@@ -187,3 +187,29 @@ fn largest_indicator_ranks_the_measured_errors() {
         "Spearman ρ = {rho}, measured {want} ± {tol}"
     );
 }
+
+/// The indicators appear in the text report between the derivation and the checks, and in the
+/// JSON report as `"validity"`.
+#[test]
+fn reports_show_the_indicators() {
+    let v = verify::verify(&model_path("mass_spring"), &verify::Settings::default()).unwrap();
+    let text = verify::report::text(&v);
+    let block = text
+        .find("validity of first-order averaging")
+        .expect("validity block");
+    let derivation = text.find("averaged system,").unwrap();
+    let checks = text.find("  checks:").unwrap();
+    assert!(derivation < block && block < checks, "{text}");
+    assert!(
+        text.contains("reading: marginal (largest: learning loop gain"),
+        "{text}"
+    );
+    let json = verify::report::json(&v);
+    assert_eq!(json["validity"]["largest"], "loop_gain");
+    assert_eq!(json["validity"]["reading"], "marginal");
+    assert_eq!(json["validity"]["terms"].as_array().unwrap().len(), 5);
+    let lg = json["validity"]["largest_value"].as_f64().unwrap();
+    // T·√(k·|c·∇J(q0)|) = (2π/50)·√(5·3·4).
+    let want = std::f64::consts::TAU / 50.0 * 60f64.sqrt();
+    assert!((lg - want).abs() < 1e-6 * want, "{lg} vs {want}");
+}
