@@ -24,6 +24,8 @@
 //! | learning rate | q → û → q̇ → q (−k s (q̇ + A s)ᵀ∇²J · C · I) | T·(k·max_s \|s·(q̇ + A s)ᵀ∇²J C\|)^⅓ |
 //! | resonance | the linearized plant driven at ω | ρ((K − ω²I + iωB)⁻¹(K + iωB)) |
 //!
+//! The rest of the block ∂F_q̇/∂q, C·k s ∇Jᵀ, closes the cycle q → q̇ → q with the same
+//! magnitude k·|s|·|C·∇J| as the loop-gain cycle, so it is not counted twice.
 //! ρ is the spectral radius (similarity invariant, so unit free for n > 1 too). The first four
 //! are maximized over s ∈ [−1, 1] (33 phases) at the representative states: the initial state
 //! and the minimizer q* (coordinates without one keep their initial value) at q̇ = 0. Derivatives
