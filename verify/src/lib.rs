@@ -34,6 +34,7 @@ pub mod normal;
 pub mod numeric;
 pub mod rational;
 pub mod report;
+pub mod validity;
 
 use std::path::Path;
 use std::time::Instant;
@@ -120,6 +121,8 @@ pub struct Verification {
     pub expectations: Expectations,
     /// Wall times.
     pub timings: Timings,
+    /// How far the model is from the averaging regime (`None` if its plant does not compile).
+    pub validity: Option<validity::Validity>,
 }
 
 impl Verification {
@@ -183,6 +186,7 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
         derive: derivation.seconds,
         ..Default::default()
     };
+    let validity = validity::indicators(&model).ok();
     let mut results = Vec::new();
     if !settings.derive_only {
         let closed = ClosedForm::new(&model, &derivation.averaged, &averaged_label(&derivation))
@@ -228,6 +232,7 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
         results,
         expectations,
         timings,
+        validity,
     })
 }
 

@@ -5,6 +5,7 @@ mod averaging;
 mod cli;
 mod paper;
 mod sympy;
+mod validity;
 
 use std::path::PathBuf;
 
