@@ -30,6 +30,7 @@ CASES = [
      {"mu": "1/2", "c_d": "3/10", "m": "2", "k_s": "4"}),
     ("x_dot^3*abs(x_dot) - 2*x*sign(x_dot)*x_dot^2 + x_dot^2", "7/10", {}),
     ("-abs(x_dot)*x_dot^4", "-3/5", {}),  # negative amplitude
+    ("-max(x_dot, 0) + 3*min(x_dot, 0)*x_dot", "9/10", {}),  # one-sided damping
 ]
 STATES = [("1/3", "1/5"), ("-1", "-2/5"), ("2", "3/4"), ("0", "0"), ("1/2", "-1")]
 
@@ -40,7 +41,7 @@ def sympy_of(text, params):
         "abs": sp.Abs, "sign": sp.sign, "sqrt": sp.sqrt, "asin": sp.asin, "pi": sp.pi,
         "sat": lambda u: sp.Max(-1, sp.Min(1, u)),
         "besselj0": lambda u: sp.besselj(0, u), "besselj1": lambda u: sp.besselj(1, u),
-        "sin": sp.sin, "cos": sp.cos, "exp": sp.exp,
+        "sin": sp.sin, "cos": sp.cos, "exp": sp.exp, "min": sp.Min, "max": sp.Max,
     }
     e = parse_expr(text, local_dict=funcs,
                    transformations=standard_transformations + (convert_xor,))
@@ -64,7 +65,7 @@ def derive(tmp_path, f, a, params):
 def arc_average(f_sym, x, v, a):
     """(1/2π)∫ f(x, v + A sin θ) dθ, exactly, arcs split at the kink of the velocity."""
     u = sp.Symbol("u", real=True)
-    g = f_sym.subs(sp.Symbol("x_dot"), u).subs(sp.Symbol("x"), x)
+    g = f_sym.subs(sp.Symbol("x_dot"), u).subs(sp.Symbol("x"), x).rewrite(sp.Abs)
     lo, hi = -sp.pi / 2, 3 * sp.pi / 2
     cuts = [lo, hi]
     r = -v / a

@@ -73,7 +73,7 @@ impl fmt::Display for ParseError {
                     }
                     f.write_str(func.name())?;
                 }
-                f.write_str(")")
+                f.write_str(", min, max)")
             }
             ParseErrorKind::BadNumber(text) => write!(f, "invalid number `{text}`"),
             ParseErrorKind::TooDeep { limit } => {

@@ -18,6 +18,7 @@ pub(crate) enum Tok<'a> {
     Caret,
     LParen,
     RParen,
+    Comma,
     End,
 }
 
@@ -93,7 +94,7 @@ impl<'a> Lexer<'a> {
             })
         };
         match b {
-            b'+' | b'-' | b'*' | b'/' | b'^' | b'(' | b')' => {
+            b'+' | b'-' | b'*' | b'/' | b'^' | b'(' | b')' | b',' => {
                 self.pos += 1;
                 single(match b {
                     b'+' => Tok::Plus,
@@ -102,6 +103,7 @@ impl<'a> Lexer<'a> {
                     b'/' => Tok::Slash,
                     b'^' => Tok::Caret,
                     b'(' => Tok::LParen,
+                    b',' => Tok::Comma,
                     _ => Tok::RParen,
                 })
             }

@@ -22,7 +22,7 @@ mod tape;
 
 pub use ast::{BinOp, Expr, Func, Span, POWI_MAX};
 pub use error::{ParseError, ParseErrorKind};
-pub use parse::{parse, Parsed, MAX_DEPTH, MAX_LEN};
+pub use parse::{parse, Parsed, MAX_DEPTH, MAX_LEN, PAIR_FUNCTIONS};
 /// Smart constructors: build `a + b`, `a * b`, … with numbers folded and the 0/1 identities
 /// applied, as core's derivatives do (see [`Expr::simplify`] for the rules and their soundness).
 pub use simplify::{add, bin, call, div, mul, neg, pow, sub};

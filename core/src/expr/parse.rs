@@ -42,7 +42,52 @@ enum Pending {
     Paren,
     /// `name(`, closed by the matching `)`.
     Call(Func),
+    /// `min(` or `max(`; `true` once the `,` between the two arguments was read.
+    Pair(Pair, bool),
 }
+
+/// The two-argument functions, written with `abs` when parsed:
+/// min(a, b) = (a + b − |a − b|)/2, max(a, b) = (a + b + |a − b|)/2.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Pair {
+    Min,
+    Max,
+}
+
+impl Pair {
+    fn from_name(s: &str) -> Option<Pair> {
+        match s {
+            "min" => Some(Pair::Min),
+            "max" => Some(Pair::Max),
+            _ => None,
+        }
+    }
+
+    /// The tree of `self(a, b)` in terms of `abs`.
+    fn build(self, a: Expr, b: Expr) -> Expr {
+        let spread = Expr::Call(
+            Func::Abs,
+            Box::new(Expr::Bin(
+                BinOp::Sub,
+                Box::new(a.clone()),
+                Box::new(b.clone()),
+            )),
+        );
+        let sum = Expr::Bin(BinOp::Add, Box::new(a), Box::new(b));
+        let op = match self {
+            Pair::Min => BinOp::Sub,
+            Pair::Max => BinOp::Add,
+        };
+        Expr::Bin(
+            BinOp::Div,
+            Box::new(Expr::Bin(op, Box::new(sum), Box::new(spread))),
+            Box::new(Expr::Num(2.0)),
+        )
+    }
+}
+
+/// Names of the two-argument functions, for messages and reserved names.
+pub const PAIR_FUNCTIONS: [&str; 2] = ["min", "max"];
 
 impl Pending {
     /// Binding power of an operator waiting for reduction; markers have none
@@ -51,7 +96,7 @@ impl Pending {
         match self {
             Pending::Bin(op) => Some(bin_power(op)),
             Pending::Neg => Some(NEG_POWER),
-            Pending::Paren | Pending::Call(_) => None,
+            Pending::Paren | Pending::Call(_) | Pending::Pair(..) => None,
         }
     }
 }
@@ -163,6 +208,10 @@ impl Parser<'_> {
                         continue;
                     }
                     Tok::End => return self.finish(t.span),
+                    Tok::Comma => {
+                        self.comma(src, t)?;
+                        break;
+                    }
                     Tok::Num(_) | Tok::Ident(_) | Tok::LParen => {
                         let expected = if self.parens > 0 {
                             OPERATOR_OR_CLOSE
@@ -210,6 +259,11 @@ impl Parser<'_> {
                 }
                 Tok::Ident(name) => {
                     if let Some(paren) = self.lexer.eat_lparen() {
+                        let span = Span::new(t.span.start, paren.end);
+                        if let Some(pair) = Pair::from_name(name) {
+                            self.push(Pending::Pair(pair, false), span)?;
+                            continue;
+                        }
                         let Some(func) = Func::from_name(name) else {
                             return Err(ParseError {
                                 kind: ParseErrorKind::UnknownFunction(name.to_string()),
@@ -236,7 +290,7 @@ impl Parser<'_> {
                         span: t.span,
                     })
                 }
-                Tok::Star | Tok::Slash | Tok::Caret | Tok::RParen => {
+                Tok::Star | Tok::Slash | Tok::Caret | Tok::RParen | Tok::Comma => {
                     return Err(ParseError {
                         kind: ParseErrorKind::UnexpectedToken {
                             found: token_text(src, &t),
@@ -250,7 +304,7 @@ impl Parser<'_> {
     }
 
     fn push(&mut self, item: Pending, span: Span) -> Result<(), ParseError> {
-        let is_paren = matches!(item, Pending::Paren | Pending::Call(_));
+        let is_paren = matches!(item, Pending::Paren | Pending::Call(_) | Pending::Pair(..));
         let is_node = !matches!(item, Pending::Paren);
         if (is_paren && self.parens >= MAX_DEPTH) || (is_node && self.pending >= MAX_DEPTH) {
             return Err(too_deep(span));
@@ -287,10 +341,19 @@ impl Parser<'_> {
                     expr,
                 }
             }
+            Pending::Pair(pair, _) => {
+                let b = self.operands.pop().ok_or_else(missing)?;
+                let a = self.operands.pop().ok_or_else(missing)?;
+                Operand {
+                    // (a + b ∓ |a − b|)/2: three levels above the deeper argument.
+                    depth: 4 + a.depth.max(b.depth),
+                    expr: pair.build(a.expr, b.expr),
+                }
+            }
             Pending::Paren => return Ok(()),
         };
         self.pending = self.pending.saturating_sub(1);
-        if matches!(item, Pending::Call(_)) {
+        if matches!(item, Pending::Call(_) | Pending::Pair(..)) {
             self.parens = self.parens.saturating_sub(1);
         }
         if node.depth > MAX_DEPTH {
@@ -308,7 +371,16 @@ impl Parser<'_> {
                     self.parens = self.parens.saturating_sub(1);
                     return Ok(());
                 }
-                Pending::Call(_) => return self.reduce(top, top_span),
+                Pending::Call(_) | Pending::Pair(_, true) => return self.reduce(top, top_span),
+                Pending::Pair(_, false) => {
+                    return Err(ParseError {
+                        kind: ParseErrorKind::UnexpectedToken {
+                            found: token_text(src, &t),
+                            expected: "`,` and a second argument (min and max take two)",
+                        },
+                        span: t.span,
+                    })
+                }
                 Pending::Bin(_) | Pending::Neg => self.reduce(top, top_span)?,
             }
         }
@@ -321,10 +393,40 @@ impl Parser<'_> {
         })
     }
 
+    /// The `,` of `min(a, b)` / `max(a, b)`: reduce the first argument and expect the second.
+    fn comma(&mut self, src: &str, t: Token<'_>) -> Result<(), ParseError> {
+        while let Some(&(top, top_span)) = self.ops.last() {
+            match top {
+                Pending::Bin(_) | Pending::Neg => {
+                    self.ops.pop();
+                    self.reduce(top, top_span)?;
+                }
+                Pending::Pair(pair, false) => {
+                    if let Some(last) = self.ops.last_mut() {
+                        last.0 = Pending::Pair(pair, true);
+                    }
+                    return Ok(());
+                }
+                Pending::Paren | Pending::Call(_) | Pending::Pair(_, true) => break,
+            }
+        }
+        Err(ParseError {
+            kind: ParseErrorKind::UnexpectedToken {
+                found: token_text(src, &t),
+                expected: if self.parens > 0 {
+                    OPERATOR_OR_CLOSE
+                } else {
+                    OPERATOR_OR_END
+                },
+            },
+            span: t.span,
+        })
+    }
+
     /// Reduce everything at end of input; any open parenthesis is an error.
     fn finish(&mut self, end: Span) -> Result<(), ParseError> {
         while let Some((top, top_span)) = self.ops.pop() {
-            if matches!(top, Pending::Paren | Pending::Call(_)) {
+            if matches!(top, Pending::Paren | Pending::Call(_) | Pending::Pair(..)) {
                 return Err(ParseError {
                     kind: ParseErrorKind::UnexpectedEnd { expected: "`)`" },
                     span: end,
@@ -546,6 +648,45 @@ mod tests {
         assert_eq!(e.span, Span::new(6, 7));
     }
 
+    /// min and max take two arguments and are written with abs: their values match f64::min and
+    /// f64::max, they nest, and every malformed call is a located error.
+    #[test]
+    fn min_and_max_of_two_arguments() {
+        let env = |x: f64, y: f64| {
+            move |n: &str| match n {
+                "x" => Some(x),
+                "y" => Some(y),
+                _ => None,
+            }
+        };
+        for (x, y) in [(1.0, 2.0), (-3.0, 0.5), (2.5, 2.5), (0.0, -0.0)] {
+            let min = p("min(x, y)").eval(&env(x, y)).unwrap();
+            let max = p("max(x, 2*y - 1)").eval(&env(x, y)).unwrap();
+            assert_eq!(min, x.min(y), "min({x}, {y})");
+            assert_eq!(max, x.max(2.0 * y - 1.0), "max({x}, 2y − 1)");
+            let clamp = p("max(-1, min(1, x + y))").eval(&env(x, y)).unwrap();
+            assert_eq!(clamp, (x + y).clamp(-1.0, 1.0));
+        }
+        assert_eq!(p("2*min(x,y)^2").symbols().len(), 2);
+        for (src, span) in [
+            ("min(x)", Span::new(5, 6)),
+            ("min(x, y, z)", Span::new(8, 9)),
+            ("x, y", Span::new(1, 2)),
+            ("(x, y)", Span::new(2, 3)),
+            ("sin(x, y)", Span::new(5, 6)),
+            ("max(, y)", Span::new(4, 5)),
+            ("min(x, y", Span::new(8, 8)),
+        ] {
+            let e = err(src);
+            assert_eq!(e.span, span, "{src}: {e}");
+        }
+        assert!(
+            err("min(x)").to_string().contains("two"),
+            "{}",
+            err("min(x)")
+        );
+    }
+
     #[test]
     fn error_unknown_function() {
         let e = err("2 * sinn(x)");
@@ -555,7 +696,7 @@ mod tests {
         assert_eq!(e.span, Span::new(0, 4));
         assert_eq!(
             e.to_string(),
-            "unknown function `sinn` (known: sin, cos, tan, exp, ln, sqrt, abs, sign, tanh, cosh, sinh, atan, asin, sat, besselj0, besselj1)"
+            "unknown function `sinn` (known: sin, cos, tan, exp, ln, sqrt, abs, sign, tanh, cosh, sinh, atan, asin, sat, besselj0, besselj1, min, max)"
         );
         let e = err("x (y)");
         assert_eq!(e.kind, ParseErrorKind::UnknownFunction("x".into()));

@@ -172,7 +172,11 @@ fn check_new_name(cx: &Cx, name: &Spanned<String>, kind: &str, taken: &[&str]) -
             format!("{kind} name `{n}` is not an identifier (letters, digits and `_`, not starting with a digit)"),
         ));
     }
-    if n == "pi" || n == "t" || Func::from_name(n).is_some() {
+    if n == "pi"
+        || n == "t"
+        || Func::from_name(n).is_some()
+        || crate::expr::PAIR_FUNCTIONS.contains(&n.as_str())
+    {
         return Err(cx.err(
             name.span(),
             format!("{kind} name `{n}` is reserved (`pi`, `t` and function names)"),
