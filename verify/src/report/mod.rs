@@ -300,6 +300,25 @@ fn exact_json(d: &Derivation, names: &[String]) -> Value {
     }
 }
 
+/// Version of the JSON report's layout (see verify/ARCHITECTURE.md); bumped on any change
+/// that renames or removes a field.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// The value of every symbol that can appear in the report's expressions other than the state
+/// names and the phase symbol: every parameter of the model as verify ran it (including the
+/// gains it renamed c1…, a1…, k), `pi`, and the dither frequency `omega`.
+fn symbols_json(v: &Verification) -> Value {
+    let mut table = serde_json::Map::new();
+    for p in &v.model.parameters {
+        table.insert(p.name.clone(), json!(p.value));
+    }
+    table.insert("pi".into(), json!(std::f64::consts::PI));
+    table
+        .entry("omega")
+        .or_insert(json!(v.model.gains.omega.value));
+    Value::Object(table)
+}
+
 /// The JSON report.
 pub fn json(v: &Verification) -> Value {
     let d = &v.derivation;
@@ -356,6 +375,8 @@ pub fn json(v: &Verification) -> Value {
         .collect();
     let t = &v.timings;
     json!({
+        "schema_version": SCHEMA_VERSION,
+        "symbols": symbols_json(v),
         "model": v.model.name,
         "file": v.model.file,
         "state": names,

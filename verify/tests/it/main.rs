@@ -3,6 +3,7 @@
 
 mod averaging;
 mod cli;
+mod report_json;
 mod paper;
 mod sympy;
 mod validity;
