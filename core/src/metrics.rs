@@ -277,6 +277,39 @@ pub struct ControllerMetrics {
 /// A closure writing the force vector u(t, x) (len n).
 pub type ForceFn<'a> = dyn FnMut(f64, &[f64], &mut [f64]) + 'a;
 
+/// Settling times of the period means of q (from a fine grid, 128 samples per period) toward
+/// the targets, for bands of `fractions`·‖q0 − q*‖ each: the time after which the period mean
+/// stays inside the band up to t_end, `None` if it is outside at t_end (or nothing has a
+/// target). [`SETTLING_FRACTION`] is the one the metrics report.
+pub fn settling_times(
+    fine: &Trajectory,
+    n: usize,
+    q0: &[f64],
+    target: &[Option<f64>],
+    fractions: &[f64],
+) -> Vec<Option<f64>> {
+    let means: Vec<Vec<(f64, f64)>> = (0..n).map(|c| period_means(fine, c)).collect();
+    let constrained: Vec<usize> = (0..n).filter(|&i| target[i].is_some()).collect();
+    if constrained.is_empty() || means[0].is_empty() {
+        return vec![None; fractions.len()];
+    }
+    let dist = |q: &dyn Fn(usize) -> f64| -> f64 {
+        constrained
+            .iter()
+            .map(|&i| (q(i) - target[i].unwrap_or(0.0)).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let errors: Vec<(f64, f64)> = (0..means[0].len())
+        .map(|k| (means[0][k].0, dist(&|i| means[i][k].1)))
+        .collect();
+    let d0 = dist(&|i| q0[i]);
+    fractions
+        .iter()
+        .map(|f| settling_time(&errors, f * d0))
+        .collect()
+}
+
 /// Compute [`ControllerMetrics`]; `force(t, x, u)` writes the force vector (len n).
 pub fn controller_metrics(
     fine: &Trajectory,

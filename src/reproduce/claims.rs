@@ -163,6 +163,7 @@ fn not_evaluated(source: &'static str, text: String, criterion: String, why: Str
         measured: why,
         criterion,
         holds: None,
+        bands: None,
     }
 }
 
@@ -183,6 +184,9 @@ fn predicted_u_hat(run: &Run) -> Option<f64> {
 // ---------------------------------------------------------------------------------------------
 // The kinds of claim.
 
+/// The bands a band-judged claim is also shown at (fractions; 0.05 is the one its verdict uses).
+pub const BANDS: [f64; 3] = [0.02, 0.05, 0.10];
+
 /// The run settles at its minimizer.
 fn settle_claim(scenarios: &[Scenario], name: &str, source: &'static str, text: &str) -> Claim {
     let criterion =
@@ -192,19 +196,35 @@ fn settle_claim(scenarios: &[Scenario], name: &str, source: &'static str, text: 
         Ok(run) => {
             let m = &run.metrics;
             let q: Vec<String> = m.final_mean_q.iter().map(|v| format!("{v:.4}")).collect();
+            let n = run.model.n();
+            let times = vocesc_core::metrics::settling_times(
+                &run.full.fine,
+                n,
+                &run.model.initial.q,
+                &run.model.minimizer,
+                &BANDS,
+            );
+            let by_band: Vec<String> = BANDS
+                .iter()
+                .zip(&times)
+                .map(|(b, t)| format!("±{:.0}%: {}", 100.0 * b, output::opt_time(*t)))
+                .collect();
             Claim {
                 source,
                 text: text.into(),
                 measured: format!(
-                    "{name}: period-mean of ({}) at t = {} s is ({}); settling time {} (band ±{:.3})",
+                    "{name}: period-mean of ({}) at t = {} s is ({}); settling time {} (band ±{:.3}); \
+                     settling {}",
                     run.model.coordinates.join(", "),
                     run.options.t_end,
                     q.join(", "),
                     output::opt_time(m.settling_time),
-                    m.settling_band.unwrap_or(f64::NAN)
+                    m.settling_band.unwrap_or(f64::NAN),
+                    by_band.join(", ")
                 ),
                 criterion,
                 holds: Some(m.settling_time.is_some()),
+                bands: Some([times[0].is_some(), times[1].is_some(), times[2].is_some()]),
             }
         }
     }
@@ -238,6 +258,7 @@ fn sign_claim(
                 ),
                 criterion,
                 holds: Some(if positive { u > 0.0 } else { u < 0.0 }),
+                bands: None,
             }
         }
     }
@@ -273,6 +294,7 @@ fn faster_claim(scenarios: &[Scenario], name: &str, text: &str) -> Claim {
                 ),
                 criterion,
                 holds: Some(holds),
+                bands: None,
             }
         }
     }
@@ -311,6 +333,7 @@ fn ripple_claim(scenarios: &[Scenario], name: &str, text: &str, near_equilibrium
                 ),
                 criterion,
                 holds: Some(b >= FAR_LOWER_RIPPLE * p),
+                bands: None,
             }
         }
     }
@@ -339,6 +362,7 @@ fn hover_control_claim(scenarios: &[Scenario], name: &str) -> Claim {
                 ),
                 criterion,
                 holds: Some(force.abs() <= NEAR_ZERO_CONTROL * g),
+                bands: Some(BANDS.map(|b| force.abs() <= b * g)),
             }
         }
     }

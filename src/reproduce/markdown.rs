@@ -53,17 +53,26 @@ fn write_header(md: &mut String, report: &Report) {
 /// The claims table, one numbered row per claim.
 fn write_claims(md: &mut String, claims: &[Claim]) {
     let _ = writeln!(md, "## Claims\n");
-    let _ = writeln!(md, "| # | paper | claim | measured | criterion | verdict |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| # | paper | claim | measured | criterion | at 2% / 5% / 10% | verdict |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
     for (i, c) in claims.iter().enumerate() {
         let verdict = match c.holds {
             Some(true) => "**holds**",
             Some(false) => "**does not hold**",
             None => "not evaluated",
         };
+        let bands = match c.bands {
+            Some(b) => b
+                .map(|holds| if holds { "holds" } else { "no" })
+                .join(" / "),
+            None => "—".to_string(),
+        };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {verdict} |",
+            "| {} | {} | {} | {} | {} | {bands} | {verdict} |",
             i + 1,
             c.source,
             cell(&c.text),

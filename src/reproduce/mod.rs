@@ -37,6 +37,9 @@ pub struct Claim {
     /// `Some(true)` holds, `Some(false)` does not, `None` could not be evaluated (and why is in
     /// `measured`).
     pub holds: Option<bool>,
+    /// For a claim judged against a band: its verdict with the band at 2%, 5% (the one in
+    /// `holds`) and 10% ([`claims::BANDS`]), so a verdict at the edge of its band shows.
+    pub bands: Option<[bool; 3]>,
 }
 
 impl Claim {

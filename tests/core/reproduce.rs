@@ -27,13 +27,29 @@ fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
         .filter(|l| l.starts_with("| ") && l.matches('|').count() >= 7 && !l.starts_with("| #"))
         .collect();
     assert_eq!(rows.len(), 14, "{report}");
-    for row in &rows {
-        assert!(
-            row.ends_with("| **holds** |")
-                || row.ends_with("| **does not hold** |")
-                || row.ends_with("| not evaluated |"),
-            "{row}"
-        );
+    // Every verdict, and the verdict at the 2% / 5% / 10% bands where the claim has a band, pinned
+    // as computed from the shipped models: a claim that flips fails here. The paper claims all
+    // of them; 11 and 12 (the paper-text flapper: z period-mean 0.948 at 25 s, 5.2% off; mean
+    // force c1·û 9% of g) do not hold at 5%, and hold only at 10% (11) or not at all (12).
+    let expected = [
+        ("holds / holds / holds", "**holds**"),
+        ("—", "**holds**"),
+        ("no / holds / holds", "**holds**"),
+        ("—", "**holds**"),
+        ("no / holds / holds", "**holds**"),
+        ("holds / holds / holds", "**holds**"),
+        ("—", "**holds**"),
+        ("—", "**holds**"),
+        ("—", "**holds**"),
+        ("—", "**holds**"),
+        ("no / no / holds", "**does not hold**"),
+        ("no / no / holds", "**does not hold**"),
+        ("no / holds / holds", "**holds**"),
+        ("holds / holds / holds", "**holds**"),
+    ];
+    for (row, (bands, verdict)) in rows.iter().zip(expected) {
+        let cells: Vec<&str> = row.trim_end_matches(" |").rsplitn(3, " | ").collect();
+        assert_eq!((cells[1], cells[0]), (bands, verdict), "{row}");
     }
     assert!(report.contains("s wall time"));
     // Every linked figure exists and is a PNG.
@@ -83,4 +99,53 @@ fn claims_look_scenarios_up_by_model_name() {
         "{}",
         absent.measured
     );
+}
+
+/// The numbers behind claims 1–4 against the averaged system's equilibrium, an independent
+/// reference: at q* with q̇ = 0 the average needs C·û* = −f(q*, 0), so û* = α·x_d/c1 = 20/3 for
+/// the mass-spring and −(g/L)·sin 2/c1 = −8.9202 for the pendulum; the loop's period means must
+/// sit there within the ripple-limited accuracy measured (0.32% and 0.56%) — pinned at 1%.
+/// Settling: the mass-spring's period mean enters the 5% band at 10.22 s, the pendulum's at
+/// 23.38 s (of 25 s); pinned to ±0.5 s so that a change in the settling rule shows.
+#[test]
+fn claim_numbers_sit_at_the_averaged_equilibrium() {
+    let guard = tempfile::Builder::new()
+        .prefix("vocesc-repro-numbers-")
+        .tempdir()
+        .expect("a scratch folder");
+    let (models, out) = (guard.path().join("models"), guard.path().join("out"));
+    std::fs::create_dir_all(&models).unwrap();
+    for stem in ["mass_spring", "inverted_pendulum"] {
+        std::fs::copy(super::model_path(stem), models.join(format!("{stem}.toml"))).unwrap();
+    }
+    let report = vocesc::reproduce::reproduce(&models, &out, &|_, _, _| {}).unwrap();
+    let run = |stem: &str| {
+        report
+            .scenarios
+            .iter()
+            .find(|s| s.stem == stem)
+            .and_then(|s| s.run.as_ref().ok())
+            .unwrap_or_else(|| panic!("no run of {stem}"))
+    };
+    let cases = [
+        ("mass_spring", 20.0 / 3.0, 10.22),
+        ("inverted_pendulum", -9.81 * 2f64.sin(), 23.38),
+    ];
+    for (stem, u_star, settle) in cases {
+        let m = &run(stem).metrics;
+        let rel = (m.final_mean_u_hat - u_star).abs() / u_star.abs();
+        assert!(
+            rel <= 0.01,
+            "{stem}: û = {} vs û* = {u_star} ({rel})",
+            m.final_mean_u_hat
+        );
+        let t = m.settling_time.unwrap_or(f64::INFINITY);
+        assert!(
+            (t - settle).abs() <= 0.5,
+            "{stem}: settling {t} s, measured {settle} s"
+        );
+        let q = m.final_mean_q[0];
+        let target = m.target[0].unwrap();
+        assert!((q - target).abs() <= 0.05 * target, "{stem}: q = {q}");
+    }
 }

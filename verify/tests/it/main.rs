@@ -3,8 +3,8 @@
 
 mod averaging;
 mod cli;
-mod report_json;
 mod paper;
+mod report_json;
 mod sympy;
 mod validity;
 

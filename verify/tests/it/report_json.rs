@@ -4,8 +4,8 @@
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
-use std::process::Command;
 use serde_json::Value;
+use std::process::Command;
 
 use crate::model_path;
 
@@ -49,7 +49,10 @@ fn every_expression_evaluates_with_the_reports_own_symbols() {
             .iter()
             .map(|s| s.as_str().unwrap().to_string())
             .collect();
-        let phase = v["exact_average"]["phase_symbol"].as_str().unwrap().to_string();
+        let phase = v["exact_average"]["phase_symbol"]
+            .as_str()
+            .unwrap()
+            .to_string();
         let mut exprs = Vec::new();
         expressions(&v, &mut exprs);
         assert!(exprs.len() > 20, "{stem}: only {} expressions", exprs.len());
@@ -71,7 +74,10 @@ fn every_expression_evaluates_with_the_reports_own_symbols() {
             let value = e
                 .eval(&env)
                 .unwrap_or_else(|name| panic!("{stem}: `{name}` in `{src}` has no value"));
-            assert!(!value.is_nan() || src.contains("asin"), "{stem}: `{src}` = NaN");
+            assert!(
+                !value.is_nan() || src.contains("asin"),
+                "{stem}: `{src}` = NaN"
+            );
         }
     }
 }
