@@ -376,21 +376,32 @@ impl Instance {
                 return error(format!("value {v} for `{}` is not finite", var.name));
             }
         }
-        let mut parameters_changed = false;
+        // Parameters are checked as a set when the slave refreshes (omega > 0, a plant that
+        // evaluates); if that fails the old values come back, so a rejected call changes nothing.
+        // Only a parameter needs the copy (inputs are set on every step, parameters rarely).
+        let is_input =
+            |t: &Table, vr: u32| t.vars[t.real_index[vr as usize]].causality == Causality::Input;
+        let before = vrs
+            .iter()
+            .any(|vr| !is_input(&self.table, *vr))
+            .then(|| self.reals.clone());
         for (vr, v) in vrs.iter().zip(values) {
-            let i = *vr as usize;
-            if self.table.vars[self.table.real_index[i]].causality == Causality::Input {
+            if is_input(&self.table, *vr) {
                 // An input's polynomial is re-anchored at the current time (its slope is kept),
                 // then its value replaced.
                 self.reanchor_inputs();
-            } else {
-                parameters_changed = true;
             }
-            self.reals[i] = *v;
+            self.reals[*vr as usize] = *v;
         }
-        if parameters_changed {
+        if let Some(before) = before {
             self.invalidate();
-            self.refresh()?;
+            if let Err(e) = self.refresh() {
+                self.reals = before;
+                self.invalidate();
+                // The old values refreshed before; their outputs are recomputed the same way.
+                let _ = self.refresh();
+                return Err(e);
+            }
         }
         Ok(Status::Ok)
     }
