@@ -1,14 +1,48 @@
 //! The FMI misuse suite, in process through the exported C functions: every function in every
 //! reachable state where the FMI 2.0 state table forbids it, null pointers, unknown value
 //! references, non-finite values, bad step sizes and communication points, GUID and resource
-//! problems, two instances side by side, FMU state round trips. Each case must give an error
-//! status and a log line (a null component cannot be logged to), never a crash. The cases are
-//! counted and printed.
+//! problems, two instances side by side, FMU state round trips. Each case must give fmi2Error and
+//! a log line (a null component cannot be logged to), never a crash, and leave the instance as
+//! the standard prescribes (below). The cases are counted, printed, and their number is pinned.
 //!
 //! A `harness = false` test, so the counts show in `cargo test` output.
 //!
 //! The logger is fmi-sys's C `callback_logger_handler`: a real variadic printf-style callback that
 //! formats with vsnprintf, so a message passed as the format string would be mangled here.
+//!
+//! # What a rejected call leaves behind
+//!
+//! The rule, from the FMI 2.0 standard (2.0.4; the text is the same since 2.0):
+//!
+//! - Section 2.1.3 "Status Returned by Functions": after fmi2Error "the simulation cannot be
+//!   continued with this FMU instance"; it can be restarted from a formerly stored FMU state with
+//!   fmi2SetFMUstate, otherwise fmi2FreeInstance or fmi2Reset must be called; other instances are
+//!   not affected. fmi2Fatal means "the model computations are irreparably corrupted for all FMU
+//!   instances" (the standard's example: a run-time exception such as an access violation), and
+//!   no other function may be called for any instance. A wrong argument or a call in the wrong
+//!   state corrupts nothing, so every case here must return exactly fmi2Error, never fmi2Fatal;
+//!   fmi2Fatal is left to a panic caught at the C boundary, which no case provokes.
+//! - Section 4.2.4 "State Machine of Calling Sequence from Master to Slave": a call that returns
+//!   fmi2Error takes the slave to state `error`, where the table allows only the getters
+//!   (fmi2GetReal/Integer/Boolean/String, fmi2GetRealOutputDerivatives,
+//!   fmi2GetDirectionalDerivative), the FMU-state functions, fmi2SetDebugLogging, fmi2Reset and
+//!   fmi2FreeInstance.
+//!
+//! So [`rejected`] checks after every rejected call:
+//!
+//! 1. the status is fmi2Error (not fmi2Fatal, not fmi2OK) and the cause is logged;
+//! 2. the instance is in state `error`, told apart through the table alone: fmi2GetReal and
+//!    fmi2GetRealOutputDerivatives are accepted (instantiated, initializationMode and fatal refuse
+//!    one of them), fmi2GetStatus is refused (stepComplete, stepFailed, terminated accept it);
+//! 3. every variable (Reals, Integers; there are no Booleans or Strings) reads back bit for bit as
+//!    before the call: a rejected call changes nothing (the FMU's all-or-nothing promise; the
+//!    table leaves the getters open in `error` so that a master can inspect the last accepted
+//!    values);
+//! 4. fmi2SetFMUstate with a state taken before the call is accepted, gives those values back,
+//!    and the legal continuation from the earlier state (the rest of initialization, one doStep)
+//!    gives bit-identical values to the same continuation run before the misuse;
+//! 5. fmi2Reset is accepted, and initialization plus one doStep then give a fresh instance's
+//!    values bit for bit.
 
 use std::collections::BTreeMap;
 use std::ffi::CString;
@@ -107,6 +141,7 @@ fn resources(kind: Kind, stem: &str) -> (String, String) {
 struct Fmu {
     c: fmi2Component,
     name: String,
+    kind: Kind,
     _cb: Box<fmi2CallbackFunctions>,
 }
 
@@ -145,7 +180,12 @@ fn new(kind: Kind, tag: &str) -> Fmu {
     let name = unique_name(tag);
     let (c, cb) = instantiate_raw(&name, fmi2Type_fmi2CoSimulation, Some(&guid), Some(&uri));
     assert!(!c.is_null(), "instantiate failed: {:?}", lines(&name));
-    Fmu { c, name, _cb: cb }
+    Fmu {
+        c,
+        name,
+        kind,
+        _cb: cb,
+    }
 }
 
 /// The reachable states, by how to get there.
@@ -195,17 +235,285 @@ fn in_state(kind: Kind, s: St) -> Fmu {
     f
 }
 
-/// Expect an error status and a log line containing `needle` for instance `f`.
+/// Expect fmi2Error (section 2.1.3: a misuse is never fmi2Fatal) and a log line containing
+/// `needle` for instance `f`.
 fn expect_error(f: &Fmu, status: fmi2Status, needle: &str) -> Result<(), String> {
     let l = lines(&f.name);
-    if status != fmi2Status_fmi2Error && status != fmi2Status_fmi2Fatal {
-        return Err(format!("status {status}, expected error; log {l:?}"));
+    if status != fmi2Status_fmi2Error {
+        return Err(format!(
+            "status {status}, expected fmi2Error (3); log {l:?}"
+        ));
     }
     if !l.iter().any(|s| s.contains(needle)) {
         return Err(format!("no log line with `{needle}`: {l:?}"));
     }
     Ok(())
 }
+
+// -- after a rejected call (see the module doc) -----------------------------------------------
+
+/// Numbers of Reals and Integers of the mass_spring FMU of `kind`, and one Real output (from
+/// the FMU's own variable table, once per kind).
+fn layout(kind: Kind) -> (usize, usize, u32) {
+    static ESC: OnceLock<(usize, usize, u32)> = OnceLock::new();
+    static PLANT: OnceLock<(usize, usize, u32)> = OnceLock::new();
+    let cell = match kind {
+        Kind::Esc => &ESC,
+        Kind::Plant => &PLANT,
+    };
+    *cell.get_or_init(|| {
+        let m = vocesc_core::Model::load(model("mass_spring")).expect("mass_spring");
+        let t = fmu::variables::Table::new(kind, &m).expect("variable table");
+        let output = match kind {
+            Kind::Esc => esc::u_hat(t.n),
+            Kind::Plant => plant::j(t.n),
+        };
+        (t.n_reals, t.n_integers, output as u32)
+    })
+}
+
+/// Every variable of an instance as the getters give it (Reals as bit patterns).
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct Values {
+    reals: Vec<u64>,
+    ints: Vec<i32>,
+}
+
+/// All variables through fmi2GetReal/GetInteger; fmi2GetBoolean/GetString (no such variables)
+/// must accept an empty request.
+fn read_all(f: &Fmu) -> Result<Values, String> {
+    let (nr, ni, _) = layout(f.kind);
+    let vr: Vec<u32> = (0..nr.max(ni) as u32).collect();
+    let mut reals = vec![0.0; nr];
+    let mut ints = vec![0; ni];
+    let st = unsafe {
+        [
+            fmi2GetReal(f.c, vr.as_ptr(), nr, reals.as_mut_ptr()),
+            fmi2GetInteger(f.c, vr.as_ptr(), ni, ints.as_mut_ptr()),
+            fmi2GetBoolean(f.c, vr.as_ptr(), 0, std::ptr::null_mut()),
+            fmi2GetString(f.c, vr.as_ptr(), 0, std::ptr::null_mut()),
+        ]
+    };
+    if st != [0; 4] {
+        return Err(format!(
+            "getters gave {st:?} (Real, Integer, Boolean, String); log {:?}",
+            lines(&f.name)
+        ));
+    }
+    Ok(Values {
+        reals: reals.iter().map(|v| v.to_bits()).collect(),
+        ints,
+    })
+}
+
+fn same(got: &Values, want: &Values, when: &str) -> Result<(), String> {
+    if got == want {
+        return Ok(());
+    }
+    let diff: Vec<String> = (got.reals.iter().zip(&want.reals).enumerate())
+        .filter(|(_, (g, w))| g != w)
+        .map(|(vr, (g, w))| {
+            format!(
+                "Real {vr}: {} != {}",
+                f64::from_bits(*g),
+                f64::from_bits(*w)
+            )
+        })
+        .chain(
+            (got.ints.iter().zip(&want.ints).enumerate())
+                .filter(|(_, (g, w))| g != w)
+                .map(|(vr, (g, w))| format!("Integer {vr}: {g} != {w}")),
+        )
+        .collect();
+    Err(format!("values changed {when}: {}", diff.join(", ")))
+}
+
+/// Whether the state table (section 4.2.4) lets the getters run in `s`.
+fn getters_allowed(s: St) -> bool {
+    s != St::Instantiated
+}
+
+/// A fresh instance's values in Instantiated (read in initialization mode, where enter has
+/// recomputed the same start values at the same time), and after the continuation from
+/// Instantiated: once per kind.
+fn fresh(kind: Kind) -> &'static (Values, Values) {
+    static ESC: OnceLock<(Values, Values)> = OnceLock::new();
+    static PLANT: OnceLock<(Values, Values)> = OnceLock::new();
+    let cell = match kind {
+        Kind::Esc => &ESC,
+        Kind::Plant => &PLANT,
+    };
+    cell.get_or_init(|| {
+        let f = new(kind, "fresh");
+        unsafe {
+            assert_eq!(fmi2SetupExperiment(f.c, 0, 0.0, 0.0, 0, 0.0), 0);
+            assert_eq!(fmi2EnterInitializationMode(f.c), 0);
+        }
+        let start = read_all(&f).expect("fresh values");
+        let g = new(kind, "fresh");
+        let stepped = continuation(&g, St::Instantiated).expect("fresh continuation");
+        (start, stepped)
+    })
+}
+
+/// The values before a call in state `s` (for Instantiated, where the getters are closed, those
+/// of a fresh instance: every case in Instantiated starts from one).
+fn values_in(f: &Fmu, s: St) -> Result<Values, String> {
+    if getters_allowed(s) {
+        read_all(f)
+    } else {
+        Ok(fresh(f.kind).0.clone())
+    }
+}
+
+/// The legal calls that lead on from state `s` to a completed step (section 4.2.4), then all
+/// values; from Terminated and Error only the getters lead on.
+fn continuation(f: &Fmu, s: St) -> Result<Values, String> {
+    let check = |what: &str, st: fmi2Status| {
+        if st == 0 {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what} gave {st} on the way on from {s:?}; log {:?}",
+                lines(&f.name)
+            ))
+        }
+    };
+    unsafe {
+        if s == St::Instantiated {
+            check(
+                "fmi2SetupExperiment",
+                fmi2SetupExperiment(f.c, 0, 0.0, 0.0, 0, 0.0),
+            )?;
+            check(
+                "fmi2EnterInitializationMode",
+                fmi2EnterInitializationMode(f.c),
+            )?;
+        }
+        if matches!(s, St::Instantiated | St::Initialization) {
+            check(
+                "fmi2ExitInitializationMode",
+                fmi2ExitInitializationMode(f.c),
+            )?;
+        }
+        if matches!(s, St::Instantiated | St::Initialization | St::StepComplete) {
+            let mut t = f64::NAN;
+            check(
+                "fmi2GetRealStatus",
+                fmi2GetRealStatus(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t),
+            )?;
+            check("fmi2DoStep", fmi2DoStep(f.c, t, 1e-3, 1))?;
+        }
+    }
+    read_all(f)
+}
+
+/// Checks 2 and 3 of the module doc: the instance is in state `error` and its values are
+/// `before`.
+fn in_error_state(f: &Fmu, before: &Values) -> Result<(), String> {
+    let now = read_all(f).map_err(|e| format!("in state error the getters must work: {e}"))?;
+    same(&now, before, "by the rejected call")?;
+    let (_, _, output) = layout(f.kind);
+    let (vr, order, mut v) = ([output], [1], [0.0]);
+    let st = unsafe {
+        fmi2GetRealOutputDerivatives(f.c, vr.as_ptr(), 1, order.as_ptr(), v.as_mut_ptr())
+    };
+    if st != 0 {
+        return Err(format!(
+            "fmi2GetRealOutputDerivatives gave {st} after the rejected call (allowed in error)"
+        ));
+    }
+    let mut s = 0;
+    let st = unsafe { fmi2GetStatus(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut s) };
+    if st != fmi2Status_fmi2Error {
+        return Err(format!(
+            "fmi2GetStatus gave {st} after the rejected call: not in state error"
+        ));
+    }
+    Ok(())
+}
+
+fn get_state(f: &Fmu) -> Result<fmi2FMUstate, String> {
+    let mut s: fmi2FMUstate = std::ptr::null_mut();
+    match unsafe { fmi2GetFMUstate(f.c, &mut s) } {
+        0 if !s.is_null() => Ok(s),
+        st => Err(format!(
+            "fmi2GetFMUstate gave {st}; log {:?}",
+            lines(&f.name)
+        )),
+    }
+}
+
+fn set_state(f: &Fmu, s: fmi2FMUstate, when: &str) -> Result<(), String> {
+    match unsafe { fmi2SetFMUstate(f.c, s) } {
+        0 => Ok(()),
+        st => Err(format!("fmi2SetFMUstate {when} gave {st}")),
+    }
+}
+
+/// Check 5 of the module doc: fmi2Reset, then a fresh instance's run.
+fn reset_works(f: &Fmu) -> Result<(), String> {
+    let st = unsafe { fmi2Reset(f.c) };
+    if st != 0 {
+        return Err(format!("fmi2Reset gave {st} after the rejected call"));
+    }
+    let after = continuation(f, St::Instantiated)?;
+    same(
+        &after,
+        &fresh(f.kind).1,
+        "in a run after fmi2Reset (against a fresh instance)",
+    )
+}
+
+/// `call` (legal FMU-state calls that set nothing up, then one call that must be rejected) on
+/// `f`, which is in state `s`, with every check of the module doc.
+fn rejected(
+    f: &Fmu,
+    s: St,
+    needle: &str,
+    call: impl FnOnce(&Fmu) -> fmi2Status,
+) -> Result<(), String> {
+    let before = values_in(f, s)?;
+    let pre = get_state(f)?;
+    let control = continuation(f, s)?;
+    set_state(f, pre, "before the misuse")?;
+    expect_error(f, call(f), needle)?;
+    in_error_state(f, &before)?;
+    set_state(f, pre, "after the misuse")?;
+    if getters_allowed(s) {
+        same(
+            &read_all(f)?,
+            &before,
+            "by fmi2SetFMUstate after the misuse",
+        )?;
+    }
+    let resumed = continuation(f, s)?;
+    same(
+        &resumed,
+        &control,
+        "in the continuation after fmi2SetFMUstate",
+    )?;
+    reset_works(f)?;
+    let mut pre = pre;
+    match unsafe { fmi2FreeFMUstate(f.c, &mut pre) } {
+        0 => Ok(()),
+        st => Err(format!("fmi2FreeFMUstate gave {st}")),
+    }
+}
+
+/// [`rejected`] on a new `kind` instance brought to state `s`.
+fn on(
+    kind: Kind,
+    s: St,
+    needle: &str,
+    call: impl FnOnce(&Fmu) -> fmi2Status,
+) -> Result<(), String> {
+    let f = in_state(kind, s);
+    rejected(&f, s, needle, call)
+}
+
+/// The number of cases, pinned: a case that disappears (or one added) must show up here.
+const CASES: usize = 134;
 
 /// Cases run so far (the groups run one after another in `main`).
 static TOTAL: AtomicUsize = AtomicUsize::new(0);
@@ -365,8 +673,12 @@ fn forbidden_calls_in_every_state() {
             cases.push((
                 format!("{name} in {s:?}"),
                 Box::new(move || {
-                    let f = in_state(Kind::Esc, s);
-                    expect_error(&f, call(f.c), &format!("{name} is not allowed in state"))
+                    on(
+                        Kind::Esc,
+                        s,
+                        &format!("{name} is not allowed in state"),
+                        |f| call(f.c),
+                    )
                 }),
             ));
         }
@@ -376,12 +688,9 @@ fn forbidden_calls_in_every_state() {
         cases.push((
             format!("fmi2CancelStep in {s:?}"),
             Box::new(move || {
-                let f = in_state(Kind::Esc, s);
-                expect_error(
-                    &f,
-                    unsafe { fmi2CancelStep(f.c) },
-                    "fmi2CancelStep is not allowed",
-                )
+                on(Kind::Esc, s, "fmi2CancelStep is not allowed", |f| unsafe {
+                    fmi2CancelStep(f.c)
+                })
             }),
         ));
     }
@@ -402,88 +711,62 @@ macro_rules! case {
 }
 
 fn null_pointers_unknown_references_and_bad_values() {
+    use St::{Instantiated, StepComplete};
     let mut c: Vec<Case> = Vec::new();
     let null_r = std::ptr::null::<f64>();
     case!(c, "GetReal vr NULL", move || {
-        let f = stepping(Kind::Esc);
-        let mut v = [0.0];
-        expect_error(
-            &f,
-            unsafe { fmi2GetReal(f.c, std::ptr::null(), 1, v.as_mut_ptr()) },
-            "vr is NULL",
-        )
+        on(Kind::Esc, StepComplete, "vr is NULL", |f| {
+            let mut v = [0.0];
+            unsafe { fmi2GetReal(f.c, std::ptr::null(), 1, v.as_mut_ptr()) }
+        })
     });
     case!(c, "GetReal value NULL", move || {
-        let f = stepping(Kind::Esc);
-        let vr = [0u32];
-        expect_error(
-            &f,
-            unsafe { fmi2GetReal(f.c, vr.as_ptr(), 1, std::ptr::null_mut()) },
-            "value is NULL",
-        )
+        on(Kind::Esc, StepComplete, "value is NULL", |f| {
+            let vr = [0u32];
+            unsafe { fmi2GetReal(f.c, vr.as_ptr(), 1, std::ptr::null_mut()) }
+        })
     });
     case!(c, "SetReal value NULL", move || {
-        let f = stepping(Kind::Esc);
-        let vr = [0u32];
-        expect_error(
-            &f,
-            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, null_r) },
-            "value is NULL",
-        )
+        on(Kind::Esc, StepComplete, "value is NULL", |f| {
+            let vr = [0u32];
+            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, null_r) }
+        })
     });
     case!(c, "GetFMUstate NULL", || {
-        let f = stepping(Kind::Esc);
-        expect_error(
-            &f,
-            unsafe { fmi2GetFMUstate(f.c, std::ptr::null_mut()) },
-            "FMUstate is NULL",
-        )
+        on(Kind::Esc, StepComplete, "FMUstate is NULL", |f| unsafe {
+            fmi2GetFMUstate(f.c, std::ptr::null_mut())
+        })
     });
     case!(c, "SerializedFMUstateSize size NULL", || {
-        let f = stepping(Kind::Esc);
-        let mut s: fmi2FMUstate = std::ptr::null_mut();
-        unsafe { fmi2GetFMUstate(f.c, &mut s) };
-        expect_error(
-            &f,
-            unsafe { fmi2SerializedFMUstateSize(f.c, s, std::ptr::null_mut()) },
-            "size is NULL",
-        )
+        on(Kind::Esc, StepComplete, "size is NULL", |f| {
+            let mut s: fmi2FMUstate = std::ptr::null_mut();
+            assert_eq!(unsafe { fmi2GetFMUstate(f.c, &mut s) }, 0);
+            unsafe { fmi2SerializedFMUstateSize(f.c, s, std::ptr::null_mut()) }
+        })
     });
     case!(c, "DeSerializeFMUstate bytes NULL", || {
-        let f = stepping(Kind::Esc);
-        let mut s: fmi2FMUstate = std::ptr::null_mut();
-        expect_error(
-            &f,
-            unsafe { fmi2DeSerializeFMUstate(f.c, std::ptr::null(), 64, &mut s) },
-            "serializedState is NULL",
-        )
+        on(Kind::Esc, StepComplete, "serializedState is NULL", |f| {
+            let mut s: fmi2FMUstate = std::ptr::null_mut();
+            unsafe { fmi2DeSerializeFMUstate(f.c, std::ptr::null(), 64, &mut s) }
+        })
     });
     case!(c, "SetDebugLogging categories NULL", || {
-        let f = stepping(Kind::Esc);
-        expect_error(
-            &f,
-            unsafe { fmi2SetDebugLogging(f.c, 1, 1, std::ptr::null()) },
-            "categories is NULL",
-        )
+        on(Kind::Esc, StepComplete, "categories is NULL", |f| unsafe {
+            fmi2SetDebugLogging(f.c, 1, 1, std::ptr::null())
+        })
     });
     case!(c, "GetRealStatus value NULL", || {
-        let f = stepping(Kind::Esc);
-        expect_error(
-            &f,
-            unsafe { fmi2GetRealStatus(f.c, 2, std::ptr::null_mut()) },
-            "value is NULL",
-        )
+        on(Kind::Esc, StepComplete, "value is NULL", |f| unsafe {
+            fmi2GetRealStatus(f.c, 2, std::ptr::null_mut())
+        })
     });
     case!(c, "SetRealInputDerivatives order NULL", || {
-        let f = stepping(Kind::Esc);
-        let (vr, v) = ([0u32], [1.0]);
-        expect_error(
-            &f,
+        on(Kind::Esc, StepComplete, "order is NULL", |f| {
+            let (vr, v) = ([0u32], [1.0]);
             unsafe {
                 fmi2SetRealInputDerivatives(f.c, vr.as_ptr(), 1, std::ptr::null(), v.as_ptr())
-            },
-            "order is NULL",
-        )
+            }
+        })
     });
     for (vr, kind) in [
         (999u32, Kind::Esc),
@@ -491,179 +774,196 @@ fn null_pointers_unknown_references_and_bad_values() {
         (u32::MAX, Kind::Plant),
     ] {
         case!(c, format!("GetReal unknown vr {vr}"), move || {
-            let f = stepping(kind);
-            let (vrs, mut v) = ([vr], [0.0]);
-            expect_error(
-                &f,
-                unsafe { fmi2GetReal(f.c, vrs.as_ptr(), 1, v.as_mut_ptr()) },
-                &format!("unknown Real value reference {vr}"),
-            )
+            let needle = format!("unknown Real value reference {vr}");
+            on(kind, StepComplete, &needle, |f| {
+                let (vrs, mut v) = ([vr], [0.0]);
+                unsafe { fmi2GetReal(f.c, vrs.as_ptr(), 1, v.as_mut_ptr()) }
+            })
         });
         case!(c, format!("SetReal unknown vr {vr}"), move || {
-            let f = stepping(kind);
-            let (vrs, v) = ([vr], [0.0]);
-            expect_error(
-                &f,
-                unsafe { fmi2SetReal(f.c, vrs.as_ptr(), 1, v.as_ptr()) },
-                &format!("unknown Real value reference {vr}"),
-            )
+            let needle = format!("unknown Real value reference {vr}");
+            on(kind, StepComplete, &needle, |f| {
+                let (vrs, v) = ([vr], [0.0]);
+                unsafe { fmi2SetReal(f.c, vrs.as_ptr(), 1, v.as_ptr()) }
+            })
         });
     }
     case!(c, "GetInteger unknown vr on the ESC", || {
-        let f = stepping(Kind::Esc);
-        let (vr, mut v) = ([0u32], [0]);
-        expect_error(
-            &f,
-            unsafe { fmi2GetInteger(f.c, vr.as_ptr(), 1, v.as_mut_ptr()) },
+        on(
+            Kind::Esc,
+            StepComplete,
             "unknown Integer value reference 0",
+            |f| {
+                let (vr, mut v) = ([0u32], [0]);
+                unsafe { fmi2GetInteger(f.c, vr.as_ptr(), 1, v.as_mut_ptr()) }
+            },
         )
     });
     case!(c, "GetBoolean any vr", || {
-        let f = stepping(Kind::Plant);
-        let (vr, mut v) = ([0u32], [0]);
-        expect_error(
-            &f,
-            unsafe { fmi2GetBoolean(f.c, vr.as_ptr(), 1, v.as_mut_ptr()) },
-            "no Boolean variables",
-        )
+        on(Kind::Plant, StepComplete, "no Boolean variables", |f| {
+            let (vr, mut v) = ([0u32], [0]);
+            unsafe { fmi2GetBoolean(f.c, vr.as_ptr(), 1, v.as_mut_ptr()) }
+        })
     });
     case!(c, "SetString any vr", || {
-        let f = stepping(Kind::Plant);
-        let s = c"x";
-        let (vr, v) = ([0u32], [s.as_ptr()]);
-        expect_error(
-            &f,
-            unsafe { fmi2SetString(f.c, vr.as_ptr(), 1, v.as_ptr()) },
-            "no String variables",
-        )
+        on(Kind::Plant, StepComplete, "no String variables", |f| {
+            let s = c"x";
+            let (vr, v) = ([0u32], [s.as_ptr()]);
+            unsafe { fmi2SetString(f.c, vr.as_ptr(), 1, v.as_ptr()) }
+        })
     });
     case!(c, "SetReal an output", || {
-        let f = stepping(Kind::Esc);
-        let (vr, v) = ([esc::u(0) as u32], [1.0]);
-        expect_error(
-            &f,
-            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) },
-            "cannot be set",
-        )
+        on(Kind::Esc, StepComplete, "cannot be set", |f| {
+            let (vr, v) = ([esc::u(0) as u32], [1.0]);
+            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) }
+        })
     });
     case!(c, "SetReal a fixed parameter after initialization", || {
-        let f = stepping(Kind::Esc);
-        let (vr, v) = ([esc::k(1) as u32], [1.0]);
-        expect_error(
-            &f,
-            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) },
+        on(
+            Kind::Esc,
+            StepComplete,
             "cannot be set in state StepComplete",
+            |f| {
+                let (vr, v) = ([esc::k(1) as u32], [1.0]);
+                unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) }
+            },
         )
     });
+    // All or nothing: a valid entry before the rejected one must not be applied either.
+    case!(
+        c,
+        "SetReal [J, k] after initialization sets neither",
+        || {
+            on(
+                Kind::Esc,
+                StepComplete,
+                "cannot be set in state StepComplete",
+                |f| {
+                    let (vr, v) = ([esc::J as u32, esc::k(1) as u32], [2.5, 1.0]);
+                    unsafe { fmi2SetReal(f.c, vr.as_ptr(), 2, v.as_ptr()) }
+                },
+            )
+        }
+    );
+    case!(
+        c,
+        "SetReal [u[1], u[1] = NaN] on the plant sets neither",
+        || {
+            on(Kind::Plant, StepComplete, "is not finite", |f| {
+                let vr = [plant::u(0) as u32; 2];
+                let v = [4.0, f64::NAN];
+                unsafe { fmi2SetReal(f.c, vr.as_ptr(), 2, v.as_ptr()) }
+            })
+        }
+    );
     for (what, v) in [
         ("NaN", f64::NAN),
         ("+Inf", f64::INFINITY),
         ("-Inf", f64::NEG_INFINITY),
     ] {
         case!(c, format!("SetReal J = {what}"), move || {
-            let f = stepping(Kind::Esc);
-            let (vr, vals) = ([esc::J as u32], [v]);
-            expect_error(
-                &f,
-                unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, vals.as_ptr()) },
-                "is not finite",
-            )
+            on(Kind::Esc, StepComplete, "is not finite", |f| {
+                let (vr, vals) = ([esc::J as u32], [v]);
+                unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, vals.as_ptr()) }
+            })
         });
         case!(
             c,
             format!("SetReal u[1] = {what} on the plant"),
             move || {
-                let f = stepping(Kind::Plant);
-                let (vr, vals) = ([plant::u(0) as u32], [v]);
-                expect_error(
-                    &f,
-                    unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, vals.as_ptr()) },
-                    "is not finite",
-                )
+                on(Kind::Plant, StepComplete, "is not finite", |f| {
+                    let (vr, vals) = ([plant::u(0) as u32], [v]);
+                    unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, vals.as_ptr()) }
+                })
             }
         );
         case!(c, format!("SetRealInputDerivatives = {what}"), move || {
-            let f = stepping(Kind::Esc);
-            let (vr, o, vals) = ([esc::J as u32], [1], [v]);
-            expect_error(
-                &f,
+            on(Kind::Esc, StepComplete, "is not finite", |f| {
+                let (vr, o, vals) = ([esc::J as u32], [1], [v]);
                 unsafe {
                     fmi2SetRealInputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), vals.as_ptr())
-                },
-                "is not finite",
-            )
+                }
+            })
         });
     }
     case!(c, "parameter k = NaN before initialization", || {
-        let f = new(Kind::Esc, "k-nan");
-        let (vr, v) = ([esc::k(1) as u32], [f64::NAN]);
-        expect_error(
-            &f,
-            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) },
-            "is not finite",
-        )
+        on(Kind::Esc, Instantiated, "is not finite", |f| {
+            let (vr, v) = ([esc::k(1) as u32], [f64::NAN]);
+            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) }
+        })
     });
     case!(c, "omega = 0", || {
-        let f = new(Kind::Esc, "omega0");
-        let (vr, v) = ([esc::omega(1) as u32], [0.0]);
-        expect_error(
-            &f,
-            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) },
+        on(Kind::Esc, Instantiated, "omega must be positive", |f| {
+            let (vr, v) = ([esc::omega(1) as u32], [0.0]);
+            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) }
+        })
+    });
+    case!(
+        c,
+        "[k = 2, omega = -1] before initialization sets neither",
+        || {
+            on(Kind::Esc, Instantiated, "omega must be positive", |f| {
+                let (vr, v) = ([esc::k(1) as u32, esc::omega(1) as u32], [2.0, -1.0]);
+                unsafe { fmi2SetReal(f.c, vr.as_ptr(), 2, v.as_ptr()) }
+            })
+        }
+    );
+    case!(c, "omega = 0 in initialization mode", || {
+        on(
+            Kind::Esc,
+            St::Initialization,
             "omega must be positive",
+            |f| {
+                let (vr, v) = ([esc::omega(1) as u32], [0.0]);
+                unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) }
+            },
         )
     });
     case!(c, "substeps = 0", || {
-        let f = new(Kind::Plant, "substeps0");
-        let (vr, v) = ([plant::SUBSTEPS as u32], [0]);
-        expect_error(
-            &f,
-            unsafe { fmi2SetInteger(f.c, vr.as_ptr(), 1, v.as_ptr()) },
-            "substeps",
-        )
+        on(Kind::Plant, Instantiated, "substeps", |f| {
+            let (vr, v) = ([plant::SUBSTEPS as u32], [0]);
+            unsafe { fmi2SetInteger(f.c, vr.as_ptr(), 1, v.as_ptr()) }
+        })
+    });
+    case!(c, "substeps = 2000000", || {
+        on(Kind::Plant, Instantiated, "must be in [1, 1000000]", |f| {
+            let (vr, v) = ([plant::SUBSTEPS as u32], [2_000_000]);
+            unsafe { fmi2SetInteger(f.c, vr.as_ptr(), 1, v.as_ptr()) }
+        })
     });
     case!(c, "input derivative of an output", || {
-        let f = stepping(Kind::Esc);
-        let (vr, o, v) = ([esc::u_hat(1) as u32], [1], [1.0]);
-        expect_error(
-            &f,
-            unsafe { fmi2SetRealInputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), v.as_ptr()) },
-            "is not a Real input",
-        )
+        on(Kind::Esc, StepComplete, "is not a Real input", |f| {
+            let (vr, o, v) = ([esc::u_hat(1) as u32], [1], [1.0]);
+            unsafe { fmi2SetRealInputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), v.as_ptr()) }
+        })
     });
     case!(c, "input derivative order 2", || {
-        let f = stepping(Kind::Esc);
-        let (vr, o, v) = ([esc::J as u32], [2], [1.0]);
-        expect_error(
-            &f,
-            unsafe { fmi2SetRealInputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), v.as_ptr()) },
-            "only order 1",
-        )
+        on(Kind::Esc, StepComplete, "only order 1", |f| {
+            let (vr, o, v) = ([esc::J as u32], [2], [1.0]);
+            unsafe { fmi2SetRealInputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), v.as_ptr()) }
+        })
     });
     case!(c, "output derivative of an input", || {
-        let f = stepping(Kind::Plant);
-        let (vr, o, mut v) = ([plant::u(0) as u32], [1], [0.0]);
-        expect_error(
-            &f,
-            unsafe {
-                fmi2GetRealOutputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), v.as_mut_ptr())
-            },
-            "is not a Real output",
-        )
+        on(Kind::Plant, StepComplete, "is not a Real output", |f| {
+            let (vr, o, mut v) = ([plant::u(0) as u32], [1], [0.0]);
+            unsafe { fmi2GetRealOutputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), v.as_mut_ptr()) }
+        })
     });
     case!(c, "output derivative order 2", || {
-        let f = stepping(Kind::Esc);
-        let (vr, o, mut v) = ([esc::u_hat(1) as u32], [2], [0.0]);
-        expect_error(
-            &f,
-            unsafe {
-                fmi2GetRealOutputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), v.as_mut_ptr())
-            },
+        on(
+            Kind::Esc,
+            StepComplete,
             "maxOutputDerivativeOrder is 1",
+            |f| {
+                let (vr, o, mut v) = ([esc::u_hat(1) as u32], [2], [0.0]);
+                unsafe {
+                    fmi2GetRealOutputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), v.as_mut_ptr())
+                }
+            },
         )
     });
     case!(c, "directional derivative", || {
-        let f = stepping(Kind::Esc);
-        let st = unsafe {
+        on(Kind::Esc, StepComplete, "not provided", |f| unsafe {
             fmi2GetDirectionalDerivative(
                 f.c,
                 std::ptr::null(),
@@ -673,34 +973,35 @@ fn null_pointers_unknown_references_and_bad_values() {
                 std::ptr::null(),
                 std::ptr::null_mut(),
             )
-        };
-        expect_error(&f, st, "not provided")
+        })
     });
     case!(c, "unknown log category with printf directives", || {
-        let f = stepping(Kind::Esc);
-        let cat = c"%s%s%n%x";
-        let cats = [cat.as_ptr()];
         // If the FMU passed its text as the format, vsnprintf would read missing arguments.
-        expect_error(
-            &f,
-            unsafe { fmi2SetDebugLogging(f.c, 1, 1, cats.as_ptr()) },
+        on(
+            Kind::Esc,
+            StepComplete,
             "unknown log category `%s%s%n%x`",
+            |f| {
+                let cat = c"%s%s%n%x";
+                let cats = [cat.as_ptr()];
+                unsafe { fmi2SetDebugLogging(f.c, 1, 1, cats.as_ptr()) }
+            },
         )
     });
     case!(c, "SetupExperiment startTime NaN", || {
-        let f = new(Kind::Esc, "start-nan");
-        expect_error(
-            &f,
-            unsafe { fmi2SetupExperiment(f.c, 0, 0.0, f64::NAN, 0, 0.0) },
+        on(
+            Kind::Esc,
+            Instantiated,
             "startTime NaN is not finite",
+            |f| unsafe { fmi2SetupExperiment(f.c, 0, 0.0, f64::NAN, 0, 0.0) },
         )
     });
     case!(c, "SetupExperiment stopTime before startTime", || {
-        let f = new(Kind::Esc, "stop-before");
-        expect_error(
-            &f,
-            unsafe { fmi2SetupExperiment(f.c, 0, 0.0, 1.0, 1, 0.5) },
+        on(
+            Kind::Esc,
+            Instantiated,
             "must be finite and not before",
+            |f| unsafe { fmi2SetupExperiment(f.c, 0, 0.0, 1.0, 1, 0.5) },
         )
     });
     run("arguments", c);
@@ -708,6 +1009,17 @@ fn null_pointers_unknown_references_and_bad_values() {
 
 fn step_sizes_and_communication_points() {
     let mut c: Vec<Case> = Vec::new();
+    /// A new instance through initialization at t = 0 (stop time `stop`), not stepped yet.
+    fn initialized(kind: Kind, tag: &str, stop: Option<f64>) -> Fmu {
+        let f = new(kind, tag);
+        unsafe {
+            let (defined, stop) = stop.map_or((0, 0.0), |s| (1, s));
+            assert_eq!(fmi2SetupExperiment(f.c, 0, 0.0, 0.0, defined, stop), 0);
+            assert_eq!(fmi2EnterInitializationMode(f.c), 0);
+            assert_eq!(fmi2ExitInitializationMode(f.c), 0);
+        }
+        f
+    }
     for (t, h, needle) in [
         (0.0, 0.0, "communicationStepSize must be positive"),
         (0.0, -1e-3, "communicationStepSize must be positive"),
@@ -723,43 +1035,49 @@ fn step_sizes_and_communication_points() {
     ] {
         for kind in [Kind::Esc, Kind::Plant] {
             case!(c, format!("{kind:?} DoStep(t={t}, h={h})"), move || {
-                let f = new(kind, "step");
-                unsafe {
-                    fmi2SetupExperiment(f.c, 0, 0.0, 0.0, 0, 0.0);
-                    fmi2EnterInitializationMode(f.c);
-                    fmi2ExitInitializationMode(f.c);
-                }
-                expect_error(&f, unsafe { fmi2DoStep(f.c, t, h, 1) }, needle)
+                let f = initialized(kind, "step", None);
+                rejected(&f, St::StepComplete, needle, |f| unsafe {
+                    fmi2DoStep(f.c, t, h, 1)
+                })
             });
         }
     }
     case!(c, "step past the stop time", || {
-        let f = new(Kind::Esc, "past-stop");
-        unsafe {
-            fmi2SetupExperiment(f.c, 0, 0.0, 0.0, 1, 0.01);
-            fmi2EnterInitializationMode(f.c);
-            fmi2ExitInitializationMode(f.c);
-        }
-        expect_error(
-            &f,
-            unsafe { fmi2DoStep(f.c, 0.0, 0.02, 1) },
-            "passes the stop time",
-        )
+        let f = initialized(Kind::Esc, "past-stop", Some(0.01));
+        rejected(&f, St::StepComplete, "passes the stop time", |f| unsafe {
+            fmi2DoStep(f.c, 0.0, 0.02, 1)
+        })
     });
+    // No step can succeed from the state before (u = 1e300), so the continuation after
+    // fmi2SetFMUstate first takes the input back; otherwise the checks of `rejected`.
     case!(c, "plant diverges to non-finite numbers", || {
-        let f = new(Kind::Plant, "diverge");
-        unsafe {
-            fmi2SetupExperiment(f.c, 0, 0.0, 0.0, 0, 0.0);
-            fmi2EnterInitializationMode(f.c);
-            fmi2ExitInitializationMode(f.c);
-            let (vr, v) = ([plant::u(0) as u32], [1e300]);
-            fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr());
+        let f = initialized(Kind::Plant, "diverge", None);
+        if set(&f, plant::u(0), 1e300) != 0 {
+            return Err("SetReal u[1] = 1e300 refused".into());
         }
+        let before = read_all(&f)?;
+        let mut pre = get_state(&f)?;
         expect_error(
             &f,
             unsafe { fmi2DoStep(f.c, 0.0, 1e10, 1) },
             "left the finite numbers",
-        )
+        )?;
+        in_error_state(&f, &before)?;
+        set_state(&f, pre, "after the failed step")?;
+        same(
+            &read_all(&f)?,
+            &before,
+            "by fmi2SetFMUstate after the failed step",
+        )?;
+        if set(&f, plant::u(0), 0.0) != 0 {
+            return Err("SetReal u[1] = 0 refused after fmi2SetFMUstate".into());
+        }
+        continuation(&f, St::StepComplete)?;
+        reset_works(&f)?;
+        match unsafe { fmi2FreeFMUstate(f.c, &mut pre) } {
+            0 => Ok(()),
+            st => Err(format!("fmi2FreeFMUstate gave {st}")),
+        }
     });
     run("steps", c);
 }
@@ -779,11 +1097,17 @@ fn instantiation_problems_return_null_with_a_log_line() {
             return Err("instantiated".into());
         }
         let l = lines(name);
-        if l.iter().any(|s| s.contains(needle)) {
-            Ok(())
-        } else {
-            Err(format!("no `{needle}` in {l:?}"))
+        if !l.iter().any(|s| s.contains(needle)) {
+            return Err(format!("no `{needle}` in {l:?}"));
         }
+        // The next legal call, a correct fmi2Instantiate, gives a working fresh instance (a
+        // failed instantiation leaves nothing behind that other instances could see).
+        let g = new(Kind::Esc, "after-null");
+        same(
+            &continuation(&g, St::Instantiated)?,
+            &fresh(Kind::Esc).1,
+            "in an instance made after the failed fmi2Instantiate",
+        )
     }
     case!(c, "GUID mismatch", || {
         let (uri, _) = resources(Kind::Esc, "mass_spring");
@@ -1006,58 +1330,82 @@ fn fmu_state_round_trips_are_bit_exact() {
         }
     });
     case!(c, "Serialize/DeSerialize into a fresh instance", || {
+        let ok = |what: &str, st: fmi2Status| {
+            if st == 0 {
+                Ok(())
+            } else {
+                Err(format!("{what} gave {st}"))
+            }
+        };
         let f = new(Kind::Esc, "ser");
         start(&f);
-        set(&f, esc::J, 1.7);
+        ok("SetReal J", set(&f, esc::J, 1.7))?;
         for k in 0..10 {
-            unsafe { fmi2DoStep(f.c, k as f64 * 1e-2, 1e-2, 1) };
+            ok("fmi2DoStep of the original", unsafe {
+                fmi2DoStep(f.c, k as f64 * 1e-2, 1e-2, 1)
+            })?;
         }
         let mut s: fmi2FMUstate = std::ptr::null_mut();
         let mut size = 0usize;
-        unsafe {
-            fmi2GetFMUstate(f.c, &mut s);
-            fmi2SerializedFMUstateSize(f.c, s, &mut size);
-        }
+        ok("fmi2GetFMUstate", unsafe { fmi2GetFMUstate(f.c, &mut s) })?;
+        ok("fmi2SerializedFMUstateSize", unsafe {
+            fmi2SerializedFMUstateSize(f.c, s, &mut size)
+        })?;
         let mut buf = vec![0u8; size];
-        assert_eq!(
-            unsafe { fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr() as *mut fmi2Byte, size) },
-            0
-        );
+        ok("fmi2SerializeFMUstate", unsafe {
+            fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr() as *mut fmi2Byte, size)
+        })?;
         let g = new(Kind::Esc, "deser");
         let mut s2: fmi2FMUstate = std::ptr::null_mut();
-        assert_eq!(
-            unsafe { fmi2DeSerializeFMUstate(g.c, buf.as_ptr() as *const fmi2Byte, size, &mut s2) },
-            0
-        );
-        assert_eq!(unsafe { fmi2SetFMUstate(g.c, s2) }, 0);
-        let mut ok = true;
-        for k in 10..40 {
-            let t = k as f64 * 1e-2;
-            set(&f, esc::J, t.cos());
-            set(&g, esc::J, t.cos());
-            unsafe {
-                fmi2DoStep(f.c, t, 1e-2, 1);
-                fmi2DoStep(g.c, t, 1e-2, 1);
-            }
-            ok &= get(&f, esc::u(0)).to_bits() == get(&g, esc::u(0)).to_bits();
+        ok("fmi2DeSerializeFMUstate", unsafe {
+            fmi2DeSerializeFMUstate(g.c, buf.as_ptr() as *const fmi2Byte, size, &mut s2)
+        })?;
+        ok("fmi2SetFMUstate", unsafe { fmi2SetFMUstate(g.c, s2) })?;
+        // The restored instance holds every value of the original, bit for bit, at its time.
+        same(&read_all(&g)?, &read_all(&f)?, "by the round trip")?;
+        let (mut tf, mut tg) = (f64::NAN, f64::NAN);
+        unsafe {
+            ok("fmi2GetRealStatus", fmi2GetRealStatus(f.c, 2, &mut tf))?;
+            ok("fmi2GetRealStatus", fmi2GetRealStatus(g.c, 2, &mut tg))?;
+        }
+        // The last step was DoStep(9e-2, 1e-2); the FMU's clock is t0 + h of it.
+        let t_end = 9.0 * 1e-2 + 1e-2;
+        if tf.to_bits() != tg.to_bits() || tf != t_end {
+            return Err(format!(
+                "time {tg} restored, original at {tf}, expected {t_end}"
+            ));
         }
         // Serializing the restored state again gives the same bytes.
-        if ok {
-            Ok(())
-        } else {
-            Err("outputs differ".into())
+        let mut s3: fmi2FMUstate = std::ptr::null_mut();
+        let mut again = vec![0u8; size];
+        ok("fmi2GetFMUstate of the copy", unsafe {
+            fmi2GetFMUstate(g.c, &mut s3)
+        })?;
+        ok("fmi2SerializeFMUstate of the copy", unsafe {
+            fmi2SerializeFMUstate(g.c, s3, again.as_mut_ptr() as *mut fmi2Byte, size)
+        })?;
+        if again != buf {
+            return Err("the restored state serializes to other bytes".into());
         }
+        for k in 10..40 {
+            let t = k as f64 * 1e-2;
+            ok("SetReal J of the original", set(&f, esc::J, t.cos()))?;
+            ok("SetReal J of the copy", set(&g, esc::J, t.cos()))?;
+            unsafe {
+                ok("fmi2DoStep of the original", fmi2DoStep(f.c, t, 1e-2, 1))?;
+                ok("fmi2DoStep of the copy", fmi2DoStep(g.c, t, 1e-2, 1))?;
+            }
+            same(&read_all(&g)?, &read_all(&f)?, &format!("at step {k}"))?;
+        }
+        Ok(())
     });
     case!(c, "serialize into a too small buffer", || {
-        let f = stepping(Kind::Esc);
-        let mut s: fmi2FMUstate = std::ptr::null_mut();
-        unsafe { fmi2GetFMUstate(f.c, &mut s) };
-        let mut buf = [0u8; 8];
-        expect_error(
-            &f,
-            unsafe { fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr() as *mut fmi2Byte, 8) },
-            "too small",
-        )
+        on(Kind::Esc, St::StepComplete, "too small", |f| {
+            let mut s: fmi2FMUstate = std::ptr::null_mut();
+            assert_eq!(unsafe { fmi2GetFMUstate(f.c, &mut s) }, 0);
+            let mut buf = [0u8; 8];
+            unsafe { fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr() as *mut fmi2Byte, 8) }
+        })
     });
     for (what, mangle, needle) in [
         ("wrong length", 0usize, "bytes, expected"),
@@ -1065,23 +1413,26 @@ fn fmu_state_round_trips_are_bit_exact() {
         ("other kind", 2, "other kind"),
     ] {
         case!(c, format!("deserialize {what}"), move || {
-            let f = stepping(Kind::Esc);
-            let mut s: fmi2FMUstate = std::ptr::null_mut();
-            let mut size = 0usize;
-            unsafe {
-                fmi2GetFMUstate(f.c, &mut s);
-                fmi2SerializedFMUstateSize(f.c, s, &mut size);
-            }
-            let mut buf = vec![0u8; size];
-            unsafe { fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr() as *mut fmi2Byte, size) };
-            match mangle {
-                0 => buf.truncate(size - 3),
-                1 => buf[0] ^= 0xff,
-                _ => buf[8] = 1,
-            }
-            let mut s2: fmi2FMUstate = std::ptr::null_mut();
-            expect_error(
-                &f,
+            on(Kind::Esc, St::StepComplete, needle, |f| {
+                let mut s: fmi2FMUstate = std::ptr::null_mut();
+                let mut size = 0usize;
+                unsafe {
+                    assert_eq!(fmi2GetFMUstate(f.c, &mut s), 0);
+                    assert_eq!(fmi2SerializedFMUstateSize(f.c, s, &mut size), 0);
+                }
+                let mut buf = vec![0u8; size];
+                assert_eq!(
+                    unsafe {
+                        fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr() as *mut fmi2Byte, size)
+                    },
+                    0
+                );
+                match mangle {
+                    0 => buf.truncate(size - 3),
+                    1 => buf[0] ^= 0xff,
+                    _ => buf[8] = 1,
+                }
+                let mut s2: fmi2FMUstate = std::ptr::null_mut();
                 unsafe {
                     fmi2DeSerializeFMUstate(
                         f.c,
@@ -1089,34 +1440,49 @@ fn fmu_state_round_trips_are_bit_exact() {
                         buf.len(),
                         &mut s2,
                     )
-                },
-                needle,
-            )
+                }
+            })
         });
     }
     case!(c, "SetFMUstate with another instance's state", || {
         let f = stepping(Kind::Esc);
         let g = stepping(Kind::Esc);
         let mut s: fmi2FMUstate = std::ptr::null_mut();
-        unsafe { fmi2GetFMUstate(g.c, &mut s) };
-        expect_error(
+        assert_eq!(unsafe { fmi2GetFMUstate(g.c, &mut s) }, 0);
+        rejected(
             &f,
-            unsafe { fmi2SetFMUstate(f.c, s) },
+            St::StepComplete,
             "not created by this instance",
+            |f| unsafe { fmi2SetFMUstate(f.c, s) },
         )
     });
     case!(c, "FreeFMUstate twice (stale copy)", || {
-        let f = stepping(Kind::Esc);
-        let mut s: fmi2FMUstate = std::ptr::null_mut();
-        unsafe { fmi2GetFMUstate(f.c, &mut s) };
-        let mut stale = s;
-        assert_eq!(unsafe { fmi2FreeFMUstate(f.c, &mut s) }, 0);
-        expect_error(
-            &f,
-            unsafe { fmi2FreeFMUstate(f.c, &mut stale) },
-            "already freed",
-        )
+        on(Kind::Esc, St::StepComplete, "already freed", |f| {
+            let mut s: fmi2FMUstate = std::ptr::null_mut();
+            assert_eq!(unsafe { fmi2GetFMUstate(f.c, &mut s) }, 0);
+            let mut stale = s;
+            assert_eq!(unsafe { fmi2FreeFMUstate(f.c, &mut s) }, 0);
+            unsafe { fmi2FreeFMUstate(f.c, &mut stale) }
+        })
     });
+    // Section 2.1.3: after fmi2Error "other FMU instances are not affected".
+    case!(
+        c,
+        "a rejected call leaves another instance stepping",
+        || {
+            let control = continuation(&stepping(Kind::Plant), St::StepComplete)?;
+            let a = stepping(Kind::Plant);
+            let b = stepping(Kind::Plant);
+            let before = read_all(&a)?;
+            expect_error(&a, set(&a, plant::u(0), f64::NAN), "is not finite")?;
+            in_error_state(&a, &before)?;
+            same(
+                &continuation(&b, St::StepComplete)?,
+                &control,
+                "in another instance after the rejected call",
+            )
+        }
+    );
     case!(c, "SetFMUstate rescues the Error state", || {
         let f = stepping(Kind::Esc);
         let mut s: fmi2FMUstate = std::ptr::null_mut();
@@ -1181,6 +1547,9 @@ fn main() {
     resource_uri_forms_are_accepted();
     let _ = std::fs::remove_dir_all(scratch_root());
     let total = TOTAL.load(Ordering::Relaxed);
-    println!("misuse: {total} cases passed");
-    assert!(total >= 100, "the suite shrank to {total} cases");
+    println!("misuse: {total} cases passed (pinned: {CASES})");
+    assert_eq!(
+        total, CASES,
+        "the suite has {total} cases, {CASES} are pinned: update CASES with the change"
+    );
 }
