@@ -451,8 +451,27 @@ fn set_state(f: &Fmu, s: fmi2FMUstate, when: &str) -> Result<(), String> {
     }
 }
 
-/// Check 5 of the module doc: fmi2Reset, then a fresh instance's run.
-fn reset_works(f: &Fmu) -> Result<(), String> {
+/// Check 5 of the module doc: fmi2Reset, then a fresh instance's run. With `stepping`, the
+/// instance is in stepComplete: an input and its slope are set away from their start values
+/// first, so that a reset that kept them would show (the initialization refresh recomputes
+/// everything else from the parameters).
+fn reset_works(f: &Fmu, stepping: bool) -> Result<(), String> {
+    if stepping {
+        let input = match f.kind {
+            Kind::Esc => esc::J,
+            Kind::Plant => plant::u(0),
+        } as u32;
+        let (vr, order, v, dv) = ([input], [1], [0.75], [-2.0]);
+        let st = unsafe {
+            [
+                fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()),
+                fmi2SetRealInputDerivatives(f.c, vr.as_ptr(), 1, order.as_ptr(), dv.as_ptr()),
+            ]
+        };
+        if st != [0, 0] {
+            return Err(format!("setting an input before fmi2Reset gave {st:?}"));
+        }
+    }
     let st = unsafe { fmi2Reset(f.c) };
     if st != 0 {
         return Err(format!("fmi2Reset gave {st} after the rejected call"));
@@ -493,7 +512,12 @@ fn rejected(
         &control,
         "in the continuation after fmi2SetFMUstate",
     )?;
-    reset_works(f)?;
+    // After the continuation the instance is in stepComplete unless it started in terminated
+    // or error.
+    reset_works(
+        f,
+        matches!(s, St::Instantiated | St::Initialization | St::StepComplete),
+    )?;
     let mut pre = pre;
     match unsafe { fmi2FreeFMUstate(f.c, &mut pre) } {
         0 => Ok(()),
@@ -1073,7 +1097,7 @@ fn step_sizes_and_communication_points() {
             return Err("SetReal u[1] = 0 refused after fmi2SetFMUstate".into());
         }
         continuation(&f, St::StepComplete)?;
-        reset_works(&f)?;
+        reset_works(&f, true)?;
         match unsafe { fmi2FreeFMUstate(f.c, &mut pre) } {
             0 => Ok(()),
             st => Err(format!("fmi2FreeFMUstate gave {st}")),
