@@ -12,7 +12,7 @@
 //!
 //! # What a rejected call leaves behind
 //!
-//! The rule, from the FMI 2.0 standard (2.0.4; the text is the same since 2.0):
+//! The rule, from the FMI 2.0 standard (wording and section numbers of 2.0.2):
 //!
 //! - Section 2.1.3 "Status Returned by Functions": after fmi2Error "the simulation cannot be
 //!   continued with this FMU instance"; it can be restarted from a formerly stored FMU state with
