@@ -174,7 +174,6 @@ pub fn symbolic_gains(model: &Model) -> Model {
 pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyError> {
     let start = Instant::now();
     let model = symbolic_gains(&Model::load(path).map_err(Box::new)?);
-    let expectations = Expectations::of(&model)?;
     let derivation =
         bracket::derive(&model, settings.max_order, &settings.limits).map_err(|reason| {
             VerifyError::Derive {
@@ -182,6 +181,21 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
                 reason,
             }
         })?;
+    verify_derived(model, derivation, settings, start)
+}
+
+/// Check a derivation against the numerical side of `model` (its plant, its simulations, its
+/// `[verify]` expectations). [`verify`] passes the derivation of the same model; passing one
+/// derived from a different model, or altered, is how the seeded-fault tests
+/// (`verify/tests/it/faults.rs`) show that a wrong derivation or a wrong numerical side makes
+/// verify fail. `start` is when the run began (for the total time).
+pub fn verify_derived(
+    model: Model,
+    derivation: Derivation,
+    settings: &Settings,
+    start: Instant,
+) -> Result<Verification, VerifyError> {
+    let expectations = Expectations::of(&model)?;
     let mut timings = Timings {
         derive: derivation.seconds,
         ..Default::default()

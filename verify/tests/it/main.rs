@@ -3,6 +3,7 @@
 
 mod averaging;
 mod cli;
+mod faults;
 mod paper;
 mod report_json;
 mod sympy;
