@@ -11,7 +11,8 @@ best of several runs, measured in the same run of this script), their ratio, and
 sizes (tree nodes) of both results.
 
     bench/sympy_brackets.py [MODEL.toml ...]        # default: every models/*.toml
-    bench/sympy_brackets.py --golden DIR            # write golden values for verify's tests
+    bench/sympy_brackets.py --golden DIR [STEM ...] # write golden values for verify's tests
+                                                    # (default: every models/*.toml)
 
 Run through a venv: python3 -m venv .venv && .venv/bin/pip install -r bench/requirements-sympy.txt
 """
@@ -117,9 +118,13 @@ def verify_derive(path, runs=5):
     return best, report
 
 
-def golden(directory):
+def golden(directory, stems=None):
+    """Golden values for verify/tests/it/sympy.rs: every models/*.toml unless `stems` are given."""
     os.makedirs(directory, exist_ok=True)
-    for stem in ["mass_spring", "inverted_pendulum_cubic", "flapper"]:
+    if not stems:
+        stems = [os.path.splitext(os.path.basename(p))[0]
+                 for p in sorted(glob.glob(os.path.join(ROOT, "models", "*.toml")))]
+    for stem in stems:
         m = Model(os.path.join(ROOT, "models", stem + ".toml"))
         orders, avg = derive(m)
         rng = random.Random(42)
@@ -144,7 +149,7 @@ def golden(directory):
 
 def main(argv):
     if argv[:1] == ["--golden"]:
-        golden(argv[1])
+        golden(argv[1], argv[2:])
         return
     subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "verify"], cwd=ROOT, check=True)
     paths = argv or sorted(glob.glob(os.path.join(ROOT, "models", "*.toml")))
