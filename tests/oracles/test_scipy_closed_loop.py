@@ -32,7 +32,7 @@ T_END = 5.0
 SAMPLES = 501
 
 
-# f(q, q̇) and J(q) by hand, keyed by model; `text` is the model file's formula, verbatim.
+# f(q, q̇) and J(q) by hand, with the model file's formula text they transcribe (verbatim).
 def mass_spring_f(p, q, qd):
     return [-(p["alpha"] / p["m"]) * q[0] - (p["beta"] / p["m"]) * qd[0]]
 
@@ -56,19 +56,20 @@ PLANTS = {
                           ["(g/L)*sin(theta) - beta/(m*L)*theta_dot"], "(theta - theta_desired)^2"),
 }
 
-# RK4 at the model's step (h = 2π/ω/1257, just under 1e-4 s): max |vocesc − DOP853| over all
+# RK4 at the model's step (h = 2π/ω/1257, vocesc's default: the smallest count of steps per
+# dither period with h ≤ 1e-4 s): max |vocesc − DOP853| over all
 # samples and components, measured against a DOP853 reference at rtol 3e-14, atol 1e-14 (at
 # rtol 1e-12 the reference's own error, ≈ 6e-11 in û, is as large as RK4's and would be what is
-# pinned). Measured 2.2e-11 (mass_spring) and 2.6e-11 (inverted_pendulum), both in û; pinned
+# pinned). Measured 2.1e-11 (mass_spring) and 2.6e-11 (inverted_pendulum), both in û; pinned
 # two-sided within a factor 3, so a better RK4 (or a changed step) is noticed as much as a worse
-# one. At half the steps (629 a period) the error is 3.4e-10 and 4.3e-10: ÷15.5 and ÷16.7, RK4's
+# one. At half the steps (629 a period) the error is 3.4e-10 and 4.3e-10: ×16.3 and ×16.5, RK4's
 # h⁴, checked below to lie in [12, 20].
 RK4_ERROR = {
-    "mass_spring": 2.2e-11,
+    "mass_spring": 2.1e-11,
     "inverted_pendulum": 2.6e-11,
 }
 RK4_STEPS = 1257
-DP5_BOUND = 1e-8
+BOUND = 1e-8  # the issue's bound, for every run against the rtol 1e-12 reference
 
 
 def load(stem):
@@ -136,7 +137,7 @@ def max_error(tmp_path, stem, *args, tight=False):
 def test_dp5_matches_dop853(tmp_path, stem):
     worst = max_error(tmp_path, stem, "--integrator", "dp5", "--rtol", "1e-12", "--atol", "1e-12")
     for name, e in worst.items():
-        assert e <= DP5_BOUND, (stem, name, e)
+        assert e <= BOUND, (stem, name, e)
 
 
 @pytest.mark.parametrize("stem", sorted(PLANTS))
@@ -144,7 +145,7 @@ def test_rk4_at_the_model_step_matches_dop853(tmp_path, stem):
     # The bound of the issue, against the rtol 1e-12 reference.
     worst = max_error(tmp_path / "bound", stem, "--integrator", "rk4")
     for name, e in worst.items():
-        assert e <= DP5_BOUND, (stem, name, e)
+        assert e <= BOUND, (stem, name, e)
     # RK4's own error, pinned, and its order.
     steps = str(RK4_STEPS)
     fine = max(max_error(tmp_path / "h", stem, "--integrator", "rk4", "--steps-per-period",
