@@ -2,8 +2,10 @@
 //! [`VerifyArgs`] into its parser, and the application can offer the same as `vocesc verify MODEL`.
 //!
 //! Exit status: 0 when every check passes or fails exactly as the model file's `[verify]` table
-//! declares; 1 when a check fails otherwise (or a declared failure disappears or moves past its
-//! bound); 2 for bad input (command line, model file, `[verify]` table, unwritable report).
+//! declares; 1 when a check fails otherwise (a declared failure disappears, a sub-criterion's
+//! verdict differs from `failing`, or a declared number leaves its tolerance; each is also printed
+//! to stderr with its place in the model file); 2 for bad input (command line, model file,
+//! `[verify]` table, unwritable report).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -66,6 +68,15 @@ fn run_inner(args: VerifyArgs) -> anyhow::Result<bool> {
         }
     } else {
         print!("{text}");
+    }
+    // What differs from a declared expected failure, located in the model file, also on stderr
+    // (so it shows with --quiet).
+    for (r, o) in &v.results {
+        if let Some(d) = o.description() {
+            for part in d.split("; ") {
+                eprintln!("verify: {}: {part}", r.id);
+            }
+        }
     }
     if args.latex {
         print!("{}", report::latex_text(&v.derivation));

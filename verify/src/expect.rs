@@ -2,20 +2,29 @@
 //! against them.
 //!
 //! ```toml
-//! [verify.expect.closed_form]          # a check id: brackets, closed_form, trajectories,
-//! verdict = "fail"                     #   equilibrium, assumptions; only "fail" is accepted
-//! reason = "why this is a real finding"
-//! at_least = { max_rel_diff = 0.5 }    # numbers that must stay at or beyond these bounds
-//! at_most = { order_1w_2w = 0.3 }
+//! [verify.expect.trajectories]             # a check id: brackets, closed_form, trajectories,
+//! verdict = "fail"                         #   equilibrium, assumptions, higher_order; only
+//! reason = "what fails, with the numbers"  #   "fail" is accepted
+//! failing = ["order_1w_2w", "order_2w_4w"] # exactly the sub-criteria that fail
+//! # Each number: its measured value and a two-sided tolerance, `rel` (of |value|) and/or `abs`.
+//! numbers = { max_q_error_4w = { value = 188.77, rel = 0.05 }, order_2w_4w = { value = -0.0024, abs = 0.05 } }
 //! ```
 //!
-//! A declared failure is accepted only while the check still fails and every bound holds; if the
-//! check passes (the failure disappeared) or a number moves past its bound, verify fails.
+//! Every check reports its sub-criteria ([`crate::checks::Criterion`]: `order_1w_2w`,
+//! `equilibrium_found`, ...) and fails when one of them fails. A declared failure is accepted
+//! only while the check fails in exactly the declared way: every sub-criterion listed in
+//! `failing` fails, every other one holds, and every declared number lies within
+//! value ± max(`abs`, `rel`·|value|) (a NaN or infinite value must be measured as such). Otherwise
+//! the outcome is a failure that names each number or sub-criterion that moved, with the place in
+//! the model file where it is declared; a number moving in either direction is noticed, so a fix
+//! shows up as well as a regression. Names that the check does not report are located errors
+//! (exit status 2) that list the valid ones, and so are the removed one-sided bounds `at_least` /
+//! `at_most` (core refuses them, showing this form).
 
 use vocesc_core::model::verify::ExpectEntry;
 use vocesc_core::{Model, SourceLocation};
 
-use crate::checks::{CheckResult, Verdict, CHECK_IDS};
+use crate::checks::{g, CheckResult, Verdict, CHECK_IDS};
 
 /// A located problem in the `[verify]` table. Core reads the table (so unknown fields and wrong
 /// types are core's located errors); this is what verify refuses in a well-formed table.
@@ -46,24 +55,101 @@ pub enum ExpectErrorKind {
     /// An empty reason.
     #[error("reason must not be empty")]
     EmptyReason,
-    /// Neither `at_least` nor `at_most`.
+    /// No `numbers`.
     #[error(
-        "an expected failure needs at least one bound (at_least or at_most) on the measured numbers"
+        "an expected failure declares the measured numbers that show it, each with a tolerance: \
+         numbers = {{ name = {{ value = <measured>, rel = 0.05 }} }}"
     )]
-    NoBounds,
-    /// A bound on a number the check does not report.
+    NoNumbers,
+    /// A number with neither `rel` nor `abs`.
+    #[error("number `{name}` needs a tolerance: rel = <fraction of |value|> and/or abs = <amount>")]
+    NoTolerance {
+        /// The number.
+        name: String,
+    },
+    /// A negative or non-finite tolerance.
+    #[error("the tolerance of `{name}` must be a finite number ≥ 0, got {value}")]
+    BadTolerance {
+        /// The number.
+        name: String,
+        /// The tolerance given.
+        value: f64,
+    },
+    /// `failing` absent or empty.
+    #[error(
+        "an expected failure lists the sub-criteria that fail: failing = [...]; check `{check}` \
+         reports {}", criteria.join(", ")
+    )]
+    NoFailing {
+        /// The check.
+        check: String,
+        /// The sub-criteria the check reports.
+        criteria: Vec<String>,
+    },
+    /// A sub-criterion the check does not report.
+    #[error("check `{check}` has no sub-criterion `{name}`; it reports {}", reported.join(", "))]
+    UnknownCriterion {
+        /// The check.
+        check: String,
+        /// The name given.
+        name: String,
+        /// The sub-criteria the check reports.
+        reported: Vec<String>,
+    },
+    /// A number the check does not report.
     #[error("check `{check}` reports no number `{name}`; it reports {}", reported.join(", "))]
     UnknownNumber {
         /// The check.
         check: String,
-        /// The number bounded.
+        /// The number named.
         name: String,
         /// The numbers the check reports.
         reported: Vec<String>,
     },
 }
 
-/// A bound on one named number of a check.
+/// One declared number: its measured value and a two-sided tolerance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExpectedNumber {
+    /// The number's name.
+    pub name: String,
+    /// The measured value.
+    pub value: f64,
+    /// Relative tolerance (fraction of |value|), 0 if not given.
+    pub rel: f64,
+    /// Absolute tolerance, 0 if not given.
+    pub abs: f64,
+    /// Where the number is declared.
+    pub location: SourceLocation,
+}
+
+impl ExpectedNumber {
+    /// The half-width of the interval: max(abs, rel·|value|).
+    pub fn tolerance(&self) -> f64 {
+        self.abs.max(self.rel * self.value.abs())
+    }
+
+    /// The interval [value − tolerance, value + tolerance].
+    pub fn interval(&self) -> (f64, f64) {
+        let t = self.tolerance();
+        (self.value - t, self.value + t)
+    }
+
+    /// Whether a measured value agrees with the declaration. NaN agrees only with a declared
+    /// NaN, ±∞ only with the same infinity.
+    pub fn contains(&self, measured: f64) -> bool {
+        if self.value.is_nan() {
+            measured.is_nan()
+        } else if self.value.is_infinite() {
+            measured == self.value
+        } else {
+            (measured - self.value).abs() <= self.tolerance()
+        }
+    }
+}
+
+/// One side of a declared number's interval, as the reports print it: `value − tolerance` as
+/// a lower bound (`at_least`), `value + tolerance` as an upper bound.
 #[derive(Clone, Debug)]
 pub struct Bound {
     /// The number's name.
@@ -72,7 +158,7 @@ pub struct Bound {
     pub value: f64,
     /// `true`: the number must be ≥ value; `false`: ≤ value.
     pub at_least: bool,
-    /// Where the bound is written.
+    /// Where the number is declared.
     pub location: SourceLocation,
 }
 
@@ -83,7 +169,13 @@ pub struct Expectation {
     pub check: String,
     /// Why the failure is expected.
     pub reason: String,
-    /// Bounds the numbers must stay beyond, by name (at_least before at_most).
+    /// The sub-criteria declared to fail, with where each is written.
+    pub failing: Vec<(String, SourceLocation)>,
+    /// Where `failing = [...]` is (the table, if it is absent).
+    pub failing_location: SourceLocation,
+    /// The declared numbers, in file order.
+    pub numbers: Vec<ExpectedNumber>,
+    /// The same intervals as pairs of bounds (lower, upper), for reports.
     pub bounds: Vec<Bound>,
     /// Where the table is.
     pub location: SourceLocation,
@@ -126,25 +218,65 @@ impl Expectation {
         if entry.reason.value.trim().is_empty() {
             return Err(error(&entry.reason.location, ExpectErrorKind::EmptyReason));
         }
-        let mut bounds = Vec::new();
-        for (map, at_least) in [(&entry.at_least, true), (&entry.at_most, false)] {
-            let mut sorted: Vec<_> = map.iter().collect();
-            sorted.sort_by(|a, b| a.0.value.cmp(&b.0.value));
-            for (name, v) in sorted {
-                bounds.push(Bound {
-                    name: name.value.clone(),
-                    value: v.value,
-                    at_least,
-                    location: v.location.clone(),
-                });
+        if entry.numbers.is_empty() {
+            return Err(error(&entry.location, ExpectErrorKind::NoNumbers));
+        }
+        let mut numbers = Vec::new();
+        for n in &entry.numbers {
+            let name = &n.name.value;
+            if n.rel.is_none() && n.abs.is_none() {
+                return Err(error(
+                    &n.name.location,
+                    ExpectErrorKind::NoTolerance { name: name.clone() },
+                ));
             }
+            for t in [&n.rel, &n.abs].into_iter().flatten() {
+                if !(t.value.is_finite() && t.value >= 0.0) {
+                    return Err(error(
+                        &t.location,
+                        ExpectErrorKind::BadTolerance {
+                            name: name.clone(),
+                            value: t.value,
+                        },
+                    ));
+                }
+            }
+            numbers.push(ExpectedNumber {
+                name: name.clone(),
+                value: n.value.value,
+                rel: n.rel.as_ref().map_or(0.0, |v| v.value),
+                abs: n.abs.as_ref().map_or(0.0, |v| v.value),
+                location: n.name.location.clone(),
+            });
         }
-        if bounds.is_empty() {
-            return Err(error(&entry.location, ExpectErrorKind::NoBounds));
-        }
+        let bounds = numbers
+            .iter()
+            .flat_map(|n| {
+                let (lo, hi) = n.interval();
+                [(lo, true), (hi, false)].map(|(value, at_least)| Bound {
+                    name: n.name.clone(),
+                    value,
+                    at_least,
+                    location: n.location.clone(),
+                })
+            })
+            .collect();
+        let (failing, failing_location) = match &entry.failing {
+            Some(f) => (
+                f.value
+                    .iter()
+                    .map(|s| (s.value.clone(), s.location.clone()))
+                    .collect(),
+                f.location.clone(),
+            ),
+            None => (Vec::new(), entry.location.clone()),
+        };
         Ok(Expectation {
             check: check.clone(),
             reason: entry.reason.value.clone(),
+            failing,
+            failing_location,
+            numbers,
             bounds,
             location: entry.location.clone(),
         })
@@ -172,19 +304,46 @@ impl Expectations {
         self.list.iter().find(|e| e.check == id)
     }
 
-    /// Refuse bounds on numbers a check does not report.
+    /// Refuse names a check does not report: sub-criteria in `failing`, numbers in `numbers`
+    /// (and an empty `failing`). A check that could not be carried out reports neither, so its
+    /// names are not judged here: [`outcome`] then fails, naming what is missing.
     pub fn validate(&self, results: &[CheckResult]) -> Result<(), ExpectError> {
         for e in &self.list {
             let Some(r) = results.iter().find(|r| r.id == e.check) else {
                 continue;
             };
-            for b in &e.bounds {
-                if r.number(&b.name).is_none() {
+            if !r.carried_out() {
+                continue;
+            }
+            let criteria: Vec<String> = r.criteria.iter().map(|c| c.id.to_string()).collect();
+            if e.failing.is_empty() {
+                return Err(error(
+                    &e.failing_location,
+                    ExpectErrorKind::NoFailing {
+                        check: e.check.clone(),
+                        criteria,
+                    },
+                ));
+            }
+            for (name, location) in &e.failing {
+                if r.criterion_named(name).is_none() {
                     return Err(error(
-                        &b.location,
+                        location,
+                        ExpectErrorKind::UnknownCriterion {
+                            check: e.check.clone(),
+                            name: name.clone(),
+                            reported: criteria,
+                        },
+                    ));
+                }
+            }
+            for n in &e.numbers {
+                if r.number(&n.name).is_none() {
+                    return Err(error(
+                        &n.location,
                         ExpectErrorKind::UnknownNumber {
                             check: e.check.clone(),
-                            name: b.name.clone(),
+                            name: n.name.clone(),
                             reported: r.numbers.iter().map(|(n, _)| n.clone()).collect(),
                         },
                     ));
@@ -202,11 +361,13 @@ pub enum Outcome {
     Pass,
     /// Failed, nothing declared.
     Fail,
-    /// Failed as declared, every bound holds.
+    /// Failed exactly as declared: the declared sub-criteria fail, the others hold, every
+    /// number within its tolerance.
     ExpectedFail,
-    /// Declared to fail but passed.
-    FailureDisappeared,
-    /// Failed as declared but a number moved past its bound (description).
+    /// Declared to fail but passed (description, located at the table).
+    FailureDisappeared(String),
+    /// Failed, but not as declared: each sub-criterion whose verdict differs from `failing`
+    /// and each number outside its interval, located in the model file ("; "-separated).
     BoundCrossed(String),
 }
 
@@ -222,10 +383,79 @@ impl Outcome {
             Outcome::Pass => "PASS",
             Outcome::Fail => "FAIL",
             Outcome::ExpectedFail => "EXPECTED FAIL",
-            Outcome::FailureDisappeared => "FAIL (expected failure disappeared)",
-            Outcome::BoundCrossed(_) => "FAIL (moved past declared bound)",
+            Outcome::FailureDisappeared(_) => "FAIL (expected failure disappeared)",
+            Outcome::BoundCrossed(_) => "FAIL (differs from the declared expected failure)",
         }
     }
+
+    /// What differs from the declaration, located (for the two failures of a declaration).
+    pub fn description(&self) -> Option<&str> {
+        match self {
+            Outcome::FailureDisappeared(d) | Outcome::BoundCrossed(d) => Some(d),
+            _ => None,
+        }
+    }
+}
+
+/// Every way `result` differs from `e`, each located in the model file.
+pub fn differences(result: &CheckResult, e: &Expectation) -> Vec<String> {
+    let mut out = Vec::new();
+    for c in &result.criteria {
+        match e.failing.iter().find(|(name, _)| name == c.id) {
+            Some((_, at)) if c.holds => out.push(format!(
+                "{at}: sub-criterion `{}` holds but is declared failing ({})",
+                c.id, c.text
+            )),
+            None if !c.holds => out.push(format!(
+                "{}: sub-criterion `{}` fails but is not declared in `failing` ({})",
+                e.failing_location, c.id, c.text
+            )),
+            _ => {}
+        }
+    }
+    for (name, at) in &e.failing {
+        if result.criterion_named(name).is_none() {
+            out.push(format!(
+                "{at}: sub-criterion `{name}` was not evaluated (the check reports {})",
+                result
+                    .criteria
+                    .iter()
+                    .map(|c| c.id)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+    }
+    for n in &e.numbers {
+        match result.number(&n.name) {
+            Some(v) if n.contains(v) => {}
+            Some(v) => {
+                let (lo, hi) = n.interval();
+                out.push(format!(
+                    "{}: number `{}` = {} is {} the declared {} ± {} [{}, {}]",
+                    n.location,
+                    n.name,
+                    g(v),
+                    if v > hi {
+                        "above"
+                    } else if v < lo {
+                        "below"
+                    } else {
+                        "outside"
+                    },
+                    g(n.value),
+                    g(n.tolerance()),
+                    g(lo),
+                    g(hi)
+                ));
+            }
+            None => out.push(format!(
+                "{}: number `{}` was not reported",
+                n.location, n.name
+            )),
+        }
+    }
+    out
 }
 
 /// Apply the expectation (if any) to a result.
@@ -233,25 +463,56 @@ pub fn outcome(result: &CheckResult, expect: Option<&Expectation>) -> Outcome {
     match (result.verdict, expect) {
         (Verdict::Pass, None) => Outcome::Pass,
         (Verdict::Fail, None) => Outcome::Fail,
-        (Verdict::Pass, Some(_)) => Outcome::FailureDisappeared,
-        (Verdict::Fail, Some(e)) => {
-            for b in &e.bounds {
-                let v = result.number(&b.name).unwrap_or(f64::NAN);
-                let holds = if b.at_least {
-                    v >= b.value
-                } else {
-                    v <= b.value
-                };
-                if !holds {
-                    return Outcome::BoundCrossed(format!(
-                        "{} = {v:e}, declared {} {:e}",
-                        b.name,
-                        if b.at_least { "≥" } else { "≤" },
-                        b.value
-                    ));
-                }
-            }
-            Outcome::ExpectedFail
+        (Verdict::Pass, Some(e)) => {
+            let mut d = vec![format!(
+                "{}: check `{}` passes, declared to fail",
+                e.location, e.check
+            )];
+            d.extend(differences(result, e));
+            Outcome::FailureDisappeared(d.join("; "))
         }
+        (Verdict::Fail, Some(e)) => {
+            let d = differences(result, e);
+            if d.is_empty() {
+                Outcome::ExpectedFail
+            } else {
+                Outcome::BoundCrossed(d.join("; "))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn number(value: f64, rel: f64, abs: f64) -> ExpectedNumber {
+        ExpectedNumber {
+            name: "x".into(),
+            value,
+            rel,
+            abs,
+            location: SourceLocation::from_span("m.toml", "x", 0, 1),
+        }
+    }
+
+    #[test]
+    fn the_interval_is_two_sided_and_the_wider_tolerance_counts() {
+        let n = number(100.0, 0.05, 1.0);
+        assert_eq!(n.tolerance(), 5.0);
+        assert!(n.contains(95.0) && n.contains(105.0) && n.contains(100.0));
+        assert!(!n.contains(94.9) && !n.contains(105.1) && !n.contains(f64::NAN));
+        let n = number(-0.002, 0.05, 0.05);
+        assert_eq!(n.tolerance(), 0.05);
+        assert!(n.contains(0.04) && !n.contains(0.06) && !n.contains(-0.06));
+    }
+
+    #[test]
+    fn nan_and_infinity_agree_only_with_themselves() {
+        assert!(number(f64::NAN, 0.0, 1.0).contains(f64::NAN));
+        assert!(!number(f64::NAN, 0.0, 1.0).contains(0.0));
+        assert!(number(f64::INFINITY, 0.05, 0.0).contains(f64::INFINITY));
+        assert!(!number(f64::INFINITY, 0.05, 0.0).contains(1e300));
+        assert!(!number(1.0, 0.05, 0.0).contains(f64::INFINITY));
     }
 }

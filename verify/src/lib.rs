@@ -212,7 +212,8 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
         let mut raw = Vec::new();
         for check in all {
             let t = Instant::now();
-            let r = check(&cx);
+            let mut r = check(&cx);
+            r.list_criteria();
             timings.checks.push((r.id, t.elapsed().as_secs_f64()));
             raw.push(r);
         }

@@ -7,7 +7,7 @@ use toml::Spanned;
 
 use super::baseline::build_baseline;
 use super::schema::*;
-use super::verify::ExpectEntry;
+use super::verify::{ExpectEntry, ExpectedNumber};
 use super::*;
 use crate::error::{Error, ModelError, Result, SourceLocation};
 use crate::expr::{self, Func};
@@ -309,30 +309,50 @@ fn located<T: Clone>(cx: &Cx, s: &Spanned<T>) -> Located<T> {
     }
 }
 
-/// The typed `[verify]` section.
-fn build_verify(cx: &Cx, raw: &RawVerify) -> VerifySection {
-    let pairs = |m: &indexmap::IndexMap<Spanned<String>, Spanned<f64>>| {
-        m.iter()
-            .map(|(k, v)| (located(cx, k), located(cx, v)))
-            .collect()
-    };
-    VerifySection {
-        expect: raw
-            .expect
-            .iter()
-            .map(|(check, table)| {
-                let t = table.get_ref();
-                ExpectEntry {
-                    check: located(cx, check),
-                    location: cx.location(table.span()),
-                    verdict: located(cx, &t.verdict),
-                    reason: located(cx, &t.reason),
-                    at_least: pairs(&t.at_least),
-                    at_most: pairs(&t.at_most),
-                }
-            })
-            .collect(),
+/// The typed `[verify]` section. The removed one-sided bounds are refused with the form that
+/// replaced them.
+fn build_verify(cx: &Cx, raw: &RawVerify) -> Result<VerifySection> {
+    let mut expect = Vec::with_capacity(raw.expect.len());
+    for (check, table) in &raw.expect {
+        let t = table.get_ref();
+        for (key, old) in [("at_least", &t.at_least), ("at_most", &t.at_most)] {
+            if let Some(old) = old {
+                return Err(cx.err(
+                    old.span(),
+                    format!(
+                        "`{key}` was removed: declare each number with its measured value and a \
+                         two-sided tolerance, `numbers = {{ name = {{ value = <measured>, rel = \
+                         0.05 }} }}` (or `abs = ..`), and list the failing sub-criteria, \
+                         `failing = [\"..\"]`"
+                    ),
+                ));
+            }
+        }
+        expect.push(ExpectEntry {
+            check: located(cx, check),
+            location: cx.location(table.span()),
+            verdict: located(cx, &t.verdict),
+            reason: located(cx, &t.reason),
+            failing: t.failing.as_ref().map(|f| Located {
+                value: f.get_ref().iter().map(|s| located(cx, s)).collect(),
+                location: cx.location(f.span()),
+            }),
+            numbers: t
+                .numbers
+                .iter()
+                .map(|(name, n)| {
+                    let n = n.get_ref();
+                    ExpectedNumber {
+                        name: located(cx, name),
+                        value: located(cx, &n.value),
+                        rel: n.rel.as_ref().map(|v| located(cx, v)),
+                        abs: n.abs.as_ref().map(|v| located(cx, v)),
+                    }
+                })
+                .collect(),
+        });
     }
+    Ok(VerifySection { expect })
 }
 
 /// Parameters, in file order; each may use the ones above it.
@@ -666,6 +686,6 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         simulation,
         units,
         baseline,
-        verify: raw.verify.as_ref().map(|v| build_verify(cx, v)),
+        verify: raw.verify.as_ref().map(|v| build_verify(cx, v)).transpose()?,
     })
 }

@@ -146,8 +146,25 @@ pub(super) struct RawVerify {
 pub(super) struct RawExpect {
     pub(super) verdict: Spanned<String>,
     pub(super) reason: Spanned<String>,
+    /// The sub-criteria that fail.
     #[serde(default)]
-    pub(super) at_least: IndexMap<Spanned<String>, Spanned<f64>>,
+    pub(super) failing: Option<SVec<String>>,
+    /// The measured numbers, each with a tolerance.
     #[serde(default)]
-    pub(super) at_most: IndexMap<Spanned<String>, Spanned<f64>>,
+    pub(super) numbers: IndexMap<Spanned<String>, Spanned<RawExpectedNumber>>,
+    /// The removed one-sided form: read only to say what replaced it.
+    #[serde(default)]
+    pub(super) at_least: Option<Spanned<toml::Value>>,
+    /// The removed one-sided form: read only to say what replaced it.
+    #[serde(default)]
+    pub(super) at_most: Option<Spanned<toml::Value>>,
+}
+
+/// `name = { value = 1.5, rel = 0.05 }` in `numbers`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawExpectedNumber {
+    pub(super) value: Spanned<f64>,
+    pub(super) rel: Option<Spanned<f64>>,
+    pub(super) abs: Option<Spanned<f64>>,
 }

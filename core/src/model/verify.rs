@@ -1,14 +1,19 @@
 //! The `[verify]` section of a model file: expectations that the verify tool checks against its
 //! results. Core reads and locates it (so a typo is reported at its line and column, and no TOML
-//! type crosses into other crates); what each check and number means is verify's business.
+//! type crosses into other crates); what each check, sub-criterion and number means is verify's
+//! business.
 //!
 //! ```toml
-//! [verify.expect.closed_form]        # a check id
+//! [verify.expect.trajectories]                 # a check id
 //! verdict = "fail"
-//! reason = "why this is a real finding"
-//! at_least = { max_rel_diff = 10 }   # numbers that must stay at or beyond these bounds
-//! at_most = { order_1w_2w = 0.3 }
+//! reason = "why this is a real finding, with the measured numbers"
+//! failing = ["order_1w_2w", "order_2w_4w"]     # exactly the sub-criteria that fail
+//! numbers = { max_q_error_4w = { value = 188.77, rel = 0.05 }, order_2w_4w = { value = -0.0024, abs = 0.05 } }
 //! ```
+//!
+//! Each number is its measured value with a two-sided tolerance (`rel`, relative to the value,
+//! and/or `abs`). The one-sided `at_least` / `at_most` bounds of earlier versions are refused
+//! with a located error that shows the form replacing them.
 
 use crate::error::SourceLocation;
 
@@ -19,6 +24,19 @@ pub struct Located<T> {
     pub value: T,
     /// Where it was written.
     pub location: SourceLocation,
+}
+
+/// One `numbers = { name = { value = .., rel = .., abs = .. } }` entry.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExpectedNumber {
+    /// The number's name (as the check reports it).
+    pub name: Located<String>,
+    /// The measured value.
+    pub value: Located<f64>,
+    /// Relative tolerance (a fraction of |value|), if given.
+    pub rel: Option<Located<f64>>,
+    /// Absolute tolerance, if given.
+    pub abs: Option<Located<f64>>,
 }
 
 /// One `[verify.expect.<check>]` table.
@@ -32,10 +50,10 @@ pub struct ExpectEntry {
     pub verdict: Located<String>,
     /// `reason = "..."`.
     pub reason: Located<String>,
-    /// `at_least = { name = value, ... }`, in file order.
-    pub at_least: Vec<(Located<String>, Located<f64>)>,
-    /// `at_most = { name = value, ... }`, in file order.
-    pub at_most: Vec<(Located<String>, Located<f64>)>,
+    /// `failing = [...]`: the sub-criteria declared to fail, in file order (`None` if absent).
+    pub failing: Option<Located<Vec<Located<String>>>>,
+    /// `numbers = { ... }`, in file order.
+    pub numbers: Vec<ExpectedNumber>,
 }
 
 /// The `[verify]` section.

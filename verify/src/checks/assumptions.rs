@@ -4,7 +4,7 @@
 
 use vocesc_core::expr::Expr;
 
-use super::{g, ranges, CheckResult, Context, Verdict};
+use super::{g, ranges, CheckResult, Context};
 use crate::bracket::nonsmooth_in;
 use crate::normal::Poly;
 
@@ -69,6 +69,19 @@ pub fn check_assumptions(cx: &Context) -> CheckResult {
         )
     });
 
+    r.criterion(
+        "a2",
+        a2,
+        if a2 {
+            "A2: every third derivative of f in q̇ is identically zero".to_string()
+        } else {
+            format!(
+                "A2: {} third derivatives of f in q̇ not identically zero ({undecided} undecided)",
+                nonzero.len() + undecided
+            )
+        },
+    );
+
     // A3 on a grid over the coordinates J depends on.
     let dep: Vec<usize> = (0..n)
         .filter(|&i| model.j.depends_on(&model.coordinates[i]))
@@ -76,17 +89,17 @@ pub fn check_assumptions(cx: &Context) -> CheckResult {
     let (a3, a3_detail, spurious, gap) = check_a3(cx, &dep);
     r.num("a3_spurious_critical_cells", spurious as f64);
     r.num("a3_min_relative_rise", gap);
+    r.criterion(
+        "a3",
+        a3,
+        a3_detail.clone(),
+    );
     r.details.push(a3_detail);
 
     r.criterion =
         "A2: all third q̇-derivatives of f ≡ 0 (a.e. allowed); A3: ∇J ≠ 0 on the grid away from q*, \
          J > J* there"
             .into();
-    r.verdict = if a2 && a3 {
-        Verdict::Pass
-    } else {
-        Verdict::Fail
-    };
     if a2 && nonsmooth {
         r.note = Some(
             "f contains abs/sign of a velocity. The brackets and A2 were computed almost \

@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use vocesc_core::expr::Expr;
 use vocesc_core::Plant;
 
-use super::{g, ranges, CheckResult, Context, Verdict};
+use super::{compared, g, ranges, CheckResult, Context};
 use crate::average::unknown_name;
 use crate::numeric::NumericFields;
 
@@ -82,7 +82,6 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         Ok(n) => n,
         Err(e) => return r.failed(format!("the closed loop does not compile: {e}")),
     };
-    let mut pass = true;
     for (j, tol) in [(1usize, TOL_AD1), (2, TOL_AD2)] {
         let exprs: Vec<Expr> = match cx.derivation.order(j) {
             Some(o) => o.exprs.clone(),
@@ -152,7 +151,15 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
             g(sym[k][i]),
             g(num[k][i]),
         ));
-        pass &= err <= tol;
+        let holds = err <= tol;
+        r.criterion(
+            if j == 1 { "ad1_agrees" } else { "ad2_agrees" },
+            holds,
+            format!(
+                "ad^{j} Z: max relative error {}",
+                compared(err, "≤", tol, holds)
+            ),
+        );
     }
     if skipped > 0 {
         r.details.push(format!(
@@ -174,6 +181,5 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         g(TOL_AD1),
         g(TOL_AD2)
     );
-    r.verdict = if pass { Verdict::Pass } else { Verdict::Fail };
     r
 }

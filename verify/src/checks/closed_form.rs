@@ -5,7 +5,7 @@
 
 use vocesc_core::average::{AveragedField, QuadratureAverage};
 
-use super::{g, CheckResult, Context, Verdict};
+use super::{compared, g, CheckResult, Context, Verdict};
 use crate::exact::{ExactField, Method};
 
 /// States sampled along the trajectory.
@@ -146,11 +146,15 @@ pub fn check_closed_form(cx: &Context) -> CheckResult {
         "exact average vs quadrature: relative difference ≤ {}",
         g(TOL)
     );
-    r.verdict = if ex.rel <= TOL {
-        Verdict::Pass
-    } else {
-        Verdict::Fail
-    };
+    let holds = ex.rel <= TOL;
+    r.criterion(
+        "exact_agrees",
+        holds,
+        format!(
+            "exact average vs quadrature: max relative difference {}",
+            compared(ex.rel, "≤", TOL, holds)
+        ),
+    );
     if r.verdict == Verdict::Fail {
         r.note = Some(
             "The exact average and core's quadrature average are two independent statements of \

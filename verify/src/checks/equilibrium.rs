@@ -13,7 +13,7 @@ use vocesc_core::expr::Expr;
 use vocesc_core::metrics::period_means;
 
 use super::lifted;
-use super::{g, CheckResult, Context, Verdict};
+use super::{compared, g, CheckResult, Context};
 use crate::average::unknown_name;
 
 /// Accepted ratio between measured and predicted decay rates.
@@ -262,6 +262,23 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     let max_re = eig.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
     let stable = found && max_re < 0.0;
     let predicted = -max_re;
+    r.criterion(
+        "equilibrium_found",
+        found,
+        format!(
+            "closed form: Newton residual {}",
+            compared(res, "≤", tol, found)
+        ),
+    );
+    r.criterion(
+        "eigenvalues_stable",
+        max_re < 0.0,
+        format!(
+            "largest real part of the eigenvalues {}{}",
+            compared(max_re, "<", 0.0, max_re < 0.0),
+            if found { "" } else { " (at the last iterate)" }
+        ),
+    );
     r.num("max_real_eigenvalue", max_re);
     r.num("predicted_decay_rate", predicted);
     r.details.push(format!(
@@ -423,7 +440,27 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
             );
         }
     }
-    let ripple_ok = lifted::report_ripple(
+    let rate_ok = measured
+        .map(|(m, _, _)| (RATE_RATIO.0..=RATE_RATIO.1).contains(&(m / predicted)))
+        .unwrap_or(false);
+    let same_ok = (SAME_METHOD_RATIO.0..=SAME_METHOD_RATIO.1).contains(&same_method_ratio);
+    r.criterion(
+        "decay_rate",
+        rate_ok || same_ok,
+        format!(
+            "measured/predicted decay rate {} {} [{}, {}], full/averaged measured {} {} [{}, {}] \
+             (either suffices)",
+            measured.map_or("not measurable".to_string(), |(m, _, _)| g(m / predicted)),
+            if rate_ok { "within" } else { "not within" },
+            RATE_RATIO.0,
+            RATE_RATIO.1,
+            g(same_method_ratio),
+            if same_ok { "within" } else { "not within" },
+            SAME_METHOD_RATIO.0,
+            SAME_METHOD_RATIO.1,
+        ),
+    );
+    lifted::report_ripple(
         &mut r,
         model,
         cx.trajectories_verdict.get().copied(),
@@ -441,15 +478,6 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         SAME_METHOD_RATIO.1,
         lifted::RIPPLE_TOLERANCE
     );
-    let ratio_ok = measured
-        .map(|(m, _, _)| (RATE_RATIO.0..=RATE_RATIO.1).contains(&(m / predicted)))
-        .unwrap_or(false)
-        || (SAME_METHOD_RATIO.0..=SAME_METHOD_RATIO.1).contains(&same_method_ratio);
-    r.verdict = if stable && ratio_ok && ripple_ok {
-        Verdict::Pass
-    } else {
-        Verdict::Fail
-    };
     r
 }
 

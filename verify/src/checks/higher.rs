@@ -11,7 +11,7 @@ use vocesc_core::integrate::{integrate, Options, Trajectory};
 use vocesc_core::metrics::period_means;
 use vocesc_core::Run;
 
-use super::{g, CheckResult, Context, RunError, Verdict};
+use super::{compared, g, CheckResult, Context, RunError};
 use crate::higher::{Compiled, Spectral, Symbolic};
 
 /// Lowest acceptable observed order of the second-order lift (3 predicted).
@@ -109,6 +109,15 @@ pub fn check_higher_order(cx: &Context) -> CheckResult {
         return spectral_only(cx, r, &exact.transformed);
     };
     r.num("g2_vanishes", if sym.g2_vanishes { 1.0 } else { 0.0 });
+    r.criterion(
+        "g2_vanishes",
+        sym.g2_vanishes,
+        if sym.g2_vanishes {
+            "g2 = ⟨DF·u1⟩ ≡ 0 by the normal form"
+        } else {
+            "g2 = ⟨DF·u1⟩ NOT identically zero by the normal form"
+        },
+    );
     r.details.push(format!(
         "g2 = ⟨DF·u1⟩ {} by the normal form (F is a polynomial in sin θ: closed form)",
         if sym.g2_vanishes {
@@ -189,11 +198,17 @@ pub fn check_higher_order(cx: &Context) -> CheckResult {
         "g2 ≡ 0, and the second-order lift converges at observed order ≥ {MIN_ORDER} for both \
          doublings of ω"
     );
-    r.verdict = if sym.g2_vanishes && o2.iter().all(|o| *o >= MIN_ORDER) {
-        Verdict::Pass
-    } else {
-        Verdict::Fail
-    };
+    for (id, o) in ["lift2_order_1w_2w", "lift2_order_2w_4w"].into_iter().zip(o2) {
+        let holds = o >= MIN_ORDER;
+        r.criterion(
+            id,
+            holds,
+            format!(
+                "second-order lift: observed order {}",
+                compared(o, "≥", MIN_ORDER, holds)
+            ),
+        );
+    }
     r
 }
 
@@ -277,10 +292,14 @@ fn spectral_only(
         "g2 = 0 numerically: |g2| ≤ {} of the size of the terms it averages",
         g(G2_TOL)
     );
-    r.verdict = if g2_rel <= G2_TOL {
-        Verdict::Pass
-    } else {
-        Verdict::Fail
-    };
+    let holds = g2_rel <= G2_TOL;
+    r.criterion(
+        "g2_vanishes",
+        holds,
+        format!(
+            "|g2| against the size of its terms (spectral): {}",
+            compared(g2_rel, "≤", G2_TOL, holds)
+        ),
+    );
     r
 }

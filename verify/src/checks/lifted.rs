@@ -18,7 +18,7 @@ use vocesc_core::lifted::{averaged_options, lifted_trajectory, Lift, DEFAULT_PHA
 use vocesc_core::{Model, Run};
 
 use super::trajectories::{max_q_error, order};
-use super::{g, CheckResult, Verdict};
+use super::{compared, g, CheckResult, Verdict};
 use crate::bracket::nonsmooth_in;
 
 /// Lowest acceptable observed order of the lifted trajectory on smooth models (theory: 2).
@@ -70,8 +70,31 @@ pub fn report_lifted(r: &mut CheckResult, model: &Model, errors: &[f64; 3]) -> b
     r.num("lifted_order_1w_2w", p1);
     r.num("lifted_order_2w_4w", p2);
     let smooth = smooth(model);
-    let ok =
-        errors.iter().all(|e| e.is_finite()) && p1 >= MIN_LIFTED_ORDER && p2 >= MIN_LIFTED_ORDER;
+    let mut ok = true;
+    for (id, (a, b), p) in [
+        ("lifted_order_1w_2w", (errors[0], errors[1]), p1),
+        ("lifted_order_2w_4w", (errors[1], errors[2]), p2),
+    ] {
+        let finite = a.is_finite() && b.is_finite();
+        let reached = finite && p >= MIN_LIFTED_ORDER;
+        ok &= reached;
+        // On nonsmooth f the order is only reported: the sub-criterion holds.
+        r.criterion(
+            id,
+            !smooth || reached,
+            match (smooth, finite) {
+                (_, false) => "lifted trajectory: an error is not finite".to_string(),
+                (true, _) => format!(
+                    "lifted trajectory: observed order {} (smooth f)",
+                    compared(p, "≥", MIN_LIFTED_ORDER, reached)
+                ),
+                (false, true) => format!(
+                    "lifted trajectory: observed order {} (f has abs/sign: reported as measured)",
+                    g(p)
+                ),
+            },
+        );
+    }
     r.details.push(format!(
         "lifted trajectory (average from the shifted start, lifted through the dither flow and \
          the first near-identity correction): max ‖q − q_lift‖∞ {} (ω), {} (2ω), {} (4ω); \
@@ -91,28 +114,28 @@ pub fn report_lifted(r: &mut CheckResult, model: &Model, errors: &[f64; 3]) -> b
 }
 
 /// Add the predicted ripple at the quadrature equilibrium `z_star` and the measured ripple of
-/// the base run to check 4; returns whether the sub-criterion holds (true when it does not
-/// apply: check 3 did not pass, or no equilibrium or run to compare).
+/// the base run to check 4, with its sub-criterion `ripple` (which holds when it does not apply:
+/// check 3 did not pass, or no equilibrium or run to compare).
 pub fn report_ripple(
     r: &mut CheckResult,
     model: &Model,
     trajectories: Option<Verdict>,
     run: Option<&Run>,
     z_star: Option<&[f64]>,
-) -> bool {
+) {
+    let not_predicted = |r: &mut CheckResult, why: String| {
+        r.details.push(format!("ripple: not predicted ({why})"));
+        r.criterion("ripple", true, format!("does not apply: not predicted ({why})"));
+    };
     let (Some(run), Some(z)) = (run, z_star) else {
-        r.details.push(
-            "ripple: not predicted (no quadrature equilibrium or no base run to compare with)"
-                .into(),
+        return not_predicted(
+            r,
+            "no quadrature equilibrium or no base run to compare with".into(),
         );
-        return true;
     };
     let predicted = match Lift::from_model(&run.model, DEFAULT_PHASES) {
         Ok(mut lift) => lift.predicted_ripple(z),
-        Err(e) => {
-            r.details.push(format!("ripple: not predicted: {e}"));
-            return true;
-        }
+        Err(e) => return not_predicted(r, e.to_string()),
     };
     let measured = &run.metrics.ripple;
     let mut worst = 0.0f64;
@@ -149,7 +172,21 @@ pub fn report_ripple(
             None => "check 3 did not run: reported as measured".into(),
         }
     ));
-    applies != Some(true) || ok
+    r.criterion(
+        "ripple",
+        applies != Some(true) || ok,
+        match applies {
+            Some(true) => format!(
+                "predicted vs measured ripple: relative difference {} (check 3 passes)",
+                compared(worst, "≤", RIPPLE_TOLERANCE, ok)
+            ),
+            _ => format!(
+                "does not apply (check 3 does not pass): relative difference {} reported as \
+                 measured",
+                g(worst)
+            ),
+        },
+    );
 }
 
 #[cfg(test)]

@@ -35,6 +35,18 @@ pub enum Verdict {
     Fail,
 }
 
+/// One sub-criterion of a check: a stable id (what `failing = [...]` in a model file's
+/// `[verify.expect.<check>]` names), whether it holds, and the measured reason in words.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Criterion {
+    /// Stable identifier (`order_1w_2w`, `equilibrium_found`, ...).
+    pub id: &'static str,
+    /// Whether it holds.
+    pub holds: bool,
+    /// What was measured against what ("observed order 1.98 ≥ 0.7").
+    pub text: String,
+}
+
 /// The result of one check.
 #[derive(Clone, Debug)]
 pub struct CheckResult {
@@ -44,8 +56,12 @@ pub struct CheckResult {
     pub id: &'static str,
     /// What is checked.
     pub title: &'static str,
-    /// Verdict.
+    /// Verdict: [`Verdict::Pass`] exactly when every sub-criterion holds (kept in step by
+    /// [`CheckResult::criterion`]).
     pub verdict: Verdict,
+    /// The sub-criteria, in the order the check decides them; the verdict is "all hold". A
+    /// check that could not be carried out reports one, `carried_out`, that fails.
+    pub criteria: Vec<Criterion>,
     /// Named numbers (the ones expectations may bound).
     pub numbers: Vec<(String, f64)>,
     /// The criterion, in words ("max relative error ≤ 1e-6").
@@ -63,6 +79,7 @@ impl CheckResult {
             id,
             title,
             verdict: Verdict::Fail,
+            criteria: Vec::new(),
             numbers: Vec::new(),
             criterion: String::new(),
             details: Vec::new(),
@@ -82,12 +99,56 @@ impl CheckResult {
             .map(|(_, v)| *v)
     }
 
+    /// Record a sub-criterion; the verdict becomes "every sub-criterion recorded so far holds".
+    fn criterion(&mut self, id: &'static str, holds: bool, text: impl Into<String>) {
+        debug_assert!(
+            self.criteria.iter().all(|c| c.id != id),
+            "{}: sub-criterion {id} twice",
+            self.id
+        );
+        self.criteria.push(Criterion {
+            id,
+            holds,
+            text: text.into(),
+        });
+        self.verdict = if self.criteria.iter().all(|c| c.holds) {
+            Verdict::Pass
+        } else {
+            Verdict::Fail
+        };
+    }
+
+    /// A sub-criterion by id.
+    pub fn criterion_named(&self, id: &str) -> Option<&Criterion> {
+        self.criteria.iter().find(|c| c.id == id)
+    }
+
+    /// Whether the check could be carried out (no failing `carried_out` sub-criterion).
+    pub fn carried_out(&self) -> bool {
+        self.criterion_named(NOT_CARRIED_OUT).is_none()
+    }
+
+    /// The check could not be carried out: a failing `carried_out` sub-criterion saying why.
     fn failed(mut self, why: String) -> Self {
-        self.verdict = Verdict::Fail;
-        self.details.push(why);
+        self.details.push(why.clone());
+        self.criterion(NOT_CARRIED_OUT, false, why);
         self
     }
+
+    /// One report line listing the sub-criteria and whether each holds.
+    pub(crate) fn list_criteria(&mut self) {
+        let line = self
+            .criteria
+            .iter()
+            .map(|c| format!("{} {}", c.id, if c.holds { "holds" } else { "FAILS" }))
+            .collect::<Vec<_>>()
+            .join(", ");
+        self.details.push(format!("sub-criteria: {line}"));
+    }
 }
+
+/// The sub-criterion of a check that could not be carried out (it never holds).
+pub const NOT_CARRIED_OUT: &str = "carried_out";
 
 /// The identifiers of the checks, in order.
 pub const CHECK_IDS: [&str; 6] = [
@@ -251,14 +312,18 @@ impl<'a> Context<'a> {
 
 /// Run every check.
 pub fn run_all(cx: &Context) -> Vec<CheckResult> {
-    vec![
+    let mut all = vec![
         check_brackets(cx),
         check_closed_form(cx),
         check_trajectories(cx),
         check_equilibrium(cx),
         check_assumptions(cx),
         check_higher_order(cx),
-    ]
+    ];
+    for r in &mut all {
+        r.list_criteria();
+    }
+    all
 }
 
 /// Per-component (min, max) of a trajectory.
@@ -273,6 +338,15 @@ pub(crate) fn ranges(traj: &Trajectory) -> Vec<(f64, f64)> {
         })
         .map(|(lo, hi)| if lo > hi { (0.0, 0.0) } else { (lo, hi) })
         .collect()
+}
+
+/// "v ≤ bound" when `holds`, "v, not ≤ bound" otherwise (also right for NaN).
+pub(crate) fn compared(v: f64, op: &str, bound: f64, holds: bool) -> String {
+    if holds {
+        format!("{} {op} {}", g(v), g(bound))
+    } else {
+        format!("{}, not {op} {}", g(v), g(bound))
+    }
 }
 
 /// Format a number for reports.

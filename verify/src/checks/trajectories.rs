@@ -5,7 +5,7 @@
 use vocesc_core::integrate::Trajectory;
 use vocesc_core::Run;
 
-use super::{g, CheckResult, Context, RunError, Verdict};
+use super::{compared, g, CheckResult, Context, RunError};
 
 use super::lifted;
 
@@ -157,15 +157,35 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
             ));
         }
     }
+    // Each doubling of ω is a sub-criterion: both errors finite and the observed order high
+    // enough.
+    let mut closed_ok = true;
+    for (id, (a, b), p) in [
+        ("order_1w_2w", (closed_err[0], closed_err[1]), p1),
+        ("order_2w_4w", (closed_err[1], closed_err[2]), p2),
+    ] {
+        let finite = a.is_finite() && b.is_finite();
+        let holds = finite && p >= MIN_ORDER;
+        closed_ok &= holds;
+        r.criterion(
+            id,
+            holds,
+            if finite {
+                format!(
+                    "closed form: observed order {}",
+                    compared(p, "≥", MIN_ORDER, holds)
+                )
+            } else {
+                "closed form: an error is not finite (the run or the closed form failed)".into()
+            },
+        );
+    }
     let lifted_ok = lifted::report_lifted(&mut r, cx.model, &lifted_err);
     r.criterion = format!(
         "closed form: observed order ≥ {MIN_ORDER} for both doublings of ω; lifted trajectory \
          (smooth f only): observed order ≥ {}",
         lifted::MIN_LIFTED_ORDER
     );
-    let closed_ok = closed_err.iter().all(|e| e.is_finite()) && p1 >= MIN_ORDER && p2 >= MIN_ORDER;
-    let pass = closed_ok && lifted_ok;
-    r.verdict = if pass { Verdict::Pass } else { Verdict::Fail };
     let _ = cx.trajectories_verdict.set(r.verdict);
     let quad_ok = quad_err.iter().all(|e| e.is_finite()) && q1 >= MIN_ORDER && q2 >= MIN_ORDER;
     if closed_ok && !lifted_ok {
