@@ -206,3 +206,74 @@ fn hostile_input_is_an_error_not_a_crash() {
     let e = error_of(&text);
     assert!(e.starts_with(&j_line()), "{}", &e[..80]);
 }
+
+/// A `[verify]` fixture of verify's expectation tests (`tests/fixtures/expect/`), appended to
+/// the good model.
+fn with_expect(case: &str) -> String {
+    let path = format!(
+        "{}/tests/fixtures/expect/{case}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    GOOD.to_string() + &std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+#[test]
+fn verify_expectations_are_typed_and_located() {
+    let text = with_expect("expected");
+    let m = Model::parse(&text, "m.toml", "m").unwrap();
+    let section = m.verify.expect("a [verify] section");
+    let t = &section.expect[1];
+    assert_eq!(t.check.value, "trajectories");
+    let failing = t.failing.as_ref().expect("failing");
+    assert_eq!(failing.value.len(), 1);
+    assert_eq!(failing.value[0].value, "lifted_order_1w_2w");
+    let where_ = |l: &vocesc_core::SourceLocation| format!("m.toml:{}:{}:", l.line, l.column);
+    assert_eq!(
+        where_(&failing.value[0].location),
+        at(&text, "\"lifted_order_1w_2w\"", 0)
+    );
+    let names: Vec<&str> = t.numbers.iter().map(|n| n.name.value.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "lifted_order_1w_2w",
+            "lifted_max_q_error_1w",
+            "lifted_max_q_error_2w"
+        ]
+    );
+    let n = &t.numbers[1];
+    assert_eq!(n.value.value, 0.04946);
+    assert_eq!(n.rel.as_ref().map(|r| r.value), Some(0.05));
+    assert!(n.abs.is_none());
+    assert_eq!(where_(&n.name.location), at(&text, "lifted_max_q_error_1w = {", 0));
+    assert_eq!(t.numbers[0].abs.as_ref().map(|a| a.value), Some(0.05));
+}
+
+#[test]
+fn verify_at_least_and_at_most_are_refused_with_the_form_that_replaced_them() {
+    let text = with_expect("old_at_least");
+    let hint = "was removed: declare each number with its measured value and a two-sided \
+                tolerance, `numbers = { name = { value = <measured>, rel = 0.05 } }`";
+    check(
+        &text,
+        "{ a2_nonzero_third_derivatives = 1 }",
+        0,
+        &format!("`at_least` {hint}"),
+    );
+    let text = text.replace("at_least", "at_most");
+    check(
+        &text,
+        "{ a2_nonzero_third_derivatives = 1 }",
+        0,
+        &format!("`at_most` {hint}"),
+    );
+    assert!(error_of(&text).contains("failing = ["));
+}
+
+#[test]
+fn verify_number_fields_other_than_value_rel_abs_are_located_errors() {
+    let text = with_expect("expected").replace("{ value = 1, abs = 0 }", "{ value = 1, tol = 0 }");
+    let e = error_of(&text);
+    assert!(e.contains("unknown field `tol`"), "{e}");
+    assert!(e.contains("`value`, `rel`"), "{e}");
+}

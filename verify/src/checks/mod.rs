@@ -1,4 +1,5 @@
-//! The five numerical checks of the derivation (issue 4), each with numbers and a verdict.
+//! The six numerical checks of the derivation (issues 4, 9), each with named numbers, named
+//! sub-criteria ([`Criterion`]) and a verdict: pass exactly when every sub-criterion holds.
 
 mod assumptions;
 mod brackets;
@@ -56,8 +57,8 @@ pub struct CheckResult {
     pub id: &'static str,
     /// What is checked.
     pub title: &'static str,
-    /// Verdict: [`Verdict::Pass`] exactly when every sub-criterion holds (kept in step by
-    /// [`CheckResult::criterion`]).
+    /// Verdict: [`Verdict::Pass`] exactly when every sub-criterion holds (kept in step as each
+    /// sub-criterion is recorded).
     pub verdict: Verdict,
     /// The sub-criteria, in the order the check decides them; the verdict is "all hold". A
     /// check that could not be carried out reports one, `carried_out`, that fails.

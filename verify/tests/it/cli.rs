@@ -53,7 +53,7 @@ fn exit_0_when_every_check_passes() {
 }
 
 #[test]
-fn exit_0_when_a_failure_is_declared_and_stays_beyond_its_bound() {
+fn exit_0_when_a_failure_is_declared_as_measured() {
     let o = verify(&[s(&model_path("inverted_pendulum_cubic"))]);
     assert_eq!(code(&o), 0, "{}", text(&o));
     assert!(text(&o).contains("EXPECTED FAIL"), "{}", text(&o));
@@ -77,7 +77,7 @@ fn exit_1_when_a_check_fails_undeclared() {
 #[test]
 fn exit_1_when_a_declared_failure_disappears() {
     let body = std::fs::read_to_string(model_path("mass_spring")).unwrap()
-        + "\n[verify.expect.closed_form]\nverdict = \"fail\"\nreason = \"test\"\nat_least = { max_rel_diff = 1 }\n";
+        + "\n[verify.expect.closed_form]\nverdict = \"fail\"\nreason = \"test\"\nfailing = [\"exact_agrees\"]\nnumbers = { max_rel_diff = { value = 1, rel = 0.05 } }\n";
     let p = scratch("disappears.toml", &body);
     let o = verify(&[s(&p)]);
     assert_eq!(code(&o), 1, "{}", text(&o));
@@ -89,15 +89,15 @@ fn exit_1_when_a_declared_failure_disappears() {
 }
 
 #[test]
-fn exit_1_when_a_declared_failure_moves_past_its_bound() {
+fn exit_1_when_a_declared_number_moves_out_of_its_tolerance() {
     let body = format!(
-        "{CUBIC}\n[verify.expect.assumptions]\nverdict = \"fail\"\nreason = \"cubic\"\nat_least = {{ a2_nonzero_third_derivatives = 5 }}\n"
+        "{CUBIC}\n[verify.expect.assumptions]\nverdict = \"fail\"\nreason = \"cubic\"\nfailing = [\"a2\"]\nnumbers = {{ a2_nonzero_third_derivatives = {{ value = 5, abs = 0 }} }}\n"
     );
     let p = scratch("bound.toml", &body);
     let o = verify(&[s(&p)]);
     assert_eq!(code(&o), 1, "{}", text(&o));
     assert!(
-        text(&o).contains("moved past declared bound"),
+        text(&o).contains("differs from the declared expected failure"),
         "{}",
         text(&o)
     );
@@ -116,10 +116,10 @@ fn exit_2_for_a_missing_file_and_a_bad_model() {
 #[test]
 fn exit_2_for_bad_verify_tables_with_located_messages() {
     let cases = [
-        ("[verify.expect.nonsense]\nverdict = \"fail\"\nreason = \"r\"\nat_least = { x = 1 }\n", "unknown check `nonsense`"),
-        ("[verify.expect.assumptions]\nverdict = \"pass\"\nreason = \"r\"\nat_least = { x = 1 }\n", "verdict must be \"fail\""),
-        ("[verify.expect.assumptions]\nverdict = \"fail\"\nreason = \"r\"\n", "at least one bound"),
-        ("[verify.expect.assumptions]\nverdict = \"fail\"\nreason = \"r\"\nat_least = { no_such_number = 1 }\n", "reports no number `no_such_number`"),
+        ("[verify.expect.nonsense]\nverdict = \"fail\"\nreason = \"r\"\nfailing = [\"x\"]\nnumbers = { x = { value = 1, rel = 0.05 } }\n", "unknown check `nonsense`"),
+        ("[verify.expect.assumptions]\nverdict = \"pass\"\nreason = \"r\"\nfailing = [\"a2\"]\nnumbers = { x = { value = 1, rel = 0.05 } }\n", "verdict must be \"fail\""),
+        ("[verify.expect.assumptions]\nverdict = \"fail\"\nreason = \"r\"\nfailing = [\"a2\"]\n", "declares the measured numbers"),
+        ("[verify.expect.assumptions]\nverdict = \"fail\"\nreason = \"r\"\nfailing = [\"a2\"]\nnumbers = { no_such_number = { value = 1, rel = 0.05 } }\n", "reports no number `no_such_number`"),
         ("[verify]\nexpectations = 3\n", "unknown field"),
     ];
     let lines = CUBIC.lines().count();

@@ -3,6 +3,7 @@
 
 mod averaging;
 mod cli;
+mod expect;
 mod paper;
 mod sympy;
 mod validity;
