@@ -245,7 +245,10 @@ fn verify_expectations_are_typed_and_located() {
     assert_eq!(n.value.value, 0.04946);
     assert_eq!(n.rel.as_ref().map(|r| r.value), Some(0.05));
     assert!(n.abs.is_none());
-    assert_eq!(where_(&n.name.location), at(&text, "lifted_max_q_error_1w = {", 0));
+    assert_eq!(
+        where_(&n.name.location),
+        at(&text, "lifted_max_q_error_1w = {", 0)
+    );
     assert_eq!(t.numbers[0].abs.as_ref().map(|a| a.value), Some(0.05));
 }
 

@@ -62,7 +62,9 @@ pub enum ExpectErrorKind {
     )]
     NoNumbers,
     /// A number with neither `rel` nor `abs`.
-    #[error("number `{name}` needs a tolerance: rel = <fraction of |value|> and/or abs = <amount>")]
+    #[error(
+        "number `{name}` needs a tolerance: rel = <fraction of |value|> and/or abs = <amount>"
+    )]
     NoTolerance {
         /// The number.
         name: String,

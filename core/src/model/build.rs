@@ -686,6 +686,10 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         simulation,
         units,
         baseline,
-        verify: raw.verify.as_ref().map(|v| build_verify(cx, v)).transpose()?,
+        verify: raw
+            .verify
+            .as_ref()
+            .map(|v| build_verify(cx, v))
+            .transpose()?,
     })
 }

@@ -89,11 +89,7 @@ pub fn check_assumptions(cx: &Context) -> CheckResult {
     let (a3, a3_detail, spurious, gap) = check_a3(cx, &dep);
     r.num("a3_spurious_critical_cells", spurious as f64);
     r.num("a3_min_relative_rise", gap);
-    r.criterion(
-        "a3",
-        a3,
-        a3_detail.clone(),
-    );
+    r.criterion("a3", a3, a3_detail.clone());
     r.details.push(a3_detail);
 
     r.criterion =

@@ -198,7 +198,10 @@ pub fn check_higher_order(cx: &Context) -> CheckResult {
         "g2 ≡ 0, and the second-order lift converges at observed order ≥ {MIN_ORDER} for both \
          doublings of ω"
     );
-    for (id, o) in ["lift2_order_1w_2w", "lift2_order_2w_4w"].into_iter().zip(o2) {
+    for (id, o) in ["lift2_order_1w_2w", "lift2_order_2w_4w"]
+        .into_iter()
+        .zip(o2)
+    {
         let holds = o >= MIN_ORDER;
         r.criterion(
             id,

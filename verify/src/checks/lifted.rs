@@ -125,7 +125,11 @@ pub fn report_ripple(
 ) {
     let not_predicted = |r: &mut CheckResult, why: String| {
         r.details.push(format!("ripple: not predicted ({why})"));
-        r.criterion("ripple", true, format!("does not apply: not predicted ({why})"));
+        r.criterion(
+            "ripple",
+            true,
+            format!("does not apply: not predicted ({why})"),
+        );
     };
     let (Some(run), Some(z)) = (run, z_star) else {
         return not_predicted(
