@@ -38,7 +38,7 @@ pub struct Claim {
     /// `measured`).
     pub holds: Option<bool>,
     /// For a claim judged against a band: its verdict with the band at 2%, 5% (the one in
-    /// `holds`) and 10% ([`claims::BANDS`]), so a verdict at the edge of its band shows.
+    /// `holds`) and 10% (the bands of `claims::BANDS`), so a verdict at the edge of its band shows.
     pub bands: Option<[bool; 3]>,
 }
 

@@ -226,7 +226,8 @@ pub fn verify_derived(
         let mut raw = Vec::new();
         for check in all {
             let t = Instant::now();
-            let r = check(&cx);
+            let mut r = check(&cx);
+            r.list_criteria();
             timings.checks.push((r.id, t.elapsed().as_secs_f64()));
             raw.push(r);
         }

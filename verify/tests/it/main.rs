@@ -3,6 +3,7 @@
 
 mod averaging;
 mod cli;
+mod expect;
 mod faults;
 mod paper;
 mod report_json;
