@@ -362,12 +362,21 @@ pub fn json(v: &Verification) -> Value {
                 "criterion": r.criterion,
                 "details": r.details,
                 "note": r.note,
+                "criteria": r.criteria.iter().map(|c| json!({
+                    "id": c.id,
+                    "holds": c.holds,
+                    "text": c.text,
+                })).collect::<Vec<_>>(),
                 "expected_failure": v.expectations.for_check(r.id).map(|e| json!({
                     "reason": e.reason,
-                    "bounds": e.bounds.iter().map(|b| json!({
-                        "number": b.name,
-                        "bound": b.value,
-                        "kind": if b.at_least { "at_least" } else { "at_most" },
+                    "failing": e.failing.iter().map(|(id, _)| id).collect::<Vec<_>>(),
+                    "numbers": e.numbers.iter().map(|n| json!({
+                        "number": n.name,
+                        "value": n.value,
+                        "rel": n.rel,
+                        "abs": n.abs,
+                        "tolerance": n.tolerance(),
+                        "location": n.location.to_string(),
                     })).collect::<Vec<_>>(),
                 })),
             })
