@@ -187,7 +187,6 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
         lifted::MIN_LIFTED_ORDER
     );
     let _ = cx.trajectories_verdict.set(r.verdict);
-    let quad_ok = quad_err.iter().all(|e| e.is_finite()) && q1 >= MIN_ORDER && q2 >= MIN_ORDER;
     if closed_ok && !lifted_ok {
         r.note = Some(
             "The closed form converges at first order, but the lifted trajectory does not reach \
@@ -197,17 +196,113 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
         );
     }
     if !closed_ok {
+        // Per coordinate, from the same errors the numbers report (one coordinate: the whole q).
+        let per: Vec<(String, [f64; 3])> = if n > 1 {
+            cx.model
+                .coordinates
+                .iter()
+                .zip(&per_coord)
+                .map(|(name, (_, q))| (name.clone(), [q[0], q[1], q[2]]))
+                .collect()
+        } else {
+            vec![(
+                cx.model.coordinates[0].clone(),
+                [quad_err[0], quad_err[1], quad_err[2]],
+            )]
+        };
         r.note = Some(format!(
             "The closed-form averaged trajectory does not approach the full loop as O(1/ω), so \
              the closed form does not describe this loop at these gains. {}",
-            if quad_ok {
-                "The exact first-order average (quadrature) does converge at first order: the \
-                 fault is the closed form, not averaging."
-            } else {
-                "Neither does the exact first-order average (quadrature): first-order averaging \
-                 itself does not describe this loop at these gains and this horizon."
-            }
+            quadrature_statement(&per)
         ));
     }
     r
+}
+
+/// Whether errors at ω, 2ω, 4ω fall at first order: both observed orders ≥ [`MIN_ORDER`].
+fn converges(e: &[f64; 3]) -> bool {
+    e.iter().all(|v| v.is_finite())
+        && order(e[0], e[1]) >= MIN_ORDER
+        && order(e[1], e[2]) >= MIN_ORDER
+}
+
+/// The sentence about the exact first-order average, per coordinate, from its errors at ω, 2ω,
+/// 4ω: it says "converges" only for the coordinates whose observed orders both reach
+/// [`MIN_ORDER`], and names the others with their orders.
+pub(crate) fn quadrature_statement(per: &[(String, [f64; 3])]) -> String {
+    let fmt_orders = |e: &[f64; 3]| format!("{}, {}", g(order(e[0], e[1])), g(order(e[1], e[2])));
+    let (good, bad): (Vec<_>, Vec<_>) = per.iter().partition(|(_, e)| converges(e));
+    let list = |v: &[&(String, [f64; 3])]| {
+        v.iter()
+            .map(|(name, e)| format!("{name} (orders {})", fmt_orders(e)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if bad.is_empty() {
+        format!(
+            "The exact first-order average (quadrature) does converge at first order in every \
+             coordinate ({}): the fault is the closed form, not averaging.",
+            list(&good)
+        )
+    } else if good.is_empty() {
+        format!(
+            "Neither does the exact first-order average (quadrature) in any coordinate ({}): \
+             first-order averaging itself does not describe this loop at these gains and this \
+             horizon.",
+            list(&bad)
+        )
+    } else {
+        format!(
+            "The exact first-order average (quadrature) converges at first order in {} but not \
+             in {}: first-order averaging describes part of the loop only, and the closed form \
+             fails besides.",
+            list(&good),
+            list(&bad)
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn coord(name: &str, e: [f64; 3]) -> (String, [f64; 3]) {
+        (name.to_string(), e)
+    }
+
+    /// One test per statement kind; the orders in the text are the ones the numbers give.
+    #[test]
+    fn every_coordinate_converges() {
+        let s = quadrature_statement(&[coord("x", [0.4, 0.2, 0.1])]);
+        assert!(
+            s.contains("does converge at first order in every coordinate"),
+            "{s}"
+        );
+        assert!(s.contains("x (orders 1.0000, 1.0000)"), "{s}");
+    }
+
+    #[test]
+    fn no_coordinate_converges() {
+        // flapper_authors' z: 8.68 / 8.59 / 8.56 m.
+        let s = quadrature_statement(&[coord("z", [8.68, 8.59, 8.56])]);
+        assert!(s.starts_with("Neither does"), "{s}");
+        assert!(s.contains("z (orders 0.0150, 0.0050)"), "{s}");
+        assert!(!s.contains("does converge"), "{s}");
+    }
+
+    #[test]
+    fn some_coordinates_converge() {
+        let s = quadrature_statement(&[
+            coord("z", [8.68, 8.59, 8.56]),
+            coord("phi", [358.0, 26.0, 9.5]),
+        ]);
+        assert!(s.contains("converges at first order in phi"), "{s}");
+        assert!(s.contains("but not in z (orders 0.0150, 0.0050)"), "{s}");
+    }
+
+    #[test]
+    fn a_failed_run_does_not_converge() {
+        let s = quadrature_statement(&[coord("x", [0.4, f64::INFINITY, 0.1])]);
+        assert!(s.starts_with("Neither does"), "{s}");
+    }
 }
