@@ -590,18 +590,22 @@ mod tests {
         .unwrap();
         let options = RunOptions::from_model(&model);
         let probe = options.progress.clone();
-        let seen = std::thread::scope(|s| {
+        let done = std::sync::atomic::AtomicBool::new(false);
+        let (seen, ok) = std::thread::scope(|s| {
             let watcher = s.spawn(|| {
                 let mut seen = Vec::new();
-                while probe.fraction() < 1.0 {
+                // Until the run returns (whatever it returns: a failing run must not hang this).
+                while !done.load(std::sync::atomic::Ordering::Relaxed) {
                     seen.push(probe.fraction());
                     std::thread::sleep(std::time::Duration::from_micros(200));
                 }
                 seen
             });
-            simulate(&model, &options).unwrap();
-            watcher.join().unwrap()
+            let ok = simulate(&model, &options).is_ok();
+            done.store(true, std::sync::atomic::Ordering::Relaxed);
+            (watcher.join().unwrap(), ok)
         });
+        assert!(ok, "the run failed");
         assert_eq!(options.progress.fraction(), 1.0);
         assert!(
             seen.windows(2).all(|w| w[0] <= w[1]),
