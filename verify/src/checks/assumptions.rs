@@ -99,8 +99,9 @@ pub fn check_assumptions(cx: &Context) -> CheckResult {
     if a2 && nonsmooth {
         r.note = Some(
             "f contains abs/sign of a velocity. The brackets and A2 were computed almost \
-             everywhere (d|x| = sign x, d sign = 0), which ignores the kinks; whether the closed \
-             form is right is decided by checks 2 and 3, not by this one."
+             everywhere (d|x| = sign x, d sign = 0), which ignores the kinks; whether the paper's \
+             Taylor form holds is decided by check 2 (against the exact average, kinks split \
+             exactly) and check 3 (against the loop), not by this one."
                 .into(),
         );
     }
