@@ -289,25 +289,51 @@ pub fn settling_times(
     fractions: &[f64],
 ) -> Vec<Option<f64>> {
     let means: Vec<Vec<(f64, f64)>> = (0..n).map(|c| period_means(fine, c)).collect();
-    let constrained: Vec<usize> = (0..n).filter(|&i| target[i].is_some()).collect();
-    if constrained.is_empty() || means[0].is_empty() {
-        return vec![None; fractions.len()];
+    match TargetDistance::new(target, &means) {
+        Some(d) => {
+            let errors = d.errors(&means);
+            let d0 = d.of(&|i| q0[i]);
+            fractions
+                .iter()
+                .map(|f| settling_time(&errors, f * d0))
+                .collect()
+        }
+        None => vec![None; fractions.len()],
     }
-    let dist = |q: &dyn Fn(usize) -> f64| -> f64 {
-        constrained
+}
+
+/// ‖q − q*‖ over the coordinates that have a target.
+struct TargetDistance<'a> {
+    target: &'a [Option<f64>],
+    constrained: Vec<usize>,
+}
+
+impl<'a> TargetDistance<'a> {
+    /// `None` when no coordinate has a target or there are no period means.
+    fn new(target: &'a [Option<f64>], means: &[Vec<(f64, f64)>]) -> Option<Self> {
+        let constrained: Vec<usize> = (0..target.len()).filter(|&i| target[i].is_some()).collect();
+        (!constrained.is_empty() && means.first().is_some_and(|m| !m.is_empty())).then_some(
+            TargetDistance {
+                target,
+                constrained,
+            },
+        )
+    }
+
+    fn of(&self, q: &dyn Fn(usize) -> f64) -> f64 {
+        self.constrained
             .iter()
-            .map(|&i| (q(i) - target[i].unwrap_or(0.0)).powi(2))
+            .map(|&i| (q(i) - self.target[i].unwrap_or(0.0)).powi(2))
             .sum::<f64>()
             .sqrt()
-    };
-    let errors: Vec<(f64, f64)> = (0..means[0].len())
-        .map(|k| (means[0][k].0, dist(&|i| means[i][k].1)))
-        .collect();
-    let d0 = dist(&|i| q0[i]);
-    fractions
-        .iter()
-        .map(|f| settling_time(&errors, f * d0))
-        .collect()
+    }
+
+    /// (t, ‖period mean − q*‖) at every period-mean time.
+    fn errors(&self, means: &[Vec<(f64, f64)>]) -> Vec<(f64, f64)> {
+        (0..means[0].len())
+            .map(|k| (means[0][k].0, self.of(&|i| means[i][k].1)))
+            .collect()
+    }
 }
 
 /// Compute [`ControllerMetrics`]; `force(t, x, u)` writes the force vector (len n).
@@ -324,26 +350,16 @@ pub fn controller_metrics(
         .iter()
         .map(|m| m.last().map_or(f64::NAN, |&(_, v)| v))
         .collect();
-    let constrained: Vec<usize> = (0..n).filter(|&i| target[i].is_some()).collect();
-    let dist = |q: &dyn Fn(usize) -> f64| -> f64 {
-        constrained
-            .iter()
-            .map(|&i| (q(i) - target[i].unwrap_or(0.0)).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
-    let (final_error, settling_band, settling) = if constrained.is_empty() || means[0].is_empty() {
-        (None, None, None)
-    } else {
-        let band = SETTLING_FRACTION * dist(&|i| q0[i]);
-        let errors: Vec<(f64, f64)> = (0..means[0].len())
-            .map(|k| (means[0][k].0, dist(&|i| means[i][k].1)))
-            .collect();
-        (
-            Some(dist(&|i| final_mean_q[i])),
-            Some(band),
-            settling_time(&errors, band),
-        )
+    let (final_error, settling_band, settling) = match TargetDistance::new(target, &means) {
+        None => (None, None, None),
+        Some(d) => {
+            let band = SETTLING_FRACTION * d.of(&|i| q0[i]);
+            (
+                Some(d.of(&|i| final_mean_q[i])),
+                Some(band),
+                settling_time(&d.errors(&means), band),
+            )
+        }
     };
     let t_end = fine.t.last().copied().unwrap_or(0.0);
     let peak_to_peak = |col: usize, from: usize| -> f64 {

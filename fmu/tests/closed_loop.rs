@@ -7,47 +7,13 @@ use std::path::Path;
 
 mod common;
 
-use fmi_sys::fmi2::*;
+use common::{der, get, set, Fmu};
+
 use fmu::ffi::*;
 use fmu::variables::{esc, plant, Kind};
 
-struct Fmu(fmi2Component);
-
-impl Drop for Fmu {
-    fn drop(&mut self) {
-        unsafe { fmi2FreeInstance(self.0) }
-    }
-}
-
 fn load(kind: Kind, model: &Path, dir: &Path) -> Fmu {
-    Fmu(common::initialized(c"loop", kind, model, dir))
-}
-
-fn get(f: &Fmu, vr: usize) -> f64 {
-    let mut v = [0.0];
-    assert_eq!(
-        unsafe { fmi2GetReal(f.0, [vr as u32].as_ptr(), 1, v.as_mut_ptr()) },
-        0
-    );
-    v[0]
-}
-
-fn der(f: &Fmu, vr: usize) -> f64 {
-    let mut v = [0.0];
-    let st = unsafe {
-        fmi2GetRealOutputDerivatives(f.0, [vr as u32].as_ptr(), 1, [1].as_ptr(), v.as_mut_ptr())
-    };
-    assert_eq!(st, 0);
-    v[0]
-}
-
-fn set(f: &Fmu, vr: usize, v: f64, dv: f64) {
-    unsafe {
-        assert_eq!(fmi2SetReal(f.0, [vr as u32].as_ptr(), 1, [v].as_ptr()), 0);
-        let st =
-            fmi2SetRealInputDerivatives(f.0, [vr as u32].as_ptr(), 1, [1].as_ptr(), [dv].as_ptr());
-        assert_eq!(st, 0);
-    }
+    Fmu::initialized(c"loop", kind, model, dir)
 }
 
 /// Max over the run of |period mean of q (master, per_period samples a period) − core's|.

@@ -375,19 +375,11 @@ fn average_component(component: usize, f: &Expr, terms: &mut Vec<Term>) -> (Expr
         };
         match averaged {
             Ok((method, e)) => {
-                if method != Method::Moments || m.factors().any(|(a, _)| depends_on_phase(a)) {
-                    terms.push(Term {
-                        component,
-                        term: whole(),
-                        method,
-                    });
-                } else {
-                    terms.push(Term {
-                        component,
-                        term: whole(),
-                        method: Method::Moments,
-                    });
-                }
+                terms.push(Term {
+                    component,
+                    term: whole(),
+                    method,
+                });
                 closed = add(closed, e);
             }
             Err(reason) => {

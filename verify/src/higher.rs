@@ -445,6 +445,9 @@ pub struct Spectral {
     df: Tape,
     d2f: Tape,
     inputs: Vec<f64>,
+    /// cos and sin of 2π·k·j/N, row k − 1 for harmonics k = 1..N/2 − 1, column j.
+    cos: Vec<Vec<f64>>,
+    sin: Vec<Vec<f64>>,
 }
 
 /// sin(2πj/N) for j < N (N divisible by 4) with the symmetries sin(π − τ) = sin τ and
@@ -502,9 +505,21 @@ impl Spectral {
                 df.push(dm);
             }
         }
+        let nodes = nodes.max(8).next_multiple_of(4);
+        let table = |f: fn(f64) -> f64| -> Vec<Vec<f64>> {
+            (1..nodes / 2)
+                .map(|k| {
+                    (0..nodes)
+                        .map(|j| f(TAU * (k * j) as f64 / nodes as f64))
+                        .collect()
+                })
+                .collect()
+        };
         Ok(Spectral {
+            cos: table(f64::cos),
+            sin: table(f64::sin),
             dim,
-            nodes: nodes.max(8).next_multiple_of(4),
+            nodes,
             f: plant.compile(transformed, &inputs, "the pulled-back field")?,
             df: plant.compile(&df, &inputs, "its Jacobian")?,
             d2f: plant.compile(&d2f, &inputs, "its second derivatives")?,
@@ -516,18 +531,12 @@ impl Spectral {
     fn antiderivative(&self, v: &[f64]) -> Vec<f64> {
         let n = self.nodes;
         let mut out = vec![0.0; n];
-        for k in 1..n / 2 {
-            let (mut a, mut b) = (0.0, 0.0);
-            for (j, x) in v.iter().enumerate() {
-                let t = TAU * (k * j) as f64 / n as f64;
-                a += x * t.cos();
-                b += x * t.sin();
-            }
-            a *= 2.0 / n as f64;
-            b *= 2.0 / n as f64;
-            for (j, o) in out.iter_mut().enumerate() {
-                let t = TAU * (k * j) as f64 / n as f64;
-                *o += (a * t.sin() - b * t.cos()) / k as f64;
+        for (k, (cos, sin)) in (1..).zip(self.cos.iter().zip(&self.sin)) {
+            let dot = |w: &[f64]| v.iter().zip(w).map(|(x, c)| x * c).sum::<f64>();
+            let a = dot(cos) * 2.0 / n as f64;
+            let b = dot(sin) * 2.0 / n as f64;
+            for ((o, c), s) in out.iter_mut().zip(cos).zip(sin) {
+                *o += (a * s - b * c) / k as f64;
             }
         }
         out
@@ -607,15 +616,6 @@ impl Spectral {
     }
 }
 
-/// sub(a, b) for vectors of expressions (used by tests).
-#[cfg(test)]
-fn sub_all(a: &[Expr], b: &[Expr]) -> Vec<Expr> {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| vocesc_core::expr::sub(x.clone(), y.clone()))
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -636,7 +636,6 @@ mod tests {
         let f = crate::exact::transformed_field(&fields).unwrap();
         let sym = Symbolic::derive(&fields, &f).expect("polynomial in s");
         assert!(sym.g2_vanishes, "{:?}", sym.g2);
-        let _ = sub_all(&sym.g1, &sym.g1);
         let mut c = Compiled::new(&m, &fields, &sym).unwrap();
         let mut spec = Spectral::new(&m, &f, 64).unwrap();
         for z in [[0.5, 0.1, -0.3], [1.2, -0.7, 2.0], [-0.4, 0.0, 0.9]] {

@@ -79,3 +79,49 @@ pub fn initialized(name: &CStr, kind: Kind, model: &Path, dir: &Path) -> fmi2Com
         c
     }
 }
+
+/// An initialized instance, freed when dropped.
+pub struct Fmu(pub fmi2Component);
+
+impl Fmu {
+    /// Instantiate and initialize `kind` for `model` (see [`initialized`]).
+    pub fn initialized(name: &CStr, kind: Kind, model: &Path, dir: &Path) -> Fmu {
+        Fmu(initialized(name, kind, model, dir))
+    }
+}
+
+impl Drop for Fmu {
+    fn drop(&mut self) {
+        unsafe { fmi2FreeInstance(self.0) }
+    }
+}
+
+/// One Real by value reference (asserts fmi2OK).
+pub fn get(f: &Fmu, vr: usize) -> f64 {
+    let mut v = [0.0];
+    assert_eq!(
+        unsafe { fmi2GetReal(f.0, [vr as u32].as_ptr(), 1, v.as_mut_ptr()) },
+        0
+    );
+    v[0]
+}
+
+/// The first time derivative of one output (asserts fmi2OK).
+pub fn der(f: &Fmu, vr: usize) -> f64 {
+    let mut v = [0.0];
+    let st = unsafe {
+        fmi2GetRealOutputDerivatives(f.0, [vr as u32].as_ptr(), 1, [1].as_ptr(), v.as_mut_ptr())
+    };
+    assert_eq!(st, 0);
+    v[0]
+}
+
+/// Set one input and its first time derivative (asserts fmi2OK for both).
+pub fn set(f: &Fmu, vr: usize, v: f64, dv: f64) {
+    unsafe {
+        assert_eq!(fmi2SetReal(f.0, [vr as u32].as_ptr(), 1, [v].as_ptr()), 0);
+        let st =
+            fmi2SetRealInputDerivatives(f.0, [vr as u32].as_ptr(), 1, [1].as_ptr(), [dv].as_ptr());
+        assert_eq!(st, 0);
+    }
+}
