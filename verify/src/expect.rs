@@ -183,6 +183,40 @@ pub struct Expectation {
     pub location: SourceLocation,
 }
 
+impl Expectation {
+    /// The declaration against what the check measured, for the text report: the sub-criteria
+    /// declared to fail, then each declared number with its interval, the measured value and
+    /// whether it lies inside, with the line where it is written.
+    pub fn declared_text(&self, measured: &[(String, f64)]) -> Vec<String> {
+        let failing = self
+            .failing
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>()
+            .join(", ");
+        let mut out = vec![format!(
+            "declared failing (line {}): {failing}",
+            self.failing_location.line
+        )];
+        for n in &self.numbers {
+            let m = measured.iter().find(|(k, _)| *k == n.name).map(|(_, v)| *v);
+            out.push(format!(
+                "declared {} = {} ± {} (line {}): measured {}",
+                n.name,
+                g(n.value),
+                g(n.tolerance()),
+                n.location.line,
+                match m {
+                    Some(v) if n.contains(v) => format!("{}, inside", g(v)),
+                    Some(v) => format!("{}, OUTSIDE", g(v)),
+                    None => "nothing (the check did not report it)".into(),
+                }
+            ));
+        }
+        out
+    }
+}
+
 /// Every expectation of a model file.
 #[derive(Clone, Debug, Default)]
 pub struct Expectations {
@@ -516,5 +550,47 @@ mod tests {
         assert!(number(f64::INFINITY, 0.05, 0.0).contains(f64::INFINITY));
         assert!(!number(f64::INFINITY, 0.05, 0.0).contains(1e300));
         assert!(!number(1.0, 0.05, 0.0).contains(f64::INFINITY));
+    }
+
+    #[test]
+    fn the_text_shows_each_declared_number_against_the_measured_one() {
+        let at = |line: usize| SourceLocation {
+            line,
+            ..SourceLocation::from_span("m.toml", "x", 0, 1)
+        };
+        let e = Expectation {
+            check: "trajectories".into(),
+            reason: "r".into(),
+            failing: vec![("order_1w_2w".into(), at(7)), ("order_2w_4w".into(), at(7))],
+            failing_location: at(7),
+            numbers: vec![
+                ExpectedNumber {
+                    location: at(8),
+                    ..number(100.0, 0.05, 0.0)
+                },
+                ExpectedNumber {
+                    name: "y".into(),
+                    location: at(9),
+                    ..number(2.0, 0.0, 0.1)
+                },
+                ExpectedNumber {
+                    name: "w".into(),
+                    location: at(10),
+                    ..number(1.0, 0.1, 0.0)
+                },
+            ],
+            bounds: vec![],
+            location: at(6),
+        };
+        let t = e.declared_text(&[("x".into(), 103.0), ("y".into(), 2.5)]);
+        assert_eq!(
+            t,
+            [
+                "declared failing (line 7): order_1w_2w, order_2w_4w",
+                "declared x = 100.0000 ± 5.0000 (line 8): measured 103.0000, inside",
+                "declared y = 2.0000 ± 0.1000 (line 9): measured 2.5000, OUTSIDE",
+                "declared w = 1.0000 ± 0.1000 (line 10): measured nothing (the check did not report it)",
+            ]
+        );
     }
 }

@@ -311,6 +311,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     // For reference: the same analysis of core's exact first-order average (quadrature), with a
     // difference Jacobian, so a failure can be told apart from a fault of the closed form.
     let mut quad_equilibrium = None;
+    let mut quadrature = None;
     match QuadratureAverage::new(model, cx.options.average_nodes) {
         Err(e) => r.details.push(format!("quadrature average: {e}")),
         Ok(mut quad) => {
@@ -347,6 +348,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
                 if res_q <= tol {
                     quad_equilibrium = Some(xq.clone());
                 }
+                quadrature = Some((res_q <= tol, max_re_q));
                 r.num("quadrature_residual", res_q);
                 r.num("quadrature_max_real_eigenvalue", max_re_q);
                 r.details.push(format!(
@@ -460,13 +462,23 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
             SAME_METHOD_RATIO.1,
         ),
     );
-    lifted::report_ripple(
+    let ripple = lifted::report_ripple(
         &mut r,
         model,
         cx.trajectories_verdict.get().copied(),
         cx.base.as_ref().ok(),
         quad_equilibrium.as_deref(),
     );
+    r.note = Some(statement(&Facts {
+        found,
+        residual: res,
+        max_re,
+        quadrature,
+        rate_ratio: measured.map(|(m, _, _)| m / predicted),
+        rate_ok: rate_ok || same_ok,
+        same_ratio: same_method_ratio,
+        ripple,
+    }));
     r.criterion = format!(
         "equilibrium found, all eigenvalues Re < 0, and the full loop's measured decay rate \
          within [{}, {}] of the linear prediction or within [{}, {}] of the same fit on the \
@@ -481,9 +493,219 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     r
 }
 
+/// What check 4's statement is made from: the same numbers and sub-criteria as its verdict.
+pub(crate) struct Facts {
+    /// Closed form: equilibrium found (Newton residual within tolerance).
+    pub found: bool,
+    /// Its Newton residual.
+    pub residual: f64,
+    /// Largest real part of the eigenvalues of its linearization.
+    pub max_re: f64,
+    /// The exact first-order average (quadrature): equilibrium found, largest real part.
+    pub quadrature: Option<(bool, f64)>,
+    /// Measured/predicted decay rate of the full loop, when measurable.
+    pub rate_ratio: Option<f64>,
+    /// The decay-rate sub-criterion.
+    pub rate_ok: bool,
+    /// The full loop's measured rate over the same fit on the closed-form trajectory.
+    pub same_ratio: f64,
+    /// Predicted vs measured ripple: relative difference per coordinate (empty: not predicted).
+    pub ripple: Vec<(String, f64)>,
+}
+
+/// Check 4 in words: the closed form's equilibrium and its stability, the exact average beside
+/// it, the decay rate, and the ripple per coordinate.
+pub(crate) fn statement(f: &Facts) -> String {
+    let quad = |has: &str| match f.quadrature {
+        Some((true, re)) if re < 0.0 => format!(
+            "; the exact first-order average has a stable one (largest Re λ = {}), so the fault is \
+             in the closed form",
+            g(re)
+        ),
+        Some((true, re)) => format!(
+            "; the exact first-order average has one, but it is unstable too (largest Re λ = {})",
+            g(re)
+        ),
+        Some((false, _)) => format!("; {has} the exact first-order average"),
+        None => String::new(),
+    };
+    let mut s = if !f.found {
+        format!(
+            "The closed-form averaged system has no equilibrium here (Newton residual {}){}.",
+            g(f.residual),
+            quad("nor has")
+        )
+    } else if f.max_re >= 0.0 {
+        format!(
+            "The closed-form averaged system's equilibrium is unstable (largest Re λ = {}){}.",
+            g(f.max_re),
+            quad("nor has")
+        )
+    } else {
+        let linear = |q: f64| (RATE_RATIO.0..=RATE_RATIO.1).contains(&q);
+        let rate = match f.rate_ratio {
+            Some(q) if linear(q) => format!(
+                "the loop decays toward it at {} times the predicted rate",
+                g(q)
+            ),
+            Some(q) if f.rate_ok => format!(
+                "the loop decays toward it at {} times the linear prediction but at {} times the \
+                 rate of the averaged trajectory itself (the horizon ends before the linear regime)",
+                g(q),
+                g(f.same_ratio)
+            ),
+            Some(q) => format!(
+                "but the loop decays toward it at {} times the predicted rate, outside [{}, {}]",
+                g(q),
+                RATE_RATIO.0,
+                RATE_RATIO.1
+            ),
+            None if f.rate_ok => format!(
+                "the loop decays at {} times the rate of the averaged trajectory",
+                g(f.same_ratio)
+            ),
+            None => "but the loop's decay toward it is not measurable".into(),
+        };
+        format!(
+            "The closed-form averaged system has a stable equilibrium (largest Re λ = {}), and {rate}.",
+            g(f.max_re)
+        )
+    };
+    if !f.ripple.is_empty() {
+        let tol = lifted::RIPPLE_TOLERANCE;
+        let list = |v: &[&(String, f64)]| {
+            v.iter()
+                .map(|(n, rel)| format!("{n} ({})", g(*rel)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let (good, bad): (Vec<_>, Vec<_>) = f.ripple.iter().partition(|(_, rel)| *rel <= tol);
+        s.push(' ');
+        s.push_str(&if bad.is_empty() {
+            format!(
+                "The predicted ripple matches the loop's within {tol} in every coordinate ({}).",
+                list(&good)
+            )
+        } else if good.is_empty() {
+            format!(
+                "The predicted ripple matches the loop's within {tol} in no coordinate ({}).",
+                list(&bad)
+            )
+        } else {
+            format!(
+                "The predicted ripple matches the loop's within {tol} in {} but not in {}.",
+                list(&good),
+                list(&bad)
+            )
+        });
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn facts() -> Facts {
+        Facts {
+            found: true,
+            residual: 1e-14,
+            max_re: -0.4,
+            quadrature: Some((true, -0.4)),
+            rate_ratio: Some(1.02),
+            rate_ok: true,
+            same_ratio: 1.1,
+            ripple: vec![("x".into(), 0.011)],
+        }
+    }
+
+    /// One test per statement kind; every number in the text is one of the facts.
+    #[test]
+    fn stable_and_matching() {
+        let s = statement(&facts());
+        assert!(s.starts_with("The closed-form averaged system has a stable equilibrium (largest Re λ = -0.4000), and the loop decays toward it at 1.0200 times"), "{s}");
+        assert!(
+            s.contains("within 0.1 in every coordinate (x (0.0110))"),
+            "{s}"
+        );
+    }
+
+    #[test]
+    fn stable_but_rate_differs() {
+        let s = statement(&Facts {
+            rate_ratio: Some(3.5),
+            rate_ok: false,
+            ..facts()
+        });
+        assert!(s.contains("but the loop decays toward it at 3.5000 times the predicted rate, outside [0.5, 2]"), "{s}");
+        // inverted_pendulum_cubic: 0.45 of the linear rate, 1.1 of the averaged trajectory's.
+        let s = statement(&Facts {
+            rate_ratio: Some(0.4493),
+            ..facts()
+        });
+        assert!(s.contains("at 0.4493 times the linear prediction but at 1.1000 times the rate of the averaged trajectory itself"), "{s}");
+        let s = statement(&Facts {
+            rate_ratio: None,
+            rate_ok: false,
+            ..facts()
+        });
+        assert!(s.contains("not measurable"), "{s}");
+    }
+
+    #[test]
+    fn no_equilibrium() {
+        // flapper_authors: residual 1.04, the quadrature average has one, unstable (0.039).
+        let s = statement(&Facts {
+            found: false,
+            residual: 1.042,
+            max_re: 0.19,
+            quadrature: Some((true, 0.0391)),
+            ..facts()
+        });
+        assert!(s.starts_with("The closed-form averaged system has no equilibrium here (Newton residual 1.0420); the exact first-order average has one, but it is unstable too (largest Re λ = 0.0391)."), "{s}");
+        let s = statement(&Facts {
+            found: false,
+            quadrature: Some((false, 1.0)),
+            ..facts()
+        });
+        assert!(s.contains("nor has the exact first-order average."), "{s}");
+    }
+
+    #[test]
+    fn unstable_closed_form_stable_quadrature() {
+        let s = statement(&Facts {
+            max_re: 0.19,
+            quadrature: Some((true, -0.2)),
+            ..facts()
+        });
+        assert!(s.starts_with("The closed-form averaged system's equilibrium is unstable (largest Re λ = 0.1900); the exact first-order average has a stable one (largest Re λ = -0.2000), so the fault is in the closed form."), "{s}");
+    }
+
+    #[test]
+    fn ripple_per_coordinate() {
+        let two = vec![("z".to_string(), 0.9999), ("phi".to_string(), 0.0489)];
+        let s = statement(&Facts {
+            ripple: two,
+            ..facts()
+        });
+        assert!(
+            s.ends_with("within 0.1 in phi (0.0489) but not in z (0.9999)."),
+            "{s}"
+        );
+        let s = statement(&Facts {
+            ripple: vec![("z".into(), 0.5)],
+            ..facts()
+        });
+        assert!(
+            s.ends_with("within 0.1 in no coordinate (z (0.5000))."),
+            "{s}"
+        );
+        let s = statement(&Facts {
+            ripple: vec![],
+            ..facts()
+        });
+        assert!(!s.contains("ripple"), "{s}");
+    }
 
     #[test]
     fn fits_an_exponential_envelope() {

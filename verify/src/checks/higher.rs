@@ -194,6 +194,7 @@ pub fn check_higher_order(cx: &Context) -> CheckResult {
         g(rows[1][4]),
         g(rows[2][4]),
     ));
+    r.note = Some(lift_statement(o1, o2));
     r.criterion = format!(
         "g2 ≡ 0, and the second-order lift converges at observed order ≥ {MIN_ORDER} for both \
          doublings of ω"
@@ -213,6 +214,77 @@ pub fn check_higher_order(cx: &Context) -> CheckResult {
         );
     }
     r
+}
+
+/// Check 6 in words on the polynomial route, from the observed orders of the first- and
+/// second-order lifts at the two doublings of ω.
+pub(crate) fn lift_statement(o1: [f64; 2], o2: [f64; 2]) -> String {
+    let ok = o2.iter().all(|o| *o >= MIN_ORDER);
+    let gain = o2[1] - o1[1];
+    if ok {
+        format!(
+            "The O(1/ω²) correction works as the expansion says: the second-order lift converges \
+             at orders {}, {} against {}, {} for the first-order lift ({} orders more at the last \
+             doubling).",
+            g(o2[0]),
+            g(o2[1]),
+            g(o1[0]),
+            g(o1[1]),
+            g(gain)
+        )
+    } else {
+        format!(
+            "The O(1/ω²) correction does not improve the lift as the expansion says: the \
+             second-order lift converges at orders {}, {} (at least {MIN_ORDER} expected) against \
+             {}, {} for the first-order lift, so terms beyond O(1/ω²) or outside the expansion \
+             matter at these gains.",
+            g(o2[0]),
+            g(o2[1]),
+            g(o1[0]),
+            g(o1[1])
+        )
+    }
+}
+
+/// Threshold of |g₃|/ω² against |g₁| above which a component is said to be outside the regime
+/// of the expansion in 1/ω.
+pub(crate) const REGIME: f64 = 0.1;
+
+/// Check 6 in words on the spectral route, per component, from max |g₃|/ω² against max |g₁|.
+pub(crate) fn spectral_statement(per: &[(String, f64)]) -> String {
+    let (big, small): (Vec<_>, Vec<_>) = per.iter().partition(|(_, r)| r.is_nan() || *r >= REGIME);
+    let list = |v: &[&(String, f64)]| {
+        v.iter()
+            .map(|(n, r)| format!("{n} ({})", g(*r)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if big.is_empty() {
+        return format!(
+            "The O(1/ω²) correction is below {REGIME} of the first-order field along the loop in \
+             every component ({}): where the loop departs from the first-order average, the \
+             cause lies beyond this expansion (the kink's slowly decaying harmonics, or a horizon \
+             long against ω²).",
+            list(&small)
+        );
+    }
+    let rest = if small.is_empty() {
+        String::new()
+    } else {
+        format!("; it is small in {}", list(&small))
+    };
+    format!(
+        "The O(1/ω²) correction reaches {REGIME} or more of the first-order field in {}{rest}: \
+         the expansion in 1/ω is not in its regime at these gains there, so neither the \
+         first-order average nor its O(1/ω²) correction describes {}; a departure of the loop is \
+         then not explained by a next term but by the breakdown of the expansion.",
+        list(&big),
+        if big.len() == 1 {
+            "that component"
+        } else {
+            "those components"
+        }
+    )
 }
 
 /// The spectral route (F not polynomial in sin θ): g₂ ≈ 0 and the size of g₃/ω² along the base
@@ -276,21 +348,16 @@ fn spectral_only(
         per.join(", "),
         worst_name
     ));
-    r.note = Some(if ratio < 0.1 {
-        "The O(1/ω²) correction is small against the first-order field along the loop in every \
-         component: where the loop departs from the first-order average, the cause lies beyond \
-         this expansion (the kink's slowly decaying harmonics, or a horizon long against ω²)."
-            .into()
-    } else {
-        format!(
-            "The O(1/ω²) correction in {worst_name} reaches {} times the first-order field there: \
-             the expansion in 1/ω is not in its regime at these gains, so neither the \
-             first-order average nor its O(1/ω²) correction describes that component; the \
-             departure of the loop is not explained by a next term but by the breakdown of the \
-             expansion.",
-            g(ratio)
-        )
-    });
+    let per_component: Vec<(String, f64)> = (0..d)
+        .map(|i| {
+            let scale = g1max[i].max(1e-6 * overall);
+            (
+                cx.model.state_names()[i].clone(),
+                g3max[i] / (omega * omega) / scale,
+            )
+        })
+        .collect();
+    r.note = Some(spectral_statement(&per_component));
     r.criterion = format!(
         "g2 = 0 numerically: |g2| ≤ {} of the size of the terms it averages",
         g(G2_TOL)
@@ -305,4 +372,60 @@ fn spectral_only(
         ),
     );
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn c(name: &str, r: f64) -> (String, f64) {
+        (name.to_string(), r)
+    }
+
+    /// One test per statement kind; every number in the text is one of its inputs.
+    #[test]
+    fn the_correction_works() {
+        let s = lift_statement([1.98, 2.03], [2.94, 3.42]);
+        assert!(s.starts_with("The O(1/ω²) correction works"), "{s}");
+        assert!(
+            s.contains("orders 2.9400, 3.4200 against 1.9800, 2.0300"),
+            "{s}"
+        );
+        assert!(s.contains("(1.3900 orders more"), "{s}");
+    }
+
+    #[test]
+    fn the_correction_does_not_work() {
+        let s = lift_statement([1.98, 2.03], [2.94, 2.1]);
+        assert!(
+            s.starts_with("The O(1/ω²) correction does not improve"),
+            "{s}"
+        );
+        assert!(
+            s.contains("orders 2.9400, 2.1000 (at least 2.5 expected)"),
+            "{s}"
+        );
+    }
+
+    #[test]
+    fn small_in_every_component() {
+        let s = spectral_statement(&[c("x", 1e-3), c("u_hat", 0.05)]);
+        assert!(s.contains("below 0.1 of the first-order field along the loop in every component (x (0.0010), u_hat (0.0500))"), "{s}");
+    }
+
+    #[test]
+    fn large_in_some_components() {
+        // The flapper: u_hat 8.2e4, phi_dot 0.36, the rest small.
+        let s = spectral_statement(&[c("z", 3.3e-18), c("phi_dot", 0.3583), c("u_hat", 82332.9)]);
+        assert!(
+            s.contains("in phi_dot (0.3583), u_hat (82332.9000); it is small in z (3.300e-18)"),
+            "{s}"
+        );
+        assert!(s.contains("describes those components"), "{s}");
+        let s = spectral_statement(&[c("u_hat", f64::NAN)]);
+        assert!(
+            s.contains("in u_hat (NaN):") && s.contains("that component"),
+            "{s}"
+        );
+    }
 }

@@ -115,14 +115,15 @@ pub fn report_lifted(r: &mut CheckResult, model: &Model, errors: &[f64; 3]) -> b
 
 /// Add the predicted ripple at the quadrature equilibrium `z_star` and the measured ripple of
 /// the base run to check 4, with its sub-criterion `ripple` (which holds when it does not apply:
-/// check 3 did not pass, or no equilibrium or run to compare).
+/// check 3 did not pass, or no equilibrium or run to compare). Returns the relative difference
+/// per coordinate (empty when not predicted), for check 4's statement.
 pub fn report_ripple(
     r: &mut CheckResult,
     model: &Model,
     trajectories: Option<Verdict>,
     run: Option<&Run>,
     z_star: Option<&[f64]>,
-) {
+) -> Vec<(String, f64)> {
     let not_predicted = |r: &mut CheckResult, why: String| {
         r.details.push(format!("ripple: not predicted ({why})"));
         r.criterion(
@@ -130,6 +131,7 @@ pub fn report_ripple(
             true,
             format!("does not apply: not predicted ({why})"),
         );
+        Vec::new()
     };
     let (Some(run), Some(z)) = (run, z_star) else {
         return not_predicted(
@@ -144,6 +146,7 @@ pub fn report_ripple(
     let measured = &run.metrics.ripple;
     let mut worst = 0.0f64;
     let mut parts = Vec::new();
+    let mut per = Vec::new();
     for (i, name) in model.coordinates.iter().enumerate() {
         let (p, m) = (predicted[i], measured[i]);
         let scale = p.abs().max(m.abs());
@@ -153,6 +156,7 @@ pub fn report_ripple(
             0.0
         };
         worst = worst.max(if rel.is_nan() { f64::INFINITY } else { rel });
+        per.push((name.clone(), rel));
         r.num(&format!("predicted_ripple_{name}"), p);
         r.num(&format!("measured_ripple_{name}"), m);
         parts.push(format!(
@@ -191,6 +195,7 @@ pub fn report_ripple(
             ),
         },
     );
+    per
 }
 
 #[cfg(test)]

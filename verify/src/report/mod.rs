@@ -163,6 +163,9 @@ pub fn text(v: &Verification) -> String {
         }
         if let Some(e) = v.expectations.for_check(r.id) {
             let _ = writeln!(out, "       declared expected failure: {}", e.reason);
+            for line in e.declared_text(&r.numbers) {
+                let _ = writeln!(out, "       {line}");
+            }
         }
         if let crate::expect::Outcome::BoundCrossed(why) = o {
             let _ = writeln!(out, "       {why}");
