@@ -51,6 +51,81 @@ fn worst_difference(vals: &[&[f64]], reference: &[&[f64]]) -> Worst {
     w
 }
 
+/// The worst relative difference per component, with the same per-point scale as
+/// [`worst_difference`].
+fn per_component(vals: &[&[f64]], reference: &[&[f64]]) -> Vec<f64> {
+    let scale = reference
+        .iter()
+        .flat_map(|b| b.iter().map(|v| v.abs()))
+        .fold(0.0, f64::max);
+    let dim = reference.first().map_or(0, |b| b.len());
+    let mut out = vec![0.0f64; dim];
+    for (a, b) in vals.iter().zip(reference) {
+        let norm = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let denom = norm.max(1e-9 * scale).max(f64::MIN_POSITIVE);
+        for i in 0..dim {
+            let d = (a[i] - b[i]).abs();
+            let d = if d.is_nan() { f64::INFINITY } else { d };
+            out[i] = out[i].max(d / denom);
+        }
+    }
+    out
+}
+
+/// Why the paper's Taylor form can differ from the first-order average.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Cause {
+    /// f has kinks (abs/sign of a velocity): the brackets hold almost everywhere only.
+    Kinks,
+    /// The bracket series did not vanish within the maximum order.
+    Truncated,
+    /// Neither: a defect.
+    Unexplained,
+}
+
+/// Check 2 in words when the Taylor form differs from the first-order average: in which
+/// components, by how much, and why.
+pub(crate) fn taylor_statement(per: &[(String, f64)], cause: Cause) -> String {
+    let (off, on): (Vec<_>, Vec<_>) = per.iter().partition(|(_, d)| *d > TOL);
+    let list = |v: &[&(String, f64)]| {
+        v.iter()
+            .map(|(n, d)| format!("{n} (up to {})", g(*d)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let agrees = if on.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " and agrees within {} in {}",
+            g(TOL),
+            on.iter()
+                .map(|(n, _)| n.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    let why = match cause {
+        Cause::Kinks => {
+            "It was derived with d|u| = sign(u)·u' and d sign = 0, which holds only away from the \
+             kinks; the dither moves the state across a kink, so the Taylor series does not \
+             converge to the phase average there. The exact average is the first-order average."
+        }
+        Cause::Truncated => {
+            "The bracket series did not vanish within the maximum order, so the Taylor form is a \
+             truncation of the phase average."
+        }
+        Cause::Unexplained => {
+            "The bracket series vanished, so the two should agree; this points to a defect."
+        }
+    };
+    format!(
+        "The paper's Taylor form differs from the first-order average, relatively, in {}{agrees}. \
+         {why}",
+        list(&off)
+    )
+}
+
 /// Run check 2.
 pub fn check_closed_form(cx: &Context) -> CheckResult {
     let mut r = CheckResult::new(
@@ -162,21 +237,67 @@ pub fn check_closed_form(cx: &Context) -> CheckResult {
                 .into(),
         );
     } else if ty.rel > TOL {
-        r.note = Some(if cx.derivation.almost_everywhere {
-            "The paper's Taylor form was derived with d|u| = sign(u)·u' and d sign = 0, which \
-             holds only away from the kinks; the dither moves the state across a kink, so the \
-             Taylor series does not converge to the phase average there. The exact average is \
-             the first-order average."
-                .into()
+        let per: Vec<(String, f64)> = names
+            .iter()
+            .zip(per_component(&taylor_vals, &reference))
+            .map(|(n, d)| (n.clone(), d))
+            .collect();
+        let cause = if cx.derivation.almost_everywhere {
+            Cause::Kinks
         } else if cx.derivation.truncated() {
-            "The bracket series did not vanish within the maximum order, so the Taylor form is \
-             a truncation of the phase average."
-                .into()
+            Cause::Truncated
         } else {
-            "The Taylor form and the exact average disagree although the series vanished; this \
-             points to a defect."
-                .into()
-        });
+            Cause::Unexplained
+        };
+        r.note = Some(taylor_statement(&per, cause));
     }
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn c(n: &str, d: f64) -> (String, f64) {
+        (n.to_string(), d)
+    }
+
+    /// One test per statement kind (cause), with the components split by the same tolerance
+    /// as the verdict.
+    #[test]
+    fn kinks() {
+        let s = taylor_statement(
+            &[
+                c("z", 0.0),
+                c("z_dot", 0.8),
+                c("phi_dot", 11.1),
+                c("u_hat", 1e-12),
+            ],
+            Cause::Kinks,
+        );
+        assert!(s.starts_with("The paper's Taylor form differs from the first-order average, relatively, in z_dot (up to 0.8000), phi_dot (up to 11.1000) and agrees within 1.000e-9 in z, u_hat."), "{s}");
+        assert!(s.contains("away from the kinks"), "{s}");
+    }
+
+    #[test]
+    fn truncated_and_unexplained() {
+        let s = taylor_statement(&[c("x", 0.01)], Cause::Truncated);
+        assert!(
+            s.contains("in x (up to 0.0100). The bracket series did not vanish"),
+            "{s}"
+        );
+        assert!(!s.contains("agrees within"), "{s}");
+        let s = taylor_statement(&[c("x", f64::INFINITY)], Cause::Unexplained);
+        assert!(
+            s.contains("x (up to inf)") && s.contains("points to a defect"),
+            "{s}"
+        );
+    }
+
+    #[test]
+    fn per_component_uses_the_point_scale() {
+        let a: [&[f64]; 2] = [&[1.0, 2.5], &[0.0, 0.0]];
+        let b: [&[f64]; 2] = [&[1.0, 2.0], &[0.0, 1.0]];
+        assert_eq!(per_component(&a, &b), vec![0.0, 1.0]);
+    }
 }

@@ -523,7 +523,7 @@ pub(crate) fn statement(f: &Facts) -> String {
             g(re)
         ),
         Some((true, re)) => format!(
-            "; the exact first-order average has one, but it is unstable too (largest Re λ = {})",
+            "; the exact first-order average has one, but it is unstable (largest Re λ = {})",
             g(re)
         ),
         Some((false, _)) => format!("; {has} the exact first-order average"),
@@ -662,7 +662,7 @@ mod tests {
             quadrature: Some((true, 0.0391)),
             ..facts()
         });
-        assert!(s.starts_with("The closed-form averaged system has no equilibrium here (Newton residual 1.0420); the exact first-order average has one, but it is unstable too (largest Re λ = 0.0391)."), "{s}");
+        assert!(s.starts_with("The closed-form averaged system has no equilibrium here (Newton residual 1.0420); the exact first-order average has one, but it is unstable (largest Re λ = 0.0391)."), "{s}");
         let s = statement(&Facts {
             found: false,
             quadrature: Some((false, 1.0)),
