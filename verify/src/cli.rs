@@ -41,8 +41,13 @@ pub struct VerifyArgs {
     #[arg(long, default_value_t = 3000)]
     pub egg_nodes: usize,
     /// Print only the result line.
-    #[arg(long, short)]
+    #[arg(long, short, conflicts_with = "verbose")]
     pub quiet: bool,
+    /// Print the full report: every bracket with its e-graph statistics, every number and
+    /// sub-criterion of every check, the sampled states and the declared expected failures
+    /// (the default view shows the averaged system, one line per check and the verdict).
+    #[arg(long, short)]
+    pub verbose: bool,
 }
 
 impl VerifyArgs {
@@ -61,13 +66,15 @@ impl VerifyArgs {
 /// Verify, print and write the report; `Ok(true)` when verify should exit 0.
 fn run_inner(args: VerifyArgs) -> anyhow::Result<bool> {
     let v = verify(&args.model, &args.settings())?;
-    let text = report::text(&v);
     if args.quiet {
-        if let Some(last) = text.lines().last() {
-            println!("{}: {}", v.model.file, last.trim());
-        }
+        println!("{}: {}", v.model.file, report::result_line(&v));
+    } else if args.verbose {
+        print!("{}", report::text(&v));
     } else {
-        print!("{text}");
+        print!(
+            "{}",
+            report::short::summary(&v, report::short::Style::detect())
+        );
     }
     // What differs from a declared expected failure, located in the model file, also on stderr
     // (so it shows with --quiet).

@@ -1,6 +1,7 @@
 //! Reports of a verification: plain text (stdout), LaTeX (`--latex`) and JSON (`--json FILE`).
 
 pub mod latex;
+pub mod short;
 pub mod validity;
 
 use std::fmt::Write;
@@ -17,7 +18,7 @@ use crate::{averaged_label, Verification};
 pub const ZERO_TEST: &str = "canonical polynomial normal form with exact rational coefficients \
     over atoms (symbols, f(P) for built-in f, 1/P, P^E), independent of the e-graph";
 
-fn vanishing_text(d: &Derivation) -> String {
+pub(crate) fn vanishing_text(d: &Derivation) -> String {
     match d.vanishing {
         Some(j) => format!(
             "ad^{j} Z ≡ 0{}: the bracket series ends after order {}{}",
@@ -50,7 +51,7 @@ fn egg_text(info: &RunInfo) -> String {
     )
 }
 
-fn components(out: &mut String, names: &[String], exprs: &[Expr], suffix: &str) {
+pub(crate) fn components(out: &mut String, names: &[String], exprs: &[Expr], suffix: &str) {
     let width = names.iter().map(|n| n.len()).max().unwrap_or(0) + suffix.len();
     for (name, e) in names.iter().zip(exprs) {
         let label = format!("{name}{suffix}");
@@ -134,7 +135,27 @@ pub fn derivation_text(d: &Derivation) -> String {
     out
 }
 
-/// The whole verification as text.
+/// The last line of every view: `result: ok` or `result: FAILED (the checks that failed)`.
+pub fn result_line(v: &Verification) -> String {
+    let failed: Vec<String> = v
+        .results
+        .iter()
+        .filter(|(_, o)| !o.ok())
+        .map(|(r, _)| r.id.to_string())
+        .collect();
+    format!(
+        "result: {}",
+        if v.ok() {
+            "ok".to_string()
+        } else if failed.is_empty() {
+            "FAILED (derivation defect)".to_string()
+        } else {
+            format!("FAILED ({})", failed.join(", "))
+        }
+    )
+}
+
+/// The whole verification as text (`--verbose`).
 pub fn text(v: &Verification) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "verify {} ({})", v.model.file, v.model.name);
@@ -193,23 +214,7 @@ pub fn text(v: &Verification) -> String {
             t.total * 1e3
         );
     }
-    let failed: Vec<String> = v
-        .results
-        .iter()
-        .filter(|(_, o)| !o.ok())
-        .map(|(r, _)| r.id.to_string())
-        .collect();
-    let _ = writeln!(
-        out,
-        "  result: {}",
-        if v.ok() {
-            "ok".to_string()
-        } else if failed.is_empty() {
-            "FAILED (derivation defect)".to_string()
-        } else {
-            format!("FAILED ({})", failed.join(", "))
-        }
-    );
+    let _ = writeln!(out, "  {}", result_line(v));
     out
 }
 

@@ -45,11 +45,52 @@ fn exit_0_when_every_check_passes() {
     let o = verify(&[s(&model_path("mass_spring"))]);
     assert_eq!(code(&o), 0, "{}", text(&o));
     let t = text(&o);
-    assert!(t.contains("ad^3 Z ≡ 0"), "{t}");
-    assert!(t.contains("result: ok"), "{t}");
-    for n in 1..=5 {
+    // The default view: the averaged system, one line per check, the verdict in words.
+    assert!(t.contains("u_hat' ="), "{t}");
+    assert!(!t.contains("egg:") && !t.contains("ad^3 Z"), "{t}");
+    for n in 1..=6 {
         assert!(t.contains(&format!("  {n}. ")), "check {n} missing: {t}");
     }
+    assert_eq!(t.matches("  PASS  ").count(), 6, "{t}");
+    assert!(
+        t.contains("verdict: the paper's averaged system holds for this plant: yes — the loop approaches it as O(1/ω)"),
+        "{t}"
+    );
+    assert!(t.ends_with("result: ok\n"), "{t}");
+    assert!(t.lines().count() <= 16, "the default view is short: {t}");
+    // --verbose: the whole report.
+    let o = verify(&["--verbose", s(&model_path("mass_spring"))]);
+    let t = text(&o);
+    assert!(t.contains("ad^3 Z ≡ 0") && t.contains("egg:"), "{t}");
+    assert!(t.contains("result: ok"), "{t}");
+}
+
+#[test]
+fn the_default_view_says_why_the_paper_does_not_hold() {
+    // The flapper (issue 13: its verdict line in the README): checks 3 and 4 fail as declared.
+    let o = verify(&[s(&model_path("flapper"))]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let t = text(&o);
+    assert_eq!(t.matches("EXPECTED FAIL").count(), 2, "{t}");
+    assert!(
+        t.contains("holds for this plant: no — the closed-form averaged trajectory does not approach the full loop as O(1/ω)"),
+        "{t}"
+    );
+    assert!(
+        t.contains("the closed-form averaged system has no equilibrium here"),
+        "{t}"
+    );
+    assert!(t.contains("(declared in the model file)"), "{t}");
+    // The cubic pendulum: the paper's claims hold; what fails is beyond them.
+    let o = verify(&[s(&model_path("inverted_pendulum_cubic"))]);
+    let t = text(&o);
+    assert!(
+        t.contains("holds for this plant: yes")
+            && t.contains(
+                "beyond that, check 3 (trajectories) fails as declared: lifted trajectory"
+            ),
+        "{t}"
+    );
 }
 
 #[test]
@@ -71,7 +112,11 @@ fn exit_1_when_a_check_fails_undeclared() {
         "{}",
         text(&o)
     );
-    assert!(text(&o).contains("A2 fails"), "{}", text(&o));
+    assert!(
+        text(&o).contains("FAIL           A2: 1 third derivatives of f in q̇ not identically zero"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
@@ -246,4 +291,30 @@ fn a_series_that_does_not_vanish_by_the_maximum_order_is_flagged() {
         "{t}"
     );
     assert!(t.contains("series cut at order 3"), "{t}");
+}
+
+#[test]
+fn colours_only_when_asked_and_never_with_no_color() {
+    use verify::report::short::{summary, Style};
+    let v = verify::verify(&model_path("mass_spring"), &verify::Settings::default()).unwrap();
+    let plain = summary(&v, Style::PLAIN);
+    assert!(!plain.contains('\x1b'), "{plain}");
+    let coloured = summary(&v, Style { color: true });
+    assert_eq!(
+        coloured.matches("\x1b[32mPASS\x1b[0m").count(),
+        6,
+        "{coloured}"
+    );
+    // Stripped of its escapes, the coloured view is the plain one.
+    assert_eq!(
+        coloured.replace("\x1b[32m", "").replace("\x1b[0m", ""),
+        plain
+    );
+    // The binary's stdout here is a pipe: never coloured, and NO_COLOR is honoured as well.
+    let o = Command::new(env!("CARGO_BIN_EXE_verify"))
+        .arg(s(&model_path("mass_spring")))
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    assert!(!String::from_utf8_lossy(&o.stdout).contains('\x1b'));
 }

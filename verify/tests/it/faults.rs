@@ -41,6 +41,15 @@ fn scale_parameter(model: &mut Model, name: &str, f: impl Fn(f64) -> f64) {
 fn caught(numeric: Model, derivation: Derivation) -> Vec<&'static str> {
     let v = verify_derived(numeric, derivation, &Settings::default(), Instant::now()).unwrap();
     assert!(!v.ok(), "the fault went unnoticed: verify would exit 0");
+    // The verdict in words must not read as a clean bill: a defect, a "no", or a check that
+    // fails (not as declared) beyond the paper's claims.
+    let said = verify::report::short::verdict(&v);
+    assert!(
+        said.starts_with("verify found a defect")
+            || said.contains("holds for this plant: no —")
+            || said.contains(") fails: "),
+        "the verdict hides the fault: {said}"
+    );
     v.results
         .iter()
         .filter(|(_, o)| !o.ok())
