@@ -7,9 +7,10 @@ use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 
 use vocesc::files;
+use vocesc::summary::Style;
 use vocesc_core::baseline::Variant;
 use vocesc_core::model::IntegratorChoice;
-use vocesc_core::{output, Model, RunOptions};
+use vocesc_core::{Model, RunOptions};
 
 /// Exit status for a run that failed (divergence, step-size underflow).
 const EXIT_RUN_FAILED: u8 = 1;
@@ -141,8 +142,12 @@ struct SimulateArgs {
     #[arg(long)]
     lifted: bool,
     /// Print nothing but errors.
-    #[arg(long, short)]
+    #[arg(long, short, conflicts_with = "verbose")]
     quiet: bool,
+    /// Also print step counts, control effort, deviation from the average and the Lyapunov
+    /// rate (all of them are in summary.json either way).
+    #[arg(long, short)]
+    verbose: bool,
 }
 
 enum Failure {
@@ -288,8 +293,11 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
                 eprintln!("warning: no figure: {e}");
             }
             if !a.quiet {
-                print_summary(&run);
-                println!("wrote {}", files::listing(&out, &written.files()));
+                print!(
+                    "{}",
+                    vocesc::summary::simulate_summary(&run, a.verbose, Style::detect())
+                );
+                println!("  wrote {}", files::listing(&out, &written.files()));
             }
             Ok(())
         }
@@ -305,45 +313,6 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
             Err(Failure::RunFailed(anyhow::anyhow!("{failure}")))
         }
     }
-}
-
-fn print_summary(run: &vocesc_core::Run) {
-    let m = &run.metrics;
-    let model = &run.model;
-    let n = model.n();
-    println!(
-        "{}: {} steps in {:.2} s (closed loop), averaged system {} steps in {:.2} s",
-        model.name,
-        run.full.stats.steps,
-        run.full.seconds,
-        run.averaged.stats.steps,
-        run.averaged.seconds
-    );
-    for i in 0..n {
-        let unit = model.units.coordinates[i]
-            .as_deref()
-            .map(|u| format!(" {u}"))
-            .unwrap_or_default();
-        let target = m.target[i].map_or_else(|| "free".to_string(), |t| format!("target {t}"));
-        println!(
-            "  {:<10} final period-mean {:.6}{unit} ({target}), averaged {:.6}, ripple {:.3e}{unit}",
-            model.coordinates[i], m.final_mean_q[i], m.final_q_averaged[i], m.ripple[i]
-        );
-    }
-    match (m.settling_time, m.settling_band) {
-        (Some(t), Some(b)) => println!("  settling time (band ±{b:.4}): {t:.3} s"),
-        (None, Some(b)) => println!("  settling time (band ±{b:.4}): not settled by t_end"),
-        _ => println!("  settling time: no minimizer in the model file"),
-    }
-    println!("  û final period-mean {:.6}", m.final_mean_u_hat);
-    println!("  ∫‖u‖² dt = {:.6e}", m.control_effort);
-    println!("  max ‖q − q̄‖ over the run: {:.3e}", m.max_deviation);
-    println!(
-        "  Lyapunov rate ∇J(q̄)·q̄̇ along the average: max {:.3e}, min {:.3e}, ≤ 0 on {:.1}% of the run",
-        m.lyapunov.max,
-        m.lyapunov.min,
-        100.0 * m.lyapunov.fraction_nonpositive
-    );
 }
 
 fn compare(a: CompareArgs) -> Result<(), Failure> {
@@ -385,8 +354,8 @@ fn compare(a: CompareArgs) -> Result<(), Failure> {
         eprintln!("warning: no comparison.png: {e}");
     }
     if !a.quiet {
-        print!("{}", output::comparison_table(&c));
-        println!("wrote {}", files::listing(&out, &written.files()));
+        print!("{}", vocesc::summary::compare_summary(&c, Style::detect()));
+        println!("  wrote {}", files::listing(&out, &written.files()));
     }
     match &c.baseline.failure {
         Some(f) => Err(Failure::RunFailed(anyhow::anyhow!("{f}"))),

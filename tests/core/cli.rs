@@ -81,7 +81,9 @@ fn simulate_writes_trajectory_averaged_and_summary() {
     // The human summary names the coordinates.
     let stdout = String::from_utf8_lossy(&status.stdout);
     assert!(
-        stdout.contains("settling time") && stdout.contains(" z "),
+        stdout.contains("settles at the target (z = 1)")
+            && stdout.contains("  z  ")
+            && stdout.contains("  phi  "),
         "{stdout}"
     );
 }
@@ -355,4 +357,74 @@ fn exact_average_matches_the_quadrature_average_in_simulate() {
             assert!((x - y).abs() <= 1e-7 * (1.0 + x.abs()), "{a:?} vs {b:?}");
         }
     }
+}
+
+#[test]
+fn simulate_prints_a_short_summary_with_a_verdict_and_more_with_verbose() {
+    let guard = scratch("summary");
+    let run = |extra: &[&str]| {
+        let o = vocesc()
+            .args([
+                "simulate",
+                model_path("mass_spring").to_str().unwrap(),
+                "--out",
+            ])
+            .arg(guard.path())
+            .args(extra)
+            .env("NO_COLOR", "1")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let text = run(&[]);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(guard.path().join("summary.json")).unwrap())
+            .unwrap();
+    let settle = summary["metrics"]["settling_time"].as_f64().unwrap();
+    // Issue 11: today's gains settle mass_spring in 10.2 s.
+    assert!((settle - 10.2).abs() < 0.05, "{settle}");
+    assert!(
+        text.contains(&format!(
+            "verdict: settles at the target (x = 1): yes — the period-mean stays within ±0.1000 of it from t = {settle:.3} s to t_end = 25 s"
+        )),
+        "{text}"
+    );
+    assert!(
+        !text.contains("Lyapunov") && !text.contains('\x1b'),
+        "{text}"
+    );
+    assert!(text.lines().count() <= 6, "{text}");
+    let verbose = run(&["--verbose"]);
+    assert!(
+        verbose.contains("Lyapunov rate") && verbose.contains("steps in"),
+        "{verbose}"
+    );
+    // Stopped before it settles: the verdict says no, with the final error against the band.
+    let short = run(&["--t-end", "8"]);
+    assert!(
+        short.contains("settles at the target (x = 1): no — the final period-mean error"),
+        "{short}"
+    );
+}
+
+#[test]
+fn compare_ends_with_a_verdict() {
+    let guard = scratch("compare-verdict");
+    let o = vocesc()
+        .args([
+            "compare",
+            model_path("compare_pendulum").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(guard.path())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    // Suttner 2022's controller as the paper states it (the default variant) diverges on the
+    // pendulum at t ≈ 0.42 s; the verdict must say so rather than compare settling times.
+    assert!(
+        text.contains("verdict: proposed settles first: yes — Suttner2022 stops early: solution diverged at t ="),
+        "{text}"
+    );
 }
