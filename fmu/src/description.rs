@@ -162,6 +162,7 @@ pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
             BaseType::Integer => "Integer",
         };
         let min = v.min.map(|m| (m as i64).to_string());
+        let max = v.max.map(|m| (m as i64).to_string());
         let start = v.has_start().then(|| match v.base {
             BaseType::Real => num(v.start),
             BaseType::Integer => (v.start as i64).to_string(),
@@ -169,6 +170,9 @@ pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
         let mut attrs = Vec::new();
         if let Some(m) = &min {
             attrs.push(("min", m.as_str()));
+        }
+        if let Some(m) = &max {
+            attrs.push(("max", m.as_str()));
         }
         if let Some(s) = &start {
             attrs.push(("start", s.as_str()));

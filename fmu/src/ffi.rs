@@ -502,7 +502,15 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
         with(c, "fmi2DeSerializeFMUstate", Call::SetFmuState, |inst| {
             let bytes = slice(serializedState as *const u8, size, "serializedState")?;
             let slot = slice_mut(FMUstate, 1, "FMUstate")?;
-            slot[0] = inst.deserialize(bytes, slot[0])?;
+            // Bytes that are not a state of this FMU are refused without effect: the handle
+            // keeps its content and the instance its mode (it was not used, nothing broke).
+            match inst.deserialize(bytes, slot[0]) {
+                Ok(h) => slot[0] = h,
+                Err(e) => {
+                    inst.refuse("fmi2DeSerializeFMUstate", &e);
+                    return Ok(Status::Error);
+                }
+            }
             Ok(Status::Ok)
         })
     }

@@ -8,7 +8,7 @@ use crate::resources::{load_resources, Resources};
 use crate::slave::esc::EscSlave;
 use crate::slave::plant::PlantSlave;
 use crate::slave::{Slave, Values};
-use crate::snapshot::Snapshot;
+use crate::snapshot::{Snapshot, SnapshotError};
 use crate::variables::{Causality, Kind, Table};
 
 pub use crate::state::{error, status_code, Call, CallError, Mode, Status};
@@ -48,6 +48,12 @@ pub enum InstantiateError {
     /// The variable table cannot be built.
     #[error(transparent)]
     Table(#[from] crate::variables::TableError),
+}
+
+/// The declared range of an Integer variable, if it has one.
+fn int_range(var: &crate::variables::Var) -> Option<(i64, i64)> {
+    var.min
+        .map(|min| (min as i64, var.max.map_or(i32::MAX as i64, |m| m as i64)))
 }
 
 /// Marks a live instance behind an `fmi2Component` (a cheap guard against stray pointers).
@@ -230,6 +236,11 @@ impl Instance {
             Status::Discard => self.mode = Mode::StepFailed,
             _ => {}
         }
+    }
+
+    /// Log a refused call that changes nothing, not even the mode.
+    pub fn refuse(&self, name: &str, f: &CallError) {
+        self.log(f.status, CAT_ERROR, &format!("{name}: {}", f.message));
     }
 
     /// After a panic: the instance is unusable.
@@ -421,12 +432,9 @@ impl Instance {
                 message: format!("unknown Integer value reference {vr}"),
             })?;
             self.settable(var.causality, &var.name)?;
-            if let Some(min) = var.min {
-                if (*v as f64) < min || *v > 1_000_000 {
-                    return error(format!(
-                        "`{}` must be in [{min}, 1000000], got {v}",
-                        var.name
-                    ));
+            if let Some((min, max)) = int_range(var) {
+                if !(min..=max).contains(&(*v as i64)) {
+                    return error(format!("`{}` must be in [{min}, {max}], got {v}", var.name));
                 }
             }
         }
@@ -638,13 +646,51 @@ impl Instance {
         Ok(Status::Ok)
     }
 
+    /// The state in `bytes`, checked completely: [`Snapshot::from_bytes`], then every Integer in
+    /// its declared range, then the parameters as the slave checks them when they are set
+    /// (ω > 0, a plant that evaluates), on a copy: the instance's values are not touched.
+    fn decode(&mut self, bytes: &[u8]) -> Result<Snapshot, SnapshotError> {
+        let s = Snapshot::from_bytes(bytes, self.kind, self.reals.len(), self.ints.len())?;
+        for (k, v) in s.ints.iter().enumerate() {
+            let Some(var) = self.table.integer(k as u32) else {
+                continue;
+            };
+            if let Some((min, max)) =
+                int_range(var).filter(|(a, b)| !(*a..=*b).contains(&(*v as i64)))
+            {
+                return Err(SnapshotError::IntegerRange {
+                    name: var.name.clone(),
+                    value: *v,
+                    min,
+                    max,
+                });
+            }
+        }
+        let mut reals = s.reals.clone();
+        self.invalidate();
+        let checked = self.slave.refresh(
+            Values {
+                table: &self.table,
+                reals: &mut reals,
+                ints: &s.ints,
+            },
+            s.time,
+            false,
+        );
+        // The caches are now the copy's; they are rebuilt from the instance's values on use.
+        self.invalidate();
+        checked.map_err(|e| SnapshotError::Refused(e.message))?;
+        Ok(s)
+    }
+
     /// fmi2DeSerializeFMUstate: a new handle, or `existing` overwritten.
     pub fn deserialize(
         &mut self,
         bytes: &[u8],
         existing: StateHandle,
     ) -> Result<StateHandle, CallError> {
-        let s = Snapshot::from_bytes(bytes, self.kind, self.reals.len(), self.ints.len())
+        let s = self
+            .decode(bytes)
             .map_err(|e| CallError::new(e.to_string()))?;
         if existing.is_null() {
             let b = Box::new(s);

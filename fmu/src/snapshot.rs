@@ -22,7 +22,7 @@ pub struct Snapshot {
 }
 
 /// Why serialized bytes are not a state of this instance.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SnapshotError {
     /// Wrong length.
     #[error("serialized state has {got} bytes, expected {expected}")]
@@ -35,18 +35,60 @@ pub enum SnapshotError {
     /// No vocesc marker.
     #[error("serialized state does not start with the vocesc marker")]
     Magic,
+    /// The vocesc marker with a format version this library does not read.
+    #[error("serialized state has format version {found:?}, this library reads {expected:?}")]
+    Version {
+        /// The two version bytes found, as text.
+        found: String,
+        /// The version written by this library.
+        expected: &'static str,
+    },
     /// A state of the ESC given to the plant or the other way round.
     #[error("serialized state belongs to the other kind of FMU")]
     Kind,
     /// The mode byte is out of range.
-    #[error("serialized state has an unknown mode")]
-    Mode,
+    #[error("serialized state has an unknown mode {0}")]
+    Mode(u8),
+    /// The mode is Fatal, which fmi2GetFMUstate never saves (nothing is allowed after Fatal).
+    #[error("serialized state has mode Fatal, which no saved FMU state can have")]
+    FatalMode,
+    /// The stop-time flag is neither 0 nor 1.
+    #[error("serialized state has stop-time flag {0}, expected 0 or 1")]
+    StopFlag(u8),
     /// Counts differ from this instance's.
     #[error("serialized state has different variable counts")]
     Counts,
+    /// A clock or a Real is NaN or infinite.
+    #[error("serialized state: {what} = {value} is not finite")]
+    NotFinite {
+        /// Which number (`time`, `Real 3`).
+        what: String,
+        /// Its value.
+        value: f64,
+    },
+    /// The clocks contradict each other (time before startTime, stopTime before startTime).
+    #[error("serialized state: {0}")]
+    Clocks(String),
+    /// An Integer outside its declared range.
+    #[error("serialized state: `{name}` = {value} is outside its declared range [{min}, {max}]")]
+    IntegerRange {
+        /// Variable name.
+        name: String,
+        /// Value found.
+        value: i32,
+        /// Declared minimum.
+        min: i64,
+        /// Declared maximum.
+        max: i64,
+    },
+    /// The values decode but the FMU refuses them (a parameter limit, a plant that does not
+    /// evaluate).
+    #[error("serialized state has values this FMU refuses: {0}")]
+    Refused(String),
 }
 
-const STATE_MAGIC: &[u8; 8] = b"VOCESC01";
+const STATE_MAGIC: &[u8; 6] = b"VOCESC";
+const STATE_VERSION: &str = "01";
 const HEADER: usize = 8 + 3 + 8 + 24;
 
 impl Snapshot {
@@ -54,6 +96,7 @@ impl Snapshot {
     pub fn to_bytes(&self, kind: Kind) -> Vec<u8> {
         let mut b = Vec::with_capacity(self.size());
         b.extend_from_slice(STATE_MAGIC);
+        b.extend_from_slice(STATE_VERSION.as_bytes());
         b.push(kind as u8);
         b.push(self.mode as u8);
         b.push(self.stop_time.is_some() as u8);
@@ -76,13 +119,23 @@ impl Snapshot {
         HEADER + 8 * self.reals.len() + 4 * self.ints.len()
     }
 
-    /// Decode bytes of an instance of `kind` with these counts.
+    /// Decode bytes of an instance of `kind` with these counts, checking everything that does
+    /// not need the variable table: marker and format version, length, kind, mode (Fatal is
+    /// refused: it is never saved), the stop-time flag, counts, and that every number is finite
+    /// with time and stopTime not before startTime. Integer ranges and parameter limits are the
+    /// instance's to check ([`crate::instance::Instance::deserialize`]).
     pub fn from_bytes(
         b: &[u8],
         kind: Kind,
         n_reals: usize,
         n_ints: usize,
     ) -> Result<Snapshot, SnapshotError> {
+        if b.len() >= 8 && b[..6] == STATE_MAGIC[..] && &b[6..8] != STATE_VERSION.as_bytes() {
+            return Err(SnapshotError::Version {
+                found: String::from_utf8_lossy(&b[6..8]).into_owned(),
+                expected: STATE_VERSION,
+            });
+        }
         let expected = HEADER + 8 * n_reals + 4 * n_ints;
         if b.len() != expected {
             return Err(SnapshotError::Length {
@@ -90,13 +143,20 @@ impl Snapshot {
                 expected,
             });
         }
-        if &b[..8] != STATE_MAGIC {
+        if b[..6] != STATE_MAGIC[..] {
             return Err(SnapshotError::Magic);
         }
         if b[8] != kind as u8 {
             return Err(SnapshotError::Kind);
         }
-        let mode = Mode::from_u8(b[9]).ok_or(SnapshotError::Mode)?;
+        let mode = match Mode::from_u8(b[9]) {
+            None => return Err(SnapshotError::Mode(b[9])),
+            Some(Mode::Fatal) => return Err(SnapshotError::FatalMode),
+            Some(m) => m,
+        };
+        if b[10] > 1 {
+            return Err(SnapshotError::StopFlag(b[10]));
+        }
         let u32_at =
             |i: usize| u32::from_le_bytes(b[i..i + 4].try_into().unwrap_or([0; 4])) as usize;
         if u32_at(11) != n_reals || u32_at(15) != n_ints {
@@ -104,17 +164,45 @@ impl Snapshot {
         }
         let f64_at =
             |i: usize| f64::from_bits(u64::from_le_bytes(b[i..i + 8].try_into().unwrap_or([0; 8])));
+        let finite = |what: &dyn Fn() -> String, value: f64| {
+            if value.is_finite() {
+                Ok(value)
+            } else {
+                Err(SnapshotError::NotFinite {
+                    what: what(),
+                    value,
+                })
+            }
+        };
         let base = 19;
-        let reals = (0..n_reals).map(|k| f64_at(base + 24 + 8 * k)).collect();
+        let time = finite(&|| "time".into(), f64_at(base))?;
+        let start_time = finite(&|| "startTime".into(), f64_at(base + 8))?;
+        let stop_time = match b[10] {
+            0 => None,
+            _ => Some(finite(&|| "stopTime".into(), f64_at(base + 16))?),
+        };
+        if time < start_time {
+            return Err(SnapshotError::Clocks(format!(
+                "time {time} is before startTime {start_time}"
+            )));
+        }
+        if let Some(stop) = stop_time.filter(|s| *s < start_time) {
+            return Err(SnapshotError::Clocks(format!(
+                "stopTime {stop} is before startTime {start_time}"
+            )));
+        }
+        let reals = (0..n_reals)
+            .map(|k| finite(&|| format!("Real {k}"), f64_at(base + 24 + 8 * k)))
+            .collect::<Result<Vec<f64>, _>>()?;
         let ib = base + 24 + 8 * n_reals;
         let ints = (0..n_ints)
             .map(|k| i32::from_le_bytes(b[ib + 4 * k..ib + 4 * k + 4].try_into().unwrap_or([0; 4])))
             .collect();
         Ok(Snapshot {
             mode,
-            time: f64_at(base),
-            start_time: f64_at(base + 8),
-            stop_time: (b[10] != 0).then(|| f64_at(base + 16)),
+            time,
+            start_time,
+            stop_time,
             reals,
             ints,
         })

@@ -84,8 +84,11 @@ pub struct Var {
     /// For initial unknowns: the variables (by position in the table) their initial value depends
     /// on. Outputs and calculated parameters only.
     pub initial_deps: Vec<usize>,
-    /// Lower bound written into the description (Integer substeps only).
+    /// Lower bound, declared in the description and enforced by the setters and by
+    /// fmi2DeSerializeFMUstate.
     pub min: Option<f64>,
+    /// Upper bound, likewise.
+    pub max: Option<f64>,
 }
 
 impl Var {
@@ -99,6 +102,7 @@ impl Var {
             description: d.to_string(),
             initial_deps: Vec::new(),
             min: None,
+            max: None,
         }
     }
 
@@ -215,6 +219,8 @@ pub mod plant {
     }
     /// Integer value reference of the number of RK4 substeps per communication step.
     pub const SUBSTEPS: usize = 0;
+    /// Most substeps per communication step (a bound on the cost of one fmi2DoStep).
+    pub const MAX_SUBSTEPS: i32 = 1_000_000;
     /// Default substeps per communication step.
     pub const DEFAULT_SUBSTEPS: i32 = 10;
 }
@@ -446,6 +452,7 @@ impl Table {
                     description: "RK4 substeps per communication step".into(),
                     initial_deps: Vec::new(),
                     min: Some(1.0),
+                    max: Some(plant::MAX_SUBSTEPS as f64),
                 });
             }
         }

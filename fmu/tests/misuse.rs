@@ -45,7 +45,7 @@
 //!    values bit for bit.
 
 use std::collections::BTreeMap;
-use std::ffi::CString;
+use std::ffi::{c_char, CString};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
@@ -537,7 +537,7 @@ fn on(
 }
 
 /// The number of cases, pinned: a case that disappears (or one added) must show up here.
-const CASES: usize = 134;
+const CASES: usize = 159;
 
 /// Cases run so far (the groups run one after another in `main`).
 static TOTAL: AtomicUsize = AtomicUsize::new(0);
@@ -999,19 +999,6 @@ fn null_pointers_unknown_references_and_bad_values() {
             )
         })
     });
-    case!(c, "unknown log category with printf directives", || {
-        // If the FMU passed its text as the format, vsnprintf would read missing arguments.
-        on(
-            Kind::Esc,
-            StepComplete,
-            "unknown log category `%s%s%n%x`",
-            |f| {
-                let cat = c"%s%s%n%x";
-                let cats = [cat.as_ptr()];
-                unsafe { fmi2SetDebugLogging(f.c, 1, 1, cats.as_ptr()) }
-            },
-        )
-    });
     case!(c, "SetupExperiment startTime NaN", || {
         on(
             Kind::Esc,
@@ -1431,43 +1418,6 @@ fn fmu_state_round_trips_are_bit_exact() {
             unsafe { fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr() as *mut fmi2Byte, 8) }
         })
     });
-    for (what, mangle, needle) in [
-        ("wrong length", 0usize, "bytes, expected"),
-        ("wrong marker", 1, "vocesc marker"),
-        ("other kind", 2, "other kind"),
-    ] {
-        case!(c, format!("deserialize {what}"), move || {
-            on(Kind::Esc, St::StepComplete, needle, |f| {
-                let mut s: fmi2FMUstate = std::ptr::null_mut();
-                let mut size = 0usize;
-                unsafe {
-                    assert_eq!(fmi2GetFMUstate(f.c, &mut s), 0);
-                    assert_eq!(fmi2SerializedFMUstateSize(f.c, s, &mut size), 0);
-                }
-                let mut buf = vec![0u8; size];
-                assert_eq!(
-                    unsafe {
-                        fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr() as *mut fmi2Byte, size)
-                    },
-                    0
-                );
-                match mangle {
-                    0 => buf.truncate(size - 3),
-                    1 => buf[0] ^= 0xff,
-                    _ => buf[8] = 1,
-                }
-                let mut s2: fmi2FMUstate = std::ptr::null_mut();
-                unsafe {
-                    fmi2DeSerializeFMUstate(
-                        f.c,
-                        buf.as_ptr() as *const fmi2Byte,
-                        buf.len(),
-                        &mut s2,
-                    )
-                }
-            })
-        });
-    }
     case!(c, "SetFMUstate with another instance's state", || {
         let f = stepping(Kind::Esc);
         let g = stepping(Kind::Esc);
@@ -1537,6 +1487,446 @@ fn fmu_state_round_trips_are_bit_exact() {
     run("states", c);
 }
 
+// -- corrupt serialized states ----------------------------------------------------------------
+
+/// Serialized bytes of a state of `f` taken now.
+fn serialized(f: &Fmu) -> Result<Vec<u8>, String> {
+    let mut s: fmi2FMUstate = std::ptr::null_mut();
+    let mut size = 0usize;
+    let st = unsafe {
+        [
+            fmi2GetFMUstate(f.c, &mut s),
+            fmi2SerializedFMUstateSize(f.c, s, &mut size),
+        ]
+    };
+    if st != [0, 0] {
+        return Err(format!("getting the state to serialize gave {st:?}"));
+    }
+    let mut buf = vec![0u8; size];
+    let st = unsafe { fmi2SerializeFMUstate(f.c, s, buf.as_mut_ptr() as *mut fmi2Byte, size) };
+    let fr = unsafe { fmi2FreeFMUstate(f.c, &mut s) };
+    if st != 0 || fr != 0 {
+        return Err(format!(
+            "fmi2SerializeFMUstate gave {st}, fmi2FreeFMUstate {fr}"
+        ));
+    }
+    Ok(buf)
+}
+
+/// Byte offsets of the serialized layout (snapshot.rs): magic 0..8 (format version in 6..8),
+/// kind 8, mode 9, stop-time flag 10, counts 11..19, time 19, start 27, stop 35, Reals from 43
+/// (internal slots after the variables), the Integers last.
+const AT_KIND: usize = 8;
+const AT_MODE: usize = 9;
+const AT_STOP_FLAG: usize = 10;
+const AT_TIME: usize = 19;
+const AT_REALS: usize = 43;
+
+/// A corrupt state given to fmi2DeSerializeFMUstate (FMI 2.0, section 2.1.8: the function
+/// "deserializes the byte vector ... and copies it into FMUstate"; bytes that are not a state
+/// this FMU wrote cannot be a state): fmi2Error, a log line with `needle`, and the instance
+/// exactly as it was: the handle passed keeps its old content, the mode is unchanged (it still
+/// steps), every value reads back bit for bit, and its continuation equals an untouched twin's.
+fn corrupt_state_refused(
+    kind: Kind,
+    needle: &'static str,
+    mangle: impl Fn(&mut Vec<u8>, usize),
+) -> Result<(), String> {
+    let f = stepping(kind);
+    let twin = stepping(kind);
+    let (_, ni, _) = layout(kind);
+    let mut bytes = serialized(&f)?;
+    let ints = bytes.len() - 4 * ni;
+    mangle(&mut bytes, ints);
+    let before = read_all(&f)?;
+    let mut h = get_state(&f)?;
+    let held = h;
+    let st = unsafe {
+        fmi2DeSerializeFMUstate(f.c, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut h)
+    };
+    expect_error(&f, st, needle)?;
+    if h != held {
+        return Err("the handle passed was replaced".into());
+    }
+    same(&read_all(&f)?, &before, "by the refused deserialization")?;
+    let mut ds = 99;
+    let st = unsafe { fmi2GetStatus(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut ds) };
+    if st != 0 {
+        return Err(format!(
+            "fmi2GetStatus gave {st}: the instance left stepComplete"
+        ));
+    }
+    same(
+        &continuation(&f, St::StepComplete)?,
+        &continuation(&twin, St::StepComplete)?,
+        "in the continuation against an untouched twin",
+    )?;
+    // The handle still holds the state taken before: restoring it gives `before` back.
+    set_state(&f, h, "with the handle passed to the refused call")?;
+    same(&read_all(&f)?, &before, "by the kept handle")?;
+    match unsafe { fmi2FreeFMUstate(f.c, &mut h) } {
+        0 => Ok(()),
+        st => Err(format!("fmi2FreeFMUstate gave {st}")),
+    }
+}
+
+fn corrupt_states_are_refused_and_change_nothing() {
+    let mut c: Vec<Case> = Vec::new();
+    let sub =
+        |b: &mut Vec<u8>, ints: usize, v: i32| b[ints..ints + 4].copy_from_slice(&v.to_le_bytes());
+    let real = |b: &mut Vec<u8>, at: usize, v: f64| {
+        b[at..at + 8].copy_from_slice(&v.to_bits().to_le_bytes())
+    };
+    case!(c, "mode byte Fatal", || corrupt_state_refused(
+        Kind::Plant,
+        "mode",
+        |b, _| b[AT_MODE] = 6
+    ));
+    case!(c, "mode byte 200", || corrupt_state_refused(
+        Kind::Esc,
+        "unknown mode",
+        |b, _| b[AT_MODE] = 200
+    ));
+    case!(c, "substeps 0", move || corrupt_state_refused(
+        Kind::Plant,
+        "`substeps`",
+        move |b, i| sub(b, i, 0)
+    ));
+    case!(c, "substeps -1", move || corrupt_state_refused(
+        Kind::Plant,
+        "`substeps`",
+        move |b, i| sub(b, i, -1)
+    ));
+    case!(c, "truncated by one byte", || corrupt_state_refused(
+        Kind::Plant,
+        "bytes, expected",
+        |b, _| {
+            b.pop();
+        }
+    ));
+    case!(c, "empty", || corrupt_state_refused(
+        Kind::Esc,
+        "bytes, expected",
+        |b, _| b.clear()
+    ));
+    case!(c, "wrong marker", || corrupt_state_refused(
+        Kind::Esc,
+        "vocesc marker",
+        |b, _| b[0] ^= 0xff
+    ));
+    case!(c, "wrong kind", || corrupt_state_refused(
+        Kind::Plant,
+        "other kind",
+        |b, _| b[AT_KIND] = Kind::Esc as u8
+    ));
+    case!(c, "unknown format version", || corrupt_state_refused(
+        Kind::Esc,
+        "format version",
+        |b, _| b[7] = b'9'
+    ));
+    case!(c, "stop-time flag 2", || corrupt_state_refused(
+        Kind::Esc,
+        "stop-time flag",
+        |b, _| b[AT_STOP_FLAG] = 2
+    ));
+    case!(c, "NaN real (plant q)", move || corrupt_state_refused(
+        Kind::Plant,
+        "not finite",
+        move |b, _| real(b, AT_REALS + 8 * plant::q(1, 0), f64::NAN)
+    ));
+    case!(c, "+Inf real (ESC u_hat)", move || corrupt_state_refused(
+        Kind::Esc,
+        "not finite",
+        move |b, _| real(b, AT_REALS + 8 * esc::u_hat(1), f64::INFINITY)
+    ));
+    case!(c, "NaN time", move || corrupt_state_refused(
+        Kind::Esc,
+        "not finite",
+        move |b, _| real(b, AT_TIME, f64::NAN)
+    ));
+    case!(c, "omega = 0 (a limit the FMU enforces)", move || {
+        corrupt_state_refused(Kind::Esc, "omega must be positive", move |b, _| {
+            real(b, AT_REALS + 8 * esc::omega(1), 0.0)
+        })
+    });
+    run("corrupt states", c);
+}
+
+// -- logging ----------------------------------------------------------------------------------
+
+fn debug_logging(f: &Fmu, on: bool, cats: &[&str]) -> fmi2Status {
+    let owned: Vec<CString> = cats.iter().map(|c| CString::new(*c).unwrap()).collect();
+    let ptrs: Vec<fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
+    unsafe { fmi2SetDebugLogging(f.c, on as i32, ptrs.len(), ptrs.as_ptr()) }
+}
+
+/// The standard's category names (FMI 2.0, section 2.2.4, "Definition of the Model Interface":
+/// the names "should be used" for the listed meanings) that the FMU declares and accepts.
+const STANDARD_CATEGORIES: [&str; 7] = [
+    "logEvents",
+    "logStatusWarning",
+    "logStatusDiscard",
+    "logStatusError",
+    "logStatusFatal",
+    "logStatusPending",
+    "logAll",
+];
+
+fn logging_categories() {
+    let mut c: Vec<Case> = Vec::new();
+    for cat in STANDARD_CATEGORIES.into_iter().chain(["logCalls"]) {
+        case!(
+            c,
+            format!("SetDebugLogging(true, [{cat}]) is accepted"),
+            move || {
+                let f = stepping(Kind::Esc);
+                let twin = stepping(Kind::Esc);
+                let st = debug_logging(&f, true, &[cat]);
+                if st != 0 {
+                    return Err(format!("status {st}; log {:?}", lines(&f.name)));
+                }
+                same(
+                    &continuation(&f, St::StepComplete)?,
+                    &continuation(&twin, St::StepComplete)?,
+                    "after enabling a category",
+                )
+            }
+        );
+    }
+    // An unknown category is a warning (the host asked for something harmless the FMU does not
+    // have), not an error: the instance stays in its state and steps on.
+    for (name, cats) in [
+        ("bogus", vec!["bogus"]),
+        ("printf directives", vec!["%s%s%n%x"]),
+        ("a known one and an unknown one", vec!["logCalls", "nope"]),
+    ] {
+        case!(c, format!("unknown category: {name}"), move || {
+            let f = stepping(Kind::Plant);
+            let twin = stepping(Kind::Plant);
+            let before = read_all(&f)?;
+            let st = debug_logging(&f, true, &cats);
+            let unknown = cats.last().unwrap();
+            let l = lines(&f.name);
+            if st != fmi2Status_fmi2Warning {
+                return Err(format!("status {st}, expected fmi2Warning (1); log {l:?}"));
+            }
+            let needle = format!("unknown log category `{unknown}`");
+            if !l.iter().any(|s| s.contains(&needle)) {
+                return Err(format!("no `{needle}` in {l:?}"));
+            }
+            same(&read_all(&f)?, &before, "by the warning")?;
+            same(
+                &continuation(&f, St::StepComplete)?,
+                &continuation(&twin, St::StepComplete)?,
+                "after the warning",
+            )
+        });
+    }
+    // Honoured: a disabled category is silent, an enabled one speaks.
+    case!(c, "logStatusWarning off silences warnings", || {
+        let f = stepping(Kind::Esc);
+        debug_logging(&f, false, &["logStatusWarning"]);
+        let n = lines(&f.name).len();
+        let st = debug_logging(&f, true, &["unknown-one"]);
+        let l = lines(&f.name);
+        if st != fmi2Status_fmi2Warning || l.len() != n {
+            return Err(format!("status {st}, new lines {:?}", &l[n..]));
+        }
+        Ok(())
+    });
+    case!(
+        c,
+        "logEvents on: initialization is logged; off: not",
+        || {
+            let on = new(Kind::Esc, "events-on");
+            let off = new(Kind::Esc, "events-off");
+            debug_logging(&on, true, &["logEvents"]);
+            debug_logging(&off, false, &["logEvents"]);
+            start(&on);
+            start(&off);
+            let has = |f: &Fmu| {
+                lines(&f.name)
+                    .iter()
+                    .any(|s| s.contains("initialization mode"))
+            };
+            if has(&on) && !has(&off) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "on: {:?}; off: {:?}",
+                    lines(&on.name),
+                    lines(&off.name)
+                ))
+            }
+        }
+    );
+    case!(c, "logAll off, then logCalls on: only traces", || {
+        let f = new(Kind::Esc, "only-calls");
+        debug_logging(&f, false, &["logAll"]);
+        debug_logging(&f, true, &["logCalls"]);
+        let n = lines(&f.name).len();
+        start(&f);
+        let l = lines(&f.name)[n..].to_vec();
+        let calls = l.iter().filter(|s| s.contains("fmi2")).count();
+        if calls >= 3 && !l.iter().any(|s| s.contains("initialization mode")) {
+            Ok(())
+        } else {
+            Err(format!("{l:?}"))
+        }
+    });
+    run("logging", c);
+}
+
+/// With logCalls on, every fmi2 function that takes an instance leaves a trace line naming it
+/// (fmi2GetTypesPlatform and fmi2GetVersion take none, so nothing can be logged for them).
+fn log_calls_traces_every_call() {
+    let f = new(Kind::Plant, "trace");
+    assert_eq!(debug_logging(&f, true, &["logCalls"]), 0);
+    let mut called: Vec<&str> = vec!["fmi2SetDebugLogging"];
+    let (vr, ivr, o) = ([plant::u(0) as u32], [plant::SUBSTEPS as u32], [1]);
+    let (mut r, mut i, mut b, mut s) = ([0.0], [0], [0], [std::ptr::null::<c_char>()]);
+    let mut st: fmi2FMUstate = std::ptr::null_mut();
+    let mut size = 0usize;
+    let mut status = 0;
+    let mut buf = Vec::new();
+    unsafe {
+        let mut call = |name: &'static str, _status: fmi2Status| called.push(name);
+        call(
+            "fmi2SetInteger",
+            fmi2SetInteger(f.c, ivr.as_ptr(), 1, [10].as_ptr()),
+        );
+        call(
+            "fmi2SetupExperiment",
+            fmi2SetupExperiment(f.c, 0, 0.0, 0.0, 0, 0.0),
+        );
+        call(
+            "fmi2EnterInitializationMode",
+            fmi2EnterInitializationMode(f.c),
+        );
+        call(
+            "fmi2ExitInitializationMode",
+            fmi2ExitInitializationMode(f.c),
+        );
+        call(
+            "fmi2SetReal",
+            fmi2SetReal(f.c, vr.as_ptr(), 1, [0.5].as_ptr()),
+        );
+        call(
+            "fmi2SetBoolean",
+            fmi2SetBoolean(f.c, vr.as_ptr(), 0, b.as_ptr()),
+        );
+        call(
+            "fmi2SetString",
+            fmi2SetString(f.c, vr.as_ptr(), 0, s.as_ptr()),
+        );
+        call(
+            "fmi2SetRealInputDerivatives",
+            fmi2SetRealInputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), [0.1].as_ptr()),
+        );
+        call("fmi2DoStep", fmi2DoStep(f.c, 0.0, 1e-3, 1));
+        call(
+            "fmi2GetReal",
+            fmi2GetReal(f.c, vr.as_ptr(), 1, r.as_mut_ptr()),
+        );
+        call(
+            "fmi2GetInteger",
+            fmi2GetInteger(f.c, ivr.as_ptr(), 1, i.as_mut_ptr()),
+        );
+        call(
+            "fmi2GetBoolean",
+            fmi2GetBoolean(f.c, vr.as_ptr(), 0, b.as_mut_ptr()),
+        );
+        call(
+            "fmi2GetString",
+            fmi2GetString(f.c, vr.as_ptr(), 0, s.as_mut_ptr()),
+        );
+        let ovr = [plant::q(1, 0) as u32];
+        call(
+            "fmi2GetRealOutputDerivatives",
+            fmi2GetRealOutputDerivatives(f.c, ovr.as_ptr(), 1, o.as_ptr(), r.as_mut_ptr()),
+        );
+        call(
+            "fmi2GetStatus",
+            fmi2GetStatus(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut status),
+        );
+        call(
+            "fmi2GetRealStatus",
+            fmi2GetRealStatus(f.c, 2, r.as_mut_ptr()),
+        );
+        call(
+            "fmi2GetIntegerStatus",
+            fmi2GetIntegerStatus(f.c, 0, i.as_mut_ptr()),
+        );
+        call(
+            "fmi2GetBooleanStatus",
+            fmi2GetBooleanStatus(f.c, 3, b.as_mut_ptr()),
+        );
+        call(
+            "fmi2GetStringStatus",
+            fmi2GetStringStatus(f.c, 4, s.as_mut_ptr()),
+        );
+        call("fmi2GetFMUstate", fmi2GetFMUstate(f.c, &mut st));
+        call("fmi2SetFMUstate", fmi2SetFMUstate(f.c, st));
+        call(
+            "fmi2SerializedFMUstateSize",
+            fmi2SerializedFMUstateSize(f.c, st, &mut size),
+        );
+        buf.resize(size, 0u8);
+        call(
+            "fmi2SerializeFMUstate",
+            fmi2SerializeFMUstate(f.c, st, buf.as_mut_ptr() as *mut fmi2Byte, size),
+        );
+        call(
+            "fmi2DeSerializeFMUstate",
+            fmi2DeSerializeFMUstate(f.c, buf.as_ptr() as *const fmi2Byte, size, &mut st),
+        );
+        call("fmi2FreeFMUstate", fmi2FreeFMUstate(f.c, &mut st));
+        call(
+            "fmi2GetDirectionalDerivative",
+            fmi2GetDirectionalDerivative(
+                f.c,
+                std::ptr::null(),
+                0,
+                std::ptr::null(),
+                0,
+                std::ptr::null(),
+                std::ptr::null_mut(),
+            ),
+        );
+        call("fmi2CancelStep", fmi2CancelStep(f.c));
+        call("fmi2Reset", fmi2Reset(f.c));
+        call(
+            "fmi2SetupExperiment",
+            fmi2SetupExperiment(f.c, 0, 0.0, 0.0, 0, 0.0),
+        );
+        call(
+            "fmi2EnterInitializationMode",
+            fmi2EnterInitializationMode(f.c),
+        );
+        call(
+            "fmi2ExitInitializationMode",
+            fmi2ExitInitializationMode(f.c),
+        );
+        call("fmi2Terminate", fmi2Terminate(f.c));
+    }
+    let name = f.name.clone();
+    drop(f);
+    called.push("fmi2FreeInstance");
+    let l = lines(&name);
+    // Each call's trace line starts with its name, in call order.
+    let traced: Vec<&str> = l
+        .iter()
+        .filter(|s| s.contains(" -> "))
+        .filter_map(|s| s.split(['(', ' ']).next())
+        .collect();
+    assert_eq!(traced, called, "trace lines {l:?}");
+    println!(
+        "misuse [logCalls]: 1 case, {} calls traced in order",
+        called.len()
+    );
+    TOTAL.fetch_add(1, Ordering::Relaxed);
+}
+
 fn resource_uri_forms_are_accepted() {
     // file:///p, file:/p, file://localhost/p, a trailing slash, percent-encoding (a space).
     let scratch = common::scratch("vocesc fmu uri ");
@@ -1568,6 +1958,9 @@ fn main() {
     instantiation_problems_return_null_with_a_log_line();
     two_instances_stepped_alternately_do_not_cross_talk();
     fmu_state_round_trips_are_bit_exact();
+    corrupt_states_are_refused_and_change_nothing();
+    logging_categories();
+    log_calls_traces_every_call();
     resource_uri_forms_are_accepted();
     let _ = std::fs::remove_dir_all(scratch_root());
     let total = TOTAL.load(Ordering::Relaxed);
