@@ -32,10 +32,37 @@ unsafe fn instance<'a>(c: fmi2Component) -> Option<&'a mut Instance> {
     (inst.magic == MAGIC).then_some(inst)
 }
 
-/// Run `f` on the instance: state table check, failure logging and transition, panic catching.
+/// Run `f` on the instance: state table check, failure logging and transition, panic catching,
+/// and the `logCalls` trace line (`name`, no arguments, the status).
 unsafe fn with(
     c: fmi2Component,
     name: &str,
+    call: Call,
+    f: impl FnOnce(&mut Instance) -> Result<Status, CallError>,
+) -> fmi2Status {
+    unsafe { traced(c, name, String::new, call, f) }
+}
+
+/// The name of an fmi2Status, for trace lines.
+fn status_name(s: fmi2Status) -> &'static str {
+    [
+        "fmi2OK",
+        "fmi2Warning",
+        "fmi2Discard",
+        "fmi2Error",
+        "fmi2Fatal",
+        "fmi2Pending",
+    ]
+    .get(s as usize)
+    .copied()
+    .unwrap_or("unknown status")
+}
+
+/// [`with`], its trace line showing `args()` after the name.
+unsafe fn traced(
+    c: fmi2Component,
+    name: &str,
+    args: impl FnOnce() -> String,
     call: Call,
     f: impl FnOnce(&mut Instance) -> Result<Status, CallError>,
 ) -> fmi2Status {
@@ -48,13 +75,15 @@ unsafe fn with(
         // SAFETY: p is the live instance; no other reference to it is used meanwhile.
         let inst = unsafe { &mut *p };
         let out = inst.check(call, name).and_then(|()| f(inst));
-        match out {
+        let code = match out {
             Ok(s) => status_code(s),
             Err(fail) => {
                 inst.fail(name, &fail);
                 status_code(fail.status)
             }
-        }
+        };
+        inst.trace(|| format!("{name}({}) -> {}", args(), status_name(code)));
+        code
     }));
     match r {
         Ok(s) => s,
@@ -162,7 +191,11 @@ pub unsafe extern "C" fn fmi2Instantiate(
         let name = unsafe { text(instanceName) }.map(|s| s.into_owned());
         let logger = Logger::new(callback, env, name.as_deref().unwrap_or(""), loggingOn != 0);
         if name.is_none() {
-            logger.log(Status::Error, 0, "fmi2Instantiate: instanceName is NULL");
+            logger.log(
+                Status::Error,
+                crate::log::CAT_ERROR,
+                "fmi2Instantiate: instanceName is NULL",
+            );
             return std::ptr::null_mut();
         }
         if functions.is_null() {
@@ -171,7 +204,16 @@ pub unsafe extern "C" fn fmi2Instantiate(
         let guid = unsafe { text(fmuGUID) };
         let loc = unsafe { text(fmuResourceLocation) };
         match Instance::instantiate(logger, fmuType, guid.as_deref(), loc.as_deref()) {
-            Some(b) => Box::into_raw(b) as fmi2Component,
+            Some(b) => {
+                b.trace(|| {
+                    format!(
+                        "fmi2Instantiate(fmuType={fmuType}, fmuGUID={}, fmuResourceLocation={}) -> instance",
+                        guid.as_deref().unwrap_or(""),
+                        loc.as_deref().unwrap_or("")
+                    )
+                });
+                Box::into_raw(b) as fmi2Component
+            }
             None => std::ptr::null_mut(),
         }
     }));
@@ -184,7 +226,9 @@ const _: fmi2InstantiateTYPE = Some(fmi2Instantiate);
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     let _ = catch_unwind(AssertUnwindSafe(|| {
         if let Some(inst) = unsafe { instance(c) } {
-            inst.trace(|| "fmi2FreeInstance".into());
+            inst.trace(|| {
+                "fmi2FreeInstance() -> (the instance and its FMU states are freed)".into()
+            });
             inst.magic = 0;
             // SAFETY: c came from Box::into_raw in fmi2Instantiate.
             drop(unsafe { Box::from_raw(c as *mut Instance) });
@@ -204,10 +248,17 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     stopTime: fmi2Real,
 ) -> fmi2Status {
     unsafe {
-        with(c, "fmi2SetupExperiment", Call::SetupExperiment, |inst| {
-            inst.trace(|| format!("fmi2SetupExperiment(start={startTime}, stop={stopTime})"));
-            inst.setup_experiment(startTime, (stopTimeDefined != 0).then_some(stopTime))
-        })
+        traced(
+            c,
+            "fmi2SetupExperiment",
+            || {
+                format!(
+                    "startTime={startTime}, stopTimeDefined={stopTimeDefined}, stopTime={stopTime}"
+                )
+            },
+            Call::SetupExperiment,
+            |inst| inst.setup_experiment(startTime, (stopTimeDefined != 0).then_some(stopTime)),
+        )
     }
 }
 const _: fmi2SetupExperimentTYPE = Some(fmi2SetupExperiment);
@@ -602,12 +653,13 @@ pub unsafe extern "C" fn fmi2DoStep(
     _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
 ) -> fmi2Status {
     unsafe {
-        with(c, "fmi2DoStep", Call::DoStep, |inst| {
-            inst.trace(|| {
-                format!("fmi2DoStep(t={currentCommunicationPoint}, h={communicationStepSize})")
-            });
-            inst.do_step(currentCommunicationPoint, communicationStepSize)
-        })
+        traced(
+            c,
+            "fmi2DoStep",
+            || format!("t={currentCommunicationPoint}, h={communicationStepSize}"),
+            Call::DoStep,
+            |inst| inst.do_step(currentCommunicationPoint, communicationStepSize),
+        )
     }
 }
 const _: fmi2DoStepTYPE = Some(fmi2DoStep);

@@ -3,7 +3,9 @@
 //! states. Safe Rust; [`crate::ffi`] converts pointers to slices and catches panics.
 
 use crate::description::guid;
-use crate::log::{Logger, CAT_CALLS, CAT_ERROR, CAT_WARNING, LOG_CATEGORIES};
+use crate::log::{
+    status_category, Logger, CAT_CALLS, CAT_ERROR, CAT_EVENTS, CAT_WARNING, LOG_CATEGORIES,
+};
 use crate::resources::{load_resources, Resources};
 use crate::slave::esc::EscSlave;
 use crate::slave::plant::PlantSlave;
@@ -208,6 +210,11 @@ impl Instance {
         self.logger.log(status, category, message);
     }
 
+    /// Log an event (a change of the instance's state).
+    pub fn event(&self, message: &str) {
+        self.log(Status::Ok, CAT_EVENTS, message);
+    }
+
     /// Log a call trace line if tracing is on.
     pub fn trace(&self, f: impl FnOnce() -> String) {
         if self.logger.tracing() {
@@ -225,11 +232,11 @@ impl Instance {
 
     /// Record a failed call: log it and move to the Error or Fatal state.
     pub fn fail(&mut self, name: &str, f: &CallError) {
-        let category = match f.status {
-            Status::Warning | Status::Discard => CAT_WARNING,
-            _ => CAT_ERROR,
-        };
-        self.log(f.status, category, &format!("{name}: {}", f.message));
+        self.log(
+            f.status,
+            status_category(f.status),
+            &format!("{name}: {}", f.message),
+        );
         match f.status {
             Status::Error if self.mode != Mode::Fatal => self.mode = Mode::Error,
             Status::Fatal => self.mode = Mode::Fatal,
@@ -240,7 +247,11 @@ impl Instance {
 
     /// Log a refused call that changes nothing, not even the mode.
     pub fn refuse(&self, name: &str, f: &CallError) {
-        self.log(f.status, CAT_ERROR, &format!("{name}: {}", f.message));
+        self.log(
+            f.status,
+            status_category(f.status),
+            &format!("{name}: {}", f.message),
+        );
     }
 
     /// After a panic: the instance is unusable.
@@ -248,34 +259,43 @@ impl Instance {
         self.mode = Mode::Fatal;
         self.log(
             Status::Fatal,
-            CAT_ERROR,
+            crate::log::CAT_FATAL,
             &format!("{name}: internal error (panic); the instance is unusable"),
         );
     }
 
     // -- lifecycle -----------------------------------------------------------------------------
 
-    /// fmi2SetDebugLogging.
+    /// fmi2SetDebugLogging. An unknown category is a warning (logged), the known ones are
+    /// switched all the same; no categories means all of them.
     pub fn set_debug_logging(
         &mut self,
         on: bool,
         categories: &[&str],
     ) -> Result<Status, CallError> {
         if categories.is_empty() {
-            self.logger.enabled = [on; 3];
+            self.logger.switch(crate::log::CAT_ALL, on);
             return Ok(Status::Ok);
         }
-        let mut idx = Vec::new();
+        let mut status = Status::Ok;
         for c in categories {
             match LOG_CATEGORIES.iter().position(|(n, _)| n == c) {
-                Some(i) => idx.push(i),
-                None => return error(format!("unknown log category `{c}`")),
+                Some(i) => self.logger.switch(i, on),
+                None => {
+                    let known: Vec<&str> = LOG_CATEGORIES.iter().map(|(n, _)| *n).collect();
+                    self.log(
+                        Status::Warning,
+                        CAT_WARNING,
+                        &format!(
+                            "fmi2SetDebugLogging: unknown log category `{c}` ignored (known: {})",
+                            known.join(", ")
+                        ),
+                    );
+                    status = Status::Warning;
+                }
             }
         }
-        for i in idx {
-            self.logger.enabled[i] = on;
-        }
-        Ok(Status::Ok)
+        Ok(status)
     }
 
     /// fmi2SetupExperiment.
@@ -299,6 +319,7 @@ impl Instance {
 
     /// fmi2EnterInitializationMode.
     pub fn enter_initialization(&mut self) -> Result<Status, CallError> {
+        self.event("entered initialization mode");
         self.mode = Mode::Initialization;
         self.time = self.start_time;
         self.refresh()?;
@@ -309,17 +330,20 @@ impl Instance {
     pub fn exit_initialization(&mut self) -> Result<Status, CallError> {
         self.refresh()?;
         self.mode = Mode::StepComplete;
+        self.event("left initialization mode: stepping");
         Ok(Status::Ok)
     }
 
     /// fmi2Terminate.
     pub fn terminate(&mut self) -> Result<Status, CallError> {
         self.mode = Mode::Terminated;
+        self.event(&format!("terminated at t = {}", self.time));
         Ok(Status::Ok)
     }
 
     /// fmi2Reset: back to Instantiated with the description's start values.
     pub fn reset(&mut self) -> Result<Status, CallError> {
+        self.event("reset to the start values");
         self.mode = Mode::Instantiated;
         self.reset_values();
         self.refresh()?;

@@ -4,22 +4,60 @@ use std::ffi::CString;
 
 use crate::state::{status_code, Status};
 
-/// Log categories the FMU understands (fmi2SetDebugLogging), with their descriptions.
-pub const LOG_CATEGORIES: [(&str, &str); 3] = [
+/// Log categories the FMU declares in `<LogCategories>` and accepts in fmi2SetDebugLogging,
+/// with their descriptions: the names the FMI 2.0 standard recommends (section 2.2.4) for the
+/// meanings it gives them, and `logCalls`. `logAll` stands for every other one.
+pub const LOG_CATEGORIES: [(&str, &str); 8] = [
+    (
+        "logEvents",
+        "changes of the instance's state: initialization, termination, reset, discarded steps",
+    ),
+    ("logStatusWarning", "calls that return fmi2Warning"),
+    ("logStatusDiscard", "calls that return fmi2Discard"),
     (
         "logStatusError",
-        "errors: misuse of the API and failed computations",
+        "calls that return fmi2Error: misuse of the API and failed computations (always logged)",
     ),
-    ("logStatusWarning", "warnings"),
-    ("logCalls", "every call of the FMI API"),
+    (
+        "logStatusFatal",
+        "calls that return fmi2Fatal: an internal error (always logged)",
+    ),
+    (
+        "logStatusPending",
+        "calls that return fmi2Pending (none: every step completes synchronously)",
+    ),
+    ("logAll", "every category"),
+    (
+        "logCalls",
+        "a trace line for every fmi2 call on an instance: arguments and returned status",
+    ),
 ];
 
-/// Category index of errors (always logged).
-pub const CAT_ERROR: usize = 0;
+/// Category index of events.
+pub const CAT_EVENTS: usize = 0;
 /// Category index of warnings.
 pub const CAT_WARNING: usize = 1;
+/// Category index of discards.
+pub const CAT_DISCARD: usize = 2;
+/// Category index of errors (always logged).
+pub const CAT_ERROR: usize = 3;
+/// Category index of fatal errors (always logged).
+pub const CAT_FATAL: usize = 4;
+/// Index of `logAll` (not a category of its own: it switches all).
+pub const CAT_ALL: usize = 6;
 /// Category index of call traces.
-pub const CAT_CALLS: usize = 2;
+pub const CAT_CALLS: usize = 7;
+
+/// The category of a line reporting a call's status.
+pub fn status_category(s: Status) -> usize {
+    match s {
+        Status::Ok => CAT_EVENTS,
+        Status::Warning => CAT_WARNING,
+        Status::Discard => CAT_DISCARD,
+        Status::Error => CAT_ERROR,
+        Status::Fatal => CAT_FATAL,
+    }
+}
 
 /// The host's logger, called as printf with format "%s" so no text is ever a format string.
 pub type LogFn = unsafe extern "C" fn(
@@ -40,8 +78,8 @@ pub struct Logger {
     pub env: *mut std::ffi::c_void,
     /// Instance name.
     pub name: CString,
-    /// Which categories are on (order of [`LOG_CATEGORIES`]).
-    pub enabled: [bool; 3],
+    /// Which categories are on (order of [`LOG_CATEGORIES`]; the `logAll` entry is unused).
+    pub enabled: [bool; LOG_CATEGORIES.len()],
 }
 
 fn c_text(s: &str) -> CString {
@@ -49,20 +87,40 @@ fn c_text(s: &str) -> CString {
 }
 
 impl Logger {
-    /// A logger with every category set to `on`.
+    /// The logger of fmi2Instantiate: the lines that explain a status the host receives
+    /// (warnings, discards, errors) are on; events and call traces follow `loggingOn`.
     pub fn new(callback: Option<LogFn>, env: *mut std::ffi::c_void, name: &str, on: bool) -> Self {
+        let mut enabled = [true; LOG_CATEGORIES.len()];
+        enabled[CAT_EVENTS] = on;
+        enabled[CAT_CALLS] = on;
         Logger {
             callback,
             env,
             name: c_text(name),
-            enabled: [on; 3],
+            enabled,
         }
     }
 
-    /// Log `message`; errors are always logged, other categories only when enabled.
+    /// Switch category `i` ([`CAT_ALL`]: every category).
+    pub fn switch(&mut self, i: usize, on: bool) {
+        if i == CAT_ALL {
+            self.enabled = [on; LOG_CATEGORIES.len()];
+        } else {
+            self.enabled[i] = on;
+        }
+    }
+
+    /// Whether lines of `category` are written (errors and fatal errors always are: they
+    /// explain a status after which the host cannot go on without knowing why).
+    pub fn on(&self, category: usize) -> bool {
+        self.callback.is_some()
+            && (matches!(category, CAT_ERROR | CAT_FATAL) || self.enabled[category])
+    }
+
+    /// Log `message` in `category` if it is on.
     pub fn log(&self, status: Status, category: usize, message: &str) {
         let Some(cb) = self.callback else { return };
-        if category != CAT_ERROR && !self.enabled[category] {
+        if !self.on(category) {
             return;
         }
         let msg = c_text(message);
@@ -84,6 +142,6 @@ impl Logger {
 
     /// Whether call tracing is on (so callers can skip formatting).
     pub fn tracing(&self) -> bool {
-        self.callback.is_some() && self.enabled[CAT_CALLS]
+        self.on(CAT_CALLS)
     }
 }
