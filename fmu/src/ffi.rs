@@ -675,7 +675,8 @@ pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
 }
 const _: fmi2CancelStepTYPE = Some(fmi2CancelStep);
 
-/// fmi2GetStatus(fmi2DoStepStatus): fmi2OK (steps complete synchronously).
+/// fmi2GetStatus(fmi2DoStepStatus): the status of the last fmi2DoStep, fmi2OK or fmi2Discard
+/// (steps complete synchronously, never fmi2Pending).
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetStatus(
     c: fmi2Component,
@@ -683,19 +684,25 @@ pub unsafe extern "C" fn fmi2GetStatus(
     value: *mut fmi2Status,
 ) -> fmi2Status {
     unsafe {
-        with(c, "fmi2GetStatus", Call::GetStatus, |_| {
+        with(c, "fmi2GetStatus", Call::GetStatus, |inst| {
             let out = slice_mut(value, 1, "value")?;
             if s != fmi2StatusKind_fmi2DoStepStatus {
                 return Ok(Status::Discard);
             }
-            out[0] = OK;
+            // Steps never pend: the status of the last fmi2DoStep.
+            out[0] = if inst.mode() == crate::instance::Mode::StepFailed {
+                fmi2Status_fmi2Discard
+            } else {
+                OK
+            };
             Ok(Status::Ok)
         })
     }
 }
 const _: fmi2GetStatusTYPE = Some(fmi2GetStatus);
 
-/// fmi2GetRealStatus(fmi2LastSuccessfulTime): the current time.
+/// fmi2GetRealStatus(fmi2LastSuccessfulTime): the end of the last completed step; after
+/// fmi2Discard the start of the discarded one, where the values still are.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealStatus(
     c: fmi2Component,
@@ -731,7 +738,9 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
 }
 const _: fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
 
-/// fmi2GetBooleanStatus(fmi2Terminated): false (the slave never asks to stop).
+/// fmi2GetBooleanStatus(fmi2Terminated): true after an fmi2Discard from which no shorter
+/// step helps (FMI 2.0, section 4.2.3: "fmi2True, if the slave wants to terminate the
+/// simulation"; meaningful after fmi2Discard).
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetBooleanStatus(
     c: fmi2Component,
@@ -739,12 +748,12 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
     unsafe {
-        with(c, "fmi2GetBooleanStatus", Call::GetStatus, |_| {
+        with(c, "fmi2GetBooleanStatus", Call::GetStatus, |inst| {
             let out = slice_mut(value, 1, "value")?;
             if s != fmi2StatusKind_fmi2Terminated {
                 return Ok(Status::Discard);
             }
-            out[0] = 0;
+            out[0] = inst.terminate_requested() as fmi2Boolean;
             Ok(Status::Ok)
         })
     }

@@ -9,7 +9,7 @@ use crate::log::{
 use crate::resources::{load_resources, Resources};
 use crate::slave::esc::EscSlave;
 use crate::slave::plant::PlantSlave;
-use crate::slave::{Slave, Values};
+use crate::slave::{Slave, Stepped, Values};
 use crate::snapshot::{Snapshot, SnapshotError};
 use crate::variables::{Causality, Kind, Table};
 
@@ -58,6 +58,17 @@ fn int_range(var: &crate::variables::Var) -> Option<(i64, i64)> {
         .map(|min| (min as i64, var.max.map_or(i32::MAX as i64, |m| m as i64)))
 }
 
+/// Why `v` is outside the declared range of the Real `var`, if it is.
+fn out_of_range(var: &crate::variables::Var, v: f64) -> Option<String> {
+    let (min, max) = (var.min.unwrap_or(f64::MIN), var.max.unwrap_or(f64::MAX));
+    (!(min..=max).contains(&v)).then(|| {
+        format!(
+            "`{}` = {v:?} is outside its declared range [{min:?}, {max:?}]",
+            var.name
+        )
+    })
+}
+
 /// Marks a live instance behind an `fmi2Component` (a cheap guard against stray pointers).
 pub const MAGIC: u64 = 0x766f_6365_7363_464d;
 
@@ -77,6 +88,8 @@ pub struct Instance {
     reals: Vec<f64>,
     ints: Vec<i32>,
     slave: Box<dyn Slave>,
+    /// The last fmi2Discard came with a request to terminate (fmi2Terminated).
+    terminate_requested: bool,
     /// FMU states handed out by fmi2GetFMUstate / fmi2DeSerializeFMUstate; a pointer from the
     /// host is accepted only if it is one of these. Boxed: a handle is the snapshot's address,
     /// which must not move when the Vec grows.
@@ -128,6 +141,7 @@ impl Instance {
             reals: Vec::new(),
             ints: Vec::new(),
             slave,
+            terminate_requested: false,
             states: Vec::new(),
         });
         inst.reset_values();
@@ -186,6 +200,7 @@ impl Instance {
         self.time = 0.0;
         self.start_time = 0.0;
         self.stop_time = None;
+        self.terminate_requested = false;
         self.invalidate();
     }
 
@@ -410,6 +425,9 @@ impl Instance {
             if !v.is_finite() {
                 return error(format!("value {v} for `{}` is not finite", var.name));
             }
+            if let Some(m) = out_of_range(var, *v) {
+                return error(m);
+            }
         }
         // Parameters are checked as a set when the slave refreshes (omega > 0, a plant that
         // evaluates); if that fails the old values come back, so a rejected call changes nothing.
@@ -558,14 +576,35 @@ impl Instance {
         // The host's clock wins within the slack, so its grid and ours never drift apart.
         self.time = t0;
         let (slave, v) = self.values();
-        slave.step(v, t0, h)?;
-        self.time = t0 + h;
-        Ok(Status::Ok)
+        match slave.step(v, t0, h)? {
+            Stepped::Done => {
+                self.time = t0 + h;
+                self.terminate_requested = false;
+                Ok(Status::Ok)
+            }
+            Stepped::Discarded { why, terminate } => {
+                self.terminate_requested = terminate;
+                self.event(&format!(
+                    "step discarded: last successful time {t0}, terminate requested: {terminate}"
+                ));
+                Err(CallError {
+                    status: Status::Discard,
+                    message: why,
+                })
+            }
+        }
     }
 
-    /// fmi2GetRealStatus(fmi2LastSuccessfulTime).
+    /// fmi2GetRealStatus(fmi2LastSuccessfulTime): the end of the last completed step (after
+    /// fmi2Discard the values are still those of this time).
     pub fn time(&self) -> f64 {
         self.time
+    }
+
+    /// fmi2GetBooleanStatus(fmi2Terminated): after fmi2Discard, whether the slave asks to end
+    /// the simulation (the solution diverged: no shorter step helps).
+    pub fn terminate_requested(&self) -> bool {
+        self.mode == Mode::StepFailed && self.terminate_requested
     }
 
     // -- FMU states ----------------------------------------------------------------------------
@@ -578,6 +617,7 @@ impl Instance {
             stop_time: self.stop_time,
             reals: self.reals.clone(),
             ints: self.ints.clone(),
+            terminate: self.terminate_requested,
         }
     }
 
@@ -615,6 +655,7 @@ impl Instance {
         self.stop_time = s.stop_time;
         self.reals = s.reals;
         self.ints = s.ints;
+        self.terminate_requested = s.terminate;
         self.invalidate();
         Ok(Status::Ok)
     }
@@ -688,6 +729,15 @@ impl Instance {
                     min,
                     max,
                 });
+            }
+        }
+        for (vr, v) in s.reals.iter().enumerate().take(self.table.n_reals) {
+            if let Some(m) = self
+                .table
+                .real(vr as u32)
+                .and_then(|var| out_of_range(var, *v))
+            {
+                return Err(SnapshotError::Refused(m));
             }
         }
         let mut reals = s.reals.clone();

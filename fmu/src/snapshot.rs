@@ -1,5 +1,6 @@
 //! FMU states: what an instance needs to continue bit for bit, and its serialized form
-//! (magic, kind, mode, counts, then every value's bits, little-endian).
+//! (marker and format version, kind, mode, flags, counts, then every value's bits,
+//! little-endian).
 
 use crate::state::Mode;
 use crate::variables::Kind;
@@ -19,6 +20,8 @@ pub struct Snapshot {
     pub reals: Vec<f64>,
     /// Every Integer.
     pub ints: Vec<i32>,
+    /// After fmi2Discard: the slave asked to terminate (fmi2Terminated).
+    pub terminate: bool,
 }
 
 /// Why serialized bytes are not a state of this instance.
@@ -55,6 +58,9 @@ pub enum SnapshotError {
     /// The stop-time flag is neither 0 nor 1.
     #[error("serialized state has stop-time flag {0}, expected 0 or 1")]
     StopFlag(u8),
+    /// The terminate flag is neither 0 nor 1.
+    #[error("serialized state has terminate flag {0}, expected 0 or 1")]
+    TerminateFlag(u8),
     /// Counts differ from this instance's.
     #[error("serialized state has different variable counts")]
     Counts,
@@ -88,8 +94,8 @@ pub enum SnapshotError {
 }
 
 const STATE_MAGIC: &[u8; 6] = b"VOCESC";
-const STATE_VERSION: &str = "01";
-const HEADER: usize = 8 + 3 + 8 + 24;
+const STATE_VERSION: &str = "02";
+const HEADER: usize = 8 + 4 + 8 + 24;
 
 impl Snapshot {
     /// The serialized bytes.
@@ -100,6 +106,7 @@ impl Snapshot {
         b.push(kind as u8);
         b.push(self.mode as u8);
         b.push(self.stop_time.is_some() as u8);
+        b.push(self.terminate as u8);
         b.extend_from_slice(&(self.reals.len() as u32).to_le_bytes());
         b.extend_from_slice(&(self.ints.len() as u32).to_le_bytes());
         for v in [self.time, self.start_time, self.stop_time.unwrap_or(0.0)] {
@@ -157,9 +164,12 @@ impl Snapshot {
         if b[10] > 1 {
             return Err(SnapshotError::StopFlag(b[10]));
         }
+        if b[11] > 1 {
+            return Err(SnapshotError::TerminateFlag(b[11]));
+        }
         let u32_at =
             |i: usize| u32::from_le_bytes(b[i..i + 4].try_into().unwrap_or([0; 4])) as usize;
-        if u32_at(11) != n_reals || u32_at(15) != n_ints {
+        if u32_at(12) != n_reals || u32_at(16) != n_ints {
             return Err(SnapshotError::Counts);
         }
         let f64_at =
@@ -174,7 +184,7 @@ impl Snapshot {
                 })
             }
         };
-        let base = 19;
+        let base = 20;
         let time = finite(&|| "time".into(), f64_at(base))?;
         let start_time = finite(&|| "startTime".into(), f64_at(base + 8))?;
         let stop_time = match b[10] {
@@ -205,6 +215,7 @@ impl Snapshot {
             stop_time,
             reals,
             ints,
+            terminate: b[11] == 1,
         })
     }
 }
@@ -222,6 +233,7 @@ mod tests {
             stop_time: Some(2.5),
             reals: vec![f64::MIN_POSITIVE, -1.0, 1e300],
             ints: vec![7, -3],
+            terminate: true,
         };
         let b = s.to_bytes(Kind::Plant);
         assert_eq!(b.len(), s.size());

@@ -217,8 +217,32 @@ pub mod plant {
     pub fn parameter(n: usize, p: usize) -> usize {
         5 * n + 1 + p
     }
+    /// Relative tolerance of the DP5 steps (after the model parameters; `np` of them).
+    pub fn rtol(n: usize, np: usize) -> usize {
+        5 * n + 1 + np
+    }
+    /// Absolute tolerance of the DP5 steps.
+    pub fn atol(n: usize, np: usize) -> usize {
+        5 * n + 2 + np
+    }
+    /// Default relative tolerance.
+    pub const DEFAULT_RTOL: f64 = 1e-8;
+    /// Default absolute tolerance.
+    pub const DEFAULT_ATOL: f64 = 1e-10;
+    /// Smallest relative tolerance (below it DP5's error estimate is rounding noise).
+    pub const MIN_RTOL: f64 = 1e-14;
     /// Integer value reference of the number of RK4 substeps per communication step.
     pub const SUBSTEPS: usize = 0;
+    /// Integer value reference of the integration method ([`METHOD_DP5`] or [`METHOD_RK4`]).
+    pub const METHOD: usize = 1;
+    /// Integer value reference of the most DP5 step attempts in one communication step.
+    pub const MAX_STEPS: usize = 2;
+    /// `method` = 0: adaptive Dormand–Prince 5(4) with `rtol`, `atol` (the default).
+    pub const METHOD_DP5: i32 = 0;
+    /// `method` = 1: `substeps` fixed RK4 steps, no error control.
+    pub const METHOD_RK4: i32 = 1;
+    /// Default step attempts per communication step.
+    pub const DEFAULT_MAX_STEPS: i32 = 100_000;
     /// Most substeps per communication step (a bound on the cost of one fmi2DoStep).
     pub const MAX_SUBSTEPS: i32 = 1_000_000;
     /// Default substeps per communication step.
@@ -443,17 +467,61 @@ impl Table {
                 jdeps.sort_unstable();
                 jdeps.dedup();
                 vars[plant::j(n)].initial_deps = jdeps;
-                ints.push(Var {
-                    name: "substeps".into(),
-                    base: BaseType::Integer,
-                    vr: plant::SUBSTEPS as u32,
-                    causality: Parameter,
-                    start: plant::DEFAULT_SUBSTEPS as f64,
-                    description: "RK4 substeps per communication step".into(),
-                    initial_deps: Vec::new(),
-                    min: Some(1.0),
-                    max: Some(plant::MAX_SUBSTEPS as f64),
-                });
+                let np = model.parameters.len();
+                let mut tol = |name: &str, vr: usize, start: f64, min: f64, d: &str| {
+                    let mut v = Var::real(name, vr, Parameter, start, d);
+                    v.min = Some(min);
+                    v.max = Some(1.0);
+                    vars.push(v);
+                };
+                tol(
+                    "rtol",
+                    plant::rtol(n, np),
+                    plant::DEFAULT_RTOL,
+                    plant::MIN_RTOL,
+                    "relative tolerance of the DP5 steps (method = 0)",
+                );
+                tol(
+                    "atol",
+                    plant::atol(n, np),
+                    plant::DEFAULT_ATOL,
+                    0.0,
+                    "absolute tolerance of the DP5 steps (method = 0), in the units of each state",
+                );
+                let int =
+                    |name: &str, vr: usize, start: i32, (min, max): (i32, i32), d: &str| Var {
+                        name: name.into(),
+                        base: BaseType::Integer,
+                        vr: vr as u32,
+                        causality: Parameter,
+                        start: start as f64,
+                        description: d.into(),
+                        initial_deps: Vec::new(),
+                        min: Some(min as f64),
+                        max: Some(max as f64),
+                    };
+                ints.push(int(
+                    "substeps",
+                    plant::SUBSTEPS,
+                    plant::DEFAULT_SUBSTEPS,
+                    (1, plant::MAX_SUBSTEPS),
+                    "RK4 substeps per communication step (method = 1)",
+                ));
+                ints.push(int(
+                    "method",
+                    plant::METHOD,
+                    plant::METHOD_DP5,
+                    (plant::METHOD_DP5, plant::METHOD_RK4),
+                    "0: adaptive DP5 to rtol/atol, fmi2Discard when a step cannot be taken to \
+                     tolerance; 1: fixed RK4 substeps, no error control",
+                ));
+                ints.push(int(
+                    "max_steps",
+                    plant::MAX_STEPS,
+                    plant::DEFAULT_MAX_STEPS,
+                    (1, plant::MAX_SUBSTEPS),
+                    "most DP5 step attempts in one communication step (method = 0)",
+                ));
             }
         }
         let n_reals = vars.len();

@@ -3,7 +3,8 @@
 //! master with first-order hold: J, then u[1], u[2] with their first time derivatives, at each
 //! communication point), against the same loop integrated in process by core's RK4
 //! ([`ClosedLoop`] stepped by [`Rk4Stepper`] on the plant FMU's substep grid, h/10), compared
-//! in z, phi, z_dot, phi_dot and û at every communication point. The plant FMU uses the same
+//! in z, phi, z_dot, phi_dot and û at every communication point. The plant FMU (method = 1,
+//! fixed RK4; the default is DP5 with error control) uses the same
 //! RK4 on the same grid, so the two differ by the coupling only.
 //!
 //! What the coupling costs: the plant sees each force u_i(t) = c_i·û + a_i·ω·cos ωt as its
@@ -66,8 +67,14 @@ const MEASURED: [(&str, [[f64; 5]; 2]); 2] = [
     ),
 ];
 
+/// An initialized instance; the plant with method = RK4 (fixed substeps), the grid the
+/// reference uses, so that the two differ by the coupling only.
 fn load(kind: Kind, model: &Path, dir: &Path) -> Fmu {
-    Fmu::initialized(c"flapper", kind, model, dir)
+    let ints: &[(usize, i32)] = match kind {
+        Kind::Plant => &[(plant::METHOD, plant::METHOD_RK4)],
+        Kind::Esc => &[],
+    };
+    Fmu(common::initialized_with(c"flapper", kind, model, dir, ints))
 }
 
 /// (name, value reference, causality) of each Real of the `kind` FMU's modelDescription.xml.
@@ -144,7 +151,13 @@ fn flapper_fmus_declare_both_coordinates_by_name() {
         let model = Model::load(&path).unwrap();
         let params: Vec<&str> = model.parameters.iter().map(|p| p.name.as_str()).collect();
         assert_eq!(names[..5 * n + 1], expect_plant.map(|e| e.0)[..]);
-        assert_eq!(names[5 * n + 1..], params[..], "{stem}");
+        let tolerances = ["rtol", "atol"];
+        assert_eq!(
+            names[5 * n + 1..5 * n + 1 + params.len()],
+            params[..],
+            "{stem}"
+        );
+        assert_eq!(names[5 * n + 1 + params.len()..], tolerances, "{stem}");
         assert!(
             params.contains(&"I_F") && params.contains(&"k_d2"),
             "{params:?}"

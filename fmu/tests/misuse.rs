@@ -537,7 +537,7 @@ fn on(
 }
 
 /// The number of cases, pinned: a case that disappears (or one added) must show up here.
-const CASES: usize = 159;
+const CASES: usize = 161;
 
 /// Cases run so far (the groups run one after another in `main`).
 static TOTAL: AtomicUsize = AtomicUsize::new(0);
@@ -1061,35 +1061,112 @@ fn step_sizes_and_communication_points() {
     });
     // No step can succeed from the state before (u = 1e300), so the continuation after
     // fmi2SetFMUstate first takes the input back; otherwise the checks of `rejected`.
-    case!(c, "plant diverges to non-finite numbers", || {
-        let f = initialized(Kind::Plant, "diverge", None);
-        if set(&f, plant::u(0), 1e300) != 0 {
-            return Err("SetReal u[1] = 1e300 refused".into());
+    case!(
+        c,
+        "plant diverges to non-finite numbers (method = RK4)",
+        || {
+            let f = new(Kind::Plant, "diverge");
+            let (vr, v) = ([plant::METHOD as u32], [plant::METHOD_RK4]);
+            if unsafe { fmi2SetInteger(f.c, vr.as_ptr(), 1, v.as_ptr()) } != 0 {
+                return Err("SetInteger method = RK4 refused".into());
+            }
+            start(&f);
+            if set(&f, plant::u(0), 1e300) != 0 {
+                return Err("SetReal u[1] = 1e300 refused".into());
+            }
+            let before = read_all(&f)?;
+            let mut pre = get_state(&f)?;
+            expect_error(
+                &f,
+                unsafe { fmi2DoStep(f.c, 0.0, 1e10, 1) },
+                "left the finite numbers",
+            )?;
+            in_error_state(&f, &before)?;
+            set_state(&f, pre, "after the failed step")?;
+            same(
+                &read_all(&f)?,
+                &before,
+                "by fmi2SetFMUstate after the failed step",
+            )?;
+            if set(&f, plant::u(0), 0.0) != 0 {
+                return Err("SetReal u[1] = 0 refused after fmi2SetFMUstate".into());
+            }
+            continuation(&f, St::StepComplete)?;
+            reset_works(&f, true)?;
+            match unsafe { fmi2FreeFMUstate(f.c, &mut pre) } {
+                0 => Ok(()),
+                st => Err(format!("fmi2FreeFMUstate gave {st}")),
+            }
         }
-        let before = read_all(&f)?;
-        let mut pre = get_state(&f)?;
-        expect_error(
-            &f,
-            unsafe { fmi2DoStep(f.c, 0.0, 1e10, 1) },
-            "left the finite numbers",
-        )?;
-        in_error_state(&f, &before)?;
-        set_state(&f, pre, "after the failed step")?;
-        same(
-            &read_all(&f)?,
-            &before,
-            "by fmi2SetFMUstate after the failed step",
-        )?;
-        if set(&f, plant::u(0), 0.0) != 0 {
-            return Err("SetReal u[1] = 0 refused after fmi2SetFMUstate".into());
-        }
-        continuation(&f, St::StepComplete)?;
-        reset_works(&f, true)?;
-        match unsafe { fmi2FreeFMUstate(f.c, &mut pre) } {
-            0 => Ok(()),
-            st => Err(format!("fmi2FreeFMUstate gave {st}")),
-        }
-    });
+    );
+    // FMI 2.0, section 4.2.3: fmi2Discard from fmi2DoStep means the slave computed only a
+    // subinterval; fmi2GetRealStatus(fmi2LastSuccessfulTime) says up to where, and
+    // fmi2GetBooleanStatus(fmi2Terminated) whether the slave wants the simulation to end. The
+    // master may redo the step from a saved state with fmi2SetFMUstate and a shorter step.
+    for (what, max_steps, u, h, needle, terminate) in [
+        ("diverges (bound 1e12)", None, 1e300, 1e10, "diverged", 1),
+        (
+            "runs out of its step budget",
+            Some(20),
+            0.0,
+            100.0,
+            "more than 20 steps",
+            0,
+        ),
+    ] {
+        case!(c, format!("DP5 step that {what}: fmi2Discard"), move || {
+            let f = new(Kind::Plant, "discard");
+            if let Some(m) = max_steps {
+                let (vr, v) = ([plant::MAX_STEPS as u32], [m]);
+                if unsafe { fmi2SetInteger(f.c, vr.as_ptr(), 1, v.as_ptr()) } != 0 {
+                    return Err("SetInteger max_steps refused".into());
+                }
+            }
+            start(&f);
+            if set(&f, plant::u(0), u) != 0 {
+                return Err("SetReal u[1] refused".into());
+            }
+            let before = read_all(&f)?;
+            let mut pre = get_state(&f)?;
+            let st = unsafe { fmi2DoStep(f.c, 0.0, h, 1) };
+            let l = lines(&f.name);
+            if st != fmi2Status_fmi2Discard || !l.iter().any(|s| s.contains(needle)) {
+                return Err(format!("status {st} (expected fmi2Discard, 2), log {l:?}"));
+            }
+            same(
+                &read_all(&f)?,
+                &before,
+                "by the discarded step (the plant stays at t0)",
+            )?;
+            let (mut t, mut ds, mut term) = (f64::NAN, 99, 99);
+            let st = unsafe {
+                [
+                    fmi2GetRealStatus(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t),
+                    fmi2GetStatus(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut ds),
+                    fmi2GetBooleanStatus(f.c, fmi2StatusKind_fmi2Terminated, &mut term),
+                ]
+            };
+            if st != [0; 3] || t != 0.0 || ds != fmi2Status_fmi2Discard || term != terminate {
+                return Err(format!(
+                    "statuses {st:?}: last successful time {t} (0), doStep status {ds} (2), \
+                     terminated {term} ({terminate})"
+                ));
+            }
+            // State stepFailed: no further step; fmi2SetFMUstate leads back.
+            set_state(&f, pre, "after the discarded step")?;
+            if set(&f, plant::u(0), 0.0) != 0 {
+                return Err("SetReal u[1] = 0 refused after fmi2SetFMUstate".into());
+            }
+            let st = unsafe { fmi2DoStep(f.c, 0.0, 1e-3, 1) };
+            if st != 0 {
+                return Err(format!("a short step after fmi2SetFMUstate gave {st}"));
+            }
+            match unsafe { fmi2FreeFMUstate(f.c, &mut pre) } {
+                0 => Ok(()),
+                st => Err(format!("fmi2FreeFMUstate gave {st}")),
+            }
+        });
+    }
     run("steps", c);
 }
 
@@ -1514,13 +1591,13 @@ fn serialized(f: &Fmu) -> Result<Vec<u8>, String> {
 }
 
 /// Byte offsets of the serialized layout (snapshot.rs): magic 0..8 (format version in 6..8),
-/// kind 8, mode 9, stop-time flag 10, counts 11..19, time 19, start 27, stop 35, Reals from 43
-/// (internal slots after the variables), the Integers last.
+/// kind 8, mode 9, stop-time flag 10, terminate flag 11, counts 12..20, time 20, start 28,
+/// stop 36, Reals from 44 (internal slots after the variables), the Integers last.
 const AT_KIND: usize = 8;
 const AT_MODE: usize = 9;
 const AT_STOP_FLAG: usize = 10;
-const AT_TIME: usize = 19;
-const AT_REALS: usize = 43;
+const AT_TIME: usize = 20;
+const AT_REALS: usize = 44;
 
 /// A corrupt state given to fmi2DeSerializeFMUstate (FMI 2.0, section 2.1.8: the function
 /// "deserializes the byte vector ... and copies it into FMUstate"; bytes that are not a state

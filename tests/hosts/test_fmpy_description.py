@@ -63,8 +63,8 @@ def test_plant_model_parameters_are_fmu_parameters():
 
 
 def test_substeps_give_rk4_order():
-    # mass_spring plant, u = 20, one communication step of 0.1 s: the error against the closed
-    # form drops ~16x when the RK4 substeps double.
+    # mass_spring plant with method = 1 (fixed RK4), u = 20, one communication step of 0.1 s:
+    # the error against the closed form drops ~16x when the RK4 substeps double.
     wd = math.sqrt(19.0)
     t = 0.1
     exact = 1 + math.exp(-t) * (2 * math.cos(wd * t) + 2 / wd * math.sin(wd * t))
@@ -73,7 +73,7 @@ def test_substeps_give_rk4_order():
         s = Slave(fmu_dir() / "mass_spring_plant.fmu", "substeps")
         s.fmu.instantiate(callbacks=s.log.callbacks)
         s.fmu.setupExperiment(startTime=0.0)
-        s.fmu.setInteger([s.vr["substeps"]], [m])
+        s.fmu.setInteger([s.vr["method"], s.vr["substeps"]], [1, m])
         s.fmu.enterInitializationMode()
         s.fmu.exitInitializationMode()
         s.set(**{"u[1]": 20.0})

@@ -5,7 +5,7 @@
 use vocesc_core::esc::{LinearInput, Phase};
 use vocesc_core::EscLaw;
 
-use super::{Slave, Values};
+use super::{Slave, Stepped, Values};
 use crate::state::{error, CallError};
 use crate::variables::{esc, Table};
 
@@ -94,7 +94,7 @@ impl Slave for EscSlave {
         self.outputs(v, t)
     }
 
-    fn step(&mut self, v: Values<'_>, t0: f64, h: f64) -> Result<(), CallError> {
+    fn step(&mut self, v: Values<'_>, t0: f64, h: f64) -> Result<Stepped, CallError> {
         let n = v.table.n;
         let input = Self::input(&v, t0);
         self.law(&v)?;
@@ -108,7 +108,8 @@ impl Slave for EscSlave {
         }
         v.reals[esc::u_hat(n)] = u_hat;
         self.phase = Some(p1);
-        self.outputs(v, t1)
+        self.outputs(v, t1)?;
+        Ok(Stepped::Done)
     }
 
     fn reanchor_inputs(&self, v: Values<'_>, t: f64) {

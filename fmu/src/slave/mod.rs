@@ -18,6 +18,21 @@ pub struct Values<'a> {
     pub ints: &'a [i32],
 }
 
+/// How a step ended that did not fail outright.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Stepped {
+    /// The values are those at t0 + h.
+    Done,
+    /// The step cannot be taken to tolerance; the values are still those at t0 (fmi2Discard,
+    /// fmi2LastSuccessfulTime = t0).
+    Discarded {
+        /// Why, for the log.
+        why: String,
+        /// Whether no shorter step would help either (fmi2Terminated).
+        terminate: bool,
+    },
+}
+
 /// One kind of FMU.
 pub trait Slave {
     /// Number of internal Real slots after the table's.
@@ -30,8 +45,9 @@ pub trait Slave {
     /// the outputs at time `t`.
     fn refresh(&mut self, v: Values<'_>, t: f64, before_steps: bool) -> Result<(), CallError>;
 
-    /// Advance from t0 over h and compute the outputs at t0 + h.
-    fn step(&mut self, v: Values<'_>, t0: f64, h: f64) -> Result<(), CallError>;
+    /// Advance from t0 over h and compute the outputs at t0 + h; or leave every value as it
+    /// was and say why the step cannot be taken ([`Stepped::Discarded`]).
+    fn step(&mut self, v: Values<'_>, t0: f64, h: f64) -> Result<Stepped, CallError>;
 
     /// Re-express the input polynomials at time t (values at t, same slopes).
     fn reanchor_inputs(&self, v: Values<'_>, t: f64);

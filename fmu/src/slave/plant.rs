@@ -3,10 +3,10 @@
 //! [`Plant`], compiled for the parameter values of [`Model::resolve_parameters`]; the steps are
 //! core's [`Rk4Stepper`].
 
-use vocesc_core::integrate::{OdeSystem, Rk4Stepper};
+use vocesc_core::integrate::{integrate, IntegrateError, OdeSystem, Options, Rk4Stepper};
 use vocesc_core::{Model, Plant};
 
-use super::{Slave, Values};
+use super::{Slave, Stepped, Values};
 use crate::state::{error, CallError};
 use crate::variables::{plant, Table};
 
@@ -67,6 +67,62 @@ impl PlantSystem {
         self.stepper = stepper;
         self.next = next;
         ok
+    }
+}
+
+/// The error control of one DP5 communication step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerances {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance.
+    pub atol: f64,
+    /// Most step attempts (accepted and rejected) in the step.
+    pub max_steps: u64,
+}
+
+impl PlantSystem {
+    /// Advance x over [t, t + h] with core's adaptive DP5 (automatic first step, every
+    /// step's local error within rtol·|x| + atol, divergence bound
+    /// [`vocesc_core::integrate::DEFAULT_BOUND`]). The substeps are chosen from the state
+    /// alone, so the result depends on nothing outside the FMU state (bit-exact round trips).
+    /// On failure `x` is unchanged and the reason is a [`Stepped::Discarded`].
+    pub fn advance_dp5(
+        &mut self,
+        t: f64,
+        h: f64,
+        tol: Tolerances,
+        x: &mut [f64],
+    ) -> Result<(), Stepped> {
+        let opts = Options::dp5(tol.rtol, tol.atol).with_max_steps(tol.max_steps);
+        match integrate(self, t, x, &[t + h], &opts) {
+            Ok((traj, _)) => match traj.last() {
+                Some((_, end)) => {
+                    x.copy_from_slice(end);
+                    Ok(())
+                }
+                None => Err(Stepped::Discarded {
+                    why: "the DP5 driver returned no state".into(),
+                    terminate: true,
+                }),
+            },
+            Err(e) => {
+                let terminate = matches!(e, IntegrateError::Diverged { .. });
+                let advice = if terminate {
+                    "no shorter step helps"
+                } else {
+                    "retry from a saved FMU state with a shorter step, or raise max_steps / rtol"
+                };
+                Err(Stepped::Discarded {
+                    why: format!(
+                        "the step from t = {t} over h = {h} cannot be taken to rtol = {}, \
+                         atol = {}: {e}; the plant stays at t = {t} ({advice})",
+                        tol.rtol, tol.atol
+                    ),
+                    terminate,
+                })
+            }
+        }
     }
 }
 
@@ -172,10 +228,17 @@ impl Slave for PlantSlave {
         self.outputs(v)
     }
 
-    fn step(&mut self, mut v: Values<'_>, t0: f64, h: f64) -> Result<(), CallError> {
+    fn step(&mut self, mut v: Values<'_>, t0: f64, h: f64) -> Result<Stepped, CallError> {
         let n = v.table.n;
         let r = v.table.n_reals;
         let substeps = v.ints[plant::SUBSTEPS];
+        let method = v.ints[plant::METHOD];
+        let np = self.model.parameters.len();
+        let tolerances = Tolerances {
+            rtol: v.reals[plant::rtol(n, np)],
+            atol: v.reals[plant::atol(n, np)],
+            max_steps: v.ints[plant::MAX_STEPS] as u64,
+        };
         // The step's state lives in the reals; copy into a stack buffer for small n.
         let mut buf = [0.0f64; 16];
         let mut heap;
@@ -196,10 +259,15 @@ impl Slave for PlantSlave {
             sys.u1[i] = v.reals[r + i];
         }
         sys.anchor = t0;
-        if !sys.advance(t0, h, substeps as u32, x) {
-            return error(format!(
-                "the plant state left the finite numbers in the step from t = {t0}"
-            ));
+        if method == plant::METHOD_RK4 {
+            if !sys.advance(t0, h, substeps as u32, x) {
+                return error(format!(
+                    "the plant state left the finite numbers in the step from t = {t0}"
+                ));
+            }
+        } else if let Err(why) = sys.advance_dp5(t0, h, tolerances, x) {
+            // The values in `v` are untouched: the instance stays at t0.
+            return Ok(why);
         }
         let j = sys.plant().j(&x[..n]);
         v.reals[plant::j(n)] = j;
@@ -207,7 +275,7 @@ impl Slave for PlantSlave {
             v.reals[plant::q(n, i)] = x[i];
             v.reals[plant::q_dot(n, i)] = x[n + i];
         }
-        Ok(())
+        Ok(Stepped::Done)
     }
 
     fn reanchor_inputs(&self, v: Values<'_>, t: f64) {

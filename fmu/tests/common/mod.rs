@@ -60,6 +60,18 @@ pub fn silent_callbacks() -> &'static fmi2CallbackFunctions {
 /// A co-simulation instance of the `kind` FMU of `model` (resources unpacked into `dir`),
 /// set up at t = 0 without a stop time and through initialization mode.
 pub fn initialized(name: &CStr, kind: Kind, model: &Path, dir: &Path) -> fmi2Component {
+    initialized_with(name, kind, model, dir, &[])
+}
+
+/// [`initialized`], with Integer parameters (value reference, value) set before
+/// initialization (asserts fmi2OK).
+pub fn initialized_with(
+    name: &CStr,
+    kind: Kind,
+    model: &Path,
+    dir: &Path,
+    ints: &[(usize, i32)],
+) -> fmi2Component {
     let r = unpack(kind, model, dir);
     let (g, u) = (CString::new(r.guid).unwrap(), CString::new(r.uri).unwrap());
     unsafe {
@@ -73,6 +85,9 @@ pub fn initialized(name: &CStr, kind: Kind, model: &Path, dir: &Path) -> fmi2Com
             0,
         );
         assert!(!c.is_null());
+        for &(vr, v) in ints {
+            assert_eq!(fmi2SetInteger(c, [vr as u32].as_ptr(), 1, [v].as_ptr()), 0);
+        }
         assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
         assert_eq!(fmi2EnterInitializationMode(c), 0);
         assert_eq!(fmi2ExitInitializationMode(c), 0);
