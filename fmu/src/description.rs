@@ -39,6 +39,94 @@ pub struct Header<'a> {
     pub stop_time: f64,
     /// Default experiment step size.
     pub step_size: f64,
+    /// generationDateAndTime, an xs:dateTime in UTC ([`date_time`]).
+    pub generated: &'a str,
+}
+
+/// The FMUs' author attribute.
+pub const AUTHOR: &str = "the vocesc authors";
+/// The FMUs' copyright attribute.
+pub const COPYRIGHT: &str = "Copyright the vocesc authors";
+
+/// `secs` since the Unix epoch as an xs:dateTime in UTC (`2026-12-16T21:40:00Z`).
+pub fn date_time(secs: u64) -> String {
+    // Days to a civil date (proleptic Gregorian), the algorithm of H. Hinnant's
+    // "chrono-Compatible Low-Level Date Algorithms".
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+/// The generation time: `SOURCE_DATE_EPOCH` if set (reproducible builds), else now.
+pub fn generation_time() -> String {
+    let secs = std::env::var("SOURCE_DATE_EPOCH")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs())
+        });
+    date_time(secs)
+}
+
+/// The distinct units of the table's variables, sorted.
+pub fn unit_names(table: &Table) -> Vec<String> {
+    let set: std::collections::BTreeSet<&String> =
+        table.vars.iter().filter_map(|v| v.unit.as_ref()).collect();
+    set.into_iter().cloned().collect()
+}
+
+/// SI base-unit exponents of a unit written as `a.b/c2` (factors m, s, kg, A, K, mol, cd, rad,
+/// N; an integer exponent after a factor; everything after `/` in the denominator), in the
+/// order of FMI's BaseUnit attributes; `None` if a factor is not one of these.
+pub fn base_unit(unit: &str) -> Option<[(&'static str, i32); 8]> {
+    let mut e = [
+        ("kg", 0),
+        ("m", 0),
+        ("s", 0),
+        ("A", 0),
+        ("K", 0),
+        ("mol", 0),
+        ("cd", 0),
+        ("rad", 0),
+    ];
+    let mut add = |name: &str, k: i32| e.iter_mut().find(|(n, _)| *n == name).map(|p| p.1 += k);
+    for (i, part) in unit.split('/').enumerate() {
+        let sign = if i == 0 { 1 } else { -1 };
+        for factor in part.split(['.', '*']) {
+            let split = factor.find(|c: char| c.is_ascii_digit() || c == '-');
+            let (name, exp) = match split {
+                Some(at) => (&factor[..at], factor[at..].parse::<i32>().ok()?),
+                None => (factor, 1),
+            };
+            let k = sign * exp;
+            match name {
+                "N" => {
+                    add("kg", k)?;
+                    add("m", k)?;
+                    add("s", -2 * k)?;
+                }
+                "1" if i == 0 => {}
+                n => add(n, k)?,
+            }
+        }
+    }
+    Some(e)
 }
 
 /// An indenting XML writer into memory; its errors are I/O errors of a `Vec`, i.e. none in
@@ -108,7 +196,12 @@ pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
             ("modelName", h.model_identifier),
             ("guid", h.guid),
             ("description", h.description),
+            ("author", AUTHOR),
+            ("version", env!("CARGO_PKG_VERSION")),
+            ("copyright", COPYRIGHT),
+            ("license", env!("CARGO_PKG_LICENSE")),
             ("generationTool", &tool),
+            ("generationDateAndTime", h.generated),
             ("variableNamingConvention", "structured"),
             ("numberOfEventIndicators", "0"),
         ],
@@ -129,6 +222,28 @@ pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
             ("providesDirectionalDerivative", "false"),
         ],
     )?;
+    let units = unit_names(table);
+    if !units.is_empty() {
+        x.open("UnitDefinitions", &[])?;
+        for u in &units {
+            match base_unit(u) {
+                Some(exps) => {
+                    x.open("Unit", &[("name", u)])?;
+                    let e: Vec<(String, String)> = exps
+                        .iter()
+                        .filter(|(_, e)| *e != 0)
+                        .map(|(n, e)| (n.to_string(), e.to_string()))
+                        .collect();
+                    let attrs: Vec<(&str, &str)> =
+                        e.iter().map(|(n, v)| (n.as_str(), v.as_str())).collect();
+                    x.empty("BaseUnit", &attrs)?;
+                    x.close("Unit")?;
+                }
+                None => x.empty("Unit", &[("name", u)])?,
+            }
+        }
+        x.close("UnitDefinitions")?;
+    }
     x.open("LogCategories", &[])?;
     for (name, d) in LOG_CATEGORIES {
         x.empty("Category", &[("name", name), ("description", d)])?;
@@ -161,13 +276,21 @@ pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
             BaseType::Real => "Real",
             BaseType::Integer => "Integer",
         };
-        let min = v.min.map(|m| (m as i64).to_string());
-        let max = v.max.map(|m| (m as i64).to_string());
+        let bound = |b: Option<f64>| {
+            b.map(|m| match v.base {
+                BaseType::Real => num(m),
+                BaseType::Integer => (m as i64).to_string(),
+            })
+        };
+        let (min, max) = (bound(v.min), bound(v.max));
         let start = v.has_start().then(|| match v.base {
             BaseType::Real => num(v.start),
             BaseType::Integer => (v.start as i64).to_string(),
         });
         let mut attrs = Vec::new();
+        if let Some(u) = &v.unit {
+            attrs.push(("unit", u.as_str()));
+        }
         if let Some(m) = &min {
             attrs.push(("min", m.as_str()));
         }
@@ -223,6 +346,19 @@ mod tests {
         assert_ne!(a, guid(Kind::Plant, "x"));
         assert_ne!(a, guid(Kind::Esc, "y"));
         assert_eq!(a, guid(Kind::Esc, "x"));
+    }
+
+    #[test]
+    fn dates_and_units() {
+        assert_eq!(date_time(0), "1970-01-01T00:00:00Z");
+        // 2000-02-29 12:34:56 UTC (a leap day), from the definition: 11016 days after the epoch.
+        assert_eq!(date_time(11_016 * 86_400 + 45_296), "2000-02-29T12:34:56Z");
+        let e = |u: &str| base_unit(u).map(|e| e.map(|(_, k)| k));
+        assert_eq!(e("m/s2"), Some([0, 1, -2, 0, 0, 0, 0, 0]));
+        assert_eq!(e("rad/s"), Some([0, 0, -1, 0, 0, 0, 0, 1]));
+        assert_eq!(e("N.m"), Some([1, 2, -2, 0, 0, 0, 0, 0]));
+        assert_eq!(e("kg.m2/s"), Some([1, 2, -1, 0, 0, 0, 0, 0]));
+        assert_eq!(e("furlong"), None);
     }
 
     #[test]

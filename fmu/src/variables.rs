@@ -89,6 +89,8 @@ pub struct Var {
     pub min: Option<f64>,
     /// Upper bound, likewise.
     pub max: Option<f64>,
+    /// Unit (a name declared in `<UnitDefinitions>`), where the model file determines it.
+    pub unit: Option<String>,
 }
 
 impl Var {
@@ -103,7 +105,13 @@ impl Var {
             initial_deps: Vec::new(),
             min: None,
             max: None,
+            unit: None,
         }
+    }
+
+    fn with_unit(mut self, unit: Option<String>) -> Var {
+        self.unit = unit;
+        self
     }
 
     /// `variability` attribute.
@@ -262,6 +270,27 @@ pub enum TableError {
     },
 }
 
+/// Units of one coordinate as the model file gives them: the coordinate's, its velocity's and
+/// its acceleration's (time unit from `[plant] units`, default s).
+#[derive(Clone, Debug, Default)]
+struct CoordUnits {
+    q: Option<String>,
+    v: Option<String>,
+    a: Option<String>,
+}
+
+fn coord_units(model: &Model, i: usize) -> CoordUnits {
+    let t = &model.units.time;
+    match model.units.coordinates.get(i).cloned().flatten() {
+        Some(q) => CoordUnits {
+            v: Some(format!("{q}/{t}")),
+            a: Some(format!("{q}/{t}2")),
+            q: Some(q),
+        },
+        None => CoordUnits::default(),
+    }
+}
+
 /// Names an FMU of `kind` would declare beyond the model's parameters; a clash is an error.
 fn check_unique(vars: &[Var]) -> Result<(), TableError> {
     let mut seen = std::collections::BTreeSet::new();
@@ -286,18 +315,22 @@ impl Table {
                 use Causality::*;
                 let c = model.gains.c_values();
                 let a = model.gains.a_values();
+                let t_unit = &model.units.time;
                 vars.push(Var::real("J", esc::J, Input, 0.0, "measured objective J"));
                 for i in 0..n {
-                    vars.push(Var::real(
-                        format!("u[{}]", i + 1),
-                        esc::u(i),
-                        Output,
-                        0.0,
-                        &format!(
-                            "control force on {}: c*u_hat + a*omega*cos(omega*t)",
-                            model.coordinates[i]
-                        ),
-                    ));
+                    vars.push(
+                        Var::real(
+                            format!("u[{}]", i + 1),
+                            esc::u(i),
+                            Output,
+                            0.0,
+                            &format!(
+                                "control force on {} (an acceleration): c*u_hat + a*omega*cos(omega*t)",
+                                model.coordinates[i]
+                            ),
+                        )
+                        .with_unit(coord_units(model, i).a),
+                    );
                 }
                 vars.push(Var::real(
                     "u_hat",
@@ -313,13 +346,16 @@ impl Table {
                     model.gains.k.value,
                     "learning rate",
                 ));
-                vars.push(Var::real(
+                let mut omega = Var::real(
                     "omega",
                     esc::omega(n),
                     Parameter,
                     model.gains.omega.value,
-                    "dither frequency (rad/s)",
-                ));
+                    "dither frequency; must be > 0 (min is the smallest positive normal double)",
+                )
+                .with_unit(Some(format!("rad/{t_unit}")));
+                omega.min = Some(f64::MIN_POSITIVE);
+                vars.push(omega);
                 for (i, ci) in c.iter().enumerate() {
                     vars.push(Var::real(
                         format!("c[{}]", i + 1),
@@ -330,13 +366,17 @@ impl Table {
                     ));
                 }
                 for (i, ai) in a.iter().enumerate() {
-                    vars.push(Var::real(
-                        format!("a[{}]", i + 1),
-                        esc::a(n, i),
-                        Parameter,
-                        *ai,
-                        "dither amplitude",
-                    ));
+                    // a*omega is an acceleration, so a is a velocity (rad is dimensionless).
+                    vars.push(
+                        Var::real(
+                            format!("a[{}]", i + 1),
+                            esc::a(n, i),
+                            Parameter,
+                            *ai,
+                            "dither amplitude (a*omega is the dither's acceleration)",
+                        )
+                        .with_unit(coord_units(model, i).v),
+                    );
                 }
                 vars.push(Var::real(
                     "u_hat_start",
@@ -358,59 +398,75 @@ impl Table {
             }
             Kind::Plant => {
                 use Causality::*;
+                let cu: Vec<CoordUnits> = (0..n).map(|i| coord_units(model, i)).collect();
                 for i in 0..n {
-                    vars.push(Var::real(
-                        format!("u[{}]", i + 1),
-                        plant::u(i),
-                        Input,
-                        0.0,
-                        &format!(
-                            "force added to the acceleration of {}",
-                            model.coordinates[i]
-                        ),
-                    ));
+                    vars.push(
+                        Var::real(
+                            format!("u[{}]", i + 1),
+                            plant::u(i),
+                            Input,
+                            0.0,
+                            &format!(
+                                "force added to the acceleration of {}",
+                                model.coordinates[i]
+                            ),
+                        )
+                        .with_unit(cu[i].a.clone()),
+                    );
                 }
                 for (i, q) in model.coordinates.iter().enumerate() {
-                    vars.push(Var::real(
-                        q.clone(),
-                        plant::q(n, i),
-                        Output,
-                        0.0,
-                        "coordinate",
-                    ));
+                    vars.push(
+                        Var::real(q.clone(), plant::q(n, i), Output, 0.0, "coordinate")
+                            .with_unit(cu[i].q.clone()),
+                    );
                 }
                 for i in 0..n {
-                    vars.push(Var::real(
-                        model.velocity(i),
-                        plant::q_dot(n, i),
-                        Output,
-                        0.0,
-                        "velocity",
-                    ));
+                    vars.push(
+                        Var::real(
+                            model.velocity(i),
+                            plant::q_dot(n, i),
+                            Output,
+                            0.0,
+                            &format!("velocity of {}", model.coordinates[i]),
+                        )
+                        .with_unit(cu[i].v.clone()),
+                    );
                 }
                 vars.push(Var::real("J", plant::j(n), Output, 0.0, "objective J(q)"));
                 for (i, q) in model.coordinates.iter().enumerate() {
-                    vars.push(Var::real(
-                        format!("{q}_start"),
-                        plant::q_start(n, i),
-                        Parameter,
-                        model.initial.q[i],
-                        "initial coordinate",
-                    ));
+                    vars.push(
+                        Var::real(
+                            format!("{q}_start"),
+                            plant::q_start(n, i),
+                            Parameter,
+                            model.initial.q[i],
+                            &format!("initial value of {q}"),
+                        )
+                        .with_unit(cu[i].q.clone()),
+                    );
                 }
                 for i in 0..n {
-                    vars.push(Var::real(
-                        format!("{}_start", model.velocity(i)),
-                        plant::q_dot_start(n, i),
-                        Parameter,
-                        model.initial.q_dot[i],
-                        "initial velocity",
-                    ));
+                    vars.push(
+                        Var::real(
+                            format!("{}_start", model.velocity(i)),
+                            plant::q_dot_start(n, i),
+                            Parameter,
+                            model.initial.q_dot[i],
+                            &format!("initial value of {}", model.velocity(i)),
+                        )
+                        .with_unit(cu[i].v.clone()),
+                    );
                 }
                 let first_param = vars.len();
                 for (p, par) in model.parameters.iter().enumerate() {
                     let dependent = model.is_dependent(p);
-                    vars.push(Var::real(
+                    let info = model.parameter_info.get(p).cloned().unwrap_or_default();
+                    let described = |fallback: String| match &info.description {
+                        Some(d) if dependent => format!("{d} ({} = {})", par.name, par.expr),
+                        Some(d) => d.clone(),
+                        None => fallback,
+                    };
+                    let var = Var::real(
                         par.name.clone(),
                         plant::parameter(n, p),
                         if dependent {
@@ -419,12 +475,13 @@ impl Table {
                             Parameter
                         },
                         par.value,
-                        if dependent {
-                            "model parameter (computed from others)"
+                        &described(if dependent {
+                            format!("model parameter {} = {}", par.name, par.expr)
                         } else {
-                            "model parameter"
-                        },
-                    ));
+                            format!("model parameter {} of {}", par.name, model.name)
+                        }),
+                    );
+                    vars.push(var.with_unit(info.unit.clone()));
                 }
                 // Which independent parameters each parameter depends on, transitively.
                 let mut reach: Vec<Vec<usize>> = Vec::new();
@@ -499,6 +556,7 @@ impl Table {
                         initial_deps: Vec::new(),
                         min: Some(min as f64),
                         max: Some(max as f64),
+                        unit: None,
                     };
                 ints.push(int(
                     "substeps",
@@ -633,6 +691,31 @@ mod tests {
             vec![pos("x_start"), pos("y_start"), pos("x_desired")]
         );
         assert_eq!(t.integer(0).unwrap().name, "substeps");
+    }
+
+    #[test]
+    fn units_and_descriptions_come_from_the_model_file() {
+        let text = format!(
+            "{MODEL}\n[parameter_info]\nm = {{ unit = \"kg\", description = \"moving mass\" }}\n"
+        );
+        let m = Model::parse(&text, "t.toml", "t").unwrap();
+        let t = Table::new(Kind::Plant, &m).unwrap();
+        let var = |name: &str| t.vars.iter().find(|v| v.name == name).unwrap();
+        assert_eq!(var("m").description, "moving mass");
+        assert_eq!(var("m").unit.as_deref(), Some("kg"));
+        // k has no entry: a generated description, no unit.
+        assert_eq!(var("k").unit, None);
+        assert!(var("k").description.contains("model parameter k"));
+        let e = Table::new(Kind::Esc, &m).unwrap();
+        let evar = |name: &str| e.vars.iter().find(|v| v.name == name).unwrap();
+        assert_eq!(evar("omega").unit.as_deref(), Some("rad/s"));
+        assert_eq!(evar("omega").min, Some(f64::MIN_POSITIVE));
+        let bad = format!("{MODEL}\n[parameter_info]\nmass = {{ unit = \"kg\" }}\n");
+        let err = Model::parse(&bad, "t.toml", "t").unwrap_err().to_string();
+        assert!(
+            err.contains("t.toml:") && err.contains("`mass`, which is not a parameter"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -917,26 +917,36 @@ fn null_pointers_unknown_references_and_bad_values() {
         })
     });
     case!(c, "omega = 0", || {
-        on(Kind::Esc, Instantiated, "omega must be positive", |f| {
-            let (vr, v) = ([esc::omega(1) as u32], [0.0]);
-            unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) }
-        })
+        on(
+            Kind::Esc,
+            Instantiated,
+            "`omega` = 0.0 is outside its declared range",
+            |f| {
+                let (vr, v) = ([esc::omega(1) as u32], [0.0]);
+                unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) }
+            },
+        )
     });
     case!(
         c,
         "[k = 2, omega = -1] before initialization sets neither",
         || {
-            on(Kind::Esc, Instantiated, "omega must be positive", |f| {
-                let (vr, v) = ([esc::k(1) as u32, esc::omega(1) as u32], [2.0, -1.0]);
-                unsafe { fmi2SetReal(f.c, vr.as_ptr(), 2, v.as_ptr()) }
-            })
+            on(
+                Kind::Esc,
+                Instantiated,
+                "`omega` = -1.0 is outside its declared range",
+                |f| {
+                    let (vr, v) = ([esc::k(1) as u32, esc::omega(1) as u32], [2.0, -1.0]);
+                    unsafe { fmi2SetReal(f.c, vr.as_ptr(), 2, v.as_ptr()) }
+                },
+            )
         }
     );
     case!(c, "omega = 0 in initialization mode", || {
         on(
             Kind::Esc,
             St::Initialization,
-            "omega must be positive",
+            "`omega` = 0.0 is outside its declared range",
             |f| {
                 let (vr, v) = ([esc::omega(1) as u32], [0.0]);
                 unsafe { fmi2SetReal(f.c, vr.as_ptr(), 1, v.as_ptr()) }
@@ -1722,9 +1732,11 @@ fn corrupt_states_are_refused_and_change_nothing() {
         move |b, _| real(b, AT_TIME, f64::NAN)
     ));
     case!(c, "omega = 0 (a limit the FMU enforces)", move || {
-        corrupt_state_refused(Kind::Esc, "omega must be positive", move |b, _| {
-            real(b, AT_REALS + 8 * esc::omega(1), 0.0)
-        })
+        corrupt_state_refused(
+            Kind::Esc,
+            "`omega` = 0.0 is outside its declared range",
+            move |b, _| real(b, AT_REALS + 8 * esc::omega(1), 0.0),
+        )
     });
     run("corrupt states", c);
 }

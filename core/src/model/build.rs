@@ -651,8 +651,36 @@ fn build_simulation(cx: &Cx, sim: &RawSimulation, parameters: &[Parameter]) -> R
     })
 }
 
+/// `[parameter_info]`: every key must name a parameter.
+fn build_parameter_info(
+    cx: &Cx,
+    raw: &RawModel,
+    parameters: &[Parameter],
+) -> Result<Vec<ParameterInfo>> {
+    let mut info = vec![ParameterInfo::default(); parameters.len()];
+    for (name, i) in &raw.parameter_info {
+        let Some(p) = parameters.iter().position(|p| &p.name == name.get_ref()) else {
+            let names: Vec<&str> = parameters.iter().map(|p| p.name.as_str()).collect();
+            return Err(cx.err(
+                name.span(),
+                format!(
+                    "parameter_info names `{}`, which is not a parameter (parameters: {})",
+                    name.get_ref(),
+                    list(&names)
+                ),
+            ));
+        };
+        info[p] = ParameterInfo {
+            unit: i.unit.clone(),
+            description: i.description.clone(),
+        };
+    }
+    Ok(info)
+}
+
 fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
     let parameters = build_parameters(cx, &raw)?;
+    let parameter_info = build_parameter_info(cx, &raw, &parameters)?;
     let coordinates = build_coordinates(cx, &raw.plant, &parameters)?;
     let n = coordinates.len();
     let PlantParts {
@@ -677,6 +705,7 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         description: raw.description.clone().unwrap_or_default(),
         file: cx.file.to_string(),
         parameters,
+        parameter_info,
         coordinates,
         f,
         j,

@@ -38,6 +38,15 @@ pub struct Parameter {
     pub value: f64,
 }
 
+/// What `[parameter_info]` says about one parameter (free text; shown by hosts of the FMUs).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParameterInfo {
+    /// Unit, if given (e.g. `kg`, `N/m`).
+    pub unit: Option<String>,
+    /// Description, if given.
+    pub description: Option<String>,
+}
+
 /// A numeric value that was written as a number or an expression of parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Value {
@@ -147,6 +156,9 @@ pub struct Model {
     pub file: String,
     /// Parameters in the order written.
     pub parameters: Vec<Parameter>,
+    /// Unit and description of each parameter (same order as `parameters`; empty where
+    /// `[parameter_info]` says nothing).
+    pub parameter_info: Vec<ParameterInfo>,
     /// Generalized coordinates q.
     pub coordinates: Vec<String>,
     /// Accelerations f(q, q̇), one per coordinate, over parameters and variables.

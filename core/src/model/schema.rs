@@ -48,12 +48,22 @@ pub(super) struct RawModel {
     pub(super) description: Option<String>,
     #[serde(default)]
     pub(super) parameters: IndexMap<Spanned<String>, SScalar>,
+    #[serde(default)]
+    pub(super) parameter_info: IndexMap<Spanned<String>, RawParameterInfo>,
     pub(super) plant: RawPlant,
     pub(super) esc: RawEsc,
     pub(super) initial: RawInitial,
     pub(super) simulation: RawSimulation,
     pub(super) baseline: Option<RawBaseline>,
     pub(super) verify: Option<RawVerify>,
+}
+
+/// `[parameter_info]` entry: the unit and description of one parameter (both optional).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawParameterInfo {
+    pub(super) unit: Option<String>,
+    pub(super) description: Option<String>,
 }
 
 /// `[baseline]`: one flat table for every kind; fields that do not apply to the kind are errors.
