@@ -399,7 +399,7 @@ impl Table {
             Kind::Plant => {
                 use Causality::*;
                 let cu: Vec<CoordUnits> = (0..n).map(|i| coord_units(model, i)).collect();
-                for i in 0..n {
+                for (i, units) in cu.iter().enumerate() {
                     vars.push(
                         Var::real(
                             format!("u[{}]", i + 1),
@@ -411,7 +411,7 @@ impl Table {
                                 model.coordinates[i]
                             ),
                         )
-                        .with_unit(cu[i].a.clone()),
+                        .with_unit(units.a.clone()),
                     );
                 }
                 for (i, q) in model.coordinates.iter().enumerate() {
@@ -420,7 +420,7 @@ impl Table {
                             .with_unit(cu[i].q.clone()),
                     );
                 }
-                for i in 0..n {
+                for (i, units) in cu.iter().enumerate() {
                     vars.push(
                         Var::real(
                             model.velocity(i),
@@ -429,7 +429,7 @@ impl Table {
                             0.0,
                             &format!("velocity of {}", model.coordinates[i]),
                         )
-                        .with_unit(cu[i].v.clone()),
+                        .with_unit(units.v.clone()),
                     );
                 }
                 vars.push(Var::real("J", plant::j(n), Output, 0.0, "objective J(q)"));
@@ -445,7 +445,7 @@ impl Table {
                         .with_unit(cu[i].q.clone()),
                     );
                 }
-                for i in 0..n {
+                for (i, units) in cu.iter().enumerate() {
                     vars.push(
                         Var::real(
                             format!("{}_start", model.velocity(i)),
@@ -454,7 +454,7 @@ impl Table {
                             model.initial.q_dot[i],
                             &format!("initial value of {}", model.velocity(i)),
                         )
-                        .with_unit(cu[i].v.clone()),
+                        .with_unit(units.v.clone()),
                     );
                 }
                 let first_param = vars.len();
