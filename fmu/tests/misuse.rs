@@ -5,6 +5,12 @@
 //! a log line (a null component cannot be logged to), never a crash, and leave the instance as
 //! the standard prescribes (below). The cases are counted, printed, and their number is pinned.
 //!
+//! Three groups follow other rules, each stated where it is defined: corrupt serialized states
+//! ([`corrupt_state_refused`]: fmi2Error, and the instance keeps its mode and values, checked
+//! against an untouched twin), log categories ([`logging_categories`]: an unknown one is
+//! fmi2Warning and changes nothing; `logCalls` traces every call, [`log_calls_traces_every_call`])
+//! and plant steps that cannot be taken to tolerance (fmi2Discard, section 4.2.3).
+//!
 //! A `harness = false` test, so the counts show in `cargo test` output.
 //!
 //! The logger is fmi-sys's C `callback_logger_handler`: a real variadic printf-style callback that
