@@ -3,12 +3,14 @@
 //! states. Safe Rust; [`crate::ffi`] converts pointers to slices and catches panics.
 
 use crate::description::guid;
-use crate::log::{Logger, CAT_CALLS, CAT_ERROR, CAT_WARNING, LOG_CATEGORIES};
+use crate::log::{
+    status_category, Logger, CAT_CALLS, CAT_ERROR, CAT_EVENTS, CAT_WARNING, LOG_CATEGORIES,
+};
 use crate::resources::{load_resources, Resources};
 use crate::slave::esc::EscSlave;
 use crate::slave::plant::PlantSlave;
-use crate::slave::{Slave, Values};
-use crate::snapshot::Snapshot;
+use crate::slave::{Slave, Stepped, Values};
+use crate::snapshot::{Snapshot, SnapshotError};
 use crate::variables::{Causality, Kind, Table};
 
 pub use crate::state::{error, status_code, Call, CallError, Mode, Status};
@@ -50,6 +52,23 @@ pub enum InstantiateError {
     Table(#[from] crate::variables::TableError),
 }
 
+/// The declared range of an Integer variable, if it has one.
+fn int_range(var: &crate::variables::Var) -> Option<(i64, i64)> {
+    var.min
+        .map(|min| (min as i64, var.max.map_or(i32::MAX as i64, |m| m as i64)))
+}
+
+/// Why `v` is outside the declared range of the Real `var`, if it is.
+fn out_of_range(var: &crate::variables::Var, v: f64) -> Option<String> {
+    let (min, max) = (var.min.unwrap_or(f64::MIN), var.max.unwrap_or(f64::MAX));
+    (!(min..=max).contains(&v)).then(|| {
+        format!(
+            "`{}` = {v:?} is outside its declared range [{min:?}, {max:?}]",
+            var.name
+        )
+    })
+}
+
 /// Marks a live instance behind an `fmi2Component` (a cheap guard against stray pointers).
 pub const MAGIC: u64 = 0x766f_6365_7363_464d;
 
@@ -69,6 +88,8 @@ pub struct Instance {
     reals: Vec<f64>,
     ints: Vec<i32>,
     slave: Box<dyn Slave>,
+    /// The last fmi2Discard came with a request to terminate (fmi2Terminated).
+    terminate_requested: bool,
     /// FMU states handed out by fmi2GetFMUstate / fmi2DeSerializeFMUstate; a pointer from the
     /// host is accepted only if it is one of these. Boxed: a handle is the snapshot's address,
     /// which must not move when the Vec grows.
@@ -120,6 +141,7 @@ impl Instance {
             reals: Vec::new(),
             ints: Vec::new(),
             slave,
+            terminate_requested: false,
             states: Vec::new(),
         });
         inst.reset_values();
@@ -178,6 +200,7 @@ impl Instance {
         self.time = 0.0;
         self.start_time = 0.0;
         self.stop_time = None;
+        self.terminate_requested = false;
         self.invalidate();
     }
 
@@ -202,6 +225,11 @@ impl Instance {
         self.logger.log(status, category, message);
     }
 
+    /// Log an event (a change of the instance's state).
+    pub fn event(&self, message: &str) {
+        self.log(Status::Ok, CAT_EVENTS, message);
+    }
+
     /// Log a call trace line if tracing is on.
     pub fn trace(&self, f: impl FnOnce() -> String) {
         if self.logger.tracing() {
@@ -219,11 +247,11 @@ impl Instance {
 
     /// Record a failed call: log it and move to the Error or Fatal state.
     pub fn fail(&mut self, name: &str, f: &CallError) {
-        let category = match f.status {
-            Status::Warning | Status::Discard => CAT_WARNING,
-            _ => CAT_ERROR,
-        };
-        self.log(f.status, category, &format!("{name}: {}", f.message));
+        self.log(
+            f.status,
+            status_category(f.status),
+            &format!("{name}: {}", f.message),
+        );
         match f.status {
             Status::Error if self.mode != Mode::Fatal => self.mode = Mode::Error,
             Status::Fatal => self.mode = Mode::Fatal,
@@ -232,39 +260,57 @@ impl Instance {
         }
     }
 
+    /// Log a refused call that changes nothing, not even the mode.
+    pub fn refuse(&self, name: &str, f: &CallError) {
+        self.log(
+            f.status,
+            status_category(f.status),
+            &format!("{name}: {}", f.message),
+        );
+    }
+
     /// After a panic: the instance is unusable.
     pub fn poison(&mut self, name: &str) {
         self.mode = Mode::Fatal;
         self.log(
             Status::Fatal,
-            CAT_ERROR,
+            crate::log::CAT_FATAL,
             &format!("{name}: internal error (panic); the instance is unusable"),
         );
     }
 
     // -- lifecycle -----------------------------------------------------------------------------
 
-    /// fmi2SetDebugLogging.
+    /// fmi2SetDebugLogging. An unknown category is a warning (logged), the known ones are
+    /// switched all the same; no categories means all of them.
     pub fn set_debug_logging(
         &mut self,
         on: bool,
         categories: &[&str],
     ) -> Result<Status, CallError> {
         if categories.is_empty() {
-            self.logger.enabled = [on; 3];
+            self.logger.switch(crate::log::CAT_ALL, on);
             return Ok(Status::Ok);
         }
-        let mut idx = Vec::new();
+        let mut status = Status::Ok;
         for c in categories {
             match LOG_CATEGORIES.iter().position(|(n, _)| n == c) {
-                Some(i) => idx.push(i),
-                None => return error(format!("unknown log category `{c}`")),
+                Some(i) => self.logger.switch(i, on),
+                None => {
+                    let known: Vec<&str> = LOG_CATEGORIES.iter().map(|(n, _)| *n).collect();
+                    self.log(
+                        Status::Warning,
+                        CAT_WARNING,
+                        &format!(
+                            "fmi2SetDebugLogging: unknown log category `{c}` ignored (known: {})",
+                            known.join(", ")
+                        ),
+                    );
+                    status = Status::Warning;
+                }
             }
         }
-        for i in idx {
-            self.logger.enabled[i] = on;
-        }
-        Ok(Status::Ok)
+        Ok(status)
     }
 
     /// fmi2SetupExperiment.
@@ -288,6 +334,7 @@ impl Instance {
 
     /// fmi2EnterInitializationMode.
     pub fn enter_initialization(&mut self) -> Result<Status, CallError> {
+        self.event("entered initialization mode");
         self.mode = Mode::Initialization;
         self.time = self.start_time;
         self.refresh()?;
@@ -298,17 +345,20 @@ impl Instance {
     pub fn exit_initialization(&mut self) -> Result<Status, CallError> {
         self.refresh()?;
         self.mode = Mode::StepComplete;
+        self.event("left initialization mode: stepping");
         Ok(Status::Ok)
     }
 
     /// fmi2Terminate.
     pub fn terminate(&mut self) -> Result<Status, CallError> {
         self.mode = Mode::Terminated;
+        self.event(&format!("terminated at t = {}", self.time));
         Ok(Status::Ok)
     }
 
     /// fmi2Reset: back to Instantiated with the description's start values.
     pub fn reset(&mut self) -> Result<Status, CallError> {
+        self.event("reset to the start values");
         self.mode = Mode::Instantiated;
         self.reset_values();
         self.refresh()?;
@@ -375,6 +425,9 @@ impl Instance {
             if !v.is_finite() {
                 return error(format!("value {v} for `{}` is not finite", var.name));
             }
+            if let Some(m) = out_of_range(var, *v) {
+                return error(m);
+            }
         }
         // Parameters are checked as a set when the slave refreshes (omega > 0, a plant that
         // evaluates); if that fails the old values come back, so a rejected call changes nothing.
@@ -421,12 +474,9 @@ impl Instance {
                 message: format!("unknown Integer value reference {vr}"),
             })?;
             self.settable(var.causality, &var.name)?;
-            if let Some(min) = var.min {
-                if (*v as f64) < min || *v > 1_000_000 {
-                    return error(format!(
-                        "`{}` must be in [{min}, 1000000], got {v}",
-                        var.name
-                    ));
+            if let Some((min, max)) = int_range(var) {
+                if !(min..=max).contains(&(*v as i64)) {
+                    return error(format!("`{}` must be in [{min}, {max}], got {v}", var.name));
                 }
             }
         }
@@ -526,14 +576,35 @@ impl Instance {
         // The host's clock wins within the slack, so its grid and ours never drift apart.
         self.time = t0;
         let (slave, v) = self.values();
-        slave.step(v, t0, h)?;
-        self.time = t0 + h;
-        Ok(Status::Ok)
+        match slave.step(v, t0, h)? {
+            Stepped::Done => {
+                self.time = t0 + h;
+                self.terminate_requested = false;
+                Ok(Status::Ok)
+            }
+            Stepped::Discarded { why, terminate } => {
+                self.terminate_requested = terminate;
+                self.event(&format!(
+                    "step discarded: last successful time {t0}, terminate requested: {terminate}"
+                ));
+                Err(CallError {
+                    status: Status::Discard,
+                    message: why,
+                })
+            }
+        }
     }
 
-    /// fmi2GetRealStatus(fmi2LastSuccessfulTime).
+    /// fmi2GetRealStatus(fmi2LastSuccessfulTime): the end of the last completed step (after
+    /// fmi2Discard the values are still those of this time).
     pub fn time(&self) -> f64 {
         self.time
+    }
+
+    /// fmi2GetBooleanStatus(fmi2Terminated): after fmi2Discard, whether the slave asks to end
+    /// the simulation (the solution diverged: no shorter step helps).
+    pub fn terminate_requested(&self) -> bool {
+        self.mode == Mode::StepFailed && self.terminate_requested
     }
 
     // -- FMU states ----------------------------------------------------------------------------
@@ -546,6 +617,7 @@ impl Instance {
             stop_time: self.stop_time,
             reals: self.reals.clone(),
             ints: self.ints.clone(),
+            terminate: self.terminate_requested,
         }
     }
 
@@ -583,6 +655,7 @@ impl Instance {
         self.stop_time = s.stop_time;
         self.reals = s.reals;
         self.ints = s.ints;
+        self.terminate_requested = s.terminate;
         self.invalidate();
         Ok(Status::Ok)
     }
@@ -638,13 +711,60 @@ impl Instance {
         Ok(Status::Ok)
     }
 
+    /// The state in `bytes`, checked completely: [`Snapshot::from_bytes`], then every Integer in
+    /// its declared range, then the parameters as the slave checks them when they are set
+    /// (ω > 0, a plant that evaluates), on a copy: the instance's values are not touched.
+    fn decode(&mut self, bytes: &[u8]) -> Result<Snapshot, SnapshotError> {
+        let s = Snapshot::from_bytes(bytes, self.kind, self.reals.len(), self.ints.len())?;
+        for (k, v) in s.ints.iter().enumerate() {
+            let Some(var) = self.table.integer(k as u32) else {
+                continue;
+            };
+            if let Some((min, max)) =
+                int_range(var).filter(|(a, b)| !(*a..=*b).contains(&(*v as i64)))
+            {
+                return Err(SnapshotError::IntegerRange {
+                    name: var.name.clone(),
+                    value: *v,
+                    min,
+                    max,
+                });
+            }
+        }
+        for (vr, v) in s.reals.iter().enumerate().take(self.table.n_reals) {
+            if let Some(m) = self
+                .table
+                .real(vr as u32)
+                .and_then(|var| out_of_range(var, *v))
+            {
+                return Err(SnapshotError::Refused(m));
+            }
+        }
+        let mut reals = s.reals.clone();
+        self.invalidate();
+        let checked = self.slave.refresh(
+            Values {
+                table: &self.table,
+                reals: &mut reals,
+                ints: &s.ints,
+            },
+            s.time,
+            false,
+        );
+        // The caches are now the copy's; they are rebuilt from the instance's values on use.
+        self.invalidate();
+        checked.map_err(|e| SnapshotError::Refused(e.message))?;
+        Ok(s)
+    }
+
     /// fmi2DeSerializeFMUstate: a new handle, or `existing` overwritten.
     pub fn deserialize(
         &mut self,
         bytes: &[u8],
         existing: StateHandle,
     ) -> Result<StateHandle, CallError> {
-        let s = Snapshot::from_bytes(bytes, self.kind, self.reals.len(), self.ints.len())
+        let s = self
+            .decode(bytes)
             .map_err(|e| CallError::new(e.to_string()))?;
         if existing.is_null() {
             let b = Box::new(s);
