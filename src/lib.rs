@@ -3,7 +3,7 @@
 //! The physics, model files and simulator live in [`vocesc_core`]; this crate holds what only the
 //! `vocesc` binary needs: subcommands of other crates ([`cli`]), figures ([`plot`], [`figures`]),
 //! the files a run leaves in its folder ([`files`]), the reproduction of the paper
-//! ([`reproduce`]) and their errors ([`error`]).
+//! ([`reproduce`]), parameter sweeps ([`sweep`]) and their errors ([`error`]).
 
 pub mod cli;
 pub mod error;
@@ -11,3 +11,4 @@ pub mod figures;
 pub mod files;
 pub mod plot;
 pub mod reproduce;
+pub mod sweep;

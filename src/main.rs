@@ -59,6 +59,9 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Derive the Lie brackets and the closed-form averaged system, and check them (as `verify`).
     Verify(verify::cli::VerifyArgs),
+    /// Sweep gains, parameters or initial values: one simulate run per case on all cores, into a
+    /// resumable sweep.csv and a heatmap per metric.
+    Sweep(vocesc::cli::sweep::SweepArgs),
     /// Build the ESC and plant FMUs (FMI 2.0 co-simulation) and the SSP of a model file.
     Fmu(vocesc::cli::fmu::FmuArgs),
 }
@@ -165,6 +168,7 @@ fn main() -> ExitCode {
         Command::Compare(args) => compare(args),
         Command::Reproduce(args) => reproduce(args),
         Command::Fmu(args) => vocesc::cli::fmu::run(args).map_err(Failure::from),
+        Command::Sweep(args) => vocesc::cli::sweep::run(args).map_err(Failure::from),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,3 +1,4 @@
 //! Subcommands of the `vocesc` binary that live in the library so they can be tested.
 
 pub mod fmu;
+pub mod sweep;

@@ -1,0 +1,198 @@
+//! One case of a sweep: the model file with the varied entries replaced by the case's values,
+//! run exactly as `vocesc simulate` runs a model file (its settings, `--t-end` if given, the
+//! quadrature average), and its row of the CSV. A case that fails is a row with a status.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use vocesc_core::integrate::IntegrateError;
+use vocesc_core::{Model, RunOptions};
+
+use super::table::{cell, metric_columns, metric_cells, text_cell};
+use super::Sweep;
+
+/// How a case ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Status {
+    /// Both systems reached t_end; every metric is there.
+    Ok,
+    /// A state left the bound (or became non-finite) at `stop_time`.
+    Diverged,
+    /// The adaptive integrator's step became too small at `stop_time`.
+    StepSizeUnderflow,
+    /// The integrator's step limit was reached at `stop_time`.
+    TooManySteps,
+    /// The case's model file or settings were refused before running (a value out of range, a
+    /// run longer than the limits); `message` says why.
+    Rejected,
+    /// The run panicked (a bug; reported so the sweep goes on).
+    Panicked,
+}
+
+impl Status {
+    /// The name written in the CSV.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Diverged => "diverged",
+            Status::StepSizeUnderflow => "step_size_underflow",
+            Status::TooManySteps => "too_many_steps",
+            Status::Rejected => "rejected",
+            Status::Panicked => "panicked",
+        }
+    }
+
+    /// Every status, for summaries.
+    pub const ALL: [Status; 6] = [
+        Status::Ok,
+        Status::Diverged,
+        Status::StepSizeUnderflow,
+        Status::TooManySteps,
+        Status::Rejected,
+        Status::Panicked,
+    ];
+
+    /// The status named `s` in a CSV.
+    pub fn from_name(s: &str) -> Option<Status> {
+        Status::ALL.into_iter().find(|st| st.name() == s)
+    }
+}
+
+/// A finished case: its index, status and CSV row.
+#[derive(Clone, Debug)]
+pub struct CaseRow {
+    /// Index in the whole sweep.
+    pub case: usize,
+    /// How it ended.
+    pub status: Status,
+    /// The CSV line (no line break).
+    pub line: String,
+}
+
+impl Sweep {
+    /// The model file of case `case`, as text (what `vocesc simulate` would be given).
+    pub fn case_text(&self, case: usize) -> String {
+        let mut doc = self.doc.clone();
+        for (v, x) in self.vary.iter().zip(self.values(case)) {
+            v.slot.set(&mut doc, self.model.n(), x);
+        }
+        toml::to_string(&doc).unwrap_or_default()
+    }
+
+    /// The model and run settings of case `case`.
+    pub fn case_setup(&self, case: usize) -> vocesc_core::Result<(Model, RunOptions)> {
+        let model = Model::parse(&self.case_text(case), &self.model.file, &self.model.name)?;
+        let mut options = RunOptions::from_model(&model);
+        if let Some(t) = self.t_end {
+            options.t_end = t;
+        }
+        options.validate()?;
+        Ok((model, options))
+    }
+
+    /// Run case `case` and make its row. Never panics: a panic inside the run is a
+    /// [`Status::Panicked`] row.
+    pub fn run_case(&self, case: usize) -> CaseRow {
+        let columns = metric_columns(&self.model).len();
+        let outcome = catch_unwind(AssertUnwindSafe(|| self.run_unguarded(case)));
+        let (status, failed, stop, metrics, steps, message) = match outcome {
+            Ok(r) => r,
+            Err(p) => {
+                let what = p
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| p.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown panic".into());
+                (
+                    Status::Panicked,
+                    String::new(),
+                    String::new(),
+                    None,
+                    (String::new(), String::new()),
+                    format!("panicked: {what}"),
+                )
+            }
+        };
+        let mut cells: Vec<String> = vec![case.to_string()];
+        cells.extend(self.values(case).into_iter().map(cell));
+        cells.push(status.name().to_string());
+        cells.push(failed);
+        cells.push(stop);
+        match metrics {
+            Some(m) => cells.extend(m),
+            None => cells.extend(std::iter::repeat(String::new()).take(columns)),
+        }
+        cells.push(steps.0);
+        cells.push(steps.1);
+        cells.push(text_cell(&message));
+        CaseRow {
+            case,
+            status,
+            line: cells.join(","),
+        }
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn run_unguarded(
+        &self,
+        case: usize,
+    ) -> (
+        Status,
+        String,
+        String,
+        Option<Vec<String>>,
+        (String, String),
+        String,
+    ) {
+        let none = (String::new(), String::new());
+        let (model, options) = match self.case_setup(case) {
+            Ok(s) => s,
+            Err(e) => {
+                return (
+                    Status::Rejected,
+                    String::new(),
+                    String::new(),
+                    None,
+                    none,
+                    e.to_string(),
+                )
+            }
+        };
+        match vocesc_core::simulate(&model, &options) {
+            Ok(run) => {
+                let m = metric_cells(&run.model, &run.metrics)
+                    .into_iter()
+                    .map(|(_, c)| c)
+                    .collect();
+                (
+                    Status::Ok,
+                    String::new(),
+                    String::new(),
+                    Some(m),
+                    (
+                        run.full.stats.steps.to_string(),
+                        run.averaged.stats.steps.to_string(),
+                    ),
+                    String::new(),
+                )
+            }
+            Err(f) => {
+                let (status, t) = match &f.error {
+                    IntegrateError::Diverged { t, .. } => (Status::Diverged, cell(*t)),
+                    IntegrateError::StepSizeTooSmall { t, .. } => {
+                        (Status::StepSizeUnderflow, cell(*t))
+                    }
+                    IntegrateError::TooManySteps { t, .. } => (Status::TooManySteps, cell(*t)),
+                    _ => (Status::Rejected, String::new()),
+                };
+                (
+                    status,
+                    f.system.to_string(),
+                    t,
+                    None,
+                    none,
+                    f.to_string(),
+                )
+            }
+        }
+    }
+}
