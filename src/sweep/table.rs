@@ -272,3 +272,32 @@ pub fn write_sorted(path: &Path, header: &[String], rows: &mut [(usize, String)]
 pub fn cells(line: &str) -> Vec<&str> {
     line.split(',').collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A resumed table loses the cut-off line before the first new row, so a second
+    /// interruption still leaves a readable table.
+    #[test]
+    fn resuming_drops_the_cut_off_line_before_appending() {
+        let dir = std::env::temp_dir().join(format!("vocesc-table-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("sweep.csv");
+        std::fs::write(&path, "case,k\n0,1.0\n1,2.").unwrap();
+        let mut w = Writer::resume(&path, "case,k\n0,1.0\n".len() as u64).unwrap();
+        w.row("1,2.0").unwrap();
+        drop(w);
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+        assert_eq!(text, "case,k\n0,1.0\n1,2.0\n");
+    }
+
+    #[test]
+    fn cells_are_summary_json_numbers_and_plain_text() {
+        assert_eq!(cell(1.0), "1.0");
+        assert_eq!(cell(0.1 + 0.2), "0.30000000000000004");
+        assert_eq!(cell(f64::NAN), "");
+        assert_eq!(text_cell("a, \"b\"\nc"), "a; 'b' c");
+    }
+}

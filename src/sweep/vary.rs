@@ -424,7 +424,7 @@ mod tests {
 
     #[test]
     fn a_parameter_named_like_a_gain_must_be_qualified() {
-        let text = ONE.replace("beta = 2 ", "k = 2\nbeta = 2 ");
+        let text = ONE.replace("\nbeta = 2 ", "\nk = 2\nbeta = 2 ");
         let m = model(&text);
         let e = resolve(&m, "k").unwrap_err().to_string();
         assert!(e.contains("esc.k or parameters.k"), "{e}");
