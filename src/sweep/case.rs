@@ -7,7 +7,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use vocesc_core::integrate::IntegrateError;
 use vocesc_core::{Model, RunOptions};
 
-use super::table::{cell, metric_columns, metric_cells, text_cell};
+use super::table::{cell, metric_cells, metric_columns, text_cell};
 use super::Sweep;
 
 /// How a case ended.
@@ -184,14 +184,7 @@ impl Sweep {
                     IntegrateError::TooManySteps { t, .. } => (Status::TooManySteps, cell(*t)),
                     _ => (Status::Rejected, String::new()),
                 };
-                (
-                    status,
-                    f.system.to_string(),
-                    t,
-                    None,
-                    none,
-                    f.to_string(),
-                )
+                (status, f.system.to_string(), t, None, none, f.to_string())
             }
         }
     }

@@ -97,7 +97,11 @@ pub fn difference(found: &Json, wanted: &Json, ignore_shard: bool) -> Option<Str
         ));
     }
     if found["t_end"] != wanted["t_end"] {
-        return Some(format!("it ran with {}, not {}", t_end(found), t_end(wanted)));
+        return Some(format!(
+            "it ran with {}, not {}",
+            t_end(found),
+            t_end(wanted)
+        ));
     }
     if found["columns"] != wanted["columns"] {
         return Some("its table has other columns (another version of vocesc)".into());

@@ -57,7 +57,13 @@ impl Axis {
             }
         };
         let lo = (0..c.len())
-            .map(|i| if i == 0 { c[0] - half(0) } else { 0.5 * (c[i - 1] + c[i]) })
+            .map(|i| {
+                if i == 0 {
+                    c[0] - half(0)
+                } else {
+                    0.5 * (c[i - 1] + c[i])
+                }
+            })
             .collect();
         let hi = (0..c.len())
             .map(|i| {
@@ -125,7 +131,11 @@ pub fn draw_axes(
     // Metrics worth a panel: finite somewhere and not constant.
     let metrics: Vec<usize> = (0..last - first)
         .filter(|&m| {
-            let v: Vec<f64> = parsed.iter().map(|p| p.2[m]).filter(|v| v.is_finite()).collect();
+            let v: Vec<f64> = parsed
+                .iter()
+                .map(|p| p.2[m])
+                .filter(|v| v.is_finite())
+                .collect();
             v.iter().any(|&x| x != v[0])
         })
         .collect();
@@ -149,10 +159,7 @@ fn lines(
 ) -> std::result::Result<(), String> {
     let mut order: Vec<usize> = (0..parsed.len()).collect();
     order.sort_by(|&a, &b| parsed[a].0[0].total_cmp(&parsed[b].0[0]));
-    let mut fig = Figure::new(
-        &format!("{model}: sweep over {}", axis.name),
-        &axis.label(),
-    );
+    let mut fig = Figure::new(&format!("{model}: sweep over {}", axis.name), &axis.label());
     fig.panel_height = 200;
     for &m in metrics {
         let t: Vec<f64> = order.iter().map(|&i| axis.at(parsed[i].0[0])).collect();
@@ -250,11 +257,19 @@ fn heatmaps(
         title.push_str(&format!(", {} = {v}", axes[k].name));
     }
     title.push_str("  (ring: the model file's point; grey: null, dark grey: failed)");
-    top.draw_text(&title, &("sans-serif", 18).into_font().color(&BLACK), (10, 15))
-        .map_err(|x| e(&x))?;
+    top.draw_text(
+        &title,
+        &("sans-serif", 18).into_font().color(&BLACK),
+        (10, 15),
+    )
+    .map_err(|x| e(&x))?;
     let areas = body.split_evenly((rows, cols));
     for (area, &m) in areas.iter().zip(metrics) {
-        let vals: Vec<f64> = slice.iter().map(|p| p.2[m]).filter(|v| v.is_finite()).collect();
+        let vals: Vec<f64> = slice
+            .iter()
+            .map(|p| p.2[m])
+            .filter(|v| v.is_finite())
+            .collect();
         let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         // Colours by log10 where a positive metric spans more than two decades.
@@ -277,10 +292,7 @@ fn heatmaps(
             .margin(8)
             .x_label_area_size(36)
             .y_label_area_size(56)
-            .build_cartesian_2d(
-                xlo[0]..xhi[xhi.len() - 1],
-                ylo[0]..yhi[yhi.len() - 1],
-            )
+            .build_cartesian_2d(xlo[0]..xhi[xhi.len() - 1], ylo[0]..yhi[yhi.len() - 1])
             .map_err(|x| e(&x))?;
         chart
             .configure_mesh()
@@ -310,7 +322,8 @@ fn heatmaps(
         });
         chart.draw_series(cells).map_err(|x| e(&x))?;
         let (ox, oy) = (ax.at(ax.own), ay.at(ay.own));
-        if (xlo[0]..=xhi[xhi.len() - 1]).contains(&ox) && (ylo[0]..=yhi[yhi.len() - 1]).contains(&oy)
+        if (xlo[0]..=xhi[xhi.len() - 1]).contains(&ox)
+            && (ylo[0]..=yhi[yhi.len() - 1]).contains(&oy)
         {
             chart
                 .draw_series([

@@ -35,7 +35,9 @@ fn axes_of(def: &Json) -> Vec<Axis> {
                         .as_array()
                         .map(|x| {
                             x.iter()
-                                .map(|s| s.as_str().and_then(|s| s.parse().ok()).unwrap_or(f64::NAN))
+                                .map(|s| {
+                                    s.as_str().and_then(|s| s.parse().ok()).unwrap_or(f64::NAN)
+                                })
                                 .collect()
                         })
                         .unwrap_or_default(),
@@ -78,7 +80,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged> {
     let reference = definition::read(&first.join(DEFINITION))?;
     let header: Vec<String> = reference["columns"]
         .as_array()
-        .map(|a| a.iter().filter_map(|c| c.as_str().map(String::from)).collect())
+        .map(|a| {
+            a.iter()
+                .filter_map(|c| c.as_str().map(String::from))
+                .collect()
+        })
         .unwrap_or_default();
     let cases = reference["cases"].as_u64().unwrap_or(0) as usize;
     let nvary = reference["vary"].as_array().map_or(0, Vec::len);
@@ -122,7 +128,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged> {
                 .parse::<usize>()
                 .ok()
                 .filter(|&c| c < cases)
-                .ok_or_else(|| bad(i + 2, format!("case {:?} is not one of 0..{cases}", cells[0])))?;
+                .ok_or_else(|| {
+                    bad(
+                        i + 2,
+                        format!("case {:?} is not one of 0..{cases}", cells[0]),
+                    )
+                })?;
             if cells[1..1 + nvary] != value_cells(&reference, case)[..] {
                 return Err(bad(
                     i + 2,
@@ -143,7 +154,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged> {
     if let Some(&m) = missing.first() {
         let names: Vec<String> = reference["vary"]
             .as_array()
-            .map(|a| a.iter().map(|v| v["name"].as_str().unwrap_or("?").to_string()).collect())
+            .map(|a| {
+                a.iter()
+                    .map(|v| v["name"].as_str().unwrap_or("?").to_string())
+                    .collect()
+            })
             .unwrap_or_default();
         let values = value_cells(&reference, m);
         let example: Vec<String> = names
@@ -174,7 +189,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged> {
     table::write_sorted(&out.join(TABLE), &header, &mut rows)?;
     definition::write(&out_def, &whole)?;
     let model = reference["model"].as_str().unwrap_or("model");
-    let figure = draw_axes(&axes_of(&reference), model, &header, &rows, &out.join(FIGURE));
+    let figure = draw_axes(
+        &axes_of(&reference),
+        model,
+        &header,
+        &rows,
+        &out.join(FIGURE),
+    );
     Ok(Merged {
         cases,
         statuses: count_statuses(&rows, nvary),

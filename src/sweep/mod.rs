@@ -103,8 +103,8 @@ impl Sweep {
         shard: Option<Shard>,
     ) -> Result<Sweep> {
         let model = Model::load(model_file)?;
-        let text = std::fs::read_to_string(model_file)
-            .map_err(SweepError::io("read", model_file))?;
+        let text =
+            std::fs::read_to_string(model_file).map_err(SweepError::io("read", model_file))?;
         let doc: toml::Table = toml::from_str(&text).map_err(|e| SweepError::BadDefinition {
             path: model_file.to_path_buf(),
             reason: e.to_string(),

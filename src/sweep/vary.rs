@@ -155,7 +155,10 @@ fn resolve_all(
     if prefix.is_none() || prefix == Some("esc") {
         if let Some(k) = ESC_SCALARS.iter().find(|&&k| k == key) {
             if index.is_none() {
-                found.push(Slot::Esc { key: k, index: None });
+                found.push(Slot::Esc {
+                    key: k,
+                    index: None,
+                });
             }
         }
         if let Some(k) = ESC_VECTORS.iter().find(|&&k| k == key) {
@@ -191,7 +194,10 @@ pub fn valid_names(model: &Model) -> Vec<String> {
     let n = model.n();
     let mut slots: Vec<Slot> = ESC_SCALARS
         .iter()
-        .map(|k| Slot::Esc { key: k, index: None })
+        .map(|k| Slot::Esc {
+            key: k,
+            index: None,
+        })
         .collect();
     for k in ESC_VECTORS {
         slots.extend((0..n).map(|i| Slot::Esc {
@@ -199,7 +205,12 @@ pub fn valid_names(model: &Model) -> Vec<String> {
             index: Some(i),
         }));
     }
-    slots.extend(model.parameters.iter().map(|p| Slot::Parameter(p.name.clone())));
+    slots.extend(
+        model
+            .parameters
+            .iter()
+            .map(|p| Slot::Parameter(p.name.clone())),
+    );
     for k in INITIAL_VECTORS {
         slots.extend((0..n).map(|i| Slot::Initial {
             key: k,
@@ -323,9 +334,11 @@ pub fn parse_vary(model: &Model, arg: &str) -> Result<Vary> {
             )));
         }
         if n == 1 && lo != hi {
-            return Err(bad("n = 1 but lo != hi: write the one value as lo:lo:lin:1 or as a list".into()));
+            return Err(bad(
+                "n = 1 but lo != hi: write the one value as lo:lo:lin:1 or as a list".into(),
+            ));
         }
-        if spacing == Spacing::Log && !(lo * hi > 0.0) {
+        if spacing == Spacing::Log && (lo == 0.0 || hi == 0.0 || lo.signum() != hi.signum()) {
             return Err(bad(format!(
                 "a log range cannot reach or cross 0 (lo = {lo}, hi = {hi}); use lin"
             )));
@@ -397,14 +410,56 @@ mod tests {
     fn names_resolve_as_the_model_file_names_them() {
         let m = model(ONE);
         let cases = [
-            ("k", Slot::Esc { key: "k", index: None }),
-            ("esc.omega", Slot::Esc { key: "omega", index: None }),
-            ("c", Slot::Esc { key: "c", index: Some(0) }),
-            ("a[1]", Slot::Esc { key: "a", index: Some(0) }),
+            (
+                "k",
+                Slot::Esc {
+                    key: "k",
+                    index: None,
+                },
+            ),
+            (
+                "esc.omega",
+                Slot::Esc {
+                    key: "omega",
+                    index: None,
+                },
+            ),
+            (
+                "c",
+                Slot::Esc {
+                    key: "c",
+                    index: Some(0),
+                },
+            ),
+            (
+                "a[1]",
+                Slot::Esc {
+                    key: "a",
+                    index: Some(0),
+                },
+            ),
             ("alpha", Slot::Parameter("alpha".into())),
-            ("initial.q[1]", Slot::Initial { key: "q", index: Some(0) }),
-            ("q_dot", Slot::Initial { key: "q_dot", index: Some(0) }),
-            ("u_hat", Slot::Initial { key: "u_hat", index: None }),
+            (
+                "initial.q[1]",
+                Slot::Initial {
+                    key: "q",
+                    index: Some(0),
+                },
+            ),
+            (
+                "q_dot",
+                Slot::Initial {
+                    key: "q_dot",
+                    index: Some(0),
+                },
+            ),
+            (
+                "u_hat",
+                Slot::Initial {
+                    key: "u_hat",
+                    index: None,
+                },
+            ),
         ];
         for (name, slot) in cases {
             assert_eq!(resolve(&m, name).unwrap(), slot, "{name}");
@@ -412,7 +467,10 @@ mod tests {
         let f = model(FLAPPER);
         assert_eq!(
             resolve(&f, "c[2]").unwrap(),
-            Slot::Esc { key: "c", index: Some(1) }
+            Slot::Esc {
+                key: "c",
+                index: Some(1)
+            }
         );
         for bad in ["c", "c[0]", "c[3]", "kk", "parameters.k", "initial.k"] {
             assert!(

@@ -137,7 +137,15 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
         let file = g.path().join(format!("case{}.toml", row[0]));
         std::fs::write(&file, edited_mass_spring(k, alpha, q0)).unwrap();
         let dir = g.path().join(format!("case{}", row[0]));
-        let o = run(&["simulate", s(&file), "--t-end", "2", "--out", s(&dir), "--quiet"]);
+        let o = run(&[
+            "simulate",
+            s(&file),
+            "--t-end",
+            "2",
+            "--out",
+            s(&dir),
+            "--quiet",
+        ]);
         let summary: Json =
             serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
                 .unwrap();
@@ -154,7 +162,11 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
                 .unwrap_or_else(|| panic!("{error}"));
             assert_eq!(row[stop].parse::<f64>().unwrap(), t.parse::<f64>().unwrap());
             assert_eq!(row[col(&header, "failed_system")], summary["failed_system"]);
-            assert_eq!(row[col(&header, "final_error")], "", "no metrics for a failed case");
+            assert_eq!(
+                row[col(&header, "final_error")],
+                "",
+                "no metrics for a failed case"
+            );
             continue;
         }
         assert_eq!(row[status], "ok", "{row:?}");
@@ -164,7 +176,11 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
         assert!(metrics.len() >= 15, "{metrics:?}");
         for (name, v) in &metrics {
             let c = &row[col(&header, name)];
-            assert!(same(c, v), "case {} {name}: sweep {c}, simulate {v}", row[0]);
+            assert!(
+                same(c, v),
+                "case {} {name}: sweep {c}, simulate {v}",
+                row[0]
+            );
         }
         let steps = &summary["stats"]["closed_loop"]["steps"];
         assert_eq!(row[col(&header, "steps_closed_loop")], steps.to_string());
@@ -210,7 +226,15 @@ fn an_indexed_gain_of_the_flapper_is_its_own_simulate_run() {
     let file = g.path().join("flapper_c2.toml");
     std::fs::write(&file, edited).unwrap();
     let dir = g.path().join("single");
-    ok(&["simulate", s(&file), "--t-end", "0.05", "--out", s(&dir), "--quiet"]);
+    ok(&[
+        "simulate",
+        s(&file),
+        "--t-end",
+        "0.05",
+        "--out",
+        s(&dir),
+        "--quiet",
+    ]);
     let summary: Json =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let coords: Vec<String> = summary["coordinates"]
@@ -421,8 +445,14 @@ fn shards_merged_equal_the_whole_sweep() {
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains(needle), "{needle:?} not in: {err}");
     };
-    fails(&[&shards[0], &shards[1]], "2 of 6 cases are missing (the first: case 2, k = ");
-    fails(&[&shards[0], &shards[1], &shards[2], &shards[0]], "is in both");
+    fails(
+        &[&shards[0], &shards[1]],
+        "2 of 6 cases are missing (the first: case 2, k = ",
+    );
+    fails(
+        &[&shards[0], &shards[1], &shards[2], &shards[0]],
+        "is in both",
+    );
     let other = g.path().join("other");
     ok(&[
         "sweep",
@@ -439,7 +469,10 @@ fn shards_merged_equal_the_whole_sweep() {
         "--out",
         s(&other),
     ]);
-    fails(&[&shards[0], &shards[1], &other], "not a shard of the sweep");
+    fails(
+        &[&shards[0], &shards[1], &other],
+        "not a shard of the sweep",
+    );
     // A shard cut off mid-row is refused until it is resumed.
     let text = std::fs::read_to_string(shards[2].join("sweep.csv")).unwrap();
     std::fs::write(shards[2].join("sweep.csv"), &text[..text.len() - 3]).unwrap();
@@ -465,12 +498,24 @@ fn bad_input_gets_a_clear_error() {
     );
     fails(&["--vary", "c[2]=1,2"], "valid names");
     fails(&["--vary", "k=1:100:log:0"], "n = 0: the range is empty");
-    fails(&["--vary", "k=0:100:log:4"], "a log range cannot reach or cross 0");
-    fails(&["--vary", "k=-1:100:log:4"], "a log range cannot reach or cross 0");
+    fails(
+        &["--vary", "k=0:100:log:4"],
+        "a log range cannot reach or cross 0",
+    );
+    fails(
+        &["--vary", "k=-1:100:log:4"],
+        "a log range cannot reach or cross 0",
+    );
     fails(&["--vary", "k=2:2:lin:3"], "the range is empty");
     fails(&["--vary", "k"], "expected NAME=RANGE");
-    fails(&["--vary", "k=1,2", "--vary", "esc.k=3"], "--vary k is given twice");
-    fails(&["--vary", "k=1,2", "--shard", "0/2"], "expected I/N with 1 <= I <= N");
+    fails(
+        &["--vary", "k=1,2", "--vary", "esc.k=3"],
+        "--vary k is given twice",
+    );
+    fails(
+        &["--vary", "k=1,2", "--shard", "0/2"],
+        "expected I/N with 1 <= I <= N",
+    );
     fails(&["--vary", "k=1,2", "--shard", "3/2"], "expected I/N");
     fails(&["--vary", "k=1,2", "--jobs", "0"], "--jobs 0");
     fails(&[], "give at least one --vary");
@@ -491,7 +536,14 @@ fn bad_input_gets_a_clear_error() {
         "holds a different sweep (it varies `--vary k=1,2`, not `--vary k=1,3`)",
     );
     let o = run(&[
-        "sweep", s(&model), "--vary", "k=1,2", "--t-end", "0.7", "--out", s(&out),
+        "sweep",
+        s(&model),
+        "--vary",
+        "k=1,2",
+        "--t-end",
+        "0.7",
+        "--out",
+        s(&out),
     ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("it ran with --t-end 0.5, not --t-end 0.7"));
     let o = run(&["sweep", "--merge", s(&out)]);
