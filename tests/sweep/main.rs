@@ -573,3 +573,71 @@ fn a_refused_case_is_a_row_not_a_lost_sweep() {
     assert_eq!(rows[1][status], "rejected", "{:?}", rows[1]);
     assert!(!rows[1][col(&header, "message")].is_empty());
 }
+
+fn decode(path: &Path) -> Vec<[u8; 3]> {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut decoder = png::Decoder::new(file);
+    decoder.set_transformations(png::Transformations::normalize_to_color8());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    buf[..info.buffer_size()]
+        .chunks(channels)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect()
+}
+
+/// The heatmaps show the cells (both ends of the colour scale, since every panel has a
+/// smallest and a largest cell) and the failed cases in dark grey; one name gives line panels
+/// with the model file's value marked.
+#[test]
+fn the_figure_shows_cells_failures_and_the_model_point() {
+    let g = scratch("figure");
+    let model = model_path("mass_spring");
+    let two = g.path().join("two");
+    ok(&[
+        "sweep",
+        s(&model),
+        "--vary",
+        "k=1:100:log:4",
+        "--vary",
+        "omega=25:400:log:4",
+        "--t-end",
+        "5",
+        "--quiet",
+        "--out",
+        s(&two),
+    ]);
+    let (header, rows) = table(&two);
+    let failed = rows
+        .iter()
+        .filter(|r| r[col(&header, "status")] != "ok")
+        .count();
+    assert!(failed > 0, "no failed case to show");
+    let px = decode(&two.join("sweep.png"));
+    let n = |c: [u8; 3]| px.iter().filter(|&&p| p == c).count();
+    assert!(n([68, 1, 84]) > 1000, "no lowest cells");
+    assert!(n([253, 231, 37]) > 1000, "no highest cells");
+    assert!(n([90, 90, 90]) > 1000 * failed, "failed cells not drawn");
+
+    let one = g.path().join("one");
+    ok(&[
+        "sweep",
+        s(&model),
+        "--vary",
+        "beta=1:4:lin:4",
+        "--t-end",
+        "2",
+        "--quiet",
+        "--out",
+        s(&one),
+    ]);
+    let px = decode(&one.join("sweep.png"));
+    let n = |c: [u8; 3]| px.iter().filter(|&&p| p == c).count();
+    assert!(n([0, 114, 178]) > 500, "no metric lines");
+    assert!(
+        n([204, 121, 167]) > 100,
+        "the model file's value is not marked"
+    );
+}
