@@ -68,6 +68,12 @@ fn statuses(counts: &std::collections::BTreeMap<sweep::case::Status, usize>) -> 
 
 /// Run `vocesc sweep`. Every error is bad input (or a file that cannot be written).
 pub fn run(a: SweepArgs) -> Result<()> {
+    // The messages already name their causes (an OS error, a model file's location); the error
+    // chain would repeat them.
+    run_inner(a).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+fn run_inner(a: SweepArgs) -> Result<()> {
     if !a.merge.is_empty() {
         let Some(out) = &a.out else {
             bail!("--merge needs --out DIR, the folder the whole sweep is written to");

@@ -136,9 +136,11 @@ pub fn draw_axes(
                 .map(|p| p.2[m])
                 .filter(|v| v.is_finite())
                 .collect();
-            let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                (a.min(x), b.max(x))
-            });
+            let (lo, hi) = v
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                    (a.min(x), b.max(x))
+                });
             // Rounding-level differences are not a metric that varies.
             hi - lo > 1e-12 * lo.abs().max(hi.abs())
         })
