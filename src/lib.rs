@@ -2,8 +2,9 @@
 //!
 //! The physics, model files and simulator live in [`vocesc_core`]; this crate holds what only the
 //! `vocesc` binary needs: subcommands of other crates ([`cli`]), figures ([`plot`], [`figures`]),
-//! the files a run leaves in its folder ([`files`]), what `simulate` and `compare` print ([`summary`]), the reproduction of the paper
-//! ([`reproduce`]) and their errors ([`error`]).
+//! the files a run leaves in its folder ([`files`]), what `simulate` and `compare` print
+//! ([`summary`]), the reproduction of the paper ([`reproduce`]), parameter sweeps ([`sweep`]) and
+//! their errors ([`error`]).
 
 pub mod cli;
 pub mod error;
@@ -12,3 +13,4 @@ pub mod files;
 pub mod plot;
 pub mod reproduce;
 pub mod summary;
+pub mod sweep;
