@@ -24,6 +24,7 @@
 
 pub mod average;
 pub mod bracket;
+pub mod canon;
 pub mod checks;
 pub mod cli;
 pub mod exact;
