@@ -76,6 +76,9 @@ struct Raw {
 
 type Key = (bool, Vec<(u8, usize, i64, String)>);
 
+/// Characters a partial factoring must save to be used.
+const MIN_SAVING: usize = 8;
+
 impl Printer {
     /// A printer ordering parameters as in `parameters` and states as in `states`.
     pub fn new(parameters: &[String], states: &[String]) -> Printer {
@@ -234,13 +237,66 @@ impl Printer {
                     (self.key_of(&t), t)
                 })
                 .collect()
+        } else if let Some(t) = self.square(raws) {
+            vec![t]
         } else if let Some(t) = self.grouped(raws) {
             vec![t]
         } else {
             self.partly_grouped(raws)
         };
         out.sort_by(|a, b| a.0.cmp(&b.0));
+        // `1 - s^2`, `x_desired - x` rather than `-s^2 + 1`, `-x + x_desired`.
+        if out.len() == 2 && out[0].1.negative && !out[1].1.negative {
+            out.swap(0, 1);
+        }
         out
+    }
+
+    /// `(u ± v)^2` when the three terms are `u^2 ± 2uv + v^2` (J = (q − q_d)^2 expanded).
+    fn square(&self, raws: &[Raw]) -> Option<(Key, Term)> {
+        if raws.len() != 3 {
+            return None;
+        }
+        for (i, j, m) in [(0, 1, 2), (0, 2, 1), (1, 2, 0)] {
+            let (Some(u), Some(v)) = (sqrt_raw(&raws[i]), sqrt_raw(&raws[j])) else {
+                continue;
+            };
+            let mut uv = u.mono.clone();
+            for (a, e) in &v.mono {
+                let slot = uv.entry(a.clone()).or_insert(0);
+                *slot += e;
+                if *slot == 0 {
+                    uv.remove(a);
+                }
+            }
+            let two_uv = u.coef.checked_mul(v.coef)?.checked_mul(Rational::int(2))?;
+            let mid = &raws[m];
+            if mid.mono != uv || abs(mid.coef) != two_uv {
+                continue;
+            }
+            let v = Raw {
+                coef: if mid.coef.numer() < 0 {
+                    v.coef.checked_neg()?
+                } else {
+                    v.coef
+                },
+                mono: v.mono,
+            };
+            let mut terms: Vec<Term> = self.build(&[u, v]).into_iter().map(|(_, t)| t).collect();
+            if terms.first().is_some_and(|t| t.negative) {
+                for t in &mut terms {
+                    t.negative = !t.negative;
+                }
+            }
+            let t = self.term(false, Rational::ONE, vec![(Factor::Group(Sum(terms)), 2)]);
+            let key = raws
+                .iter()
+                .map(|r| self.key_of(&self.single(r)))
+                .min()
+                .unwrap_or_default();
+            return Some((key, t));
+        }
+        None
     }
 
     /// All of `raws` as one product with their common factor pulled out (`None` when they have
@@ -325,8 +381,9 @@ impl Printer {
             };
             let before = text_len(&group.iter().map(|r| self.single(r)).collect::<Vec<_>>());
             let after = text_len(std::slice::from_ref(&grouped.1));
+            // A clear gain only: flat sums read better than nested ones of the same length.
             let saving = before.saturating_sub(after);
-            if saving > 0 && best.as_ref().is_none_or(|(s, ..)| saving > *s) {
+            if saving >= MIN_SAVING && best.as_ref().is_none_or(|(s, ..)| saving > *s) {
                 best = Some((saving, members, grouped));
             }
         }
@@ -343,6 +400,22 @@ impl Printer {
             }
         }
     }
+}
+
+/// The square root of a positive term whose coefficient is a rational square and whose
+/// exponents are all even.
+fn sqrt_raw(r: &Raw) -> Option<Raw> {
+    let root = |n: i128| {
+        let s = (n as f64).sqrt().round() as i128;
+        (s * s == n).then_some(s)
+    };
+    if r.coef.numer() <= 0 || r.mono.values().any(|e| e % 2 != 0) {
+        return None;
+    }
+    Some(Raw {
+        coef: Rational::new(root(r.coef.numer())?, root(r.coef.denom())?)?,
+        mono: r.mono.iter().map(|(a, e)| (a.clone(), e / 2)).collect(),
+    })
 }
 
 fn abs(r: Rational) -> Rational {
@@ -405,7 +478,11 @@ fn common_factor(raws: &[Raw]) -> Option<(Rational, BTreeMap<Atom, i64>)> {
             }
         }
     }
-    (content != Rational::ONE || !common.is_empty()).then_some((content, common))
+    // A bare 1/n is left on the terms: `x/2 - y/2 + z` keeps the terms' own form, and the
+    // shared parameters of some of them can still come out.
+    let bare_fraction = common.is_empty() && content.numer() == 1;
+    (content != Rational::ONE && !bare_fraction || !common.is_empty())
+        .then_some((content, common))
 }
 
 fn text_len(terms: &[Term]) -> usize {
@@ -480,7 +557,12 @@ impl Term {
             }
         }
         if num.is_empty() && !den.is_empty() {
-            num.push(Expr::Num(1.0));
+            if snum.is_empty() {
+                num.push(Expr::Num(1.0));
+            } else {
+                // `(a + b)/I_F`, `x/2` rather than `1/I_F*(a + b)`, `1/2*x`.
+                sden.splice(0..0, den.drain(..));
+            }
         }
         let mut parts: Vec<Expr> = Vec::new();
         if let Some(top) = product(num) {
@@ -562,8 +644,11 @@ mod tests {
 
     #[test]
     fn numbers_then_parameters_in_model_order_then_the_state() {
-        assert_eq!(canon("x_dot*(k*(2*(x_desired - x)))"), "-2*k*(x - x_desired)*x_dot");
-        assert_eq!(canon("a1*((x_desired - x)*k)"), "-a1*k*(x - x_desired)");
+        // The paper's 2k(x_d − x)·ẋ: the sum inside turned so that its first term is positive.
+        assert_eq!(canon("x_dot*(k*(2*(x_desired - x)))"), "2*k*(x_desired - x)*x_dot");
+        assert_eq!(canon("-a1*((x_desired - x)*k)"), "a1*k*(x - x_desired)");
+        assert_eq!(canon("k*(x - x_desired)^2"), "k*(x - x_desired)^2");
+        assert_eq!(canon("(2*x + 3*x_desired)^2"), "(2*x + 3*x_desired)^2");
         assert_eq!(canon("u_hat*k*a1*3"), "3*a1*k*u_hat");
         assert_eq!(canon("x_dot*pi*beta*2"), "2*pi*beta*x_dot");
     }
@@ -597,10 +682,12 @@ mod tests {
         assert_eq!(canon("(x - x_desired)*(a1*(k*4/I_F))"), "4*a1*k/I_F*(x - x_desired)");
         // A factor shared by some terms comes out only when that is shorter.
         assert_eq!(
-            canon("a1*a2*k_d1*x/I_F^2 + a2^2*k_d2*x_dot/I_F^2 + u_hat"),
-            "a2/I_F^2*(k_d1*a1*x + k_d2*a2*x_dot) + u_hat"
+            canon("a1*a2*k_d1*x/(m*I_F^2) + a2^2*k_d2*x_dot/(m*I_F^2) + u_hat"),
+            "a2/(m*I_F^2)*(k_d1*a1*x + k_d2*a2*x_dot) + u_hat"
         );
         assert_eq!(canon("alpha*x/m + beta*x_dot/m + u_hat"), "alpha/m*x + beta/m*x_dot + u_hat");
+        assert_eq!(canon("x/2 + x_dot/2 + u_hat"), "x/2 + x_dot/2 + u_hat");
+        assert_eq!(canon("x/I_F + x_dot/I_F"), "(x + x_dot)/I_F");
     }
 
     #[test]

@@ -9,6 +9,7 @@ use serde_json::{json, Value};
 use vocesc_core::expr::Expr;
 
 use crate::bracket::{Derivation, Zero};
+use crate::canon::Printer;
 use crate::checks::{g, Verdict};
 use crate::lang::RunInfo;
 use crate::{averaged_label, Verification};
@@ -50,22 +51,22 @@ fn egg_text(info: &RunInfo) -> String {
     )
 }
 
-fn components(out: &mut String, names: &[String], exprs: &[Expr], suffix: &str) {
+fn components(out: &mut String, p: &Printer, names: &[String], exprs: &[Expr], suffix: &str) {
     let width = names.iter().map(|n| n.len()).max().unwrap_or(0) + suffix.len();
     for (name, e) in names.iter().zip(exprs) {
         let label = format!("{name}{suffix}");
-        let _ = writeln!(out, "    {label:<width$} = {e}");
+        let _ = writeln!(out, "    {label:<width$} = {}", p.text(e));
     }
 }
 
-/// The derivation as text.
-pub fn derivation_text(d: &Derivation) -> String {
+/// The derivation as text, expressions in the canonical form of `p`.
+pub fn derivation_text(d: &Derivation, p: &Printer) -> String {
     let mut out = String::new();
     let names = &d.fields.state;
     let _ = writeln!(out, "  drift Z:");
-    components(&mut out, names, &d.fields.z, "");
+    components(&mut out, p, names, &d.fields.z, "");
     let _ = writeln!(out, "  dither field Ŷ (times ω·cos ωt):");
-    components(&mut out, names, &d.fields.y, "");
+    components(&mut out, p, names, &d.fields.y, "");
     for o in &d.orders {
         if o.vanishes() {
             // Reported once, by the summary line below.
@@ -77,7 +78,7 @@ pub fn derivation_text(d: &Derivation) -> String {
             o.j,
             o.egg.as_ref().map(egg_text).unwrap_or_default()
         );
-        components(&mut out, names, &o.exprs, "");
+        components(&mut out, p, names, &o.exprs, "");
         for (i, z) in o.zero.iter().enumerate() {
             if let Zero::Undecided(u) = z {
                 let _ = writeln!(out, "    ({}: zero test undecided: {u})", names[i]);
@@ -99,7 +100,7 @@ pub fn derivation_text(d: &Derivation) -> String {
         averaged_label(d),
         egg_text(&d.averaged_egg)
     );
-    components(&mut out, names, &d.averaged, "'");
+    components(&mut out, p, names, &d.averaged, "'");
     if !d.averaged_mismatched.is_empty() {
         let _ = writeln!(
             out,
@@ -116,13 +117,14 @@ pub fn derivation_text(d: &Derivation) -> String {
                  {kinks} terms split at a kink, {bessel} by Bessel functions, {numeric} by \
                  quadrature; sat(x) clamps x to [−1, 1]):"
             );
-            components(&mut out, names, &e.printed(), "'");
+            components(&mut out, p, names, &e.printed(), "'");
             for t in &e.terms {
                 if let crate::exact::Method::Quadrature { reason } = &t.method {
                     let _ = writeln!(
                         out,
                         "    + ⟨{}⟩ by quadrature in {}' ({reason})",
-                        t.term, names[t.component]
+                        p.text(&t.term),
+                        names[t.component]
                     );
                 }
             }
@@ -138,7 +140,7 @@ pub fn derivation_text(d: &Derivation) -> String {
 pub fn text(v: &Verification) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "verify {} ({})", v.model.file, v.model.name);
-    out.push_str(&derivation_text(&v.derivation));
+    out.push_str(&derivation_text(&v.derivation, &Printer::of(&v.model)));
     if let Some(val) = &v.validity {
         out.push_str(&validity::text(val));
     }
@@ -254,12 +256,12 @@ pub fn latex_text(d: &Derivation) -> String {
     out
 }
 
-fn named(names: &[String], exprs: &[Expr]) -> Value {
+fn named(p: &Printer, names: &[String], exprs: &[Expr]) -> Value {
     Value::Array(
         names
             .iter()
             .zip(exprs)
-            .map(|(n, e)| json!({ "state": n, "expr": e.to_string() }))
+            .map(|(n, e)| json!({ "state": n, "expr": p.text(e) }))
             .collect(),
     )
 }
@@ -273,24 +275,24 @@ fn egg_json(info: &RunInfo) -> Value {
     })
 }
 
-fn exact_json(d: &Derivation, names: &[String]) -> Value {
+fn exact_json(d: &Derivation, p: &Printer, names: &[String]) -> Value {
     use crate::exact::Method;
     match &d.exact {
         Ok(e) => json!({
-            "components": named(names, &e.printed()),
-            "transformed_field": named(names, &e.transformed),
+            "components": named(p, names, &e.printed()),
+            "transformed_field": named(p, names, &e.transformed),
             "phase_symbol": crate::exact::PHASE,
             "closed": e.is_closed(),
             "terms": e.terms.iter().map(|t| {
                 let (method, detail) = match &t.method {
                     Method::Moments => ("moments", Value::Null),
-                    Method::Kink { argument } => ("kink", json!(argument.to_string())),
+                    Method::Kink { argument } => ("kink", json!(p.text(argument))),
                     Method::Bessel => ("bessel", Value::Null),
                     Method::Quadrature { reason } => ("quadrature", json!(reason)),
                 };
                 json!({
                     "state": names[t.component],
-                    "term": t.term.to_string(),
+                    "term": p.text(&t.term),
                     "method": method,
                     "detail": detail,
                 })
@@ -322,6 +324,8 @@ fn symbols_json(v: &Verification) -> Value {
 /// The JSON report.
 pub fn json(v: &Verification) -> Value {
     let d = &v.derivation;
+    let p = Printer::of(&v.model);
+    let p = &p;
     let names = &d.fields.state;
     let orders: Vec<Value> = d
         .orders
@@ -330,7 +334,7 @@ pub fn json(v: &Verification) -> Value {
             json!({
                 "j": o.j,
                 "vanishes": o.vanishes(),
-                "components": named(names, &o.exprs),
+                "components": named(p, names, &o.exprs),
                 "zero_test": o.zero.iter().map(|z| match z {
                     Zero::Yes => "zero".to_string(),
                     Zero::No => "nonzero".to_string(),
@@ -389,7 +393,7 @@ pub fn json(v: &Verification) -> Value {
         "model": v.model.name,
         "file": v.model.file,
         "state": names,
-        "fields": { "Z": named(names, &d.fields.z), "Y": named(names, &d.fields.y) },
+        "fields": { "Z": named(p, names, &d.fields.z), "Y": named(p, names, &d.fields.y) },
         "brackets": orders,
         "vanishing_order": d.vanishing,
         "max_order": d.max_order,
@@ -399,12 +403,12 @@ pub fn json(v: &Verification) -> Value {
             "label": averaged_label(d),
             "weights": d.weights.iter().map(|(j, w)| json!({"j": j, "weight": w.to_string()})).collect::<Vec<_>>(),
             "truncated": d.truncated(),
-            "components": named(names, &d.averaged),
+            "components": named(p, names, &d.averaged),
             "tree_nodes": d.averaged.iter().map(Expr::node_count).collect::<Vec<_>>(),
             "egg": egg_json(&d.averaged_egg),
             "mismatched": d.averaged_mismatched,
         },
-        "exact_average": exact_json(d, names),
+        "exact_average": exact_json(d, p, names),
         "validity": v.validity.as_ref().map(validity::json),
         "checks": checks,
         "timings": {

@@ -2,6 +2,7 @@
 //! out by hand, against SymPy (golden values), and every exit-status path of the binary.
 
 mod averaging;
+mod canon;
 mod cli;
 mod expect;
 mod faults;
