@@ -282,7 +282,16 @@ impl Printer {
                 },
                 mono: v.mono,
             };
-            let mut terms: Vec<Term> = self.build(&[u, v]).into_iter().map(|(_, t)| t).collect();
+            // Not `build`: its `1 - x` turn would fight the orientation chosen here.
+            let mut terms: Vec<(Key, Term)> = [u, v]
+                .iter()
+                .map(|r| {
+                    let t = self.single(r);
+                    (self.key_of(&t), t)
+                })
+                .collect();
+            terms.sort_by(|a, b| a.0.cmp(&b.0));
+            let mut terms: Vec<Term> = terms.into_iter().map(|(_, t)| t).collect();
             if terms.first().is_some_and(|t| t.negative) {
                 for t in &mut terms {
                     t.negative = !t.negative;
@@ -333,8 +342,17 @@ impl Printer {
                 mono: common,
             })
             .factors;
-        factors.push((Factor::Group(Sum(terms)), 1));
-        let outer = self.term(flip, content, factors);
+        let (mut coef, mut negative) = (content, flip);
+        if terms.len() == 1 {
+            // A product inside (a square): its factors join the outer ones.
+            let t = terms.pop().expect("one term");
+            coef = coef.checked_mul(t.coef)?;
+            negative ^= t.negative;
+            factors.extend(t.factors);
+        } else {
+            factors.push((Factor::Group(Sum(terms)), 1));
+        }
+        let outer = self.term(negative, coef, factors);
         let key = raws
             .iter()
             .map(|r| self.key_of(&self.single(r)))

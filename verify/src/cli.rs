@@ -21,9 +21,10 @@ use crate::{report, verify, Settings};
 pub struct VerifyArgs {
     /// The model file (TOML, see models/README.md).
     pub model: PathBuf,
-    /// Also print the brackets and the averaged system as LaTeX.
-    #[arg(long)]
-    pub latex: bool,
+    /// Write the derivation (fields, brackets, averaged system) as a standalone LaTeX document
+    /// to this file.
+    #[arg(long, value_name = "FILE")]
+    pub latex: Option<PathBuf>,
     /// Write the JSON report to this file.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
@@ -78,8 +79,9 @@ fn run_inner(args: VerifyArgs) -> anyhow::Result<bool> {
             }
         }
     }
-    if args.latex {
-        print!("{}", report::latex_text(&v.derivation));
+    if let Some(path) = &args.latex {
+        std::fs::write(path, report::latex::document(&v))
+            .with_context(|| format!("cannot write the LaTeX document to {}", path.display()))?;
     }
     if let Some(path) = &args.json {
         let body = serde_json::to_string_pretty(&report::json(&v))?;

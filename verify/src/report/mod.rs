@@ -212,50 +212,6 @@ pub fn text(v: &Verification) -> String {
     out
 }
 
-/// The derivation as LaTeX (an `aligned` block per order and for the averaged system).
-pub fn latex_text(d: &Derivation) -> String {
-    let mut out = String::new();
-    let names: Vec<String> = d.fields.state.iter().map(|n| latex::name(n)).collect();
-    let block = |out: &mut String, title: &str, exprs: &[Expr], dot: bool| {
-        let _ = writeln!(out, "% {title}");
-        let _ = writeln!(out, "\\begin{{aligned}}");
-        for (k, (n, e)) in names.iter().zip(exprs).enumerate() {
-            let lhs = if dot {
-                format!("\\frac{{d}}{{dt}}\\bar{{{n}}}")
-            } else {
-                n.clone()
-            };
-            let end = if k + 1 < exprs.len() { " \\\\" } else { "" };
-            let _ = writeln!(out, "  {lhs} &= {}{end}", latex::latex(e));
-        }
-        let _ = writeln!(out, "\\end{{aligned}}");
-    };
-    block(&mut out, "drift Z", &d.fields.z, false);
-    block(
-        &mut out,
-        "dither field Y (times omega cos omega t)",
-        &d.fields.y,
-        false,
-    );
-    for o in &d.orders {
-        if o.vanishes() {
-            let _ = writeln!(out, "% ad^{} Z = 0", o.j);
-        } else {
-            block(&mut out, &format!("ad^{} Z", o.j), &o.exprs, false);
-        }
-    }
-    block(&mut out, &averaged_label(d), &d.averaged, true);
-    if let Ok(e) = &d.exact {
-        block(
-            &mut out,
-            "exact first-order average <F> (sat clamps to [-1, 1])",
-            &e.printed(),
-            true,
-        );
-    }
-    out
-}
-
 fn named(p: &Printer, names: &[String], exprs: &[Expr]) -> Value {
     Value::Array(
         names

@@ -218,17 +218,20 @@ fn json_report_lists_orders_averaged_system_and_checks() {
 }
 
 #[test]
-fn latex_output_has_one_block_per_order() {
+fn latex_document_has_one_block_per_order() {
+    let file = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli-pendulum.tex");
     let o = verify(&[
         "--derive-only",
         "--latex",
+        s(&file),
         s(&model_path("inverted_pendulum")),
     ]);
     assert_eq!(code(&o), 0, "{}", text(&o));
-    let t = text(&o);
+    let t = std::fs::read_to_string(&file).unwrap();
     // Z, Y, ad^1, ad^2, the averaged system and the exact average.
-    assert_eq!(t.matches("\\begin{aligned}").count(), 6, "{t}");
+    assert_eq!(t.matches("\\begin{align*}").count(), 6, "{t}");
     assert!(t.contains("\\dot{\\theta}"), "{t}");
+    assert!(t.starts_with("\\documentclass"), "{t}");
 }
 
 #[test]

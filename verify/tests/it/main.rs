@@ -6,6 +6,7 @@ mod canon;
 mod cli;
 mod expect;
 mod faults;
+mod latex;
 mod paper;
 mod report_json;
 mod sympy;
