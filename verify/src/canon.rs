@@ -133,7 +133,10 @@ impl Printer {
         match f {
             Factor::Float(_) => (0, 0),
             Factor::Sym(s) if s == "pi" => (0, 1),
-            Factor::Sym(s) => match (self.parameters.iter().position(|p| p == s), self.is_state(s)) {
+            Factor::Sym(s) => match (
+                self.parameters.iter().position(|p| p == s),
+                self.is_state(s),
+            ) {
                 (_, Some(i)) => (4, i),
                 (Some(i), None) => (1, i),
                 // Neither (the phase symbol of the pulled-back field, say): with the states.
@@ -388,7 +391,12 @@ impl Printer {
         let mut best: Option<(usize, Vec<usize>, (Key, Term))> = None;
         for (atom, positive) in candidates {
             let members: Vec<usize> = (0..raws.len())
-                .filter(|&i| raws[i].mono.get(&atom).is_some_and(|e| (*e > 0) == positive))
+                .filter(|&i| {
+                    raws[i]
+                        .mono
+                        .get(&atom)
+                        .is_some_and(|e| (*e > 0) == positive)
+                })
                 .collect();
             if members.len() < 2 || members.len() == raws.len() {
                 continue;
@@ -401,7 +409,11 @@ impl Printer {
             let after = text_len(std::slice::from_ref(&grouped.1));
             // A clear gain only: flat sums read better than nested ones of the same length.
             let saving = before.saturating_sub(after);
-            if saving >= MIN_SAVING && best.as_ref().is_none_or(|(s, ..)| saving > *s) {
+            let better = match &best {
+                None => true,
+                Some((s, ..)) => saving > *s,
+            };
+            if saving >= MIN_SAVING && better {
                 best = Some((saving, members, grouped));
             }
         }
@@ -499,8 +511,7 @@ fn common_factor(raws: &[Raw]) -> Option<(Rational, BTreeMap<Atom, i64>)> {
     // A bare 1/n is left on the terms: `x/2 - y/2 + z` keeps the terms' own form, and the
     // shared parameters of some of them can still come out.
     let bare_fraction = common.is_empty() && content.numer() == 1;
-    (content != Rational::ONE && !bare_fraction || !common.is_empty())
-        .then_some((content, common))
+    (content != Rational::ONE && !bare_fraction || !common.is_empty()).then_some((content, common))
 }
 
 fn text_len(terms: &[Term]) -> usize {
@@ -528,7 +539,9 @@ impl Factor {
             Factor::Sym(s) => Expr::Sym(s.clone()),
             Factor::Float(v) => Expr::Num(*v),
             Factor::Call(f, a) => Expr::Call(*f, Box::new(a.to_expr())),
-            Factor::Pow(b, e) => Expr::Bin(BinOp::Pow, Box::new(b.to_expr()), Box::new(e.to_expr())),
+            Factor::Pow(b, e) => {
+                Expr::Bin(BinOp::Pow, Box::new(b.to_expr()), Box::new(e.to_expr()))
+            }
             Factor::Group(s) => s.to_expr(),
         }
     }
@@ -541,17 +554,6 @@ impl Factor {
 }
 
 impl Term {
-    /// The split of the term for printing: (numerator factors, denominator factors), each
-    /// with positive exponents, the coefficient not included.
-    pub fn parts(&self) -> (Vec<(&Factor, i64)>, Vec<(&Factor, i64)>) {
-        let num = self.factors.iter().filter(|(_, e)| *e > 0);
-        let den = self.factors.iter().filter(|(_, e)| *e < 0);
-        (
-            num.map(|(f, e)| (f, *e)).collect(),
-            den.map(|(f, e)| (f, -*e)).collect(),
-        )
-    }
-
     /// The term without its sign as an expression: (constant numerator / constant
     /// denominator)·state factors / state denominators, so `alpha/m*x`, `a1*k/I_F*(z - z_d)`;
     /// with `negative`, the minus goes on the first factor (`-a1*k*x`, `-2*x`).
@@ -641,7 +643,17 @@ mod tests {
         let p = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         Printer::new(
             &p(&[
-                "alpha", "beta", "m", "x_desired", "I_F", "k_d1", "k_d2", "c1", "a1", "a2", "k",
+                "alpha",
+                "beta",
+                "m",
+                "x_desired",
+                "I_F",
+                "k_d1",
+                "k_d2",
+                "c1",
+                "a1",
+                "a2",
+                "k",
             ]),
             &p(&["x", "phi", "x_dot", "phi_dot", "u_hat"]),
         )
@@ -663,7 +675,10 @@ mod tests {
     #[test]
     fn numbers_then_parameters_in_model_order_then_the_state() {
         // The paper's 2k(x_d − x)·ẋ: the sum inside turned so that its first term is positive.
-        assert_eq!(canon("x_dot*(k*(2*(x_desired - x)))"), "2*k*(x_desired - x)*x_dot");
+        assert_eq!(
+            canon("x_dot*(k*(2*(x_desired - x)))"),
+            "2*k*(x_desired - x)*x_dot"
+        );
         assert_eq!(canon("-a1*((x_desired - x)*k)"), "a1*k*(x - x_desired)");
         assert_eq!(canon("k*(x - x_desired)^2"), "k*(x - x_desired)^2");
         assert_eq!(canon("(2*x + 3*x_desired)^2"), "(2*x + 3*x_desired)^2");
@@ -697,13 +712,19 @@ mod tests {
             canon("2*(-(abs(phi_dot)*k_d2))*phi_dot"),
             "-2*k_d2*phi_dot*abs(phi_dot)"
         );
-        assert_eq!(canon("(x - x_desired)*(a1*(k*4/I_F))"), "4*a1*k/I_F*(x - x_desired)");
+        assert_eq!(
+            canon("(x - x_desired)*(a1*(k*4/I_F))"),
+            "4*a1*k/I_F*(x - x_desired)"
+        );
         // A factor shared by some terms comes out only when that is shorter.
         assert_eq!(
             canon("a1*a2*k_d1*x/(m*I_F^2) + a2^2*k_d2*x_dot/(m*I_F^2) + u_hat"),
             "a2/(m*I_F^2)*(k_d1*a1*x + k_d2*a2*x_dot) + u_hat"
         );
-        assert_eq!(canon("alpha*x/m + beta*x_dot/m + u_hat"), "alpha/m*x + beta/m*x_dot + u_hat");
+        assert_eq!(
+            canon("alpha*x/m + beta*x_dot/m + u_hat"),
+            "alpha/m*x + beta/m*x_dot + u_hat"
+        );
         assert_eq!(canon("x/2 + x_dot/2 + u_hat"), "x/2 + x_dot/2 + u_hat");
         assert_eq!(canon("x/I_F + x_dot/I_F"), "(x + x_dot)/I_F");
     }

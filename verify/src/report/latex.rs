@@ -19,10 +19,41 @@ use crate::rational::Rational;
 use crate::Verification;
 
 const GREEK: [&str; 35] = [
-    "alpha", "beta", "gamma", "delta", "epsilon", "varepsilon", "zeta", "eta", "theta",
-    "vartheta", "iota", "kappa", "lambda", "mu", "nu", "xi", "pi", "rho", "sigma", "tau",
-    "upsilon", "phi", "varphi", "chi", "psi", "omega", "Gamma", "Delta", "Theta", "Lambda", "Xi",
-    "Pi", "Sigma", "Phi", "Omega",
+    "alpha",
+    "beta",
+    "gamma",
+    "delta",
+    "epsilon",
+    "varepsilon",
+    "zeta",
+    "eta",
+    "theta",
+    "vartheta",
+    "iota",
+    "kappa",
+    "lambda",
+    "mu",
+    "nu",
+    "xi",
+    "pi",
+    "rho",
+    "sigma",
+    "tau",
+    "upsilon",
+    "phi",
+    "varphi",
+    "chi",
+    "psi",
+    "omega",
+    "Gamma",
+    "Delta",
+    "Theta",
+    "Lambda",
+    "Xi",
+    "Pi",
+    "Sigma",
+    "Phi",
+    "Omega",
 ];
 
 /// Widest estimated line, in widths of a letter (the text block of the document is about 80).
@@ -164,7 +195,10 @@ impl Render<'_> {
             Factor::Call(func, a) => self.call(*func, a),
             Factor::Pow(b, x) => {
                 let (b, x) = (self.sum(b), self.sum(x));
-                return Tex::new(format!("{}^{{{}}}", paren(&b).s, x.s), b.w + 1.6 + 0.7 * x.w);
+                return Tex::new(
+                    format!("{}^{{{}}}", paren(&b).s, x.s),
+                    b.w + 1.6 + 0.7 * x.w,
+                );
             }
             Factor::Group(s) => paren(&self.sum(s)),
         };
@@ -177,7 +211,10 @@ impl Render<'_> {
             Factor::Call(Func::Abs | Func::Sqrt, _) | Factor::Group(_) | Factor::Sym(_) => t,
             _ => Tex::new(format!("{{{}}}", t.s), t.w),
         };
-        Tex::new(format!("{}^{{{e}}}", t.s), t.w + 0.7 * e.to_string().len() as f64)
+        Tex::new(
+            format!("{}^{{{e}}}", t.s),
+            t.w + 0.7 * e.to_string().len() as f64,
+        )
     }
 
     fn product(&self, parts: &[Tex]) -> Tex {
@@ -433,11 +470,7 @@ pub fn document(v: &Verification) -> String {
                 .map_or(v.model.file.clone(), |f| f.to_string_lossy().into_owned())
         )
     );
-    let state_list = names
-        .iter()
-        .map(|n| name(n))
-        .collect::<Vec<_>>()
-        .join(", ");
+    let state_list = names.iter().map(|n| name(n)).collect::<Vec<_>>().join(", ");
     let _ = writeln!(
         out,
         "State $\\mathbf{{x}} = ({state_list})$; $\\dot{{\\mathbf{{x}}}} = \\mathcal{{Z}}(\\mathbf{{x}}) + \
@@ -469,7 +502,9 @@ pub fn document(v: &Verification) -> String {
         "\\hat{\\mathcal{Y}}",
         &d.fields.y,
     );
-    let ad = |j: usize| format!("\\operatorname{{ad}}^{{{j}}}_{{\\hat{{\\mathcal{{Y}}}}}}\\mathcal{{Z}}");
+    let ad = |j: usize| {
+        format!("\\operatorname{{ad}}^{{{j}}}_{{\\hat{{\\mathcal{{Y}}}}}}\\mathcal{{Z}}")
+    };
     for o in &d.orders {
         if o.vanishes() {
             let _ = writeln!(
@@ -546,7 +581,13 @@ mod tests {
 
     fn tex(src: &str) -> String {
         let p = Printer::new(
-            &["alpha".into(), "m".into(), "k_d1".into(), "c1".into(), "k".into()],
+            &[
+                "alpha".into(),
+                "m".into(),
+                "k_d1".into(),
+                "c1".into(),
+                "k".into(),
+            ],
             &["x".into(), "phi_dot".into(), "u_hat".into()],
         );
         expression(&p, &parse(src).unwrap().expr, false)
@@ -579,6 +620,9 @@ mod tests {
         );
         assert_eq!(tex("2*x*3"), "6 x");
         assert_eq!(tex("5.322e-13*alpha"), "5.322 \\times 10^{-13} \\alpha");
-        assert_eq!(tex("(x + u_hat)/m"), "\\frac{1}{m} \\left(x + \\hat{u}\\right)");
+        assert_eq!(
+            tex("(x + u_hat)/m"),
+            "\\frac{1}{m} \\left(x + \\hat{u}\\right)"
+        );
     }
 }

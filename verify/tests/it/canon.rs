@@ -37,9 +37,8 @@ fn printed_expressions(stem: &str) -> (Printer, Vec<(String, Expr)>) {
     let mut all = Vec::new();
     // The pulled-back field's phase symbol `sin(theta)` is a symbol there and a call when
     // re-parsed; a plain name stands in for it.
-    let phase = |e: &Expr| {
-        e.substitute(&|n| (n == verify::exact::PHASE).then(|| Expr::sym("s_phase")))
-    };
+    let phase =
+        |e: &Expr| e.substitute(&|n| (n == verify::exact::PHASE).then(|| Expr::sym("s_phase")));
     let mut add = |what: &str, exprs: &[Expr]| {
         for (n, e) in names.iter().zip(exprs) {
             all.push((format!("{what}[{n}]"), phase(e)));

@@ -87,7 +87,13 @@ fn the_document_is_in_the_papers_notation() {
     }
     // No multi-letter name set upright where the paper subscripts (c1, a2, k_d1), and no state
     // name as the left-hand side of a component.
-    for bad in ["\\mathrm{c1}", "\\mathrm{a", "\\mathrm{k", "  z &=", "\\dot{z} &= \\dot{z}"] {
+    for bad in [
+        "\\mathrm{c1}",
+        "\\mathrm{a",
+        "\\mathrm{k",
+        "  z &=",
+        "\\dot{z} &= \\dot{z}",
+    ] {
         assert!(!t.contains(bad), "`{bad}` in\n{t}");
     }
 }
