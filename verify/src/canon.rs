@@ -255,11 +255,29 @@ impl Printer {
         out
     }
 
-    /// `(u ± v)^2` when the three terms are `u^2 ± 2uv + v^2` (J = (q − q_d)^2 expanded).
+    /// `±(u ± v)^2` when the three terms are `±(u^2 ± 2uv + v^2)` (J = (q − q_d)^2 expanded).
     fn square(&self, raws: &[Raw]) -> Option<(Key, Term)> {
         if raws.len() != 3 {
             return None;
         }
+        if let Some(t) = self.positive_square(raws) {
+            return Some(t);
+        }
+        let negated: Vec<Raw> = raws
+            .iter()
+            .map(|r| {
+                Some(Raw {
+                    coef: r.coef.checked_neg()?,
+                    mono: r.mono.clone(),
+                })
+            })
+            .collect::<Option<_>>()?;
+        let (key, mut t) = self.positive_square(&negated)?;
+        t.negative = true;
+        Some((key, t))
+    }
+
+    fn positive_square(&self, raws: &[Raw]) -> Option<(Key, Term)> {
         for (i, j, m) in [(0, 1, 2), (0, 2, 1), (1, 2, 0)] {
             let (Some(u), Some(v)) = (sqrt_raw(&raws[i]), sqrt_raw(&raws[j])) else {
                 continue;
@@ -682,6 +700,7 @@ mod tests {
         assert_eq!(canon("-a1*((x_desired - x)*k)"), "a1*k*(x - x_desired)");
         assert_eq!(canon("k*(x - x_desired)^2"), "k*(x - x_desired)^2");
         assert_eq!(canon("(2*x + 3*x_desired)^2"), "(2*x + 3*x_desired)^2");
+        assert_eq!(canon("-beta*(x_desired - x)^2"), "-beta*(x - x_desired)^2");
         assert_eq!(canon("u_hat*k*a1*3"), "3*a1*k*u_hat");
         assert_eq!(canon("x_dot*pi*beta*2"), "2*pi*beta*x_dot");
     }
