@@ -137,9 +137,12 @@ pub fn name(s: &str) -> String {
 }
 
 /// Renders canonical expressions; with `bar`, the state names are barred (the averaged system).
+#[derive(Clone, Copy)]
 struct Render<'a> {
     states: &'a [String],
     bar: bool,
+    /// Inside a denominator: fractions are written `a/b` (no fraction inside a fraction).
+    inline: bool,
 }
 
 fn number(v: f64) -> Tex {
@@ -232,11 +235,26 @@ impl Render<'_> {
         out
     }
 
-    fn frac(num: Tex, den: Tex) -> Tex {
+    fn frac(&self, num: Tex, den: Tex) -> Tex {
+        if self.inline {
+            let den = if den.s.contains(' ') {
+                paren(&den)
+            } else {
+                den
+            };
+            return Tex::new(format!("{}/{}", num.s, den.s), num.w + den.w + 1.0);
+        }
         Tex::new(
             format!("\\frac{{{}}}{{{}}}", num.s, den.s),
             num.w.max(den.w) + 0.4,
         )
+    }
+
+    fn nested(&self) -> Render<'_> {
+        Render {
+            inline: true,
+            ..*self
+        }
     }
 
     /// The term without its sign, as pieces to concatenate: constants (a fraction when there is
@@ -256,7 +274,11 @@ impl Render<'_> {
         let mut snum: Vec<(Tex, Option<&'t Sum>)> = Vec::new();
         let mut sden: Vec<Tex> = Vec::new();
         for (k, (f, e)) in t.factors.iter().enumerate() {
-            let x = self.factor(f, e.abs());
+            let x = if *e < 0 {
+                self.nested().factor(f, e.abs())
+            } else {
+                self.factor(f, e.abs())
+            };
             let group = match f {
                 Factor::Group(s) if *e == 1 => Some(s),
                 _ => None,
@@ -274,11 +296,11 @@ impl Render<'_> {
             num.extend(snum.into_iter().map(|(x, _)| x));
             let mut den = cden;
             den.extend(sden);
-            out.push((Self::frac(self.product(&num), self.product(&den)), None));
+            out.push((self.frac(self.product(&num), self.product(&den)), None));
             return (out, true);
         }
         if !cden.is_empty() {
-            out.push((Self::frac(self.product(&cnum), self.product(&cden)), None));
+            out.push((self.frac(self.product(&cnum), self.product(&cden)), None));
         } else if !cnum.is_empty() {
             out.push((self.product(&cnum), None));
         }
@@ -409,6 +431,7 @@ pub fn expression(p: &Printer, e: &vocesc_core::expr::Expr, bar: bool) -> String
     let r = Render {
         states: p.states(),
         bar,
+        inline: false,
     };
     match p.canonical(e) {
         Some(s) => r.sum(&s).s,
@@ -450,11 +473,9 @@ pub fn document(v: &Verification) -> String {
     let plain = Render {
         states: p.states(),
         bar: false,
+        inline: false,
     };
-    let barred = Render {
-        states: p.states(),
-        bar: true,
-    };
+    let barred = Render { bar: true, ..plain };
     let mut out = String::new();
     out.push_str(
         "\\documentclass[11pt]{article}\n\\usepackage[margin=2.5cm]{geometry}\n\
