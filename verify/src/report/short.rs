@@ -231,7 +231,8 @@ pub fn summary(v: &Verification, style: Style) -> String {
     let _ = writeln!(out, "verify {} ({})", v.model.file, v.model.name);
     let d = &v.derivation;
     let _ = writeln!(out, "  averaged system, {}:", averaged_label(d));
-    super::components(&mut out, &d.fields.state, &d.averaged, "'");
+    let printer = crate::canon::Printer::of(&v.model);
+    super::components(&mut out, &printer, &d.fields.state, &d.averaged, "'");
     if d.vanishing.is_none() {
         let _ = writeln!(out, "  {}", super::vanishing_text(d));
     }

@@ -2,9 +2,11 @@
 //! out by hand, against SymPy (golden values), and every exit-status path of the binary.
 
 mod averaging;
+mod canon;
 mod cli;
 mod expect;
 mod faults;
+mod latex;
 mod paper;
 mod report_json;
 mod sympy;
