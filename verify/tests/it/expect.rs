@@ -24,7 +24,9 @@ fn run(case: &str) -> (i32, String, String) {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("{case}.toml"));
     std::fs::write(&path, &body).unwrap();
+    // The full report: the sub-criteria and declarations are behind --verbose.
     let o = Command::new(env!("CARGO_BIN_EXE_verify"))
+        .arg("--verbose")
         .arg(&path)
         .output()
         .expect("the verify binary runs");
