@@ -321,3 +321,25 @@ fn colours_only_when_asked_and_never_with_no_color() {
         .unwrap();
     assert!(!String::from_utf8_lossy(&o.stdout).contains('\x1b'));
 }
+
+#[test]
+fn the_readme_shows_the_default_output_of_mass_spring_verbatim() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let marker = "<!-- verify-mass-spring:";
+    let start = readme.find(marker).expect("the README marks the block");
+    let block = &readme[start..];
+    let body = &block[block.find("```text\n").unwrap() + 8..];
+    let shown = &body[..body.find("```").unwrap()];
+    let o = Command::new(env!("CARGO_BIN_EXE_verify"))
+        .arg("models/mass_spring.toml")
+        .current_dir(&root)
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    assert_eq!(
+        String::from_utf8_lossy(&o.stdout),
+        shown,
+        "README.md's verify section is out of date"
+    );
+}
