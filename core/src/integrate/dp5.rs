@@ -6,9 +6,10 @@
 //! *Solving Ordinary Differential Equations I*, §II.6, written in Hermite form:
 //! the cubic Hermite interpolant through both step ends plus a θ²(1−θ)² correction.
 
+use super::adaptive::{self, Control, Embedded};
 use super::{
-    check_step_args, describe_violation, first_violation, is_positive, is_positive_finite,
-    IntegrateError, OdeSystem, Options, Stats, Tolerance, Trajectory, Violation,
+    check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, Stats, Tolerance,
+    Trajectory,
 };
 
 // Nodes (c6 = c7 = 1, so stages 6 and 7 are evaluated at the step end).
@@ -110,31 +111,7 @@ impl Dp5Stepper {
     /// [`IntegrateError::BadTolerance`] for negative or non-finite tolerances, or
     /// [`IntegrateError::NoTolerance`] for a component whose tolerance is zero both ways.
     pub fn new(dim: usize, rtol: f64, atol: &[f64]) -> Result<Self, IntegrateError> {
-        if dim == 0 {
-            return Err(IntegrateError::ZeroDimension);
-        }
-        if !(rtol.is_finite() && rtol >= 0.0) {
-            return Err(IntegrateError::BadTolerance {
-                tolerance: Tolerance::Rtol,
-                value: rtol,
-            });
-        }
-        let atol: Vec<f64> = match atol.len() {
-            1 => vec![atol[0]; dim],
-            len if len == dim => atol.to_vec(),
-            len => return Err(IntegrateError::AtolLength { len, dim }),
-        };
-        if let Some(i) = atol.iter().position(|a| !(a.is_finite() && *a >= 0.0)) {
-            return Err(IntegrateError::BadTolerance {
-                tolerance: Tolerance::Atol(i),
-                value: atol[i],
-            });
-        }
-        if rtol == 0.0 {
-            if let Some(i) = atol.iter().position(|&a| a == 0.0) {
-                return Err(IntegrateError::NoTolerance { component: i });
-            }
-        }
+        let atol = tolerances(dim, rtol, atol)?;
         Ok(Self {
             dim,
             rtol,
@@ -423,9 +400,40 @@ impl Dp5Stepper {
     }
 }
 
+/// The per-component absolute tolerances (`atol` broadcast from length 1), after checking
+/// `dim`, `rtol` and `atol` as [`Dp5Stepper::new`] documents.
+pub(crate) fn tolerances(dim: usize, rtol: f64, atol: &[f64]) -> Result<Vec<f64>, IntegrateError> {
+        if dim == 0 {
+            return Err(IntegrateError::ZeroDimension);
+        }
+        if !(rtol.is_finite() && rtol >= 0.0) {
+            return Err(IntegrateError::BadTolerance {
+                tolerance: Tolerance::Rtol,
+                value: rtol,
+            });
+        }
+        let atol: Vec<f64> = match atol.len() {
+            1 => vec![atol[0]; dim],
+            len if len == dim => atol.to_vec(),
+            len => return Err(IntegrateError::AtolLength { len, dim }),
+        };
+        if let Some(i) = atol.iter().position(|a| !(a.is_finite() && *a >= 0.0)) {
+            return Err(IntegrateError::BadTolerance {
+                tolerance: Tolerance::Atol(i),
+                value: atol[i],
+            });
+        }
+        if rtol == 0.0 {
+            if let Some(i) = atol.iter().position(|&a| a == 0.0) {
+                return Err(IntegrateError::NoTolerance { component: i });
+            }
+        }
+        Ok(atol)
+}
+
 /// `a / sc`, treating a zero scale as "any nonzero value is infinitely too big".
 #[inline]
-fn scaled(a: f64, sc: f64) -> f64 {
+pub(crate) fn scaled(a: f64, sc: f64) -> f64 {
     if sc > 0.0 {
         a / sc
     } else if a == 0.0 {
@@ -452,153 +460,48 @@ pub(crate) fn integrate_dp5<S: OdeSystem + ?Sized>(
     p: &Dp5Params<'_>,
     opts: &Options,
 ) -> Result<(Trajectory, Stats), IntegrateError> {
-    let n = x0.len();
-    let mut st = Dp5Stepper::new(n, p.rtol, p.atol)?;
-    if let Some(h) = p.h_init {
-        if !is_positive_finite(h) {
-            return Err(IntegrateError::NotPositiveFinite {
-                what: "h_init",
-                value: h,
-            });
-        }
-    }
-    if !is_positive(p.h_max) {
-        return Err(IntegrateError::NotPositive {
-            what: "h_max",
-            value: p.h_max,
-        });
-    }
+    let mut st = Dp5Stepper::new(x0.len(), p.rtol, p.atol)?;
+    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts)
+}
 
-    let bound = opts.bound;
-    let mut traj = Trajectory::with_capacity(n, times.len())?;
-    let mut stats = Stats::default();
-    let mut idx = 0;
-    while idx < times.len() && times[idx] <= t0 {
-        traj.push(times[idx], x0);
-        idx += 1;
-    }
-    let Some(&t_end) = times.last() else {
-        return Ok((traj, stats));
+impl Embedded for Dp5Stepper {
+    const CONTROL: Control = Control {
+        safety: SAFETY,
+        min_factor: MIN_FACTOR,
+        max_factor: MAX_FACTOR,
+        alpha: ALPHA,
+        beta: BETA,
+        reject_exponent: 0.2,
+        err_floor: ERR_FLOOR,
     };
-    if idx == times.len() {
-        return Ok((traj, stats));
+    fn load<S: OdeSystem + ?Sized>(&mut self, sys: &mut S, t: f64, x: &[f64]) {
+        Dp5Stepper::load(self, sys, t, x)
     }
-
-    let mut sample = vec![0.0; n];
-    st.load(sys, t0, x0);
-    let span = t_end - t0;
-    let mut h = match p.h_init {
-        Some(h) => h,
-        None => st.initial_step(sys, p.h_max, span),
+    fn initial_step<S: OdeSystem + ?Sized>(&mut self, sys: &mut S, h_max: f64, span: f64) -> f64 {
+        Dp5Stepper::initial_step(self, sys, h_max, span)
     }
-    .min(p.h_max);
-    let mut t = t0;
-    let mut err_prev = ERR_FLOOR;
-    let mut rejected_last = false;
-
-    loop {
-        stats.rhs_evals = st.rhs_evals();
-        if stats.steps + stats.rejected >= opts.max_steps {
-            return Err(IntegrateError::TooManySteps {
-                t,
-                max_steps: opts.max_steps,
-                partial: traj,
-                stats,
-            });
-        }
-        let remaining = t_end - t;
-        // Stretch by up to 1% rather than leave a sliver of a final step.
-        let last = remaining <= 1.01 * h && remaining <= p.h_max;
-        // Below this, t + h rounds back to (nearly) t and no progress is possible; a
-        // final step lands exactly on t_end, so it may be as short as it needs to be.
-        let h_min = (16.0 * f64::EPSILON * t.abs()).max(f64::MIN_POSITIVE);
-        if !last && h < h_min {
-            if st.last_nonfinite() {
-                let x1 = st.end_state();
-                let what = match first_violation(x1, f64::INFINITY) {
-                    Some(j) => Violation::EveryAttemptNonFinite {
-                        component: Some(j),
-                        value: x1[j],
-                    },
-                    None => Violation::EveryAttemptNonFinite {
-                        component: None,
-                        value: f64::NAN,
-                    },
-                };
-                return Err(IntegrateError::Diverged {
-                    t,
-                    what,
-                    partial: traj,
-                    stats,
-                });
-            }
-            return Err(IntegrateError::StepSizeTooSmall {
-                t,
-                h,
-                partial: traj,
-                stats,
-            });
-        }
-        let (h_step, t_new) = if last { (remaining, t_end) } else { (h, t + h) };
-        let err = st.attempt(sys, h_step, t_new);
-
-        if err <= 1.0 {
-            stats.steps += 1;
-            stats.rhs_evals = st.rhs_evals();
-            if let Some(j) = first_violation(st.end_state(), bound) {
-                return Err(IntegrateError::Diverged {
-                    t: t_new,
-                    what: describe_violation(j, st.end_state()[j], bound),
-                    partial: traj,
-                    stats,
-                });
-            }
-            while idx < times.len() && times[idx] <= t_new {
-                let s = times[idx];
-                if s == t_new {
-                    traj.push(s, st.end_state());
-                } else {
-                    st.dense_into((s - t) / h_step, &mut sample);
-                    if let Some(j) = first_violation(&sample, bound) {
-                        return Err(IntegrateError::Diverged {
-                            t: s,
-                            what: describe_violation(j, sample[j], bound),
-                            partial: traj,
-                            stats,
-                        });
-                    }
-                    traj.push(s, &sample);
-                }
-                idx += 1;
-            }
-            st.accept();
-            t = t_new;
-            if last || idx == times.len() {
-                break;
-            }
-            let mut fac = if err > 0.0 {
-                SAFETY * err.powf(-ALPHA) * err_prev.powf(BETA)
-            } else {
-                MAX_FACTOR
-            };
-            fac = fac.clamp(MIN_FACTOR, MAX_FACTOR);
-            if rejected_last {
-                // Growing right after a rejection tends to cause another one.
-                fac = fac.min(1.0);
-            }
-            err_prev = err.max(ERR_FLOOR);
-            h = (h_step * fac).min(p.h_max);
-            rejected_last = false;
-        } else {
-            stats.rejected += 1;
-            // err = +inf (non-finite trial) gives SAFETY·0, i.e. the strongest cut.
-            let fac = (SAFETY * err.powf(-0.2)).clamp(MIN_FACTOR, 1.0);
-            h = h_step * fac;
-            rejected_last = true;
-        }
+    fn attempt<S: OdeSystem + ?Sized>(&mut self, sys: &mut S, h: f64, t_next: f64) -> f64 {
+        Dp5Stepper::attempt(self, sys, h, t_next)
     }
-    stats.rhs_evals = st.rhs_evals();
-    Ok((traj, stats))
+    // Stage 7 is evaluated by every attempt (the error estimate needs it), and the
+    // interpolant uses only the step's own stages: nothing to add.
+    fn finish<S: OdeSystem + ?Sized>(&mut self, _sys: &mut S) {}
+    fn prepare_dense<S: OdeSystem + ?Sized>(&mut self, _sys: &mut S) {}
+    fn dense_into(&self, theta: f64, out: &mut [f64]) {
+        Dp5Stepper::dense_into(self, theta, out)
+    }
+    fn accept(&mut self) {
+        Dp5Stepper::accept(self)
+    }
+    fn end_state(&self) -> &[f64] {
+        Dp5Stepper::end_state(self)
+    }
+    fn last_nonfinite(&self) -> bool {
+        Dp5Stepper::last_nonfinite(self)
+    }
+    fn rhs_evals(&self) -> u64 {
+        Dp5Stepper::rhs_evals(self)
+    }
 }
 
 #[cfg(test)]

@@ -1,23 +1,29 @@
 //! ODE integrators for the closed-loop simulations.
 //!
-//! Two methods are provided behind one driver, [`integrate`]:
+//! Three methods are provided behind one driver, [`integrate`]:
 //!
 //! * [`Method::Rk4`]: classical fourth-order Runge–Kutta on the fixed grid
 //!   `t0 + i·h`, the method the reference results were produced with;
 //! * [`Method::Dp5`]: adaptive Dormand–Prince 5(4) with FSAL, a PI step-size
-//!   controller and the fourth-order continuous extension for output.
+//!   controller and the fourth-order continuous extension for output;
+//! * [`Method::Dop853`]: adaptive Dormand–Prince 8(5,3) with FSAL, the combined
+//!   fifth/third-order error estimate and the seventh-order continuous extension.
 //!
-//! The single-step building blocks ([`Rk4Stepper`], [`Dp5Stepper`]) are public
+//! The two adaptive methods share one stepping loop (`adaptive.rs`).
+//! The single-step building blocks ([`Rk4Stepper`], [`Dp5Stepper`], [`Dop853Stepper`]) are public
 //! so that tests and tools can drive them directly. All buffers are allocated
 //! when a stepper or the driver is set up; the stepping loops allocate nothing
 //! and are monomorphised over the system type.
 
+mod adaptive;
+pub mod dop853;
 pub mod dp5;
 pub mod rk4;
 
 #[cfg(test)]
 mod tests;
 
+pub use dop853::Dop853Stepper;
 pub use dp5::Dp5Stepper;
 pub use rk4::Rk4Stepper;
 
@@ -89,6 +95,21 @@ pub enum Method {
         /// Largest step allowed, > 0 (may be infinite).
         h_max: f64,
     },
+    /// Adaptive Dormand–Prince 8(5,3) (FSAL): the same tolerance semantics, validation, errors
+    /// and `max_steps`/`bound` rules as [`Method::Dp5`]; the error norm is Hairer's combination
+    /// of the fifth- and third-order estimates (RMS over components), with the standard
+    /// controller at exponent 1/8; samples inside a step come from the seventh-order dense
+    /// output (three extra evaluations for each step that holds a sample).
+    Dop853 {
+        /// Relative tolerance, finite and >= 0.
+        rtol: f64,
+        /// Absolute tolerance: one value for all components, or one per component (each finite, >= 0).
+        atol: Vec<f64>,
+        /// First trial step; `None` picks one from the problem (Hairer–Nørsett–Wanner heuristic).
+        h_init: Option<f64>,
+        /// Largest step allowed, > 0 (may be infinite).
+        h_max: f64,
+    },
 }
 
 /// Default divergence bound on |x_i|.
@@ -102,7 +123,7 @@ pub struct Options {
     /// divergence bound: stop when any |x_i| > bound or non-finite
     /// (must be > 0; `f64::INFINITY` leaves only the non-finite check).
     pub bound: f64,
-    /// Most steps the driver may take (for DP5 this counts rejected attempts too).
+    /// Most steps the driver may take (for DP5 and DOP853 this counts rejected attempts too).
     pub max_steps: u64,
 }
 
@@ -121,6 +142,21 @@ impl Options {
     pub fn dp5(rtol: f64, atol: f64) -> Self {
         Self {
             method: Method::Dp5 {
+                rtol,
+                atol: vec![atol],
+                h_init: None,
+                h_max: f64::INFINITY,
+            },
+            bound: DEFAULT_BOUND,
+            max_steps: 100_000_000,
+        }
+    }
+
+    /// Adaptive DOP853 with scalar tolerances, automatic first step, no step limit,
+    /// bound 1e12 and at most 1e8 step attempts.
+    pub fn dop853(rtol: f64, atol: f64) -> Self {
+        Self {
+            method: Method::Dop853 {
                 rtol,
                 atol: vec![atol],
                 h_init: None,
@@ -529,7 +565,7 @@ impl IntegrateError {
 
 /// Integrate from (t0, x0) and return the state exactly at each of `times` (sorted non-decreasing, >= t0; t0 itself allowed and gives x0).
 ///
-/// Rk4: steps on the grid; a sample time strictly between grid points t_i < s < t_{i+1} is obtained by one RK4 step of size s − t_i from the grid state at t_i (the main trajectory is not altered, so output sampling never changes the computed grid solution); a sample within 1e-9·h of a grid point is that grid point. Dp5: dense output (the 4th-order continuous extension of Dormand–Prince) for samples inside an accepted step; the last step is clipped to end exactly at the last sample time.
+/// Rk4: steps on the grid; a sample time strictly between grid points t_i < s < t_{i+1} is obtained by one RK4 step of size s − t_i from the grid state at t_i (the main trajectory is not altered, so output sampling never changes the computed grid solution); a sample within 1e-9·h of a grid point is that grid point. Dp5: dense output (the 4th-order continuous extension of Dormand–Prince) for samples inside an accepted step; the last step is clipped to end exactly at the last sample time. Dop853: the same, with its 7th-order continuous extension.
 ///
 /// Divergence is checked after every step; on error, `partial` holds every sample computed before the failure, and `t` is the time of the step where it failed.
 ///
@@ -555,6 +591,24 @@ pub fn integrate<S: OdeSystem + ?Sized>(
             x0,
             times,
             &dp5::Dp5Params {
+                rtol: *rtol,
+                atol,
+                h_init: *h_init,
+                h_max: *h_max,
+            },
+            opts,
+        ),
+        Method::Dop853 {
+            rtol,
+            atol,
+            h_init,
+            h_max,
+        } => dop853::integrate_dop853(
+            sys,
+            t0,
+            x0,
+            times,
+            &dop853::Dop853Params {
                 rtol: *rtol,
                 atol,
                 h_init: *h_init,
