@@ -654,3 +654,182 @@ pub(crate) fn integrate_dop853<S: OdeSystem + ?Sized>(
     let mut st = Dop853Stepper::new(x0.len(), p.rtol, p.atol)?;
     adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts)
 }
+
+#[cfg(test)]
+mod tableau_tests {
+    //! The coefficients against the Runge–Kutta order conditions, tree by tree (Butcher): for
+    //! every rooted tree t, Σᵢ bᵢ Φᵢ(t) = 1/γ(t). All 200 trees up to order 8 are generated
+    //! here, so a mistyped digit in any coefficient fails one of these checks.
+
+    use super::*;
+
+    /// Residual allowed for a satisfied condition, relative to the size of its terms: the
+    /// measured worst is 3.8e-15 (b̂₅ at order 5).
+    const TOL: f64 = 1e-14;
+
+    /// Rooted trees up to `max` order: `(order, children)` with children as indices into the
+    /// list (non-increasing, so each multiset of subtrees appears once).
+    fn trees(max: usize) -> Vec<(usize, Vec<usize>)> {
+        fn pick(
+            all: &[(usize, Vec<usize>)],
+            remaining: usize,
+            below: usize,
+            cur: &mut Vec<usize>,
+            out: &mut Vec<Vec<usize>>,
+        ) {
+            if remaining == 0 {
+                out.push(cur.clone());
+                return;
+            }
+            for idx in (0..below).rev() {
+                if all[idx].0 <= remaining {
+                    cur.push(idx);
+                    pick(all, remaining - all[idx].0, idx + 1, cur, out);
+                    cur.pop();
+                }
+            }
+        }
+        let mut all = vec![(1, vec![])];
+        for order in 2..=max {
+            let mut found = Vec::new();
+            pick(&all, order - 1, all.len(), &mut Vec::new(), &mut found);
+            all.extend(found.into_iter().map(|c| (order, c)));
+        }
+        all
+    }
+
+    /// Φ(t) per stage (over all 16 stages) and γ(t) for each tree.
+    fn elementary(trees: &[(usize, Vec<usize>)]) -> Vec<([f64; EXTENDED], f64)> {
+        let mut out: Vec<([f64; EXTENDED], f64)> = Vec::with_capacity(trees.len());
+        for (order, children) in trees {
+            let mut phi = [1.0; EXTENDED];
+            let mut gamma = *order as f64;
+            for &u in children {
+                let (phi_u, gamma_u) = out[u];
+                for (s, p) in phi.iter_mut().enumerate() {
+                    *p *= (0..EXTENDED).map(|j| A[s][j] * phi_u[j]).sum::<f64>();
+                }
+                gamma *= gamma_u;
+            }
+            out.push((phi, gamma));
+        }
+        out
+    }
+
+    /// Largest |Σ wᵢ Φᵢ(t) − θ^ρ/γ(t)| over the trees of exactly order `rho`, relative to
+    /// 1 + Σ |wᵢ Φᵢ(t)| (the size of the terms, so rounding of large coefficients is allowed for).
+    fn residual(w: &[f64], rho: usize, theta: f64) -> f64 {
+        let ts = trees(rho);
+        let el = elementary(&ts);
+        ts.iter()
+            .zip(&el)
+            .filter(|((order, _), _)| *order == rho)
+            .map(|(_, (phi, gamma))| {
+                let lhs: f64 = w.iter().zip(phi).map(|(a, b)| a * b).sum();
+                let size: f64 = w.iter().zip(phi).map(|(a, b)| (a * b).abs()).sum();
+                (lhs - theta.powi(rho as i32) / gamma).abs() / (1.0 + size)
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn tree_counts_are_the_known_ones() {
+        // OEIS A000081: 1, 1, 2, 4, 9, 20, 48, 115, 286 rooted trees of order 1..9.
+        let ts = trees(9);
+        let counts: Vec<usize> = (1..=9)
+            .map(|n| ts.iter().filter(|(o, _)| *o == n).count())
+            .collect();
+        assert_eq!(counts, [1, 1, 2, 4, 9, 20, 48, 115, 286]);
+    }
+
+    #[test]
+    fn rows_sum_to_nodes() {
+        for (s, row) in A.iter().enumerate() {
+            let sum: f64 = row.iter().sum();
+            let size: f64 = row.iter().map(|a| a.abs()).sum();
+            assert!(
+                (sum - C[s]).abs() <= 4.0 * f64::EPSILON * size.max(1.0),
+                "row {s}: {sum} vs {}",
+                C[s]
+            );
+            // Explicit: nothing on or above the diagonal.
+            assert!(row[s..].iter().all(|&a| a == 0.0), "row {s}");
+        }
+    }
+
+    #[test]
+    fn weights_have_order_eight_and_not_nine() {
+        for rho in 1..=8 {
+            let r = residual(&B, rho, 1.0);
+            eprintln!("dop853 b, order {rho}: worst residual {r:.2e}");
+            // Measured ≤ 1.6e-15 (the f64 rounding of the 30-digit coefficients, some of size
+            // 40); a coefficient wrong in its 12th digit gives ≥ 1e-12.
+            assert!(r <= TOL, "order {rho}: residual {r:e}");
+        }
+        // The order-9 conditions fail: the method is of order exactly 8 (measured 2.6e-5).
+        let r9 = residual(&B, 9, 1.0);
+        eprintln!("dop853 b, order 9: worst residual {r9:.2e}");
+        assert!((1e-5..=1e-4).contains(&r9), "order 9 residual {r9:e}");
+    }
+
+    #[test]
+    fn embedded_weights_have_orders_five_and_three() {
+        let bhat5: Vec<f64> = B.iter().zip(&E5).map(|(b, e)| b - e).collect();
+        let bhat3: Vec<f64> = B.iter().zip(&E3).map(|(b, e)| b - e).collect();
+        for rho in 1..=5 {
+            let r = residual(&bhat5, rho, 1.0);
+            eprintln!("dop853 b̂5 order {rho}: {r:.2e}");
+            assert!(r <= TOL, "b̂5 order {rho}: {r:e}");
+        }
+        for rho in 1..=3 {
+            let r = residual(&bhat3, rho, 1.0);
+            eprintln!("dop853 b̂3 order {rho}: {r:.2e}");
+            assert!(r <= TOL, "b̂3 order {rho}: {r:e}");
+        }
+        // One order more fails for each, or the estimates would measure nothing.
+        let (r6, r4) = (residual(&bhat5, 6, 1.0), residual(&bhat3, 4, 1.0));
+        eprintln!("dop853 b̂5 order 6 residual {r6:.2e}, b̂3 order 4 residual {r4:.2e}");
+        assert!(r6 >= 1e-4, "b̂5 order 6 residual {r6:e}");
+        assert!(r4 >= 1e-3, "b̂3 order 4 residual {r4:e}");
+        // The third-order formula uses stages 1, 9, 12 only.
+        let used: Vec<usize> = (0..STAGES).filter(|&i| bhat3[i].abs() > 1e-15).collect();
+        assert_eq!(used, [0, 8, 11]);
+    }
+
+    /// Weights wᵢ(θ) of the continuous extension over the 16 stages, read off `interpolate`.
+    fn dense_weights(theta: f64) -> [f64; EXTENDED] {
+        let s = 1.0 - theta;
+        std::array::from_fn(|i| {
+            let b = if i < STAGES { B[i] } else { 0.0 };
+            let d1 = if i == 0 { 1.0 } else { 0.0 };
+            let d13 = if i == FSAL { 1.0 } else { 0.0 };
+            let p = D[0][i] + theta * (D[1][i] + s * (D[2][i] + theta * D[3][i]));
+            theta * b
+                + theta * s * (d1 - b)
+                + theta * theta * s * (2.0 * b - d1 - d13)
+                + theta * theta * s * s * p
+        })
+    }
+
+    #[test]
+    fn continuous_extension_has_order_seven_for_every_theta() {
+        for &theta in &[0.1, 0.3, 0.5, 0.77, 0.95] {
+            let w = dense_weights(theta);
+            for rho in 1..=7 {
+                let r = residual(&w, rho, theta);
+                eprintln!("dop853 dense θ {theta} order {rho}: {r:.2e}");
+                // Measured ≤ 2.3e-15 relative to the size of the terms.
+                assert!(r <= TOL, "θ {theta}, order {rho}: residual {r:e}");
+            }
+            // Not of order 8 at interior θ (measured 7.5e-6 … 1.0e-4 at these θ).
+            let r8 = residual(&w, 8, theta);
+            eprintln!("dop853 dense θ {theta}: order 8 residual {r8:.2e}");
+            assert!(r8 >= 1e-7, "θ {theta}: order 8 residual {r8:e}");
+        }
+        // At θ = 1 the extension is the step itself; at θ = 0 it is the start.
+        let w1 = dense_weights(1.0);
+        assert!(w1[..STAGES].iter().zip(&B).all(|(p, q)| (p - q).abs() < 1e-15));
+        assert!(w1[STAGES..].iter().all(|p| p.abs() < 1e-15));
+        assert!(dense_weights(0.0).iter().all(|&p| p == 0.0));
+    }
+}

@@ -139,3 +139,30 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
 pub fn order(err_h: f64, err_half: f64) -> f64 {
     (err_h / err_half).log2()
 }
+
+/// y' = λy with λ = −0.7, exact y0·e^{λt}.
+pub struct Decay;
+
+pub const DECAY_LAMBDA: f64 = -0.7;
+
+impl OdeSystem for Decay {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&mut self, _t: f64, x: &[f64], dx: &mut [f64]) {
+        dx[0] = DECAY_LAMBDA * x[0];
+    }
+}
+
+/// Harmonic oscillator x'' = −x, state (x, x'), exact (cos t, −sin t) from (1, 0).
+pub struct Harmonic;
+
+impl OdeSystem for Harmonic {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn rhs(&mut self, _t: f64, x: &[f64], dx: &mut [f64]) {
+        dx[0] = x[1];
+        dx[1] = -x[0];
+    }
+}
