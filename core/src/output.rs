@@ -72,7 +72,7 @@ pub fn settings_json(o: &RunOptions) -> Json {
         "omega": o.omega,
         "period": o.period(),
         "samples": o.samples,
-        "integrator": o.integrator.name(),
+        "integrator": o.integrator_name(),
         "bound": o.bound,
         "average_nodes": o.average_nodes,
     });

@@ -8,7 +8,7 @@ use crate::error::{Error, Result};
 use crate::esc::ClosedLoop;
 use crate::integrate::{integrate, IntegrateError, Options, Stats, Trajectory};
 use crate::metrics::{self, Metrics};
-use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
+use crate::model::{AdaptivePair, IntegratorChoice, Model, DEFAULT_MAX_STEP};
 
 pub use crate::metrics::METRIC_SAMPLES_PER_PERIOD;
 
@@ -26,6 +26,8 @@ pub struct RunOptions {
     pub samples: usize,
     /// Integrator of the full loop.
     pub integrator: IntegratorChoice,
+    /// The Dormand–Prince pair used when `integrator` is adaptive (DP5 or DOP853).
+    pub adaptive: AdaptivePair,
     /// Divergence bound on every state component.
     pub bound: f64,
     /// Gauss–Chebyshev nodes of the averaged system.
@@ -97,6 +99,7 @@ impl RunOptions {
             omega: model.gains.omega.value,
             samples: s.samples,
             integrator: s.integrator,
+            adaptive: s.adaptive,
             bound: s.bound,
             average_nodes: s.average_nodes,
             progress: Progress::default(),
@@ -179,14 +182,27 @@ impl RunOptions {
         }
     }
 
+    /// The integrator's name: "rk4", "dp5" or "dop853".
+    pub fn integrator_name(&self) -> &'static str {
+        match self.integrator {
+            IntegratorChoice::Rk4 { .. } => "rk4",
+            IntegratorChoice::Dp5 { .. } => self.adaptive.name(),
+        }
+    }
+
     /// Integrator options of the closed loop for these settings.
     pub fn integrator_options(&self) -> Options {
         let mut o = match self.integrator {
             IntegratorChoice::Rk4 { .. } => Options::rk4(self.rk4_step().unwrap_or(1e-4)),
             IntegratorChoice::Dp5 { rtol, atol } => {
-                let mut o = Options::dp5(rtol, atol);
+                let mut o = match self.adaptive {
+                    AdaptivePair::Dp5 => Options::dp5(rtol, atol),
+                    AdaptivePair::Dop853 => Options::dop853(rtol, atol),
+                };
                 // Keep several steps per dither period so no oscillation is stepped over.
-                if let crate::integrate::Method::Dp5 { h_max, .. } = &mut o.method {
+                if let crate::integrate::Method::Dp5 { h_max, .. }
+                | crate::integrate::Method::Dop853 { h_max, .. } = &mut o.method
+                {
                     *h_max = self.period() / 8.0;
                 }
                 o
@@ -576,6 +592,68 @@ mod tests {
             }
             dx[self.0 - 1] = 0.0;
         }
+    }
+
+    /// `integrator = "dop853"` in a model file selects DOP853 for the full loop, with the
+    /// file's rtol and atol; its output agrees with DP5 at a tighter tolerance, in fewer steps.
+    #[test]
+    fn a_model_file_selects_dop853_for_the_full_loop() {
+        let text = include_str!("../../tests/fixtures/mass_spring.toml");
+        let adaptive = |name: &str, tol: &str| {
+            let t = text.replace(
+                "[simulation]\n",
+                &format!("[simulation]\nintegrator = \"{name}\"\nrtol = {tol}\natol = {tol}\n"),
+            );
+            assert_ne!(t, text, "the fixture has a [simulation] table");
+            Model::parse(&t, "mass_spring.toml", "mass_spring").unwrap()
+        };
+        let model = adaptive("dop853", "1e-10");
+        assert_eq!(model.simulation.adaptive, AdaptivePair::Dop853);
+        let mut options = RunOptions::from_model(&model);
+        options.t_end = 2.0;
+        assert_eq!(options.integrator_name(), "dop853");
+        assert!(matches!(
+            options.integrator_options().method,
+            crate::integrate::Method::Dop853 { rtol, h_max, .. }
+                if rtol == 1e-10 && h_max == options.period() / 8.0
+        ));
+        let dop = simulate(&model, &options).unwrap();
+        let reference = adaptive("dp5", "1e-13");
+        assert_eq!(reference.simulation.adaptive, AdaptivePair::Dp5);
+        let ref_options = RunOptions {
+            integrator: reference.simulation.integrator,
+            adaptive: AdaptivePair::Dp5,
+            ..options.clone()
+        };
+        assert_eq!(ref_options.integrator_name(), "dp5");
+        let dp5 = simulate(&reference, &ref_options).unwrap();
+        let worst = dop
+            .full
+            .output
+            .x
+            .iter()
+            .zip(&dp5.full.output.x)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "dop853 1e-10 vs dp5 1e-13: max difference {worst:.2e}; steps {} vs {}",
+            dop.full.stats.steps, dp5.full.stats.steps
+        );
+        // Measured 5.3e-9 (DOP853's own error; DP5 at 1e-13 is far closer), pinned within a
+        // factor 3 both ways; 218 steps against DP5's 4356.
+        assert!((1.7e-9..=1.6e-8).contains(&worst), "{worst:e}");
+        assert!(dop.full.stats.steps * 10 < dp5.full.stats.steps);
+        // steps_per_period belongs to rk4.
+        let bad = text.replace(
+            "[simulation]\n",
+            "[simulation]\nintegrator = \"dop853\"\nsteps_per_period = 100\n",
+        );
+        let err = Model::parse(&bad, "mass_spring.toml", "mass_spring").unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("steps_per_period applies to integrator = \"rk4\"; dop853 takes rtol and atol"),
+            "{err}"
+        );
     }
 
     /// The progress counter is shared by clones of the options, moves while the run goes (read

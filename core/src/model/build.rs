@@ -614,11 +614,12 @@ fn build_simulation(cx: &Cx, sim: &RawSimulation, parameters: &[Parameter]) -> R
                 },
             }
         }
-        RawIntegrator::Dp5 => {
+        RawIntegrator::Dp5 | RawIntegrator::Dop853 => {
             if let Some(s) = &sim.steps_per_period {
+                let name = if matches!(kind, RawIntegrator::Dp5) { "dp5" } else { "dop853" };
                 return Err(cx.err(
                     s.span(),
-                    "simulation.steps_per_period applies to integrator = \"rk4\"; dp5 takes rtol and atol",
+                    format!("simulation.steps_per_period applies to integrator = \"rk4\"; {name} takes rtol and atol"),
                 ));
             }
             IntegratorChoice::Dp5 {
@@ -642,10 +643,16 @@ fn build_simulation(cx: &Cx, sim: &RawSimulation, parameters: &[Parameter]) -> R
         None => DEFAULT_AVERAGE_NODES,
     };
 
+    let adaptive = match kind {
+        RawIntegrator::Dop853 => AdaptivePair::Dop853,
+        RawIntegrator::Rk4 | RawIntegrator::Dp5 => AdaptivePair::Dp5,
+    };
+
     Ok(Simulation {
         t_end,
         samples,
         integrator,
+        adaptive,
         bound,
         average_nodes,
     })

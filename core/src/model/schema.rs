@@ -117,6 +117,7 @@ pub(super) struct RawInitial {
 pub(super) enum RawIntegrator {
     Rk4,
     Dp5,
+    Dop853,
 }
 
 #[derive(Deserialize)]
