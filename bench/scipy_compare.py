@@ -3,10 +3,14 @@
 
 The problem is paper Section III.A's closed loop (models/mass_spring.toml), 25 s, omega = 50:
     x'' = -20 x - 2 x' + 3 u + 0.3 w cos(w t),   u' = 5 (x - 1)^2 w cos(w t).
-A reference final state comes from DOP853 at rtol = atol = 1e-13. scipy at rtol 1e-10 is timed
-(best of 3) and its final-state error measured; then vocesc's RK4 (through the model file, via
-`examples/final_state.rs`) is run at increasing steps per dither period until its error is at most
-scipy's, and the two times are compared. vocesc at the authors' step (h ~ 1e-4 s) is shown too.
+A reference final state comes from DOP853 at rtol = atol = 1e-13. scipy at rtol 1e-10 (atol
+1e-12) is timed (best of 3) and its final-state error measured. Then, through the model file (via
+`core/examples/final_state.rs`, integration time only, best of 20):
+  * vocesc's DOP853 at the same rtol/atol and, if its error is larger than scipy's, at tighter
+    rtol down a ladder until its error is at most scipy's; the time ratio is the issue-11 target
+    (>= 100x);
+  * vocesc's RK4 at increasing steps per dither period until its error is at most scipy's (the
+    earlier baseline, 23x), and at the authors' step (h ~ 1e-4 s).
 """
 import json
 import os
@@ -45,14 +49,42 @@ def vocesc_run(steps_per_period):
     return r["seconds"], np.array(r["state"]), r["rhs_evals"], r["t_end"]
 
 
+def vocesc_adaptive(method, rtol, atol):
+    exe = os.path.join(ROOT, "target", "release", "examples", "final_state")
+    out = subprocess.run([exe, MODEL, method, repr(rtol), repr(atol)], check=True,
+                         capture_output=True, text=True).stdout
+    r = json.loads(out)
+    return r["seconds"], np.array(r["state"]), r["rhs_evals"], r["steps"], r["t_end"]
+
+
+def dop853_at_scipy_accuracy(ref, t_sp, err_sp):
+    """vocesc DOP853 down an rtol ladder from scipy's 1e-10 until its error <= scipy's."""
+    print("vocesc DOP853 (model file, integration only, best of 20):")
+    for rtol in [1e-10, 5e-11, 2e-11, 1e-11, 5e-12, 2e-12, 1e-12]:
+        t_v, y_v, evals, steps, t_end = vocesc_adaptive("dop853", rtol, 1e-12)
+        assert t_end == T_END
+        err_v = np.max(np.abs(y_v - ref))
+        print(f"  rtol {rtol:.0e}, atol 1e-12: {t_v * 1e3:9.3f} ms, {steps} steps, {evals} RHS calls, "
+              f"error {err_v:.2e}")
+        if err_v <= err_sp:
+            print(f"speed ratio DOP853 at equal accuracy (scipy DOP853 time / vocesc DOP853 time): "
+                  f"{t_sp / t_v:.0f}x (vocesc rtol {rtol:.0e}, error {err_v:.2e} <= scipy's "
+                  f"{err_sp:.2e}; target >= 100x)")
+            return t_sp / t_v
+    print("vocesc DOP853 did not reach scipy's accuracy on the ladder")
+    return None
+
+
 def main():
-    subprocess.run(["cargo", "build", "--release", "--quiet", "--example", "final_state"],
-                   cwd=ROOT, check=True)
+    subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "vocesc-core", "--example",
+                    "final_state"], cwd=ROOT, check=True)
     ref = solve_ivp(rhs, (0.0, T_END), [3.0, 0.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13).y[:, -1]
     t_sp, y_sp, nfev = scipy_run(1e-10, 1e-12)
     err_sp = np.max(np.abs(y_sp - ref))
     print(f"reference: DOP853 rtol=atol=1e-13, final state {ref}")
-    print(f"scipy DOP853 rtol 1e-10: {t_sp * 1e3:9.2f} ms, {nfev} RHS calls, error {err_sp:.2e}")
+    print(f"scipy DOP853 rtol 1e-10, atol 1e-12: {t_sp * 1e3:9.2f} ms, {nfev} RHS calls, "
+          f"error {err_sp:.2e}")
+    ratio_dop = dop853_at_scipy_accuracy(ref, t_sp, err_sp)
     # vocesc's grid ends at t_end exactly only when the period divides t_end; compare at its own t_end
     # via a reference to that time.
     chosen = None
@@ -72,9 +104,9 @@ def main():
         print("vocesc RK4 did not reach scipy's accuracy on the ladder")
         return 1
     n, t_v, err_v = chosen
-    print(f"speed ratio at equal accuracy (scipy time / vocesc time): {t_sp / t_v:.1f}x "
+    print(f"speed ratio RK4 at equal accuracy (scipy time / vocesc RK4 time): {t_sp / t_v:.1f}x "
           f"(vocesc RK4 {n} steps/period, error {err_v:.2e} <= {err_sp:.2e})")
-    return 0
+    return 0 if ratio_dop is not None else 1
 
 
 if __name__ == "__main__":
