@@ -10,12 +10,15 @@ changed model fails here instead of silently comparing two different systems). T
 values, gains and initial state are read from the TOML. scipy's `solve_ivp(method="DOP853",
 rtol=1e-12, atol=1e-12, dense_output=True)` integrates it over 5 s, and every sample of
 vocesc's `trajectory.csv` is compared with the dense output, per state component, in absolute
-terms, ≤ 1e-8 everywhere. Two vocesc runs per model: DP5 at rtol = atol = 1e-12, and RK4 at the
+terms, ≤ 1e-8 everywhere. The vocesc runs per model: DP5 at rtol = atol = 1e-12; RK4 at the
 model's own step (h just under 1e-4 s), whose error, RK4's own, is also pinned two-sided against
-a tighter DOP853 reference, with its h⁴ order.
+a tighter DOP853 reference, with its h⁴ order; and vocesc's own DOP853 (selected in a copy of the
+model file, `integrator = "dop853"`), at rtol = atol = 1e-12 against the bound and at rtol 1e-10
+(the accuracy of issue 11's speed target) with its error pinned two-sided.
 """
 
 import csv
+import json
 import math
 import os
 import subprocess
@@ -105,9 +108,10 @@ def reference(stem, raw, rtol=1e-12, atol=1e-12):
     return sol, names
 
 
-def simulate(tmp_path, stem, *args):
+def simulate(tmp_path, stem, *args, model=None):
     out = tmp_path / "run"
-    subprocess.run([str(BIN), "simulate", str(ROOT / "models" / f"{stem}.toml"),
+    model = model or ROOT / "models" / f"{stem}.toml"
+    subprocess.run([str(BIN), "simulate", str(model),
                     "--t-end", str(T_END), "--samples", str(SAMPLES), "--out", str(out),
                     "--quiet", *args], check=True, capture_output=True)
     with open(out / "trajectory.csv") as fh:
@@ -115,10 +119,21 @@ def simulate(tmp_path, stem, *args):
     return rows
 
 
-def max_error(tmp_path, stem, *args, tight=False):
+def dop853_model(tmp_path, stem, rtol, atol):
+    """A copy of the model file whose [simulation] selects vocesc's DOP853."""
+    text = (ROOT / "models" / f"{stem}.toml").read_text()
+    line = 'integrator = "rk4"'
+    assert text.count(line) == 1, f"models/{stem}.toml: expected one `{line}` to replace"
+    path = tmp_path / f"{stem}_dop853.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text.replace(line, f'integrator = "dop853"\nrtol = {rtol!r}\natol = {atol!r}'))
+    return path
+
+
+def max_error(tmp_path, stem, *args, tight=False, model=None):
     raw = load(stem)
     sol, names = reference(stem, raw, *((3e-14, 1e-14) if tight else ()))
-    rows = simulate(tmp_path, stem, *args)
+    rows = simulate(tmp_path, stem, *args, model=model)
     assert len(rows) == SAMPLES
     assert float(rows[-1]["t"]) == pytest.approx(T_END, abs=1e-12)
     worst = {}
@@ -155,3 +170,35 @@ def test_rk4_at_the_model_step_matches_dop853(tmp_path, stem):
     coarse = max(max_error(tmp_path / "2h", stem, "--integrator", "rk4", "--steps-per-period",
                            str(RK4_STEPS // 2 + 1), tight=True).values())
     assert 12 <= coarse / fine <= 20, (stem, coarse, fine, coarse / fine)
+
+
+# vocesc's DOP853 at rtol 1e-10, atol 1e-12 (the accuracy of issue 11's speed target), max over
+# samples and components against the rtol 3e-14 reference: measured 2.3e-9 (mass_spring) and
+# 1.9e-9 (inverted_pendulum), both in û during the transient (the final state at 25 s, which
+# scripts/bench compares, is within 4.3e-11); pinned within a factor 3 both ways.
+DOP853_ERROR = {
+    "mass_spring": 2.3e-9,
+    "inverted_pendulum": 1.9e-9,
+}
+
+
+@pytest.mark.parametrize("stem", sorted(PLANTS))
+def test_vocesc_dop853_matches_dop853(tmp_path, stem):
+    model = dop853_model(tmp_path / "m12", stem, 1e-12, 1e-12)
+    worst = max_error(tmp_path / "12", stem, model=model)
+    for name, e in worst.items():
+        assert e <= BOUND, (stem, name, e)
+    # The run used DOP853 (not DP5 under another name), and took far fewer steps than DP5.
+    summary = json.loads((tmp_path / "12" / "run" / "summary.json").read_text())
+    assert summary["settings"]["integrator"] == "dop853", summary["settings"]
+    assert summary["settings"]["rtol"] == 1e-12
+    max_error(tmp_path / "dp5", stem, "--integrator", "dp5", "--rtol", "1e-12", "--atol", "1e-12")
+    dp5 = json.loads((tmp_path / "dp5" / "run" / "summary.json").read_text())
+    steps = (summary["stats"]["closed_loop"]["steps"], dp5["stats"]["closed_loop"]["steps"])
+    print(f"{stem}: closed-loop steps at rtol 1e-12, DOP853 {steps[0]}, DP5 {steps[1]}")
+    assert 5 * steps[0] < steps[1], steps
+    # At rtol 1e-10: the error pinned two-sided against the tight reference.
+    model = dop853_model(tmp_path / "m10", stem, 1e-10, 1e-12)
+    worst = max(max_error(tmp_path / "10", stem, model=model, tight=True).values())
+    pinned = DOP853_ERROR[stem]
+    assert pinned / 3 <= worst <= pinned * 3, (stem, worst, pinned)
