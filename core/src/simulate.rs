@@ -650,8 +650,9 @@ mod tests {
         );
         let err = Model::parse(&bad, "mass_spring.toml", "mass_spring").unwrap_err();
         assert!(
-            err.to_string()
-                .contains("steps_per_period applies to integrator = \"rk4\"; dop853 takes rtol and atol"),
+            err.to_string().contains(
+                "steps_per_period applies to integrator = \"rk4\"; dop853 takes rtol and atol"
+            ),
             "{err}"
         );
     }

@@ -10,6 +10,10 @@
 //! like an eighth-order estimate, so the controller uses the exponent 1/8. Three more stages
 //! (14–16) give the continuous extension of order 7, evaluated only for steps that hold a sample.
 
+// The coefficients are kept with all the digits they were published with, so they can be
+// compared with the source digit by digit; f64 rounds them to the nearest double.
+#![allow(clippy::excessive_precision)]
+
 use super::adaptive::{self, Control, Embedded};
 use super::dp5::{scaled, tolerances};
 use super::{
@@ -444,10 +448,10 @@ impl Dop853Stepper {
         debug_assert_ne!(self.phase, Phase::Empty);
         let n = self.dim;
         let t = self.t;
-        for s in 1..STAGES {
+        for (s, &c) in C.iter().enumerate().take(STAGES).skip(1) {
             self.fill_stage(s, h);
             // c₁₂ = 1: the last stage sits exactly on the (possibly clipped) step end.
-            let ts = if s == STAGES - 1 { t_next } else { t + C[s] * h };
+            let ts = if s == STAGES - 1 { t_next } else { t + c * h };
             sys.rhs(ts, &self.stage, &mut self.k[s]);
         }
         self.evals += (STAGES - 1) as u64;
@@ -507,9 +511,9 @@ impl Dop853Stepper {
             return;
         }
         let (t, h, n) = (self.t, self.h, self.dim);
-        for s in FSAL + 1..EXTENDED {
+        for (s, &c) in C.iter().enumerate().skip(FSAL + 1) {
             self.fill_stage(s, h);
-            sys.rhs(t + C[s] * h, &self.stage, &mut self.k[s]);
+            sys.rhs(t + c * h, &self.stage, &mut self.k[s]);
         }
         self.evals += (EXTENDED - FSAL - 1) as u64;
         for (row, r) in D.iter().zip(self.r.iter_mut()) {
@@ -828,7 +832,10 @@ mod tableau_tests {
         }
         // At θ = 1 the extension is the step itself; at θ = 0 it is the start.
         let w1 = dense_weights(1.0);
-        assert!(w1[..STAGES].iter().zip(&B).all(|(p, q)| (p - q).abs() < 1e-15));
+        assert!(w1[..STAGES]
+            .iter()
+            .zip(&B)
+            .all(|(p, q)| (p - q).abs() < 1e-15));
         assert!(w1[STAGES..].iter().all(|p| p.abs() < 1e-15));
         assert!(dense_weights(0.0).iter().all(|&p| p == 0.0));
     }

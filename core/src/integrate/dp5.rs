@@ -403,32 +403,32 @@ impl Dp5Stepper {
 /// The per-component absolute tolerances (`atol` broadcast from length 1), after checking
 /// `dim`, `rtol` and `atol` as [`Dp5Stepper::new`] documents.
 pub(crate) fn tolerances(dim: usize, rtol: f64, atol: &[f64]) -> Result<Vec<f64>, IntegrateError> {
-        if dim == 0 {
-            return Err(IntegrateError::ZeroDimension);
+    if dim == 0 {
+        return Err(IntegrateError::ZeroDimension);
+    }
+    if !(rtol.is_finite() && rtol >= 0.0) {
+        return Err(IntegrateError::BadTolerance {
+            tolerance: Tolerance::Rtol,
+            value: rtol,
+        });
+    }
+    let atol: Vec<f64> = match atol.len() {
+        1 => vec![atol[0]; dim],
+        len if len == dim => atol.to_vec(),
+        len => return Err(IntegrateError::AtolLength { len, dim }),
+    };
+    if let Some(i) = atol.iter().position(|a| !(a.is_finite() && *a >= 0.0)) {
+        return Err(IntegrateError::BadTolerance {
+            tolerance: Tolerance::Atol(i),
+            value: atol[i],
+        });
+    }
+    if rtol == 0.0 {
+        if let Some(i) = atol.iter().position(|&a| a == 0.0) {
+            return Err(IntegrateError::NoTolerance { component: i });
         }
-        if !(rtol.is_finite() && rtol >= 0.0) {
-            return Err(IntegrateError::BadTolerance {
-                tolerance: Tolerance::Rtol,
-                value: rtol,
-            });
-        }
-        let atol: Vec<f64> = match atol.len() {
-            1 => vec![atol[0]; dim],
-            len if len == dim => atol.to_vec(),
-            len => return Err(IntegrateError::AtolLength { len, dim }),
-        };
-        if let Some(i) = atol.iter().position(|a| !(a.is_finite() && *a >= 0.0)) {
-            return Err(IntegrateError::BadTolerance {
-                tolerance: Tolerance::Atol(i),
-                value: atol[i],
-            });
-        }
-        if rtol == 0.0 {
-            if let Some(i) = atol.iter().position(|&a| a == 0.0) {
-                return Err(IntegrateError::NoTolerance { component: i });
-            }
-        }
-        Ok(atol)
+    }
+    Ok(atol)
 }
 
 /// `a / sc`, treating a zero scale as "any nonzero value is infinitely too big".

@@ -616,7 +616,11 @@ fn build_simulation(cx: &Cx, sim: &RawSimulation, parameters: &[Parameter]) -> R
         }
         RawIntegrator::Dp5 | RawIntegrator::Dop853 => {
             if let Some(s) = &sim.steps_per_period {
-                let name = if matches!(kind, RawIntegrator::Dp5) { "dp5" } else { "dop853" };
+                let name = if matches!(kind, RawIntegrator::Dp5) {
+                    "dp5"
+                } else {
+                    "dop853"
+                };
                 return Err(cx.err(
                     s.span(),
                     format!("simulation.steps_per_period applies to integrator = \"rk4\"; {name} takes rtol and atol"),

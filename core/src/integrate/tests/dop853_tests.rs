@@ -1,8 +1,8 @@
 //! DOP853 stepper, dense output and adaptive driver, against problems with exact solutions.
 
 use super::problems::{
-    kepler_exact, max_abs_diff, order, oscillator_exact, Blowup, Counting, Decay, Harmonic,
-    Kepler, Logistic, Oscillator, DECAY_LAMBDA, OSC_X0,
+    kepler_exact, max_abs_diff, order, oscillator_exact, Blowup, Counting, Decay, Harmonic, Kepler,
+    Logistic, Oscillator, DECAY_LAMBDA, OSC_X0,
 };
 use crate::integrate::{integrate, Dop853Stepper, IntegrateError, Method, Options};
 use std::f64::consts::PI;
@@ -201,8 +201,14 @@ fn error_is_proportional_to_tolerance_and_steps_scale_like_tol_to_minus_one_eigh
     let times: Vec<f64> = (1..=200).map(|i| f64::from(i) * 0.1).collect();
     let mut steps = Vec::new();
     for &tol in &TOLS {
-        let (tr, stats) =
-            integrate(&mut Oscillator, 0.0, &OSC_X0, &times, &Options::dop853(tol, tol)).unwrap();
+        let (tr, stats) = integrate(
+            &mut Oscillator,
+            0.0,
+            &OSC_X0,
+            &times,
+            &Options::dop853(tol, tol),
+        )
+        .unwrap();
         assert_eq!(tr.t, times);
         let err = tr
             .iter()
@@ -220,7 +226,10 @@ fn error_is_proportional_to_tolerance_and_steps_scale_like_tol_to_minus_one_eigh
     for w in steps.windows(2) {
         // 100^(1/8) ≈ 1.78 times the steps per 100x tighter tolerance.
         let ratio = w[1] / w[0];
-        assert!((1.55..=2.0).contains(&ratio), "step ratio {ratio}: {steps:?}");
+        assert!(
+            (1.55..=2.0).contains(&ratio),
+            "step ratio {ratio}: {steps:?}"
+        );
     }
 }
 
@@ -263,11 +272,20 @@ fn dense_samples_are_as_good_as_step_ends() {
         );
         // The samples do not change the steps; each step that holds a sample strictly inside
         // costs 3 more evaluations (measured: all but a few of the 17 or 36 steps).
-        assert_eq!((stats.steps, stats.rejected), (end_stats.steps, end_stats.rejected));
+        assert_eq!(
+            (stats.steps, stats.rejected),
+            (end_stats.steps, end_stats.rejected)
+        );
         let extra = stats.rhs_evals - end_stats.rhs_evals;
-        eprintln!("  dense stages: {extra} evaluations over {} steps", stats.steps);
+        eprintln!(
+            "  dense stages: {extra} evaluations over {} steps",
+            stats.steps
+        );
         assert!(extra % 3 == 0 && extra <= 3 * stats.steps && extra >= 3 * (stats.steps - 3));
-        assert!(worst <= 2.0 * end_err, "tol {tol:e}: worst {worst:e} vs {end_err:e}");
+        assert!(
+            worst <= 2.0 * end_err,
+            "tol {tol:e}: worst {worst:e} vs {end_err:e}"
+        );
     }
 }
 
@@ -287,7 +305,12 @@ fn far_fewer_evaluations_than_dp5_at_tight_tolerance() {
     );
     assert!(ea <= eb, "{ea:e} vs {eb:e}");
     // Measured 686 vs 1718 evaluations.
-    assert!(sa.rhs_evals * 2 <= sb.rhs_evals, "{} vs {}", sa.rhs_evals, sb.rhs_evals);
+    assert!(
+        sa.rhs_evals * 2 <= sb.rhs_evals,
+        "{} vs {}",
+        sa.rhs_evals,
+        sb.rhs_evals
+    );
 }
 
 #[test]
