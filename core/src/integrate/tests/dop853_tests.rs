@@ -1,10 +1,13 @@
 //! DOP853 stepper, dense output and adaptive driver, against problems with exact solutions.
 
+use super::problems::NanAfterHalf;
 use super::problems::{
     kepler_exact, max_abs_diff, order, oscillator_exact, Blowup, Counting, Decay, Harmonic, Kepler,
     Logistic, Oscillator, DECAY_LAMBDA, OSC_X0,
 };
-use crate::integrate::{integrate, Dop853Stepper, IntegrateError, Method, Options};
+use crate::integrate::{
+    integrate, Dop853Stepper, FnSystem, IntegrateError, Method, Options, Violation,
+};
 use std::f64::consts::PI;
 
 /// Global error at `t_end` of `n` fixed DOP853 steps (the stepper driven directly, every step
@@ -376,4 +379,51 @@ fn failures_and_bad_input_are_reported_like_dp5() {
         st.dense(&mut Kepler, 0.5, &mut y),
         Err(IntegrateError::DenseBeforeStep)
     ));
+}
+
+#[test]
+fn nan_and_step_size_underflow_are_reported_like_dp5() {
+    // f is NaN past t = 0.5: every step across it fails, down to the smallest.
+    match integrate(
+        &mut NanAfterHalf,
+        0.0,
+        &[1.0],
+        &[0.25, 0.75],
+        &Options::dop853(1e-6, 1e-6),
+    )
+    .unwrap_err()
+    {
+        IntegrateError::Diverged {
+            t, what, partial, ..
+        } => {
+            assert!((t - 0.5).abs() < 1e-9, "t = {t}");
+            assert!(
+                matches!(what, Violation::EveryAttemptNonFinite { .. }),
+                "{what:?}"
+            );
+            assert_eq!(partial.t, [0.25]);
+            assert!((partial.row(0)[0] - (-0.25f64).exp()).abs() < 1e-6);
+        }
+        other => panic!("expected Diverged, got {other:?}"),
+    }
+    // A jump in the forcing that this tolerance cannot step over.
+    let mut jump = FnSystem::new(1, |t: f64, _x: &[f64], dx: &mut [f64]| {
+        dx[0] = if t > 0.5 { 1.0 } else { 0.0 };
+    });
+    match integrate(
+        &mut jump,
+        0.0,
+        &[1.0],
+        &[0.1, 1.0],
+        &Options::dop853(1e-20, 1e-20),
+    )
+    .unwrap_err()
+    {
+        IntegrateError::StepSizeTooSmall { t, h, partial, .. } => {
+            assert!((t - 0.5).abs() < 1e-9, "t = {t}");
+            assert!(h < 1e-14, "h = {h}");
+            assert_eq!(partial.t, [0.1]);
+        }
+        other => panic!("expected StepSizeTooSmall, got {other:?}"),
+    }
 }
