@@ -1,9 +1,8 @@
 //! DOP853 stepper, dense output and adaptive driver, against problems with exact solutions.
 
-use super::problems::NanAfterHalf;
 use super::problems::{
     kepler_exact, max_abs_diff, order, oscillator_exact, Blowup, Counting, Decay, Harmonic, Kepler,
-    Logistic, Oscillator, DECAY_LAMBDA, OSC_X0,
+    Logistic, NanAfterHalf, Oscillator, DECAY_LAMBDA, OSC_X0,
 };
 use crate::integrate::{
     integrate, Dop853Stepper, FnSystem, IntegrateError, Method, Options, Violation,
