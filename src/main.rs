@@ -37,6 +37,8 @@ enum IntegratorArg {
     Rk4,
     /// Adaptive Dormand–Prince 5(4).
     Dp5,
+    /// Adaptive Dormand–Prince 8(5,3): far fewer steps at tight tolerances.
+    Dop853,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -131,10 +133,10 @@ struct SimulateArgs {
     /// RK4 steps per dither period [default: smallest with h ≤ 1e-4 s].
     #[arg(long, value_name = "N")]
     steps_per_period: Option<u64>,
-    /// DP5 relative tolerance [default: 1e-8].
+    /// Relative tolerance of dp5/dop853 [default: the model's, else 1e-8].
     #[arg(long)]
     rtol: Option<f64>,
-    /// DP5 absolute tolerance [default: 1e-10].
+    /// Absolute tolerance of dp5/dop853 [default: the model's, else 1e-10].
     #[arg(long)]
     atol: Option<f64>,
     /// The averaged system simulated beside the loop.
@@ -212,35 +214,36 @@ fn run_options(model: &Model, a: &SimulateArgs) -> anyhow::Result<RunOptions> {
         |k| match k {
             IntegratorArg::Rk4 => "rk4",
             IntegratorArg::Dp5 => "dp5",
+            IntegratorArg::Dop853 => "dop853",
         },
     );
-    o.integrator = match (kind, o.integrator) {
-        ("rk4", IntegratorChoice::Rk4 { steps_per_period }) => IntegratorChoice::Rk4 {
-            steps_per_period: a.steps_per_period.or(steps_per_period),
-        },
-        ("rk4", _) => IntegratorChoice::Rk4 {
-            steps_per_period: a.steps_per_period,
-        },
-        (_, IntegratorChoice::Dp5 { rtol, atol }) => IntegratorChoice::Dp5 {
-            rtol: a.rtol.unwrap_or(rtol),
-            atol: a.atol.unwrap_or(atol),
-        },
-        _ => IntegratorChoice::Dp5 {
-            rtol: a.rtol.unwrap_or(1e-8),
-            atol: a.atol.unwrap_or(1e-10),
-        },
-    };
     if kind == "rk4" && (a.rtol.is_some() || a.atol.is_some()) {
-        anyhow::bail!("--rtol/--atol apply to --integrator dp5");
+        anyhow::bail!("--rtol/--atol apply to --integrator dp5 or dop853");
     }
-    if kind == "dp5" && a.steps_per_period.is_some() {
+    if kind != "rk4" && a.steps_per_period.is_some() {
         anyhow::bail!("--steps-per-period applies to --integrator rk4");
     }
-    if let IntegratorChoice::Dp5 { rtol, atol } = o.integrator {
+    o.integrator = if kind == "rk4" {
+        let file = match o.integrator {
+            IntegratorChoice::Rk4 { steps_per_period } => steps_per_period,
+            _ => None,
+        };
+        IntegratorChoice::Rk4 {
+            steps_per_period: a.steps_per_period.or(file),
+        }
+    } else {
+        // The model file's tolerances carry over to the other Dormand–Prince pair.
+        let (rtol, atol) = o.integrator.tolerances().unwrap_or((1e-8, 1e-10));
+        let (rtol, atol) = (a.rtol.unwrap_or(rtol), a.atol.unwrap_or(atol));
         if !(rtol > 0.0 && rtol.is_finite() && atol > 0.0 && atol.is_finite()) {
             anyhow::bail!("--rtol and --atol must be positive");
         }
-    }
+        if kind == "dp5" {
+            IntegratorChoice::Dp5 { rtol, atol }
+        } else {
+            IntegratorChoice::Dop853 { rtol, atol }
+        }
+    };
     o.validate()?;
     Ok(o)
 }
@@ -259,6 +262,9 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
             ),
             IntegratorChoice::Dp5 { rtol, atol } => {
                 format!("DP5, rtol = {rtol:e}, atol = {atol:e}")
+            }
+            IntegratorChoice::Dop853 { rtol, atol } => {
+                format!("DOP853, rtol = {rtol:e}, atol = {atol:e}")
             }
         };
         eprintln!(

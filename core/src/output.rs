@@ -81,7 +81,7 @@ pub fn settings_json(o: &RunOptions) -> Json {
             s["h"] = finite(o.rk4_step().unwrap_or(f64::NAN));
             s["steps_per_period"] = json!(o.steps_per_period());
         }
-        IntegratorChoice::Dp5 { rtol, atol } => {
+        IntegratorChoice::Dp5 { rtol, atol } | IntegratorChoice::Dop853 { rtol, atol } => {
             s["rtol"] = json!(rtol);
             s["atol"] = json!(atol);
         }

@@ -8,7 +8,7 @@ use crate::error::{Error, Result};
 use crate::esc::ClosedLoop;
 use crate::integrate::{integrate, IntegrateError, Options, Stats, Trajectory};
 use crate::metrics::{self, Metrics};
-use crate::model::{AdaptivePair, IntegratorChoice, Model, DEFAULT_MAX_STEP};
+use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
 
 pub use crate::metrics::METRIC_SAMPLES_PER_PERIOD;
 
@@ -26,8 +26,6 @@ pub struct RunOptions {
     pub samples: usize,
     /// Integrator of the full loop.
     pub integrator: IntegratorChoice,
-    /// The Dormand–Prince pair used when `integrator` is adaptive (DP5 or DOP853).
-    pub adaptive: AdaptivePair,
     /// Divergence bound on every state component.
     pub bound: f64,
     /// Gauss–Chebyshev nodes of the averaged system.
@@ -99,7 +97,6 @@ impl RunOptions {
             omega: model.gains.omega.value,
             samples: s.samples,
             integrator: s.integrator,
-            adaptive: s.adaptive,
             bound: s.bound,
             average_nodes: s.average_nodes,
             progress: Progress::default(),
@@ -178,26 +175,24 @@ impl RunOptions {
     pub fn rk4_step(&self) -> Option<f64> {
         match self.integrator {
             IntegratorChoice::Rk4 { .. } => Some(self.period() / self.steps_per_period() as f64),
-            IntegratorChoice::Dp5 { .. } => None,
+            IntegratorChoice::Dp5 { .. } | IntegratorChoice::Dop853 { .. } => None,
         }
     }
 
     /// The integrator's name: "rk4", "dp5" or "dop853".
     pub fn integrator_name(&self) -> &'static str {
-        match self.integrator {
-            IntegratorChoice::Rk4 { .. } => "rk4",
-            IntegratorChoice::Dp5 { .. } => self.adaptive.name(),
-        }
+        self.integrator.name()
     }
 
     /// Integrator options of the closed loop for these settings.
     pub fn integrator_options(&self) -> Options {
         let mut o = match self.integrator {
             IntegratorChoice::Rk4 { .. } => Options::rk4(self.rk4_step().unwrap_or(1e-4)),
-            IntegratorChoice::Dp5 { rtol, atol } => {
-                let mut o = match self.adaptive {
-                    AdaptivePair::Dp5 => Options::dp5(rtol, atol),
-                    AdaptivePair::Dop853 => Options::dop853(rtol, atol),
+            IntegratorChoice::Dp5 { rtol, atol } | IntegratorChoice::Dop853 { rtol, atol } => {
+                let mut o = if matches!(self.integrator, IntegratorChoice::Dp5 { .. }) {
+                    Options::dp5(rtol, atol)
+                } else {
+                    Options::dop853(rtol, atol)
                 };
                 // Keep several steps per dither period so no oscillation is stepped over.
                 if let crate::integrate::Method::Dp5 { h_max, .. }
@@ -608,7 +603,10 @@ mod tests {
             Model::parse(&t, "mass_spring.toml", "mass_spring").unwrap()
         };
         let model = adaptive("dop853", "1e-10");
-        assert_eq!(model.simulation.adaptive, AdaptivePair::Dop853);
+        assert!(matches!(
+            model.simulation.integrator,
+            IntegratorChoice::Dop853 { rtol, atol } if rtol == 1e-10 && atol == 1e-10
+        ));
         let mut options = RunOptions::from_model(&model);
         options.t_end = 2.0;
         assert_eq!(options.integrator_name(), "dop853");
@@ -619,10 +617,12 @@ mod tests {
         ));
         let dop = simulate(&model, &options).unwrap();
         let reference = adaptive("dp5", "1e-13");
-        assert_eq!(reference.simulation.adaptive, AdaptivePair::Dp5);
+        assert!(matches!(
+            reference.simulation.integrator,
+            IntegratorChoice::Dp5 { .. }
+        ));
         let ref_options = RunOptions {
             integrator: reference.simulation.integrator,
-            adaptive: AdaptivePair::Dp5,
             ..options.clone()
         };
         assert_eq!(ref_options.integrator_name(), "dp5");

@@ -428,3 +428,62 @@ fn compare_ends_with_a_verdict() {
         "{text}"
     );
 }
+
+#[test]
+fn dop853_is_selectable_on_the_command_line() {
+    let guard = scratch("dop853");
+    let run = |dir: &str, args: &[&str]| {
+        let out = guard.path().join(dir);
+        let o = vocesc()
+            .args([
+                "simulate",
+                model_path("mass_spring").to_str().unwrap(),
+                "--quiet",
+            ])
+            .args(["--t-end", "2", "--samples", "201", "--out"])
+            .arg(&out)
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        out
+    };
+    let dop = run(
+        "dop",
+        &[
+            "--integrator",
+            "dop853",
+            "--rtol",
+            "1e-10",
+            "--atol",
+            "1e-10",
+        ],
+    );
+    let reference = run(
+        "ref",
+        &["--integrator", "dp5", "--rtol", "1e-13", "--atol", "1e-13"],
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dop.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["settings"]["integrator"], "dop853", "{summary}");
+    assert_eq!(summary["settings"]["rtol"], 1e-10, "{summary}");
+    let (_, a) = read_csv(&dop.join("trajectory.csv"));
+    let (_, b) = read_csv(&reference.join("trajectory.csv"));
+    let worst = a
+        .iter()
+        .zip(&b)
+        .flat_map(|(r, s)| r.iter().zip(s).map(|(x, y)| (x - y).abs()))
+        .fold(0.0, f64::max);
+    // At rtol 1e-10 the loop's trajectory is good to a few 1e-9 (core's DOP853 test measures 5e-9
+    // against the same reference); a wrong method or lost tolerance is far off.
+    assert!(worst > 1e-11 && worst < 3e-8, "{worst:e}");
+    // The tolerances belong to the adaptive methods.
+    let o = vocesc()
+        .args(["simulate", model_path("mass_spring").to_str().unwrap()])
+        .args(["--integrator", "dop853", "--steps-per-period", "100"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr)
+        .contains("--steps-per-period applies to --integrator rk4"));
+}

@@ -626,15 +626,18 @@ fn build_simulation(cx: &Cx, sim: &RawSimulation, parameters: &[Parameter]) -> R
                     format!("simulation.steps_per_period applies to integrator = \"rk4\"; {name} takes rtol and atol"),
                 ));
             }
-            IntegratorChoice::Dp5 {
-                rtol: match &sim.rtol {
-                    Some(v) => positive_float(cx, v, "simulation.rtol")?,
-                    None => 1e-8,
-                },
-                atol: match &sim.atol {
-                    Some(v) => positive_float(cx, v, "simulation.atol")?,
-                    None => 1e-10,
-                },
+            let rtol = match &sim.rtol {
+                Some(v) => positive_float(cx, v, "simulation.rtol")?,
+                None => 1e-8,
+            };
+            let atol = match &sim.atol {
+                Some(v) => positive_float(cx, v, "simulation.atol")?,
+                None => 1e-10,
+            };
+            if matches!(kind, RawIntegrator::Dp5) {
+                IntegratorChoice::Dp5 { rtol, atol }
+            } else {
+                IntegratorChoice::Dop853 { rtol, atol }
             }
         }
     };
@@ -647,16 +650,10 @@ fn build_simulation(cx: &Cx, sim: &RawSimulation, parameters: &[Parameter]) -> R
         None => DEFAULT_AVERAGE_NODES,
     };
 
-    let adaptive = match kind {
-        RawIntegrator::Dop853 => AdaptivePair::Dop853,
-        RawIntegrator::Rk4 | RawIntegrator::Dp5 => AdaptivePair::Dp5,
-    };
-
     Ok(Simulation {
         t_end,
         samples,
         integrator,
-        adaptive,
         bound,
         average_nodes,
     })

@@ -99,38 +99,22 @@ pub enum IntegratorChoice {
         /// Steps per dither period; `None` picks the smallest N with h ≤ 1e-4 s (the authors' h).
         steps_per_period: Option<u64>,
     },
-    /// Adaptive Dormand–Prince: 5(4), or 8(5,3) when the run's [`AdaptivePair`] says so.
+    /// Adaptive Dormand–Prince 5(4) with its 4th-order dense output
+    /// ([`crate::integrate::Method::Dp5`]).
     Dp5 {
         /// Relative tolerance.
         rtol: f64,
         /// Absolute tolerance (all components).
         atol: f64,
     },
-}
-
-/// Which embedded Dormand–Prince pair an adaptive run ([`IntegratorChoice::Dp5`], with its
-/// `rtol` and `atol`) uses: `integrator = "dp5"` or `"dop853"` in a model file.
-///
-/// A separate setting rather than a third [`IntegratorChoice`] variant, so that code matching
-/// on the two integrator kinds (the command line) keeps compiling and keeps the tolerances.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum AdaptivePair {
-    /// Dormand–Prince 5(4) with its 4th-order dense output ([`crate::integrate::Method::Dp5`]).
-    #[default]
-    Dp5,
-    /// Dormand–Prince 8(5,3) with its 7th-order dense output
+    /// Adaptive Dormand–Prince 8(5,3) with its 7th-order dense output
     /// ([`crate::integrate::Method::Dop853`]).
-    Dop853,
-}
-
-impl AdaptivePair {
-    /// Short name as used in model files.
-    pub fn name(&self) -> &'static str {
-        match self {
-            AdaptivePair::Dp5 => "dp5",
-            AdaptivePair::Dop853 => "dop853",
-        }
-    }
+    Dop853 {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance (all components).
+        atol: f64,
+    },
 }
 
 /// The authors' RK4 step, used to pick the default steps per period.
@@ -142,6 +126,17 @@ impl IntegratorChoice {
         match self {
             IntegratorChoice::Rk4 { .. } => "rk4",
             IntegratorChoice::Dp5 { .. } => "dp5",
+            IntegratorChoice::Dop853 { .. } => "dop853",
+        }
+    }
+
+    /// The tolerances of an adaptive integrator.
+    pub fn tolerances(&self) -> Option<(f64, f64)> {
+        match *self {
+            IntegratorChoice::Rk4 { .. } => None,
+            IntegratorChoice::Dp5 { rtol, atol } | IntegratorChoice::Dop853 { rtol, atol } => {
+                Some((rtol, atol))
+            }
         }
     }
 }
@@ -155,8 +150,6 @@ pub struct Simulation {
     pub samples: usize,
     /// Integrator.
     pub integrator: IntegratorChoice,
-    /// The pair an adaptive integrator uses (`Dp5` unless the file says `"dop853"`).
-    pub adaptive: AdaptivePair,
     /// Divergence bound on every state component.
     pub bound: f64,
     /// Quadrature nodes of the averaged system (see [`crate::average`]).
