@@ -39,7 +39,7 @@ pub struct SweepArgs {
     /// End time in seconds of every case [default: the model's simulation.t_end].
     #[arg(long, value_name = "T")]
     pub t_end: Option<f64>,
-    /// Output directory [default: results/<model file stem>/sweep].
+    /// Output directory [default: results/(model file stem)/sweep].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Worker threads [default: one per core].

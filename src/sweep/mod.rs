@@ -7,7 +7,7 @@
 //! - [`table`]: the CSV: its columns, writing rows as they finish, reading them back to resume;
 //! - [`definition`]: `sweep.json`, what a sweep is, so a resume or a merge of another sweep is
 //!   refused;
-//! - [`run`]: shards, resuming, the parallel loop;
+//! - [`mod@run`]: shards, resuming, the parallel loop;
 //! - [`merge`]: joining shards;
 //! - [`figure`]: `sweep.png`, a heatmap per metric over two varied names (lines for one).
 
