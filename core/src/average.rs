@@ -403,8 +403,73 @@ mod tests {
         }
     }
 
+    /// Odd n: the middle node is exactly 0 and the rule exactly symmetric (Newton leaves the
+    /// middle root at rounding level, so it is set).
+    #[test]
+    fn gauss_legendre_is_exactly_symmetric() {
+        for n in [1usize, 3, 7, 9, 33] {
+            let (x, w) = gauss_legendre(n);
+            assert_eq!(x[n / 2].to_bits(), 0.0f64.to_bits(), "n = {n}");
+            for i in 0..n {
+                assert_eq!(x[i], -x[n - 1 - i], "n = {n}");
+                assert_eq!(w[i], w[n - 1 - i], "n = {n}");
+            }
+        }
+    }
+
+    /// The phase is split only where f has a kink on the dither path: a kink in f and a
+    /// non-zero dither amplitude.
+    #[test]
+    fn splits_only_where_a_kink_meets_the_dither() {
+        let smooth = kinked("-x - x_dot", "-y");
+        assert!(!QuadratureAverage::new(&smooth, DEFAULT_NODES)
+            .unwrap()
+            .splits_at_kinks());
+        let kinked_f = kinked("-mu*sign(x_dot)", "-y");
+        assert!(QuadratureAverage::new(&kinked_f, DEFAULT_NODES)
+            .unwrap()
+            .splits_at_kinks());
+        let undithered = kinked_with("-mu*sign(x_dot)", "-y", "[0, 0]");
+        assert!(!QuadratureAverage::new(&undithered, DEFAULT_NODES)
+            .unwrap()
+            .splits_at_kinks());
+    }
+
+    /// Each arc gets ⌈m/2⌉ (at least 8) Gauss–Legendre nodes: an integrand that oscillates
+    /// within the arcs, ⟨cos(20(v + A sin θ))⟩ = J₀(20A)·cos(20v) beside Coulomb friction's
+    /// (2/π)·asin(v/A), is exact to 1e-12 only with that many (8 nodes per arc: off by ~1e-3).
+    #[test]
+    fn each_arc_gets_half_the_nodes() {
+        let model = kinked("-mu*sign(x_dot) + cos(20*x_dot)", "0");
+        let v: f64 = 0.2;
+        let want = -0.5 * 2.0 / std::f64::consts::PI * (v / 0.5).asin()
+            + libm::j0(20.0 * 0.5) * (20.0 * v).cos();
+        let mut got = [0.0; 2];
+        QuadratureAverage::new(&model, 64)
+            .unwrap()
+            .mean_f(&[0.0, 0.0], &[v, 0.0], &mut got);
+        assert!(
+            (got[0] - want).abs() < 1e-12,
+            "m = 64: {} vs {want}",
+            got[0]
+        );
+        QuadratureAverage::new(&model, 16)
+            .unwrap()
+            .mean_f(&[0.0, 0.0], &[v, 0.0], &mut got);
+        let err = (got[0] - want).abs();
+        assert!(
+            err > 1e-6 && err < 1e-1,
+            "m = 16 (8 nodes per arc): error {err:e}"
+        );
+    }
+
     /// A two-coordinate model with dither amplitudes 0.5 and 0.7 and the given f.
     fn kinked(f0: &str, f1: &str) -> Model {
+        kinked_with(f0, f1, "[0.5, 0.7]")
+    }
+
+    /// The same with dither amplitudes `a`.
+    fn kinked_with(f0: &str, f1: &str, a: &str) -> Model {
         let src = format!(
             r#"
 name = "kinked"
@@ -416,7 +481,7 @@ f = ["{f0}", "{f1}"]
 J = "(x - 2)^2 + y^2"
 [esc]
 c = [2, 1]
-a = [0.5, 0.7]
+a = {a}
 k = 1
 omega = 40
 [initial]
