@@ -65,6 +65,9 @@ enum Command {
     /// Sweep gains, parameters or initial values: one simulate run per case on all cores, into a
     /// resumable sweep.csv and a heatmap per metric.
     Sweep(vocesc::cli::sweep::SweepArgs),
+    /// Propose gains that meet a settling time (ripple, peak force), from the averaged system,
+    /// confirmed by full-loop runs; writes <stem>_tuned.toml.
+    Tune(vocesc::cli::tune::TuneArgs),
     /// Build the ESC and plant FMUs (FMI 2.0 co-simulation) and the SSP of a model file.
     Fmu(vocesc::cli::fmu::FmuArgs),
 }
@@ -176,6 +179,10 @@ fn main() -> ExitCode {
         Command::Reproduce(args) => reproduce(args),
         Command::Fmu(args) => vocesc::cli::fmu::run(args).map_err(Failure::from),
         Command::Sweep(args) => vocesc::cli::sweep::run(args).map_err(Failure::from),
+        Command::Tune(args) => vocesc::cli::tune::run(args).map_err(|e| match e {
+            vocesc::cli::tune::TuneError::BadInput(e) => Failure::BadInput(e),
+            vocesc::cli::tune::TuneError::NotMet(why) => Failure::RunFailed(anyhow::anyhow!(why)),
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

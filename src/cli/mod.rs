@@ -2,3 +2,4 @@
 
 pub mod fmu;
 pub mod sweep;
+pub mod tune;

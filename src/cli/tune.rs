@@ -1,0 +1,297 @@
+//! `vocesc tune MODEL --settle T [--ripple R] [--max-force U] [--vary NAME=lo:hi ...]`.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::tune::{self, sig, Measured, Outcome, Prediction, Targets, Tuner};
+
+/// Options of `vocesc tune`.
+#[derive(clap::Args)]
+#[command(
+    long_about = "Propose ESC gains that meet the targets. Every candidate on a log grid over the \
+allowed ranges is first judged on the averaged system alone: the linearization at its equilibrium \
+(slowest eigenvalue), the averaged system's settling time into the loop's 5% band, the lifted \
+trajectory's ripple (≈ 2|a|/ω), a peak force, and the validity indicators of first-order averaging \
+(largest < 1 required). The candidates predicted to meet every target with a 10% margin that lie \
+nearest the model file's gains are then run as full loops (as `vocesc simulate` runs a model file); \
+the first that meets the targets, measured, is the proposal. It is printed with the predicted and \
+measured values side by side and written as DIR/<stem>_tuned.toml: the model file's text with the \
+changed gains and a comment saying how it was made.\n\n\
+Tuned by default: k, omega and every a[i], each within ×1/10…×10 of the model file's value. \
+--vary NAME=lo:hi replaces a default range or adds a gain of [esc] (c[i]); NAME=value fixes it.\n\n\
+Exit status: 0 a proposal was written; 1 no gains in the ranges meet the targets (which target \
+failed and by how much is printed); 2 bad input.",
+    after_help = "Examples:\n  vocesc tune models/mass_spring.toml --settle 7\n  \
+vocesc tune models/mass_spring.toml --settle 7 --ripple 0.01 --vary omega=50:200\n  \
+vocesc tune models/mass_spring.toml --settle 5 --vary a=0.3 --max-force 60"
+)]
+pub struct TuneArgs {
+    /// Model file (TOML), e.g. models/mass_spring.toml.
+    pub model: PathBuf,
+    /// Settling time target in seconds: the period mean stays within 5% of the initial distance
+    /// from the minimizer from then on.
+    #[arg(long, value_name = "T")]
+    pub settle: f64,
+    /// Largest peak-to-peak ripple of every coordinate over the last dither period.
+    #[arg(long, value_name = "R")]
+    pub ripple: Option<f64>,
+    /// Largest |u_i| = |c_i·û + a_i·ω·cos ωt| over the run.
+    #[arg(long, value_name = "U")]
+    pub max_force: Option<f64>,
+    /// A gain and its allowed range, NAME=lo:hi (log-searched), or NAME=value to fix it;
+    /// repeat for more.
+    #[arg(long, value_name = "NAME=lo:hi")]
+    pub vary: Vec<String>,
+    /// Output directory for <stem>_tuned.toml [default: results/<model file stem>].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print nothing but errors and the reason for exit status 1.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// How `vocesc tune` ended, for the exit status.
+pub enum TuneError {
+    /// Bad input or a file that cannot be written (exit 2).
+    BadInput(anyhow::Error),
+    /// Nothing in the ranges meets the targets (exit 1).
+    NotMet(String),
+}
+
+impl<E: Into<anyhow::Error>> From<E> for TuneError {
+    fn from(e: E) -> Self {
+        TuneError::BadInput(e.into())
+    }
+}
+
+fn command_line(a: &TuneArgs) -> String {
+    let mut s = format!("vocesc tune {} --settle {}", a.model.display(), a.settle);
+    if let Some(r) = a.ripple {
+        let _ = write!(s, " --ripple {r}");
+    }
+    if let Some(u) = a.max_force {
+        let _ = write!(s, " --max-force {u}");
+    }
+    for v in &a.vary {
+        let _ = write!(s, " --vary {v}");
+    }
+    s
+}
+
+fn settle_text(t: Option<f64>) -> String {
+    t.map_or("not settled".into(), |t| format!("{t:.3} s"))
+}
+
+/// The side-by-side table of a proposal.
+pub fn table(tuner: &Tuner, p: &Prediction, m: &Measured) -> String {
+    let mut out = String::new();
+    let t = &tuner.targets;
+    let _ = writeln!(
+        out,
+        "  {:<14} {:>14} {:>14} {:>14}",
+        "", "target", "predicted", "measured"
+    );
+    let _ = writeln!(
+        out,
+        "  {:<14} {:>14} {:>14} {:>14}",
+        "settling",
+        format!("≤ {} s", t.settle),
+        settle_text(p.settle),
+        settle_text(m.settle)
+    );
+    let _ = writeln!(
+        out,
+        "  {:<14} {:>14} {:>14} {:>14}",
+        "ripple",
+        t.ripple.map_or("-".into(), |r| format!("≤ {}", sig(r))),
+        sig(p.ripple),
+        sig(m.ripple)
+    );
+    let _ = writeln!(
+        out,
+        "  {:<14} {:>14} {:>14} {:>14}",
+        "peak force",
+        t.max_force.map_or("-".into(), |u| format!("≤ {}", sig(u))),
+        sig(p.force),
+        sig(m.force)
+    );
+    let _ = writeln!(
+        out,
+        "  slowest averaged eigenvalue {:.4}{:+.4}i (slowest mode alone: {:.3} s); largest \
+         validity indicator {:.3}",
+        p.slowest.re, p.slowest.im, p.linear_settle, p.validity
+    );
+    out
+}
+
+/// Run `vocesc tune`.
+pub fn run(a: TuneArgs) -> Result<(), TuneError> {
+    let started = std::time::Instant::now();
+    let targets = Targets {
+        settle: a.settle,
+        ripple: a.ripple,
+        max_force: a.max_force,
+    };
+    let tuner = Tuner::new(&a.model, &a.vary, targets).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let total = tuner.sweep.cases();
+    if !a.quiet {
+        let ranges: Vec<String> = tuner
+            .knobs
+            .iter()
+            .map(|k| {
+                if k.lo == k.hi {
+                    format!("{} = {}", k.name, sig(k.lo))
+                } else {
+                    format!(
+                        "{} in [{}, {}] (file: {})",
+                        k.name,
+                        sig(k.lo),
+                        sig(k.hi),
+                        sig(k.own)
+                    )
+                }
+            })
+            .collect();
+        eprintln!(
+            "tuning {}: {}; {total} candidates on the averaged system, then up to {} full-loop \
+             runs ...",
+            tuner.sweep.model.name,
+            ranges.join(", "),
+            tune::CONFIRM
+        );
+    }
+    let bar = (!a.quiet).then(|| {
+        let b = indicatif::ProgressBar::new(total as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} averaged candidates {elapsed} (eta {eta})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let progress = |done: usize, total: usize| {
+        if let Some(b) = &bar {
+            b.set_position(done as u64);
+            if done == total {
+                b.set_message("");
+                b.finish_and_clear();
+                eprintln!("confirming by full-loop runs ...");
+            }
+        }
+    };
+    let outcome = tuner.search(&progress);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    match outcome {
+        Outcome::Found {
+            prediction,
+            measured,
+            tried,
+        } => {
+            let stem = a
+                .model
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "model".into());
+            let out = a
+                .out
+                .clone()
+                .unwrap_or_else(|| std::path::Path::new("results").join(&stem));
+            std::fs::create_dir_all(&out)
+                .with_context(|| format!("cannot create {}", out.display()))?;
+            let path = out.join(format!("{stem}_tuned.toml"));
+            let text = tuner.tuned_text(&prediction, &measured, &command_line(&a))?;
+            std::fs::write(&path, text)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            if !a.quiet {
+                println!(
+                    "{}: proposal {}",
+                    tuner.sweep.model.name,
+                    tuner.describe(&prediction.values)
+                );
+                print!("{}", table(&tuner, &prediction, &measured));
+                if !tried.is_empty() {
+                    println!(
+                        "  ({} other candidate(s) run as full loops; {} met the targets)",
+                        tried.len(),
+                        tried.iter().filter(|(_, m)| tuner.measured_ok(m)).count()
+                    );
+                }
+                println!(
+                    "  wrote {} in {:.1} s",
+                    path.display(),
+                    started.elapsed().as_secs_f64()
+                );
+            }
+            Ok(())
+        }
+        Outcome::NotMet {
+            shortfalls,
+            tried,
+            admissible,
+        } => {
+            let mut why = String::new();
+            let _ = write!(
+                why,
+                "no gains in the ranges meet the targets ({admissible} of {total} candidates \
+                 have a stable averaged loop inside the validity region"
+            );
+            if !tried.is_empty() {
+                let _ = write!(
+                    why,
+                    "; {} predicted to meet them failed in the full loop",
+                    tried.len()
+                );
+            }
+            why.push(')');
+            for s in &shortfalls {
+                let source = if s.measured { "measured" } else { "predicted" };
+                if !s.best.is_finite() {
+                    let _ = write!(
+                        why,
+                        "\n  {}: target {} not reached by any candidate that meets the other \
+                         targets",
+                        s.target,
+                        sig(s.wanted)
+                    );
+                } else if !s.measured && s.best <= s.wanted && s.best > tune::MARGIN * s.wanted {
+                    let _ = write!(
+                        why,
+                        "\n  {}: target {}, best {source} {} at {} — inside the target but not by \
+                         the {:.0}% margin a prediction needs",
+                        s.target,
+                        sig(s.wanted),
+                        sig(s.best),
+                        tuner.describe(&s.at),
+                        100.0 * (1.0 - tune::MARGIN)
+                    );
+                } else if s.measured || s.best > tune::MARGIN * s.wanted {
+                    let _ = write!(
+                        why,
+                        "\n  {}: target {}, best {source} {} at {} — {} over ({:.0}%)",
+                        s.target,
+                        sig(s.wanted),
+                        sig(s.best),
+                        tuner.describe(&s.at),
+                        sig(s.best - s.wanted),
+                        100.0 * (s.best - s.wanted) / s.wanted
+                    );
+                } else {
+                    let _ = write!(
+                        why,
+                        "\n  {}: met on its own ({source} {} at {}), but not together with the \
+                         other targets",
+                        s.target,
+                        sig(s.best),
+                        tuner.describe(&s.at)
+                    );
+                }
+            }
+            Err(TuneError::NotMet(why))
+        }
+    }
+}

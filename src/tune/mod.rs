@@ -1,0 +1,662 @@
+//! `vocesc tune`: gains that meet a settling time (and optionally a ripple and a peak force),
+//! found on the averaged system and confirmed by full-loop runs.
+//!
+//! 1. **Grid.** Each tuned gain (default k, ω and every a_i, each within ×1/10…×10 of the
+//!    model file's value; `--vary` restricts, extends or fixes them) takes a few log-spaced values;
+//!    the grid is a [`Sweep`], so every candidate is the model file with those entries replaced,
+//!    exactly as a sweep case is.
+//! 2. **Averaged prediction** (cheap, every candidate): the equilibrium of core's exact
+//!    first-order average and its linearization ([`linear`]; a slowest eigenvalue with Re λ ≥ 0 is
+//!    refused); the validity indicators of `verify::validity` (largest < 1 required); the
+//!    averaged system integrated from the initial state, whose settling time in the loop's 5% band
+//!    (plus T/2, the lag of the loop's trailing period means) is the predicted settling time; the
+//!    lifted trajectory's ripple at the equilibrium (≈ 2|a|/ω); and a peak force
+//!    max_t |c_i ū| + √((c_i k J(q̄))² + (a_i ω)²) along the average.
+//! 3. **Choice.** Of the candidates predicted to meet every target with a margin (×[`MARGIN`]),
+//!    the nearest to the model file's gains (sum of squared log ratios).
+//! 4. **Confirmation.** The nearest [`CONFIRM`] of them run as full loops (as `vocesc simulate`
+//!    runs the model file) in parallel; the first that meets every target, measured, is the
+//!    proposal.
+
+pub mod file;
+pub mod linear;
+
+use std::path::Path;
+
+use rayon::prelude::*;
+use vocesc_core::integrate::{integrate, Options};
+use vocesc_core::metrics::settling_time;
+use vocesc_core::{Model, Plant};
+
+use crate::sweep::{vary, Slot, Sweep};
+
+/// Predicted values must be within this fraction of a target to count as meeting it.
+pub const MARGIN: f64 = 0.9;
+/// How many of the nearest predicted candidates are run as full loops.
+pub const CONFIRM: usize = 4;
+/// About how many grid points the averaged search visits.
+pub const GRID_POINTS: usize = 1000;
+
+/// What the loop must achieve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Targets {
+    /// Settling time into the 5% band (s).
+    pub settle: f64,
+    /// Peak-to-peak ripple of every coordinate over the last period.
+    pub ripple: Option<f64>,
+    /// Peak |u_i| over the run.
+    pub max_force: Option<f64>,
+}
+
+/// A tuned gain and its allowed range.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Knob {
+    /// Where it lives in the model file.
+    pub slot: Slot,
+    /// Its name (as `--vary` writes it).
+    pub name: String,
+    /// The model file's value.
+    pub own: f64,
+    /// Lower end of the range.
+    pub lo: f64,
+    /// Upper end of the range.
+    pub hi: f64,
+}
+
+/// What the averaged system predicts for one candidate.
+#[derive(Clone, Debug)]
+pub struct Prediction {
+    /// Sweep case index.
+    pub case: usize,
+    /// The knobs' values.
+    pub values: Vec<f64>,
+    /// Slowest eigenvalue of the averaged linearization.
+    pub slowest: nalgebra::Complex<f64>,
+    /// ln(‖q0 − q*‖/band)/|Re λ|: the settling time of the slowest mode alone.
+    pub linear_settle: f64,
+    /// The averaged system's settling time (+T/2); `None` if it does not settle by t_end.
+    pub settle: Option<f64>,
+    /// Largest predicted peak-to-peak ripple over the coordinates.
+    pub ripple: f64,
+    /// Predicted peak |u_i|.
+    pub force: f64,
+    /// Largest validity indicator.
+    pub validity: f64,
+    /// Σ ln²(value/own).
+    pub distance: f64,
+}
+
+/// What a full-loop run measured.
+#[derive(Clone, Debug)]
+pub struct Measured {
+    /// Settling time (None: not settled by t_end; also when the run failed).
+    pub settle: Option<f64>,
+    /// Largest peak-to-peak ripple over the coordinates over the last period.
+    pub ripple: f64,
+    /// Peak |u_i| at the output samples.
+    pub force: f64,
+    /// Why the run failed, if it did.
+    pub failure: Option<String>,
+}
+
+/// A target that no gain in the ranges meets.
+#[derive(Clone, Debug)]
+pub struct Shortfall {
+    /// The target's name.
+    pub target: &'static str,
+    /// Its value.
+    pub wanted: f64,
+    /// The best reached (predicted, or measured when `measured`).
+    pub best: f64,
+    /// The knob values where it is reached.
+    pub at: Vec<f64>,
+    /// Whether `best` was measured by a full loop (else predicted).
+    pub measured: bool,
+}
+
+/// How a search ended.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Gains that meet every target, measured.
+    Found {
+        /// The proposal.
+        prediction: Prediction,
+        /// Its full-loop run.
+        measured: Measured,
+        /// The other confirmed candidates.
+        tried: Vec<(Prediction, Measured)>,
+    },
+    /// Nothing in the ranges meets the targets.
+    NotMet {
+        /// What failed and by how much.
+        shortfalls: Vec<Shortfall>,
+        /// Candidates that were predicted to pass but failed the full loop.
+        tried: Vec<(Prediction, Measured)>,
+        /// Candidates with a stable average inside the validity region.
+        admissible: usize,
+    },
+}
+
+/// A tuning problem: the model, the knobs and the targets.
+pub struct Tuner {
+    /// The grid of candidates as a sweep.
+    pub sweep: Sweep,
+    /// The knobs, in the sweep's order.
+    pub knobs: Vec<Knob>,
+    /// The targets.
+    pub targets: Targets,
+}
+
+fn bad(msg: String) -> anyhow::Error {
+    anyhow::anyhow!(msg)
+}
+
+/// Parse `NAME=lo:hi` or `NAME=value` into a knob of `model`.
+pub fn parse_knob(model: &Model, arg: &str) -> anyhow::Result<Knob> {
+    let (name, range) = arg
+        .split_once('=')
+        .ok_or_else(|| bad(format!("--vary {arg:?}: expected NAME=lo:hi or NAME=value")))?;
+    let slot = vary::resolve(model, name)?;
+    if !matches!(slot, Slot::Esc { .. }) {
+        return Err(bad(format!(
+            "--vary {arg:?}: tune varies gains of [esc] only (k, omega, a[i], c[i]); {} is not one",
+            slot.name(model)
+        )));
+    }
+    let num = |s: &str| -> anyhow::Result<f64> {
+        match s.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(bad(format!(
+                "--vary {arg:?}: {:?} is not a finite number",
+                s.trim()
+            ))),
+        }
+    };
+    let (lo, hi) = match range.split_once(':') {
+        Some((l, h)) => (num(l)?, num(h)?),
+        None => {
+            let v = num(range)?;
+            (v, v)
+        }
+    };
+    let (lo, hi) = (lo.min(hi), lo.max(hi));
+    if lo != hi && (lo == 0.0 || hi == 0.0 || lo.signum() != hi.signum()) {
+        return Err(bad(format!(
+            "--vary {arg:?}: a range cannot reach or cross 0 (it is searched on a log scale)"
+        )));
+    }
+    Ok(Knob {
+        name: slot.name(model),
+        own: slot.value_in(model),
+        slot,
+        lo,
+        hi,
+    })
+}
+
+/// The default knobs: k, ω and every a_i within ×1/10…×10 of the model's values.
+pub fn default_knobs(model: &Model) -> anyhow::Result<Vec<Knob>> {
+    let mut names = vec!["k".to_string(), "omega".to_string()];
+    names.extend((1..=model.n()).map(|i| format!("a[{i}]")));
+    let mut knobs = Vec::new();
+    for name in names {
+        let slot = vary::resolve(model, &format!("esc.{name}"))?;
+        let own = slot.value_in(model);
+        if own == 0.0 {
+            // A zero gain has no scale to search around; leave it as written.
+            continue;
+        }
+        let (a, b) = (own / 10.0, own * 10.0);
+        knobs.push(Knob {
+            name: slot.name(model),
+            own,
+            slot,
+            lo: a.min(b),
+            hi: a.max(b),
+        });
+    }
+    Ok(knobs)
+}
+
+impl Tuner {
+    /// The tuning problem of `model_file` with `--vary` arguments `vary` (each replaces the
+    /// default range of its name or adds a name).
+    pub fn new(model_file: &Path, vary: &[String], targets: Targets) -> anyhow::Result<Tuner> {
+        if !(targets.settle.is_finite() && targets.settle > 0.0) {
+            anyhow::bail!("--settle must be a positive number of seconds");
+        }
+        for (name, v) in [
+            ("--ripple", targets.ripple),
+            ("--max-force", targets.max_force),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    anyhow::bail!("{name} must be positive");
+                }
+            }
+        }
+        let model = Model::load(model_file)?;
+        if model.minimizer.iter().all(Option::is_none) {
+            anyhow::bail!(
+                "{}: the model file names no minimizer ([plant] minimizer), so it has no settling \
+                 time to tune",
+                model_file.display()
+            );
+        }
+        if model.simulation.t_end < targets.settle {
+            anyhow::bail!(
+                "--settle {} s is beyond the model's horizon simulation.t_end = {} s, where \
+                 settling is measured",
+                targets.settle,
+                model.simulation.t_end
+            );
+        }
+        let mut knobs = default_knobs(&model)?;
+        for arg in vary {
+            let k = parse_knob(&model, arg)?;
+            match knobs.iter_mut().find(|o| o.slot == k.slot) {
+                Some(o) => *o = k,
+                None => knobs.push(k),
+            }
+        }
+        let searched = knobs.iter().filter(|k| k.lo != k.hi).count().max(1);
+        let per = ((GRID_POINTS as f64).powf(1.0 / searched as f64).floor() as usize).max(3);
+        let ranges: Vec<String> = knobs
+            .iter()
+            .map(|k| {
+                if k.lo == k.hi {
+                    format!("esc.{}={:?}", k.name, k.lo)
+                } else {
+                    let list: Vec<String> = grid(k, per).iter().map(|v| format!("{v:?}")).collect();
+                    format!("esc.{}={}", k.name, list.join(","))
+                }
+            })
+            .collect();
+        let sweep = Sweep::new(model_file, &ranges, None, None)?;
+        Ok(Tuner {
+            sweep,
+            knobs,
+            targets,
+        })
+    }
+
+    /// Predict case `case` from the averaged system. `None` when the case's model is refused.
+    pub fn predict(&self, case: usize) -> Option<Prediction> {
+        let (model, options) = self.sweep.case_setup(case).ok()?;
+        let values = self.sweep.values(case);
+        let distance = self
+            .knobs
+            .iter()
+            .zip(&values)
+            .map(|(k, v)| (v / k.own).abs().ln().powi(2))
+            .sum();
+        let lin = linear::linearize(&model, options.average_nodes).ok()?;
+        let n = model.n();
+        let q0 = &model.initial.q;
+        let d0 = distance_to_target(&model, q0);
+        let band = 0.05 * d0;
+        let sigma = -lin.slowest.re;
+        let linear_settle = if sigma > 0.0 && d0 > 0.0 {
+            (d0 / band).ln() / sigma
+        } else {
+            f64::INFINITY
+        };
+        let validity = verify::validity::indicators(&model)
+            .map(|v| v.largest_value())
+            .unwrap_or(f64::INFINITY);
+        let mut p = Prediction {
+            case,
+            values,
+            slowest: lin.slowest,
+            linear_settle,
+            settle: None,
+            ripple: f64::INFINITY,
+            force: f64::INFINITY,
+            validity,
+            distance,
+        };
+        if !(sigma > 0.0) || lin.residual > 1e-6 {
+            return Some(p);
+        }
+        // The averaged system from the initial state, as `simulate` starts it.
+        let mut avg =
+            vocesc_core::average::QuadratureAverage::new(&model, options.average_nodes).ok()?;
+        let period = options.period();
+        let steps = ((options.t_end / period.min(0.01)).ceil() as usize).clamp(100, 20_000);
+        let times: Vec<f64> = (0..=steps)
+            .map(|i| options.t_end * i as f64 / steps as f64)
+            .collect();
+        let opts = Options::dp5(1e-8, 1e-10).with_bound(options.bound);
+        let x0 = model.initial_state();
+        let Ok((traj, _)) = integrate(
+            &mut vocesc_core::average::Autonomous(&mut avg),
+            0.0,
+            &x0,
+            &times,
+            &opts,
+        ) else {
+            return Some(p);
+        };
+        let errors: Vec<(f64, f64)> = (0..traj.len())
+            .map(|r| (traj.t[r], distance_to_target(&model, &traj.row(r)[..n])))
+            .collect();
+        // The loop's settling is judged on trailing period means, which lag the average by T/2.
+        p.settle = settling_time(&errors, band)
+            .map(|t| t + period / 2.0)
+            .filter(|&t| t <= options.t_end);
+        p.ripple =
+            vocesc_core::lifted::Lift::from_model(&model, vocesc_core::lifted::DEFAULT_PHASES)
+                .map(|mut l| {
+                    l.predicted_ripple(&lin.equilibrium)
+                        .into_iter()
+                        .fold(0.0, f64::max)
+                })
+                .unwrap_or(f64::INFINITY);
+        p.force = predicted_force(&model, &traj);
+        Some(p)
+    }
+
+    /// Whether a prediction meets every target with the margin.
+    pub fn predicted_ok(&self, p: &Prediction) -> bool {
+        admissible(p)
+            && p.settle.is_some_and(|t| t <= MARGIN * self.targets.settle)
+            && self.targets.ripple.map_or(true, |r| p.ripple <= MARGIN * r)
+            && self
+                .targets
+                .max_force
+                .map_or(true, |u| p.force <= MARGIN * u)
+    }
+
+    /// Whether a measurement meets every target.
+    pub fn measured_ok(&self, m: &Measured) -> bool {
+        m.failure.is_none()
+            && m.settle.is_some_and(|t| t <= self.targets.settle)
+            && self.targets.ripple.map_or(true, |r| m.ripple <= r)
+            && self.targets.max_force.map_or(true, |u| m.force <= u)
+    }
+
+    /// Run case `case` as a full loop, as `vocesc simulate` runs its model file.
+    pub fn measure(&self, case: usize) -> Measured {
+        let failed = |why: String| Measured {
+            settle: None,
+            ripple: f64::INFINITY,
+            force: f64::INFINITY,
+            failure: Some(why),
+        };
+        let (model, options) = match self.sweep.case_setup(case) {
+            Ok(s) => s,
+            Err(e) => return failed(e.to_string()),
+        };
+        match vocesc_core::simulate(&model, &options) {
+            Ok(run) => measured(&run),
+            Err(f) => failed(f.to_string()),
+        }
+    }
+
+    /// The whole search: predict every grid point, confirm the nearest passing ones.
+    /// `progress(done, total)` is called as predictions finish.
+    pub fn search(&self, progress: &(dyn Fn(usize, usize) + Sync)) -> Outcome {
+        let total = self.sweep.cases();
+        let done = std::sync::atomic::AtomicUsize::new(0);
+        let preds: Vec<Prediction> = (0..total)
+            .into_par_iter()
+            .filter_map(|c| {
+                let p = self.predict(c);
+                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                progress(d, total);
+                p
+            })
+            .collect();
+        let mut passing: Vec<&Prediction> = preds.iter().filter(|p| self.predicted_ok(p)).collect();
+        passing.sort_by(|a, b| a.distance.total_cmp(&b.distance));
+        let chosen: Vec<&Prediction> = passing.into_iter().take(CONFIRM).collect();
+        let runs: Vec<Measured> = chosen.par_iter().map(|p| self.measure(p.case)).collect();
+        let mut tried: Vec<(Prediction, Measured)> =
+            chosen.into_iter().cloned().zip(runs).collect::<Vec<_>>();
+        if let Some(i) = tried.iter().position(|(_, m)| self.measured_ok(m)) {
+            let (prediction, measured) = tried.remove(i);
+            return Outcome::Found {
+                prediction,
+                measured,
+                tried,
+            };
+        }
+        let shortfalls = if tried.is_empty() {
+            self.predicted_shortfalls(&preds)
+        } else {
+            self.measured_shortfalls(&tried)
+        };
+        Outcome::NotMet {
+            shortfalls,
+            tried,
+            admissible: preds.iter().filter(|p| admissible(p)).count(),
+        }
+    }
+
+    /// For each target: the best predicted value among admissible candidates that meet the
+    /// other targets (with the margin). A target listed with `best` ≤ `wanted`·margin is met on
+    /// its own but not together with the others.
+    fn predicted_shortfalls(&self, preds: &[Prediction]) -> Vec<Shortfall> {
+        let t = &self.targets;
+        let settle_ok = |p: &Prediction| p.settle.is_some_and(|s| s <= MARGIN * t.settle);
+        let ripple_ok = |p: &Prediction| t.ripple.map_or(true, |r| p.ripple <= MARGIN * r);
+        let force_ok = |p: &Prediction| t.max_force.map_or(true, |u| p.force <= MARGIN * u);
+        let best = |target: &'static str,
+                    wanted: f64,
+                    value: &dyn Fn(&Prediction) -> f64,
+                    others: &dyn Fn(&Prediction) -> bool| {
+            preds
+                .iter()
+                .filter(|p| admissible(p) && others(p))
+                .min_by(|a, b| value(a).total_cmp(&value(b)))
+                .map(|p| Shortfall {
+                    target,
+                    wanted,
+                    best: value(p),
+                    at: p.values.clone(),
+                    measured: false,
+                })
+                .unwrap_or(Shortfall {
+                    target,
+                    wanted,
+                    best: f64::INFINITY,
+                    at: Vec::new(),
+                    measured: false,
+                })
+        };
+        let mut out = vec![best(
+            "settling time (s)",
+            t.settle,
+            &|p| p.settle.unwrap_or(f64::INFINITY),
+            &|p| ripple_ok(p) && force_ok(p),
+        )];
+        if let Some(r) = t.ripple {
+            out.push(best("ripple", r, &|p| p.ripple, &|p| {
+                settle_ok(p) && force_ok(p)
+            }));
+        }
+        if let Some(u) = t.max_force {
+            out.push(best("peak force", u, &|p| p.force, &|p| {
+                settle_ok(p) && ripple_ok(p)
+            }));
+        }
+        out
+    }
+
+    fn measured_shortfalls(&self, tried: &[(Prediction, Measured)]) -> Vec<Shortfall> {
+        let t = &self.targets;
+        let mut out = Vec::new();
+        let mut push = |target, wanted, v: &dyn Fn(&Measured) -> f64| {
+            if let Some((p, m)) = tried.iter().min_by(|a, b| v(&a.1).total_cmp(&v(&b.1))) {
+                if v(m) > wanted {
+                    out.push(Shortfall {
+                        target,
+                        wanted,
+                        best: v(m),
+                        at: p.values.clone(),
+                        measured: true,
+                    });
+                }
+            }
+        };
+        push("settling time (s)", t.settle, &|m| {
+            m.settle.unwrap_or(f64::INFINITY)
+        });
+        if let Some(r) = t.ripple {
+            push("ripple", r, &|m| m.ripple);
+        }
+        if let Some(u) = t.max_force {
+            push("peak force", u, &|m| m.force);
+        }
+        out
+    }
+
+    /// The knobs' values of a case as `name = value` text.
+    pub fn describe(&self, values: &[f64]) -> String {
+        self.knobs
+            .iter()
+            .zip(values)
+            .map(|(k, v)| format!("{} = {}", k.name, sig(*v)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// The tuned model file's text for a proposal.
+    pub fn tuned_text(
+        &self,
+        p: &Prediction,
+        m: &Measured,
+        command: &str,
+    ) -> anyhow::Result<String> {
+        let model = &self.sweep.model;
+        let changed: Vec<(&Knob, f64)> = self
+            .knobs
+            .iter()
+            .zip(p.values.iter().copied())
+            .filter(|(k, v)| k.own.to_bits() != v.to_bits())
+            .collect();
+        let changes: Vec<(Slot, f64)> = changed.iter().map(|(k, v)| (k.slot.clone(), *v)).collect();
+        let mut was: Vec<String> = changed
+            .iter()
+            .map(|(k, v)| format!("{} {} -> {}", k.name, sig(k.own), sig(*v)))
+            .collect();
+        if was.is_empty() {
+            was.push("the file's own gains already meet the targets".into());
+        }
+        let header = format!(
+            "# Tuned by `{command}`: {}.\n\
+             # Predicted from the averaged system: settling {} s, ripple {}; measured by a full-loop \
+             run: settling {} s, ripple {}.\n\
+             # Everything below is the original file with those gains replaced.\n",
+            was.join(", "),
+            opt(p.settle),
+            sig(p.ripple),
+            opt(m.settle),
+            sig(m.ripple),
+        );
+        file::tuned_text(&self.sweep.text, &header, model, &changes).map_err(|e| bad(e))
+    }
+}
+
+/// `per` log-spaced values from lo to hi, the one nearest the model file's value replaced by it
+/// (so a gain left alone is the file's number exactly).
+pub fn grid(k: &Knob, per: usize) -> Vec<f64> {
+    let last = (per - 1) as f64;
+    let (a, b) = (k.lo.abs().ln(), k.hi.abs().ln());
+    let mut v: Vec<f64> = (0..per)
+        .map(|i| k.lo.signum() * (a + (b - a) * i as f64 / last).exp())
+        .collect();
+    v[0] = k.lo;
+    v[per - 1] = k.hi;
+    if k.own != 0.0 && k.own >= k.lo && k.own <= k.hi {
+        let near = |x: &f64| (x / k.own).abs().ln().abs();
+        if let Some(i) = (0..per).min_by(|&i, &j| near(&v[i]).total_cmp(&near(&v[j]))) {
+            v[i] = k.own;
+        }
+    }
+    v
+}
+
+fn admissible(p: &Prediction) -> bool {
+    p.slowest.re < 0.0 && p.validity < verify::validity::FAILS_FROM
+}
+
+/// ‖q − q*‖ over the coordinates with a minimizer (the loop's settling distance).
+fn distance_to_target(model: &Model, q: &[f64]) -> f64 {
+    model
+        .minimizer
+        .iter()
+        .zip(q)
+        .filter_map(|(t, q)| t.map(|t| (q - t).powi(2)))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// max_i max_t |c_i ū| + √((c_i k J(q̄))² + (a_i ω)²) along the averaged trajectory: û of the loop
+/// is ū plus the dither's k J sin ωt, and the dither force a_i ω cos ωt is in quadrature with it.
+fn predicted_force(model: &Model, traj: &vocesc_core::integrate::Trajectory) -> f64 {
+    let n = model.n();
+    let (c, a) = (model.gains.c_values(), model.gains.a_values());
+    let (k, w) = (model.gains.k.value, model.gains.omega.value);
+    let Ok(mut plant) = Plant::new(model) else {
+        return f64::INFINITY;
+    };
+    let mut peak = 0.0f64;
+    for r in 0..traj.len() {
+        let row = traj.row(r);
+        let j = plant.j(&row[..n]);
+        let u = row[2 * n];
+        for i in 0..n {
+            peak = peak.max((c[i] * u).abs() + (c[i] * k * j).hypot(a[i] * w));
+        }
+    }
+    peak
+}
+
+/// The measured values of a completed run.
+pub fn measured(run: &vocesc_core::Run) -> Measured {
+    let n = run.model.n();
+    let law = match vocesc_core::EscLaw::from_model(&run.model) {
+        Ok(l) => l,
+        Err(e) => {
+            return Measured {
+                settle: None,
+                ripple: f64::INFINITY,
+                force: f64::INFINITY,
+                failure: Some(e.to_string()),
+            }
+        }
+    };
+    let out = &run.full.output;
+    let mut force = 0.0f64;
+    for r in 0..out.len() {
+        let row = out.row(r);
+        let d = law.dither(out.t[r]);
+        for i in 0..n {
+            force = force.max(law.force(i, row[2 * n], d).abs());
+        }
+    }
+    Measured {
+        settle: run.metrics.settling_time,
+        ripple: run.metrics.ripple.iter().copied().fold(0.0, f64::max),
+        force,
+        failure: None,
+    }
+}
+
+/// Four significant digits.
+pub fn sig(v: f64) -> String {
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
+        let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+        format!("{v:.digits$}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or("(not settled)".into(), |t| format!("{t:.3}"))
+}
