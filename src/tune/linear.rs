@@ -44,8 +44,8 @@ pub fn jacobian(field: &mut dyn AveragedField, x: &[f64]) -> DMatrix<f64> {
 pub fn equilibrium(model: &Model, field: &mut dyn AveragedField) -> (Vec<f64>, f64) {
     let n = model.n();
     let mut x = vec![0.0; 2 * n + 1];
-    for i in 0..n {
-        x[i] = model.minimizer[i].unwrap_or(model.initial.q[i]);
+    for ((xi, target), q0) in x.iter_mut().zip(&model.minimizer).zip(&model.initial.q) {
+        *xi = target.unwrap_or(*q0);
     }
     x[2 * n] = model.initial.u_hat;
     let d = x.len();

@@ -315,7 +315,7 @@ impl Tuner {
             validity,
             distance,
         };
-        if !(sigma > 0.0) || lin.residual > 1e-6 {
+        if sigma.is_nan() || sigma <= 0.0 || lin.residual > 1e-6 {
             return Some(p);
         }
         // The averaged system from the initial state, as `simulate` starts it.
@@ -554,7 +554,7 @@ impl Tuner {
             opt(m.settle),
             sig(m.ripple),
         );
-        file::tuned_text(&self.sweep.text, &header, model, &changes).map_err(|e| bad(e))
+        file::tuned_text(&self.sweep.text, &header, model, &changes).map_err(bad)
     }
 }
 
