@@ -233,12 +233,16 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             shortfalls,
             tried,
             admissible,
+            unstable,
+            invalid,
         } => {
             let mut why = String::new();
             let _ = write!(
                 why,
                 "no gains in the ranges meet the targets ({admissible} of {total} candidates \
-                 have a stable averaged loop inside the validity region"
+                 have a stable averaged loop inside the validity region; {unstable} unstable or \
+                 without an isolated equilibrium, {invalid} stable but outside the validity \
+                 region"
             );
             if !tried.is_empty() {
                 let _ = write!(

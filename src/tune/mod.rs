@@ -134,6 +134,10 @@ pub enum Outcome {
         tried: Vec<(Prediction, Measured)>,
         /// Candidates with a stable average inside the validity region.
         admissible: usize,
+        /// Candidates whose averaged linearization has Re λ ≥ 0 (or no equilibrium was found).
+        unstable: usize,
+        /// Stable candidates outside the validity region (largest indicator ≥ 1).
+        invalid: usize,
     },
 }
 
@@ -430,6 +434,14 @@ impl Tuner {
             shortfalls,
             tried,
             admissible: preds.iter().filter(|p| admissible(p)).count(),
+            unstable: preds
+                .iter()
+                .filter(|p| p.slowest.re.is_nan() || p.slowest.re >= 0.0)
+                .count(),
+            invalid: preds
+                .iter()
+                .filter(|p| p.slowest.re < 0.0 && p.validity >= verify::validity::FAILS_FROM)
+                .count(),
         }
     }
 
