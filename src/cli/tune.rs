@@ -25,7 +25,7 @@ Exit status: 0 a proposal was written; 1 no gains in the ranges meet the targets
 failed and by how much is printed); 2 bad input.",
     after_help = "Examples:\n  vocesc tune models/mass_spring.toml --settle 7\n  \
 vocesc tune models/mass_spring.toml --settle 7 --ripple 0.01 --vary omega=50:200\n  \
-vocesc tune models/mass_spring.toml --settle 5 --vary a=0.3 --max-force 60"
+vocesc tune models/mass_spring.toml --settle 7 --vary a=0.3 --max-force 250   # tune k and omega only"
 )]
 pub struct TuneArgs {
     /// Model file (TOML), e.g. models/mass_spring.toml.

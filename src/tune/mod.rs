@@ -264,7 +264,7 @@ impl Tuner {
             }
         }
         let searched = knobs.iter().filter(|k| k.lo != k.hi).count().max(1);
-        let per = ((GRID_POINTS as f64).powf(1.0 / searched as f64).floor() as usize).max(3);
+        let per = ((GRID_POINTS as f64).powf(1.0 / searched as f64).floor() as usize).clamp(3, 64);
         let ranges: Vec<String> = knobs
             .iter()
             .map(|k| {
