@@ -67,6 +67,7 @@ enum Command {
     Sweep(vocesc::cli::sweep::SweepArgs),
     /// Propose gains that meet a settling time (ripple, peak force), from the averaged system,
     /// confirmed by full-loop runs; writes <stem>_tuned.toml.
+    #[command(long_about = vocesc::cli::tune::LONG_ABOUT)]
     Tune(vocesc::cli::tune::TuneArgs),
     /// Build the ESC and plant FMUs (FMI 2.0 co-simulation) and the SSP of a model file.
     Fmu(vocesc::cli::fmu::FmuArgs),

@@ -7,10 +7,8 @@ use anyhow::Context;
 
 use crate::tune::{self, sig, Measured, Outcome, Prediction, Targets, Tuner};
 
-/// Options of `vocesc tune`.
-#[derive(clap::Args)]
-#[command(
-    long_about = "Propose ESC gains that meet the targets. Every candidate on a log grid over the \
+/// What `vocesc tune --help` says before the options.
+pub const LONG_ABOUT: &str = "Propose ESC gains that meet the targets. Every candidate on a log grid over the \
 allowed ranges is first judged on the averaged system alone: the linearization at its equilibrium \
 (slowest eigenvalue), the averaged system's settling time into the loop's 5% band, the lifted \
 trajectory's ripple (≈ 2|a|/ω), a peak force, and the validity indicators of first-order averaging \
@@ -22,7 +20,12 @@ changed gains and a comment saying how it was made.\n\n\
 Tuned by default: k, omega and every a[i], each within ×1/10…×10 of the model file's value. \
 --vary NAME=lo:hi replaces a default range or adds a gain of [esc] (c[i]); NAME=value fixes it.\n\n\
 Exit status: 0 a proposal was written; 1 no gains in the ranges meet the targets (which target \
-failed and by how much is printed); 2 bad input.",
+failed and by how much is printed); 2 bad input.";
+
+/// Options of `vocesc tune`.
+#[derive(clap::Args)]
+#[command(
+    long_about = LONG_ABOUT,
     after_help = "Examples:\n  vocesc tune models/mass_spring.toml --settle 7\n  \
 vocesc tune models/mass_spring.toml --settle 7 --ripple 0.01 --vary omega=50:200\n  \
 vocesc tune models/mass_spring.toml --settle 7 --vary a=0.3 --max-force 250   # tune k and omega only"

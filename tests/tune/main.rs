@@ -180,6 +180,23 @@ fn a_ripple_out_of_reach_names_the_ripple() {
     assert!((best - 0.012).abs() < 1e-3, "{err}");
 }
 
+/// `--help` explains the method and the exit statuses.
+#[test]
+fn help_says_how_and_the_exit_statuses() {
+    let o = run(&["tune", "--help"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}");
+    for needle in [
+        "averaged system",
+        "full loops",
+        "_tuned.toml",
+        "Exit status: 0",
+        "--vary",
+    ] {
+        assert!(out.contains(needle), "{needle}: {out}");
+    }
+}
+
 /// Bad input is exit status 2 with a located reason.
 #[test]
 fn bad_input_is_status_2() {
