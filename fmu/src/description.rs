@@ -219,7 +219,7 @@ pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
             ("canNotUseMemoryManagementFunctions", "true"),
             ("canGetAndSetFMUstate", "true"),
             ("canSerializeFMUstate", "true"),
-            ("providesDirectionalDerivative", "false"),
+            ("providesDirectionalDerivative", "true"),
         ],
     )?;
     let units = unit_names(table);
@@ -288,6 +288,10 @@ pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
             BaseType::Integer => (v.start as i64).to_string(),
         });
         let mut attrs = Vec::new();
+        let derivative = v.derivative.map(|d| (d + 1).to_string());
+        if let Some(d) = &derivative {
+            attrs.push(("derivative", d.as_str()));
+        }
         if let Some(u) = &v.unit {
             attrs.push(("unit", u.as_str()));
         }
@@ -306,19 +310,34 @@ pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
     x.close("ModelVariables")?;
     x.open("ModelStructure", &[])?;
     x.open("Outputs", &[])?;
+    // The knowns at a communication point are the inputs and the states; no output depends
+    // directly on an input (both FMUs integrate their inputs), only the state derivatives do.
+    let unknown = |x: &mut Xml, pos: usize, deps: &[usize]| {
+        let deps: Vec<String> = deps.iter().map(|d| (d + 1).to_string()).collect();
+        let index = (pos + 1).to_string();
+        x.empty(
+            "Unknown",
+            &[("index", &index), ("dependencies", &deps.join(" "))],
+        )
+    };
     for (pos, v) in table.vars.iter().enumerate() {
         if v.causality == Causality::Output {
-            // No output depends directly on an input: both FMUs integrate their inputs.
-            let index = (pos + 1).to_string();
-            x.empty("Unknown", &[("index", &index), ("dependencies", "")])?;
+            unknown(&mut x, pos, &v.deps)?;
         }
     }
     x.close("Outputs")?;
+    x.open("Derivatives", &[])?;
+    for (pos, v) in table.vars.iter().enumerate() {
+        if v.derivative.is_some() {
+            unknown(&mut x, pos, &v.deps)?;
+        }
+    }
+    x.close("Derivatives")?;
     x.open("InitialUnknowns", &[])?;
     for (pos, v) in table.vars.iter().enumerate() {
         if matches!(
             v.causality,
-            Causality::Output | Causality::CalculatedParameter
+            Causality::Output | Causality::CalculatedParameter | Causality::Local
         ) {
             let deps: Vec<String> = v.initial_deps.iter().map(|d| (d + 1).to_string()).collect();
             let index = (pos + 1).to_string();

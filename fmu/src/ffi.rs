@@ -568,24 +568,30 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 }
 const _: fmi2DeSerializeFMUstateTYPE = Some(fmi2DeSerializeFMUstate);
 
-/// fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative="false").
+/// fmi2GetDirectionalDerivative: the partial derivatives of outputs and state derivatives with
+/// respect to inputs and states at the current communication point, times dvKnown
+/// (providesDirectionalDerivative="true").
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
-    _vUnknown_ref: *const fmi2ValueReference,
-    _nUnknown: usize,
-    _vKnown_ref: *const fmi2ValueReference,
-    _nKnown: usize,
-    _dvKnown: *const fmi2Real,
-    _dvUnknown: *mut fmi2Real,
+    vUnknown_ref: *const fmi2ValueReference,
+    nUnknown: usize,
+    vKnown_ref: *const fmi2ValueReference,
+    nKnown: usize,
+    dvKnown: *const fmi2Real,
+    dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
     unsafe {
         with(
             c,
             "fmi2GetDirectionalDerivative",
             Call::GetDirectionalDerivative,
-            |_| {
-                error("directional derivatives are not provided (providesDirectionalDerivative=false)")
+            |inst| {
+                let unknowns = slice(vUnknown_ref, nUnknown, "vUnknown_ref")?;
+                let knowns = slice(vKnown_ref, nKnown, "vKnown_ref")?;
+                let dv_known = slice(dvKnown, nKnown, "dvKnown")?;
+                let dv_unknown = slice_mut(dvUnknown, nUnknown, "dvUnknown")?;
+                inst.directional_derivative(unknowns, knowns, dv_known, dv_unknown)
             },
         )
     }

@@ -381,7 +381,74 @@ impl Instance {
             if (*vr as usize) >= self.table.n_reals {
                 return error(format!("unknown Real value reference {vr}"));
             }
-            *o = self.reals[*vr as usize];
+            let var = &self.table.vars[self.table.real_index[*vr as usize]];
+            *o = match (var.causality, var.derivative) {
+                // A local state derivative is computed from the values as they are now (an
+                // input set since the last step changes it).
+                (Causality::Local, Some(state)) => {
+                    let state = self.table.vars[state].vr as usize;
+                    let t = self.time;
+                    let (slave, v) = self.values();
+                    slave.output_derivative(v, t, state)?
+                }
+                _ => self.reals[*vr as usize],
+            };
+        }
+        Ok(Status::Ok)
+    }
+
+    /// fmi2GetDirectionalDerivative: dvUnknown = (∂unknowns/∂knowns)·dvKnown at the current
+    /// communication point. Unknowns are outputs and state derivatives, knowns are inputs and
+    /// states (the `<Outputs>` and `<Derivatives>` of the model structure).
+    pub fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<Status, CallError> {
+        let table = &self.table;
+        let var = |vr: u32| table.real(vr);
+        let states: Vec<usize> = table.vars.iter().filter_map(|v| v.derivative).collect();
+        for &vr in unknowns {
+            match var(vr) {
+                Some(v) if v.causality == Causality::Output || v.derivative.is_some() => {}
+                Some(v) => {
+                    return error(format!(
+                        "`{}` (value reference {vr}) is neither an output nor a state derivative, \
+                         so not an unknown of fmi2GetDirectionalDerivative",
+                        v.name
+                    ))
+                }
+                None => return error(format!("unknown Real value reference {vr}")),
+            }
+        }
+        for &vr in knowns {
+            match var(vr) {
+                Some(v)
+                    if v.causality == Causality::Input
+                        || states.contains(&table.real_index[vr as usize]) => {}
+                Some(v) => {
+                    return error(format!(
+                        "`{}` (value reference {vr}) is neither an input nor a state, so not a \
+                         known of fmi2GetDirectionalDerivative",
+                        v.name
+                    ))
+                }
+                None => return error(format!("unknown Real value reference {vr}")),
+            }
+        }
+        if let Some((j, d)) = dv_known.iter().enumerate().find(|(_, d)| !d.is_finite()) {
+            return error(format!("dvKnown[{j}] = {d} is not finite"));
+        }
+        let u: Vec<usize> = unknowns.iter().map(|&vr| vr as usize).collect();
+        let k: Vec<usize> = knowns.iter().map(|&vr| vr as usize).collect();
+        let mut jac = vec![0.0; u.len() * k.len()];
+        let t = self.time;
+        let (slave, v) = self.values();
+        slave.jacobian(v, t, &u, &k, &mut jac)?;
+        for (i, out) in dv_unknown.iter_mut().enumerate() {
+            *out = (0..k.len()).map(|j| jac[i * k.len() + j] * dv_known[j]).sum();
         }
         Ok(Status::Ok)
     }
@@ -402,7 +469,7 @@ impl Instance {
         let ok = match causality {
             Causality::Input => true,
             Causality::Parameter => matches!(self.mode, Mode::Instantiated | Mode::Initialization),
-            Causality::CalculatedParameter | Causality::Output => false,
+            Causality::CalculatedParameter | Causality::Output | Causality::Local => false,
         };
         if !ok {
             return error(format!(

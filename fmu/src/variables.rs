@@ -43,6 +43,8 @@ pub enum Causality {
     Input,
     /// Read by the environment.
     Output,
+    /// Computed, readable, not connected (the state derivatives a Jacobian refers to).
+    Local,
 }
 
 impl Causality {
@@ -53,6 +55,7 @@ impl Causality {
             Causality::CalculatedParameter => "calculatedParameter",
             Causality::Input => "input",
             Causality::Output => "output",
+            Causality::Local => "local",
         }
     }
 }
@@ -91,6 +94,12 @@ pub struct Var {
     pub max: Option<f64>,
     /// Unit (a name declared in `<UnitDefinitions>`), where the model file determines it.
     pub unit: Option<String>,
+    /// For a state derivative: the position in the table of its state (the `derivative`
+    /// attribute; the state is a known of fmi2GetDirectionalDerivative).
+    pub derivative: Option<usize>,
+    /// For outputs and state derivatives: the inputs and states (positions) they depend on at a
+    /// communication point (`<Outputs>` / `<Derivatives>` dependencies).
+    pub deps: Vec<usize>,
 }
 
 impl Var {
@@ -106,6 +115,8 @@ impl Var {
             min: None,
             max: None,
             unit: None,
+            derivative: None,
+            deps: Vec::new(),
         }
     }
 
@@ -118,7 +129,7 @@ impl Var {
     pub fn variability(&self) -> &'static str {
         match self.causality {
             Causality::Parameter | Causality::CalculatedParameter => "fixed",
-            Causality::Input | Causality::Output => match self.base {
+            Causality::Input | Causality::Output | Causality::Local => match self.base {
                 BaseType::Real => "continuous",
                 BaseType::Integer => "discrete",
             },
@@ -129,7 +140,9 @@ impl Var {
     pub fn initial(&self) -> Option<&'static str> {
         match self.causality {
             Causality::Parameter => Some("exact"),
-            Causality::CalculatedParameter | Causality::Output => Some("calculated"),
+            Causality::CalculatedParameter | Causality::Output | Causality::Local => {
+                Some("calculated")
+            }
             Causality::Input => None,
         }
     }
@@ -189,9 +202,13 @@ pub mod esc {
     pub fn u_hat_start(n: usize) -> usize {
         4 + 3 * n
     }
+    /// dû/dt = k·J·d(t) (local, the derivative of the state û).
+    pub fn der_u_hat(n: usize) -> usize {
+        5 + 3 * n
+    }
     /// Number of Real variables.
     pub fn count(n: usize) -> usize {
-        5 + 3 * n
+        6 + 3 * n
     }
 }
 
@@ -232,6 +249,10 @@ pub mod plant {
     /// Absolute tolerance of the DP5 steps.
     pub fn atol(n: usize, np: usize) -> usize {
         5 * n + 2 + np
+    }
+    /// d(q̇_i)/dt = f_i(q, q̇) + u_i (local, the derivative of the state q̇_i).
+    pub fn der_q_dot(n: usize, np: usize, i: usize) -> usize {
+        5 * n + 3 + np + i
     }
     /// Default relative tolerance.
     pub const DEFAULT_RTOL: f64 = 1e-8;
@@ -395,6 +416,23 @@ impl Table {
                     ];
                 }
                 vars[esc::u_hat(n)].initial_deps = vec![esc::u_hat_start(n)];
+                // û is the state; dû/dt = k·J·d(t) its derivative (eq. 3). At a communication
+                // point u_i = c_i·û + a_i·d(t) and û depend on û only, dû/dt on J only.
+                let mut der = Var::real(
+                    "der(u_hat)",
+                    esc::der_u_hat(n),
+                    Local,
+                    0.0,
+                    "dû/dt = k*J*omega*cos(omega*t), the learning law",
+                );
+                der.derivative = Some(esc::u_hat(n));
+                der.deps = vec![esc::J];
+                der.initial_deps = vec![esc::J, esc::k(n), esc::omega(n)];
+                vars.push(der);
+                for i in 0..n {
+                    vars[esc::u(i)].deps = vec![esc::u_hat(n)];
+                }
+                vars[esc::u_hat(n)].deps = vec![esc::u_hat(n)];
             }
             Kind::Plant => {
                 use Causality::*;
@@ -545,6 +583,66 @@ impl Table {
                     0.0,
                     "absolute tolerance of the DP5 steps (method = 0), in the units of each state",
                 );
+                // The states are q and q̇: q̇_i is the derivative of q_i, der(q̇_i) = f_i + u_i
+                // of q̇_i. Dependencies are structural (which names f_i and J mention).
+                let params_of = |e: &vocesc_core::expr::Expr| {
+                    let mut d = Vec::new();
+                    for (p, par) in model.parameters.iter().enumerate() {
+                        if e.depends_on(&par.name) {
+                            if model.is_dependent(p) {
+                                d.extend(reach[p].iter().copied());
+                            } else {
+                                d.push(first_param + p);
+                            }
+                        }
+                    }
+                    d
+                };
+                for i in 0..n {
+                    let f = &model.f[i];
+                    let mut deps = vec![plant::u(i)];
+                    let mut init = vec![plant::u(i)];
+                    for j in 0..n {
+                        if f.depends_on(&model.coordinates[j]) {
+                            deps.push(plant::q(n, j));
+                            init.push(plant::q_start(n, j));
+                        }
+                        if f.depends_on(&model.velocity(j)) {
+                            deps.push(plant::q_dot(n, j));
+                            init.push(plant::q_dot_start(n, j));
+                        }
+                    }
+                    init.extend(params_of(f));
+                    deps.sort_unstable();
+                    init.sort_unstable();
+                    init.dedup();
+                    let mut der = Var::real(
+                        format!("der({})", model.velocity(i)),
+                        plant::der_q_dot(n, np, i),
+                        Local,
+                        0.0,
+                        &format!(
+                            "acceleration of {}: f[{}](q, q_dot) + u[{}]",
+                            model.coordinates[i],
+                            i + 1,
+                            i + 1
+                        ),
+                    )
+                    .with_unit(cu[i].a.clone());
+                    der.derivative = Some(plant::q_dot(n, i));
+                    der.deps = deps;
+                    der.initial_deps = init;
+                    vars.push(der);
+                }
+                for i in 0..n {
+                    vars[plant::q(n, i)].deps = vec![plant::q(n, i)];
+                    vars[plant::q_dot(n, i)].deps = vec![plant::q_dot(n, i)];
+                    vars[plant::q_dot(n, i)].derivative = Some(plant::q(n, i));
+                }
+                vars[plant::j(n)].deps = (0..n)
+                    .filter(|&j| model.j.depends_on(&model.coordinates[j]))
+                    .map(|j| plant::q(n, j))
+                    .collect();
                 let int =
                     |name: &str, vr: usize, start: i32, (min, max): (i32, i32), d: &str| Var {
                         name: name.into(),
@@ -557,6 +655,8 @@ impl Table {
                         min: Some(min as f64),
                         max: Some(max as f64),
                         unit: None,
+                        derivative: None,
+                        deps: Vec::new(),
                     };
                 ints.push(int(
                     "substeps",
@@ -668,7 +768,8 @@ mod tests {
                 "c[2]",
                 "a[1]",
                 "a[2]",
-                "u_hat_start"
+                "u_hat_start",
+                "der(u_hat)"
             ]
         );
         assert!(t.vars.iter().enumerate().all(|(i, v)| v.vr as usize == i));

@@ -136,6 +136,37 @@ impl Slave for EscSlave {
             law.force_rate(vr - esc::u(0), rate, p)
         })
     }
+
+    /// Eq. (3) at a communication point: u_i = c_i·û + a_i·d(t) gives ∂u_i/∂û = c_i, the
+    /// output û is the state (∂û/∂û = 1), dû/dt = k·J·d(t) gives ∂(dû/dt)/∂J = k·d(t); every
+    /// other partial is 0 (no output depends on J directly).
+    fn jacobian(
+        &mut self,
+        v: Values<'_>,
+        t: f64,
+        unknowns: &[usize],
+        knowns: &[usize],
+        out: &mut [f64],
+    ) -> Result<(), CallError> {
+        let n = v.table.n;
+        self.law(&v)?;
+        let law = self.law.as_ref().expect("built above");
+        let d = law.dither_at(Self::phase(law, &mut self.phase, t));
+        for (r, &u) in unknowns.iter().enumerate() {
+            for (c, &k) in knowns.iter().enumerate() {
+                out[r * knowns.len() + c] = if u == esc::der_u_hat(n) && k == esc::J {
+                    law.k() * d
+                } else if u == esc::u_hat(n) && k == esc::u_hat(n) {
+                    1.0
+                } else if (esc::u(0)..esc::u(n)).contains(&u) && k == esc::u_hat(n) {
+                    law.c()[u - esc::u(0)]
+                } else {
+                    0.0
+                };
+            }
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

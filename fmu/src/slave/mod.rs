@@ -55,6 +55,18 @@ pub trait Slave {
     /// The internal slot holding the slope of the Real input `vr`.
     fn slope_slot(&self, table: &Table, vr: u32) -> usize;
 
-    /// The first derivative of the Real output `vr` at time t.
+    /// The first derivative of the Real output (or state) `vr` at time t.
     fn output_derivative(&mut self, v: Values<'_>, t: f64, vr: usize) -> Result<f64, CallError>;
+
+    /// The partial derivatives ∂unknown_i/∂known_j at time t, row-major into `out`
+    /// (`unknowns.len()` × `knowns.len()`). Unknowns are outputs and state derivatives, knowns
+    /// inputs and states (value references, checked by the caller).
+    fn jacobian(
+        &mut self,
+        v: Values<'_>,
+        t: f64,
+        unknowns: &[usize],
+        knowns: &[usize],
+        out: &mut [f64],
+    ) -> Result<(), CallError>;
 }

@@ -3,6 +3,7 @@
 //! [`Plant`], compiled for the parameter values of [`Model::resolve_parameters`]; the steps are
 //! core's [`Rk4Stepper`].
 
+use vocesc_core::expr::Tape;
 use vocesc_core::integrate::{integrate, IntegrateError, OdeSystem, Options, Rk4Stepper};
 use vocesc_core::{Model, Plant};
 
@@ -148,6 +149,9 @@ impl OdeSystem for PlantSystem {
 pub struct PlantSlave {
     model: Model,
     system: Option<Box<PlantSystem>>,
+    /// ∂f_i/∂x_j over x = (q, q̇), row-major n × 2n: core's structural derivatives of f,
+    /// compiled with the system (parameters folded in).
+    jacobian: Option<Tape>,
     /// The parameter values the system was compiled for.
     built_for: Vec<f64>,
 }
@@ -158,6 +162,7 @@ impl PlantSlave {
         PlantSlave {
             model,
             system: None,
+            jacobian: None,
             built_for: Vec::new(),
         }
     }
@@ -178,6 +183,18 @@ impl PlantSlave {
             v.reals[first..first + count].copy_from_slice(&values);
             let compiled = Plant::with_parameters(&self.model, &values)
                 .map_err(|e| CallError::new(e.to_string()))?;
+            let inputs = self.model.f_inputs();
+            let over: Vec<&str> = inputs.iter().map(String::as_str).collect();
+            let partials: Vec<_> = self
+                .model
+                .f
+                .iter()
+                .flat_map(|f| over.iter().map(move |x| f.diff(x)))
+                .collect();
+            let jacobian = compiled
+                .compile(&partials, &over, "the Jacobian of f")
+                .map_err(|e| CallError::new(e.to_string()))?;
+            self.jacobian = Some(jacobian);
             self.system = Some(Box::new(PlantSystem::new(compiled)));
             self.built_for = values;
         }
@@ -215,6 +232,7 @@ impl Slave for PlantSlave {
 
     fn invalidate(&mut self) {
         self.system = None;
+        self.jacobian = None;
     }
 
     fn refresh(&mut self, v: Values<'_>, _t: f64, before_steps: bool) -> Result<(), CallError> {
@@ -318,6 +336,66 @@ impl Slave for PlantSlave {
             p.f(&x, &mut f);
             f[i] + u[i]
         })
+    }
+
+    /// The states are q and q̇ (q̇_i = dq_i/dt), der(q̇_i) = f_i(q, q̇) + u_i: ∂/∂x from core's
+    /// symbolic derivatives of f, ∂der(q̇_i)/∂u_j = δ_ij, ∂J/∂q = ∇J, the outputs q and q̇ are
+    /// the states themselves.
+    fn jacobian(
+        &mut self,
+        mut v: Values<'_>,
+        _t: f64,
+        unknowns: &[usize],
+        knowns: &[usize],
+        out: &mut [f64],
+    ) -> Result<(), CallError> {
+        let n = v.table.n;
+        let np = self.model.parameters.len();
+        let x = state(&v);
+        let mut grad = vec![0.0; n];
+        self.system(&mut v)?.plant().grad_j(&x[..n], &mut grad);
+        let mut df = vec![0.0; 2 * n * n];
+        self.jacobian
+            .as_mut()
+            .expect("built with the system")
+            .eval(&x, &mut df);
+        let (q, der) = (plant::q(n, 0), plant::der_q_dot(n, np, 0));
+        let (u0, j) = (plant::u(0), plant::j(n));
+        for (r, &a) in unknowns.iter().enumerate() {
+            for (c, &b) in knowns.iter().enumerate() {
+                out[r * knowns.len() + c] = if (q..q + 2 * n).contains(&a) {
+                    // q_i, q̇_i: the state itself.
+                    if a == b {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                } else if a == j {
+                    if (q..q + n).contains(&b) {
+                        grad[b - q]
+                    } else {
+                        0.0
+                    }
+                } else if (der..der + n).contains(&a) {
+                    let i = a - der;
+                    if (q..q + 2 * n).contains(&b) {
+                        // x = (q, q̇) is laid out as the value references q.., q̇.. are.
+                        df[i * 2 * n + (b - q)]
+                    } else if (u0..u0 + n).contains(&b) {
+                        if b - u0 == i {
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    } else {
+                        0.0
+                    }
+                } else {
+                    0.0
+                };
+            }
+        }
+        Ok(())
     }
 }
 
