@@ -151,7 +151,7 @@ fn flapper_fmus_declare_both_coordinates_by_name() {
         let model = Model::load(&path).unwrap();
         let params: Vec<&str> = model.parameters.iter().map(|p| p.name.as_str()).collect();
         assert_eq!(names[..5 * n + 1], expect_plant.map(|e| e.0)[..]);
-        let tolerances = ["rtol", "atol"];
+        let tolerances = ["rtol", "atol", "der(z_dot)", "der(phi_dot)"];
         assert_eq!(
             names[5 * n + 1..5 * n + 1 + params.len()],
             params[..],
@@ -178,7 +178,8 @@ fn flapper_fmus_declare_both_coordinates_by_name() {
                 "c[2]",
                 "a[1]",
                 "a[2]",
-                "u_hat_start"
+                "u_hat_start",
+                "der(u_hat)"
             ],
             "{stem}"
         );

@@ -543,7 +543,7 @@ fn on(
 }
 
 /// The number of cases, pinned: a case that disappears (or one added) must show up here.
-const CASES: usize = 161;
+const CASES: usize = 171;
 
 /// Cases run so far (the groups run one after another in `main`).
 static TOTAL: AtomicUsize = AtomicUsize::new(0);
@@ -652,6 +652,22 @@ fn api() -> Vec<(&'static str, ApiCall, &'static [St])> {
                     fmi2GetRealOutputDerivatives(c, vr.as_ptr(), 1, o.as_ptr(), v.as_mut_ptr())
                 },
                 &[StepComplete, Terminated, Error],
+            ),
+            (
+                "fmi2GetDirectionalDerivative",
+                |c| {
+                    let (u, k, dv, mut out) = ([esc::u(0) as u32], [esc::u_hat(1) as u32], [1.0], [0.0]);
+                    fmi2GetDirectionalDerivative(
+                        c,
+                        u.as_ptr(),
+                        1,
+                        k.as_ptr(),
+                        1,
+                        dv.as_ptr(),
+                        out.as_mut_ptr(),
+                    )
+                },
+                GET,
             ),
             (
                 "fmi2DoStep",
@@ -1002,19 +1018,102 @@ fn null_pointers_unknown_references_and_bad_values() {
             },
         )
     });
-    case!(c, "directional derivative", || {
-        on(Kind::Esc, StepComplete, "not provided", |f| unsafe {
-            fmi2GetDirectionalDerivative(
-                f.c,
-                std::ptr::null(),
-                0,
-                std::ptr::null(),
-                0,
-                std::ptr::null(),
-                std::ptr::null_mut(),
-            )
-        })
-    });
+    // fmi2GetDirectionalDerivative: unknowns are outputs and state derivatives, knowns inputs
+    // and states; every array with a nonzero count must be there.
+    type Dd = (Kind, [u32; 1], [u32; 1], [f64; 1], &'static str);
+    let dd: [(&str, Dd); 6] = [
+        (
+            "directional derivative, unknown value reference",
+            (Kind::Esc, [999], [esc::J as u32], [1.0], "unknown Real value reference 999"),
+        ),
+        (
+            "directional derivative of a parameter",
+            (
+                Kind::Esc,
+                [esc::k(1) as u32],
+                [esc::J as u32],
+                [1.0],
+                "`k` (value reference 3) is neither an output nor a state derivative",
+            ),
+        ),
+        (
+            "directional derivative with respect to a parameter",
+            (
+                Kind::Esc,
+                [esc::der_u_hat(1) as u32],
+                [esc::omega(1) as u32],
+                [1.0],
+                "`omega` (value reference 4) is neither an input nor a state",
+            ),
+        ),
+        (
+            "directional derivative with respect to an output that is no state",
+            (
+                Kind::Plant,
+                [plant::j(1) as u32],
+                [plant::j(1) as u32],
+                [1.0],
+                "`J` (value reference 3) is neither an input nor a state",
+            ),
+        ),
+        (
+            "directional derivative, plant, unknown known value reference",
+            (Kind::Plant, [plant::j(1) as u32], [4096], [1.0], "unknown Real value reference 4096"),
+        ),
+        (
+            "directional derivative, dvKnown NaN",
+            (
+                Kind::Esc,
+                [esc::der_u_hat(1) as u32],
+                [esc::J as u32],
+                [f64::NAN],
+                "dvKnown[0] = NaN is not finite",
+            ),
+        ),
+    ];
+    for (name, (kind, unknown, known, dv, needle)) in dd {
+        case!(c, name, move || {
+            on(kind, StepComplete, needle, |f| {
+                let mut out = [0.0];
+                unsafe {
+                    fmi2GetDirectionalDerivative(
+                        f.c,
+                        unknown.as_ptr(),
+                        1,
+                        known.as_ptr(),
+                        1,
+                        dv.as_ptr(),
+                        out.as_mut_ptr(),
+                    )
+                }
+            })
+        });
+    }
+    // NULL arrays with a count of 1, one at a time.
+    for null in 0..4 {
+        let what = ["vUnknown_ref", "vKnown_ref", "dvKnown", "dvUnknown"][null];
+        case!(c, &format!("directional derivative, {what} NULL"), move || {
+            on(Kind::Esc, StepComplete, &format!("{what} is NULL"), |f| {
+                let (u, k, dv, mut out) = ([esc::u_hat(1) as u32], [esc::J as u32], [1.0], [0.0]);
+                let p = |i: usize| null == i;
+                unsafe {
+                    fmi2GetDirectionalDerivative(
+                        f.c,
+                        if p(0) { std::ptr::null() } else { u.as_ptr() },
+                        1,
+                        if p(1) { std::ptr::null() } else { k.as_ptr() },
+                        1,
+                        if p(2) { std::ptr::null() } else { dv.as_ptr() },
+                        if p(3) {
+                            std::ptr::null_mut()
+                        } else {
+                            out.as_mut_ptr()
+                        },
+                    )
+                }
+            })
+        });
+    }
     case!(c, "SetupExperiment startTime NaN", || {
         on(
             Kind::Esc,
