@@ -141,8 +141,13 @@ fn plant_refs(n: usize, np: usize) -> (Vec<usize>, Vec<usize>) {
 }
 
 /// The plant's Jacobian at t = 0 at state `x0` with input `u0`, every column against central
-/// differences; returns the Jacobian (rows: unknowns of [`plant_refs`]) and the order shown.
-fn plant_against_differences(stem: &str, x0: &[f64], u0: &[f64]) -> (Vec<Vec<f64>>, bool) {
+/// differences; returns the Jacobian (rows: unknowns of [`plant_refs`]) and, per column where
+/// truncation shows, (known, error at h, error at h/2).
+fn plant_against_differences(
+    stem: &str,
+    x0: &[f64],
+    u0: &[f64],
+) -> (Vec<Vec<f64>>, Vec<(usize, f64, f64)>) {
     let model = Model::load(common::model(stem)).unwrap();
     let (n, np) = (model.n(), model.parameters.len());
     let (unknowns, knowns) = plant_refs(n, np);
@@ -169,7 +174,7 @@ fn plant_against_differences(stem: &str, x0: &[f64], u0: &[f64]) -> (Vec<Vec<f64
         }
     }
     let jac = jacobian(&f, &unknowns, &knowns);
-    let mut order_shown = false;
+    let mut shown = Vec::new();
     for (c, &known) in knowns.iter().enumerate() {
         let col: Vec<f64> = jac.iter().map(|row| row[c]).collect();
         let (value, g): (f64, Box<dyn Fn(f64) -> Vec<f64>>) = if known < n {
@@ -197,10 +202,10 @@ fn plant_against_differences(stem: &str, x0: &[f64], u0: &[f64]) -> (Vec<Vec<f64
         if let Some((ea, eb)) = check_column(&format!("{stem}, known {known}"), &col, &*g, value, h)
         {
             eprintln!("{stem}: known {known}: central-difference errors {ea:.3e} -> {eb:.3e}");
-            order_shown = true;
+            shown.push((known, ea, eb));
         }
     }
-    (jac, order_shown)
+    (jac, shown)
 }
 
 #[test]
@@ -208,7 +213,7 @@ fn mass_spring_plant_matches_differences_and_the_hand_derived_partials() {
     // f = −(α/m)·x − (β/m)·ẋ with α = 20, β = 2, m = 1; J = (x − 1)².
     let (x, v) = (3.0, -0.7);
     let (jac, order) = plant_against_differences("mass_spring", &[x, v], &[0.4]);
-    assert!(!order, "mass_spring is at most quadratic: differences are exact to rounding");
+    assert!(order.is_empty(), "mass_spring is at most quadratic: differences are exact to rounding");
     // rows: x, x_dot, J, der(x_dot); columns: u, x, x_dot
     let expect = [
         [0.0, 1.0, 0.0],
@@ -230,7 +235,7 @@ fn flapper_plant_matches_differences_and_the_hand_derived_partials() {
     let x0 = [0.2, 0.3, 0.5, -40.0]; // z, phi, z_dot, phi_dot (φ̇ < 0, away from |φ̇|'s kink)
     let (zd, pd) = (x0[2], x0[3]);
     let (jac, order) = plant_against_differences("flapper", &x0, &[1.5, -2.0]);
-    assert!(!order, "the flapper's f is quadratic: differences are exact to rounding");
+    assert!(order.is_empty(), "the flapper's f is quadratic: differences are exact to rounding");
     // rows: z, phi, z_dot, phi_dot, J, der(z_dot), der(phi_dot);
     // columns: u1, u2, z, phi, z_dot, phi_dot
     let expect: [[f64; 6]; 7] = [
@@ -263,7 +268,14 @@ fn pendulum_plant_shows_the_second_order_of_central_differences() {
     // (g/L)·cos θ·h²/6, so the study must see ÷4.
     let theta = 0.6;
     let (jac, order) = plant_against_differences("inverted_pendulum", &[theta, 0.3], &[0.0]);
-    assert!(order, "sin θ has a third derivative: the O(h²) error must show");
+    // Only the θ column (value reference 1) has truncation error; at h = 1e-3 it is
+    // (g/L)·cos θ·h²/6 = 1.349e-6 (measured 1.349e-6, then 3.374e-7 at h/2: ÷3.998).
+    assert_eq!(order.len(), 1, "{order:?}");
+    let (known, ea, eb) = order[0];
+    let predicted = 9.81 * theta.cos() * 1e-6 / 6.0;
+    assert_eq!(known, plant::q(1, 0));
+    assert!((ea / predicted - 1.0).abs() < 0.01, "{ea:e} vs {predicted:e}");
+    assert!((eb / (predicted / 4.0) - 1.0).abs() < 0.01, "{eb:e}");
     let e = 9.81 * theta.cos();
     assert!((jac[3][1] - e).abs() <= 1e-12 * e, "{} vs {e}", jac[3][1]);
     assert!((jac[3][2] + 10.0).abs() <= 1e-12, "{}", jac[3][2]);
