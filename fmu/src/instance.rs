@@ -448,7 +448,9 @@ impl Instance {
         let (slave, v) = self.values();
         slave.jacobian(v, t, &u, &k, &mut jac)?;
         for (i, out) in dv_unknown.iter_mut().enumerate() {
-            *out = (0..k.len()).map(|j| jac[i * k.len() + j] * dv_known[j]).sum();
+            *out = (0..k.len())
+                .map(|j| jac[i * k.len() + j] * dv_known[j])
+                .sum();
         }
         Ok(Status::Ok)
     }

@@ -80,12 +80,46 @@ fn jacobian(f: &Fmu, unknowns: &[usize], knowns: &[usize]) -> Vec<Vec<f64>> {
     let combined = call(&seed);
     for (i, c) in combined.iter().enumerate() {
         let sum: f64 = (0..k.len()).map(|j| cols[j][i] * seed[j]).sum();
-        assert!((c - sum).abs() <= 1e-12 * sum.abs().max(1.0), "{c} vs {sum}");
+        assert!(
+            (c - sum).abs() <= 1e-12 * sum.abs().max(1.0),
+            "{c} vs {sum}"
+        );
     }
     // rows: unknowns
     (0..u.len())
         .map(|i| (0..k.len()).map(|j| cols[j][i]).collect())
         .collect()
+}
+
+/// The model structure declares exactly the partials that are nonzero at the test point
+/// (`<Outputs>` / `<Derivatives>` dependencies, from the same table the description is
+/// written from; value references of Reals are their positions).
+fn declared_dependencies_match(
+    kind: Kind,
+    stem: &str,
+    unknowns: &[usize],
+    knowns: &[usize],
+    jac: &[Vec<f64>],
+) {
+    let model = Model::load(common::model(stem)).unwrap();
+    let table = fmu::variables::Table::new(kind, &model).unwrap();
+    for (r, &u) in unknowns.iter().enumerate() {
+        let nonzero: Vec<usize> = knowns
+            .iter()
+            .enumerate()
+            .filter(|(c, _)| jac[r][*c] != 0.0)
+            .map(|(_, &k)| k)
+            .collect();
+        let mut declared = table.vars[u].deps.clone();
+        declared.sort_unstable();
+        let mut nonzero = nonzero;
+        nonzero.sort_unstable();
+        assert_eq!(
+            nonzero, declared,
+            "{stem} {kind:?}: dependencies of `{}`",
+            table.vars[u].name
+        );
+    }
 }
 
 /// Central difference (g(x + h) − g(x − h)) / 2h of every unknown, g read from fresh values.
@@ -155,14 +189,22 @@ fn plant_against_differences(
     // Start values for the state, then the inputs set at t = 0.
     let starts = |x: &[f64]| -> Vec<(usize, f64)> {
         (0..n)
-            .flat_map(|i| [(plant::q_start(n, i), x[i]), (plant::q_dot_start(n, i), x[n + i])])
+            .flat_map(|i| {
+                [
+                    (plant::q_start(n, i), x[i]),
+                    (plant::q_dot_start(n, i), x[n + i]),
+                ]
+            })
             .collect()
     };
     let read = |x: &[f64], u: &[f64]| -> Vec<f64> {
         let f = with_reals(Kind::Plant, stem, dir.path(), &starts(x));
         for (i, ui) in u.iter().enumerate() {
             unsafe {
-                assert_eq!(fmi2SetReal(f.0, [plant::u(i) as u32].as_ptr(), 1, [*ui].as_ptr()), 0);
+                assert_eq!(
+                    fmi2SetReal(f.0, [plant::u(i) as u32].as_ptr(), 1, [*ui].as_ptr()),
+                    0
+                );
             }
         }
         unknowns.iter().map(|&vr| get(&f, vr)).collect()
@@ -170,10 +212,14 @@ fn plant_against_differences(
     let f = with_reals(Kind::Plant, stem, dir.path(), &starts(x0));
     for (i, ui) in u0.iter().enumerate() {
         unsafe {
-            assert_eq!(fmi2SetReal(f.0, [plant::u(i) as u32].as_ptr(), 1, [*ui].as_ptr()), 0);
+            assert_eq!(
+                fmi2SetReal(f.0, [plant::u(i) as u32].as_ptr(), 1, [*ui].as_ptr()),
+                0
+            );
         }
     }
     let jac = jacobian(&f, &unknowns, &knowns);
+    declared_dependencies_match(Kind::Plant, stem, &unknowns, &knowns, &jac);
     let mut shown = Vec::new();
     for (c, &known) in knowns.iter().enumerate() {
         let col: Vec<f64> = jac.iter().map(|row| row[c]).collect();
@@ -213,7 +259,10 @@ fn mass_spring_plant_matches_differences_and_the_hand_derived_partials() {
     // f = −(α/m)·x − (β/m)·ẋ with α = 20, β = 2, m = 1; J = (x − 1)².
     let (x, v) = (3.0, -0.7);
     let (jac, order) = plant_against_differences("mass_spring", &[x, v], &[0.4]);
-    assert!(order.is_empty(), "mass_spring is at most quadratic: differences are exact to rounding");
+    assert!(
+        order.is_empty(),
+        "mass_spring is at most quadratic: differences are exact to rounding"
+    );
     // rows: x, x_dot, J, der(x_dot); columns: u, x, x_dot
     let expect = [
         [0.0, 1.0, 0.0],
@@ -223,7 +272,11 @@ fn mass_spring_plant_matches_differences_and_the_hand_derived_partials() {
     ];
     for (r, row) in expect.iter().enumerate() {
         for (c, e) in row.iter().enumerate() {
-            assert!((jac[r][c] - e).abs() <= 1e-12, "[{r}][{c}] {} vs {e}", jac[r][c]);
+            assert!(
+                (jac[r][c] - e).abs() <= 1e-12,
+                "[{r}][{c}] {} vs {e}",
+                jac[r][c]
+            );
         }
     }
 }
@@ -235,7 +288,10 @@ fn flapper_plant_matches_differences_and_the_hand_derived_partials() {
     let x0 = [0.2, 0.3, 0.5, -40.0]; // z, phi, z_dot, phi_dot (φ̇ < 0, away from |φ̇|'s kink)
     let (zd, pd) = (x0[2], x0[3]);
     let (jac, order) = plant_against_differences("flapper", &x0, &[1.5, -2.0]);
-    assert!(order.is_empty(), "the flapper's f is quadratic: differences are exact to rounding");
+    assert!(
+        order.is_empty(),
+        "the flapper's f is quadratic: differences are exact to rounding"
+    );
     // rows: z, phi, z_dot, phi_dot, J, der(z_dot), der(phi_dot);
     // columns: u1, u2, z, phi, z_dot, phi_dot
     let expect: [[f64; 6]; 7] = [
@@ -252,12 +308,23 @@ fn flapper_plant_matches_differences_and_the_hand_derived_partials() {
             -k_d1 * pd.abs(),
             -k_d1 * pd.signum() * zd - 2.0 * k_l * pd,
         ],
-        [0.0, 1.0, 0.0, 0.0, -k_d3 * pd, -k_d3 * zd - 2.0 * k_d2 * pd.abs()],
+        [
+            0.0,
+            1.0,
+            0.0,
+            0.0,
+            -k_d3 * pd,
+            -k_d3 * zd - 2.0 * k_d2 * pd.abs(),
+        ],
     ];
     for (r, row) in expect.iter().enumerate() {
         for (c, e) in row.iter().enumerate() {
             let tol = 1e-12 * e.abs().max(1.0);
-            assert!((jac[r][c] - e).abs() <= tol, "[{r}][{c}] {} vs {e}", jac[r][c]);
+            assert!(
+                (jac[r][c] - e).abs() <= tol,
+                "[{r}][{c}] {} vs {e}",
+                jac[r][c]
+            );
         }
     }
 }
@@ -274,7 +341,10 @@ fn pendulum_plant_shows_the_second_order_of_central_differences() {
     let (known, ea, eb) = order[0];
     let predicted = 9.81 * theta.cos() * 1e-6 / 6.0;
     assert_eq!(known, plant::q(1, 0));
-    assert!((ea / predicted - 1.0).abs() < 0.01, "{ea:e} vs {predicted:e}");
+    assert!(
+        (ea / predicted - 1.0).abs() < 0.01,
+        "{ea:e} vs {predicted:e}"
+    );
     assert!((eb / (predicted / 4.0) - 1.0).abs() < 0.01, "{eb:e}");
     let e = 9.81 * theta.cos();
     assert!((jac[3][1] - e).abs() <= 1e-12 * e, "{} vs {e}", jac[3][1]);
@@ -301,7 +371,10 @@ fn esc_against_differences(stem: &str) {
             assert_eq!(unsafe { fmi2DoStep(f.0, s as f64 * h, h, 1) }, 0);
         }
         unsafe {
-            assert_eq!(fmi2SetReal(f.0, [esc::J as u32].as_ptr(), 1, [j].as_ptr()), 0);
+            assert_eq!(
+                fmi2SetReal(f.0, [esc::J as u32].as_ptr(), 1, [j].as_ptr()),
+                0
+            );
         }
         f
     };
@@ -313,6 +386,17 @@ fn esc_against_differences(stem: &str) {
     let f = at(u_hat0, j0);
     assert_eq!(get(&f, esc::u_hat(n)), u_hat0, "J = 0 keeps û");
     let jac = jacobian(&f, &unknowns, &knowns);
+    declared_dependencies_match(Kind::Esc, stem, &unknowns, &knowns, &jac);
+    for (c, x) in [j0, u_hat0].into_iter().enumerate() {
+        let col: Vec<f64> = jac.iter().map(|row| row[c]).collect();
+        let g: Box<dyn Fn(f64) -> Vec<f64>> = if c == 0 {
+            Box::new(|s| read(u_hat0, s))
+        } else {
+            Box::new(|s| read(s, j0))
+        };
+        let shown = check_column(&format!("{stem} ESC, known {c}"), &col, &*g, x, 1e-3);
+        assert!(shown.is_none(), "the ESC law is affine in J and û");
+    }
     // Hand-derived from eq. (3): ∂u_i/∂û = c_i, ∂û/∂û = 1, ∂(dû/dt)/∂J = k·ω·cos ωt.
     let d = law.omega() * (law.omega() * t).cos();
     for i in 0..n {
@@ -325,17 +409,10 @@ fn esc_against_differences(stem: &str) {
         "{stem}: {:?} vs {e}",
         jac[n + 1]
     );
-    assert!(e.abs() > 1.0, "{stem}: the dither is not at a zero at t ({e})");
-    for (c, x) in [j0, u_hat0].into_iter().enumerate() {
-        let col: Vec<f64> = jac.iter().map(|row| row[c]).collect();
-        let g: Box<dyn Fn(f64) -> Vec<f64>> = if c == 0 {
-            Box::new(|s| read(u_hat0, s))
-        } else {
-            Box::new(|s| read(s, j0))
-        };
-        let shown = check_column(&format!("{stem} ESC, known {c}"), &col, &*g, x, 1e-3);
-        assert!(shown.is_none(), "the ESC law is affine in J and û");
-    }
+    assert!(
+        e.abs() > 1.0,
+        "{stem}: the dither is not at a zero at t ({e})"
+    );
 }
 
 #[test]

@@ -656,7 +656,8 @@ fn api() -> Vec<(&'static str, ApiCall, &'static [St])> {
             (
                 "fmi2GetDirectionalDerivative",
                 |c| {
-                    let (u, k, dv, mut out) = ([esc::u(0) as u32], [esc::u_hat(1) as u32], [1.0], [0.0]);
+                    let (u, k, dv, mut out) =
+                        ([esc::u(0) as u32], [esc::u_hat(1) as u32], [1.0], [0.0]);
                     fmi2GetDirectionalDerivative(
                         c,
                         u.as_ptr(),
@@ -1024,7 +1025,13 @@ fn null_pointers_unknown_references_and_bad_values() {
     let dd: [(&str, Dd); 6] = [
         (
             "directional derivative, unknown value reference",
-            (Kind::Esc, [999], [esc::J as u32], [1.0], "unknown Real value reference 999"),
+            (
+                Kind::Esc,
+                [999],
+                [esc::J as u32],
+                [1.0],
+                "unknown Real value reference 999",
+            ),
         ),
         (
             "directional derivative of a parameter",
@@ -1058,7 +1065,13 @@ fn null_pointers_unknown_references_and_bad_values() {
         ),
         (
             "directional derivative, plant, unknown known value reference",
-            (Kind::Plant, [plant::j(1) as u32], [4096], [1.0], "unknown Real value reference 4096"),
+            (
+                Kind::Plant,
+                [plant::j(1) as u32],
+                [4096],
+                [1.0],
+                "unknown Real value reference 4096",
+            ),
         ),
         (
             "directional derivative, dvKnown NaN",
@@ -1092,27 +1105,32 @@ fn null_pointers_unknown_references_and_bad_values() {
     // NULL arrays with a count of 1, one at a time.
     for null in 0..4 {
         let what = ["vUnknown_ref", "vKnown_ref", "dvKnown", "dvUnknown"][null];
-        case!(c, &format!("directional derivative, {what} NULL"), move || {
-            on(Kind::Esc, StepComplete, &format!("{what} is NULL"), |f| {
-                let (u, k, dv, mut out) = ([esc::u_hat(1) as u32], [esc::J as u32], [1.0], [0.0]);
-                let p = |i: usize| null == i;
-                unsafe {
-                    fmi2GetDirectionalDerivative(
-                        f.c,
-                        if p(0) { std::ptr::null() } else { u.as_ptr() },
-                        1,
-                        if p(1) { std::ptr::null() } else { k.as_ptr() },
-                        1,
-                        if p(2) { std::ptr::null() } else { dv.as_ptr() },
-                        if p(3) {
-                            std::ptr::null_mut()
-                        } else {
-                            out.as_mut_ptr()
-                        },
-                    )
-                }
-            })
-        });
+        case!(
+            c,
+            &format!("directional derivative, {what} NULL"),
+            move || {
+                on(Kind::Esc, StepComplete, &format!("{what} is NULL"), |f| {
+                    let (u, k, dv, mut out) =
+                        ([esc::u_hat(1) as u32], [esc::J as u32], [1.0], [0.0]);
+                    let p = |i: usize| null == i;
+                    unsafe {
+                        fmi2GetDirectionalDerivative(
+                            f.c,
+                            if p(0) { std::ptr::null() } else { u.as_ptr() },
+                            1,
+                            if p(1) { std::ptr::null() } else { k.as_ptr() },
+                            1,
+                            if p(2) { std::ptr::null() } else { dv.as_ptr() },
+                            if p(3) {
+                                std::ptr::null_mut()
+                            } else {
+                                out.as_mut_ptr()
+                            },
+                        )
+                    }
+                })
+            }
+        );
     }
     case!(c, "SetupExperiment startTime NaN", || {
         on(
