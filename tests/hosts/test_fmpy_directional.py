@@ -108,7 +108,7 @@ def test_plant_against_central_differences(stem):
     probe = Slave(path, "probe")
     md = probe.md
     unknowns, knowns, declared = structure(md)
-    names = {v.valueReference: v.name for v in md.modelVariables}
+    names = {v.valueReference: v.name for v in md.modelVariables if v.type == "Real"}
     inputs = [vr for vr in knowns if names[vr].startswith("u[")]
 
     def read(x, u):
@@ -141,7 +141,7 @@ def test_plant_against_central_differences(stem):
         if e:
             shown[names[k]] = e
     s.fmu.terminate()
-    shutil_close(s)
+    s.fmu.freeInstance()
 
     row = {names[u]: r for r, u in enumerate(unknowns)}
     col = {names[k]: c for c, k in enumerate(knowns)}
@@ -182,7 +182,7 @@ def test_esc_against_central_differences(stem):
     probe = Slave(path, "probe")
     md = probe.md
     unknowns, knowns, declared = structure(md)
-    names = {v.valueReference: v.name for v in md.modelVariables}
+    names = {v.valueReference: v.name for v in md.modelVariables if v.type == "Real"}
     omega = float(next(v.start for v in md.modelVariables if v.name == "omega"))
     k_gain = float(next(v.start for v in md.modelVariables if v.name == "k"))
     h, steps = 2 * math.pi / omega / 7, 5
@@ -208,7 +208,7 @@ def test_esc_against_central_differences(stem):
     assert s.get("u_hat")[0] == u_hat0
     jac = jacobian(s, unknowns, knowns)
     s.fmu.terminate()
-    shutil_close(s)
+    s.fmu.freeInstance()
     check_declared(md, unknowns, knowns, jac, declared)
     col = {names[k]: c for c, k in enumerate(knowns)}
     for name, x0, g in [
