@@ -598,8 +598,7 @@ impl Table {
                     }
                     d
                 };
-                for i in 0..n {
-                    let f = &model.f[i];
+                for (i, (f, units)) in model.f.iter().zip(&cu).enumerate() {
                     let mut deps = vec![plant::u(i)];
                     let mut init = vec![plant::u(i)];
                     for j in 0..n {
@@ -628,7 +627,7 @@ impl Table {
                             i + 1
                         ),
                     )
-                    .with_unit(cu[i].a.clone());
+                    .with_unit(units.a.clone());
                     der.derivative = Some(plant::q_dot(n, i));
                     der.deps = deps;
                     der.initial_deps = init;

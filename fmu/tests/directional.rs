@@ -174,6 +174,9 @@ fn plant_refs(n: usize, np: usize) -> (Vec<usize>, Vec<usize>) {
     (unknowns, knowns)
 }
 
+/// (known, central-difference error at h, at h/2) of a column where truncation shows.
+type Truncation = (usize, f64, f64);
+
 /// The plant's Jacobian at t = 0 at state `x0` with input `u0`, every column against central
 /// differences; returns the Jacobian (rows: unknowns of [`plant_refs`]) and, per column where
 /// truncation shows, (known, error at h, error at h/2).
@@ -181,7 +184,7 @@ fn plant_against_differences(
     stem: &str,
     x0: &[f64],
     u0: &[f64],
-) -> (Vec<Vec<f64>>, Vec<(usize, f64, f64)>) {
+) -> (Vec<Vec<f64>>, Vec<Truncation>) {
     let model = Model::load(common::model(stem)).unwrap();
     let (n, np) = (model.n(), model.parameters.len());
     let (unknowns, knowns) = plant_refs(n, np);
@@ -399,8 +402,8 @@ fn esc_against_differences(stem: &str) {
     }
     // Hand-derived from eq. (3): ∂u_i/∂û = c_i, ∂û/∂û = 1, ∂(dû/dt)/∂J = k·ω·cos ωt.
     let d = law.omega() * (law.omega() * t).cos();
-    for i in 0..n {
-        assert_eq!(jac[i], [0.0, law.c()[i]], "{stem}: u[{}]", i + 1);
+    for (i, row) in jac[..n].iter().enumerate() {
+        assert_eq!(row[..], [0.0, law.c()[i]], "{stem}: u[{}]", i + 1);
     }
     assert_eq!(jac[n], [0.0, 1.0]);
     let e = law.k() * d;
