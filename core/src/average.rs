@@ -435,6 +435,24 @@ mod tests {
             .splits_at_kinks());
     }
 
+    /// A kink whose argument is far from linear in the phase, sign((q̇ + A sin θ)³ − c³):
+    /// the break must still be found to rounding, ⟨sign(v + A s − c)⟩ = (2/π)·asin((v − c)/A).
+    #[test]
+    fn a_nonlinear_kink_argument_is_located_to_rounding() {
+        let model = kinked("-sign(x_dot^3 - 0.001)", "0");
+        let mut avg = QuadratureAverage::new(&model, DEFAULT_NODES).unwrap();
+        for v in [0.2, -0.3, 0.55, 0.1000001] {
+            let mut got = [0.0; 2];
+            avg.mean_f(&[0.0, 0.0], &[v, 0.0], &mut got);
+            let want = -2.0 / std::f64::consts::PI * ((v - 0.1) / 0.5f64).clamp(-1.0, 1.0).asin();
+            assert!(
+                (got[0] - want).abs() < 1e-13,
+                "v = {v}: {} vs {want}",
+                got[0]
+            );
+        }
+    }
+
     /// Each arc gets ⌈m/2⌉ (at least 8) Gauss–Legendre nodes: an integrand that oscillates
     /// within the arcs, ⟨cos(20(v + A sin θ))⟩ = J₀(20A)·cos(20v) beside Coulomb friction's
     /// (2/π)·asin(v/A), is exact to 1e-12 only with that many (8 nodes per arc: off by ~1e-3).
