@@ -123,71 +123,529 @@ pub fn lyapunov_rate(plant: &mut Plant, avg: &Trajectory) -> Vec<f64> {
         .collect()
 }
 
-/// The lifted trajectory's ripple at the last state of the averaged trajectory `avg` (NaN when
-/// there is none).
-fn predicted_ripple(model: &Model, avg: &Trajectory) -> Vec<f64> {
-    let lift = crate::lifted::Lift::from_model(model, crate::lifted::DEFAULT_PHASES);
-    match (lift, avg.last()) {
-        (Ok(mut lift), Some((_, z))) => lift.predicted_ripple(z),
-        _ => vec![f64::NAN; model.n()],
-    }
-}
-
-/// Compute every metric of a run of `model`'s loop `sys`.
+/// Compute every metric of a run of `model`'s loop `sys` from its two stored metric grids
+/// (through [`MetricStream`]).
 pub fn compute(
     model: &Model,
     sys: &mut ClosedLoop,
     full: &Trajectory,
     avg: &Trajectory,
 ) -> Metrics {
-    let n = model.n();
-    let common = controller_metrics(
-        full,
-        n,
-        &model.initial.q,
-        &model.minimizer,
-        &mut |t, x, u| sys.control(t, x, u),
-    );
-    let max_deviation = (0..full.len().min(avg.len()))
-        .map(|k| {
-            (0..n)
-                .map(|i| (full.row(k)[i] - avg.row(k)[i]).powi(2))
+    let mut stream = MetricStream::new(model);
+    for (t, x) in full.iter() {
+        stream.full(t, x, &mut |t, x, u| sys.control(t, x, u));
+    }
+    for (_, x) in avg.iter() {
+        stream.averaged(x, sys.plant_mut());
+    }
+    for k in 0..full.len().min(avg.len()) {
+        stream.deviation(full.row(k), avg.row(k));
+    }
+    stream.finish(model)
+}
+
+/// One signal on the metric grid, sample by sample: its trailing period means (the same sums, in
+/// the same order, as [`period_means`]) and the last period's values (for the ripple).
+#[derive(Clone, Debug)]
+pub struct PeriodWindow {
+    /// The last 129 values, a ring: `ring[k % 129]` is sample k.
+    ring: Vec<f64>,
+    /// Samples seen.
+    k: usize,
+    /// The window's interior sum, as [`period_means`] keeps it.
+    inner: f64,
+    /// The latest period mean.
+    mean: Option<f64>,
+}
+
+impl Default for PeriodWindow {
+    fn default() -> Self {
+        PeriodWindow {
+            ring: vec![0.0; METRIC_SAMPLES_PER_PERIOD + 1],
+            k: 0,
+            inner: 0.0,
+            mean: None,
+        }
+    }
+}
+
+impl PeriodWindow {
+    /// Add the next sample; returns the period mean ending at it, once a period has been seen.
+    pub fn push(&mut self, v: f64) -> Option<f64> {
+        let p = METRIC_SAMPLES_PER_PERIOD;
+        let w = p + 1;
+        let k = self.k;
+        self.ring[k % w] = v;
+        self.k += 1;
+        if k < p {
+            return None;
+        }
+        if k == p {
+            // Not yet wrapped: the ring is samples 0..=p in order, summed as the batch does.
+            self.inner = self.ring[1..p].iter().sum();
+        } else {
+            self.inner += self.ring[(k - 1) % w] - self.ring[(k - p) % w];
+        }
+        let mean = (0.5 * (self.ring[(k - p) % w] + v) + self.inner) / p as f64;
+        self.mean = Some(mean);
+        self.mean
+    }
+
+    /// The latest period mean (`None` before a full period).
+    pub fn mean(&self) -> Option<f64> {
+        self.mean
+    }
+
+    /// Peak-to-peak over the last period, as [`last_period_ripple`] (folded oldest first).
+    pub fn ripple(&self) -> f64 {
+        let w = self.ring.len();
+        let count = self.k.min(w);
+        let (mut max, mut min) = (f64::NEG_INFINITY, f64::INFINITY);
+        for j in self.k - count..self.k {
+            max = max.max(self.ring[j % w]);
+        }
+        for j in self.k - count..self.k {
+            min = min.min(self.ring[j % w]);
+        }
+        max - min
+    }
+}
+
+/// [`settling_time`] over a stream of (t, error): the start of the current stay inside the band.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SettlingRule {
+    band: f64,
+    since: Option<f64>,
+}
+
+impl SettlingRule {
+    /// For a band's half-width.
+    pub fn new(band: f64) -> Self {
+        SettlingRule { band, since: None }
+    }
+
+    /// The next (t, ‖period mean − q*‖).
+    pub fn push(&mut self, t: f64, error: f64) {
+        if error > self.band {
+            self.since = None;
+        } else if self.since.is_none() {
+            self.since = Some(t);
+        }
+    }
+
+    /// The settling time so far (`None`: outside the band at the last value, or no values).
+    pub fn time(&self) -> Option<f64> {
+        self.since
+    }
+}
+
+/// [`trapezoid`] over a stream of (t, y), summed in the same order.
+#[derive(Clone, Copy, Debug)]
+pub struct Trapezoid {
+    last: Option<(f64, f64)>,
+    sum: f64,
+}
+
+impl Default for Trapezoid {
+    fn default() -> Self {
+        // The batch rule is an iterator `sum`, which starts from −0.0.
+        Trapezoid {
+            last: None,
+            sum: -0.0,
+        }
+    }
+}
+
+impl Trapezoid {
+    /// The next sample.
+    pub fn push(&mut self, t: f64, y: f64) {
+        if let Some((t0, y0)) = self.last {
+            self.sum += 0.5 * (t - t0) * (y0 + y);
+        }
+        self.last = Some((t, y));
+    }
+
+    /// The integral so far.
+    pub fn value(&self) -> f64 {
+        self.sum
+    }
+}
+
+/// The [`Lyapunov`] statistics over a stream of V̇ values. The non-positive fraction compares each
+/// value with 1e-9 of the largest |V̇| of the whole run, which is known only at the end: values
+/// below the threshold of the largest so far are counted at once (the threshold only grows), the
+/// others wait in a list that is thinned whenever the largest grows. The list holds only the
+/// positive values above 1e-9 of the running scale (none once V̇ has decayed, as on a converging
+/// run); a run whose V̇ stays positive keeps them all.
+#[derive(Clone, Debug)]
+pub struct LyapunovStats {
+    count: usize,
+    nonpositive: usize,
+    pending: Vec<f64>,
+    thinned_at: usize,
+    scale: f64,
+    max: f64,
+    min: f64,
+    last: f64,
+}
+
+impl Default for LyapunovStats {
+    fn default() -> Self {
+        LyapunovStats {
+            count: 0,
+            nonpositive: 0,
+            pending: Vec::new(),
+            thinned_at: 0,
+            scale: 0.0,
+            max: f64::NEG_INFINITY,
+            min: f64::INFINITY,
+            last: f64::NAN,
+        }
+    }
+}
+
+impl LyapunovStats {
+    /// The next V̇.
+    pub fn push(&mut self, v: f64) {
+        self.count += 1;
+        self.scale = self.scale.max(v.abs());
+        self.max = self.max.max(v);
+        self.min = self.min.min(v);
+        self.last = v;
+        if v <= 1e-9 * self.scale {
+            self.nonpositive += 1;
+        } else if !v.is_nan() {
+            self.pending.push(v);
+            if self.pending.len() >= 2 * self.thinned_at.max(1024) {
+                self.thin();
+            }
+        }
+    }
+
+    fn thin(&mut self) {
+        let threshold = 1e-9 * self.scale;
+        let before = self.pending.len();
+        self.pending.retain(|&v| v > threshold);
+        self.nonpositive += before - self.pending.len();
+        self.thinned_at = self.pending.len();
+    }
+
+    /// The statistics of every value pushed.
+    pub fn finish(mut self) -> Lyapunov {
+        self.thin();
+        Lyapunov {
+            max: self.max,
+            min: self.min,
+            last: self.last,
+            fraction_nonpositive: self.nonpositive as f64 / self.count.max(1) as f64,
+        }
+    }
+}
+
+/// Every [`Metrics`] value of a run, accumulated sample by sample on the metric grid, so a run of
+/// any length needs memory for one period, not for the whole grid. Feed it the full loop's
+/// samples ([`MetricStream::full`]), the averaged system's ([`MetricStream::averaged`]) and, at
+/// each grid time, both ([`MetricStream::deviation`]), each in time order; [`compute`] is this
+/// over two stored grids.
+#[derive(Clone, Debug)]
+pub struct MetricStream {
+    n: usize,
+    /// q_1..q_n, then û.
+    windows: Vec<PeriodWindow>,
+    means: Vec<f64>,
+    distance: Option<(Vec<usize>, Vec<f64>)>,
+    settling: Option<SettlingRule>,
+    band: Option<f64>,
+    effort: Trapezoid,
+    u: Vec<f64>,
+    max_deviation: f64,
+    lyapunov: LyapunovStats,
+    gradient: Vec<f64>,
+    last_averaged: Option<Vec<f64>>,
+}
+
+impl MetricStream {
+    /// For a model's n coordinates, initial q0 and minimizer.
+    pub fn new(model: &Model) -> Self {
+        let n = model.n();
+        let constrained: Vec<usize> = (0..n).filter(|&i| model.minimizer[i].is_some()).collect();
+        let (distance, band) = if constrained.is_empty() {
+            (None, None)
+        } else {
+            let target: Vec<f64> = model.minimizer.iter().map(|t| t.unwrap_or(0.0)).collect();
+            let d = TargetDistance {
+                target: &model.minimizer,
+                constrained: constrained.clone(),
+            };
+            let band = SETTLING_FRACTION * d.of(&|i| model.initial.q[i]);
+            (Some((constrained, target)), Some(band))
+        };
+        MetricStream {
+            n,
+            windows: vec![PeriodWindow::default(); n + 1],
+            means: vec![0.0; n],
+            distance,
+            settling: band.map(SettlingRule::new),
+            band,
+            effort: Trapezoid::default(),
+            u: vec![0.0; n],
+            max_deviation: 0.0,
+            lyapunov: LyapunovStats::default(),
+            gradient: vec![0.0; n],
+            last_averaged: None,
+        }
+    }
+
+    fn error_of(&self, q: &dyn Fn(usize) -> f64) -> Option<f64> {
+        self.distance.as_ref().map(|(constrained, target)| {
+            constrained
+                .iter()
+                .map(|&i| (q(i) - target[i]).powi(2))
                 .sum::<f64>()
                 .sqrt()
         })
-        .fold(0.0, f64::max);
-    let v_dot = lyapunov_rate(sys.plant_mut(), avg);
-    let scale = v_dot.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let lyapunov = Lyapunov {
-        max: v_dot.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
-        min: v_dot.iter().cloned().fold(f64::INFINITY, f64::min),
-        last: v_dot.last().copied().unwrap_or(f64::NAN),
-        fraction_nonpositive: v_dot.iter().filter(|&&v| v <= 1e-9 * scale).count() as f64
-            / v_dot.len().max(1) as f64,
-    };
-    Metrics {
-        final_mean_q: common.final_mean_q,
-        final_q_averaged: avg
-            .last()
-            .map_or(vec![f64::NAN; n], |(_, x)| x[..n].to_vec()),
-        target: model.minimizer.clone(),
-        final_error: common.final_error,
-        settling_band: common.settling_band,
-        settling_time: common.settling_time,
-        ripple: (0..n).map(|i| last_period_ripple(full, i)).collect(),
-        predicted_ripple: predicted_ripple(model, avg),
-        final_mean_u_hat: period_means(full, 2 * n)
-            .last()
-            .map_or(f64::NAN, |&(_, m)| m),
-        control_effort: common.control_effort,
-        max_deviation,
-        lyapunov,
+    }
+
+    /// The full loop's next grid sample (state q, q̇, û); `force` writes u(t, x).
+    pub fn full(&mut self, t: f64, x: &[f64], force: &mut ForceFn) {
+        let n = self.n;
+        let mut all = true;
+        for i in 0..n {
+            match self.windows[i].push(x[i]) {
+                Some(m) => self.means[i] = m,
+                None => all = false,
+            }
+        }
+        self.windows[n].push(x[2 * n]);
+        if all && n > 0 {
+            let means = &self.means;
+            if let (Some(e), Some(s)) = (self.error_of(&|i| means[i]), &mut self.settling) {
+                s.push(t, e);
+            }
+        }
+        force(t, x, &mut self.u);
+        self.effort.push(t, self.u.iter().map(|v| v * v).sum::<f64>());
+    }
+
+    /// The averaged system's next grid sample; `plant` gives ∇J for V̇.
+    pub fn averaged(&mut self, x: &[f64], plant: &mut Plant) {
+        let n = self.n;
+        plant.grad_j(&x[..n], &mut self.gradient);
+        let v: f64 = self.gradient.iter().zip(&x[n..2 * n]).map(|(g, v)| g * v).sum();
+        self.lyapunov.push(v);
+        match &mut self.last_averaged {
+            Some(last) => last.copy_from_slice(x),
+            None => self.last_averaged = Some(x.to_vec()),
+        }
+    }
+
+    /// The full loop's and the averaged system's states at the same grid time.
+    pub fn deviation(&mut self, full: &[f64], averaged: &[f64]) {
+        let d = (0..self.n)
+            .map(|i| (full[i] - averaged[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        self.max_deviation = self.max_deviation.max(d);
+    }
+
+    /// The metrics of everything fed in.
+    pub fn finish(self, model: &Model) -> Metrics {
+        let n = self.n;
+        let final_mean_q: Vec<f64> = self.windows[..n]
+            .iter()
+            .map(|w| w.mean().unwrap_or(f64::NAN))
+            .collect();
+        let any_mean = self.windows.first().is_some_and(|w| w.mean().is_some());
+        let final_error = if any_mean {
+            self.error_of(&|i| final_mean_q[i])
+        } else {
+            None
+        };
+        let (settling_band, settling_time) = match (any_mean, self.band) {
+            (true, Some(b)) => (Some(b), self.settling.and_then(|s| s.time())),
+            _ => (None, None),
+        };
+        let predicted_ripple = match (
+            crate::lifted::Lift::from_model(model, crate::lifted::DEFAULT_PHASES),
+            &self.last_averaged,
+        ) {
+            (Ok(mut lift), Some(z)) => lift.predicted_ripple(z),
+            _ => vec![f64::NAN; n],
+        };
+        Metrics {
+            final_q_averaged: self
+                .last_averaged
+                .as_ref()
+                .map_or(vec![f64::NAN; n], |x| x[..n].to_vec()),
+            target: model.minimizer.clone(),
+            final_error,
+            settling_band,
+            settling_time,
+            ripple: self.windows[..n].iter().map(|w| w.ripple()).collect(),
+            predicted_ripple,
+            final_mean_u_hat: self.windows[n].mean().unwrap_or(f64::NAN),
+            control_effort: self.effort.value(),
+            max_deviation: self.max_deviation,
+            lyapunov: self.lyapunov.finish(),
+            final_mean_q,
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use crate::esc::ClosedLoop;
+
+    /// The lifted trajectory's ripple at the last state of the averaged trajectory `avg` (NaN when
+    /// there is none).
+    fn predicted_ripple(model: &Model, avg: &Trajectory) -> Vec<f64> {
+        let lift = crate::lifted::Lift::from_model(model, crate::lifted::DEFAULT_PHASES);
+        match (lift, avg.last()) {
+            (Ok(mut lift), Some((_, z))) => lift.predicted_ripple(z),
+            _ => vec![f64::NAN; model.n()],
+        }
+    }
+
+    /// The batch metrics as they were before [`MetricStream`] (the reference it must equal).
+    fn batch_compute(
+        model: &Model,
+        sys: &mut ClosedLoop,
+        full: &Trajectory,
+        avg: &Trajectory,
+    ) -> Metrics {
+        let n = model.n();
+        let common = controller_metrics(
+            full,
+            n,
+            &model.initial.q,
+            &model.minimizer,
+            &mut |t, x, u| sys.control(t, x, u),
+        );
+        let max_deviation = (0..full.len().min(avg.len()))
+            .map(|k| {
+                (0..n)
+                    .map(|i| (full.row(k)[i] - avg.row(k)[i]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max);
+        let v_dot = lyapunov_rate(sys.plant_mut(), avg);
+        Metrics {
+            final_mean_q: common.final_mean_q,
+            final_q_averaged: avg
+                .last()
+                .map_or(vec![f64::NAN; n], |(_, x)| x[..n].to_vec()),
+            target: model.minimizer.clone(),
+            final_error: common.final_error,
+            settling_band: common.settling_band,
+            settling_time: common.settling_time,
+            ripple: (0..n).map(|i| last_period_ripple(full, i)).collect(),
+            predicted_ripple: predicted_ripple(model, avg),
+            final_mean_u_hat: period_means(full, 2 * n)
+                .last()
+                .map_or(f64::NAN, |&(_, m)| m),
+            control_effort: common.control_effort,
+            max_deviation,
+            lyapunov: batch_lyapunov(&v_dot),
+        }
+    }
+
+    fn batch_lyapunov(v_dot: &[f64]) -> Lyapunov {
+        let scale = v_dot.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        Lyapunov {
+            max: v_dot.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            min: v_dot.iter().cloned().fold(f64::INFINITY, f64::min),
+            last: v_dot.last().copied().unwrap_or(f64::NAN),
+            fraction_nonpositive: v_dot.iter().filter(|&&v| v <= 1e-9 * scale).count() as f64
+                / v_dot.len().max(1) as f64,
+        }
+    }
+
+    /// Bit for bit, as their debug text (so NaN equals NaN and −0 differs from 0).
+    fn bits<T: std::fmt::Debug>(v: &T) -> String {
+        format!("{v:?}")
+    }
+
+    fn model(name: &str) -> Model {
+        let path = format!("{}/../models/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+        Model::parse(&std::fs::read_to_string(&path).unwrap(), &path, name).unwrap()
+    }
+
+    /// The streamed metrics of real runs equal the batch metrics on the stored grids, bit for bit
+    /// (one coordinate with a target; two coordinates; a run shorter than one period).
+    #[test]
+    fn streamed_metrics_equal_the_batch_metrics_of_real_runs() {
+        for (name, t_end) in [
+            ("mass_spring", 20.0),
+            ("inverted_pendulum", 10.0),
+            ("flapper", 2.0),
+            ("mass_spring", 0.001),
+        ] {
+            let m = model(name);
+            let mut options = crate::simulate::RunOptions::from_model(&m);
+            options.t_end = t_end;
+            let run = crate::simulate::simulate(&m, &options).unwrap();
+            let mut sys = ClosedLoop::new(&run.model).unwrap();
+            let batch = batch_compute(&run.model, &mut sys, &run.full.fine, &run.averaged.fine);
+            assert_eq!(bits(&run.metrics), bits(&batch), "{name} to {t_end}");
+            // The settling rule is exercised: mass_spring settles at 10.2 s.
+            assert_eq!(
+                run.metrics.settling_time.is_some(),
+                t_end == 20.0,
+                "{name} to {t_end}"
+            );
+        }
+    }
+
+    /// Random signals: each accumulator against its batch function, bit for bit.
+    #[test]
+    fn each_accumulator_equals_its_batch_function() {
+        let mut rng = crate::test_rng::Rng::new(11);
+        for case in 0..40 {
+            let len = rng.below(700);
+            let t: Vec<f64> = (0..len).map(|k| k as f64 * 0.01 + rng.range(0.0, 1e-3)).collect();
+            let v: Vec<f64> = (0..len)
+                .map(|k| (k as f64 * 0.07).sin() * rng.range(-3.0, 3.0) + rng.range(-1.0, 1.0))
+                .collect();
+            let tr = Trajectory {
+                dim: 1,
+                t: t.clone(),
+                x: v.clone(),
+            };
+            let mut w = PeriodWindow::default();
+            let streamed: Vec<(f64, f64)> = t
+                .iter()
+                .zip(&v)
+                .filter_map(|(&t, &v)| w.push(v).map(|m| (t, m)))
+                .collect();
+            assert_eq!(bits(&streamed), bits(&period_means(&tr, 0)), "case {case}");
+            if len > 0 {
+                assert_eq!(bits(&w.ripple()), bits(&last_period_ripple(&tr, 0)));
+            }
+            let band = rng.range(0.0, 2.0);
+            let errors: Vec<(f64, f64)> = t.iter().zip(&v).map(|(&t, &v)| (t, v.abs())).collect();
+            let mut s = SettlingRule::new(band);
+            errors.iter().for_each(|&(t, e)| s.push(t, e));
+            assert_eq!(s.time(), settling_time(&errors, band), "case {case}");
+            let mut z = Trapezoid::default();
+            t.iter().zip(&v).for_each(|(&t, &v)| z.push(t, v));
+            assert_eq!(bits(&z.value()), bits(&trapezoid(&t, &v)), "case {case}");
+            // V̇: a growing scale with positive values near 1e-9 of it, zeros and a NaN.
+            let v_dot: Vec<f64> = (0..len * 20)
+                .map(|k| match rng.below(6) {
+                    0 => -rng.unit() * k as f64,
+                    1 => 0.0,
+                    2 if k == 7 => f64::NAN,
+                    _ => rng.range(0.0, 2e-9) * k as f64,
+                })
+                .collect();
+            let mut l = LyapunovStats::default();
+            v_dot.iter().for_each(|&v| l.push(v));
+            assert_eq!(bits(&l.finish()), bits(&batch_lyapunov(&v_dot)), "case {case}");
+        }
+    }
 
     fn fine_of(f: impl Fn(f64) -> f64, periods: usize) -> Trajectory {
         let p = METRIC_SAMPLES_PER_PERIOD;
