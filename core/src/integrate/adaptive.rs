@@ -4,7 +4,7 @@
 
 use super::{
     describe_violation, first_violation, is_positive, is_positive_finite, IntegrateError,
-    OdeSystem, Options, Stats, Trajectory, Violation,
+    OdeSystem, Options, SampleTimes, Sink, Stats, Trajectory, Violation,
 };
 
 /// Step-size controller constants of one pair: accepted steps grow by
@@ -53,16 +53,17 @@ pub(crate) trait Embedded {
 
 /// Adaptive driver; input already passed `validate_common`, and `st` was built for `x0.len()`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn drive<P: Embedded, S: OdeSystem + ?Sized>(
+pub(crate) fn drive<P: Embedded, S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink + ?Sized>(
     st: &mut P,
     sys: &mut S,
     t0: f64,
     x0: &[f64],
-    times: &[f64],
+    times: &T,
     h_init: Option<f64>,
     h_max: f64,
     opts: &Options,
-) -> Result<(Trajectory, Stats), IntegrateError> {
+    sink: &mut K,
+) -> Result<Stats, IntegrateError> {
     let ctl = &P::CONTROL;
     let n = x0.len();
     if let Some(h) = h_init {
@@ -81,18 +82,18 @@ pub(crate) fn drive<P: Embedded, S: OdeSystem + ?Sized>(
     }
 
     let bound = opts.bound;
-    let mut traj = Trajectory::with_capacity(n, times.len())?;
+    sink.reserve(n, times.len())?;
     let mut stats = Stats::default();
     let mut idx = 0;
-    while idx < times.len() && times[idx] <= t0 {
-        traj.push(times[idx], x0);
+    while idx < times.len() && times.at(idx) <= t0 {
+        sink.sample(times.at(idx), x0);
         idx += 1;
     }
-    let Some(&t_end) = times.last() else {
-        return Ok((traj, stats));
+    let Some(t_end) = times.last() else {
+        return Ok(stats);
     };
     if idx == times.len() {
-        return Ok((traj, stats));
+        return Ok(stats);
     }
 
     let mut sample = vec![0.0; n];
@@ -113,7 +114,7 @@ pub(crate) fn drive<P: Embedded, S: OdeSystem + ?Sized>(
             return Err(IntegrateError::TooManySteps {
                 t,
                 max_steps: opts.max_steps,
-                partial: traj,
+                partial: Trajectory::default(),
                 stats,
             });
         }
@@ -139,14 +140,14 @@ pub(crate) fn drive<P: Embedded, S: OdeSystem + ?Sized>(
                 return Err(IntegrateError::Diverged {
                     t,
                     what,
-                    partial: traj,
+                    partial: Trajectory::default(),
                     stats,
                 });
             }
             return Err(IntegrateError::StepSizeTooSmall {
                 t,
                 h,
-                partial: traj,
+                partial: Trajectory::default(),
                 stats,
             });
         }
@@ -160,16 +161,16 @@ pub(crate) fn drive<P: Embedded, S: OdeSystem + ?Sized>(
                 return Err(IntegrateError::Diverged {
                     t: t_new,
                     what: describe_violation(j, st.end_state()[j], bound),
-                    partial: traj,
+                    partial: Trajectory::default(),
                     stats,
                 });
             }
             st.finish(sys);
             let mut prepared = false;
-            while idx < times.len() && times[idx] <= t_new {
-                let s = times[idx];
+            while idx < times.len() && times.at(idx) <= t_new {
+                let s = times.at(idx);
                 if s == t_new {
-                    traj.push(s, st.end_state());
+                    sink.sample(s, st.end_state());
                 } else {
                     if !prepared {
                         st.prepare_dense(sys);
@@ -181,11 +182,11 @@ pub(crate) fn drive<P: Embedded, S: OdeSystem + ?Sized>(
                         return Err(IntegrateError::Diverged {
                             t: s,
                             what: describe_violation(j, sample[j], bound),
-                            partial: traj,
+                            partial: Trajectory::default(),
                             stats,
                         });
                     }
-                    traj.push(s, &sample);
+                    sink.sample(s, &sample);
                 }
                 idx += 1;
             }
@@ -216,5 +217,5 @@ pub(crate) fn drive<P: Embedded, S: OdeSystem + ?Sized>(
         }
     }
     stats.rhs_evals = st.rhs_evals();
-    Ok((traj, stats))
+    Ok(stats)
 }

@@ -17,7 +17,7 @@
 use super::adaptive::{self, Control, Embedded};
 use super::dp5::{scaled, tolerances};
 use super::{
-    check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, Stats, Trajectory,
+    check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, SampleTimes, Sink, Stats,
 };
 
 /// Stages of the step (12), with f at the step end (13), with the dense-output stages (16).
@@ -647,16 +647,17 @@ pub(crate) struct Dop853Params<'a> {
 }
 
 /// Adaptive driver; input already passed `validate_common`.
-pub(crate) fn integrate_dop853<S: OdeSystem + ?Sized>(
+pub(crate) fn integrate_dop853<S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink + ?Sized>(
     sys: &mut S,
     t0: f64,
     x0: &[f64],
-    times: &[f64],
+    times: &T,
     p: &Dop853Params<'_>,
     opts: &Options,
-) -> Result<(Trajectory, Stats), IntegrateError> {
+    sink: &mut K,
+) -> Result<Stats, IntegrateError> {
     let mut st = Dop853Stepper::new(x0.len(), p.rtol, p.atol)?;
-    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts)
+    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
 }
 
 #[cfg(test)]

@@ -8,8 +8,8 @@
 
 use super::adaptive::{self, Control, Embedded};
 use super::{
-    check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, Stats, Tolerance,
-    Trajectory,
+    check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, SampleTimes, Sink,
+    Stats, Tolerance,
 };
 
 // Nodes (c6 = c7 = 1, so stages 6 and 7 are evaluated at the step end).
@@ -452,16 +452,17 @@ pub(crate) struct Dp5Params<'a> {
 }
 
 /// Adaptive driver; input already passed `validate_common`.
-pub(crate) fn integrate_dp5<S: OdeSystem + ?Sized>(
+pub(crate) fn integrate_dp5<S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink + ?Sized>(
     sys: &mut S,
     t0: f64,
     x0: &[f64],
-    times: &[f64],
+    times: &T,
     p: &Dp5Params<'_>,
     opts: &Options,
-) -> Result<(Trajectory, Stats), IntegrateError> {
+    sink: &mut K,
+) -> Result<Stats, IntegrateError> {
     let mut st = Dp5Stepper::new(x0.len(), p.rtol, p.atol)?;
-    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts)
+    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
 }
 
 impl Embedded for Dp5Stepper {

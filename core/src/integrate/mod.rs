@@ -541,6 +541,17 @@ impl std::fmt::Display for Tolerance {
 }
 
 impl IntegrateError {
+    /// The error with `traj` as its partial trajectory (for the errors that carry one).
+    fn with_partial(mut self, traj: Trajectory) -> Self {
+        if let Self::Diverged { partial, .. }
+        | Self::StepSizeTooSmall { partial, .. }
+        | Self::TooManySteps { partial, .. } = &mut self
+        {
+            *partial = traj;
+        }
+        self
+    }
+
     /// Samples computed before the failure (`None` for bad input, where nothing was
     /// integrated).
     pub fn partial(&self) -> Option<&Trajectory> {
@@ -563,6 +574,57 @@ impl IntegrateError {
     }
 }
 
+/// Sample times by index, sorted non-decreasing: a slice, or a grid computed on demand.
+pub trait SampleTimes {
+    /// Number of times.
+    fn len(&self) -> usize;
+    /// Time `i` (`i < len()`).
+    fn at(&self, i: usize) -> f64;
+    /// True when there are no times.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The last time.
+    fn last(&self) -> Option<f64> {
+        self.len().checked_sub(1).map(|i| self.at(i))
+    }
+}
+
+impl SampleTimes for [f64] {
+    fn len(&self) -> usize {
+        <[f64]>::len(self)
+    }
+    fn at(&self, i: usize) -> f64 {
+        self[i]
+    }
+}
+
+/// Where [`integrate_into`] puts each sample, in time order.
+pub trait Sink {
+    /// Called once before the first sample with the state dimension and the number of samples.
+    fn reserve(&mut self, _dim: usize, _samples: usize) -> Result<(), IntegrateError> {
+        Ok(())
+    }
+    /// The state at the next sample time.
+    fn sample(&mut self, t: f64, x: &[f64]);
+}
+
+impl Sink for Trajectory {
+    fn reserve(&mut self, dim: usize, samples: usize) -> Result<(), IntegrateError> {
+        *self = Trajectory::with_capacity(dim, samples)?;
+        Ok(())
+    }
+    fn sample(&mut self, t: f64, x: &[f64]) {
+        self.push(t, x);
+    }
+}
+
+impl<F: FnMut(f64, &[f64])> Sink for F {
+    fn sample(&mut self, t: f64, x: &[f64]) {
+        self(t, x)
+    }
+}
+
 /// Integrate from (t0, x0) and return the state exactly at each of `times` (sorted non-decreasing, >= t0; t0 itself allowed and gives x0).
 ///
 /// Rk4: steps on the grid; a sample time strictly between grid points t_i < s < t_{i+1} is obtained by one RK4 step of size s − t_i from the grid state at t_i (the main trajectory is not altered, so output sampling never changes the computed grid solution); a sample within 1e-9·h of a grid point is that grid point. Dp5: dense output (the 4th-order continuous extension of Dormand–Prince) for samples inside an accepted step; the last step is clipped to end exactly at the last sample time. Dop853: the same, with its 7th-order continuous extension.
@@ -577,9 +639,33 @@ pub fn integrate<S: OdeSystem + ?Sized>(
     times: &[f64],
     opts: &Options,
 ) -> Result<(Trajectory, Stats), IntegrateError> {
+    let mut traj = Trajectory::new(sys.dim());
+    match integrate_into(sys, t0, x0, times, opts, &mut traj) {
+        Ok(stats) => Ok((traj, stats)),
+        Err(e) => Err(e.with_partial(traj)),
+    }
+}
+
+/// [`integrate`] handing each sample to `sink` as it is computed instead of keeping them, with
+/// the times given by index ([`SampleTimes`]: a slice, or a grid computed on demand), so a run
+/// of any length needs no memory for its samples. The same steps and the same numbers, bit for
+/// bit; an error's `partial` is empty (the sink has what was computed).
+pub fn integrate_into<S, T, K>(
+    sys: &mut S,
+    t0: f64,
+    x0: &[f64],
+    times: &T,
+    opts: &Options,
+    sink: &mut K,
+) -> Result<Stats, IntegrateError>
+where
+    S: OdeSystem + ?Sized,
+    T: SampleTimes + ?Sized,
+    K: Sink + ?Sized,
+{
     validate_common(sys.dim(), t0, x0, times, opts.bound)?;
     match &opts.method {
-        Method::Rk4 { h } => rk4::integrate_rk4(sys, t0, x0, times, *h, opts),
+        Method::Rk4 { h } => rk4::integrate_rk4(sys, t0, x0, times, *h, opts, sink),
         Method::Dp5 {
             rtol,
             atol,
@@ -597,6 +683,7 @@ pub fn integrate<S: OdeSystem + ?Sized>(
                 h_max: *h_max,
             },
             opts,
+            sink,
         ),
         Method::Dop853 {
             rtol,
@@ -615,16 +702,17 @@ pub fn integrate<S: OdeSystem + ?Sized>(
                 h_max: *h_max,
             },
             opts,
+            sink,
         ),
     }
 }
 
 /// Checks shared by both methods, so the method loops can assume sane input.
-fn validate_common(
+fn validate_common<T: SampleTimes + ?Sized>(
     dim: usize,
     t0: f64,
     x0: &[f64],
-    times: &[f64],
+    times: &T,
     bound: f64,
 ) -> Result<(), IntegrateError> {
     if dim == 0 {
@@ -659,7 +747,8 @@ fn validate_common(
         });
     }
     let mut prev = t0;
-    for (k, &s) in times.iter().enumerate() {
+    for k in 0..times.len() {
+        let s = times.at(k);
         if !s.is_finite() {
             return Err(IntegrateError::NonFiniteTime { index: k, value: s });
         }

@@ -2,7 +2,7 @@
 
 use super::{
     check_step_args, describe_violation, first_violation, is_positive_finite, IntegrateError,
-    OdeSystem, Options, Stats, Trajectory,
+    OdeSystem, Options, SampleTimes, Sink, Stats, Trajectory,
 };
 
 /// Samples this close to a grid point (relative to h) are taken as that grid point,
@@ -238,34 +238,37 @@ impl Grid {
 
 /// Fixed-step driver; input already passed `validate_common`. Small systems get a stepper
 /// specialised to their dimension.
-pub(crate) fn integrate_rk4<S: OdeSystem + ?Sized>(
+pub(crate) fn integrate_rk4<S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink + ?Sized>(
     sys: &mut S,
     t0: f64,
     x0: &[f64],
-    times: &[f64],
+    times: &T,
     h: f64,
     opts: &Options,
-) -> Result<(Trajectory, Stats), IntegrateError> {
+    sink: &mut K,
+) -> Result<Stats, IntegrateError> {
     macro_rules! fixed {
         ($($n:literal)*) => {
             match x0.len() {
-                $($n => drive(FixedRk4::<$n>::new(), sys, t0, x0, times, h, opts),)*
-                n => drive(Rk4Stepper::new(n), sys, t0, x0, times, h, opts),
+                $($n => drive(FixedRk4::<$n>::new(), sys, t0, x0, times, h, opts, sink),)*
+                n => drive(Rk4Stepper::new(n), sys, t0, x0, times, h, opts, sink),
             }
         };
     }
     fixed!(1 2 3 4 5 6 7 8 9)
 }
 
-fn drive<K: Rk4Kernel, S: OdeSystem + ?Sized>(
-    mut stepper: K,
+#[allow(clippy::too_many_arguments)]
+fn drive<R: Rk4Kernel, S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink + ?Sized>(
+    mut stepper: R,
     sys: &mut S,
     t0: f64,
     x0: &[f64],
-    times: &[f64],
+    times: &T,
     h: f64,
     opts: &Options,
-) -> Result<(Trajectory, Stats), IntegrateError> {
+    sink: &mut K,
+) -> Result<Stats, IntegrateError> {
     if !is_positive_finite(h) {
         return Err(IntegrateError::NotPositiveFinite {
             what: "RK4 step h",
@@ -273,7 +276,7 @@ fn drive<K: Rk4Kernel, S: OdeSystem + ?Sized>(
         });
     }
     let n = x0.len();
-    let t_last = times.last().copied().unwrap_or(t0);
+    let t_last = times.last().unwrap_or(t0);
     // h must stay resolvable against |t|, or consecutive grid times would coincide.
     let t_scale = t0.abs().max(t_last.abs());
     if h <= 8.0 * f64::EPSILON * t_scale {
@@ -285,7 +288,7 @@ fn drive<K: Rk4Kernel, S: OdeSystem + ?Sized>(
 
     let grid = Grid { t0, h };
     let bound = opts.bound;
-    let mut traj = Trajectory::with_capacity(n, times.len())?;
+    sink.reserve(n, times.len())?;
     let mut x = x0.to_vec();
     let mut x_next = vec![0.0; n];
     let mut x_sample = vec![0.0; n];
@@ -298,7 +301,8 @@ fn drive<K: Rk4Kernel, S: OdeSystem + ?Sized>(
         rhs_evals: 4 * (i + partial_steps),
     };
 
-    for &s in times {
+    for idx in 0..times.len() {
+        let s = times.at(idx);
         let (target, on_grid) = match grid.locate(s) {
             Slot::Grid(k) => (k, true),
             Slot::After(k) => (k, false),
@@ -319,7 +323,7 @@ fn drive<K: Rk4Kernel, S: OdeSystem + ?Sized>(
                     return Err(IntegrateError::Diverged {
                         t: t_next,
                         what: describe_violation(j, x_next[j], bound),
-                        partial: traj,
+                        partial: Trajectory::default(),
                         stats: stats(i, partial_steps),
                     });
                 }
@@ -329,13 +333,13 @@ fn drive<K: Rk4Kernel, S: OdeSystem + ?Sized>(
                 return Err(IntegrateError::TooManySteps {
                     t: grid.at(i),
                     max_steps: opts.max_steps,
-                    partial: traj,
+                    partial: Trajectory::default(),
                     stats: stats(i, partial_steps),
                 });
             }
         }
         if on_grid {
-            traj.push(s, &x);
+            sink.sample(s, &x);
         } else {
             // Side step into a scratch buffer: the grid state `x` is left untouched.
             let ti = grid.at(i);
@@ -345,12 +349,12 @@ fn drive<K: Rk4Kernel, S: OdeSystem + ?Sized>(
                 return Err(IntegrateError::Diverged {
                     t: s,
                     what: describe_violation(j, x_sample[j], bound),
-                    partial: traj,
+                    partial: Trajectory::default(),
                     stats: stats(i, partial_steps),
                 });
             }
-            traj.push(s, &x_sample);
+            sink.sample(s, &x_sample);
         }
     }
-    Ok((traj, stats(i, partial_steps)))
+    Ok(stats(i, partial_steps))
 }
