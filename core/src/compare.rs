@@ -65,6 +65,8 @@ pub fn compare(model: &Model, options: &RunOptions) -> Result<Comparison> {
     let spec = model.baseline.clone().ok_or_else(|| Error::NoBaseline {
         file: model.file.clone(),
     })?;
+    // The controller metrics below read the whole stored metric grid of both runs.
+    options.validate_stored_grid()?;
     let run = simulate(model, options).map_err(|f| f.into_error())?;
     let n = model.n();
     let mut sys = ClosedLoop::new(&run.model)?;

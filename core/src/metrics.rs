@@ -448,6 +448,14 @@ impl MetricStream {
         self.max_deviation = self.max_deviation.max(d);
     }
 
+    /// Take the averaged system's share (V̇, its last state, the deviation) from a stream that
+    /// was fed [`MetricStream::averaged`] and [`MetricStream::deviation`].
+    pub fn take_averaged(&mut self, other: MetricStream) {
+        self.max_deviation = other.max_deviation;
+        self.lyapunov = other.lyapunov;
+        self.last_averaged = other.last_averaged;
+    }
+
     /// The metrics of everything fed in.
     pub fn finish(self, model: &Model) -> Metrics {
         let n = self.n;

@@ -12,7 +12,9 @@ use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
 
 pub use crate::metrics::METRIC_SAMPLES_PER_PERIOD;
 
-/// Most samples a run keeps in memory, for the output and for the metric grid each.
+/// Most output samples a run keeps in memory; also the default number of metric-grid samples
+/// kept in [`Sampled::fine`] (the last ones: 31,250 dither periods). The metrics see the whole grid
+/// whatever is kept, so a run's length is not limited by memory.
 pub const MAX_SAMPLES: usize = 4_000_000;
 
 /// Settings of one run; start from [`RunOptions::from_model`] and override.
@@ -32,6 +34,9 @@ pub struct RunOptions {
     pub average_nodes: usize,
     /// Where the run is, for a progress display in another thread (shared by clones).
     pub progress: Progress,
+    /// Most metric-grid samples kept in [`Sampled::fine`]: the last ones (the whole grid when it
+    /// is shorter). The metrics are computed on the whole grid as it is produced.
+    pub fine_kept: usize,
 }
 
 /// The fraction of a run done, written by the simulator and read by a display (another thread).
@@ -57,6 +62,15 @@ impl Progress {
             std::sync::atomic::Ordering::Relaxed,
         );
     }
+
+    /// Move forward to `f` (never back: a system integrated again does not rewind the display).
+    /// Non-negative f64s order as their bits do.
+    fn advance(&self, f: f64) {
+        self.0.fetch_max(
+            f.clamp(0.0, 1.0).to_bits(),
+            std::sync::atomic::Ordering::Relaxed,
+        );
+    }
 }
 
 /// An ODE system that reports its time to a [`Progress`] every 4096 right-hand sides, as the
@@ -78,14 +92,14 @@ impl<S: crate::integrate::OdeSystem + ?Sized> crate::integrate::OdeSystem for Pr
         self.calls = self.calls.wrapping_add(1);
         if self.calls % 4096 == 0 {
             self.progress
-                .set(self.offset + self.weight * t / self.t_end);
+                .advance(self.offset + self.weight * t / self.t_end);
         }
         self.inner.rhs(t, x, dx)
     }
 }
 
-/// Share of the progress bar given to the full loop (the averaged system and the metrics get
-/// the rest).
+/// Share of the progress bar given to the full loop (the averaged system, integrated alongside,
+/// and the end of the run get the rest).
 const FULL_LOOP_SHARE: f64 = 0.8;
 
 impl RunOptions {
@@ -100,6 +114,7 @@ impl RunOptions {
             bound: s.bound,
             average_nodes: s.average_nodes,
             progress: Progress::default(),
+            fine_kept: MAX_SAMPLES,
         }
     }
 
@@ -135,6 +150,20 @@ impl RunOptions {
                 limit: MAX_SAMPLES,
             });
         }
+        let steps = self.t_end / self.period() * self.steps_per_period() as f64;
+        if matches!(self.integrator, IntegratorChoice::Rk4 { .. }) && steps > 2e9 {
+            return Err(Error::TooManyFixedSteps {
+                steps,
+                t_end: self.t_end,
+                omega: self.omega,
+            });
+        }
+        Ok(())
+    }
+
+    /// Refuse a run whose whole metric grid would not fit in [`MAX_SAMPLES`]: for callers that
+    /// store it ([`run_sampled`], the comparison's controller metrics), not for [`simulate`].
+    pub fn validate_stored_grid(&self) -> Result<()> {
         let fine = self.t_end / self.period() * METRIC_SAMPLES_PER_PERIOD as f64;
         if fine > MAX_SAMPLES as f64 {
             return Err(Error::TooManyPeriods {
@@ -143,14 +172,6 @@ impl RunOptions {
                 periods: self.t_end / self.period(),
                 per_period: METRIC_SAMPLES_PER_PERIOD,
                 limit: MAX_SAMPLES / METRIC_SAMPLES_PER_PERIOD,
-            });
-        }
-        let steps = self.t_end / self.period() * self.steps_per_period() as f64;
-        if matches!(self.integrator, IntegratorChoice::Rk4 { .. }) && steps > 2e9 {
-            return Err(Error::TooManyFixedSteps {
-                steps,
-                t_end: self.t_end,
-                omega: self.omega,
             });
         }
         Ok(())
@@ -213,7 +234,8 @@ impl RunOptions {
 pub struct Sampled {
     /// At the output sample times.
     pub output: Trajectory,
-    /// On the metric grid t_end − (K−k)·T/128, k = 0..K.
+    /// On the metric grid t_end − (K−k)·T/128, k = 0..K: the last [`RunOptions::fine_kept`]
+    /// samples of it (from [`simulate`]; all of them for runs up to 31,250 periods by default).
     pub fine: Trajectory,
     /// Integrator statistics.
     pub stats: Stats,
@@ -473,9 +495,7 @@ pub fn simulate_with(
         ));
     }
     let x0 = model.initial_state();
-    let out_t = output_times(options.t_end, options.samples);
-    let fine_t = metric_times(options.t_end, options.period());
-
+    let grid = RunGrid::new(options);
     let mut sys = ClosedLoop::new(&model).map_err(|e| {
         fail(
             "closed loop",
@@ -484,76 +504,63 @@ pub fn simulate_with(
         )
     })?;
     options.progress.set(0.0);
-    let mut probed = Probed {
-        inner: &mut sys,
-        progress: &options.progress,
-        offset: 0.0,
-        weight: FULL_LOOP_SHARE,
-        t_end: options.t_end,
-        calls: 0,
-    };
-    let full = match run_sampled(
-        &mut probed,
-        &x0,
-        &out_t,
-        &fine_t,
-        &options.integrator_options(),
-    ) {
-        Outcome::Completed(s) => s,
-        Outcome::Stopped { error, partial } => {
-            return Err(fail("closed loop", error, partial.output))
-        }
-    };
     let mut averaged_method = averaged.describe();
     let piecewise = averaged.piecewise_smooth();
-    let mut auto = Autonomous(&mut *averaged);
-    let mut averaged = Probed {
-        inner: &mut auto,
-        progress: &options.progress,
-        offset: FULL_LOOP_SHARE,
-        weight: 1.0 - FULL_LOOP_SHARE,
-        t_end: options.t_end,
-        calls: 0,
+    let fixed = |h: f64| {
+        let mut o = Options::rk4(h);
+        o.bound = options.bound;
+        o
     };
-    let adaptive = averaged_options(options.bound, full.stats.steps);
-    let mut outcome = if piecewise {
+    // The first attempt at the averaged system does not know the full loop's step count, on
+    // which its budget depends; its floor is the budget then. An adaptive run that finishes
+    // within the floor finishes within any budget, so this is the run as it always was; one that
+    // exceeds it is run again, beside the full loop again, once the budget is known.
+    let first = if piecewise {
         // The full loop's step (it resolves the dither, so it resolves the slow field too).
         let h = options
             .rk4_step()
             .unwrap_or(options.period() / 64.0)
             .min(DEFAULT_MAX_STEP);
-        let mut fixed = Options::rk4(h);
-        fixed.bound = options.bound;
         averaged_method = format!(
             "{averaged_method}; only piecewise smooth, so integrated with fixed-step RK4 \
              (h = {h:.4e} s)"
         );
-        run_sampled(&mut averaged, &x0, &out_t, &fine_t, &fixed)
+        fixed(h)
     } else {
-        run_sampled(&mut averaged, &x0, &out_t, &fine_t, &adaptive)
+        averaged_options(options.bound, 0)
     };
-    if let Outcome::Stopped {
-        error: IntegrateError::TooManySteps { .. },
-        ..
-    } = outcome
+    let mut pair = run_pair(&model, options, &grid, &mut sys, averaged, &x0, &first);
+    if let (Err(PairFailure::Averaged(IntegrateError::TooManySteps { .. }, _)), Ok(full)) =
+        (&pair.averaged, &pair.full)
     {
-        let h = options.period() / AVERAGED_FALLBACK_STEPS_PER_PERIOD;
-        let mut fixed = Options::rk4(h);
-        fixed.bound = options.bound;
-        averaged_method = format!(
-            "{averaged_method}; integrated with fixed-step RK4 (h = T/{}) after the adaptive \
-             method exceeded its budget of {} steps",
-            AVERAGED_FALLBACK_STEPS_PER_PERIOD, adaptive.max_steps
-        );
-        outcome = run_sampled(&mut averaged, &x0, &out_t, &fine_t, &fixed);
+        let adaptive = averaged_options(options.bound, full.0.stats.steps);
+        if !piecewise && adaptive.max_steps > first.max_steps {
+            pair = run_pair(&model, options, &grid, &mut sys, averaged, &x0, &adaptive);
+        }
+        if let Err(PairFailure::Averaged(IntegrateError::TooManySteps { .. }, _)) = &pair.averaged {
+            let h = options.period() / AVERAGED_FALLBACK_STEPS_PER_PERIOD;
+            averaged_method = format!(
+                "{averaged_method}; integrated with fixed-step RK4 (h = T/{}) after the \
+                 adaptive method exceeded its budget of {} steps",
+                AVERAGED_FALLBACK_STEPS_PER_PERIOD, adaptive.max_steps
+            );
+            pair = run_pair(&model, options, &grid, &mut sys, averaged, &x0, &fixed(h));
+        }
     }
-    let avg = match outcome {
-        Outcome::Completed(s) => s,
-        Outcome::Stopped { error, partial } => {
-            return Err(fail("averaged system", error, partial.output))
+    let (full, mut stream) = match pair.full {
+        Ok(f) => f,
+        Err(PairFailure::Full(error, partial)) | Err(PairFailure::Averaged(error, partial)) => {
+            return Err(fail("closed loop", error, partial))
         }
     };
-    let metrics = metrics::compute(&model, &mut sys, &full.fine, &avg.fine);
+    let (avg, averaged_stream) = match pair.averaged {
+        Ok(a) => a,
+        Err(PairFailure::Full(error, partial)) | Err(PairFailure::Averaged(error, partial)) => {
+            return Err(fail("averaged system", error, partial))
+        }
+    };
+    stream.take_averaged(averaged_stream);
+    let metrics = stream.finish(&model);
     options.progress.set(1.0);
     Ok(Run {
         model,
@@ -563,6 +570,292 @@ pub fn simulate_with(
         averaged_method,
         metrics,
     })
+}
+
+/// The output times and the metric grid of a run, merged in time order (an output time first
+/// when the two are equal, as [`run_sampled`] merges them) and computed on demand: only the
+/// output times are stored, with their places in the merged order.
+struct RunGrid {
+    output: Vec<f64>,
+    /// `place[i]`: the index of output time i in the merged order.
+    place: Vec<usize>,
+    t_end: f64,
+    dt: f64,
+    /// The metric grid is t_end − (k_max − j)·dt, j = 0..=k_max ([`metric_times`]).
+    k_max: usize,
+}
+
+impl RunGrid {
+    fn new(options: &RunOptions) -> Self {
+        let output = output_times(options.t_end, options.samples);
+        let t_end = options.t_end;
+        let dt = options.period() / METRIC_SAMPLES_PER_PERIOD as f64;
+        let k_max = (t_end / dt).floor() as usize;
+        let mut g = RunGrid {
+            output,
+            place: Vec::new(),
+            t_end,
+            dt,
+            k_max,
+        };
+        // Metric times strictly before each output time (the grid is non-decreasing in j).
+        g.place = (0..g.output.len())
+            .map(|i| {
+                let s = g.output[i];
+                let (mut lo, mut hi) = (0, g.k_max + 1);
+                while lo < hi {
+                    let mid = (lo + hi) / 2;
+                    if g.fine(mid) < s {
+                        lo = mid + 1;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                i + lo
+            })
+            .collect();
+        g
+    }
+
+    fn fine(&self, j: usize) -> f64 {
+        self.t_end - (self.k_max - j) as f64 * self.dt
+    }
+
+    fn fine_len(&self) -> usize {
+        self.k_max + 1
+    }
+
+    /// Output index of merged sample `m`, or the metric-grid index.
+    fn locate(&self, m: usize) -> Result<usize, usize> {
+        match self.place.binary_search(&m) {
+            Ok(i) => Ok(i),
+            Err(before) => Err(m - before),
+        }
+    }
+}
+
+impl crate::integrate::SampleTimes for RunGrid {
+    fn len(&self) -> usize {
+        self.output.len() + self.fine_len()
+    }
+    fn at(&self, m: usize) -> f64 {
+        match self.locate(m) {
+            Ok(i) => self.output[i],
+            Err(j) => self.fine(j),
+        }
+    }
+}
+
+/// The last `cap` samples of the metric grid, in a ring.
+struct FineTail {
+    cap: usize,
+    traj: Trajectory,
+    next: usize,
+}
+
+impl FineTail {
+    fn new(dim: usize, cap: usize, total: usize) -> Self {
+        let mut traj = Trajectory::new(dim);
+        let keep = cap.min(total);
+        traj.t.reserve_exact(keep);
+        traj.x.reserve_exact(keep * dim);
+        FineTail { cap, traj, next: 0 }
+    }
+
+    fn push(&mut self, t: f64, x: &[f64]) {
+        if self.cap == 0 {
+            return;
+        }
+        if self.traj.len() < self.cap {
+            self.traj.t.push(t);
+            self.traj.x.extend_from_slice(x);
+        } else {
+            let d = self.traj.dim;
+            self.traj.t[self.next] = t;
+            self.traj.x[self.next * d..(self.next + 1) * d].copy_from_slice(x);
+            self.next = (self.next + 1) % self.cap;
+        }
+    }
+
+    fn into_trajectory(mut self) -> Trajectory {
+        let d = self.traj.dim;
+        self.traj.t.rotate_left(self.next);
+        self.traj.x.rotate_left(self.next * d);
+        self.traj
+    }
+}
+
+/// How one side of a pair run failed: the error and its output samples so far.
+enum PairFailure {
+    Full(IntegrateError, Trajectory),
+    Averaged(IntegrateError, Trajectory),
+}
+
+/// Both systems of a run, each with its share of the metrics.
+struct Pair {
+    full: std::result::Result<(Sampled, metrics::MetricStream), PairFailure>,
+    averaged: std::result::Result<(Sampled, metrics::MetricStream), PairFailure>,
+}
+
+/// Metric-grid samples of q sent from the full loop to the averaged system per message.
+const DEVIATION_CHUNK: usize = 1024;
+
+/// Integrate the full loop (on a second thread) and the averaged system (on this one) at once
+/// over `grid`, each sample consumed as it is produced: output samples kept, metric-grid samples
+/// fed to the metrics and kept in a [`FineTail`]; the full loop's q at each grid time goes to
+/// the averaged side through a bounded channel, for the deviation between the two.
+#[allow(clippy::too_many_arguments)]
+fn run_pair(
+    model: &Model,
+    options: &RunOptions,
+    grid: &RunGrid,
+    sys: &mut ClosedLoop,
+    averaged: &mut dyn AveragedField,
+    x0: &[f64],
+    averaged_opts: &Options,
+) -> Pair {
+    let n = model.n();
+    let (send, receive) = std::sync::mpsc::sync_channel::<Vec<f64>>(4);
+    let full = std::thread::scope(|scope| {
+        let full = scope.spawn(|| {
+            let control = ClosedLoop::new(model).expect("built once already");
+            let mut stream = metrics::MetricStream::new(model);
+            let mut probed = Probed {
+                inner: &mut *sys,
+                progress: &options.progress,
+                offset: 0.0,
+                weight: FULL_LOOP_SHARE,
+                t_end: options.t_end,
+                calls: 0,
+            };
+            let mut sink = PairSink::new(grid, x0.len(), options.fine_kept);
+            let mut chunk = Vec::with_capacity(DEVIATION_CHUNK * n);
+            let mut connected = true;
+            let start = Instant::now();
+            let result = crate::integrate::integrate_into(
+                &mut probed,
+                0.0,
+                x0,
+                grid,
+                &options.integrator_options(),
+                &mut |t: f64, x: &[f64]| {
+                    if sink.sample(t, x) {
+                        stream.full(t, x, &mut |t, x, u| control.control(t, x, u));
+                        if connected {
+                            chunk.extend_from_slice(&x[..n]);
+                            if chunk.len() == DEVIATION_CHUNK * n {
+                                let full_chunk = std::mem::replace(
+                                    &mut chunk,
+                                    Vec::with_capacity(DEVIATION_CHUNK * n),
+                                );
+                                // The averaged side stopped (it failed): keep integrating.
+                                connected = send.send(full_chunk).is_ok();
+                            }
+                        }
+                    }
+                },
+            );
+            if connected && !chunk.is_empty() {
+                let _ = send.send(chunk);
+            }
+            drop(send);
+            let seconds = start.elapsed().as_secs_f64();
+            match result {
+                Ok(stats) => Ok((sink.into_sampled(stats, seconds), stream)),
+                Err(e) => Err(PairFailure::Full(e, sink.output)),
+            }
+        });
+        let averaged = {
+            let mut plant = ClosedLoop::new(model).expect("built once already");
+            let mut stream = metrics::MetricStream::new(model);
+            let mut auto = Autonomous(&mut *averaged);
+            let mut sink = PairSink::new(grid, x0.len(), options.fine_kept);
+            let mut pending: std::collections::VecDeque<f64> = Default::default();
+            let start = Instant::now();
+            let result = crate::integrate::integrate_into(
+                &mut auto,
+                0.0,
+                x0,
+                grid,
+                averaged_opts,
+                &mut |t: f64, x: &[f64]| {
+                    let _ = t;
+                    if sink.sample(t, x) {
+                        stream.averaged(x, plant.plant_mut());
+                        if pending.is_empty() {
+                            if let Ok(c) = receive.recv() {
+                                pending.extend(c);
+                            }
+                        }
+                        if pending.len() >= n {
+                            let q: Vec<f64> = pending.drain(..n).collect();
+                            stream.deviation(&q, x);
+                        }
+                    }
+                },
+            );
+            drop(receive);
+            let seconds = start.elapsed().as_secs_f64();
+            match result {
+                Ok(stats) => Ok((sink.into_sampled(stats, seconds), stream)),
+                Err(e) => Err(PairFailure::Averaged(e, sink.output)),
+            }
+        };
+        (full.join().expect("the full loop's thread"), averaged)
+    });
+    Pair {
+        full: full.0,
+        averaged: full.1,
+    }
+}
+
+/// One system's samples in the merged order of a [`RunGrid`]: output samples kept, metric-grid
+/// samples kept in a [`FineTail`].
+struct PairSink<'a> {
+    grid: &'a RunGrid,
+    m: usize,
+    next_output: usize,
+    output: Trajectory,
+    fine: FineTail,
+}
+
+impl<'a> PairSink<'a> {
+    fn new(grid: &'a RunGrid, dim: usize, fine_kept: usize) -> Self {
+        let mut output = Trajectory::new(dim);
+        output.t.reserve_exact(grid.output.len());
+        output.x.reserve_exact(grid.output.len() * dim);
+        PairSink {
+            grid,
+            m: 0,
+            next_output: 0,
+            output,
+            fine: FineTail::new(dim, fine_kept, grid.fine_len()),
+        }
+    }
+
+    /// Take the next sample; true when it is on the metric grid.
+    fn sample(&mut self, t: f64, x: &[f64]) -> bool {
+        let m = self.m;
+        self.m += 1;
+        if self.grid.place.get(self.next_output) == Some(&m) {
+            self.next_output += 1;
+            self.output.t.push(t);
+            self.output.x.extend_from_slice(x);
+            false
+        } else {
+            self.fine.push(t, x);
+            true
+        }
+    }
+
+    fn into_sampled(self, stats: crate::integrate::Stats, seconds: f64) -> Sampled {
+        Sampled {
+            output: self.output,
+            fine: self.fine.into_trajectory(),
+            stats,
+            seconds,
+        }
+    }
 }
 
 #[cfg(test)]
