@@ -990,6 +990,118 @@ mod tests {
         );
     }
 
+    fn mass_spring() -> Model {
+        Model::parse(
+            include_str!("../../tests/fixtures/mass_spring.toml"),
+            "mass_spring.toml",
+            "mass_spring",
+        )
+        .unwrap()
+    }
+
+    /// The streamed run's samples equal [`run_sampled`]'s on the stored grids bit for bit (full
+    /// loop with RK4 and DP5, averaged system), and a small `fine_kept` keeps exactly the tail
+    /// of the whole grid without changing a metric.
+    #[test]
+    fn the_streamed_run_equals_the_stored_run_and_keeps_the_tail() {
+        let model = mass_spring();
+        for integrator in [
+            model.simulation.integrator,
+            IntegratorChoice::Dp5 {
+                rtol: 1e-8,
+                atol: 1e-10,
+            },
+        ] {
+            let mut options = RunOptions::from_model(&model);
+            options.t_end = 3.0;
+            options.samples = 777;
+            options.integrator = integrator;
+            let run = simulate(&model, &options).unwrap();
+            let out_t = output_times(options.t_end, options.samples);
+            let fine_t = metric_times(options.t_end, options.period());
+            let mut sys = ClosedLoop::new(&run.model).unwrap();
+            let Outcome::Completed(full) = run_sampled(
+                &mut sys,
+                &model.initial_state(),
+                &out_t,
+                &fine_t,
+                &options.integrator_options(),
+            ) else {
+                panic!("the stored run failed")
+            };
+            assert_eq!(run.full.output, full.output, "{integrator:?}");
+            assert_eq!(run.full.fine, full.fine, "{integrator:?}");
+            assert_eq!(run.full.stats, full.stats);
+            let mut avg = QuadratureAverage::new(&run.model, options.average_nodes).unwrap();
+            let Outcome::Completed(averaged) = run_sampled(
+                &mut Autonomous(&mut avg),
+                &model.initial_state(),
+                &out_t,
+                &fine_t,
+                &averaged_options(options.bound, full.stats.steps),
+            ) else {
+                panic!("the stored averaged run failed")
+            };
+            assert_eq!(run.averaged.output, averaged.output);
+            assert_eq!(run.averaged.fine, averaged.fine);
+
+            let kept = 300;
+            let tail = simulate(
+                &model,
+                &RunOptions {
+                    fine_kept: kept,
+                    ..options.clone()
+                },
+            )
+            .unwrap();
+            let k = full.fine.len();
+            assert!(k > kept);
+            assert_eq!(tail.full.fine.t, full.fine.t[k - kept..]);
+            assert_eq!(tail.full.fine.x, full.fine.x[(k - kept) * 3..]);
+            assert_eq!(tail.averaged.fine.t, averaged.fine.t[k - kept..]);
+            assert_eq!(format!("{:?}", tail.metrics), format!("{:?}", run.metrics));
+            assert_eq!(tail.full.output, run.full.output);
+        }
+    }
+
+    /// A run of more than 31,250 dither periods (once refused) completes, with the output
+    /// bounded by `samples` and the kept grid by `fine_kept`; compare, which stores the whole
+    /// grid, still refuses it by name; an output that cannot fit is refused.
+    #[test]
+    fn a_run_of_more_periods_than_the_old_limit_completes() {
+        let model = mass_spring();
+        let mut options = RunOptions::from_model(&model);
+        // ω = 50 rad/s: 32,000 periods at h = T/16 (RK4), which keeps the test short.
+        options.t_end = 32_000.0 * options.period();
+        options.integrator = IntegratorChoice::Rk4 {
+            steps_per_period: Some(16),
+        };
+        options.samples = 1000;
+        options.fine_kept = 10 * METRIC_SAMPLES_PER_PERIOD;
+        let periods = options.t_end / options.period();
+        assert!(periods > (MAX_SAMPLES / METRIC_SAMPLES_PER_PERIOD) as f64);
+        assert!(matches!(
+            options.validate_stored_grid(),
+            Err(Error::TooManyPeriods { .. })
+        ));
+        let run = simulate(&model, &options).unwrap();
+        assert_eq!(run.full.output.len(), 1000);
+        assert_eq!(run.full.fine.len(), options.fine_kept);
+        assert_eq!(run.full.fine.t.last(), Some(&options.t_end));
+        assert_eq!(run.full.stats.steps, 32_000 * 16);
+        // Settled long ago: the period mean sits at the target.
+        assert!(run.metrics.final_error.unwrap() < 0.02, "{:?}", run.metrics);
+        assert!(run.metrics.settling_time.is_some());
+        let too_many = RunOptions {
+            samples: MAX_SAMPLES + 1,
+            ..options.clone()
+        };
+        assert!(matches!(
+            too_many.validate(),
+            Err(Error::TooManySamples { .. })
+        ));
+    }
+
     #[test]
     fn a_crawling_averaged_system_falls_back_to_fixed_steps() {
         let model = Model::parse(
