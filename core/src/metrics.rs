@@ -410,9 +410,9 @@ impl MetricStream {
     pub fn full(&mut self, t: f64, x: &[f64], force: &mut ForceFn) {
         let n = self.n;
         let mut all = true;
-        for i in 0..n {
-            match self.windows[i].push(x[i]) {
-                Some(m) => self.means[i] = m,
+        for ((w, mean), &v) in self.windows.iter_mut().zip(&mut self.means).zip(&x[..n]) {
+            match w.push(v) {
+                Some(m) => *mean = m,
                 None => all = false,
             }
         }
@@ -424,14 +424,20 @@ impl MetricStream {
             }
         }
         force(t, x, &mut self.u);
-        self.effort.push(t, self.u.iter().map(|v| v * v).sum::<f64>());
+        self.effort
+            .push(t, self.u.iter().map(|v| v * v).sum::<f64>());
     }
 
     /// The averaged system's next grid sample; `plant` gives ∇J for V̇.
     pub fn averaged(&mut self, x: &[f64], plant: &mut Plant) {
         let n = self.n;
         plant.grad_j(&x[..n], &mut self.gradient);
-        let v: f64 = self.gradient.iter().zip(&x[n..2 * n]).map(|(g, v)| g * v).sum();
+        let v: f64 = self
+            .gradient
+            .iter()
+            .zip(&x[n..2 * n])
+            .map(|(g, v)| g * v)
+            .sum();
         self.lyapunov.push(v);
         match &mut self.last_averaged {
             Some(last) => last.copy_from_slice(x),
@@ -613,7 +619,9 @@ mod tests {
         let mut rng = crate::test_rng::Rng::new(11);
         for case in 0..40 {
             let len = rng.below(700);
-            let t: Vec<f64> = (0..len).map(|k| k as f64 * 0.01 + rng.range(0.0, 1e-3)).collect();
+            let t: Vec<f64> = (0..len)
+                .map(|k| k as f64 * 0.01 + rng.range(0.0, 1e-3))
+                .collect();
             let v: Vec<f64> = (0..len)
                 .map(|k| (k as f64 * 0.07).sin() * rng.range(-3.0, 3.0) + rng.range(-1.0, 1.0))
                 .collect();
@@ -651,7 +659,11 @@ mod tests {
                 .collect();
             let mut l = LyapunovStats::default();
             v_dot.iter().for_each(|&v| l.push(v));
-            assert_eq!(bits(&l.finish()), bits(&batch_lyapunov(&v_dot)), "case {case}");
+            assert_eq!(
+                bits(&l.finish()),
+                bits(&batch_lyapunov(&v_dot)),
+                "case {case}"
+            );
         }
     }
 

@@ -685,7 +685,8 @@ impl FineTail {
     }
 }
 
-/// How one side of a pair run failed: the error and its output samples so far.
+/// How one side of a pair run failed: the error and its output samples so far (large, but
+/// made at most twice a run).
 enum PairFailure {
     Full(IntegrateError, Trajectory),
     Averaged(IntegrateError, Trajectory),
@@ -693,9 +694,12 @@ enum PairFailure {
 
 /// Both systems of a run, each with its share of the metrics.
 struct Pair {
-    full: std::result::Result<(Sampled, metrics::MetricStream), PairFailure>,
-    averaged: std::result::Result<(Sampled, metrics::MetricStream), PairFailure>,
+    full: Side,
+    averaged: Side,
 }
+
+/// One side of a pair run.
+type Side = std::result::Result<(Sampled, metrics::MetricStream), PairFailure>;
 
 /// Metric-grid samples of q sent from the full loop to the averaged system per message.
 const DEVIATION_CHUNK: usize = 1024;
@@ -704,7 +708,7 @@ const DEVIATION_CHUNK: usize = 1024;
 /// over `grid`, each sample consumed as it is produced: output samples kept, metric-grid samples
 /// fed to the metrics and kept in a [`FineTail`]; the full loop's q at each grid time goes to
 /// the averaged side through a bounded channel, for the deviation between the two.
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, clippy::result_large_err)]
 fn run_pair(
     model: &Model,
     options: &RunOptions,

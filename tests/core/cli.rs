@@ -226,8 +226,10 @@ bound = 1e6
 
 #[test]
 fn runs_too_large_for_memory_are_refused_up_front() {
+    // A run of many periods is no longer refused for its metric grid (the metrics stream); one of
+    // 1.6e10 RK4 steps still is, and so is an output that cannot fit.
     for args in [
-        ["--omega", "1e7", "--t-end", "25"],
+        ["--omega", "1e9", "--t-end", "25"],
         ["--samples", "100000000", "--t-end", "1"],
         ["--omega", "1e300", "--t-end", "1"],
     ] {

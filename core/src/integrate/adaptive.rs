@@ -53,7 +53,12 @@ pub(crate) trait Embedded {
 
 /// Adaptive driver; input already passed `validate_common`, and `st` was built for `x0.len()`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn drive<P: Embedded, S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink + ?Sized>(
+pub(crate) fn drive<
+    P: Embedded,
+    S: OdeSystem + ?Sized,
+    T: SampleTimes + ?Sized,
+    K: Sink + ?Sized,
+>(
     st: &mut P,
     sys: &mut S,
     t0: f64,

@@ -17,7 +17,8 @@
 use super::adaptive::{self, Control, Embedded};
 use super::dp5::{scaled, tolerances};
 use super::{
-    check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, SampleTimes, Sink, Stats,
+    check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, SampleTimes, Sink,
+    Stats,
 };
 
 /// Stages of the step (12), with f at the step end (13), with the dense-output stages (16).
