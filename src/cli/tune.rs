@@ -47,7 +47,7 @@ pub struct TuneArgs {
     /// repeat for more.
     #[arg(long, value_name = "NAME=lo:hi")]
     pub vary: Vec<String>,
-    /// Output directory for <stem>_tuned.toml [default: results/<model file stem>].
+    /// Output directory for STEM_tuned.toml [default: results/STEM, STEM the model file stem].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Print nothing but errors and the reason for exit status 1.
