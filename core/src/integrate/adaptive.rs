@@ -7,6 +7,12 @@ use super::{
     OdeSystem, Options, SampleTimes, Sink, Stats, Trajectory, Violation,
 };
 
+/// Whether (t, x) is bit for bit the point (t0, x0) a stage was computed at: the steppers
+/// reuse stages (a retried step, FSAL) only then.
+pub(crate) fn same_point(t: f64, x: &[f64], t0: f64, x0: &[f64]) -> bool {
+    t.to_bits() == t0.to_bits() && x.iter().zip(x0).all(|(a, b)| a.to_bits() == b.to_bits())
+}
+
 /// Step-size controller constants of one pair: accepted steps grow by
 /// `safety · err^(−alpha) · err_prev^beta`, clamped to `[min_factor, max_factor]` (and to 1 right
 /// after a rejection); rejected steps shrink by `safety · err^(−reject_exponent)`, at most to

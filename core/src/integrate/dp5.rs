@@ -164,13 +164,11 @@ impl Dp5Stepper {
         out: &mut [f64],
     ) -> Result<f64, IntegrateError> {
         check_step_args(self.dim, sys.dim(), t, h, x.len(), out.len())?;
-        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
-        let same_state = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| same(*p, *q));
-        // Bitwise comparison: reuse a stage only when it was computed for exactly this (t, x).
-        let retry = self.phase != Phase::Empty && same(t, self.t) && same_state(x, &self.x0);
+        // Reuse a stage only when it was computed for exactly this (t, x).
+        let retry = self.phase != Phase::Empty && adaptive::same_point(t, x, self.t, &self.x0);
         if !retry {
             let continued =
-                self.phase == Phase::Attempted && same(t, self.t_next) && same_state(x, &self.x1);
+                self.phase == Phase::Attempted && adaptive::same_point(t, x, self.t_next, &self.x1);
             if continued {
                 self.accept();
             } else {
