@@ -30,6 +30,12 @@ pub enum InstantiateError {
     /// fmuResourceLocation is NULL.
     #[error("fmuResourceLocation is NULL")]
     NullLocation,
+    /// FMI 3.0's resourcePath is a `file:` URI (FMI 2.0's convention), not a path.
+    #[error("resourcePath `{given}` is a URI; FMI 3.0 passes the resources folder as a file path")]
+    UriNotPath {
+        /// The resourcePath given.
+        given: String,
+    },
     /// fmuGUID is NULL.
     #[error("fmuGUID is NULL")]
     NullGuid,
@@ -72,6 +78,10 @@ fn out_of_range(var: &crate::variables::Var, v: f64) -> Option<String> {
 /// Marks a live instance behind an `fmi2Component` (a cheap guard against stray pointers).
 pub const MAGIC: u64 = 0x766f_6365_7363_464d;
 
+/// Marks a live FMI 3.0 instance behind an `fmi3Instance`: an FMI 3.0 instance passed to an
+/// fmi2 function (or the other way round) is refused as not an instance.
+pub const MAGIC3: u64 = 0x766f_6365_7363_4633;
+
 /// One FMU instance.
 pub struct Instance {
     /// [`MAGIC`] while alive.
@@ -108,6 +118,42 @@ impl Instance {
         guid_given: Option<&str>,
         resource_location: Option<&str>,
     ) -> Option<Box<Instance>> {
+        let prepared = (|| {
+            if fmu_type != 1 {
+                return Err(InstantiateError::NotCoSimulation { fmu_type });
+            }
+            let loc = resource_location.ok_or(InstantiateError::NullLocation)?;
+            let dir = crate::uri::file_uri_to_path(loc)?;
+            Self::prepare(guid_given, &dir)
+        })();
+        Self::build(logger, "fmi2Instantiate", MAGIC, prepared)
+    }
+
+    /// fmi3InstantiateCoSimulation after the pointers are read: `resource_path` is the
+    /// resources folder as a native path (FMI 3.0 passes a path, not a URI), `token` the
+    /// instantiationToken (the same GUID). The instance is marked [`MAGIC3`], so the fmi2
+    /// functions refuse it. Logs and returns `None` on failure.
+    pub fn instantiate3(
+        logger: Logger,
+        token: Option<&str>,
+        resource_path: Option<&str>,
+    ) -> Option<Box<Instance>> {
+        let prepared = (|| {
+            let loc = resource_path.ok_or(InstantiateError::NullLocation)?;
+            if loc.starts_with("file:") {
+                return Err(InstantiateError::UriNotPath { given: loc.into() });
+            }
+            Self::prepare(token, std::path::Path::new(loc))
+        })();
+        Self::build(logger, "fmi3InstantiateCoSimulation", MAGIC3, prepared)
+    }
+
+    fn build(
+        logger: Logger,
+        api: &str,
+        magic: u64,
+        prepared: Result<(Resources, Table), InstantiateError>,
+    ) -> Option<Box<Instance>> {
         let prepared = if logger
             .name
             .as_bytes()
@@ -116,12 +162,12 @@ impl Instance {
         {
             Err(InstantiateError::EmptyName)
         } else {
-            Self::prepare(fmu_type, guid_given, resource_location)
+            prepared
         };
         let (res, table) = match prepared {
             Ok(p) => p,
             Err(m) => {
-                logger.log(Status::Error, CAT_ERROR, &format!("fmi2Instantiate: {m}"));
+                logger.log(Status::Error, CAT_ERROR, &format!("{api}: {m}"));
                 return None;
             }
         };
@@ -130,7 +176,7 @@ impl Instance {
             Kind::Plant => Box::new(PlantSlave::new(res.model)),
         };
         let mut inst = Box::new(Instance {
-            magic: MAGIC,
+            magic,
             logger,
             mode: Mode::Instantiated,
             kind: res.kind,
@@ -146,27 +192,17 @@ impl Instance {
         });
         inst.reset_values();
         if let Err(f) = inst.refresh() {
-            inst.log(
-                Status::Error,
-                CAT_ERROR,
-                &format!("fmi2Instantiate: {}", f.message),
-            );
+            inst.log(Status::Error, CAT_ERROR, &format!("{api}: {}", f.message));
             return None;
         }
         Some(inst)
     }
 
     fn prepare(
-        fmu_type: u32,
         guid_given: Option<&str>,
-        resource_location: Option<&str>,
+        dir: &std::path::Path,
     ) -> Result<(Resources, Table), InstantiateError> {
-        if fmu_type != 1 {
-            return Err(InstantiateError::NotCoSimulation { fmu_type });
-        }
-        let loc = resource_location.ok_or(InstantiateError::NullLocation)?;
-        let dir = crate::uri::file_uri_to_path(loc)?;
-        let res = load_resources(&dir)?;
+        let res = load_resources(dir)?;
         let expected = guid(res.kind, &res.text);
         match guid_given {
             None => return Err(InstantiateError::NullGuid),
@@ -190,6 +226,11 @@ impl Instance {
     /// Which FMU.
     pub fn kind(&self) -> Kind {
         self.kind
+    }
+
+    /// The variable table (the FMI 3.0 layer maps its value references onto it).
+    pub fn table(&self) -> &Table {
+        &self.table
     }
 
     fn reset_values(&mut self) {
@@ -288,6 +329,16 @@ impl Instance {
         on: bool,
         categories: &[&str],
     ) -> Result<Status, CallError> {
+        self.set_debug_logging_as("fmi2SetDebugLogging", on, categories)
+    }
+
+    /// [`Instance::set_debug_logging`], its warning naming the function `api`.
+    pub fn set_debug_logging_as(
+        &mut self,
+        api: &str,
+        on: bool,
+        categories: &[&str],
+    ) -> Result<Status, CallError> {
         if categories.is_empty() {
             self.logger.switch(crate::log::CAT_ALL, on);
             return Ok(Status::Ok);
@@ -302,7 +353,7 @@ impl Instance {
                         Status::Warning,
                         CAT_WARNING,
                         &format!(
-                            "fmi2SetDebugLogging: unknown log category `{c}` ignored (known: {})",
+                            "{api}: unknown log category `{c}` ignored (known: {})",
                             known.join(", ")
                         ),
                     );
@@ -649,6 +700,10 @@ impl Instance {
             Stepped::Done => {
                 self.time = t0 + h;
                 self.terminate_requested = false;
+                // FMI 3.0 retries a discarded step (FMI 2.0's table never gets here).
+                if self.mode == Mode::StepFailed {
+                    self.mode = Mode::StepComplete;
+                }
                 Ok(Status::Ok)
             }
             Stepped::Discarded { why, terminate } => {
@@ -668,6 +723,12 @@ impl Instance {
     /// fmi2Discard the values are still those of this time).
     pub fn time(&self) -> f64 {
         self.time
+    }
+
+    /// After a step was discarded: whether the slave asks to end the simulation (FMI 3.0's
+    /// terminateSimulation output of fmi3DoStep, read before the mode changes).
+    pub fn discard_asks_to_terminate(&self) -> bool {
+        self.terminate_requested
     }
 
     /// fmi2GetBooleanStatus(fmi2Terminated): after fmi2Discard, whether the slave asks to end

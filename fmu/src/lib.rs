@@ -1,5 +1,5 @@
-//! The ESC controller of Elgohary & Eisa (2025, eq. 3) and model-file plants as FMI 2.0
-//! co-simulation FMUs.
+//! The ESC controller of Elgohary & Eisa (2025, eq. 3) and model-file plants as FMI 2.0 and
+//! FMI 3.0 co-simulation FMUs (one library exports both APIs, [`ffi`] and [`fmi3::ffi`]).
 //!
 //! One shared library serves both FMUs: `resources/vocesc-fmu.toml` says which one an instance
 //! is and names the model file next to it. The variable table ([`variables`]) is the single
@@ -9,6 +9,7 @@
 pub mod description;
 mod error;
 pub mod ffi;
+pub mod fmi3;
 pub mod instance;
 pub mod log;
 pub mod package;

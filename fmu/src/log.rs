@@ -69,11 +69,21 @@ pub type LogFn = unsafe extern "C" fn(
     ...
 );
 
+/// The FMI 3.0 host's logger (`fmi3LogMessageCallback`): not variadic, the message is the text.
+pub type Log3Fn = unsafe extern "C" fn(
+    env: *mut std::ffi::c_void,
+    status: u32,
+    category: *const std::ffi::c_char,
+    message: *const std::ffi::c_char,
+);
+
 /// Where log lines go.
 #[derive(Clone, Debug)]
 pub struct Logger {
     /// The host's callback, if any.
     pub callback: Option<LogFn>,
+    /// The FMI 3.0 host's callback, if this is an FMI 3.0 instance (then `callback` is None).
+    pub callback3: Option<Log3Fn>,
     /// componentEnvironment, passed back to the callback.
     pub env: *mut std::ffi::c_void,
     /// Instance name.
@@ -95,10 +105,19 @@ impl Logger {
         enabled[CAT_CALLS] = on;
         Logger {
             callback,
+            callback3: None,
             env,
             name: c_text(name),
             enabled,
         }
+    }
+
+    /// The logger of fmi3InstantiateCoSimulation: as [`Logger::new`], through the FMI 3.0
+    /// callback.
+    pub fn new3(callback: Option<Log3Fn>, env: *mut std::ffi::c_void, name: &str, on: bool) -> Self {
+        let mut l = Logger::new(None, env, name, on);
+        l.callback3 = callback;
+        l
     }
 
     /// Switch category `i` ([`CAT_ALL`]: every category).
@@ -113,18 +132,24 @@ impl Logger {
     /// Whether lines of `category` are written (errors and fatal errors always are: they
     /// explain a status after which the host cannot go on without knowing why).
     pub fn on(&self, category: usize) -> bool {
-        self.callback.is_some()
+        (self.callback.is_some() || self.callback3.is_some())
             && (matches!(category, CAT_ERROR | CAT_FATAL) || self.enabled[category])
     }
 
     /// Log `message` in `category` if it is on.
     pub fn log(&self, status: Status, category: usize, message: &str) {
-        let Some(cb) = self.callback else { return };
         if !self.on(category) {
             return;
         }
         let msg = c_text(message);
         let cat = c_text(LOG_CATEGORIES[category].0);
+        if let Some(cb3) = self.callback3 {
+            // SAFETY: the callback comes from fmi3InstantiateCoSimulation; both strings are valid,
+            // NUL-terminated and outlive the call.
+            unsafe { cb3(self.env, status_code(status), cat.as_ptr(), msg.as_ptr()) };
+            return;
+        }
+        let Some(cb) = self.callback else { return };
         // SAFETY: the callback comes from the host's fmi2CallbackFunctions; every pointer passed
         // is a valid NUL-terminated string that outlives the call, and "%s" consumes exactly the
         // one string argument given.

@@ -21,6 +21,18 @@ pub struct FmuFiles {
     pub resources: Vec<(String, String)>,
     /// documentation/index.html: the equations, the variables and the model file.
     pub documentation: String,
+    /// The folder under `binaries/` (the platform tuple: `linux64` in FMI 2.0,
+    /// `x86_64-linux` in FMI 3.0).
+    pub platform: &'static str,
+}
+
+/// The FMI version an FMU is packaged for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FmiVersion {
+    /// FMI 2.0 co-simulation.
+    V2,
+    /// FMI 3.0 co-simulation.
+    V3,
 }
 
 /// The model's stem: the file name without extension.
@@ -56,6 +68,18 @@ pub fn fmu_files(
     model_text: &str,
     stem: &str,
 ) -> Result<FmuFiles, Error> {
+    fmu_files_for(FmiVersion::V2, kind, model, model_text, stem)
+}
+
+/// [`fmu_files`] for FMI version `fmi`: the same resources and documentation, the description
+/// and the binary folder of that version.
+pub fn fmu_files_for(
+    fmi: FmiVersion,
+    kind: Kind,
+    model: &Model,
+    model_text: &str,
+    stem: &str,
+) -> Result<FmuFiles, Error> {
     let table = table(kind, model)?;
     let id = model_identifier(stem, kind);
     let g = guid(kind, model_text);
@@ -69,27 +93,35 @@ pub fn fmu_files(
             model.name
         ),
     };
-    let xml = model_description(
-        &table,
-        &Header {
-            model_identifier: &id,
-            guid: &g,
-            description: &description,
-            stop_time: model.simulation.t_end,
-            step_size: model.period() / 100.0,
-            generated: &crate::description::generation_time(),
-        },
-    )?;
+    let header = Header {
+        model_identifier: &id,
+        guid: &g,
+        description: &description,
+        stop_time: model.simulation.t_end,
+        step_size: model.period() / 100.0,
+        generated: &crate::description::generation_time(),
+    };
+    let (xml, platform) = match fmi {
+        FmiVersion::V2 => (model_description(&table, &header)?, "linux64"),
+        FmiVersion::V3 => (
+            crate::fmi3::description::model_description(&table, &header, &model.units.time)?,
+            "x86_64-linux",
+        ),
+    };
     let model_file = format!("{stem}.toml");
     let config = format!(
-        "# Read by the vocesc FMU at fmi2Instantiate.\nkind = \"{}\"\nmodel = \"{model_file}\"\n",
+        "# Read by the vocesc FMU when it is instantiated.\nkind = \"{}\"\nmodel = \"{model_file}\"\n",
         kind.suffix()
     );
-    let documentation = documentation(kind, model, model_text, &table, &id, &description);
+    let mut documentation = documentation(kind, model, model_text, &table, &id, &description);
+    if fmi == FmiVersion::V3 {
+        documentation = crate::fmi3::description::documentation(&documentation, &table);
+    }
     Ok(FmuFiles {
         model_identifier: id,
         description: xml,
         documentation,
+        platform,
         resources: vec![
             (CONFIG_FILE.into(), config),
             (model_file, model_text.to_string()),
@@ -204,7 +236,7 @@ fn io_err(path: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
     }
 }
 
-/// Write `out` as an FMU archive with `library` as its linux64 binary.
+/// Write `out` as an FMU archive with `library` as its binary for [`FmuFiles::platform`].
 pub fn write_fmu(files: &FmuFiles, library: &[u8], out: &Path) -> Result<(), Error> {
     let f = std::fs::File::create(out).map_err(io_err(out))?;
     let mut z = zip::ZipWriter::new(f);
@@ -216,7 +248,7 @@ pub fn write_fmu(files: &FmuFiles, library: &[u8], out: &Path) -> Result<(), Err
     add("modelDescription.xml", files.description.as_bytes())?;
     add("documentation/index.html", files.documentation.as_bytes())?;
     add(
-        &format!("binaries/linux64/{}.so", files.model_identifier),
+        &format!("binaries/{}/{}.so", files.platform, files.model_identifier),
         library,
     )?;
     for (name, text) in &files.resources {
@@ -335,8 +367,18 @@ pub struct Built {
     pub ssp: PathBuf,
 }
 
-/// Build both FMUs and the SSP of the model file into `out_dir`.
+/// Build both FMI 2.0 FMUs and the SSP of the model file into `out_dir`.
 pub fn build(model_path: &Path, library: &Path, out_dir: &Path) -> Result<Built, Error> {
+    build_for(FmiVersion::V2, model_path, library, out_dir)
+}
+
+/// [`build`] for FMI version `fmi`.
+pub fn build_for(
+    fmi: FmiVersion,
+    model_path: &Path,
+    library: &Path,
+    out_dir: &Path,
+) -> Result<Built, Error> {
     let text = std::fs::read_to_string(model_path).map_err(io_err(model_path))?;
     let stem = stem(model_path);
     let model = Model::parse(&text, &model_path.display().to_string(), &stem)?;
@@ -344,7 +386,7 @@ pub fn build(model_path: &Path, library: &Path, out_dir: &Path) -> Result<Built,
     std::fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
     let mut paths = Vec::new();
     for kind in [Kind::Esc, Kind::Plant] {
-        let files = fmu_files(kind, &model, &text, &stem)?;
+        let files = fmu_files_for(fmi, kind, &model, &text, &stem)?;
         let p = out_dir.join(format!("{}.fmu", files.model_identifier));
         write_fmu(&files, &lib, &p)?;
         paths.push(p);

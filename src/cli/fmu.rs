@@ -1,4 +1,4 @@
-//! `vocesc fmu MODEL.toml [--out DIR]`: build `<stem>_esc.fmu`, `<stem>_plant.fmu` and
+//! `vocesc fmu MODEL.toml [--out DIR] [--fmi 2|3]`: build `<stem>_esc.fmu`, `<stem>_plant.fmu` and
 //! `<stem>.ssp`. `--reference FILE` also writes the in-process reference (core's
 //! `vocesc_core::simulate`): the period means of each coordinate and of û on the T/128 metric
 //! grid, for the host tests.
@@ -18,6 +18,9 @@ pub struct FmuArgs {
     /// The shared library to package (default: libfmu.so next to this executable).
     #[arg(long)]
     pub library: Option<PathBuf>,
+    /// FMI version of the FMUs: 2 (FMI 2.0 co-simulation) or 3 (FMI 3.0 co-simulation).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub fmi: u8,
     /// Also write the in-process reference period means (CSV: t, one column per coordinate, u_hat).
     #[arg(long)]
     pub reference: Option<PathBuf>,
@@ -44,7 +47,11 @@ pub fn run(args: FmuArgs) -> Result<()> {
         Some(l) => l,
         None => default_library()?,
     };
-    let built = fmu::package::build(&args.model, &library, &args.out)?;
+    let fmi = match args.fmi {
+        3 => fmu::package::FmiVersion::V3,
+        _ => fmu::package::FmiVersion::V2,
+    };
+    let built = fmu::package::build_for(fmi, &args.model, &library, &args.out)?;
     for p in [&built.esc, &built.plant, &built.ssp] {
         println!("wrote {}", p.display());
     }

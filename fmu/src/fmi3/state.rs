@@ -1,0 +1,116 @@
+//! The FMI 3.0 co-simulation state machine of this FMU, on the instance's [`Mode`]s: which call
+//! is allowed in which state (FMI 3.0, section 4.2 "Co-Simulation", state machine of the calling
+//! sequence), and the standard's names of the states for log lines.
+//!
+//! The FMU has no event mode (`hasEventMode="false"`), no clocks, no structural parameters and
+//! no intermediate update, so of the standard's states only Instantiated, Initialization Mode,
+//! Step Mode and Terminated occur, plus the error and fatal states every call can lead to. A
+//! step that returns fmi3Discard leaves the FMU "in the same state as before the call"
+//! (section 2.2.3): in Step Mode at lastSuccessfulTime, so fmi3DoStep may be retried with a
+//! shorter step (FMI 2.0's stepFailed allowed no further fmi2DoStep). Event Mode, Configuration
+//! Mode and Model Exchange calls are allowed in no state.
+
+use crate::state::Mode;
+
+/// An FMI 3.0 API function (or group), for the state table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Call3 {
+    /// fmi3SetDebugLogging.
+    SetDebugLogging,
+    /// fmi3EnterInitializationMode.
+    EnterInitializationMode,
+    /// fmi3ExitInitializationMode.
+    ExitInitializationMode,
+    /// fmi3Terminate.
+    Terminate,
+    /// fmi3Reset.
+    Reset,
+    /// fmi3Get{Float64, Int32, ...}.
+    Get,
+    /// fmi3Set{Float64, Int32, ...}.
+    Set,
+    /// fmi3GetFMUState, fmi3SerializedFMUStateSize, fmi3SerializeFMUState.
+    GetFmuState,
+    /// fmi3SetFMUState, fmi3FreeFMUState, fmi3DeserializeFMUState.
+    SetFmuState,
+    /// fmi3GetDirectionalDerivative.
+    GetDirectionalDerivative,
+    /// fmi3GetOutputDerivatives.
+    GetOutputDerivatives,
+    /// fmi3DoStep.
+    DoStep,
+    /// A function of a feature this FMU does not have (event mode, clocks, configuration
+    /// mode, model exchange, adjoint derivatives, variable dependencies at run time).
+    Unsupported,
+}
+
+impl Call3 {
+    /// Whether the call is allowed in `mode`.
+    pub fn allowed_in(self, mode: Mode) -> bool {
+        use Mode::*;
+        let get = matches!(
+            mode,
+            Initialization | StepComplete | StepFailed | Terminated | Error
+        );
+        match self {
+            // After fmi3Fatal nothing is allowed (section 2.2.3).
+            Call3::SetDebugLogging | Call3::Reset | Call3::GetFmuState | Call3::SetFmuState => {
+                mode != Fatal
+            }
+            Call3::EnterInitializationMode => mode == Instantiated,
+            Call3::ExitInitializationMode => mode == Initialization,
+            Call3::Terminate | Call3::DoStep => matches!(mode, StepComplete | StepFailed),
+            Call3::Get | Call3::GetDirectionalDerivative => get,
+            Call3::Set => matches!(mode, Instantiated | Initialization | StepComplete),
+            Call3::GetOutputDerivatives => {
+                matches!(mode, StepComplete | StepFailed | Terminated | Error)
+            }
+            Call3::Unsupported => false,
+        }
+    }
+}
+
+/// The FMI 3.0 name of a mode, for log lines.
+pub fn mode_name(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Instantiated => "Instantiated",
+        Mode::Initialization => "Initialization Mode",
+        Mode::StepComplete => "Step Mode",
+        Mode::StepFailed => "Step Mode (after fmi3Discard)",
+        Mode::Terminated => "Terminated",
+        Mode::Error => "the error state (after fmi3Error)",
+        Mode::Fatal => "the fatal state (after fmi3Fatal)",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The table written out by hand (bit i: `Mode::ALL[i]` = Instantiated, Initialization,
+    /// StepComplete, StepFailed, Terminated, Error, Fatal).
+    #[test]
+    fn state_table() {
+        use Call3::*;
+        let table = [
+            (SetDebugLogging, 0b0111111),
+            (EnterInitializationMode, 0b0000001),
+            (ExitInitializationMode, 0b0000010),
+            (Terminate, 0b0001100),
+            (Reset, 0b0111111),
+            (Get, 0b0111110),
+            (Set, 0b0000111),
+            (GetFmuState, 0b0111111),
+            (SetFmuState, 0b0111111),
+            (GetDirectionalDerivative, 0b0111110),
+            (GetOutputDerivatives, 0b0111100),
+            (DoStep, 0b0001100),
+            (Unsupported, 0b0000000),
+        ];
+        for (call, bits) in table {
+            for (i, m) in Mode::ALL.iter().enumerate() {
+                assert_eq!(call.allowed_in(*m), bits & (1 << i) != 0, "{call:?} in {m:?}");
+            }
+        }
+    }
+}
