@@ -114,7 +114,12 @@ impl Logger {
 
     /// The logger of fmi3InstantiateCoSimulation: as [`Logger::new`], through the FMI 3.0
     /// callback.
-    pub fn new3(callback: Option<Log3Fn>, env: *mut std::ffi::c_void, name: &str, on: bool) -> Self {
+    pub fn new3(
+        callback: Option<Log3Fn>,
+        env: *mut std::ffi::c_void,
+        name: &str,
+        on: bool,
+    ) -> Self {
         let mut l = Logger::new(None, env, name, on);
         l.callback3 = callback;
         l

@@ -39,7 +39,12 @@ use fmu::variables::{plant, Kind, Table};
 /// The log lines of one instance (status, category, message).
 type Lines = Mutex<Vec<(u32, String, String)>>;
 
-unsafe extern "C" fn log3(env: *mut c_void, status: u32, category: *const c_char, msg: *const c_char) {
+unsafe extern "C" fn log3(
+    env: *mut c_void,
+    status: u32,
+    category: *const c_char,
+    msg: *const c_char,
+) {
     let s = |p: *const c_char| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned();
     let lines = unsafe { &*(env as *const Lines) };
     lines.lock().unwrap().push((status, s(category), s(msg)));
@@ -128,7 +133,10 @@ impl Fmu3 {
     fn advance(&self, from: Start, to: Start) {
         unsafe {
             if from == Start::Instantiated && to != Start::Instantiated {
-                assert_eq!(fmi3EnterInitializationMode(self.c, false, 0.0, 0.0, false, 0.0), 0);
+                assert_eq!(
+                    fmi3EnterInitializationMode(self.c, false, 0.0, 0.0, false, 0.0),
+                    0
+                );
             }
             if from != Start::Step && to == Start::Step {
                 assert_eq!(fmi3ExitInitializationMode(self.c), 0, "{:?}", self.log());
@@ -137,7 +145,12 @@ impl Fmu3 {
     }
 
     fn log(&self) -> Vec<String> {
-        self.lines.lock().unwrap().iter().map(|l| l.2.clone()).collect()
+        self.lines
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|l| l.2.clone())
+            .collect()
     }
 
     fn logged(&self, needle: &str) -> bool {
@@ -177,7 +190,11 @@ impl Fmu3 {
     /// earlyReturn, lastSuccessfulTime).
     fn step(&self, t: f64, h: f64) -> (fmi3Status, bool, bool, bool, f64) {
         let (mut e, mut term, mut early, mut last) = (true, true, true, f64::NAN);
-        let st = unsafe { fmi3DoStep(self.c, t, h, false, &mut e, &mut term, &mut early, &mut last) };
+        let st = unsafe {
+            fmi3DoStep(
+                self.c, t, h, false, &mut e, &mut term, &mut early, &mut last,
+            )
+        };
         (st, e, term, early, last)
     }
 
@@ -236,10 +253,15 @@ fn rejected(
     let twin = Fmu3::new(kind, model, start);
     let expected = continuation(&twin, start)?;
     let saved = f.get_state();
-    let before = (start != Start::Instantiated).then(|| f.values()).transpose()?;
+    let before = (start != Start::Instantiated)
+        .then(|| f.values())
+        .transpose()?;
     let st = call(&f);
     if st != fmi3Status_fmi3Error {
-        return Err(format!("status {st}, expected fmi3Error (3); log {:?}", f.log()));
+        return Err(format!(
+            "status {st}, expected fmi3Error (3); log {:?}",
+            f.log()
+        ));
     }
     if !f.logged(needle) {
         return Err(format!("no log line with `{needle}`: {:?}", f.log()));
@@ -259,7 +281,9 @@ fn rejected(
     }
     let restored = continuation(&f, start)?;
     if restored != expected {
-        return Err(format!("after fmi3SetFMUState: {restored:?} != {expected:?}"));
+        return Err(format!(
+            "after fmi3SetFMUState: {restored:?} != {expected:?}"
+        ));
     }
     // Back to the starting state once more: the same call is refused again.
     if unsafe { fmi3SetFMUState(f.c, saved) } != 0 || call(&f) != fmi3Status_fmi3Error {
@@ -269,7 +293,10 @@ fn rejected(
         return Err(format!("fmi3Reset refused: {:?}", f.log()));
     }
     let fresh = Fmu3::new(kind, model, Start::Instantiated);
-    let (a, b) = (continuation(&f, Start::Instantiated)?, continuation(&fresh, Start::Instantiated)?);
+    let (a, b) = (
+        continuation(&f, Start::Instantiated)?,
+        continuation(&fresh, Start::Instantiated)?,
+    );
     if a != b {
         return Err(format!("after fmi3Reset: {a:?} != {b:?}"));
     }
@@ -295,99 +322,280 @@ fn rejected_cases() -> Vec<Case> {
         ));
     };
     let ms = mass_spring;
-    add("fmi3DoStep before fmi3ExitInitializationMode", Plant, ms(), Initialization,
-        "fmi3DoStep is not allowed in Initialization Mode", |f| f.step(0.0, 0.01).0);
-    add("fmi3DoStep before fmi3EnterInitializationMode", Esc, ms(), Instantiated,
-        "fmi3DoStep is not allowed in Instantiated", |f| f.step(0.0, 0.01).0);
-    add("fmi3Terminate in Initialization Mode", Esc, ms(), Initialization,
-        "fmi3Terminate is not allowed in Initialization Mode", |f| unsafe { fmi3Terminate(f.c) });
-    add("fmi3EnterEventMode in co-simulation without event mode", Plant, ms(), Step,
-        "no event mode", |f| unsafe { fmi3EnterEventMode(f.c) });
-    add("fmi3EnterStepMode (only after event mode)", Esc, ms(), Step,
-        "no event mode", |f| unsafe { fmi3EnterStepMode(f.c) });
-    add("fmi3UpdateDiscreteStates in Step Mode", Plant, ms(), Step, "no event mode", |f| {
-        let (mut a, mut b, mut c, mut d, mut e, mut t) = (false, false, false, false, false, 0.0);
-        unsafe { fmi3UpdateDiscreteStates(f.c, &mut a, &mut b, &mut c, &mut d, &mut e, &mut t) }
-    });
-    add("fmi3EnterConfigurationMode without structural parameters", Esc, ms(), Instantiated,
-        "no Configuration Mode", |f| unsafe { fmi3EnterConfigurationMode(f.c) });
-    add("fmi3SetTime (model exchange) in co-simulation", Plant, ms(), Step,
-        "co-simulation only", |f| unsafe { fmi3SetTime(f.c, 0.5) });
-    add("fmi3GetAdjointDerivative (providesAdjointDerivatives=false)", Esc, ms(), Step,
-        "providesAdjointDerivatives", |f| {
+    add(
+        "fmi3DoStep before fmi3ExitInitializationMode",
+        Plant,
+        ms(),
+        Initialization,
+        "fmi3DoStep is not allowed in Initialization Mode",
+        |f| f.step(0.0, 0.01).0,
+    );
+    add(
+        "fmi3DoStep before fmi3EnterInitializationMode",
+        Esc,
+        ms(),
+        Instantiated,
+        "fmi3DoStep is not allowed in Instantiated",
+        |f| f.step(0.0, 0.01).0,
+    );
+    add(
+        "fmi3Terminate in Initialization Mode",
+        Esc,
+        ms(),
+        Initialization,
+        "fmi3Terminate is not allowed in Initialization Mode",
+        |f| unsafe { fmi3Terminate(f.c) },
+    );
+    add(
+        "fmi3EnterEventMode in co-simulation without event mode",
+        Plant,
+        ms(),
+        Step,
+        "no event mode",
+        |f| unsafe { fmi3EnterEventMode(f.c) },
+    );
+    add(
+        "fmi3EnterStepMode (only after event mode)",
+        Esc,
+        ms(),
+        Step,
+        "no event mode",
+        |f| unsafe { fmi3EnterStepMode(f.c) },
+    );
+    add(
+        "fmi3UpdateDiscreteStates in Step Mode",
+        Plant,
+        ms(),
+        Step,
+        "no event mode",
+        |f| {
+            let (mut a, mut b, mut c, mut d, mut e, mut t) =
+                (false, false, false, false, false, 0.0);
+            unsafe { fmi3UpdateDiscreteStates(f.c, &mut a, &mut b, &mut c, &mut d, &mut e, &mut t) }
+        },
+    );
+    add(
+        "fmi3EnterConfigurationMode without structural parameters",
+        Esc,
+        ms(),
+        Instantiated,
+        "no Configuration Mode",
+        |f| unsafe { fmi3EnterConfigurationMode(f.c) },
+    );
+    add(
+        "fmi3SetTime (model exchange) in co-simulation",
+        Plant,
+        ms(),
+        Step,
+        "co-simulation only",
+        |f| unsafe { fmi3SetTime(f.c, 0.5) },
+    );
+    add(
+        "fmi3GetAdjointDerivative (providesAdjointDerivatives=false)",
+        Esc,
+        ms(),
+        Step,
+        "providesAdjointDerivatives",
+        |f| {
             let (u, k, s, mut o) = ([1u32], [0u32], [1.0], [0.0]);
-            unsafe { fmi3GetAdjointDerivative(f.c, u.as_ptr(), 1, k.as_ptr(), 1, s.as_ptr(), 1, o.as_mut_ptr(), 1) }
-        });
-    add("fmi3GetFloat64 with nValues != nValueReferences", Plant, ms(), Step,
-        "nValues = 1, but the 2 value references", |f| {
+            unsafe {
+                fmi3GetAdjointDerivative(
+                    f.c,
+                    u.as_ptr(),
+                    1,
+                    k.as_ptr(),
+                    1,
+                    s.as_ptr(),
+                    1,
+                    o.as_mut_ptr(),
+                    1,
+                )
+            }
+        },
+    );
+    add(
+        "fmi3GetFloat64 with nValues != nValueReferences",
+        Plant,
+        ms(),
+        Step,
+        "nValues = 1, but the 2 value references",
+        |f| {
             let (vr, mut out) = ([1u32, 2], [0.0; 2]);
             unsafe { fmi3GetFloat64(f.c, vr.as_ptr(), 2, out.as_mut_ptr(), 1) }
-        });
-    add("fmi3SetFloat64 with nValues != nValueReferences", Esc, ms(), Step,
-        "nValues = 2, but the 1 value references", |f| {
+        },
+    );
+    add(
+        "fmi3SetFloat64 with nValues != nValueReferences",
+        Esc,
+        ms(),
+        Step,
+        "nValues = 2, but the 1 value references",
+        |f| {
             let (vr, v) = ([0u32], [1.0, 2.0]);
             unsafe { fmi3SetFloat64(f.c, vr.as_ptr(), 1, v.as_ptr(), 2) }
-        });
-    add("fmi3GetDirectionalDerivative with nSeed != nKnowns", Esc, ms(), Step,
-        "nSeed = 2", |f| {
+        },
+    );
+    add(
+        "fmi3GetDirectionalDerivative with nSeed != nKnowns",
+        Esc,
+        ms(),
+        Step,
+        "nSeed = 2",
+        |f| {
             let (u, k, s, mut o) = ([1u32], [0u32], [1.0, 1.0], [0.0]);
-            unsafe { fmi3GetDirectionalDerivative(f.c, u.as_ptr(), 1, k.as_ptr(), 1, s.as_ptr(), 2, o.as_mut_ptr(), 1) }
-        });
-    add("fmi3GetOutputDerivatives with nValues != nValueReferences", Plant, ms(), Step,
-        "nValues = 0", |f| {
+            unsafe {
+                fmi3GetDirectionalDerivative(
+                    f.c,
+                    u.as_ptr(),
+                    1,
+                    k.as_ptr(),
+                    1,
+                    s.as_ptr(),
+                    2,
+                    o.as_mut_ptr(),
+                    1,
+                )
+            }
+        },
+    );
+    add(
+        "fmi3GetOutputDerivatives with nValues != nValueReferences",
+        Plant,
+        ms(),
+        Step,
+        "nValues = 0",
+        |f| {
             let (vr, o, mut out) = ([1u32], [1], [0.0]);
-            unsafe { fmi3GetOutputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), out.as_mut_ptr(), 0) }
-        });
-    add("fmi3DoStep with eventHandlingNeeded NULL", Plant, ms(), Step,
-        "eventHandlingNeeded is NULL", |f| {
+            unsafe {
+                fmi3GetOutputDerivatives(f.c, vr.as_ptr(), 1, o.as_ptr(), out.as_mut_ptr(), 0)
+            }
+        },
+    );
+    add(
+        "fmi3DoStep with eventHandlingNeeded NULL",
+        Plant,
+        ms(),
+        Step,
+        "eventHandlingNeeded is NULL",
+        |f| {
             let (mut b, mut c, mut t) = (false, false, 0.0);
             unsafe { fmi3DoStep(f.c, 0.0, 0.01, false, null_mut(), &mut b, &mut c, &mut t) }
-        });
-    add("fmi3DoStep with lastSuccessfulTime NULL", Esc, ms(), Step,
-        "lastSuccessfulTime is NULL", |f| {
+        },
+    );
+    add(
+        "fmi3DoStep with lastSuccessfulTime NULL",
+        Esc,
+        ms(),
+        Step,
+        "lastSuccessfulTime is NULL",
+        |f| {
             let (mut a, mut b, mut c) = (false, false, false);
             unsafe { fmi3DoStep(f.c, 0.0, 0.01, false, &mut a, &mut b, &mut c, null_mut()) }
-        });
-    add("fmi3SetFloat64 of a calculated parameter in Initialization Mode", Plant,
-        spring_dependent(), Initialization, "(calculatedParameter) cannot be set", |f| {
+        },
+    );
+    add(
+        "fmi3SetFloat64 of a calculated parameter in Initialization Mode",
+        Plant,
+        spring_dependent(),
+        Initialization,
+        "(calculatedParameter) cannot be set",
+        |f| {
             // w = sqrt(k/m), a calculated parameter of spring_dependent.
             let t = table(Kind::Plant, &spring_dependent());
             let w = t.vars.iter().find(|v| v.name == "w").expect("w");
             assert_eq!(w.causality, fmu::variables::Causality::CalculatedParameter);
             f.set(w.vr, 3.0)
-        });
-    add("fmi3SetFloat64 of a fixed parameter in Step Mode", Esc, ms(), Step,
-        "(parameter) cannot be set in state StepComplete", |f| f.set(fmu::variables::esc::k(1) as u32, 1.0));
-    add("fmi3SetFloat64 of NaN into an input", Esc, ms(), Step, "is not finite", |f| {
-        f.set(fmu::variables::esc::J as u32, f64::NAN)
-    });
-    add("fmi3SetFloat64 of the independent variable time", Plant, ms(), Step,
-        "independent variable `time`", |f| f.set(f.n_floats + f.n_ints, 1.0));
-    add("fmi3SetFloat64 with an Int32 value reference", Plant, ms(), Instantiated,
-        "(Int32), not a Float64", |f| f.set(f.n_floats + plant::SUBSTEPS as u32, 4.0));
-    add("fmi3GetInt32 with a Float64 value reference", Plant, ms(), Step,
-        "(Float64), not an Int32", |f| {
+        },
+    );
+    add(
+        "fmi3SetFloat64 of a fixed parameter in Step Mode",
+        Esc,
+        ms(),
+        Step,
+        "(parameter) cannot be set in state StepComplete",
+        |f| f.set(fmu::variables::esc::k(1) as u32, 1.0),
+    );
+    add(
+        "fmi3SetFloat64 of NaN into an input",
+        Esc,
+        ms(),
+        Step,
+        "is not finite",
+        |f| f.set(fmu::variables::esc::J as u32, f64::NAN),
+    );
+    add(
+        "fmi3SetFloat64 of the independent variable time",
+        Plant,
+        ms(),
+        Step,
+        "independent variable `time`",
+        |f| f.set(f.n_floats + f.n_ints, 1.0),
+    );
+    add(
+        "fmi3SetFloat64 with an Int32 value reference",
+        Plant,
+        ms(),
+        Instantiated,
+        "(Int32), not a Float64",
+        |f| f.set(f.n_floats + plant::SUBSTEPS as u32, 4.0),
+    );
+    add(
+        "fmi3GetInt32 with a Float64 value reference",
+        Plant,
+        ms(),
+        Step,
+        "(Float64), not an Int32",
+        |f| {
             let mut v = [0];
             unsafe { fmi3GetInt32(f.c, [1u32].as_ptr(), 1, v.as_mut_ptr(), 1) }
-        });
-    add("fmi3SetInt32 outside the declared range", Plant, ms(), Instantiated,
-        "must be in [", |f| unsafe {
-            fmi3SetInt32(f.c, [f.n_floats + plant::SUBSTEPS as u32].as_ptr(), 1, [0].as_ptr(), 1)
-        });
-    add("fmi3GetFloat32 of a Float64 variable", Esc, ms(), Step,
-        "no Float32 variables", |f| {
+        },
+    );
+    add(
+        "fmi3SetInt32 outside the declared range",
+        Plant,
+        ms(),
+        Instantiated,
+        "must be in [",
+        |f| unsafe {
+            fmi3SetInt32(
+                f.c,
+                [f.n_floats + plant::SUBSTEPS as u32].as_ptr(),
+                1,
+                [0].as_ptr(),
+                1,
+            )
+        },
+    );
+    add(
+        "fmi3GetFloat32 of a Float64 variable",
+        Esc,
+        ms(),
+        Step,
+        "no Float32 variables",
+        |f| {
             let mut v = [0.0f32];
             unsafe { fmi3GetFloat32(f.c, [1u32].as_ptr(), 1, v.as_mut_ptr(), 1) }
-        });
-    add("fmi3GetBoolean with a value reference", Plant, ms(), Step,
-        "no Boolean variables", |f| {
+        },
+    );
+    add(
+        "fmi3GetBoolean with a value reference",
+        Plant,
+        ms(),
+        Step,
+        "no Boolean variables",
+        |f| {
             let mut v = [false];
             unsafe { fmi3GetBoolean(f.c, [0u32].as_ptr(), 1, v.as_mut_ptr(), 1) }
-        });
-    add("fmi3EnterInitializationMode with tolerance NaN", Esc, ms(), Instantiated,
-        "tolerance must be positive", |f| unsafe {
-            fmi3EnterInitializationMode(f.c, true, f64::NAN, 0.0, false, 0.0)
-        });
+        },
+    );
+    add(
+        "fmi3EnterInitializationMode with tolerance NaN",
+        Esc,
+        ms(),
+        Instantiated,
+        "tolerance must be positive",
+        |f| unsafe { fmi3EnterInitializationMode(f.c, true, f64::NAN, 0.0, false, 0.0) },
+    );
     v
 }
 
@@ -396,135 +604,215 @@ fn other_cases() -> Vec<Case> {
     let mut v: Vec<Case> = Vec::new();
     let mut add = |name: &str, f: Box<dyn Fn() -> Result<(), String>>| v.push((name.into(), f));
 
-    add("fmi3InstantiateModelExchange: NULL and a log line", Box::new(|| {
-        let (_d, path, token) = resources(Kind::Plant, &mass_spring());
-        let lines: Lines = Mutex::default();
-        let (p, t) = (CString::new(path).unwrap(), CString::new(token).unwrap());
-        let c = unsafe {
-            fmi3InstantiateModelExchange(c"me".as_ptr(), t.as_ptr(), p.as_ptr(), false, false,
-                &lines as *const Lines as *mut c_void, Some(log3))
-        };
-        let l = lines.lock().unwrap();
-        match c.is_null() && l.iter().any(|x| x.0 == 3 && x.2.contains("<ModelExchange>")) {
-            true => Ok(()),
-            false => Err(format!("{c:?} {l:?}")),
-        }
-    }));
-    add("fmi3InstantiateScheduledExecution: NULL and a log line", Box::new(|| {
-        let lines: Lines = Mutex::default();
-        let c = unsafe {
-            fmi3InstantiateScheduledExecution(c"se".as_ptr(), c"x".as_ptr(), c"/".as_ptr(), false,
-                false, &lines as *const Lines as *mut c_void, Some(log3), None, None, None)
-        };
-        let l = lines.lock().unwrap();
-        match c.is_null() && l.iter().any(|x| x.2.contains("<ScheduledExecution>")) {
-            true => Ok(()),
-            false => Err(format!("{c:?} {l:?}")),
-        }
-    }));
-    type Bad = (&'static str, fn(&str, &str) -> (fmi3Instance, Box<Lines>), &'static str);
-    let bad: [Bad; 5] = [
-        ("eventModeUsed = true", |t, p| instantiate(t, Some(p), true, 0), "hasEventMode"),
-        ("required intermediate variables", |t, p| instantiate(t, Some(p), false, 1), "providesIntermediateUpdate"),
-        ("resourcePath a file: URI", |t, p| instantiate(t, Some(&format!("file://{p}")), false, 0), "is a URI"),
-        ("resourcePath NULL", |t, _| instantiate(t, None, false, 0), "NULL"),
-        ("a wrong instantiationToken", |_, p| instantiate("{00000000-0000-5000-8000-000000000000}", Some(p), false, 0), "mismatch"),
-    ];
-    for (what, call, needle) in bad {
-        add(&format!("fmi3InstantiateCoSimulation with {what}: NULL"), Box::new(move || {
-            let (_d, path, token) = resources(Kind::Esc, &mass_spring());
-            let (c, lines) = call(&token, &path);
+    add(
+        "fmi3InstantiateModelExchange: NULL and a log line",
+        Box::new(|| {
+            let (_d, path, token) = resources(Kind::Plant, &mass_spring());
+            let lines: Lines = Mutex::default();
+            let (p, t) = (CString::new(path).unwrap(), CString::new(token).unwrap());
+            let c = unsafe {
+                fmi3InstantiateModelExchange(
+                    c"me".as_ptr(),
+                    t.as_ptr(),
+                    p.as_ptr(),
+                    false,
+                    false,
+                    &lines as *const Lines as *mut c_void,
+                    Some(log3),
+                )
+            };
             let l = lines.lock().unwrap();
-            match c.is_null() && l.iter().any(|x| x.0 == 3 && x.2.contains(needle)) {
+            match c.is_null()
+                && l.iter()
+                    .any(|x| x.0 == 3 && x.2.contains("<ModelExchange>"))
+            {
                 true => Ok(()),
                 false => Err(format!("{c:?} {l:?}")),
             }
-        }));
+        }),
+    );
+    add(
+        "fmi3InstantiateScheduledExecution: NULL and a log line",
+        Box::new(|| {
+            let lines: Lines = Mutex::default();
+            let c = unsafe {
+                fmi3InstantiateScheduledExecution(
+                    c"se".as_ptr(),
+                    c"x".as_ptr(),
+                    c"/".as_ptr(),
+                    false,
+                    false,
+                    &lines as *const Lines as *mut c_void,
+                    Some(log3),
+                    None,
+                    None,
+                    None,
+                )
+            };
+            let l = lines.lock().unwrap();
+            match c.is_null() && l.iter().any(|x| x.2.contains("<ScheduledExecution>")) {
+                true => Ok(()),
+                false => Err(format!("{c:?} {l:?}")),
+            }
+        }),
+    );
+    type Bad = (
+        &'static str,
+        fn(&str, &str) -> (fmi3Instance, Box<Lines>),
+        &'static str,
+    );
+    let bad: [Bad; 5] = [
+        (
+            "eventModeUsed = true",
+            |t, p| instantiate(t, Some(p), true, 0),
+            "hasEventMode",
+        ),
+        (
+            "required intermediate variables",
+            |t, p| instantiate(t, Some(p), false, 1),
+            "providesIntermediateUpdate",
+        ),
+        (
+            "resourcePath a file: URI",
+            |t, p| instantiate(t, Some(&format!("file://{p}")), false, 0),
+            "is a URI",
+        ),
+        (
+            "resourcePath NULL",
+            |t, _| instantiate(t, None, false, 0),
+            "NULL",
+        ),
+        (
+            "a wrong instantiationToken",
+            |_, p| instantiate("{00000000-0000-5000-8000-000000000000}", Some(p), false, 0),
+            "mismatch",
+        ),
+    ];
+    for (what, call, needle) in bad {
+        add(
+            &format!("fmi3InstantiateCoSimulation with {what}: NULL"),
+            Box::new(move || {
+                let (_d, path, token) = resources(Kind::Esc, &mass_spring());
+                let (c, lines) = call(&token, &path);
+                let l = lines.lock().unwrap();
+                match c.is_null() && l.iter().any(|x| x.0 == 3 && x.2.contains(needle)) {
+                    true => Ok(()),
+                    false => Err(format!("{c:?} {l:?}")),
+                }
+            }),
+        );
     }
-    add("fmi3DoStep's output arguments (early return allowed, never taken)", Box::new(|| {
-        let f = Fmu3::new(Kind::Plant, &mass_spring(), Start::Step);
-        let r = f.step(0.0, 0.25);
-        match r {
-            (0, false, false, false, t) if t == 0.25 && f.get(f.n_floats + f.n_ints) == 0.25 => Ok(()),
-            r => Err(format!("{r:?}")),
-        }
-    }));
-    add("fmi3Discard keeps Step Mode: a shorter step follows", Box::new(|| {
-        let f = Fmu3::new(Kind::Plant, &mass_spring(), Start::Instantiated);
-        let vr = [f.n_floats + plant::MAX_STEPS as u32];
-        assert_eq!(unsafe { fmi3SetInt32(f.c, vr.as_ptr(), 1, [20].as_ptr(), 1) }, 0);
-        f.advance(Start::Instantiated, Start::Step);
-        let before = f.values()?;
-        let r = f.step(0.0, 100.0);
-        if r != (fmi3Status_fmi3Discard, false, false, false, 0.0) || !f.logged("more than 20 steps") {
-            return Err(format!("{r:?} {:?}", f.log()));
-        }
-        if f.values()? != before {
-            return Err("values moved on fmi3Discard".into());
-        }
-        match f.step(0.0, 0.01) {
-            (0, _, _, _, t) if t == 0.01 => {}
-            r => return Err(format!("retry gave {r:?}: {:?}", f.log())),
-        }
-        match f.step(0.01, 0.01).0 {
-            0 => Ok(()),
-            st => Err(format!("the step after the retry gave {st}")),
-        }
-    }));
-    add("a corrupt serialized state: fmi3Error, nothing changes", Box::new(|| {
-        let f = Fmu3::new(Kind::Esc, &mass_spring(), Start::Step);
-        let before = f.values()?;
-        let bytes = [0xffu8; 40];
-        let mut s: fmi3FMUState = null_mut();
-        let st = unsafe { fmi3DeserializeFMUState(f.c, bytes.as_ptr(), bytes.len(), &mut s) };
-        if st != 3 || !s.is_null() || f.values()? != before {
-            return Err(format!("{st} {s:?}"));
-        }
-        match f.step(0.0, 0.01).0 {
-            0 => Ok(()),
-            st => Err(format!("the next step gave {st}: {:?}", f.log())),
-        }
-    }));
-    add("an unknown log category: fmi3Warning, the instance stays usable", Box::new(|| {
-        let f = Fmu3::new(Kind::Esc, &mass_spring(), Start::Step);
-        let cats = [c"logNoSuchThing".as_ptr()];
-        let st = unsafe { fmi3SetDebugLogging(f.c, true, 1, cats.as_ptr()) };
-        if st != fmi3Status_fmi3Warning || !f.logged("unknown log category `logNoSuchThing`") {
-            return Err(format!("{st} {:?}", f.log()));
-        }
-        match f.step(0.0, 0.01).0 {
-            0 => Ok(()),
-            st => Err(format!("the next step gave {st}")),
-        }
-    }));
-    add("an FMI 3.0 instance passed to fmi2 functions: fmi2Error, instance untouched", Box::new(|| {
-        let f = Fmu3::new(Kind::Esc, &mass_spring(), Start::Step);
-        let before = f.values()?;
-        let mut v = [0.0];
-        let a = unsafe { fmu::ffi::fmi2GetReal(f.c, [0u32].as_ptr(), 1, v.as_mut_ptr()) };
-        let b = unsafe { fmu::ffi::fmi2DoStep(f.c, 0.0, 0.01, 1) };
-        if (a, b) != (3, 3) || f.values()? != before {
-            return Err(format!("fmi2GetReal {a}, fmi2DoStep {b}"));
-        }
-        match f.step(0.0, 0.01).0 {
-            0 => Ok(()),
-            st => Err(format!("fmi3DoStep after them gave {st}")),
-        }
-    }));
-    add("an FMI 2.0 instance passed to fmi3 functions: fmi3Error", Box::new(|| {
-        let dir = common::scratch("fmi3 ");
-        let c2 = common::initialized(c"fmi2", Kind::Esc, &mass_spring(), dir.path());
-        let mut v = [0.0];
-        let a = unsafe { fmi3GetFloat64(c2, [0u32].as_ptr(), 1, v.as_mut_ptr(), 1) };
-        let (mut e, mut t, mut r, mut l) = (false, false, false, 0.0);
-        let b = unsafe { fmi3DoStep(c2, 0.0, 0.01, false, &mut e, &mut t, &mut r, &mut l) };
-        let ok = unsafe { fmu::ffi::fmi2DoStep(c2, 0.0, 0.01, 1) };
-        unsafe { fmu::ffi::fmi2FreeInstance(c2) };
-        match (a, b, ok) {
-            (3, 3, 0) => Ok(()),
-            r => Err(format!("{r:?}")),
-        }
-    }));
+    add(
+        "fmi3DoStep's output arguments (early return allowed, never taken)",
+        Box::new(|| {
+            let f = Fmu3::new(Kind::Plant, &mass_spring(), Start::Step);
+            let r = f.step(0.0, 0.25);
+            match r {
+                (0, false, false, false, t)
+                    if t == 0.25 && f.get(f.n_floats + f.n_ints) == 0.25 =>
+                {
+                    Ok(())
+                }
+                r => Err(format!("{r:?}")),
+            }
+        }),
+    );
+    add(
+        "fmi3Discard keeps Step Mode: a shorter step follows",
+        Box::new(|| {
+            let f = Fmu3::new(Kind::Plant, &mass_spring(), Start::Instantiated);
+            let vr = [f.n_floats + plant::MAX_STEPS as u32];
+            assert_eq!(
+                unsafe { fmi3SetInt32(f.c, vr.as_ptr(), 1, [20].as_ptr(), 1) },
+                0
+            );
+            f.advance(Start::Instantiated, Start::Step);
+            let before = f.values()?;
+            let r = f.step(0.0, 100.0);
+            if r != (fmi3Status_fmi3Discard, false, false, false, 0.0)
+                || !f.logged("more than 20 steps")
+            {
+                return Err(format!("{r:?} {:?}", f.log()));
+            }
+            if f.values()? != before {
+                return Err("values moved on fmi3Discard".into());
+            }
+            match f.step(0.0, 0.01) {
+                (0, _, _, _, t) if t == 0.01 => {}
+                r => return Err(format!("retry gave {r:?}: {:?}", f.log())),
+            }
+            match f.step(0.01, 0.01).0 {
+                0 => Ok(()),
+                st => Err(format!("the step after the retry gave {st}")),
+            }
+        }),
+    );
+    add(
+        "a corrupt serialized state: fmi3Error, nothing changes",
+        Box::new(|| {
+            let f = Fmu3::new(Kind::Esc, &mass_spring(), Start::Step);
+            let before = f.values()?;
+            let bytes = [0xffu8; 40];
+            let mut s: fmi3FMUState = null_mut();
+            let st = unsafe { fmi3DeserializeFMUState(f.c, bytes.as_ptr(), bytes.len(), &mut s) };
+            if st != 3 || !s.is_null() || f.values()? != before {
+                return Err(format!("{st} {s:?}"));
+            }
+            match f.step(0.0, 0.01).0 {
+                0 => Ok(()),
+                st => Err(format!("the next step gave {st}: {:?}", f.log())),
+            }
+        }),
+    );
+    add(
+        "an unknown log category: fmi3Warning, the instance stays usable",
+        Box::new(|| {
+            let f = Fmu3::new(Kind::Esc, &mass_spring(), Start::Step);
+            let cats = [c"logNoSuchThing".as_ptr()];
+            let st = unsafe { fmi3SetDebugLogging(f.c, true, 1, cats.as_ptr()) };
+            if st != fmi3Status_fmi3Warning || !f.logged("unknown log category `logNoSuchThing`") {
+                return Err(format!("{st} {:?}", f.log()));
+            }
+            match f.step(0.0, 0.01).0 {
+                0 => Ok(()),
+                st => Err(format!("the next step gave {st}")),
+            }
+        }),
+    );
+    add(
+        "an FMI 3.0 instance passed to fmi2 functions: fmi2Error, instance untouched",
+        Box::new(|| {
+            let f = Fmu3::new(Kind::Esc, &mass_spring(), Start::Step);
+            let before = f.values()?;
+            let mut v = [0.0];
+            let a = unsafe { fmu::ffi::fmi2GetReal(f.c, [0u32].as_ptr(), 1, v.as_mut_ptr()) };
+            let b = unsafe { fmu::ffi::fmi2DoStep(f.c, 0.0, 0.01, 1) };
+            if (a, b) != (3, 3) || f.values()? != before {
+                return Err(format!("fmi2GetReal {a}, fmi2DoStep {b}"));
+            }
+            match f.step(0.0, 0.01).0 {
+                0 => Ok(()),
+                st => Err(format!("fmi3DoStep after them gave {st}")),
+            }
+        }),
+    );
+    add(
+        "an FMI 2.0 instance passed to fmi3 functions: fmi3Error",
+        Box::new(|| {
+            let dir = common::scratch("fmi3 ");
+            let c2 = common::initialized(c"fmi2", Kind::Esc, &mass_spring(), dir.path());
+            let mut v = [0.0];
+            let a = unsafe { fmi3GetFloat64(c2, [0u32].as_ptr(), 1, v.as_mut_ptr(), 1) };
+            let (mut e, mut t, mut r, mut l) = (false, false, false, 0.0);
+            let b = unsafe { fmi3DoStep(c2, 0.0, 0.01, false, &mut e, &mut t, &mut r, &mut l) };
+            let ok = unsafe { fmu::ffi::fmi2DoStep(c2, 0.0, 0.01, 1) };
+            unsafe { fmu::ffi::fmi2FreeInstance(c2) };
+            match (a, b, ok) {
+                (3, 3, 0) => Ok(()),
+                r => Err(format!("{r:?}")),
+            }
+        }),
+    );
     v
 }
 
@@ -542,7 +830,11 @@ fn misuse_cases_differing_from_fmi2() {
             Err(_) => failed.push(format!("{name}: panicked")),
         }
     }
-    println!("{} FMI 3.0 misuse cases, {} failed", cases.len(), failed.len());
+    println!(
+        "{} FMI 3.0 misuse cases, {} failed",
+        cases.len(),
+        failed.len()
+    );
     assert!(failed.is_empty(), "{failed:#?}");
     assert_eq!(cases.len(), CASES, "the pinned case count");
 }
@@ -557,9 +849,15 @@ fn version_and_value_references() {
     assert_eq!(f.get(plant::j(1) as u32), 4.0);
     assert_eq!(f.get(f.n_floats + f.n_ints), 0.0);
     // The Int32s are the FMI 2.0 Integers after the Float64s, with their start values.
-    let vr = [f.n_floats + plant::METHOD as u32, f.n_floats + plant::MAX_STEPS as u32];
+    let vr = [
+        f.n_floats + plant::METHOD as u32,
+        f.n_floats + plant::MAX_STEPS as u32,
+    ];
     let mut v = [-1; 2];
-    assert_eq!(unsafe { fmi3GetInt32(f.c, vr.as_ptr(), 2, v.as_mut_ptr(), 2) }, 0);
+    assert_eq!(
+        unsafe { fmi3GetInt32(f.c, vr.as_ptr(), 2, v.as_mut_ptr(), 2) },
+        0
+    );
     assert_eq!(v, [plant::METHOD_DP5, plant::DEFAULT_MAX_STEPS]);
     // No value references: fine for a type the FMU does not have.
     assert_eq!(unsafe { fmi3GetUInt64(f.c, null(), 0, null_mut(), 0) }, 0);
@@ -571,14 +869,30 @@ fn directional_derivative_is_the_slave_jacobian() {
     // and d(der u_hat)/dJ = k*omega*cos(omega t) = 5*50 at t = 0.
     let f = Fmu3::new(Kind::Esc, &mass_spring(), Start::Step);
     use fmu::variables::esc;
-    let (u, k) = ([esc::u(0) as u32, esc::der_u_hat(1) as u32], [esc::u_hat(1) as u32, esc::J as u32]);
+    let (u, k) = (
+        [esc::u(0) as u32, esc::der_u_hat(1) as u32],
+        [esc::u_hat(1) as u32, esc::J as u32],
+    );
     let mut out = [0.0; 2];
     for (seed, want) in [([1.0, 0.0], [3.0, 0.0]), ([0.0, 1.0], [0.0, 250.0])] {
         let st = unsafe {
-            fmi3GetDirectionalDerivative(f.c, u.as_ptr(), 2, k.as_ptr(), 2, seed.as_ptr(), 2, out.as_mut_ptr(), 2)
+            fmi3GetDirectionalDerivative(
+                f.c,
+                u.as_ptr(),
+                2,
+                k.as_ptr(),
+                2,
+                seed.as_ptr(),
+                2,
+                out.as_mut_ptr(),
+                2,
+            )
         };
         assert_eq!(st, 0, "{:?}", f.log());
-        assert!((out[0] - want[0]).abs() < 1e-12 && (out[1] - want[1]).abs() < 1e-9, "{out:?} vs {want:?}");
+        assert!(
+            (out[0] - want[0]).abs() < 1e-12 && (out[1] - want[1]).abs() < 1e-9,
+            "{out:?} vs {want:?}"
+        );
     }
 }
 
@@ -590,15 +904,24 @@ fn fmi3_loop_equals_fmi2_loop_bit_for_bit() {
     use fmu::variables::esc;
     let dir = common::scratch("fmi2 loop ");
     let e2 = common::initialized(c"esc2", Kind::Esc, &mass_spring(), &dir.path().join("e"));
-    let p2 = common::initialized(c"plant2", Kind::Plant, &mass_spring(), &dir.path().join("p"));
+    let p2 = common::initialized(
+        c"plant2",
+        Kind::Plant,
+        &mass_spring(),
+        &dir.path().join("p"),
+    );
     let e3 = Fmu3::new(Kind::Esc, &mass_spring(), Start::Step);
     let p3 = Fmu3::new(Kind::Plant, &mass_spring(), Start::Step);
     let get2 = |c, vr: usize| {
         let mut v = [0.0];
-        assert_eq!(unsafe { fmi2GetReal(c, [vr as u32].as_ptr(), 1, v.as_mut_ptr()) }, 0);
+        assert_eq!(
+            unsafe { fmi2GetReal(c, [vr as u32].as_ptr(), 1, v.as_mut_ptr()) },
+            0
+        );
         v[0]
     };
-    let set2 = |c, vr: usize, x: f64| unsafe { fmi2SetReal(c, [vr as u32].as_ptr(), 1, [x].as_ptr()) };
+    let set2 =
+        |c, vr: usize, x: f64| unsafe { fmi2SetReal(c, [vr as u32].as_ptr(), 1, [x].as_ptr()) };
     let h = 2.0 * std::f64::consts::PI / 50.0 / 100.0;
     for k in 0..500 {
         let t = k as f64 * h;
@@ -610,7 +933,10 @@ fn fmi3_loop_equals_fmi2_loop_bit_for_bit() {
         assert_eq!(unsafe { fmi2DoStep(p2, t, h, 1) }, 0);
         assert_eq!(e3.step(t, h).0, 0);
         assert_eq!(p3.step(t, h).0, 0);
-        for (vr2, vr3) in [(get2(p2, plant::q(1, 0)), p3.get(plant::q(1, 0) as u32)), (get2(e2, esc::u_hat(1)), e3.get(esc::u_hat(1) as u32))] {
+        for (vr2, vr3) in [
+            (get2(p2, plant::q(1, 0)), p3.get(plant::q(1, 0) as u32)),
+            (get2(e2, esc::u_hat(1)), e3.get(esc::u_hat(1) as u32)),
+        ] {
             assert_eq!(vr2.to_bits(), vr3.to_bits(), "step {k}");
         }
     }
@@ -631,12 +957,18 @@ fn serialized_state_round_trip() {
     let mut size = 0;
     assert_eq!(unsafe { fmi3SerializedFMUStateSize(f.c, s, &mut size) }, 0);
     let mut bytes = vec![0u8; size];
-    assert_eq!(unsafe { fmi3SerializeFMUState(f.c, s, bytes.as_mut_ptr(), size) }, 0);
+    assert_eq!(
+        unsafe { fmi3SerializeFMUState(f.c, s, bytes.as_mut_ptr(), size) },
+        0
+    );
     let at = f.values().unwrap();
     assert_eq!(f.step(0.1, 0.1).0, 0);
     let next = f.values().unwrap();
     let mut s2: fmi3FMUState = null_mut();
-    assert_eq!(unsafe { fmi3DeserializeFMUState(f.c, bytes.as_ptr(), size, &mut s2) }, 0);
+    assert_eq!(
+        unsafe { fmi3DeserializeFMUState(f.c, bytes.as_ptr(), size, &mut s2) },
+        0
+    );
     assert_eq!(unsafe { fmi3SetFMUState(f.c, s2) }, 0);
     assert_eq!(f.values().unwrap(), at);
     assert_eq!(f.step(0.1, 0.1).0, 0);
@@ -650,30 +982,80 @@ fn serialized_state_round_trip() {
 /// The FMI 3.0 API (fmi3FunctionTypes.h of the standard, all three interface types), written
 /// out here, not taken from the library.
 const FMI3_API: [&str; 75] = [
-    "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange",
-    "fmi3InstantiateCoSimulation", "fmi3InstantiateScheduledExecution", "fmi3FreeInstance",
-    "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3EnterEventMode",
-    "fmi3Terminate", "fmi3Reset",
-    "fmi3GetFloat32", "fmi3GetFloat64", "fmi3GetInt8", "fmi3GetUInt8", "fmi3GetInt16",
-    "fmi3GetUInt16", "fmi3GetInt32", "fmi3GetUInt32", "fmi3GetInt64", "fmi3GetUInt64",
-    "fmi3GetBoolean", "fmi3GetString", "fmi3GetBinary", "fmi3GetClock",
-    "fmi3SetFloat32", "fmi3SetFloat64", "fmi3SetInt8", "fmi3SetUInt8", "fmi3SetInt16",
-    "fmi3SetUInt16", "fmi3SetInt32", "fmi3SetUInt32", "fmi3SetInt64", "fmi3SetUInt64",
-    "fmi3SetBoolean", "fmi3SetString", "fmi3SetBinary", "fmi3SetClock",
-    "fmi3GetNumberOfVariableDependencies", "fmi3GetVariableDependencies",
-    "fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3SerializedFMUStateSize",
-    "fmi3SerializeFMUState", "fmi3DeserializeFMUState",
-    "fmi3GetDirectionalDerivative", "fmi3GetAdjointDerivative",
-    "fmi3EnterConfigurationMode", "fmi3ExitConfigurationMode",
-    "fmi3GetIntervalDecimal", "fmi3GetIntervalFraction", "fmi3GetShiftDecimal",
-    "fmi3GetShiftFraction", "fmi3SetIntervalDecimal", "fmi3SetIntervalFraction",
-    "fmi3SetShiftDecimal", "fmi3SetShiftFraction", "fmi3EvaluateDiscreteStates",
+    "fmi3GetVersion",
+    "fmi3SetDebugLogging",
+    "fmi3InstantiateModelExchange",
+    "fmi3InstantiateCoSimulation",
+    "fmi3InstantiateScheduledExecution",
+    "fmi3FreeInstance",
+    "fmi3EnterInitializationMode",
+    "fmi3ExitInitializationMode",
+    "fmi3EnterEventMode",
+    "fmi3Terminate",
+    "fmi3Reset",
+    "fmi3GetFloat32",
+    "fmi3GetFloat64",
+    "fmi3GetInt8",
+    "fmi3GetUInt8",
+    "fmi3GetInt16",
+    "fmi3GetUInt16",
+    "fmi3GetInt32",
+    "fmi3GetUInt32",
+    "fmi3GetInt64",
+    "fmi3GetUInt64",
+    "fmi3GetBoolean",
+    "fmi3GetString",
+    "fmi3GetBinary",
+    "fmi3GetClock",
+    "fmi3SetFloat32",
+    "fmi3SetFloat64",
+    "fmi3SetInt8",
+    "fmi3SetUInt8",
+    "fmi3SetInt16",
+    "fmi3SetUInt16",
+    "fmi3SetInt32",
+    "fmi3SetUInt32",
+    "fmi3SetInt64",
+    "fmi3SetUInt64",
+    "fmi3SetBoolean",
+    "fmi3SetString",
+    "fmi3SetBinary",
+    "fmi3SetClock",
+    "fmi3GetNumberOfVariableDependencies",
+    "fmi3GetVariableDependencies",
+    "fmi3GetFMUState",
+    "fmi3SetFMUState",
+    "fmi3FreeFMUState",
+    "fmi3SerializedFMUStateSize",
+    "fmi3SerializeFMUState",
+    "fmi3DeserializeFMUState",
+    "fmi3GetDirectionalDerivative",
+    "fmi3GetAdjointDerivative",
+    "fmi3EnterConfigurationMode",
+    "fmi3ExitConfigurationMode",
+    "fmi3GetIntervalDecimal",
+    "fmi3GetIntervalFraction",
+    "fmi3GetShiftDecimal",
+    "fmi3GetShiftFraction",
+    "fmi3SetIntervalDecimal",
+    "fmi3SetIntervalFraction",
+    "fmi3SetShiftDecimal",
+    "fmi3SetShiftFraction",
+    "fmi3EvaluateDiscreteStates",
     "fmi3UpdateDiscreteStates",
-    "fmi3EnterContinuousTimeMode", "fmi3CompletedIntegratorStep", "fmi3SetTime",
-    "fmi3SetContinuousStates", "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators",
-    "fmi3GetContinuousStates", "fmi3GetNominalsOfContinuousStates",
-    "fmi3GetNumberOfEventIndicators", "fmi3GetNumberOfContinuousStates",
-    "fmi3EnterStepMode", "fmi3GetOutputDerivatives", "fmi3DoStep",
+    "fmi3EnterContinuousTimeMode",
+    "fmi3CompletedIntegratorStep",
+    "fmi3SetTime",
+    "fmi3SetContinuousStates",
+    "fmi3GetContinuousStateDerivatives",
+    "fmi3GetEventIndicators",
+    "fmi3GetContinuousStates",
+    "fmi3GetNominalsOfContinuousStates",
+    "fmi3GetNumberOfEventIndicators",
+    "fmi3GetNumberOfContinuousStates",
+    "fmi3EnterStepMode",
+    "fmi3GetOutputDerivatives",
+    "fmi3DoStep",
     "fmi3ActivateModelPartition",
 ];
 
@@ -681,7 +1063,11 @@ const FMI3_API: [&str; 75] = [
 /// `libfmu.so` built beside this test binary).
 #[test]
 fn every_fmi3_function_is_exported() {
-    let lib = std::env::current_exe().unwrap().parent().unwrap().join("libfmu.so");
+    let lib = std::env::current_exe()
+        .unwrap()
+        .parent()
+        .unwrap()
+        .join("libfmu.so");
     let out = std::process::Command::new("nm")
         .args(["-D", "--defined-only"])
         .arg(&lib)

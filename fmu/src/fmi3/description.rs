@@ -214,7 +214,10 @@ pub fn model_description(table: &Table, h: &Header, time_unit: &str) -> Result<S
         let deps: Vec<String> = deps.iter().map(|&d| vr3(d)).collect();
         x.empty(
             tag,
-            &[("valueReference", &vr3(pos)), ("dependencies", &deps.join(" "))],
+            &[
+                ("valueReference", &vr3(pos)),
+                ("dependencies", &deps.join(" ")),
+            ],
         )
     };
     for (pos, v) in table.vars.iter().enumerate() {

@@ -248,15 +248,20 @@ pub unsafe extern "C" fn fmi3SetDebugLogging(
     categories: *const fmi3String,
 ) -> fmi3Status {
     unsafe {
-        with(instance, "fmi3SetDebugLogging", Call3::SetDebugLogging, |inst| {
-            let cats = slice(categories, nCategories, "categories")?;
-            let mut names = Vec::with_capacity(cats.len());
-            for &p in cats {
-                names.push(text(p).ok_or_else(|| CallError::new("a category is NULL"))?);
-            }
-            let names: Vec<&str> = names.iter().map(|s| s.as_ref()).collect();
-            inst.set_debug_logging_as("fmi3SetDebugLogging", loggingOn, &names)
-        })
+        with(
+            instance,
+            "fmi3SetDebugLogging",
+            Call3::SetDebugLogging,
+            |inst| {
+                let cats = slice(categories, nCategories, "categories")?;
+                let mut names = Vec::with_capacity(cats.len());
+                for &p in cats {
+                    names.push(text(p).ok_or_else(|| CallError::new("a category is NULL"))?);
+                }
+                let names: Vec<&str> = names.iter().map(|s| s.as_ref()).collect();
+                inst.set_debug_logging_as("fmi3SetDebugLogging", loggingOn, &names)
+            },
+        )
     }
 }
 const _: fmi3SetDebugLoggingTYPE = Some(fmi3SetDebugLogging);
@@ -287,7 +292,8 @@ pub unsafe extern "C" fn fmi3InstantiateModelExchange(
     logMessage: fmi3LogMessageCallback,
 ) -> fmi3Instance {
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        let (logger, _) = unsafe { early_logger(instanceName, instanceEnvironment, logMessage, true) };
+        let (logger, _) =
+            unsafe { early_logger(instanceName, instanceEnvironment, logMessage, true) };
         logger.log(
             Status::Error,
             CAT_ERROR,
@@ -314,7 +320,8 @@ pub unsafe extern "C" fn fmi3InstantiateScheduledExecution(
     _unlockPreemption: fmi3UnlockPreemptionCallback,
 ) -> fmi3Instance {
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        let (logger, _) = unsafe { early_logger(instanceName, instanceEnvironment, logMessage, true) };
+        let (logger, _) =
+            unsafe { early_logger(instanceName, instanceEnvironment, logMessage, true) };
         logger.log(
             Status::Error,
             CAT_ERROR,
@@ -464,7 +471,11 @@ const _: fmi3ExitInitializationModeTYPE = Some(fmi3ExitInitializationMode);
 /// fmi3Terminate.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3Terminate(instance: fmi3Instance) -> fmi3Status {
-    unsafe { with(instance, "fmi3Terminate", Call3::Terminate, |i| i.terminate()) }
+    unsafe {
+        with(instance, "fmi3Terminate", Call3::Terminate, |i| {
+            i.terminate()
+        })
+    }
 }
 const _: fmi3TerminateTYPE = Some(fmi3Terminate);
 
@@ -578,9 +589,9 @@ const _: fmi3SetInt32TYPE = Some(fmi3SetInt32);
 macro_rules! no_variables_of {
     ($get:ident, $get_ty:ident, $set:ident, $set_ty:ident, $t:ty, $name:literal) => {
         #[doc = concat!(
-            "fmi3Get", $name, ": this FMU has no ", $name,
-            " variables (fmi3OK for no value references, fmi3Error otherwise)."
-        )]
+                    "fmi3Get", $name, ": this FMU has no ", $name,
+                    " variables (fmi3OK for no value references, fmi3Error otherwise)."
+                )]
         #[no_mangle]
         pub unsafe extern "C" fn $get(
             instance: fmi3Instance,
@@ -600,9 +611,9 @@ macro_rules! no_variables_of {
         const _: $get_ty = Some($get);
 
         #[doc = concat!(
-            "fmi3Set", $name, ": this FMU has no ", $name,
-            " variables (fmi3OK for no value references, fmi3Error otherwise)."
-        )]
+                    "fmi3Set", $name, ": this FMU has no ", $name,
+                    " variables (fmi3OK for no value references, fmi3Error otherwise)."
+                )]
         #[no_mangle]
         pub unsafe extern "C" fn $set(
             instance: fmi3Instance,
@@ -623,16 +634,86 @@ macro_rules! no_variables_of {
     };
 }
 
-no_variables_of!(fmi3GetFloat32, fmi3GetFloat32TYPE, fmi3SetFloat32, fmi3SetFloat32TYPE, fmi3Float32, "Float32");
-no_variables_of!(fmi3GetInt8, fmi3GetInt8TYPE, fmi3SetInt8, fmi3SetInt8TYPE, fmi3Int8, "Int8");
-no_variables_of!(fmi3GetUInt8, fmi3GetUInt8TYPE, fmi3SetUInt8, fmi3SetUInt8TYPE, fmi3UInt8, "UInt8");
-no_variables_of!(fmi3GetInt16, fmi3GetInt16TYPE, fmi3SetInt16, fmi3SetInt16TYPE, fmi3Int16, "Int16");
-no_variables_of!(fmi3GetUInt16, fmi3GetUInt16TYPE, fmi3SetUInt16, fmi3SetUInt16TYPE, fmi3UInt16, "UInt16");
-no_variables_of!(fmi3GetUInt32, fmi3GetUInt32TYPE, fmi3SetUInt32, fmi3SetUInt32TYPE, fmi3UInt32, "UInt32");
-no_variables_of!(fmi3GetInt64, fmi3GetInt64TYPE, fmi3SetInt64, fmi3SetInt64TYPE, fmi3Int64, "Int64");
-no_variables_of!(fmi3GetUInt64, fmi3GetUInt64TYPE, fmi3SetUInt64, fmi3SetUInt64TYPE, fmi3UInt64, "UInt64");
-no_variables_of!(fmi3GetBoolean, fmi3GetBooleanTYPE, fmi3SetBoolean, fmi3SetBooleanTYPE, fmi3Boolean, "Boolean");
-no_variables_of!(fmi3GetString, fmi3GetStringTYPE, fmi3SetString, fmi3SetStringTYPE, fmi3String, "String");
+no_variables_of!(
+    fmi3GetFloat32,
+    fmi3GetFloat32TYPE,
+    fmi3SetFloat32,
+    fmi3SetFloat32TYPE,
+    fmi3Float32,
+    "Float32"
+);
+no_variables_of!(
+    fmi3GetInt8,
+    fmi3GetInt8TYPE,
+    fmi3SetInt8,
+    fmi3SetInt8TYPE,
+    fmi3Int8,
+    "Int8"
+);
+no_variables_of!(
+    fmi3GetUInt8,
+    fmi3GetUInt8TYPE,
+    fmi3SetUInt8,
+    fmi3SetUInt8TYPE,
+    fmi3UInt8,
+    "UInt8"
+);
+no_variables_of!(
+    fmi3GetInt16,
+    fmi3GetInt16TYPE,
+    fmi3SetInt16,
+    fmi3SetInt16TYPE,
+    fmi3Int16,
+    "Int16"
+);
+no_variables_of!(
+    fmi3GetUInt16,
+    fmi3GetUInt16TYPE,
+    fmi3SetUInt16,
+    fmi3SetUInt16TYPE,
+    fmi3UInt16,
+    "UInt16"
+);
+no_variables_of!(
+    fmi3GetUInt32,
+    fmi3GetUInt32TYPE,
+    fmi3SetUInt32,
+    fmi3SetUInt32TYPE,
+    fmi3UInt32,
+    "UInt32"
+);
+no_variables_of!(
+    fmi3GetInt64,
+    fmi3GetInt64TYPE,
+    fmi3SetInt64,
+    fmi3SetInt64TYPE,
+    fmi3Int64,
+    "Int64"
+);
+no_variables_of!(
+    fmi3GetUInt64,
+    fmi3GetUInt64TYPE,
+    fmi3SetUInt64,
+    fmi3SetUInt64TYPE,
+    fmi3UInt64,
+    "UInt64"
+);
+no_variables_of!(
+    fmi3GetBoolean,
+    fmi3GetBooleanTYPE,
+    fmi3SetBoolean,
+    fmi3SetBooleanTYPE,
+    fmi3Boolean,
+    "Boolean"
+);
+no_variables_of!(
+    fmi3GetString,
+    fmi3GetStringTYPE,
+    fmi3SetString,
+    fmi3SetStringTYPE,
+    fmi3String,
+    "String"
+);
 
 /// fmi3GetBinary: this FMU has no Binary variables.
 #[no_mangle]
@@ -755,10 +836,15 @@ pub unsafe extern "C" fn fmi3SerializeFMUState(
     size: usize,
 ) -> fmi3Status {
     unsafe {
-        with(instance, "fmi3SerializeFMUState", Call3::GetFmuState, |inst| {
-            let buf = slice_mut(serializedState, size, "serializedState")?;
-            inst.serialize(FMUState, buf)
-        })
+        with(
+            instance,
+            "fmi3SerializeFMUState",
+            Call3::GetFmuState,
+            |inst| {
+                let buf = slice_mut(serializedState, size, "serializedState")?;
+                inst.serialize(FMUState, buf)
+            },
+        )
     }
 }
 const _: fmi3SerializeFMUStateTYPE = Some(fmi3SerializeFMUState);
@@ -889,7 +975,14 @@ pub unsafe extern "C" fn fmi3DoStep(
                 let early = out(earlyReturn, "earlyReturn")?;
                 let last = out(lastSuccessfulTime, "lastSuccessfulTime")?;
                 let r = inst.do_step(currentCommunicationPoint, communicationStepSize);
-                if matches!(&r, Ok(_) | Err(CallError { status: Status::Discard, .. })) {
+                if matches!(
+                    &r,
+                    Ok(_)
+                        | Err(CallError {
+                            status: Status::Discard,
+                            ..
+                        })
+                ) {
                     *event = false;
                     *early = false;
                     *last = inst.time();
@@ -931,7 +1024,11 @@ macro_rules! unsupported {
 
 unsupported!(fmi3EnterEventMode, fmi3EnterEventModeTYPE, NO_EVENT_MODE);
 unsupported!(fmi3EnterStepMode, fmi3EnterStepModeTYPE, NO_EVENT_MODE);
-unsupported!(fmi3EvaluateDiscreteStates, fmi3EvaluateDiscreteStatesTYPE, NO_EVENT_MODE);
+unsupported!(
+    fmi3EvaluateDiscreteStates,
+    fmi3EvaluateDiscreteStatesTYPE,
+    NO_EVENT_MODE
+);
 unsupported!(
     fmi3UpdateDiscreteStates,
     fmi3UpdateDiscreteStatesTYPE,
@@ -1079,7 +1176,11 @@ unsupported!(
     *mut fmi3DependencyKind,
     usize
 );
-unsupported!(fmi3EnterContinuousTimeMode, fmi3EnterContinuousTimeModeTYPE, NOT_ME);
+unsupported!(
+    fmi3EnterContinuousTimeMode,
+    fmi3EnterContinuousTimeModeTYPE,
+    NOT_ME
+);
 unsupported!(
     fmi3CompletedIntegratorStep,
     fmi3CompletedIntegratorStepTYPE,

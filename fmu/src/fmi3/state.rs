@@ -109,7 +109,11 @@ mod tests {
         ];
         for (call, bits) in table {
             for (i, m) in Mode::ALL.iter().enumerate() {
-                assert_eq!(call.allowed_in(*m), bits & (1 << i) != 0, "{call:?} in {m:?}");
+                assert_eq!(
+                    call.allowed_in(*m),
+                    bits & (1 << i) != 0,
+                    "{call:?} in {m:?}"
+                );
             }
         }
     }
