@@ -738,7 +738,7 @@ fn other_cases() -> Vec<Case> {
                 return Err("values moved on fmi3Discard".into());
             }
             match f.step(0.0, 0.01) {
-                (0, _, _, _, t) if t == 0.01 => {}
+                (0, _, _, _, 0.01) => {}
                 r => return Err(format!("retry gave {r:?}: {:?}", f.log())),
             }
             match f.step(0.01, 0.01).0 {

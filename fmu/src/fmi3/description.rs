@@ -243,27 +243,6 @@ pub fn model_description(table: &Table, h: &Header, time_unit: &str) -> Result<S
     Ok(x.finish())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn value_references_are_unique_across_types() {
-        let r = ValueRefs {
-            n_floats: 3,
-            n_ints: 2,
-        };
-        assert_eq!(r.resolve(0), Vr3::Float(0));
-        assert_eq!(r.resolve(2), Vr3::Float(2));
-        assert_eq!(r.resolve(3), Vr3::Int(0));
-        assert_eq!(r.resolve(4), Vr3::Int(1));
-        assert_eq!(r.resolve(5), Vr3::Time);
-        assert_eq!(r.time(), 5);
-        assert_eq!(r.resolve(6), Vr3::Unknown);
-        assert_eq!(r.resolve(u32::MAX), Vr3::Unknown);
-    }
-}
-
 /// The FMI 2.0 FMU's documentation/index.html `doc` made the FMI 3.0 FMU's: the header names
 /// FMI 3.0, and a section before the model file says what differs (value references and
 /// types, held inputs, the independent variable, fmi3Discard).
@@ -303,4 +282,25 @@ pub fn documentation(doc: &str, table: &Table) -> String {
         1,
     )
     .replacen("<h2>Model file</h2>", &s, 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn value_references_are_unique_across_types() {
+        let r = ValueRefs {
+            n_floats: 3,
+            n_ints: 2,
+        };
+        assert_eq!(r.resolve(0), Vr3::Float(0));
+        assert_eq!(r.resolve(2), Vr3::Float(2));
+        assert_eq!(r.resolve(3), Vr3::Int(0));
+        assert_eq!(r.resolve(4), Vr3::Int(1));
+        assert_eq!(r.resolve(5), Vr3::Time);
+        assert_eq!(r.time(), 5);
+        assert_eq!(r.resolve(6), Vr3::Unknown);
+        assert_eq!(r.resolve(u32::MAX), Vr3::Unknown);
+    }
 }
