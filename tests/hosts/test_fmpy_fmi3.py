@@ -11,7 +11,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
@@ -138,6 +138,22 @@ def test_esc_alone_matches_closed_form_with_variable_steps(stem):
         fmu.freeInstance()
         shutil.rmtree(unzip, ignore_errors=True)
     assert worst < 1e-9, worst
+
+
+def test_fmpys_own_fmi3_master_runs_both_fmus():
+    # fmpy's simulate_fmu drives FMI 3.0 co-simulation itself (its calling sequence, not ours).
+    # Plant of mass_spring with u = 20: y = x - 1 solves y'' + 2y' + 20y = 0, y(0) = 2, y'(0) = 0.
+    sig = np.array([(0.0, 20.0), (5.0, 20.0)], dtype=[("time", float), ("u[1]", float)])
+    r = simulate_fmu(str(fmi3_dir() / "mass_spring_plant.fmu"), stop_time=5.0, output_interval=1e-3, input=sig)
+    t = r["time"]
+    assert len(t) == 5001
+    wd = math.sqrt(19.0)
+    x = 1 + np.exp(-t) * (2 * np.cos(wd * t) + 2 / wd * np.sin(wd * t))
+    assert np.max(np.abs(r["x"] - x)) < 1e-8  # the plant's DP5 default rtol is 1e-8
+    # ESC with J = 2.5: u_hat = k*J*sin(omega t) (k = 5, omega = 50 from the model file).
+    sig = np.array([(0.0, 2.5), (3.0, 2.5)], dtype=[("time", float), ("J", float)])
+    r = simulate_fmu(str(fmi3_dir() / "mass_spring_esc.fmu"), stop_time=3.0, output_interval=0.01, input=sig)
+    assert np.max(np.abs(r["u_hat"] - 5 * 2.5 * np.sin(50 * r["time"]))) < 1e-9
 
 
 def fmi3_closed_loop(stem):
