@@ -467,7 +467,7 @@ impl Instance {
                 Some(v) => {
                     return error(format!(
                         "`{}` (value reference {vr}) is neither an output nor a state derivative, \
-                         so not an unknown of fmi2GetDirectionalDerivative",
+                         so not an unknown of a directional derivative",
                         v.name
                     ))
                 }
@@ -482,7 +482,7 @@ impl Instance {
                 Some(v) => {
                     return error(format!(
                         "`{}` (value reference {vr}) is neither an input nor a state, so not a \
-                         known of fmi2GetDirectionalDerivative",
+                         known of a directional derivative",
                         v.name
                     ))
                 }

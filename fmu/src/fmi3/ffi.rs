@@ -588,10 +588,8 @@ const _: fmi3SetInt32TYPE = Some(fmi3SetInt32);
 /// A getter and a setter of a type this FMU has no variables of.
 macro_rules! no_variables_of {
     ($get:ident, $get_ty:ident, $set:ident, $set_ty:ident, $t:ty, $name:literal) => {
-        #[doc = concat!(
-                    "fmi3Get", $name, ": this FMU has no ", $name,
-                    " variables (fmi3OK for no value references, fmi3Error otherwise)."
-                )]
+        /// The getter of a type this FMU has no variables of: fmi3OK for no value
+        /// references, fmi3Error (naming what each value reference is) otherwise.
         #[no_mangle]
         pub unsafe extern "C" fn $get(
             instance: fmi3Instance,
@@ -610,10 +608,8 @@ macro_rules! no_variables_of {
         }
         const _: $get_ty = Some($get);
 
-        #[doc = concat!(
-                    "fmi3Set", $name, ": this FMU has no ", $name,
-                    " variables (fmi3OK for no value references, fmi3Error otherwise)."
-                )]
+        /// The setter of a type this FMU has no variables of: fmi3OK for no value
+        /// references, fmi3Error (naming what each value reference is) otherwise.
         #[no_mangle]
         pub unsafe extern "C" fn $set(
             instance: fmi3Instance,
