@@ -23,12 +23,17 @@ fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus fmi2GetStringStatus"
 
 
 @pytest.mark.parametrize("name", ["mass_spring_esc", "mass_spring_plant"])
-def test_the_packaged_binary_exports_only_fmi2_functions(name, tmp_path):
+def test_the_packaged_binary_exports_only_fmi_functions(name, tmp_path):
+    # One library serves the FMI 2.0 and the FMI 3.0 FMUs: it exports the FMI 2.0 co-simulation
+    # functions and the 75 functions of the FMI 3.0 header (checked name by name against the
+    # standard's list in fmu/tests/fmi3.rs), nothing else.
     with zipfile.ZipFile(fmu_dir() / f"{name}.fmu") as z:
         so = z.extract(f"binaries/linux64/{name}.so", tmp_path)
     out = subprocess.run(["nm", "-D", "--defined-only", so], check=True, capture_output=True, text=True)
     names = {l.split()[2] for l in out.stdout.splitlines() if len(l.split()) == 3}
-    assert names == set(FMI2_CS), (names - set(FMI2_CS), set(FMI2_CS) - names)
+    fmi3 = {n for n in names if n.startswith("fmi3")}
+    assert names - fmi3 == set(FMI2_CS), (names - fmi3 - set(FMI2_CS), set(FMI2_CS) - names)
+    assert len(fmi3) == 75, sorted(fmi3)
 
 
 def test_a_10_s_step_is_accurate():
