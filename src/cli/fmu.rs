@@ -15,7 +15,10 @@ pub struct FmuArgs {
     /// Output directory.
     #[arg(long, default_value = "target/fmu")]
     pub out: PathBuf,
-    /// The shared library to package (default: libfmu.so next to this executable).
+    /// The shared library to package (default: libfmu.so next to this executable, built for
+    /// this machine's glibc). FMUs to ship: `--library
+    /// target/x86_64-unknown-linux-gnu/release/libfmu.so`, the glibc 2.28 build of
+    /// scripts/build-fmu-library.
     #[arg(long)]
     pub library: Option<PathBuf>,
     /// Also write the in-process reference period means (CSV: t, one column per coordinate, u_hat).
