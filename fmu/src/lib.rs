@@ -6,6 +6,7 @@
 //! description from which the modelDescription.xml is written and through which values are
 //! read and written, so the two cannot drift.
 
+pub mod crosscheck;
 pub mod description;
 mod error;
 pub mod ffi;

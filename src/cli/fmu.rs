@@ -1,7 +1,8 @@
 //! `vocesc fmu MODEL.toml [--out DIR]`: build `<stem>_esc.fmu`, `<stem>_plant.fmu` and
 //! `<stem>.ssp`. `--reference FILE` also writes the in-process reference (core's
 //! `vocesc_core::simulate`): the period means of each coordinate and of û on the T/128 metric
-//! grid, for the host tests.
+//! grid, for the host tests. `--cross-check DIR` also writes the FMI cross-check entries
+//! (`fmu::crosscheck`).
 
 use std::path::PathBuf;
 
@@ -24,6 +25,14 @@ pub struct FmuArgs {
     /// Also write the in-process reference period means (CSV: t, one column per coordinate, u_hat).
     #[arg(long)]
     pub reference: Option<PathBuf>,
+    /// Also write both FMUs with their reference files in the FMI cross-check layout under
+    /// DIR: `fmus/2.0/cs/linux64/vocesc/VERSION/MODEL/` with `MODEL.fmu`, `MODEL_in.csv`,
+    /// `MODEL_ref.csv` (from the in-process run), `MODEL_ref.opt` and `ReadMe.md`.
+    #[arg(long, value_name = "DIR")]
+    pub cross_check: Option<PathBuf>,
+    /// End time of the cross-check entries (default: the model's t_end).
+    #[arg(long, value_name = "SECONDS", requires = "cross_check")]
+    pub cross_check_t_end: Option<f64>,
 }
 
 /// libfmu.so next to the running executable (target/release/libfmu.so for
@@ -54,6 +63,12 @@ pub fn run(args: FmuArgs) -> Result<()> {
     if let Some(path) = args.reference {
         fmu::package::write_reference(&args.model, &path)?;
         println!("wrote {}", path.display());
+    }
+    if let Some(dir) = args.cross_check {
+        let cc = fmu::crosscheck::write_cross_check(&args.model, &library, &dir, args.cross_check_t_end)?;
+        for p in [&cc.esc, &cc.plant] {
+            println!("wrote {}", p.display());
+        }
     }
     Ok(())
 }
