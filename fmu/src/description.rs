@@ -109,6 +109,10 @@ pub fn base_unit(unit: &str) -> Option<[(&'static str, i32); 8]> {
     for (i, part) in unit.split('/').enumerate() {
         let sign = if i == 0 { 1 } else { -1 };
         for factor in part.split(['.', '*']) {
+            // `1` (a pure number, or the numerator of `1/s`) adds nothing.
+            if factor == "1" && i == 0 {
+                continue;
+            }
             let split = factor.find(|c: char| c.is_ascii_digit() || c == '-');
             let (name, exp) = match split {
                 Some(at) => (&factor[..at], factor[at..].parse::<i32>().ok()?),
@@ -121,7 +125,6 @@ pub fn base_unit(unit: &str) -> Option<[(&'static str, i32); 8]> {
                     add("m", k)?;
                     add("s", -2 * k)?;
                 }
-                "1" if i == 0 => {}
                 n => add(n, k)?,
             }
         }
@@ -378,6 +381,9 @@ mod tests {
         assert_eq!(e("N.m"), Some([1, 2, -2, 0, 0, 0, 0, 0]));
         assert_eq!(e("kg.m2/s"), Some([1, 2, -1, 0, 0, 0, 0, 0]));
         assert_eq!(e("furlong"), None);
+        assert_eq!(e("1"), Some([0; 8]));
+        assert_eq!(e("1/m2"), Some([0, -2, 0, 0, 0, 0, 0, 0]));
+        assert_eq!(e("m/1"), None);
     }
 
     #[test]

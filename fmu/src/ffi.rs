@@ -237,12 +237,14 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
 }
 const _: fmi2FreeInstanceTYPE = Some(fmi2FreeInstance);
 
-/// fmi2SetupExperiment (the tolerance is not used: both slaves are fixed-step or exact).
+/// fmi2SetupExperiment. The tolerance is not used, and the log says so (category logEvents)
+/// when the host defines one: the ESC steps exactly, and the plant's error control takes its
+/// tolerances from its parameters rtol and atol, which a host sets like any other.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetupExperiment(
     c: fmi2Component,
-    _toleranceDefined: fmi2Boolean,
-    _tolerance: fmi2Real,
+    toleranceDefined: fmi2Boolean,
+    tolerance: fmi2Real,
     startTime: fmi2Real,
     stopTimeDefined: fmi2Boolean,
     stopTime: fmi2Real,
@@ -253,11 +255,22 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
             "fmi2SetupExperiment",
             || {
                 format!(
-                    "startTime={startTime}, stopTimeDefined={stopTimeDefined}, stopTime={stopTime}"
+                    "toleranceDefined={toleranceDefined}, tolerance={tolerance}, \
+                     startTime={startTime}, stopTimeDefined={stopTimeDefined}, stopTime={stopTime}"
                 )
             },
             Call::SetupExperiment,
-            |inst| inst.setup_experiment(startTime, (stopTimeDefined != 0).then_some(stopTime)),
+            |inst| {
+                let status =
+                    inst.setup_experiment(startTime, (stopTimeDefined != 0).then_some(stopTime))?;
+                if toleranceDefined != 0 {
+                    inst.event(&format!(
+                        "fmi2SetupExperiment: tolerance {tolerance} ignored (the ESC steps \
+                         exactly; the plant's DP5 steps use its parameters rtol and atol)"
+                    ));
+                }
+                Ok(status)
+            },
         )
     }
 }

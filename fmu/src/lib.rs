@@ -17,6 +17,7 @@ pub mod resources;
 pub mod slave;
 pub mod snapshot;
 pub mod state;
+pub mod units;
 pub mod uri;
 pub mod variables;
 

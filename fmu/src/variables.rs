@@ -312,6 +312,32 @@ fn coord_units(model: &Model, i: usize) -> CoordUnits {
     }
 }
 
+/// The unit of atol: one number bounds the error of every state, q_i and q̇_i alike, each in
+/// its own unit; a single unit is true only when all states share one, which q and q̇ never
+/// do (m and m/s). So atol has no unit attribute and its description lists the states' units.
+fn atol_unit(cu: &[CoordUnits]) -> Option<String> {
+    let mut all = cu.iter().flat_map(|u| [u.q.clone(), u.v.clone()]);
+    let first = all.next().flatten()?;
+    all.all(|u| u.as_deref() == Some(first.as_str()))
+        .then_some(first)
+}
+
+fn atol_description(model: &Model, cu: &[CoordUnits]) -> String {
+    let mut parts = Vec::new();
+    for (i, u) in cu.iter().enumerate() {
+        if let (Some(q), Some(v)) = (&u.q, &u.v) {
+            parts.push(format!("{} in {q}, {} in {v}", model.coordinates[i], model.velocity(i)));
+        }
+    }
+    let mut d = String::from(
+        "absolute tolerance of the DP5 steps (method = 0), applied to each state in that state's unit",
+    );
+    if !parts.is_empty() {
+        d.push_str(&format!(" ({})", parts.join("; ")));
+    }
+    d
+}
+
 /// Names an FMU of `kind` would declare beyond the model's parameters; a clash is an error.
 fn check_unique(vars: &[Var]) -> Result<(), TableError> {
     let mut seen = std::collections::BTreeSet::new();
@@ -337,7 +363,13 @@ impl Table {
                 let c = model.gains.c_values();
                 let a = model.gains.a_values();
                 let t_unit = &model.units.time;
-                vars.push(Var::real("J", esc::J, Input, 0.0, "measured objective J"));
+                let j_dim = crate::units::expr_dim(&model.j, model);
+                let j_unit = j_dim.map(|d| crate::units::unit_string(&d));
+                let k_unit = j_dim.map(|d| crate::units::unit_string(&crate::units::inverse(&d)));
+                vars.push(
+                    Var::real("J", esc::J, Input, 0.0, "measured objective J")
+                        .with_unit(j_unit.clone()),
+                );
                 for i in 0..n {
                     vars.push(
                         Var::real(
@@ -353,20 +385,27 @@ impl Table {
                         .with_unit(coord_units(model, i).a),
                     );
                 }
-                vars.push(Var::real(
-                    "u_hat",
-                    esc::u_hat(n),
-                    Output,
-                    0.0,
-                    "ESC estimate u_hat",
-                ));
-                vars.push(Var::real(
-                    "k",
-                    esc::k(n),
-                    Parameter,
-                    model.gains.k.value,
-                    "learning rate",
-                ));
+                // û is a pure number: c carries the force's unit (u = c·û + a·d).
+                vars.push(
+                    Var::real(
+                        "u_hat",
+                        esc::u_hat(n),
+                        Output,
+                        0.0,
+                        "ESC estimate u_hat (a pure number: c carries the force's unit)",
+                    )
+                    .with_unit(Some("1".into())),
+                );
+                vars.push(
+                    Var::real(
+                        "k",
+                        esc::k(n),
+                        Parameter,
+                        model.gains.k.value,
+                        "learning rate (unit 1/[J]: du_hat/dt = k*J*omega*cos(omega*t))",
+                    )
+                    .with_unit(k_unit),
+                );
                 let mut omega = Var::real(
                     "omega",
                     esc::omega(n),
@@ -378,13 +417,16 @@ impl Table {
                 omega.min = Some(f64::MIN_POSITIVE);
                 vars.push(omega);
                 for (i, ci) in c.iter().enumerate() {
-                    vars.push(Var::real(
-                        format!("c[{}]", i + 1),
-                        esc::c(n, i),
-                        Parameter,
-                        *ci,
-                        "gain of u_hat",
-                    ));
+                    vars.push(
+                        Var::real(
+                            format!("c[{}]", i + 1),
+                            esc::c(n, i),
+                            Parameter,
+                            *ci,
+                            "gain of u_hat (the unit of the force u[i])",
+                        )
+                        .with_unit(coord_units(model, i).a),
+                    );
                 }
                 for (i, ai) in a.iter().enumerate() {
                     // a*omega is an acceleration, so a is a velocity (rad is dimensionless).
@@ -399,13 +441,16 @@ impl Table {
                         .with_unit(coord_units(model, i).v),
                     );
                 }
-                vars.push(Var::real(
-                    "u_hat_start",
-                    esc::u_hat_start(n),
-                    Parameter,
-                    model.initial.u_hat,
-                    "initial u_hat",
-                ));
+                vars.push(
+                    Var::real(
+                        "u_hat_start",
+                        esc::u_hat_start(n),
+                        Parameter,
+                        model.initial.u_hat,
+                        "initial u_hat",
+                    )
+                    .with_unit(Some("1".into())),
+                );
                 // Initial values: u[i] from c[i], a[i], ω, û(start); û from û(start).
                 for i in 0..n {
                     vars[esc::u(i)].initial_deps = vec![
@@ -424,7 +469,8 @@ impl Table {
                     Local,
                     0.0,
                     "dû/dt = k*J*omega*cos(omega*t), the learning law",
-                );
+                )
+                .with_unit(Some(format!("1/{t_unit}")));
                 der.derivative = Some(esc::u_hat(n));
                 der.deps = vec![esc::J];
                 der.initial_deps = vec![esc::J, esc::k(n), esc::omega(n)];
@@ -470,7 +516,11 @@ impl Table {
                         .with_unit(units.v.clone()),
                     );
                 }
-                vars.push(Var::real("J", plant::j(n), Output, 0.0, "objective J(q)"));
+                let j_unit =
+                    crate::units::expr_dim(&model.j, model).map(|d| crate::units::unit_string(&d));
+                vars.push(
+                    Var::real("J", plant::j(n), Output, 0.0, "objective J(q)").with_unit(j_unit),
+                );
                 for (i, q) in model.coordinates.iter().enumerate() {
                     vars.push(
                         Var::real(
@@ -563,8 +613,8 @@ impl Table {
                 jdeps.dedup();
                 vars[plant::j(n)].initial_deps = jdeps;
                 let np = model.parameters.len();
-                let mut tol = |name: &str, vr: usize, start: f64, min: f64, d: &str| {
-                    let mut v = Var::real(name, vr, Parameter, start, d);
+                let mut tol = |name: &str, vr: usize, start: f64, min: f64, d: &str, unit| {
+                    let mut v = Var::real(name, vr, Parameter, start, d).with_unit(unit);
                     v.min = Some(min);
                     v.max = Some(1.0);
                     vars.push(v);
@@ -575,13 +625,15 @@ impl Table {
                     plant::DEFAULT_RTOL,
                     plant::MIN_RTOL,
                     "relative tolerance of the DP5 steps (method = 0)",
+                    Some("1".into()),
                 );
                 tol(
                     "atol",
                     plant::atol(n, np),
                     plant::DEFAULT_ATOL,
                     0.0,
-                    "absolute tolerance of the DP5 steps (method = 0), in the units of each state",
+                    &atol_description(model, &cu),
+                    atol_unit(&cu),
                 );
                 // The states are q and q̇: q̇_i is the derivative of q_i, der(q̇_i) = f_i + u_i
                 // of q̇_i. Dependencies are structural (which names f_i and J mention).
@@ -816,6 +868,48 @@ mod tests {
             err.contains("t.toml:") && err.contains("`mass`, which is not a parameter"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn every_esc_and_solver_variable_has_its_derived_unit() {
+        let units = |u: &str| {
+            let text = MODEL.replace(
+                "J = \"(x - x_desired)^2 + y^2\"",
+                &format!("J = \"(x - x_desired)^2 + y^2\"\nunits = {u}"),
+            );
+            let m = Model::parse(&text, "t.toml", "t").unwrap();
+            let get = |kind| {
+                let t = Table::new(kind, &m).unwrap();
+                move |name: &str| {
+                    let v = t.vars.iter().find(|v| v.name == name).unwrap();
+                    (v.unit.clone(), v.description.clone())
+                }
+            };
+            (get(Kind::Esc), get(Kind::Plant))
+        };
+        let (e, p) = units("{ x = \"m\", y = \"m\" }");
+        let u = |f: &dyn Fn(&str) -> (Option<String>, String), n: &str| f(n).0;
+        // J = (x - x_desired)^2 + y^2 in m2; û a pure number, so c = [u] and k = 1/[J].
+        assert_eq!(u(&e, "J").as_deref(), Some("m2"));
+        assert_eq!(u(&p, "J").as_deref(), Some("m2"));
+        assert_eq!(u(&e, "u_hat").as_deref(), Some("1"));
+        assert_eq!(u(&e, "u_hat_start").as_deref(), Some("1"));
+        assert_eq!(u(&e, "k").as_deref(), Some("1/m2"));
+        assert_eq!(u(&e, "c[2]").as_deref(), Some("m/s2"));
+        assert_eq!(u(&e, "a[1]").as_deref(), Some("m/s"));
+        assert_eq!(u(&e, "omega").as_deref(), Some("rad/s"));
+        assert_eq!(u(&e, "der(u_hat)").as_deref(), Some("1/s"));
+        assert_eq!(u(&p, "rtol").as_deref(), Some("1"));
+        // atol bounds x (m) and x_dot (m/s) alike: no single unit; the description says which.
+        let (atol_unit, atol_text) = p("atol");
+        assert_eq!(atol_unit, None);
+        assert!(atol_text.contains("x in m, x_dot in m/s"), "{atol_text}");
+        // J = m2 + rad2 is inconsistent: no unit rather than a wrong one (and so none for k).
+        let (e, p) = units("{ x = \"m\", y = \"rad\" }");
+        assert_eq!(u(&e, "J"), None);
+        assert_eq!(u(&p, "J"), None);
+        assert_eq!(u(&e, "k"), None);
+        assert_eq!(u(&e, "c[2]").as_deref(), Some("rad/s2"));
     }
 
     #[test]

@@ -1,0 +1,194 @@
+//! Units the model file implies but does not write: that of the objective J, found by
+//! dimensional analysis of its expression, and the one derived from it: the learning rate k
+//! has the unit 1/[J], since dû/dt = k·J·ω·cos ωt with û a pure number (c carries the force's
+//! unit) and ω·cos ωt per unit of time (rad counted as a pure number, as for a·ω).
+//!
+//! Dimensions are the exponents of FMI's base units (kg, m, s, A, K, mol, cd, rad), read from
+//! the model's unit strings by [`crate::description::base_unit`]. A symbol's dimension is its
+//! coordinate's unit (a velocity's: that over the time unit), its `[parameter_info]` unit, or
+//! unknown. A sum with one side unknown takes the known side's dimension (a parameter
+//! subtracted from a coordinate has the coordinate's unit: `(x - x_desired)^2` is m2); a
+//! product or quotient needs both; an integer power scales; transcendental functions of a
+//! quantity give a pure number, `abs` keeps its argument's. Anything undecided or
+//! inconsistent (m + s) gives no unit rather than a wrong one.
+
+use vocesc_core::expr::{BinOp, Expr, Func};
+use vocesc_core::Model;
+
+use crate::description::base_unit;
+
+/// Base-unit exponents in the order of FMI's BaseUnit attributes.
+pub type Dim = [i32; 8];
+
+const NAMES: [&str; 8] = ["kg", "m", "s", "A", "K", "mol", "cd", "rad"];
+
+/// The dimension of a unit string, if every factor is a base unit (or N).
+pub fn dim_of(unit: &str) -> Option<Dim> {
+    base_unit(unit).map(|e| e.map(|(_, k)| k))
+}
+
+/// A unit string for a dimension: `m2`, `m/s2`, `1/m2`, `1` for a pure number; parsed back by
+/// [`dim_of`].
+pub fn unit_string(d: &Dim) -> String {
+    let part = |sign: i32| -> Vec<String> {
+        NAMES
+            .iter()
+            .zip(d)
+            .filter(|(_, &e)| e * sign > 0)
+            .map(|(n, &e)| match e.abs() {
+                1 => n.to_string(),
+                k => format!("{n}{k}"),
+            })
+            .collect()
+    };
+    let (num, den) = (part(1), part(-1));
+    let num = if num.is_empty() {
+        "1".to_string()
+    } else {
+        num.join(".")
+    };
+    if den.is_empty() {
+        num
+    } else {
+        format!("{num}/{}", den.join("."))
+    }
+}
+
+/// The reciprocal dimension.
+pub fn inverse(d: &Dim) -> Dim {
+    d.map(|e| -e)
+}
+
+/// What is known of a subexpression's dimension.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Known {
+    Dim(Dim),
+    Unknown,
+}
+
+/// The dimension of `e` over `model`'s symbols, if it is decided and consistent.
+pub fn expr_dim(e: &Expr, model: &Model) -> Option<Dim> {
+    match walk(e, model)? {
+        Known::Dim(d) => Some(d),
+        Known::Unknown => None,
+    }
+}
+
+fn symbol(name: &str, model: &Model) -> Known {
+    if name == "pi" {
+        return Known::Dim([0; 8]);
+    }
+    let time = dim_of(&model.units.time);
+    for (i, q) in model.coordinates.iter().enumerate() {
+        let unit = model.units.coordinates.get(i).cloned().flatten();
+        let d = unit.as_deref().and_then(dim_of);
+        if name == q {
+            return d.map_or(Known::Unknown, Known::Dim);
+        }
+        if name == model.velocity(i) {
+            return match (d, time) {
+                (Some(d), Some(t)) => Known::Dim(std::array::from_fn(|k| d[k] - t[k])),
+                _ => Known::Unknown,
+            };
+        }
+    }
+    for (p, par) in model.parameters.iter().enumerate() {
+        if par.name == name {
+            let info = model.parameter_info.get(p);
+            return info
+                .and_then(|i| i.unit.as_deref())
+                .and_then(dim_of)
+                .map_or(Known::Unknown, Known::Dim);
+        }
+    }
+    Known::Unknown
+}
+
+/// `None`: inconsistent (a sum of different dimensions, a quantity in an exponent).
+fn walk(e: &Expr, model: &Model) -> Option<Known> {
+    use Known::*;
+    Some(match e {
+        Expr::Num(_) => Dim([0; 8]),
+        Expr::Sym(s) => symbol(s, model),
+        Expr::Neg(a) => walk(a, model)?,
+        Expr::Bin(op, a, b) => {
+            let (x, y) = (walk(a, model)?, walk(b, model)?);
+            match op {
+                BinOp::Add | BinOp::Sub => match (x, y) {
+                    (Dim(p), Dim(q)) if p != q => return None,
+                    (Dim(p), _) | (_, Dim(p)) => Dim(p),
+                    _ => Unknown,
+                },
+                BinOp::Mul | BinOp::Div => match (x, y) {
+                    (Dim(p), Dim(q)) => {
+                        let s = if *op == BinOp::Mul { 1 } else { -1 };
+                        Dim(std::array::from_fn(|k| p[k] + s * q[k]))
+                    }
+                    _ => Unknown,
+                },
+                BinOp::Pow => match (x, b.as_ref()) {
+                    (Dim(p), Expr::Num(k)) if k.fract() == 0.0 && k.abs() <= 64.0 => {
+                        Dim(p.map(|e| e * *k as i32))
+                    }
+                    (Dim(p), _) if p == [0; 8] => Dim(p),
+                    (Unknown, _) => Unknown,
+                    _ => return None,
+                },
+            }
+        }
+        Expr::Call(f, a) => match (f, walk(a, model)?) {
+            (Func::Abs, k) => k,
+            (Func::Sqrt, Dim(p)) if p.iter().all(|e| e % 2 == 0) => Dim(p.map(|e| e / 2)),
+            (Func::Sqrt, Dim(_)) => return None,
+            (Func::Sqrt, Unknown) => Unknown,
+            // sin, exp, tanh, sign, sat, ...: a pure number.
+            _ => Dim([0; 8]),
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(extra: &str) -> Model {
+        let text = format!(
+            "name = \"t\"\n[parameters]\nm = 1\nx_desired = 1\nc0 = 2\n\
+             [plant]\ncoordinates = [\"x\"]\nf = [\"-x/m\"]\nJ = \"{extra}\"\n\
+             units = {{ x = \"m\" }}\n\
+             [parameter_info]\nm = {{ unit = \"kg\" }}\n\
+             [esc]\nc = [1]\na = [0.1]\nk = 1\nomega = 10\n\
+             [initial]\nq = [0]\nq_dot = [0]\nu_hat = 0\n\
+             [simulation]\nt_end = 1\nsamples = 11\n"
+        );
+        Model::parse(&text, "t.toml", "t").unwrap()
+    }
+
+    fn j_unit(j: &str) -> Option<String> {
+        let m = model(j);
+        expr_dim(&m.j, &m).map(|d| unit_string(&d))
+    }
+
+    #[test]
+    fn objective_units() {
+        assert_eq!(j_unit("(x - x_desired)^2").as_deref(), Some("m2"));
+        assert_eq!(j_unit("m*x^2/2").as_deref(), Some("kg.m2"));
+        assert_eq!(j_unit("sqrt((x - x_desired)^2)").as_deref(), Some("m"));
+        assert_eq!(j_unit("abs(x)/m").as_deref(), Some("m/kg"));
+        assert_eq!(j_unit("1 - cos(x/x_desired)").as_deref(), Some("1"));
+        // Undecided: c0 has no unit and multiplies.
+        assert_eq!(j_unit("c0*x^2"), None);
+        // Inconsistent: m + m2.
+        assert_eq!(j_unit("x + x^2"), None);
+        assert_eq!(j_unit("x^x"), None);
+    }
+
+    #[test]
+    fn unit_strings_round_trip() {
+        for u in ["m2", "m/s2", "1/m2", "1", "kg.m2/s2", "rad/s", "1/s"] {
+            let d = dim_of(u).unwrap();
+            assert_eq!(unit_string(&d), u);
+        }
+        assert_eq!(unit_string(&inverse(&dim_of("m2").unwrap())), "1/m2");
+    }
+}
