@@ -255,7 +255,11 @@ fn only_fmi_functions_are_exported() {
     let lib = library();
     assert!(lib.exists(), "{} not built", lib.display());
     let problems = export_problems(&lib);
-    println!("{}: {} exported symbols", lib.display(), exported(&lib).len());
+    println!(
+        "{}: {} exported symbols",
+        lib.display(),
+        exported(&lib).len()
+    );
     assert!(problems.is_empty(), "{}: {problems:#?}", lib.display());
 }
 
@@ -294,13 +298,14 @@ fn packaged_libraries(scratch: &Path) -> Vec<(PathBuf, PathBuf)> {
             let mut zip = zip::ZipArchive::new(file).unwrap();
             let name = (0..zip.len())
                 .map(|k| zip.by_index(k).unwrap().name().to_owned())
-                .find(|n| n.starts_with("binaries/linux64/") && n.ends_with(".so"))
-                .unwrap_or_else(|| panic!("{}: no binaries/linux64/*.so", fmu.display()));
+                // FMI 2.0 names the platform linux64, FMI 3.0 x86_64-linux.
+                .find(|n| {
+                    (n.starts_with("binaries/linux64/") || n.starts_with("binaries/x86_64-linux/"))
+                        && n.ends_with(".so")
+                })
+                .unwrap_or_else(|| panic!("{}: no Linux x86-64 binary", fmu.display()));
             let mut bytes = Vec::new();
-            zip.by_name(&name)
-                .unwrap()
-                .read_to_end(&mut bytes)
-                .unwrap();
+            zip.by_name(&name).unwrap().read_to_end(&mut bytes).unwrap();
             let out = scratch.join(format!("lib{i}.so"));
             std::fs::write(&out, bytes).unwrap();
             (fmu, out)
@@ -313,7 +318,11 @@ fn the_packaged_library_runs_on_glibc_2_28_and_exports_only_fmi() {
     let dir = common::scratch("vocesc exports ");
     for (fmu, lib) in packaged_libraries(dir.path()) {
         let needed = glibc_versions_needed(&lib);
-        assert!(!needed.is_empty(), "{}: no GLIBC version read", fmu.display());
+        assert!(
+            !needed.is_empty(),
+            "{}: no GLIBC version read",
+            fmu.display()
+        );
         let newest = needed.iter().max().unwrap();
         println!("{}: newest GLIBC needed {newest:?}", fmu.display());
         let too_new: Vec<&Vec<u32>> = needed
