@@ -114,7 +114,8 @@ pub fn write_cross_check(
     // floor, not round: StopTime never beyond the model's t_end (a t_end on the grid stays).
     let steps = (options.t_end / h * (1.0 + 1e-12)).floor().max(1.0);
     options.t_end = steps * h;
-    let run = vocesc_core::simulate(&model, &options).map_err(|f| reference_failed(f.to_string()))?;
+    let run =
+        vocesc_core::simulate(&model, &options).map_err(|f| reference_failed(f.to_string()))?;
     let fine = &run.full.fine;
     let n = model.n();
     if fine.dim != 2 * n + 1 || fine.t.len() != steps as usize + 1 {
@@ -155,20 +156,28 @@ pub fn write_cross_check(
         let t = k as f64 * h;
         let x = &fine.x[k * fine.dim..(k + 1) * fine.dim];
         if x.iter().any(|v| !v.is_finite()) {
-            return Err(reference_failed(format!("the run is not finite at t = {t}")));
+            return Err(reference_failed(format!(
+                "the run is not finite at t = {t}"
+            )));
         }
         cl.control(t, x, &mut u);
         let j = cl.plant_mut().j(&x[..n]);
         esc_in.rows.push(vec![t, j]);
-        esc_out
-            .rows
-            .push([t].into_iter().chain(u.iter().copied()).chain([x[2 * n]]).collect());
+        esc_out.rows.push(
+            [t].into_iter()
+                .chain(u.iter().copied())
+                .chain([x[2 * n]])
+                .collect(),
+        );
         plant_in
             .rows
             .push([t].into_iter().chain(u.iter().copied()).collect());
-        plant_out
-            .rows
-            .push([t].into_iter().chain(x[..2 * n].iter().copied()).chain([j]).collect());
+        plant_out.rows.push(
+            [t].into_iter()
+                .chain(x[..2 * n].iter().copied())
+                .chain([j])
+                .collect(),
+        );
     }
 
     let mut written = Vec::new();
@@ -207,7 +216,15 @@ pub fn write_cross_check(
         )?;
         write(
             "ReadMe.md".into(),
-            &readme(&model, &id, kind, h, stride, options.t_end, options.integrator_name()),
+            &readme(
+                &model,
+                &id,
+                kind,
+                h,
+                stride,
+                options.t_end,
+                options.integrator_name(),
+            ),
         )?;
         written.push(folder);
     }
@@ -283,7 +300,10 @@ mod tests {
     #[test]
     fn layout_is_the_rules_directory_structure() {
         let d = entry_dir(Path::new("/x"), "m_esc");
-        let want = format!("/x/fmus/2.0/cs/linux64/vocesc/{}/m_esc", env!("CARGO_PKG_VERSION"));
+        let want = format!(
+            "/x/fmus/2.0/cs/linux64/vocesc/{}/m_esc",
+            env!("CARGO_PKG_VERSION")
+        );
         assert_eq!(d, PathBuf::from(want));
     }
 }

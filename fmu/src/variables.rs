@@ -326,7 +326,11 @@ fn atol_description(model: &Model, cu: &[CoordUnits]) -> String {
     let mut parts = Vec::new();
     for (i, u) in cu.iter().enumerate() {
         if let (Some(q), Some(v)) = (&u.q, &u.v) {
-            parts.push(format!("{} in {q}, {} in {v}", model.coordinates[i], model.velocity(i)));
+            parts.push(format!(
+                "{} in {q}, {} in {v}",
+                model.coordinates[i],
+                model.velocity(i)
+            ));
         }
     }
     let mut d = String::from(

@@ -65,7 +65,12 @@ pub fn run(args: FmuArgs) -> Result<()> {
         println!("wrote {}", path.display());
     }
     if let Some(dir) = args.cross_check {
-        let cc = fmu::crosscheck::write_cross_check(&args.model, &library, &dir, args.cross_check_t_end)?;
+        let cc = fmu::crosscheck::write_cross_check(
+            &args.model,
+            &library,
+            &dir,
+            args.cross_check_t_end,
+        )?;
         for p in [&cc.esc, &cc.plant] {
             println!("wrote {}", p.display());
         }

@@ -46,9 +46,10 @@ fn parse(mut args: impl Iterator<Item = String>) -> Result<Args, String> {
             "--cross-check-t-end" => {
                 let v = value("--cross-check-t-end")?;
                 let v = v.to_string_lossy();
-                cross_check_t_end = Some(v.parse::<f64>().map_err(|e| {
-                    format!("--cross-check-t-end `{v}`: {e}")
-                })?);
+                cross_check_t_end = Some(
+                    v.parse::<f64>()
+                        .map_err(|e| format!("--cross-check-t-end `{v}`: {e}"))?,
+                );
             }
             s if s.starts_with('-') => return Err(format!("unknown option `{s}`")),
             s if model.is_none() => model = Some(PathBuf::from(s)),
@@ -89,8 +90,9 @@ fn run(args: Args) -> Result<(), String> {
         println!("wrote {}", p.display());
     }
     if let Some(dir) = args.cross_check {
-        let cc = fmu::crosscheck::write_cross_check(&args.model, &library, &dir, args.cross_check_t_end)
-            .map_err(|e| e.to_string())?;
+        let cc =
+            fmu::crosscheck::write_cross_check(&args.model, &library, &dir, args.cross_check_t_end)
+                .map_err(|e| e.to_string())?;
         for p in [&cc.esc, &cc.plant] {
             println!("wrote {}", p.display());
         }
