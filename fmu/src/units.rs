@@ -1,6 +1,6 @@
 //! Units the model file implies but does not write: that of the objective J, found by
 //! dimensional analysis of its expression, and the one derived from it: the learning rate k
-//! has the unit 1/[J], since dû/dt = k·J·ω·cos ωt with û a pure number (c carries the force's
+//! has the unit 1/(unit of J), since dû/dt = k·J·ω·cos ωt with û a pure number (c carries the force's
 //! unit) and ω·cos ωt per unit of time (rad counted as a pure number, as for a·ω).
 //!
 //! Dimensions are the exponents of FMI's base units (kg, m, s, A, K, mol, cd, rad), read from
