@@ -191,10 +191,14 @@ pub fn write_cross_check(
         let files = fmu_files(kind, &model, &text, &stem)?;
         write_fmu(&files, &lib, &folder.join(format!("{id}.fmu")))?;
         // Thin both files alike until the larger one fits, with 5 % to spare.
-        let mut stride = 1;
+        // Start from the stride the full-grid sizes call for (one pass each), so a long run is
+        // not re-formatted once per stride tried.
+        let limit = MAX_CSV_BYTES * 95 / 100;
+        let full = input.csv(1).len().max(output.csv(1).len());
+        let mut stride = full.div_ceil(limit).max(1);
         let (in_csv, ref_csv) = loop {
             let (a, b) = (input.csv(stride), output.csv(stride));
-            if a.len().max(b.len()) <= MAX_CSV_BYTES * 95 / 100 {
+            if a.len().max(b.len()) <= limit {
                 break (a, b);
             }
             stride += 1;
