@@ -6,6 +6,7 @@
 //! description from which the modelDescription.xml is written and through which values are
 //! read and written, so the two cannot drift.
 
+pub mod crosscheck;
 pub mod description;
 mod error;
 pub mod ffi;
@@ -17,6 +18,7 @@ pub mod resources;
 pub mod slave;
 pub mod snapshot;
 pub mod state;
+pub mod units;
 pub mod uri;
 pub mod variables;
 
