@@ -65,6 +65,9 @@ enum Command {
     /// Sweep gains, parameters or initial values: one simulate run per case on all cores, into a
     /// resumable sweep.csv and a heatmap per metric.
     Sweep(vocesc::cli::sweep::SweepArgs),
+    /// The validity map: the full loop against each averaged model over multipliers of ω and k,
+    /// with settling, final error and ripple; map.csv (resumable) and a PNG per model.
+    Map(vocesc::cli::map::MapArgs),
     /// Propose gains that meet a settling time (ripple, peak force), from the averaged system,
     /// confirmed by full-loop runs; writes <stem>_tuned.toml.
     #[command(long_about = vocesc::cli::tune::LONG_ABOUT)]
@@ -180,6 +183,7 @@ fn main() -> ExitCode {
         Command::Reproduce(args) => reproduce(args),
         Command::Fmu(args) => vocesc::cli::fmu::run(args).map_err(Failure::from),
         Command::Sweep(args) => vocesc::cli::sweep::run(args).map_err(Failure::from),
+        Command::Map(args) => vocesc::cli::map::run(args).map_err(Failure::from),
         Command::Tune(args) => vocesc::cli::tune::run(args).map_err(|e| match e {
             vocesc::cli::tune::TuneError::BadInput(e) => Failure::BadInput(e),
             vocesc::cli::tune::TuneError::NotMet(why) => Failure::RunFailed(anyhow::anyhow!(why)),

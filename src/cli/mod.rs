@@ -1,5 +1,6 @@
 //! Subcommands of the `vocesc` binary that live in the library so they can be tested.
 
 pub mod fmu;
+pub mod map;
 pub mod sweep;
 pub mod tune;

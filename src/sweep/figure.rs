@@ -99,13 +99,33 @@ pub fn draw(
     rows: &[(usize, String)],
     path: &Path,
 ) -> std::result::Result<(), String> {
-    draw_axes(&axes(sweep), &sweep.model.name, header, rows, path)
+    draw_with_units(
+        &axes(sweep),
+        &sweep.model.name,
+        &Units::of(&sweep.model),
+        header,
+        rows,
+        path,
+    )
 }
 
-/// Draw `sweep.png` from the axes, the header and the rows of a table.
+/// Draw `sweep.png` from the axes, the header and the rows of a table (the colour bars name
+/// no coordinate units: a merge has only the table).
 pub fn draw_axes(
     axes: &[Axis],
     model: &str,
+    header: &[String],
+    rows: &[(usize, String)],
+    path: &Path,
+) -> std::result::Result<(), String> {
+    draw_with_units(axes, model, &Units::default(), header, rows, path)
+}
+
+/// [`draw_axes`] with the units the colour bars name.
+pub fn draw_with_units(
+    axes: &[Axis],
+    model: &str,
+    units: &Units,
     header: &[String],
     rows: &[(usize, String)],
     path: &Path,
@@ -151,7 +171,7 @@ pub fn draw_axes(
     if axes.len() == 1 {
         return lines(&axes[0], model, header, first, &parsed, &metrics, path);
     }
-    heatmaps(axes, model, header, first, &parsed, &metrics, path)
+    heatmaps(axes, model, units, header, first, &parsed, &metrics, path)
 }
 
 fn lines(
@@ -197,8 +217,8 @@ fn lines(
     render(&fig, path).map_err(|e| e.to_string())
 }
 
-/// Viridis, by five stops.
-fn colour(f: f64) -> RGBColor {
+/// Viridis, by five stops, at `f` in [0, 1] (clamped).
+pub fn colour(f: f64) -> RGBColor {
     const STOPS: [(f64, f64, f64); 5] = [
         (68.0, 1.0, 84.0),
         (59.0, 82.0, 139.0),
@@ -214,9 +234,176 @@ fn colour(f: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
+/// How a metric's values map to colours: linear, or by log10 where a positive metric spans
+/// more than two decades.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ColourScale {
+    /// The smallest value (the first colour).
+    pub lo: f64,
+    /// The largest value (the last colour).
+    pub hi: f64,
+    /// Colours by log10.
+    pub log: bool,
+}
+
+impl ColourScale {
+    /// The scale of the finite values among `values` (`None`: none is finite).
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Option<ColourScale> {
+        let (lo, hi) = values
+            .into_iter()
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        if lo > hi {
+            return None;
+        }
+        Some(ColourScale {
+            lo,
+            hi,
+            log: lo > 0.0 && hi / lo > 100.0,
+        })
+    }
+
+    /// Where `v` falls, in [0, 1] (0.5 when every value is the same).
+    pub fn fraction(&self, v: f64) -> f64 {
+        if self.log {
+            (v / self.lo).log10() / (self.hi / self.lo).log10()
+        } else if self.hi > self.lo {
+            (v - self.lo) / (self.hi - self.lo)
+        } else {
+            0.5
+        }
+    }
+
+    /// The colour of `v`.
+    pub fn colour(&self, v: f64) -> RGBColor {
+        colour(self.fraction(v))
+    }
+}
+
+/// Width in pixels of the colour bar beside a heatmap.
+pub const COLOUR_BAR_WIDTH: u32 = 92;
+
+/// Draw a vertical colour bar for `scale` on `area`, labelled `label` (the metric's name and
+/// unit); log scales are labelled by log10 of the value.
+pub fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    scale: &ColourScale,
+    label: &str,
+) -> std::result::Result<(), String> {
+    let e = |e: &dyn std::fmt::Display| e.to_string();
+    let (lo, hi) = if scale.log {
+        (scale.lo.log10(), scale.hi.log10())
+    } else if scale.hi > scale.lo {
+        (scale.lo, scale.hi)
+    } else {
+        (scale.lo - 0.5 * scale.lo.abs().max(1.0), scale.hi + 0.5 * scale.hi.abs().max(1.0))
+    };
+    let desc = if scale.log {
+        format!("log10 {label}")
+    } else {
+        label.to_string()
+    };
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(34)
+        .margin_bottom(44)
+        .margin_right(4)
+        .y_label_area_size(58)
+        .build_cartesian_2d(0.0..1.0, lo..hi)
+        .map_err(|x| e(&x))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_labels(5)
+        .y_desc(desc)
+        .label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 12))
+        .draw()
+        .map_err(|x| e(&x))?;
+    const STEPS: usize = 64;
+    let strips = (0..STEPS).map(|i| {
+        let (a, b) = (
+            lo + (hi - lo) * i as f64 / STEPS as f64,
+            lo + (hi - lo) * (i + 1) as f64 / STEPS as f64,
+        );
+        Rectangle::new(
+            [(0.0, a), (1.0, b)],
+            colour((i as f64 + 0.5) / STEPS as f64).filled(),
+        )
+    });
+    chart.draw_series(strips).map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// The unit of a sweep metric column, from the model's units (empty when unknown).
+pub fn metric_unit(column: &str, units: &Units) -> String {
+    let time = if units.time.is_empty() { "s" } else { &units.time };
+    let coordinate = |q: &str| {
+        units
+            .coordinates
+            .iter()
+            .find(|(name, _)| name == q)
+            .map(|(_, u)| u.clone())
+            .unwrap_or_default()
+    };
+    let common = || {
+        let first = units.coordinates.first().map(|(_, u)| u.clone());
+        match first {
+            Some(u) if units.coordinates.iter().all(|(_, v)| *v == u) => u,
+            _ => String::new(),
+        }
+    };
+    if let Some((_, rest)) = column.split_once('[') {
+        return coordinate(rest.trim_end_matches(']'));
+    }
+    match column {
+        "settling_time" | "stop_time" => time.to_string(),
+        "final_error" | "settling_band" | "max_deviation" => common(),
+        "control_effort" => format!("u²·{time}"),
+        c if c.starts_with("lyapunov.") => format!("J/{time}"),
+        _ => String::new(),
+    }
+}
+
+/// A metric's name with its unit, for a colour bar: `settling_time (s)`.
+pub fn with_unit(column: &str, units: &Units) -> String {
+    match metric_unit(column, units) {
+        u if u.is_empty() => column.to_string(),
+        u => format!("{column} ({u})"),
+    }
+}
+
+/// Units the figure knows: of time, and of each coordinate by name.
+#[derive(Clone, Debug, Default)]
+pub struct Units {
+    /// Of time ("s" when empty).
+    pub time: String,
+    /// (coordinate, unit), for the coordinates that have one.
+    pub coordinates: Vec<(String, String)>,
+}
+
+impl Units {
+    /// The units of `model`.
+    pub fn of(model: &vocesc_core::Model) -> Units {
+        Units {
+            time: model.units.time.clone(),
+            coordinates: model
+                .coordinates
+                .iter()
+                .zip(&model.units.coordinates)
+                .filter_map(|(q, u)| u.clone().map(|u| (q.clone(), u)))
+                .collect(),
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn heatmaps(
     axes: &[Axis],
     model: &str,
+    units: &Units,
     header: &[String],
     first: usize,
     parsed: &[(Vec<f64>, bool, Vec<f64>)],
@@ -251,7 +438,7 @@ fn heatmaps(
 
     let cols = metrics.len().min(3);
     let rows = metrics.len().div_ceil(cols);
-    let (pw, ph) = (460u32, 380u32);
+    let (pw, ph) = (460u32 + COLOUR_BAR_WIDTH, 380u32);
     let title_h = 50u32;
     let (w, h) = (pw * cols as u32, title_h + ph * rows as u32);
     let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
@@ -270,26 +457,22 @@ fn heatmaps(
     )
     .map_err(|x| e(&x))?;
     let areas = body.split_evenly((rows, cols));
-    for (area, &m) in areas.iter().zip(metrics) {
-        let vals: Vec<f64> = slice
-            .iter()
-            .map(|p| p.2[m])
-            .filter(|v| v.is_finite())
-            .collect();
-        let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        // Colours by log10 where a positive metric spans more than two decades.
-        let log = lo > 0.0 && hi / lo > 100.0;
-        let scale = |v: f64| {
-            if log {
-                (v / lo).log10() / (hi / lo).log10()
-            } else if hi > lo {
-                (v - lo) / (hi - lo)
-            } else {
-                0.5
-            }
-        };
+    for (cell_area, &m) in areas.iter().zip(metrics) {
+        let (area, bar_area) = cell_area.split_horizontally(pw - COLOUR_BAR_WIDTH);
+        let area = &area;
+        let scale = ColourScale::of(slice.iter().map(|p| p.2[m])).unwrap_or(ColourScale {
+            lo: 0.0,
+            hi: 1.0,
+            log: false,
+        });
+        let (lo, hi, log) = (scale.lo, scale.hi, scale.log);
+        let scale = |v: f64| scale.fraction(v);
         let scale_name = if log { ", log colours" } else { "" };
+        colour_bar(
+            &bar_area,
+            &ColourScale { lo, hi, log },
+            &with_unit(&header[first + m], units),
+        )?;
         let mut chart = ChartBuilder::on(area)
             .caption(
                 format!("{}  [{lo:.3e} … {hi:.3e}{scale_name}]", header[first + m]),

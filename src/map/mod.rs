@@ -1,0 +1,246 @@
+//! `vocesc map`: the validity map of averaging. A sweep over multipliers of the model's ω and
+//! k (log-spaced) in which every case runs the full loop once, as `vocesc simulate` runs it, and
+//! measures how far each averaged model is from it: the closed form (verify's
+//! Z + Σ ⟨sin^j⟩/j!·ad^j Z), the exact first-order average (core's quadrature average, the one
+//! `simulate` integrates beside the loop) and the lifted trajectory (that average mapped back
+//! through the dither flow and the first near-identity correction).
+//!
+//! The error is taken between the loop itself and each model at the run's output times (not
+//! against the loop's period mean): the output grid is what a run keeps in bounded memory at any
+//! ω (a period mean would need the fine grid, which a long run does not keep), it is what a
+//! user compares when they look at a run, and the lifted trajectory predicts the loop itself,
+//! ripple included, so one measure serves all three models. For the first-order averages the
+//! ripple is part of the error; it falls with ω like the averaging error itself.
+//!
+//! - [`case`]: one case: the runs, the errors, its CSV row;
+//! - [`mod@run`]: the parallel loop, resuming, shards and merging (on the sweep's table machinery);
+//! - [`figure`]: one PNG per averaged model.
+//!
+//! The map is a [`Sweep`] of `omega` and `k` (so a case's model file is the sweep's, and its
+//! table is read, resumed and merged by [`crate::sweep::table`] and
+//! [`crate::sweep::definition`]); its own columns follow the sweep's metric columns.
+
+pub mod case;
+pub mod figure;
+pub mod onset;
+pub mod run;
+
+use std::path::Path;
+
+use vocesc_core::model::IntegratorChoice;
+
+use crate::sweep::{Shard, Sweep, SweepError};
+
+pub use case::Averaged;
+pub use run::{merge, run, Report};
+
+/// The results table of a map.
+pub const TABLE: &str = "map.csv";
+/// The definition of a map.
+pub const DEFINITION: &str = "map.json";
+
+/// Default multipliers of ω: ×1/4 … ×256.
+pub const DEFAULT_OMEGA_RANGE: (f64, f64) = (0.25, 256.0);
+/// Default multipliers of k: ×1/4 … ×4.
+pub const DEFAULT_K_RANGE: (f64, f64) = (0.25, 4.0);
+/// Default points along ω and k.
+pub const DEFAULT_POINTS: (usize, usize) = (16, 16);
+/// Default RK4 steps per dither period of the full loop: one per metric-grid sample (T/128),
+/// so every ω is resolved alike and no sample needs a step of its own.
+pub const DEFAULT_STEPS_PER_PERIOD: u64 = 128;
+/// Default tolerance on the largest error, in each coordinate's unit.
+pub const DEFAULT_TOLERANCE: f64 = 0.1;
+/// Most points along one axis.
+pub const MAX_POINTS: usize = 1000;
+
+/// What to map: the model file, the multiplier ranges and counts, the horizon, the integrator.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Multipliers of ω, lo and hi (log-spaced, both included).
+    pub omega_range: (f64, f64),
+    /// Multipliers of k, lo and hi (log-spaced, both included).
+    pub k_range: (f64, f64),
+    /// Points along ω and along k.
+    pub points: (usize, usize),
+    /// End time (s) [default: the model's `simulation.t_end`].
+    pub t_end: Option<f64>,
+    /// The full loop's integrator (`None`: RK4 with [`DEFAULT_STEPS_PER_PERIOD`]).
+    pub integrator: Option<IntegratorChoice>,
+    /// The shard of this run.
+    pub shard: Option<Shard>,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            omega_range: DEFAULT_OMEGA_RANGE,
+            k_range: DEFAULT_K_RANGE,
+            points: DEFAULT_POINTS,
+            t_end: None,
+            integrator: None,
+            shard: None,
+        }
+    }
+}
+
+/// Parse `LO:HI` (two positive multipliers, LO < HI), as `--omega-range` and `--k-range` take.
+pub fn parse_range(flag: &'static str, arg: &str) -> Result<(f64, f64), MapError> {
+    let bad = |reason: &str| MapError::Range {
+        flag,
+        arg: arg.to_string(),
+        reason: reason.to_string(),
+    };
+    let (lo, hi) = arg
+        .split_once(':')
+        .ok_or_else(|| bad("expected LO:HI, e.g. 0.25:256"))?;
+    let num = |s: &str| s.trim().parse::<f64>().map_err(|_| bad("not a number"));
+    let (lo, hi) = (num(lo)?, num(hi)?);
+    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > 0.0) {
+        return Err(bad("multipliers must be positive and finite (the axes are logarithmic)"));
+    }
+    if lo >= hi {
+        return Err(bad("LO must be less than HI"));
+    }
+    Ok((lo, hi))
+}
+
+/// Parse `NxM` (points along ω and k), as `--points` takes.
+pub fn parse_points(arg: &str) -> Result<(usize, usize), MapError> {
+    let bad = |reason: &str| MapError::Points {
+        arg: arg.to_string(),
+        reason: reason.to_string(),
+    };
+    let (a, b) = arg
+        .split_once(['x', 'X'])
+        .ok_or_else(|| bad("expected NxM, e.g. 16x16"))?;
+    let num = |s: &str| s.trim().parse::<usize>().map_err(|_| bad("not a whole number"));
+    let (a, b) = (num(a)?, num(b)?);
+    if a < 2 || b < 2 {
+        return Err(bad("at least 2 points along each axis"));
+    }
+    if a > MAX_POINTS || b > MAX_POINTS {
+        return Err(bad("at most 1000 points along an axis"));
+    }
+    Ok((a, b))
+}
+
+/// Errors of `vocesc map` (a case that fails is a row with its status, not an error).
+#[derive(Debug, thiserror::Error)]
+pub enum MapError {
+    /// A multiplier range that does not describe a log axis.
+    #[error("{flag} {arg:?}: {reason}")]
+    Range {
+        /// The flag.
+        flag: &'static str,
+        /// The argument as given.
+        arg: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// `--points` that are not NxM.
+    #[error("--points {arg:?}: {reason}")]
+    Points {
+        /// The argument as given.
+        arg: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// `--tolerance` not positive.
+    #[error("--tolerance {value}: must be positive and finite")]
+    Tolerance {
+        /// The value.
+        value: f64,
+    },
+    /// The sweep machinery (model file, table, definition, shard, merge).
+    #[error(transparent)]
+    Sweep(#[from] SweepError),
+}
+
+/// A map: the sweep of ω and k and the integrator of its full loop.
+#[derive(Clone, Debug)]
+pub struct Map {
+    /// The sweep over `omega` (slowest) and `k`.
+    pub sweep: Sweep,
+    /// The settings it was made from.
+    pub settings: Settings,
+    /// The model's own ω and k (multiplier 1).
+    pub own: (f64, f64),
+    /// The full loop's integrator.
+    pub integrator: IntegratorChoice,
+}
+
+/// `n` log-spaced multipliers from `lo` to `hi` written as a `--vary` list (exact numbers, so
+/// the sweep's values are these and ×1 is the model's own value to the bit).
+fn values(own: f64, (lo, hi): (f64, f64), n: usize) -> String {
+    (0..n)
+        .map(|i| {
+            let f = if i + 1 == n {
+                hi
+            } else {
+                (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / (n - 1) as f64).exp()
+            };
+            format!("{:?}", own * f)
+        })
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+impl Map {
+    /// Read the model file and lay out the cases.
+    pub fn new(model_file: &Path, settings: Settings) -> Result<Map, MapError> {
+        let model = vocesc_core::Model::load(model_file).map_err(SweepError::from)?;
+        let own = (model.gains.omega.value, model.gains.k.value);
+        let vary = [
+            format!(
+                "omega={}",
+                values(own.0, settings.omega_range, settings.points.0)
+            ),
+            format!("k={}", values(own.1, settings.k_range, settings.points.1)),
+        ];
+        let sweep = Sweep::new(model_file, &vary, settings.t_end, settings.shard)?;
+        let integrator = settings.integrator.unwrap_or(IntegratorChoice::Rk4 {
+            steps_per_period: Some(DEFAULT_STEPS_PER_PERIOD),
+        });
+        Ok(Map {
+            sweep,
+            settings,
+            own,
+            integrator,
+        })
+    }
+
+    /// The horizon of every case (s).
+    pub fn t_end(&self) -> f64 {
+        self.sweep
+            .t_end
+            .unwrap_or(self.sweep.model.simulation.t_end)
+    }
+
+    /// The multipliers (ω×, k×) of case `case`.
+    pub fn factors(&self, case: usize) -> (f64, f64) {
+        let v = self.sweep.values(case);
+        (v[0] / self.own.0, v[1] / self.own.1)
+    }
+
+    /// The integrator as `vocesc simulate` flags (`--integrator rk4 --steps-per-period 128`),
+    /// for messages and for the tests that rerun a case.
+    pub fn integrator_flags(&self) -> Vec<String> {
+        match self.integrator {
+            IntegratorChoice::Rk4 { steps_per_period } => {
+                let mut f = vec!["--integrator".into(), "rk4".into()];
+                if let Some(n) = steps_per_period {
+                    f.extend(["--steps-per-period".into(), n.to_string()]);
+                }
+                f
+            }
+            IntegratorChoice::Dp5 { rtol, atol } | IntegratorChoice::Dop853 { rtol, atol } => vec![
+                "--integrator".into(),
+                self.integrator.name().into(),
+                "--rtol".into(),
+                format!("{rtol:?}"),
+                "--atol".into(),
+                format!("{atol:?}"),
+            ],
+        }
+    }
+}

@@ -1,0 +1,218 @@
+//! Where an averaged model starts to describe the loop: along the map's row of k nearest the
+//! model's own (×1), the smallest ω multiplier from which on every case's largest error, in
+//! each coordinate with a target (all coordinates when none has one), is below the tolerance;
+//! and what the loop does there (its final period mean, final error, settling time). Read
+//! from a map's table, so `vocesc map` and REPORT.md print the map's own numbers.
+
+use super::case::Averaged;
+
+/// One case of the row, as the onset reads it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    /// ω multiplier.
+    pub omega_factor: f64,
+    /// The loop's status.
+    pub status: String,
+    /// Largest error per coordinate (NaN: the model or the loop failed).
+    pub max_error: Vec<f64>,
+    /// The loop's period mean of each q over its last period.
+    pub final_mean_q: Vec<f64>,
+    /// The averaged system's q̄ at t_end.
+    pub final_q_averaged: Vec<f64>,
+    /// The loop's final error (‖mean q − q*‖ over the coordinates with a target).
+    pub final_error: f64,
+    /// The loop's settling time (NaN: not settled).
+    pub settling_time: f64,
+}
+
+/// The onset of one averaged model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Onset {
+    /// The model.
+    pub model: Averaged,
+    /// The k multiplier of the row.
+    pub k_factor: f64,
+    /// The coordinates, and whether each is judged (has a target).
+    pub coordinates: Vec<(String, bool)>,
+    /// The row, by ω.
+    pub row: Vec<Point>,
+    /// Index in `row` of the onset (`None`: not below the tolerance at the largest ω).
+    pub onset: Option<usize>,
+    /// The tolerance.
+    pub tolerance: f64,
+}
+
+/// The onset of `m` in a map's table (`header`, `rows` sorted by case), along the row of k
+/// nearest ×1. `None` if the table lacks the columns or the row.
+pub fn onset(
+    m: Averaged,
+    header: &[String],
+    rows: &[(usize, String)],
+    k_points: usize,
+    tolerance: f64,
+) -> Option<Onset> {
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let coords = super::figure::coordinates(header);
+    let kx = col("k_factor")?;
+    let wx = col("omega_factor")?;
+    let status = col("status")?;
+    let parse = |line: &str| -> Vec<String> { line.split(',').map(String::from).collect() };
+    let num = |c: &[String], i: Option<usize>| {
+        i.and_then(|i| c.get(i))
+            .and_then(|s| s.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    // The k index nearest ×1 (by log distance), from the first ω's row.
+    let first: Vec<Vec<String>> = rows
+        .iter()
+        .filter(|(c, _)| *c < k_points)
+        .map(|(_, l)| parse(l))
+        .collect();
+    let j = first
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            num(a.1, Some(kx))
+                .ln()
+                .abs()
+                .total_cmp(&num(b.1, Some(kx)).ln().abs())
+        })
+        .map(|(j, _)| j)?;
+    let k_factor = num(&first[j], Some(kx));
+    let targeted: Vec<bool> = coords
+        .iter()
+        .map(|q| {
+            let c = &first[j];
+            col(&format!("target[{q}]"))
+                .and_then(|i| c.get(i))
+                .is_some_and(|s| !s.is_empty())
+        })
+        .collect();
+    let judged: Vec<bool> = if targeted.iter().any(|&t| t) {
+        targeted
+    } else {
+        vec![true; coords.len()]
+    };
+    let row: Vec<Point> = rows
+        .iter()
+        .filter(|(c, _)| c % k_points == j)
+        .map(|(_, l)| {
+            let c = parse(l);
+            let model_ok = col(&m.status_column()).and_then(|i| c.get(i)).map(String::as_str)
+                == Some("ok");
+            Point {
+                omega_factor: num(&c, Some(wx)),
+                status: c.get(status).cloned().unwrap_or_default(),
+                max_error: coords
+                    .iter()
+                    .map(|q| {
+                        if model_ok {
+                            num(&c, col(&m.max_column(q)))
+                        } else {
+                            f64::NAN
+                        }
+                    })
+                    .collect(),
+                final_mean_q: coords
+                    .iter()
+                    .map(|q| num(&c, col(&format!("final_mean_q[{q}]"))))
+                    .collect(),
+                final_q_averaged: coords
+                    .iter()
+                    .map(|q| num(&c, col(&format!("final_q_averaged[{q}]"))))
+                    .collect(),
+                final_error: num(&c, col("final_error")),
+                settling_time: num(&c, col("settling_time")),
+            }
+        })
+        .collect();
+    let below = |p: &Point| {
+        p.status == "ok"
+            && p
+                .max_error
+                .iter()
+                .zip(&judged)
+                .all(|(e, &judge)| !judge || *e < tolerance)
+    };
+    // The first ω from which on every case is below.
+    let mut onset = None;
+    for i in (0..row.len()).rev() {
+        if below(&row[i]) {
+            onset = Some(i);
+        } else {
+            break;
+        }
+    }
+    Some(Onset {
+        model: m,
+        k_factor,
+        coordinates: coords.into_iter().zip(judged).collect(),
+        row,
+        onset,
+        tolerance,
+    })
+}
+
+impl Onset {
+    /// One sentence: from which ω× the model describes the loop, and what the loop does there.
+    pub fn sentence(&self) -> String {
+        let judged: Vec<&str> = self
+            .coordinates
+            .iter()
+            .filter(|(_, j)| *j)
+            .map(|(q, _)| q.as_str())
+            .collect();
+        match self.onset {
+            None => format!(
+                "the {} stays {} or more from the loop in {} at every ω up to ×{} (k ×{})",
+                self.model.title(),
+                self.tolerance,
+                judged.join(", "),
+                fmt(self.row.last().map_or(f64::NAN, |p| p.omega_factor)),
+                fmt(self.k_factor)
+            ),
+            Some(i) => {
+                let p = &self.row[i];
+                let means: Vec<String> = self
+                    .coordinates
+                    .iter()
+                    .zip(&p.final_mean_q)
+                    .zip(&p.final_q_averaged)
+                    .map(|(((q, _), m), a)| format!("{q} → {} (average {})", fmt(*m), fmt(*a)))
+                    .collect();
+                format!(
+                    "the {} describes the loop within {} in {} from ω ×{} on (k ×{}); there the loop ends at {}, final error {}, {}",
+                    self.model.title(),
+                    self.tolerance,
+                    judged.join(", "),
+                    fmt(p.omega_factor),
+                    fmt(self.k_factor),
+                    means.join(", "),
+                    fmt(p.final_error),
+                    if p.settling_time.is_finite() {
+                        format!("settled at {} s", fmt(p.settling_time))
+                    } else {
+                        "not settled".into()
+                    }
+                )
+            }
+        }
+    }
+}
+
+/// A number with four significant digits.
+pub fn fmt(v: f64) -> String {
+    if !v.is_finite() {
+        return "—".into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 12) as usize;
+    let s = format!("{v:.digits$}");
+    if v.abs() >= 1e5 || v.abs() < 1e-3 {
+        format!("{v:.3e}")
+    } else {
+        s
+    }
+}
