@@ -133,31 +133,41 @@ pub fn draw(
     let (xe, ye) = (edges(&xs), edges(&ys));
     let (nx, ny) = (xs.len(), ys.len());
     let e = |e: &dyn std::fmt::Display| e.to_string();
-    let (pw, ph, title_h) = (520u32 + COLOUR_BAR_WIDTH, 440u32, 64u32);
+    let (pw, ph, title_h) = (560u32 + COLOUR_BAR_WIDTH, 440u32, 70u32);
     let cols = coords.len() as u32;
     let root = BitMapBackend::new(path, (pw * cols, ph + title_h)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let (top, body) = root.split_vertically(title_h);
-    top.draw_text(
-        &format!(
-            "{}: full loop vs {}, largest |q − q_model| over 0 … {} s",
-            axes.model,
-            m.title(),
-            axes.t_end
+    let lines = [
+        (
+            format!("{}: full loop vs {}", axes.model, m.title()),
+            17,
         ),
-        &("sans-serif", 18).into_font().color(&BLACK),
-        (10, 10),
-    )
-    .map_err(|x| e(&x))?;
-    top.draw_text(
-        &format!(
-            "white line: the region where it is below {tolerance} (each coordinate's unit); \
-             ring: the model file's gains (×1, ×1); grey: the model failed; dark: the loop failed"
+        (
+            format!(
+                "largest |q − q_model| over 0 … {} s; white line: below {tolerance} (each \
+                 coordinate's unit)",
+                axes.t_end
+            ),
+            13,
         ),
-        &("sans-serif", 13).into_font().color(&BLACK),
-        (10, 38),
-    )
-    .map_err(|x| e(&x))?;
+        (
+            "ring: the model file's gains (×1, ×1); light grey: the model failed; dark grey: \
+             the loop failed"
+                .to_string(),
+            13,
+        ),
+    ];
+    let mut y = 6;
+    for (text, size) in lines {
+        top.draw_text(
+            &text,
+            &("sans-serif", size).into_font().color(&BLACK),
+            (10, y),
+        )
+        .map_err(|x| e(&x))?;
+        y += size as i32 + 6;
+    }
     let panels = body.split_evenly((1, coords.len()));
     for (q, (panel, name)) in panels.iter().zip(&coords).enumerate() {
         let (area, bar) = panel.split_horizontally(pw - COLOUR_BAR_WIDTH);

@@ -169,7 +169,8 @@ pub struct Map {
     pub integrator: IntegratorChoice,
 }
 
-/// `n` log-spaced multipliers from `lo` to `hi` written as a `--vary` list (exact numbers, so
+/// `n` log-spaced multipliers from `lo` to `hi` (by powers of 2, so ×1/4 … ×256 in six points
+/// are exact powers of 4) written as a `--vary` list (exact numbers, so
 /// the sweep's values are these and ×1 is the model's own value to the bit).
 fn values(own: f64, (lo, hi): (f64, f64), n: usize) -> String {
     (0..n)
@@ -177,7 +178,7 @@ fn values(own: f64, (lo, hi): (f64, f64), n: usize) -> String {
             let f = if i + 1 == n {
                 hi
             } else {
-                (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / (n - 1) as f64).exp()
+                (lo.log2() + (hi.log2() - lo.log2()) * i as f64 / (n - 1) as f64).exp2()
             };
             format!("{:?}", own * f)
         })

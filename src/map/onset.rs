@@ -79,10 +79,15 @@ pub fn onset(
         })
         .map(|(j, _)| j)?;
     let k_factor = num(&first[j], Some(kx));
+    // Targets from a case that ran (a failed case has no metric cells).
+    let ran: Option<Vec<String>> = rows
+        .iter()
+        .map(|(_, l)| parse(l))
+        .find(|c| c.get(status).map(String::as_str) == Some("ok"));
     let targeted: Vec<bool> = coords
         .iter()
         .map(|q| {
-            let c = &first[j];
+            let Some(c) = &ran else { return false };
             col(&format!("target[{q}]"))
                 .and_then(|i| c.get(i))
                 .is_some_and(|s| !s.is_empty())

@@ -21,6 +21,15 @@ pub fn markdown(report: &Report) -> String {
     let _ = writeln!(md, "\n## Scenarios\n");
     for s in &report.scenarios {
         write_scenario(&mut md, s);
+        if s.name() == Some(super::validity::MODEL) {
+            match &report.validity {
+                Some(Ok(v)) => md.push_str(&super::validity::markdown(v)),
+                Some(Err(e)) => {
+                    let _ = writeln!(md, "The validity map could not be made: {e}\n");
+                }
+                None => {}
+            }
+        }
     }
     md
 }

@@ -8,6 +8,7 @@
 mod claims;
 mod jobs;
 mod markdown;
+pub mod validity;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -80,6 +81,8 @@ pub struct Report {
     pub claims: Vec<Claim>,
     /// Wall time of all runs (s).
     pub seconds: f64,
+    /// The flapper's validity map ([`validity`]), if the models folder has the flapper.
+    pub validity: Option<std::result::Result<validity::Validity, String>>,
 }
 
 /// Run every `*.toml` in `models_dir`, writing per-scenario outputs under `out`, and evaluate the
@@ -92,10 +95,15 @@ pub fn reproduce(models_dir: &Path, out: &Path, progress: &Progress<'_>) -> Resu
         .collect();
     jobs::run_all(&mut scenarios, out, progress);
     let claims = claims::evaluate(&scenarios);
+    let validity = scenarios
+        .iter()
+        .find(|s| s.name() == Some(validity::MODEL))
+        .map(|s| validity::run(&models_dir.join(format!("{}.toml", s.stem)), out, &s.stem));
     Ok(Report {
         scenarios,
         claims,
         seconds: start.elapsed().as_secs_f64(),
+        validity,
     })
 }
 

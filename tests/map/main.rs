@@ -1,0 +1,380 @@
+//! `vocesc map` through the binary: rows against single `vocesc simulate` runs of the same case
+//! (bit for bit), the error's order in ω against the averaging theory (mass_spring: linear plant,
+//! quadratic J, so |q − q̄| = O(1/ω)), resuming after a kill, shards merged against the whole
+//! map, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use assert_cmd::Command;
+use serde_json::Value as Json;
+
+fn model_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("models")
+        .join(format!("{name}.toml"))
+}
+
+fn vocesc() -> Command {
+    Command::cargo_bin("vocesc").expect("the vocesc binary is built for its tests")
+}
+
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("vocesc-map-{name}-"))
+        .tempdir()
+        .expect("a scratch folder")
+}
+
+fn run(args: &[&str]) -> Output {
+    vocesc().args(args).output().expect("vocesc runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = run(args);
+    assert!(
+        o.status.success(),
+        "vocesc {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// (header, rows) of a map.csv, cells as text.
+fn table(dir: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(dir.join("map.csv")).unwrap();
+    let mut lines = text.lines();
+    let split = |l: &str| l.split(',').map(String::from).collect::<Vec<_>>();
+    let header = split(lines.next().unwrap());
+    (header, lines.map(split).collect())
+}
+
+fn col(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+}
+
+fn num(cell: &str) -> f64 {
+    cell.parse()
+        .unwrap_or_else(|_| panic!("{cell:?} is not a number"))
+}
+
+/// The mass_spring file with ω and k written as numbers (an edit by hand, not the map's).
+fn mass_spring_at(omega: &str, k: &str) -> String {
+    let text = std::fs::read_to_string(model_path("mass_spring")).unwrap();
+    text.lines()
+        .map(|l| {
+            if l.starts_with("omega =") {
+                format!("omega = {omega}")
+            } else if l.starts_with("k =") {
+                format!("k = {k}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// A CSV of numbers as columns by name.
+fn columns(path: &Path) -> Vec<(String, Vec<f64>)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let mut cols: Vec<(String, Vec<f64>)> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|h| (h.to_string(), Vec::new()))
+        .collect();
+    for l in lines {
+        for (c, v) in cols.iter_mut().zip(l.split(',')) {
+            c.1.push(num(v));
+        }
+    }
+    cols
+}
+
+fn column<'a>(cols: &'a [(String, Vec<f64>)], name: &str) -> &'a [f64] {
+    &cols.iter().find(|(h, _)| h == name).unwrap().1
+}
+
+const SMALL: [&str; 8] = [
+    "--points",
+    "2x2",
+    "--omega-range",
+    "1:4",
+    "--k-range",
+    "0.5:1",
+    "--t-end",
+    "3",
+];
+
+/// Every metric cell of a map row is the `summary.json` number of `vocesc simulate` on the
+/// same case (the model file edited by hand, the map's integrator given as flags), to the bit;
+/// the exact average's error columns are max and final |x − x̄| of simulate's own
+/// trajectory.csv and averaged.csv.
+#[test]
+fn rows_equal_single_simulate_runs_bit_for_bit() {
+    let g = scratch("rows");
+    let out = g.path().join("map");
+    let mut args = vec!["map", s(&model_path("mass_spring"))];
+    args.extend(SMALL);
+    args.extend(["--out", s(&out), "--quiet"]);
+    ok(&args);
+    let (header, rows) = table(&out);
+    assert_eq!(rows.len(), 4);
+    for row in &rows {
+        let (omega, k) = (&row[col(&header, "omega")], &row[col(&header, "k")]);
+        assert_eq!(num(&row[col(&header, "omega_factor")]) * 50.0, num(omega));
+        let dir = g.path().join(format!("case{}", row[0]));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("case.toml");
+        std::fs::write(&file, mass_spring_at(omega, k)).unwrap();
+        ok(&[
+            "simulate",
+            s(&file),
+            "--t-end",
+            "3",
+            "--integrator",
+            "rk4",
+            "--steps-per-period",
+            "128",
+            "--out",
+            s(&dir),
+            "--quiet",
+        ]);
+        let summary: Json =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        let m = &summary["metrics"];
+        let pairs = [
+            ("final_error", &m["final_error"]),
+            ("settling_time", &m["settling_time"]),
+            ("ripple[x]", &m["ripple"][0]),
+            ("final_mean_q[x]", &m["final_mean_q"][0]),
+            ("final_q_averaged[x]", &m["final_q_averaged"][0]),
+            ("max_deviation", &m["max_deviation"]),
+            ("control_effort", &m["control_effort"]),
+        ];
+        for (name, v) in pairs {
+            let cell = &row[col(&header, name)];
+            let same = match v {
+                Json::Null => cell.is_empty(),
+                v => v.as_f64().map(f64::to_bits) == cell.parse::<f64>().ok().map(f64::to_bits),
+            };
+            assert!(same, "case {} {name}: map {cell}, simulate {v}", row[0]);
+        }
+        let full = columns(&dir.join("trajectory.csv"));
+        let avg = columns(&dir.join("averaged.csv"));
+        let (x, xbar) = (column(&full, "x"), column(&avg, "x"));
+        let d: Vec<f64> = x.iter().zip(xbar).map(|(a, b)| (a - b).abs()).collect();
+        let max = d.iter().copied().fold(0.0, f64::max);
+        let last = *d.last().unwrap();
+        // The CSV files print the shortest text that reads back to the same bits.
+        assert_eq!(num(&row[col(&header, "exact.max_error[x]")]), max, "case {}", row[0]);
+        assert_eq!(num(&row[col(&header, "exact.final_error[x]")]), last, "case {}", row[0]);
+        for m in ["closed_form", "exact", "lifted"] {
+            assert_eq!(row[col(&header, &format!("{m}.status"))], "ok");
+        }
+    }
+}
+
+/// Least-squares slope of log y against log x.
+fn slope(x: &[f64], y: &[f64]) -> f64 {
+    let (lx, ly): (Vec<f64>, Vec<f64>) = x.iter().zip(y).map(|(a, b)| (a.ln(), b.ln())).unzip();
+    let n = lx.len() as f64;
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = lx.iter().map(|a| (a - mx) * (a - mx)).sum();
+    sxy / sxx
+}
+
+/// Averaging theory (the paper's Theorem; linear plant, quadratic J): the loop stays within
+/// O(1/ω) of the first-order average over a fixed horizon, so along the ω axis the largest
+/// error falls with slope −1 in log–log. Fitted from the map's own CSV over ω ×2 … ×64, pinned
+/// at −1 ± 0.15 for the exact average and the closed form (which for this plant is the same
+/// field). The lifted trajectory adds the first correction, so it is closer than both at every ω.
+#[test]
+fn the_error_falls_as_one_over_omega_on_mass_spring() {
+    let g = scratch("order");
+    let out = g.path().join("map");
+    ok(&[
+        "map",
+        s(&model_path("mass_spring")),
+        "--points",
+        "6x2",
+        "--omega-range",
+        "2:64",
+        "--k-range",
+        "0.5:1",
+        "--t-end",
+        "10",
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    let (header, rows) = table(&out);
+    let at_k1: Vec<&Vec<String>> = rows
+        .iter()
+        .filter(|r| r[col(&header, "k_factor")] == "1.0")
+        .collect();
+    assert_eq!(at_k1.len(), 6);
+    let w: Vec<f64> = at_k1.iter().map(|r| num(&r[col(&header, "omega_factor")])).collect();
+    for m in ["exact", "closed_form"] {
+        let e: Vec<f64> = at_k1
+            .iter()
+            .map(|r| num(&r[col(&header, &format!("{m}.max_error[x]"))]))
+            .collect();
+        let p = slope(&w, &e);
+        assert!((p + 1.0).abs() < 0.15, "{m}: slope {p} of {e:?} over {w:?}");
+    }
+    for r in &at_k1 {
+        let lifted = num(&r[col(&header, "lifted.max_error[x]")]);
+        let exact = num(&r[col(&header, "exact.max_error[x]")]);
+        assert!(lifted < exact, "ω ×{}: lifted {lifted}, exact {exact}", r[col(&header, "omega_factor")]);
+    }
+}
+
+/// A map killed part-way resumes where it stopped: the rerun runs only the missing cases and
+/// the finished table equals an uninterrupted map's.
+#[test]
+fn a_killed_map_resumes_where_it_stopped() {
+    let g = scratch("kill");
+    let args = |out: &Path| -> Vec<String> {
+        let mut a: Vec<String> = ["map", s(&model_path("mass_spring"))]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        a.extend(
+            ["--points", "4x2", "--omega-range", "1:8", "--k-range", "0.5:1", "--t-end", "3"]
+                .iter()
+                .map(|s| s.to_string()),
+        );
+        a.extend(["--jobs".into(), "1".into(), "--out".into(), s(out).to_string()]);
+        a
+    };
+    let whole = g.path().join("whole");
+    let mut w = args(&whole);
+    w.push("--quiet".into());
+    let wr: Vec<&str> = w.iter().map(String::as_str).collect();
+    ok(&wr);
+    let reference = std::fs::read_to_string(whole.join("map.csv")).unwrap();
+
+    let killed = g.path().join("killed");
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("vocesc"))
+        .args(args(&killed))
+        .arg("--quiet")
+        .spawn()
+        .unwrap();
+    let rows = |dir: &Path| {
+        std::fs::read_to_string(dir.join("map.csv"))
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0)
+    };
+    while rows(&killed) < 2 && child.try_wait().unwrap().is_none() {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let done = rows(&killed);
+    assert!(done < 8, "the map finished before it was killed; nothing was tested");
+    let again = args(&killed);
+    let ar: Vec<&str> = again.iter().map(String::as_str).collect();
+    let stdout = ok(&ar);
+    assert!(
+        stdout.contains(&format!("ran {} of 8 cases ({done} already in map.csv)", 8 - done)),
+        "{done} rows before the kill: {stdout}"
+    );
+    assert_eq!(std::fs::read_to_string(killed.join("map.csv")).unwrap(), reference);
+}
+
+/// Three shards merged are the whole map, row for row, and the figures are drawn.
+#[test]
+fn shards_merged_equal_the_whole_map() {
+    let g = scratch("shards");
+    let base = |out: &Path, shard: Option<&str>| {
+        let mut a = vec!["map", s(&model_path("mass_spring"))];
+        a.extend(SMALL);
+        let out = s(out).to_string();
+        let mut a: Vec<String> = a.iter().map(|s| s.to_string()).collect();
+        a.extend(["--out".into(), out, "--quiet".into()]);
+        if let Some(sh) = shard {
+            a.extend(["--shard".into(), sh.into()]);
+        }
+        a
+    };
+    let whole = g.path().join("whole");
+    let a = base(&whole, None);
+    ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut dirs = Vec::new();
+    for i in 1..=3 {
+        let d = g.path().join(format!("s{i}"));
+        let a = base(&d, Some(&format!("{i}/3")));
+        ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        dirs.push(d);
+    }
+    let merged = g.path().join("merged");
+    // One shard missing: refused, naming what is missing.
+    let o = run(&["map", "--merge", s(&dirs[0]), s(&dirs[1]), "--out", s(&merged)]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing"));
+    ok(&["map", "--merge", s(&dirs[0]), s(&dirs[1]), s(&dirs[2]), "--out", s(&merged), "--quiet"]);
+    assert_eq!(
+        std::fs::read_to_string(merged.join("map.csv")).unwrap(),
+        std::fs::read_to_string(whole.join("map.csv")).unwrap()
+    );
+    for f in ["map_closed_form.png", "map_exact.png", "map_lifted.png"] {
+        assert!(merged.join(f).exists(), "{f}");
+    }
+}
+
+/// Bad input gets a clear error naming the argument, and no panic.
+#[test]
+fn bad_input_gets_a_clear_error() {
+    let g = scratch("bad");
+    let out = g.path().join("m");
+    let model = model_path("mass_spring");
+    let cases: [(&[&str], &str); 7] = [
+        (&["--omega-range", "0:4"], "--omega-range \"0:4\": multipliers must be positive"),
+        (&["--k-range", "4:1"], "--k-range \"4:1\": LO must be less than HI"),
+        (&["--omega-range", "1-4"], "expected LO:HI"),
+        (&["--points", "1x5"], "--points \"1x5\": at least 2 points"),
+        (&["--points", "4by4"], "expected NxM"),
+        (&["--tolerance", "-1"], "--tolerance -1: must be positive"),
+        (&["--integrator", "rk4", "--rtol", "1e-6"], "--rtol/--atol apply to --integrator dp5"),
+    ];
+    for (extra, expected) in cases {
+        let mut a = vec!["map", s(&model), "--out", s(&out)];
+        a.extend(extra);
+        let o = run(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+        assert!(!err.contains("panicked"), "{extra:?}: {err}");
+    }
+    let o = run(&["map", "no/such/model.toml", "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no/such/model.toml"));
+    // Another map into the same folder is refused, saying what differs.
+    let mut a = vec!["map", s(&model)];
+    a.extend(SMALL);
+    a.extend(["--out", s(&out), "--quiet"]);
+    ok(&a);
+    let o = run(&[
+        "map", s(&model), "--points", "2x2", "--omega-range", "1:4", "--k-range", "0.5:1",
+        "--t-end", "4", "--out", s(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("holds a different"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
