@@ -124,7 +124,8 @@ const SMALL: [&str; 8] = [
 fn rows_equal_single_simulate_runs_bit_for_bit() {
     let g = scratch("rows");
     let out = g.path().join("map");
-    let mut args = vec!["map", s(&model_path("mass_spring"))];
+    let model = model_path("mass_spring");
+    let mut args = vec!["map", s(&model)];
     args.extend(SMALL);
     args.extend(["--out", s(&out), "--quiet"]);
     ok(&args);
@@ -167,7 +168,15 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
             let cell = &row[col(&header, name)];
             let same = match v {
                 Json::Null => cell.is_empty(),
-                v => v.as_f64().map(f64::to_bits) == cell.parse::<f64>().ok().map(f64::to_bits),
+                // Both texts through serde_json's parser (not correctly rounded without its
+                // float_roundtrip feature), so equal texts give equal numbers.
+                v => {
+                    v.as_f64().map(f64::to_bits)
+                        == serde_json::from_str::<Json>(cell)
+                            .ok()
+                            .and_then(|c| c.as_f64())
+                            .map(f64::to_bits)
+                }
             };
             assert!(same, "case {} {name}: map {cell}, simulate {v}", row[0]);
         }
@@ -200,7 +209,8 @@ fn slope(x: &[f64], y: &[f64]) -> f64 {
 /// O(1/ω) of the first-order average over a fixed horizon, so along the ω axis the largest
 /// error falls with slope −1 in log–log. Fitted from the map's own CSV over ω ×2 … ×64, pinned
 /// at −1 ± 0.15 for the exact average and the closed form (which for this plant is the same
-/// field). The lifted trajectory adds the first correction, so it is closer than both at every ω.
+/// field). The lifted trajectory adds the first correction: slope −2 ± 0.2, and closer than both
+/// at every ω.
 #[test]
 fn the_error_falls_as_one_over_omega_on_mass_spring() {
     let g = scratch("order");
@@ -235,6 +245,13 @@ fn the_error_falls_as_one_over_omega_on_mass_spring() {
         let p = slope(&w, &e);
         assert!((p + 1.0).abs() < 0.15, "{m}: slope {p} of {e:?} over {w:?}");
     }
+    // The lifted trajectory carries the first near-identity correction: O(1/ω²).
+    let lifted: Vec<f64> = at_k1
+        .iter()
+        .map(|r| num(&r[col(&header, "lifted.max_error[x]")]))
+        .collect();
+    let p = slope(&w, &lifted);
+    assert!((p + 2.0).abs() < 0.2, "lifted: slope {p} of {lifted:?} over {w:?}");
     for r in &at_k1 {
         let lifted = num(&r[col(&header, "lifted.max_error[x]")]);
         let exact = num(&r[col(&header, "exact.max_error[x]")]);
@@ -300,7 +317,8 @@ fn a_killed_map_resumes_where_it_stopped() {
 fn shards_merged_equal_the_whole_map() {
     let g = scratch("shards");
     let base = |out: &Path, shard: Option<&str>| {
-        let mut a = vec!["map", s(&model_path("mass_spring"))];
+        let model = model_path("mass_spring");
+        let mut a = vec!["map", s(&model)];
         a.extend(SMALL);
         let out = s(out).to_string();
         let mut a: Vec<String> = a.iter().map(|s| s.to_string()).collect();
@@ -347,7 +365,7 @@ fn bad_input_gets_a_clear_error() {
         (&["--omega-range", "1-4"], "expected LO:HI"),
         (&["--points", "1x5"], "--points \"1x5\": at least 2 points"),
         (&["--points", "4by4"], "expected NxM"),
-        (&["--tolerance", "-1"], "--tolerance -1: must be positive"),
+        (&["--tolerance", "0"], "--tolerance 0: must be positive"),
         (&["--integrator", "rk4", "--rtol", "1e-6"], "--rtol/--atol apply to --integrator dp5"),
     ];
     for (extra, expected) in cases {
@@ -377,4 +395,46 @@ fn bad_input_gets_a_clear_error() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
+}
+
+/// The report's flapper map against the issue's own measurements (issue 11, made with a
+/// separate RK4 run at 100 steps per period over 5 s): the largest |z − z̄| 3.3 / 3.7 / 2.6 /
+/// 0.58 m and |φ − φ̄| 206 / 2.7 / 0.9 / 0.3 rad at ω ×1 / 4 / 16 / 64, and at ×64 z(5 s) =
+/// −1.63 for the loop against −2.21 for the average, each within 5% (the issue rounds to two
+/// digits; ×16's φ within 0.05 rad). REPORT.md's section says what follows from them.
+#[test]
+fn the_flapper_map_reproduces_the_issues_measurements() {
+    let g = scratch("flapper");
+    let v = vocesc::reproduce::validity::run(&model_path("flapper"), g.path(), "flapper")
+        .expect("the report's flapper map runs");
+    let exact = v
+        .onsets
+        .iter()
+        .find(|o| o.model == vocesc::map::Averaged::Exact)
+        .unwrap();
+    assert_eq!(exact.k_factor, 1.0);
+    let at = |w: f64| {
+        exact
+            .row
+            .iter()
+            .find(|p| p.omega_factor == w)
+            .unwrap_or_else(|| panic!("no ω ×{w} in {:?}", exact.row))
+    };
+    let close = |x: f64, want: f64, tol: f64| (x - want).abs() <= tol;
+    for (w, z, phi, phi_tol) in [
+        (1.0, 3.3, 206.0, 0.05 * 206.0),
+        (4.0, 3.7, 2.7, 0.05 * 2.7),
+        (16.0, 2.6, 0.9, 0.05),
+        (64.0, 0.58, 0.3, 0.05 * 0.3),
+    ] {
+        let p = at(w);
+        assert!(close(p.max_error[0], z, 0.05 * z), "ω ×{w}: max |z − z̄| {}", p.max_error[0]);
+        assert!(close(p.max_error[1], phi, phi_tol), "ω ×{w}: max |φ − φ̄| {}", p.max_error[1]);
+    }
+    let p = at(64.0);
+    assert!(close(p.final_mean_q[0], -1.63, 0.05 * 1.63), "{}", p.final_mean_q[0]);
+    assert!(close(p.final_q_averaged[0], -2.21, 0.05 * 2.21), "{}", p.final_q_averaged[0]);
+    let md = vocesc::reproduce::validity::markdown(&v);
+    assert!(md.contains("rests on effects beyond first-order averaging"), "{md}");
+    assert!(md.contains("flapper/map/map_exact.png"), "{md}");
 }
