@@ -113,10 +113,7 @@ fn integrator(a: &MapArgs) -> Result<Option<IntegratorChoice>> {
                 bail!("--rtol/--atol apply to --integrator dp5 or dop853");
             }
             Ok(Some(IntegratorChoice::Rk4 {
-                steps_per_period: Some(
-                    a.steps_per_period
-                        .unwrap_or(map::DEFAULT_STEPS_PER_PERIOD),
-                ),
+                steps_per_period: Some(a.steps_per_period.unwrap_or(map::DEFAULT_STEPS_PER_PERIOD)),
             }))
         }
         IntegratorArg::Dp5 | IntegratorArg::Dop853 => {
@@ -197,10 +194,9 @@ fn run_inner(a: MapArgs) -> Result<()> {
             bail!("--merge needs --out DIR, the folder the whole map is written to");
         };
         let report = map::merge(&a.merge, out, tolerance)?;
-        let k_points = map::run::axes_of(&crate::sweep::definition::read(
-            &out.join(map::DEFINITION),
-        )?)
-        .map_or(1, |ax| ax.k.len());
+        let k_points =
+            map::run::axes_of(&crate::sweep::definition::read(&out.join(map::DEFINITION))?)
+                .map_or(1, |ax| ax.k.len());
         if !a.quiet {
             println!(
                 "merged {} folders: {} cases ({})",

@@ -1,5 +1,5 @@
 //! One case of a map: the full loop and the exact first-order average as `vocesc simulate` runs
-//! them (the same call, [`vocesc_core::simulate`], with the map's integrator and horizon), then
+//! them (the same call, [`vocesc_core::simulate()`], with the map's integrator and horizon), then
 //! the closed form and the lifted trajectory on the same output times, and the CSV row: the
 //! sweep's metric columns (settling time, final error, ripple, …) and, per averaged model, its
 //! status and per coordinate the largest and the final |q − q_model| over the output times.
@@ -83,7 +83,10 @@ impl Averaged {
 
 /// The header of a map's CSV for `model`.
 pub fn header(model: &Model) -> Vec<String> {
-    let mut h: Vec<String> = ["case", "omega", "k"].iter().map(|s| s.to_string()).collect();
+    let mut h: Vec<String> = ["case", "omega", "k"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     h.extend(STATUS_COLUMNS.iter().map(|s| s.to_string()));
     h.extend(FACTOR_COLUMNS.iter().map(|s| s.to_string()));
     h.extend(metric_columns(model));
@@ -211,9 +214,8 @@ fn closed_form(
         .as_ref()
         .map_err(|e| format!("no closed form: {e}"))?;
     let m = verify::symbolic_gains(model);
-    let mut field =
-        verify::average::ClosedForm::new(&m, &d.averaged, &verify::averaged_label(d))
-            .map_err(|e| format!("the closed form does not compile: {e}"))?;
+    let mut field = verify::average::ClosedForm::new(&m, &d.averaged, &verify::averaged_label(d))
+        .map_err(|e| format!("the closed form does not compile: {e}"))?;
     let opts = if field.piecewise_smooth() {
         Options::rk4(DEFAULT_MAX_STEP).with_bound(bound)
     } else {
@@ -253,18 +255,19 @@ impl Map {
         let (wx, kx) = self.factors(case);
         let mut cells: Vec<String> = vec![case.to_string()];
         cells.extend(self.sweep.values(case).into_iter().map(cell));
-        let blank = |cells: &mut Vec<String>, status: Status, failed: &str, stop: String, msg: &str| {
-            cells.push(status.name().to_string());
-            cells.push(failed.to_string());
-            cells.push(stop);
-            cells.push(cell(wx));
-            cells.push(cell(kx));
-            cells.extend(std::iter::repeat(String::new()).take(metric_columns(model).len()));
-            for _ in Averaged::ALL {
-                cells.extend(std::iter::repeat(String::new()).take(2 + 2 * n));
-            }
-            cells.extend([String::new(), String::new(), text_cell(msg)]);
-        };
+        let blank =
+            |cells: &mut Vec<String>, status: Status, failed: &str, stop: String, msg: &str| {
+                cells.push(status.name().to_string());
+                cells.push(failed.to_string());
+                cells.push(stop);
+                cells.push(cell(wx));
+                cells.push(cell(kx));
+                cells.extend(std::iter::repeat(String::new()).take(metric_columns(model).len()));
+                for _ in Averaged::ALL {
+                    cells.extend(std::iter::repeat(String::new()).take(2 + 2 * n));
+                }
+                cells.extend([String::new(), String::new(), text_cell(msg)]);
+            };
         let outcome = catch_unwind(AssertUnwindSafe(|| self.run_unguarded(case, derived)));
         match outcome {
             Err(p) => {
@@ -283,7 +286,13 @@ impl Map {
                 (Status::Panicked, cells.join(","))
             }
             Ok(Err((status, failed, stop, msg))) => {
-                blank(&mut cells, status, failed, stop.map(cell).unwrap_or_default(), &msg);
+                blank(
+                    &mut cells,
+                    status,
+                    failed,
+                    stop.map(cell).unwrap_or_default(),
+                    &msg,
+                );
                 (status, cells.join(","))
             }
             Ok(Ok((run, compared))) => {

@@ -74,7 +74,10 @@ pub fn coordinates(header: &[String]) -> Vec<String> {
     let prefix = format!("{}.max_error[", Averaged::Exact.name());
     header
         .iter()
-        .filter_map(|h| h.strip_prefix(&prefix).map(|q| q.trim_end_matches(']').to_string()))
+        .filter_map(|h| {
+            h.strip_prefix(&prefix)
+                .map(|q| q.trim_end_matches(']').to_string())
+        })
         .collect()
 }
 
@@ -102,7 +105,11 @@ fn cells(
         .iter()
         .map(|(case, line)| {
             let c: Vec<&str> = line.split(',').collect();
-            let num = |i: usize| c.get(i).and_then(|s| s.parse::<f64>().ok()).unwrap_or(f64::NAN);
+            let num = |i: usize| {
+                c.get(i)
+                    .and_then(|s| s.parse::<f64>().ok())
+                    .unwrap_or(f64::NAN)
+            };
             Cell {
                 i: case / nk,
                 j: case % nk,
@@ -139,10 +146,7 @@ pub fn draw(
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let (top, body) = root.split_vertically(title_h);
     let lines = [
-        (
-            format!("{}: full loop vs {}", axes.model, m.title()),
-            17,
-        ),
+        (format!("{}: full loop vs {}", axes.model, m.title()), 17),
         (
             format!(
                 "largest |q − q_model| over 0 … {} s; white line: below {tolerance} (each \
@@ -166,7 +170,7 @@ pub fn draw(
             (10, y),
         )
         .map_err(|x| e(&x))?;
-        y += size as i32 + 6;
+        y += size + 6;
     }
     let panels = body.split_evenly((1, coords.len()));
     for (q, (panel, name)) in panels.iter().zip(&coords).enumerate() {
@@ -216,7 +220,10 @@ pub fn draw(
             } else {
                 scale.colour(v)
             };
-            Rectangle::new([(xe[c.i], ye[c.j]), (xe[c.i + 1], ye[c.j + 1])], fill.filled())
+            Rectangle::new(
+                [(xe[c.i], ye[c.j]), (xe[c.i + 1], ye[c.j + 1])],
+                fill.filled(),
+            )
         });
         chart.draw_series(rects).map_err(|x| e(&x))?;
         // The tolerance region's boundary: every cell edge between a cell inside and one
@@ -228,7 +235,11 @@ pub fn draw(
             }
         }
         let at = |i: isize, j: isize| -> bool {
-            i >= 0 && j >= 0 && (i as usize) < nx && (j as usize) < ny && inside[i as usize][j as usize]
+            i >= 0
+                && j >= 0
+                && (i as usize) < nx
+                && (j as usize) < ny
+                && inside[i as usize][j as usize]
         };
         let mut segments = Vec::new();
         for i in 0..nx {

@@ -96,7 +96,9 @@ pub fn parse_range(flag: &'static str, arg: &str) -> Result<(f64, f64), MapError
     let num = |s: &str| s.trim().parse::<f64>().map_err(|_| bad("not a number"));
     let (lo, hi) = (num(lo)?, num(hi)?);
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > 0.0) {
-        return Err(bad("multipliers must be positive and finite (the axes are logarithmic)"));
+        return Err(bad(
+            "multipliers must be positive and finite (the axes are logarithmic)",
+        ));
     }
     if lo >= hi {
         return Err(bad("LO must be less than HI"));
@@ -113,7 +115,11 @@ pub fn parse_points(arg: &str) -> Result<(usize, usize), MapError> {
     let (a, b) = arg
         .split_once(['x', 'X'])
         .ok_or_else(|| bad("expected NxM, e.g. 16x16"))?;
-    let num = |s: &str| s.trim().parse::<usize>().map_err(|_| bad("not a whole number"));
+    let num = |s: &str| {
+        s.trim()
+            .parse::<usize>()
+            .map_err(|_| bad("not a whole number"))
+    };
     let (a, b) = (num(a)?, num(b)?);
     if a < 2 || b < 2 {
         return Err(bad("at least 2 points along each axis"));

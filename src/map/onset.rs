@@ -103,7 +103,9 @@ pub fn onset(
         .filter(|(c, _)| c % k_points == j)
         .map(|(_, l)| {
             let c = parse(l);
-            let model_ok = col(&m.status_column()).and_then(|i| c.get(i)).map(String::as_str)
+            let model_ok = col(&m.status_column())
+                .and_then(|i| c.get(i))
+                .map(String::as_str)
                 == Some("ok");
             Point {
                 omega_factor: num(&c, Some(wx)),
@@ -133,8 +135,7 @@ pub fn onset(
         .collect();
     let below = |p: &Point| {
         p.status == "ok"
-            && p
-                .max_error
+            && p.max_error
                 .iter()
                 .zip(&judged)
                 .all(|(e, &judge)| !judge || *e < tolerance)

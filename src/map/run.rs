@@ -63,8 +63,10 @@ fn difference(found: &Json, wanted: &Json, ignore_shard: bool) -> Option<String>
             wanted["integrator"].as_str().unwrap_or("?")
         ));
     }
-    definition::difference(found, wanted, ignore_shard)
-        .map(|w| w.replace("--vary", "the ω and k values of").replace("sweep", "map"))
+    definition::difference(found, wanted, ignore_shard).map(|w| {
+        w.replace("--vary", "the ω and k values of")
+            .replace("sweep", "map")
+    })
 }
 
 /// What the figures need of a map, read from its definition (so a merge can draw them too).
@@ -236,7 +238,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, tolerance: f64) -> Result<Report, Map
         }
         let header: Vec<String> = def["columns"]
             .as_array()
-            .map(|a| a.iter().filter_map(|c| c.as_str().map(String::from)).collect())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|c| c.as_str().map(String::from))
+                    .collect()
+            })
             .unwrap_or_default();
         let cases = def["cases"].as_u64().unwrap_or(0) as usize;
         let mut lines = text.lines();
@@ -255,7 +261,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, tolerance: f64) -> Result<Report, Map
                 .parse::<usize>()
                 .ok()
                 .filter(|&c| c < cases)
-                .ok_or_else(|| bad(i + 2, format!("case {:?} is not one of 0..{cases}", cells[0])))?;
+                .ok_or_else(|| {
+                    bad(
+                        i + 2,
+                        format!("case {:?} is not one of 0..{cases}", cells[0]),
+                    )
+                })?;
             if let Some((_, other)) = found.get(&case) {
                 return Err(merr(format!(
                     "case {case} is in both {} and {}",
@@ -282,7 +293,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, tolerance: f64) -> Result<Report, Map
     whole["shard"] = Json::Null;
     let header: Vec<String> = whole["columns"]
         .as_array()
-        .map(|a| a.iter().filter_map(|c| c.as_str().map(String::from)).collect())
+        .map(|a| {
+            a.iter()
+                .filter_map(|c| c.as_str().map(String::from))
+                .collect()
+        })
         .unwrap_or_default();
     let mut rows: Vec<(usize, String)> = found.into_iter().map(|(c, (l, _))| (c, l)).collect();
     table::write_sorted(&out.join(TABLE), &header, &mut rows)?;

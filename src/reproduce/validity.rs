@@ -34,6 +34,8 @@ pub struct Validity {
     pub onsets: Vec<Onset>,
     /// Wall time of the map (s).
     pub seconds: f64,
+    /// The unit of each coordinate (" m", or empty), for the sentences.
+    pub units: Vec<String>,
 }
 
 /// Run the report's map of `model_file` into `out` (the scenario's folder).
@@ -67,7 +69,20 @@ pub fn run(model_file: &Path, out: &Path, stem: &str) -> Result<Validity, String
         .iter()
         .filter_map(|&a| onset(a, &header, &rows, POINTS.1, TOLERANCE))
         .collect();
+    let model = &m.sweep.model;
+    let units = (0..model.n())
+        .map(|i| {
+            model
+                .units
+                .coordinates
+                .get(i)
+                .cloned()
+                .flatten()
+                .map_or(String::new(), |u| format!(" {u}"))
+        })
+        .collect();
     Ok(Validity {
+        units,
         dir: PathBuf::from(stem).join(DIR),
         onsets,
         seconds: start.elapsed().as_secs_f64(),
@@ -121,11 +136,13 @@ pub fn markdown(v: &Validity) -> String {
     let mut head = String::from("| ω × | loop |");
     let mut rule = String::from("|---|---|");
     for q in &coords {
-        head.push_str(&format!(" max \\|{q} − {q}̄\\| (exact) | max \\|{q} − {q}_lift\\| |"));
+        head.push_str(&format!(
+            " max \\|{q} − {q}_avg\\| (exact) | max \\|{q} − {q}_lift\\| |"
+        ));
         rule.push_str("---|---|");
     }
     for q in &coords {
-        head.push_str(&format!(" loop {q}(T) | average {q}̄(T) |"));
+        head.push_str(&format!(" loop {q}(T) | average {q}_avg(T) |"));
         rule.push_str("---|---|");
     }
     push(&mut md, format!("At k ×{}:\n", fmt(exact.k_factor)));
@@ -153,7 +170,7 @@ pub fn markdown(v: &Validity) -> String {
         push(&mut md, format!("- {}: {}.", o.model.name(), o.sentence()));
     }
     md.push('\n');
-    push(&mut md, conclusion(exact));
+    push(&mut md, conclusion(exact, &v.units));
     md
 }
 
@@ -161,14 +178,20 @@ pub fn markdown(v: &Validity) -> String {
 /// misses the loop at the paper's ω, and where it does describe the loop the loop ends farther
 /// from the target than at the paper's ω, then the seeking at the paper's gains is not
 /// first-order averaging's.
-pub fn conclusion(exact: &Onset) -> String {
+pub fn conclusion(exact: &Onset, units: &[String]) -> String {
     let judged = exact.coordinates.iter().position(|(_, j)| *j).unwrap_or(0);
     let q = &exact.coordinates[judged].0;
+    let unit = units.get(judged).map_or("", String::as_str);
     let Some(paper) = exact
         .row
         .iter()
         .filter(|p| p.status == "ok")
-        .min_by(|a, b| a.omega_factor.ln().abs().total_cmp(&b.omega_factor.ln().abs()))
+        .min_by(|a, b| {
+            a.omega_factor
+                .ln()
+                .abs()
+                .total_cmp(&b.omega_factor.ln().abs())
+        })
     else {
         return "The loop failed at every ω of the map's row; nothing to conclude.\n".into();
     };
@@ -181,7 +204,7 @@ pub fn conclusion(exact: &Onset) -> String {
     };
     let mut s = format!(
         "At the paper's gains (ω ×{}) the loop's {q} departs from the first-order average's by up \
-         to {} and ends at {q}(T) = {} (final error {}), the average at {}. ",
+         to {}{unit} and ends at {q}(T) = {}{unit} (final error {}{unit}), the average at {}{unit}. ",
         fmt(paper.omega_factor),
         fmt(paper.max_error[judged]),
         fmt(paper.final_mean_q[judged]),
@@ -190,9 +213,9 @@ pub fn conclusion(exact: &Onset) -> String {
     );
     if found {
         s.push_str(&format!(
-            "First-order averaging starts to describe the loop (within {} in every judged \
-             coordinate) at ω ×{}: there the loop ends at {q}(T) = {} beside the average's {} \
-             (final error {}). ",
+            "First-order averaging starts to describe the loop (within {}{unit} in {q}) at \
+             ω ×{}: there the loop ends at {q}(T) = {}{unit} beside the average's {}{unit} \
+             (final error {}{unit}). ",
             exact.tolerance,
             fmt(there.omega_factor),
             fmt(there.final_mean_q[judged]),
@@ -202,7 +225,7 @@ pub fn conclusion(exact: &Onset) -> String {
     } else {
         s.push_str(&format!(
             "First-order averaging does not describe the loop within {} at any ω of the map \
-             (up to ×{}, where the error is {}). ",
+             (up to ×{}, where the error is {}{unit}). ",
             exact.tolerance,
             fmt(there.omega_factor),
             fmt(there.max_error[judged]),

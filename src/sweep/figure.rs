@@ -298,7 +298,10 @@ pub fn colour_bar<DB: DrawingBackend>(
     } else if scale.hi > scale.lo {
         (scale.lo, scale.hi)
     } else {
-        (scale.lo - 0.5 * scale.lo.abs().max(1.0), scale.hi + 0.5 * scale.hi.abs().max(1.0))
+        (
+            scale.lo - 0.5 * scale.lo.abs().max(1.0),
+            scale.hi + 0.5 * scale.hi.abs().max(1.0),
+        )
     };
     let desc = if scale.log {
         format!("log10 {label}")
@@ -339,7 +342,11 @@ pub fn colour_bar<DB: DrawingBackend>(
 
 /// The unit of a sweep metric column, from the model's units (empty when unknown).
 pub fn metric_unit(column: &str, units: &Units) -> String {
-    let time = if units.time.is_empty() { "s" } else { &units.time };
+    let time = if units.time.is_empty() {
+        "s"
+    } else {
+        &units.time
+    };
     let coordinate = |q: &str| {
         units
             .coordinates
@@ -362,6 +369,7 @@ pub fn metric_unit(column: &str, units: &Units) -> String {
         "settling_time" | "stop_time" => time.to_string(),
         "final_error" | "settling_band" | "max_deviation" => common(),
         "control_effort" => format!("u²·{time}"),
+        "lyapunov.fraction_nonpositive" => String::new(),
         c if c.starts_with("lyapunov.") => format!("J/{time}"),
         _ => String::new(),
     }
@@ -523,4 +531,41 @@ fn heatmaps(
         }
     }
     root.present().map_err(|x| e(&x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colour_bars_name_each_metric_with_its_unit() {
+        let units = Units {
+            time: "s".into(),
+            coordinates: vec![("z".into(), "m".into()), ("phi".into(), "rad".into())],
+        };
+        assert_eq!(with_unit("settling_time", &units), "settling_time (s)");
+        assert_eq!(with_unit("ripple[phi]", &units), "ripple[phi] (rad)");
+        // Mixed units: the norm over coordinates has none to name.
+        assert_eq!(with_unit("final_error", &units), "final_error");
+        assert_eq!(
+            with_unit("lyapunov.fraction_nonpositive", &units),
+            "lyapunov.fraction_nonpositive"
+        );
+        let one = Units {
+            time: String::new(),
+            coordinates: vec![("x".into(), "m".into())],
+        };
+        assert_eq!(with_unit("final_error", &one), "final_error (m)");
+    }
+
+    #[test]
+    fn the_colour_scale_turns_logarithmic_past_two_decades() {
+        let s = ColourScale::of([1.0, 10.0, 1000.0, f64::NAN]).unwrap();
+        assert!(s.log);
+        assert!((s.fraction(10.0) - 1.0 / 3.0).abs() < 1e-12);
+        let s = ColourScale::of([1.0, 3.0]).unwrap();
+        assert!(!s.log);
+        assert_eq!(s.fraction(2.0), 0.5);
+        assert!(ColourScale::of([f64::NAN]).is_none());
+    }
 }

@@ -187,8 +187,18 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
         let max = d.iter().copied().fold(0.0, f64::max);
         let last = *d.last().unwrap();
         // The CSV files print the shortest text that reads back to the same bits.
-        assert_eq!(num(&row[col(&header, "exact.max_error[x]")]), max, "case {}", row[0]);
-        assert_eq!(num(&row[col(&header, "exact.final_error[x]")]), last, "case {}", row[0]);
+        assert_eq!(
+            num(&row[col(&header, "exact.max_error[x]")]),
+            max,
+            "case {}",
+            row[0]
+        );
+        assert_eq!(
+            num(&row[col(&header, "exact.final_error[x]")]),
+            last,
+            "case {}",
+            row[0]
+        );
         for m in ["closed_form", "exact", "lifted"] {
             assert_eq!(row[col(&header, &format!("{m}.status"))], "ok");
         }
@@ -236,7 +246,10 @@ fn the_error_falls_as_one_over_omega_on_mass_spring() {
         .filter(|r| r[col(&header, "k_factor")] == "1.0")
         .collect();
     assert_eq!(at_k1.len(), 6);
-    let w: Vec<f64> = at_k1.iter().map(|r| num(&r[col(&header, "omega_factor")])).collect();
+    let w: Vec<f64> = at_k1
+        .iter()
+        .map(|r| num(&r[col(&header, "omega_factor")]))
+        .collect();
     for m in ["exact", "closed_form"] {
         let e: Vec<f64> = at_k1
             .iter()
@@ -251,11 +264,18 @@ fn the_error_falls_as_one_over_omega_on_mass_spring() {
         .map(|r| num(&r[col(&header, "lifted.max_error[x]")]))
         .collect();
     let p = slope(&w, &lifted);
-    assert!((p + 2.0).abs() < 0.2, "lifted: slope {p} of {lifted:?} over {w:?}");
+    assert!(
+        (p + 2.0).abs() < 0.2,
+        "lifted: slope {p} of {lifted:?} over {w:?}"
+    );
     for r in &at_k1 {
         let lifted = num(&r[col(&header, "lifted.max_error[x]")]);
         let exact = num(&r[col(&header, "exact.max_error[x]")]);
-        assert!(lifted < exact, "ω ×{}: lifted {lifted}, exact {exact}", r[col(&header, "omega_factor")]);
+        assert!(
+            lifted < exact,
+            "ω ×{}: lifted {lifted}, exact {exact}",
+            r[col(&header, "omega_factor")]
+        );
     }
 }
 
@@ -270,11 +290,25 @@ fn a_killed_map_resumes_where_it_stopped() {
             .map(|s| s.to_string())
             .collect();
         a.extend(
-            ["--points", "4x2", "--omega-range", "1:8", "--k-range", "0.5:1", "--t-end", "3"]
-                .iter()
-                .map(|s| s.to_string()),
+            [
+                "--points",
+                "4x2",
+                "--omega-range",
+                "1:8",
+                "--k-range",
+                "0.5:1",
+                "--t-end",
+                "3",
+            ]
+            .iter()
+            .map(|s| s.to_string()),
         );
-        a.extend(["--jobs".into(), "1".into(), "--out".into(), s(out).to_string()]);
+        a.extend([
+            "--jobs".into(),
+            "1".into(),
+            "--out".into(),
+            s(out).to_string(),
+        ]);
         a
     };
     let whole = g.path().join("whole");
@@ -301,15 +335,24 @@ fn a_killed_map_resumes_where_it_stopped() {
     child.kill().unwrap();
     child.wait().unwrap();
     let done = rows(&killed);
-    assert!(done < 8, "the map finished before it was killed; nothing was tested");
+    assert!(
+        done < 8,
+        "the map finished before it was killed; nothing was tested"
+    );
     let again = args(&killed);
     let ar: Vec<&str> = again.iter().map(String::as_str).collect();
     let stdout = ok(&ar);
     assert!(
-        stdout.contains(&format!("ran {} of 8 cases ({done} already in map.csv)", 8 - done)),
+        stdout.contains(&format!(
+            "ran {} of 8 cases ({done} already in map.csv)",
+            8 - done
+        )),
         "{done} rows before the kill: {stdout}"
     );
-    assert_eq!(std::fs::read_to_string(killed.join("map.csv")).unwrap(), reference);
+    assert_eq!(
+        std::fs::read_to_string(killed.join("map.csv")).unwrap(),
+        reference
+    );
 }
 
 /// Three shards merged are the whole map, row for row, and the figures are drawn.
@@ -340,10 +383,26 @@ fn shards_merged_equal_the_whole_map() {
     }
     let merged = g.path().join("merged");
     // One shard missing: refused, naming what is missing.
-    let o = run(&["map", "--merge", s(&dirs[0]), s(&dirs[1]), "--out", s(&merged)]);
+    let o = run(&[
+        "map",
+        "--merge",
+        s(&dirs[0]),
+        s(&dirs[1]),
+        "--out",
+        s(&merged),
+    ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing"));
-    ok(&["map", "--merge", s(&dirs[0]), s(&dirs[1]), s(&dirs[2]), "--out", s(&merged), "--quiet"]);
+    ok(&[
+        "map",
+        "--merge",
+        s(&dirs[0]),
+        s(&dirs[1]),
+        s(&dirs[2]),
+        "--out",
+        s(&merged),
+        "--quiet",
+    ]);
     assert_eq!(
         std::fs::read_to_string(merged.join("map.csv")).unwrap(),
         std::fs::read_to_string(whole.join("map.csv")).unwrap()
@@ -360,13 +419,22 @@ fn bad_input_gets_a_clear_error() {
     let out = g.path().join("m");
     let model = model_path("mass_spring");
     let cases: [(&[&str], &str); 7] = [
-        (&["--omega-range", "0:4"], "--omega-range \"0:4\": multipliers must be positive"),
-        (&["--k-range", "4:1"], "--k-range \"4:1\": LO must be less than HI"),
+        (
+            &["--omega-range", "0:4"],
+            "--omega-range \"0:4\": multipliers must be positive",
+        ),
+        (
+            &["--k-range", "4:1"],
+            "--k-range \"4:1\": LO must be less than HI",
+        ),
         (&["--omega-range", "1-4"], "expected LO:HI"),
         (&["--points", "1x5"], "--points \"1x5\": at least 2 points"),
         (&["--points", "4by4"], "expected NxM"),
         (&["--tolerance", "0"], "--tolerance 0: must be positive"),
-        (&["--integrator", "rk4", "--rtol", "1e-6"], "--rtol/--atol apply to --integrator dp5"),
+        (
+            &["--integrator", "rk4", "--rtol", "1e-6"],
+            "--rtol/--atol apply to --integrator dp5",
+        ),
     ];
     for (extra, expected) in cases {
         let mut a = vec!["map", s(&model), "--out", s(&out)];
@@ -386,8 +454,18 @@ fn bad_input_gets_a_clear_error() {
     a.extend(["--out", s(&out), "--quiet"]);
     ok(&a);
     let o = run(&[
-        "map", s(&model), "--points", "2x2", "--omega-range", "1:4", "--k-range", "0.5:1",
-        "--t-end", "4", "--out", s(&out),
+        "map",
+        s(&model),
+        "--points",
+        "2x2",
+        "--omega-range",
+        "1:4",
+        "--k-range",
+        "0.5:1",
+        "--t-end",
+        "4",
+        "--out",
+        s(&out),
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
@@ -428,13 +506,32 @@ fn the_flapper_map_reproduces_the_issues_measurements() {
         (64.0, 0.58, 0.3, 0.05 * 0.3),
     ] {
         let p = at(w);
-        assert!(close(p.max_error[0], z, 0.05 * z), "ω ×{w}: max |z − z̄| {}", p.max_error[0]);
-        assert!(close(p.max_error[1], phi, phi_tol), "ω ×{w}: max |φ − φ̄| {}", p.max_error[1]);
+        assert!(
+            close(p.max_error[0], z, 0.05 * z),
+            "ω ×{w}: max |z − z̄| {}",
+            p.max_error[0]
+        );
+        assert!(
+            close(p.max_error[1], phi, phi_tol),
+            "ω ×{w}: max |φ − φ̄| {}",
+            p.max_error[1]
+        );
     }
     let p = at(64.0);
-    assert!(close(p.final_mean_q[0], -1.63, 0.05 * 1.63), "{}", p.final_mean_q[0]);
-    assert!(close(p.final_q_averaged[0], -2.21, 0.05 * 2.21), "{}", p.final_q_averaged[0]);
+    assert!(
+        close(p.final_mean_q[0], -1.63, 0.05 * 1.63),
+        "{}",
+        p.final_mean_q[0]
+    );
+    assert!(
+        close(p.final_q_averaged[0], -2.21, 0.05 * 2.21),
+        "{}",
+        p.final_q_averaged[0]
+    );
     let md = vocesc::reproduce::validity::markdown(&v);
-    assert!(md.contains("rests on effects beyond first-order averaging"), "{md}");
+    assert!(
+        md.contains("rests on effects beyond first-order averaging"),
+        "{md}"
+    );
     assert!(md.contains("flapper/map/map_exact.png"), "{md}");
 }
