@@ -222,3 +222,80 @@ pub fn fmt(v: f64) -> String {
         s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A two-coordinate table by hand: z has a target, phi none, so only z is judged.
+    fn table(z_errors: &[&str], statuses: &[&str]) -> (Vec<String>, Vec<(usize, String)>) {
+        let header: Vec<String> = [
+            "case",
+            "omega",
+            "k",
+            "status",
+            "omega_factor",
+            "k_factor",
+            "target[z]",
+            "target[phi]",
+            "final_mean_q[z]",
+            "final_q_averaged[z]",
+            "final_error",
+            "exact.status",
+            "exact.max_error[z]",
+            "exact.max_error[phi]",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let mut rows = Vec::new();
+        for (i, (e, st)) in z_errors.iter().zip(statuses).enumerate() {
+            for (j, k) in ["0.5", "1.0"].iter().enumerate() {
+                let case = 2 * i + j;
+                let w = 2f64.powi(i as i32);
+                rows.push((
+                    case,
+                    format!("{case},1,1,{st},{w:?},{k},1.0,,0.5,0.4,0.5,ok,{e},99"),
+                ));
+            }
+        }
+        (header, rows)
+    }
+
+    #[test]
+    fn the_onset_is_the_first_omega_from_which_every_case_is_within() {
+        // Within at ×2, out at ×4, within from ×8 on: the onset is ×8, not ×2.
+        let (h, r) = table(&["1", "0.05", "0.2", "0.05", "0.01"], &["ok"; 5]);
+        let o = onset(Averaged::Exact, &h, &r, 2, 0.1).unwrap();
+        assert_eq!(o.k_factor, 1.0);
+        assert_eq!(
+            o.coordinates,
+            vec![("z".into(), true), ("phi".into(), false)]
+        );
+        assert_eq!(o.onset, Some(3));
+        assert_eq!(o.row[3].omega_factor, 8.0);
+        // phi's error of 99 is not judged: it has no target.
+        assert!(
+            o.sentence().contains("from ω ×8.000 on"),
+            "{}",
+            o.sentence()
+        );
+    }
+
+    #[test]
+    fn no_onset_when_the_largest_omega_is_out_or_failed() {
+        let (h, r) = table(&["1", "0.05", "0.05", "0.05", "0.5"], &["ok"; 5]);
+        assert_eq!(onset(Averaged::Exact, &h, &r, 2, 0.1).unwrap().onset, None);
+        let (h, r) = table(
+            &["1", "0.05", "0.05", "0.05", "0.05"],
+            &["ok", "ok", "ok", "ok", "diverged"],
+        );
+        let o = onset(Averaged::Exact, &h, &r, 2, 0.1).unwrap();
+        assert_eq!(o.onset, None);
+        assert!(
+            o.sentence().contains("stays 0.1 or more"),
+            "{}",
+            o.sentence()
+        );
+    }
+}
