@@ -575,6 +575,12 @@ pub fn simulate_with(
 /// The output times and the metric grid of a run, merged in time order (an output time first
 /// when the two are equal, as [`run_sampled`] merges them) and computed on demand: only the
 /// output times are stored, with their places in the merged order.
+///
+/// The integrator reads the times in order (validation, then sampling), so [`RunGrid::locate`]
+/// starts from where the last call ended (`hint`) and is O(1) per call then; a far jump falls
+/// back to a binary search. The hint is per grid, so each thread of a run has its own grid
+/// (a clone: only the output times are stored).
+#[derive(Clone)]
 struct RunGrid {
     output: Vec<f64>,
     /// `place[i]`: the index of output time i in the merged order.
@@ -583,6 +589,8 @@ struct RunGrid {
     dt: f64,
     /// The metric grid is t_end − (k_max − j)·dt, j = 0..=k_max ([`metric_times`]).
     k_max: usize,
+    /// The number of output times placed before the merged index of the last call.
+    hint: std::cell::Cell<usize>,
 }
 
 impl RunGrid {
@@ -597,6 +605,7 @@ impl RunGrid {
             t_end,
             dt,
             k_max,
+            hint: std::cell::Cell::new(0),
         };
         // Metric times strictly before each output time (the grid is non-decreasing in j).
         g.place = (0..g.output.len())
@@ -627,9 +636,29 @@ impl RunGrid {
 
     /// Output index of merged sample `m`, or the metric-grid index.
     fn locate(&self, m: usize) -> Result<usize, usize> {
-        match self.place.binary_search(&m) {
-            Ok(i) => Ok(i),
-            Err(before) => Err(m - before),
+        // `before`: the number of output times whose place is below m (`place` is strictly
+        // increasing): a few steps from the last call's, else a binary search.
+        let len = self.place.len();
+        let mut before = self.hint.get().min(len);
+        let mut found = false;
+        for _ in 0..4 {
+            if before > 0 && self.place[before - 1] >= m {
+                before -= 1;
+            } else if before < len && self.place[before] < m {
+                before += 1;
+            } else {
+                found = true;
+                break;
+            }
+        }
+        if !found {
+            before = self.place.partition_point(|&p| p < m);
+        }
+        self.hint.set(before);
+        if self.place.get(before) == Some(&m) {
+            Ok(before)
+        } else {
+            Err(m - before)
         }
     }
 }
@@ -720,8 +749,11 @@ fn run_pair(
 ) -> Pair {
     let n = model.n();
     let (send, receive) = std::sync::mpsc::sync_channel::<Vec<f64>>(4);
+    // The grid remembers where it was last read, so each thread reads its own.
+    let full_grid = grid.clone();
     let full = std::thread::scope(|scope| {
-        let full = scope.spawn(|| {
+        let full = scope.spawn(move || {
+            let grid = &full_grid;
             let control = ClosedLoop::new(model).expect("built once already");
             let mut stream = metrics::MetricStream::new(model);
             let mut probed = Probed {

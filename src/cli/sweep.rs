@@ -58,6 +58,63 @@ pub struct SweepArgs {
     pub quiet: bool,
 }
 
+/// Ctrl-C during a sweep: the first stops starting cases (the running ones finish and are
+/// written), the second ends the process at once, between two rows.
+mod interrupt {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    /// Exit status of an interrupted sweep (128 + SIGINT, as shells report it).
+    pub const EXIT_INTERRUPTED: i32 = 130;
+
+    static STOP: AtomicBool = AtomicBool::new(false);
+
+    /// Install the handler (once per process) and return the flag it raises.
+    pub fn install() -> &'static AtomicBool {
+        // Fails only if a handler is installed already, which then raises nothing here: the
+        // sweep still runs, Ctrl-C then ends it as the default action does.
+        let _ = ctrlc::set_handler(|| {
+            if STOP.swap(true, Ordering::SeqCst) {
+                // Not in the middle of a row; rows cut off otherwise are dropped on resume.
+                let _writing = crate::sweep::table::ROW_WRITE
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner());
+                eprintln!("\ninterrupted again: stopped; rerun the same command to resume");
+                std::process::exit(EXIT_INTERRUPTED);
+            }
+            eprintln!("\ninterrupted: finishing the running cases (Ctrl-C again to stop now)");
+        });
+        &STOP
+    }
+
+    /// This process's command line, each argument quoted for a POSIX shell where it needs it.
+    pub fn command_line() -> String {
+        std::env::args_os()
+            .map(|a| quote(&a.to_string_lossy()))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
+    fn quote(arg: &str) -> String {
+        let plain = |c: char| c.is_ascii_alphanumeric() || "_-+=/.,:@%".contains(c);
+        if !arg.is_empty() && arg.chars().all(plain) {
+            arg.to_string()
+        } else {
+            format!("'{}'", arg.replace('\'', "'\\''"))
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        #[test]
+        fn arguments_are_quoted_for_a_shell_where_needed() {
+            assert_eq!(super::quote("k=1:100:log:16"), "k=1:100:log:16");
+            assert_eq!(super::quote("c[1]=0.5,1"), "'c[1]=0.5,1'");
+            assert_eq!(super::quote("it's"), "'it'\\''s'");
+            assert_eq!(super::quote(""), "''");
+        }
+    }
+}
+
 fn statuses(counts: &std::collections::BTreeMap<sweep::case::Status, usize>) -> String {
     counts
         .iter()
@@ -136,11 +193,28 @@ fn run_inner(a: SweepArgs) -> Result<()> {
             shard.map_or(String::new(), |s| format!(", shard {s}"))
         );
     }
-    let report = sweep::run(&sw, &out, a.jobs, &|done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    })?;
+    let stop = interrupt::install();
+    let report = sweep::run_until(
+        &sw,
+        &out,
+        a.jobs,
+        &|done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+        stop,
+    )?;
     bar.finish_and_clear();
+    if report.interrupted {
+        eprintln!(
+            "interrupted: {} of {} cases done (their rows are in {}); resume with:\n  {}",
+            report.done,
+            report.total,
+            out.join(sweep::TABLE).display(),
+            interrupt::command_line()
+        );
+        std::process::exit(interrupt::EXIT_INTERRUPTED);
+    }
     if let Err(e) = &report.figure {
         eprintln!("warning: no {}: {e}", sweep::FIGURE);
     }

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use vocesc_core::Model;
 
 pub use error::{Result, SweepError};
-pub use run::{run, Report};
+pub use run::{run, run_until, Report};
 pub use vary::{Slot, Spacing, Vary};
 
 /// The results table of a sweep.

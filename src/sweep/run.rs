@@ -1,9 +1,11 @@
 //! Running a sweep into a folder: check or write its definition, keep the rows already there,
 //! run the missing cases of the shard on a rayon pool, appending each row as it finishes, then
-//! sort the table and draw the figure.
+//! sort the table and draw the figure. A raised stop flag (Ctrl-C) starts no further case: the
+//! running ones finish and are written, and the run returns as interrupted.
 
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use rayon::prelude::*;
@@ -22,6 +24,10 @@ pub struct Report {
     pub already_done: usize,
     /// Cases run now.
     pub ran: usize,
+    /// Cases finished in `sweep.csv` now (those found and those run).
+    pub done: usize,
+    /// Whether the stop flag ended the run before every case was run.
+    pub interrupted: bool,
     /// Finished cases by status (those found and those run).
     pub statuses: BTreeMap<Status, usize>,
     /// The figure, or why it was not drawn.
@@ -46,6 +52,19 @@ pub fn run(
     out: &Path,
     jobs: Option<usize>,
     progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Report> {
+    run_until(sweep, out, jobs, progress, &AtomicBool::new(false))
+}
+
+/// [`run`], starting no case once `stop` is set (from a signal handler): the cases running then
+/// finish and are written, the table is left unsorted for a resume, no figure is drawn, and the
+/// report says `interrupted`.
+pub fn run_until(
+    sweep: &Sweep,
+    out: &Path,
+    jobs: Option<usize>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    stop: &AtomicBool,
 ) -> Result<Report> {
     std::fs::create_dir_all(out).map_err(SweepError::io("write", out))?;
     let def = definition::of(sweep);
@@ -88,10 +107,13 @@ pub fn run(
         })?;
     let writer = Mutex::new(writer);
     let rows = Mutex::new(existing);
-    let finished = std::sync::atomic::AtomicUsize::new(0);
+    let finished = AtomicUsize::new(0);
     progress(0, todo.len());
     pool.install(|| {
         todo.par_iter().try_for_each(|&case| -> Result<()> {
+            if stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
             let row = sweep.run_case(case);
             // A poisoned lock means another worker panicked while writing; its row is lost
             // but the file is whole up to it, so carry on.
@@ -101,22 +123,30 @@ pub fn run(
             rows.lock()
                 .unwrap_or_else(|p| p.into_inner())
                 .push((case, row.line));
-            let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            let n = finished.fetch_add(1, Ordering::Relaxed) + 1;
             progress(n, todo.len());
             Ok(())
         })
     })?;
     let mut rows = rows.into_inner().unwrap_or_else(|p| p.into_inner());
+    let ran = finished.into_inner();
+    let interrupted = ran < todo.len();
     if rows.len() == mine.len() {
         table::write_sorted(&csv, &header, &mut rows)?;
     } else {
         rows.sort_by_key(|(c, _)| *c);
     }
-    let figure = figure::draw(sweep, &header, &rows, &out.join(FIGURE)).map_err(|e| e.to_string());
+    let figure = if interrupted {
+        Err("the sweep was interrupted".to_string())
+    } else {
+        figure::draw(sweep, &header, &rows, &out.join(FIGURE)).map_err(|e| e.to_string())
+    };
     Ok(Report {
         total: mine.len(),
         already_done: done.len(),
-        ran: todo.len(),
+        ran,
+        done: rows.len(),
+        interrupted,
         statuses: count_statuses(&rows, sweep.vary.len()),
         figure,
     })

@@ -204,6 +204,10 @@ pub fn read(path: &Path, header: &[String], sweep: &Sweep) -> Result<Existing> {
     Ok(Existing { rows, valid_len })
 }
 
+/// Held while a row is written: a process that must end at once (a second Ctrl-C) takes it
+/// first, so it never ends in the middle of a row.
+pub static ROW_WRITE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Appends rows to a sweep's CSV, one `write` per row so a kill leaves at most one cut-off line.
 pub struct Writer {
     file: std::fs::File,
@@ -241,11 +245,12 @@ impl Writer {
         Ok(w)
     }
 
-    /// Append one row (a line without its line break).
+    /// Append one row (a line without its line break), holding [`ROW_WRITE`] meanwhile.
     pub fn row(&mut self, line: &str) -> Result<()> {
         let mut bytes = Vec::with_capacity(line.len() + 1);
         bytes.extend_from_slice(line.as_bytes());
         bytes.push(b'\n');
+        let _writing = ROW_WRITE.lock().unwrap_or_else(|p| p.into_inner());
         self.file
             .write_all(&bytes)
             .map_err(SweepError::io("write", &self.path))

@@ -392,6 +392,123 @@ fn a_killed_sweep_resumes_where_it_stopped() {
     );
 }
 
+/// Ctrl-C (SIGINT to a real `vocesc sweep`): exit 130 with the number of cases done and the
+/// command that resumes; that command, run by a shell as printed, runs only the missing cases
+/// (the finished rows, marked in one cell, stay as they were) and the table ends as an
+/// uninterrupted sweep's.
+#[test]
+fn an_interrupted_sweep_says_how_to_resume_and_reruns_no_finished_case() {
+    let g = scratch("sigint");
+    let model = model_path("mass_spring");
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "sweep",
+            s(&model),
+            "--vary",
+            "k=2:8:lin:6",
+            "--vary",
+            "omega=40:60:lin:4",
+            "--jobs",
+            "1",
+            "--quiet",
+            "--out",
+            s(out),
+        ]
+        .iter()
+        .map(|a| a.to_string())
+        .collect()
+    };
+    let whole = g.path().join("whole");
+    ok(&args(&whole).iter().map(String::as_str).collect::<Vec<_>>());
+    let reference = std::fs::read_to_string(whole.join("sweep.csv")).unwrap();
+    let total = reference.lines().count() - 1;
+    let (header, _) = table(&whole);
+    let effort = col(&header, "control_effort");
+
+    let stopped = g.path().join("stopped");
+    let bin = assert_cmd::cargo::cargo_bin("vocesc");
+    let child = std::process::Command::new(&bin)
+        .args(args(&stopped))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rows = |dir: &Path| {
+        std::fs::read_to_string(dir.join("sweep.csv"))
+            .map(|t| t.matches('\n').count().saturating_sub(1))
+            .unwrap_or(0)
+    };
+    let start = std::time::Instant::now();
+    while rows(&stopped) < 2 && start.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(130), "{stderr}");
+    let table_text = std::fs::read_to_string(stopped.join("sweep.csv")).unwrap();
+    assert!(table_text.ends_with('\n'), "a cut-off row: {table_text}");
+    let done = table_text.lines().count() - 1;
+    assert!(done >= 2 && done < total, "{done} of {total} done");
+    assert!(
+        stderr.contains(&format!("interrupted: {done} of {total} cases done")),
+        "{stderr}"
+    );
+    let command = stderr
+        .split("resume with:\n")
+        .nth(1)
+        .map(|r| r.trim().to_string())
+        .unwrap_or_else(|| panic!("no resume command in {stderr}"));
+    assert!(command.starts_with(bin.to_str().unwrap()), "{command}");
+    // Mark every finished row in one cell: a case run again would overwrite its mark.
+    let marked: Vec<String> = table_text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let mut c: Vec<&str> = l.split(',').collect();
+            if i > 0 {
+                c[effort] = "12345";
+            }
+            c.join(",")
+        })
+        .collect();
+    std::fs::write(stopped.join("sweep.csv"), marked.join("\n") + "\n").unwrap();
+    let resumed = std::process::Command::new("sh")
+        .args(["-c", &command.replace(" --quiet", "")])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&resumed.stdout);
+    assert!(resumed.status.success(), "{command}: {resumed:?}");
+    assert!(
+        stdout.contains(&format!(
+            "ran {} of {total} cases ({done} already",
+            total - done
+        )),
+        "{stdout}"
+    );
+    let finished: Vec<usize> = marked[1..]
+        .iter()
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    let text = std::fs::read_to_string(stopped.join("sweep.csv")).unwrap();
+    let reference_rows: Vec<&str> = reference.lines().collect();
+    assert_eq!(text.lines().next(), Some(reference_rows[0]));
+    for line in text.lines().skip(1) {
+        let case: usize = line.split(',').next().unwrap().parse().unwrap();
+        let cells: Vec<&str> = line.split(',').collect();
+        if finished.contains(&case) {
+            assert_eq!(cells[effort], "12345", "case {case} ran again");
+        } else {
+            assert_eq!(line, reference_rows[case + 1], "case {case}");
+        }
+    }
+    assert_eq!(text.lines().count(), total + 1);
+}
+
 #[test]
 fn shards_merged_equal_the_whole_sweep() {
     let g = scratch("shards");
