@@ -640,6 +640,15 @@ impl RunGrid {
         // increasing): a few steps from the last call's, else a binary search.
         let len = self.place.len();
         let mut before = self.hint.get().min(len);
+        // Most calls: m is the one after the last, and the hint is right as it is.
+        let below = before == 0 || self.place[before - 1] < m;
+        if below && (before == len || self.place[before] >= m) {
+            return if self.place.get(before) == Some(&m) {
+                Ok(before)
+            } else {
+                Err(m - before)
+            };
+        }
         let mut found = false;
         for _ in 0..4 {
             if before > 0 && self.place[before - 1] >= m {
@@ -667,6 +676,7 @@ impl crate::integrate::SampleTimes for RunGrid {
     fn len(&self) -> usize {
         self.output.len() + self.fine_len()
     }
+    #[inline]
     fn at(&self, m: usize) -> f64 {
         match self.locate(m) {
             Ok(i) => self.output[i],
@@ -1136,6 +1146,36 @@ mod tests {
             too_many.validate(),
             Err(Error::TooManySamples { .. })
         ));
+    }
+
+    /// The grid's stepping from its last index gives what a binary search gives, read in order,
+    /// backwards and by jumps; and its times are run_sampled's merge of the two lists.
+    #[test]
+    fn the_run_grid_reads_any_order_as_a_binary_search() {
+        let model = mass_spring();
+        let mut options = RunOptions::from_model(&model);
+        options.t_end = 3.0;
+        options.samples = 777;
+        let grid = RunGrid::new(&options);
+        let searched = |m: usize| match grid.place.binary_search(&m) {
+            Ok(i) => Ok(i),
+            Err(before) => Err(m - before),
+        };
+        let n = crate::integrate::SampleTimes::len(&grid);
+        let mut order: Vec<usize> = (0..n).collect();
+        order.extend((0..n).rev());
+        let mut rng = crate::test_rng::Rng::new(11);
+        order.extend((0..5000).map(|_| rng.below(n)));
+        for m in order {
+            assert_eq!(grid.locate(m), searched(m), "merged index {m}");
+        }
+        let mut merged = output_times(options.t_end, options.samples);
+        merged.extend(metric_times(options.t_end, options.period()));
+        merged.sort_by(f64::total_cmp);
+        let read: Vec<f64> = (0..n)
+            .map(|m| crate::integrate::SampleTimes::at(&grid, m))
+            .collect();
+        assert_eq!(read, merged);
     }
 
     #[test]

@@ -13,6 +13,8 @@ use crate::sweep::{self, merge, Shard, Sweep};
     long_about = "Run the closed loop and its averaged system (as `vocesc simulate` does) for every \
 combination of the varied values, on all cores. Each finished case is appended to DIR/sweep.csv at \
 once: rerun the same command after an interruption (Ctrl-C, a kill) and only the missing cases run. \
+Ctrl-C lets the running cases finish, prints how many are done and the command that resumes, and \
+exits with status 130 (a second Ctrl-C stops at once). \
 DIR/sweep.json holds the sweep's definition; a rerun with other arguments into the same folder is \
 refused. DIR/sweep.png shows a heatmap per metric over the first two varied names (lines for one), \
 with the model file's own point marked.\n\n\
@@ -70,8 +72,9 @@ mod interrupt {
 
     /// Install the handler (once per process) and return the flag it raises.
     pub fn install() -> &'static AtomicBool {
-        // Fails only if a handler is installed already, which then raises nothing here: the
-        // sweep still runs, Ctrl-C then ends it as the default action does.
+        // ctrlc runs this on its own thread, not in the signal handler, so printing and locking
+        // are safe. It fails only if this process installed a handler before (one is allowed);
+        // the sweep then runs without this one.
         let _ = ctrlc::set_handler(|| {
             if STOP.swap(true, Ordering::SeqCst) {
                 // Not in the middle of a row; rows cut off otherwise are dropped on resume.

@@ -178,8 +178,12 @@ pub(crate) fn drive<
             }
             st.finish(sys);
             let mut prepared = false;
-            while idx < times.len() && times.at(idx) <= t_new {
+            // One read of each time (a computed grid is not free to read).
+            while idx < times.len() {
                 let s = times.at(idx);
+                if s > t_new {
+                    break;
+                }
                 if s == t_new {
                     sink.sample(s, st.end_state());
                 } else {
