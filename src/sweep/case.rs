@@ -144,7 +144,7 @@ impl Sweep {
         String,
     ) {
         let none = (String::new(), String::new());
-        let (model, options) = match self.case_setup(case) {
+        let (model, mut options) = match self.case_setup(case) {
             Ok(s) => s,
             Err(e) => {
                 return (
@@ -157,6 +157,9 @@ impl Sweep {
                 )
             }
         };
+        // A row needs the metrics only, which are computed over the whole metric grid whatever
+        // part of it a run keeps (core's simulate tests pin that): keep none of it.
+        options.fine_kept = 0;
         match vocesc_core::simulate(&model, &options) {
             Ok(run) => {
                 let m = metric_cells(&run.model, &run.metrics)
