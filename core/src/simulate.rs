@@ -758,11 +758,22 @@ fn run_pair(
     averaged_opts: &Options,
 ) -> Pair {
     let n = model.n();
-    let (send, receive) = std::sync::mpsc::sync_channel::<Vec<f64>>(4);
+    // A short run's full-loop q on the whole metric grid fits in a few MB: both systems then
+    // run one after the other on this thread, the channel holding every chunk (no thread to
+    // start, no handing over). A longer run uses a second thread and a bounded channel.
+    let serial =
+        n > 0 && grid.fine_len().saturating_mul(n) <= SERIAL_GRID_VALUES && !threads_forced();
+    let capacity = if serial {
+        // One chunk per DEVIATION_CHUNK grid samples: the full side never waits.
+        grid.fine_len() / DEVIATION_CHUNK + 2
+    } else {
+        4
+    };
+    let (send, receive) = std::sync::mpsc::sync_channel::<Vec<f64>>(capacity);
     // The grid remembers where it was last read, so each thread reads its own.
     let full_grid = grid.clone();
-    let full = std::thread::scope(|scope| {
-        let full = scope.spawn(move || {
+    {
+        let full_side = move || {
             let grid = &full_grid;
             let control = ClosedLoop::new(model).expect("built once already");
             let mut stream = metrics::MetricStream::new(model);
@@ -810,8 +821,8 @@ fn run_pair(
                 Ok(stats) => Ok((sink.into_sampled(stats, seconds), stream)),
                 Err(e) => Err(PairFailure::Full(e, sink.output)),
             }
-        });
-        let averaged = {
+        };
+        let averaged_side = || {
             let mut plant = ClosedLoop::new(model).expect("built once already");
             let mut stream = metrics::MetricStream::new(model);
             let mut auto = Autonomous(&mut *averaged);
@@ -847,13 +858,23 @@ fn run_pair(
                 Err(e) => Err(PairFailure::Averaged(e, sink.output)),
             }
         };
-        (full.join().expect("the full loop's thread"), averaged)
-    });
-    Pair {
-        full: full.0,
-        averaged: full.1,
+        let (full, averaged) = if serial {
+            let full = full_side();
+            (full, averaged_side())
+        } else {
+            std::thread::scope(|scope| {
+                let full = scope.spawn(full_side);
+                let averaged = averaged_side();
+                (full.join().expect("the full loop's thread"), averaged)
+            })
+        };
+        Pair { full, averaged }
     }
 }
+
+/// Most full-loop values (metric-grid samples × n) of a run whose two systems run one after
+/// the other ([`run_pair`]): 2^20 (8 MB, a 25 s mass_spring run at ω = 50 needs 25,466).
+const SERIAL_GRID_VALUES: usize = 1 << 20;
 
 /// One system's samples in the merged order of a [`RunGrid`]: output samples kept, metric-grid
 /// samples kept in a [`FineTail`].
@@ -904,9 +925,46 @@ impl<'a> PairSink<'a> {
     }
 }
 
+/// Whether a test asks even a short run to use two threads (never outside tests).
+#[cfg(not(test))]
+fn threads_forced() -> bool {
+    false
+}
+
+#[cfg(test)]
+fn threads_forced() -> bool {
+    tests::FORCE_THREADS.with(|f| f.get())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    thread_local! {
+        /// Set by a test to run even a short run's two systems on two threads.
+        pub(super) static FORCE_THREADS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+
+    /// The same run on one thread and on two gives the same numbers, bit for bit.
+    #[test]
+    fn a_short_run_is_the_same_on_one_thread_and_on_two() {
+        let model = mass_spring();
+        let mut options = RunOptions::from_model(&model);
+        options.t_end = 3.0;
+        let serial = simulate(&model, &options).unwrap();
+        FORCE_THREADS.with(|f| f.set(true));
+        let threaded = simulate(&model, &options);
+        FORCE_THREADS.with(|f| f.set(false));
+        let threaded = threaded.unwrap();
+        assert_eq!(serial.full.output, threaded.full.output);
+        assert_eq!(serial.full.fine, threaded.full.fine);
+        assert_eq!(serial.averaged.output, threaded.averaged.output);
+        assert_eq!(serial.averaged.fine, threaded.averaged.fine);
+        assert_eq!(
+            format!("{:?}", serial.metrics),
+            format!("{:?}", threaded.metrics)
+        );
+    }
 
     /// An averaged field that slides on a discontinuity: x' = −sign(x − 0.5) on every component
     /// (x' = 0 on û). An adaptive method crawls there; the run must still finish, on the
