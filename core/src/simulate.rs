@@ -575,6 +575,12 @@ pub fn simulate_with(
 /// The output times and the metric grid of a run, merged in time order (an output time first
 /// when the two are equal, as [`run_sampled`] merges them) and computed on demand: only the
 /// output times are stored, with their places in the merged order.
+///
+/// The integrator reads the times in order (validation, then sampling), so [`RunGrid::locate`]
+/// starts from where the last call ended (`hint`) and is O(1) per call then; a far jump falls
+/// back to a binary search. The hint is per grid, so each thread of a run has its own grid
+/// (a clone: only the output times are stored).
+#[derive(Clone)]
 struct RunGrid {
     output: Vec<f64>,
     /// `place[i]`: the index of output time i in the merged order.
@@ -583,6 +589,8 @@ struct RunGrid {
     dt: f64,
     /// The metric grid is t_end − (k_max − j)·dt, j = 0..=k_max ([`metric_times`]).
     k_max: usize,
+    /// The number of output times placed before the merged index of the last call.
+    hint: std::cell::Cell<usize>,
 }
 
 impl RunGrid {
@@ -597,6 +605,7 @@ impl RunGrid {
             t_end,
             dt,
             k_max,
+            hint: std::cell::Cell::new(0),
         };
         // Metric times strictly before each output time (the grid is non-decreasing in j).
         g.place = (0..g.output.len())
@@ -627,9 +636,38 @@ impl RunGrid {
 
     /// Output index of merged sample `m`, or the metric-grid index.
     fn locate(&self, m: usize) -> Result<usize, usize> {
-        match self.place.binary_search(&m) {
-            Ok(i) => Ok(i),
-            Err(before) => Err(m - before),
+        // `before`: the number of output times whose place is below m (`place` is strictly
+        // increasing): a few steps from the last call's, else a binary search.
+        let len = self.place.len();
+        let mut before = self.hint.get().min(len);
+        // Most calls: m is the one after the last, and the hint is right as it is.
+        let below = before == 0 || self.place[before - 1] < m;
+        if below && (before == len || self.place[before] >= m) {
+            return if self.place.get(before) == Some(&m) {
+                Ok(before)
+            } else {
+                Err(m - before)
+            };
+        }
+        let mut found = false;
+        for _ in 0..4 {
+            if before > 0 && self.place[before - 1] >= m {
+                before -= 1;
+            } else if before < len && self.place[before] < m {
+                before += 1;
+            } else {
+                found = true;
+                break;
+            }
+        }
+        if !found {
+            before = self.place.partition_point(|&p| p < m);
+        }
+        self.hint.set(before);
+        if self.place.get(before) == Some(&m) {
+            Ok(before)
+        } else {
+            Err(m - before)
         }
     }
 }
@@ -638,6 +676,7 @@ impl crate::integrate::SampleTimes for RunGrid {
     fn len(&self) -> usize {
         self.output.len() + self.fine_len()
     }
+    #[inline]
     fn at(&self, m: usize) -> f64 {
         match self.locate(m) {
             Ok(i) => self.output[i],
@@ -719,9 +758,23 @@ fn run_pair(
     averaged_opts: &Options,
 ) -> Pair {
     let n = model.n();
-    let (send, receive) = std::sync::mpsc::sync_channel::<Vec<f64>>(4);
-    let full = std::thread::scope(|scope| {
-        let full = scope.spawn(|| {
+    // A short run's full-loop q on the whole metric grid fits in a few MB: both systems then
+    // run one after the other on this thread, the channel holding every chunk (no thread to
+    // start, no handing over). A longer run uses a second thread and a bounded channel.
+    let serial =
+        n > 0 && grid.fine_len().saturating_mul(n) <= SERIAL_GRID_VALUES && !threads_forced();
+    let capacity = if serial {
+        // One chunk per DEVIATION_CHUNK grid samples: the full side never waits.
+        grid.fine_len() / DEVIATION_CHUNK + 2
+    } else {
+        4
+    };
+    let (send, receive) = std::sync::mpsc::sync_channel::<Vec<f64>>(capacity);
+    // The grid remembers where it was last read, so each thread reads its own.
+    let full_grid = grid.clone();
+    {
+        let full_side = move || {
+            let grid = &full_grid;
             let control = ClosedLoop::new(model).expect("built once already");
             let mut stream = metrics::MetricStream::new(model);
             let mut probed = Probed {
@@ -768,8 +821,8 @@ fn run_pair(
                 Ok(stats) => Ok((sink.into_sampled(stats, seconds), stream)),
                 Err(e) => Err(PairFailure::Full(e, sink.output)),
             }
-        });
-        let averaged = {
+        };
+        let averaged_side = || {
             let mut plant = ClosedLoop::new(model).expect("built once already");
             let mut stream = metrics::MetricStream::new(model);
             let mut auto = Autonomous(&mut *averaged);
@@ -805,13 +858,23 @@ fn run_pair(
                 Err(e) => Err(PairFailure::Averaged(e, sink.output)),
             }
         };
-        (full.join().expect("the full loop's thread"), averaged)
-    });
-    Pair {
-        full: full.0,
-        averaged: full.1,
+        let (full, averaged) = if serial {
+            let full = full_side();
+            (full, averaged_side())
+        } else {
+            std::thread::scope(|scope| {
+                let full = scope.spawn(full_side);
+                let averaged = averaged_side();
+                (full.join().expect("the full loop's thread"), averaged)
+            })
+        };
+        Pair { full, averaged }
     }
 }
+
+/// Most full-loop values (metric-grid samples × n) of a run whose two systems run one after
+/// the other ([`run_pair`]): 2^20 (8 MB, a 25 s mass_spring run at ω = 50 needs 25,466).
+const SERIAL_GRID_VALUES: usize = 1 << 20;
 
 /// One system's samples in the merged order of a [`RunGrid`]: output samples kept, metric-grid
 /// samples kept in a [`FineTail`].
@@ -862,9 +925,46 @@ impl<'a> PairSink<'a> {
     }
 }
 
+/// Whether a test asks even a short run to use two threads (never outside tests).
+#[cfg(not(test))]
+fn threads_forced() -> bool {
+    false
+}
+
+#[cfg(test)]
+fn threads_forced() -> bool {
+    tests::FORCE_THREADS.with(|f| f.get())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    thread_local! {
+        /// Set by a test to run even a short run's two systems on two threads.
+        pub(super) static FORCE_THREADS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+
+    /// The same run on one thread and on two gives the same numbers, bit for bit.
+    #[test]
+    fn a_short_run_is_the_same_on_one_thread_and_on_two() {
+        let model = mass_spring();
+        let mut options = RunOptions::from_model(&model);
+        options.t_end = 3.0;
+        let serial = simulate(&model, &options).unwrap();
+        FORCE_THREADS.with(|f| f.set(true));
+        let threaded = simulate(&model, &options);
+        FORCE_THREADS.with(|f| f.set(false));
+        let threaded = threaded.unwrap();
+        assert_eq!(serial.full.output, threaded.full.output);
+        assert_eq!(serial.full.fine, threaded.full.fine);
+        assert_eq!(serial.averaged.output, threaded.averaged.output);
+        assert_eq!(serial.averaged.fine, threaded.averaged.fine);
+        assert_eq!(
+            format!("{:?}", serial.metrics),
+            format!("{:?}", threaded.metrics)
+        );
+    }
 
     /// An averaged field that slides on a discontinuity: x' = −sign(x − 0.5) on every component
     /// (x' = 0 on û). An adaptive method crawls there; the run must still finish, on the
@@ -1104,6 +1204,36 @@ mod tests {
             too_many.validate(),
             Err(Error::TooManySamples { .. })
         ));
+    }
+
+    /// The grid's stepping from its last index gives what a binary search gives, read in order,
+    /// backwards and by jumps; and its times are run_sampled's merge of the two lists.
+    #[test]
+    fn the_run_grid_reads_any_order_as_a_binary_search() {
+        let model = mass_spring();
+        let mut options = RunOptions::from_model(&model);
+        options.t_end = 3.0;
+        options.samples = 777;
+        let grid = RunGrid::new(&options);
+        let searched = |m: usize| match grid.place.binary_search(&m) {
+            Ok(i) => Ok(i),
+            Err(before) => Err(m - before),
+        };
+        let n = crate::integrate::SampleTimes::len(&grid);
+        let mut order: Vec<usize> = (0..n).collect();
+        order.extend((0..n).rev());
+        let mut rng = crate::test_rng::Rng::new(11);
+        order.extend((0..5000).map(|_| rng.below(n)));
+        for m in order {
+            assert_eq!(grid.locate(m), searched(m), "merged index {m}");
+        }
+        let mut merged = output_times(options.t_end, options.samples);
+        merged.extend(metric_times(options.t_end, options.period()));
+        merged.sort_by(f64::total_cmp);
+        let read: Vec<f64> = (0..n)
+            .map(|m| crate::integrate::SampleTimes::at(&grid, m))
+            .collect();
+        assert_eq!(read, merged);
     }
 
     #[test]
