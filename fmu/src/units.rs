@@ -183,6 +183,54 @@ mod tests {
         assert_eq!(j_unit("x^x"), None);
     }
 
+    /// Every shipped model declares a unit for each parameter, and with those units each
+    /// acceleration f[i] has the unit of q[i]/s² and J a unit at all. The radian is compared as
+    /// SI defines it (rad = m/m = 1): `(g/L)*sin(theta)` is 1/s² where `theta_dot` terms are
+    /// rad/s².
+    #[test]
+    fn shipped_models_have_consistent_units() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../models");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+                continue;
+            }
+            let model = Model::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            let name = path.display().to_string();
+            for (p, par) in model.parameters.iter().enumerate() {
+                let unit = model.parameter_info.get(p).and_then(|i| i.unit.clone());
+                assert!(unit.is_some(), "{name}: parameter {} has no unit", par.name);
+            }
+            let no_rad = |d: Dim| -> Dim {
+                let mut d = d;
+                d[7] = 0;
+                d
+            };
+            let time = dim_of(&model.units.time).unwrap();
+            for (i, (q, f)) in model.coordinates.iter().zip(&model.f).enumerate() {
+                let unit = model.units.coordinates[i]
+                    .as_deref()
+                    .unwrap_or_else(|| panic!("{name}: {q} has no unit"));
+                let dq = dim_of(unit).unwrap();
+                let want: Dim = std::array::from_fn(|k| dq[k] - 2 * time[k]);
+                let got = expr_dim(f, &model).unwrap_or_else(|| {
+                    panic!("{name}: the units of f[{i}] are inconsistent or unknown")
+                });
+                assert_eq!(
+                    no_rad(got),
+                    no_rad(want),
+                    "{name}: f[{i}] is {}, {q}'' is {}",
+                    unit_string(&got),
+                    unit_string(&want)
+                );
+            }
+            assert!(expr_dim(&model.j, &model).is_some(), "{name}: J has no unit");
+            seen += 1;
+        }
+        assert_eq!(seen, 9, "the shipped models");
+    }
+
     #[test]
     fn unit_strings_round_trip() {
         for u in ["m2", "m/s2", "1/m2", "1", "kg.m2/s2", "rad/s", "1/s"] {

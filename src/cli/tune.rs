@@ -255,6 +255,22 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
                 );
             }
             why.push(')');
+            let cyclic: Vec<&str> = tune::linear::cyclic(&tuner.sweep.model)
+                .into_iter()
+                .zip(&tuner.sweep.model.coordinates)
+                .filter(|(c, _)| *c)
+                .map(|(_, q)| q.as_str())
+                .collect();
+            if !cyclic.is_empty() && unstable > 0 {
+                let _ = write!(
+                    why,
+                    "\n  {} cyclic (f and J do not depend on its position): left out of the \
+                     equilibrium, which may drift in it at a constant velocity; the averaged \
+                     system has no such relative equilibrium, or an unstable one, at {unstable} \
+                     of the candidates",
+                    cyclic.join(", ")
+                );
+            }
             for s in &shortfalls {
                 let source = if s.measured { "measured" } else { "predicted" };
                 if !s.best.is_finite() {

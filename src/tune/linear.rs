@@ -1,6 +1,12 @@
 //! The averaged system near its equilibrium: Newton for x̄* = (q*, 0, ū*), the Jacobian of
 //! core's [`QuadratureAverage`] by central differences, and its eigenvalues. The slowest
 //! eigenvalue (largest real part) sets how fast the averaged loop settles.
+//!
+//! A coordinate on which neither f nor J depends (cyclic, such as the flapper's wing angle φ) has
+//! no equilibrium position: the averaged field does not depend on it, so its position is left out
+//! of the unknowns, its equation q̇ᵢ = dqᵢ/dt out of the equations (its velocity may settle at a
+//! non-zero value: a relative equilibrium), and both out of the linearization — as verify's
+//! check 4 does with the closed form.
 
 use nalgebra::{Complex, DMatrix, DVector};
 use vocesc_core::average::{AveragedField, QuadratureAverage};
@@ -13,10 +19,29 @@ pub struct Linearization {
     pub equilibrium: Vec<f64>,
     /// max |F̄(x̄*)|.
     pub residual: f64,
-    /// Every eigenvalue of ∂F̄/∂x̄ at x̄*.
+    /// Every eigenvalue of ∂F̄/∂x̄ at x̄* (over the free indices: cyclic positions left out).
     pub eigenvalues: Vec<Complex<f64>>,
     /// The eigenvalue of largest real part.
     pub slowest: Complex<f64>,
+    /// The cyclic coordinates' names (left out of the equations and the linearization).
+    pub cyclic: Vec<String>,
+}
+
+/// Whether coordinate `i` of `model` is cyclic: neither f nor J depends on its position.
+pub fn cyclic(model: &Model) -> Vec<bool> {
+    model
+        .coordinates
+        .iter()
+        .map(|q| !model.j.depends_on(q) && !model.f.iter().any(|e| e.depends_on(q)))
+        .collect()
+}
+
+/// The state indices that are unknowns and equations: all but the positions of cyclic
+/// coordinates.
+fn free_indices(model: &Model) -> Vec<usize> {
+    let n = model.n();
+    let cyclic = cyclic(model);
+    (0..2 * n + 1).filter(|&m| !(m < n && cyclic[m])).collect()
 }
 
 /// Row-major Jacobian of `field` at `x` by central differences.
@@ -40,7 +65,9 @@ pub fn jacobian(field: &mut dyn AveragedField, x: &[f64]) -> DMatrix<f64> {
 }
 
 /// Newton's method (least-squares steps by SVD, so a singular Jacobian does not stop it) from
-/// the minimizer (initial value where the file names none) at rest with the initial û.
+/// the minimizer (initial value where the file names none) at rest with the initial û, on the
+/// free unknowns and equations (see the module doc); with a cyclic coordinate, from several
+/// velocities of it, keeping the smallest residual.
 pub fn equilibrium(model: &Model, field: &mut dyn AveragedField) -> (Vec<f64>, f64) {
     let n = model.n();
     let mut x = vec![0.0; 2 * n + 1];
@@ -48,17 +75,46 @@ pub fn equilibrium(model: &Model, field: &mut dyn AveragedField) -> (Vec<f64>, f
         *xi = target.unwrap_or(*q0);
     }
     x[2 * n] = model.initial.u_hat;
+    let cyclic = cyclic(model);
+    let free = free_indices(model);
+    let starts: &[f64] = if cyclic.iter().any(|c| *c) {
+        &[0.0, 1.0, -1.0, 10.0, -10.0, 100.0, -100.0]
+    } else {
+        &[0.0]
+    };
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    for &v0 in starts {
+        let mut x0 = x.clone();
+        for i in (0..n).filter(|&i| cyclic[i]) {
+            x0[n + i] = v0;
+        }
+        let (xs, r) = newton(field, x0, &free);
+        if best.as_ref().is_none_or(|b| r < b.1 || b.1.is_nan()) {
+            best = Some((xs, r));
+        }
+    }
+    best.unwrap_or((x, f64::NAN))
+}
+
+/// Newton from `x` on the unknowns and equations `free`; returns the point and max |F̄| over
+/// `free`.
+fn newton(field: &mut dyn AveragedField, mut x: Vec<f64>, free: &[usize]) -> (Vec<f64>, f64) {
     let d = x.len();
-    let mut f = vec![0.0; d];
-    let norm = |f: &[f64]| f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    field.field(&x, &mut f);
-    let mut r = norm(&f);
+    let mut full = vec![0.0; d];
+    let mut residual = |field: &mut dyn AveragedField, x: &[f64]| {
+        field.field(x, &mut full);
+        let f: Vec<f64> = free.iter().map(|&m| full[m]).collect();
+        let r = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        (f, r)
+    };
+    let (mut f, mut r) = residual(field, &x);
     for _ in 0..50 {
         if r < 1e-12 || !r.is_finite() {
             break;
         }
         let jac = jacobian(field, &x);
-        let Ok(step) = jac
+        let reduced = DMatrix::from_fn(free.len(), free.len(), |i, j| jac[(free[i], free[j])]);
+        let Ok(step) = reduced
             .svd(true, true)
             .solve(&DVector::from_column_slice(&f), 1e-12)
         else {
@@ -68,11 +124,14 @@ pub fn equilibrium(model: &Model, field: &mut dyn AveragedField) -> (Vec<f64>, f
         let mut t = 1.0;
         let mut improved = false;
         for _ in 0..30 {
-            let y: Vec<f64> = x.iter().zip(step.iter()).map(|(a, s)| a - t * s).collect();
-            field.field(&y, &mut f);
-            let ry = norm(&f);
+            let mut y = x.clone();
+            for (k, &m) in free.iter().enumerate() {
+                y[m] -= t * step[k];
+            }
+            let (fy, ry) = residual(field, &y);
             if ry < r {
                 x = y;
+                f = fy;
                 r = ry;
                 improved = true;
                 break;
@@ -91,7 +150,9 @@ pub fn linearize(model: &Model, nodes: usize) -> vocesc_core::Result<Linearizati
     let mut avg = QuadratureAverage::new(model, nodes)?;
     let (x, residual) = equilibrium(model, &mut avg);
     let jac = jacobian(&mut avg, &x);
-    let eigenvalues: Vec<Complex<f64>> = jac.complex_eigenvalues().iter().copied().collect();
+    let free = free_indices(model);
+    let reduced = DMatrix::from_fn(free.len(), free.len(), |i, j| jac[(free[i], free[j])]);
+    let eigenvalues: Vec<Complex<f64>> = reduced.complex_eigenvalues().iter().copied().collect();
     let slowest = eigenvalues
         .iter()
         .copied()
@@ -102,5 +163,12 @@ pub fn linearize(model: &Model, nodes: usize) -> vocesc_core::Result<Linearizati
         residual,
         eigenvalues,
         slowest,
+        cyclic: model
+            .coordinates
+            .iter()
+            .zip(cyclic(model))
+            .filter(|(_, c)| *c)
+            .map(|(q, _)| q.clone())
+            .collect(),
     })
 }

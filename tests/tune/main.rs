@@ -298,3 +298,52 @@ fn slowest_averaged_eigenvalue_of_mass_spring_is_the_hand_derived_root() {
         );
     }
 }
+
+/// A coordinate on which neither f nor J depends has no equilibrium position. Here y is added to
+/// mass_spring, driven to a steady drift ẏ = 2 by ÿ = −γ(ẏ − 2) and not moved by û (c₂ = 0):
+/// the linearization must leave y's position out, find the relative equilibrium (x, ẋ, ẏ, ū) =
+/// (x_d, 0, 2, α x_d/(m c)) and have as eigenvalues the three roots of mass_spring's cubic above
+/// and −γ — not the zero eigenvalue y's position would add.
+#[test]
+fn a_cyclic_coordinate_is_left_out_of_the_linearization() {
+    let text = std::fs::read_to_string(model_path("mass_spring")).unwrap();
+    let (m, alpha, beta, c, k, a) = (1.0, 20.0, 2.0, 3.0, 5.0, 0.3);
+    for gamma in [0.05, 5.0] {
+        let t = text
+            .replace("coordinates = [\"x\"]", "coordinates = [\"x\", \"y\"]")
+            .replace(
+                "f = [\"-(alpha/m)*x - (beta/m)*x_dot\"]",
+                &format!("f = [\"-(alpha/m)*x - (beta/m)*x_dot\", \"-{gamma:?}*(y_dot - 2)\"]"),
+            )
+            .replace("units = { x = \"m\" }", "units = { x = \"m\", y = \"m\" }")
+            .replace("c = [3]", "c = [3, 0]")
+            .replace("a = [0.3]", "a = [0.3, 0.1]")
+            .replace("q = [3]", "q = [3, 0]")
+            .replace("q_dot = [0]", "q_dot = [0, 0]");
+        let model = Model::parse(&t, "cyclic.toml", "cyclic").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(model.coordinates, ["x", "y"]);
+        let lin = vocesc::tune::linear::linearize(&model, 32).unwrap();
+        assert_eq!(lin.cyclic, ["y"]);
+        // States (x, y, ẋ, ẏ, û).
+        let eq = &lin.equilibrium;
+        assert!(lin.residual < 1e-9, "γ = {gamma}: residual {}", lin.residual);
+        assert!((eq[0] - 1.0).abs() < 1e-9 && eq[2].abs() < 1e-9, "{eq:?}");
+        assert!((eq[3] - 2.0).abs() < 1e-9, "γ = {gamma}: ẏ* = {}", eq[3]);
+        assert!((eq[4] - alpha / (m * c)).abs() < 1e-8, "{eq:?}");
+        let mut want: Vec<(f64, f64)> = cubic_roots(beta / m, alpha / m, c * k * a).to_vec();
+        want.push((-gamma, 0.0));
+        assert_eq!(lin.eigenvalues.len(), want.len(), "{:?}", lin.eigenvalues);
+        let mut got = lin.eigenvalues.clone();
+        for (re, im) in &want {
+            let i = got
+                .iter()
+                .position(|z| (z.re - re).abs() < 1e-6 && (z.im.abs() - im.abs()).abs() < 1e-6)
+                .unwrap_or_else(|| {
+                    panic!("γ = {gamma}: no eigenvalue {re} ± {im}i in {:?}", lin.eigenvalues)
+                });
+            got.remove(i);
+        }
+        let slowest = want.iter().map(|w| w.0).fold(f64::NEG_INFINITY, f64::max);
+        assert!((lin.slowest.re - slowest).abs() < 1e-6, "γ = {gamma}: {}", lin.slowest);
+    }
+}
