@@ -184,8 +184,8 @@ mod tests {
     }
 
     /// Every shipped model declares a unit for each parameter, and with those units each
-    /// acceleration f[i] has the unit of q[i]/s² and J a unit at all. The radian is compared as
-    /// SI defines it (rad = m/m = 1): `(g/L)*sin(theta)` is 1/s² where `theta_dot` terms are
+    /// acceleration f[i] has the unit of q[i]/s² and J a unit at all. The radian counts as SI
+    /// defines it (rad = m/m = 1): `(g/L)*sin(theta)` is 1/s² where `theta_dot` terms are
     /// rad/s².
     #[test]
     fn shipped_models_have_consistent_units() {
@@ -196,11 +196,33 @@ mod tests {
             if path.extension().and_then(|e| e.to_str()) != Some("toml") {
                 continue;
             }
-            let model = Model::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            let mut model = Model::load(&path).unwrap_or_else(|e| panic!("{e}"));
             let name = path.display().to_string();
             for (p, par) in model.parameters.iter().enumerate() {
                 let unit = model.parameter_info.get(p).and_then(|i| i.unit.clone());
                 assert!(unit.is_some(), "{name}: parameter {} has no unit", par.name);
+            }
+            // rad = 1 (SI): drop the radian from every unit before the analysis.
+            let strip = |u: &str| -> String {
+                let parts: Vec<String> = u
+                    .split('/')
+                    .map(|part| {
+                        let f: Vec<&str> =
+                            part.split('.').filter(|f| !f.starts_with("rad")).collect();
+                        f.join(".")
+                    })
+                    .collect();
+                let num = if parts[0].is_empty() { "1" } else { &parts[0] };
+                match parts.get(1).filter(|d| !d.is_empty()) {
+                    Some(den) => format!("{num}/{den}"),
+                    None => num.to_string(),
+                }
+            };
+            for info in &mut model.parameter_info {
+                info.unit = info.unit.as_deref().map(strip);
+            }
+            for u in model.units.coordinates.iter_mut().flatten() {
+                *u = strip(u);
             }
             let no_rad = |d: Dim| -> Dim {
                 let mut d = d;
@@ -225,7 +247,10 @@ mod tests {
                     unit_string(&want)
                 );
             }
-            assert!(expr_dim(&model.j, &model).is_some(), "{name}: J has no unit");
+            assert!(
+                expr_dim(&model.j, &model).is_some(),
+                "{name}: J has no unit"
+            );
             seen += 1;
         }
         assert_eq!(seen, 9, "the shipped models");

@@ -326,7 +326,11 @@ fn a_cyclic_coordinate_is_left_out_of_the_linearization() {
         assert_eq!(lin.cyclic, ["y"]);
         // States (x, y, ẋ, ẏ, û).
         let eq = &lin.equilibrium;
-        assert!(lin.residual < 1e-9, "γ = {gamma}: residual {}", lin.residual);
+        assert!(
+            lin.residual < 1e-9,
+            "γ = {gamma}: residual {}",
+            lin.residual
+        );
         assert!((eq[0] - 1.0).abs() < 1e-9 && eq[2].abs() < 1e-9, "{eq:?}");
         assert!((eq[3] - 2.0).abs() < 1e-9, "γ = {gamma}: ẏ* = {}", eq[3]);
         assert!((eq[4] - alpha / (m * c)).abs() < 1e-8, "{eq:?}");
@@ -339,11 +343,18 @@ fn a_cyclic_coordinate_is_left_out_of_the_linearization() {
                 .iter()
                 .position(|z| (z.re - re).abs() < 1e-6 && (z.im.abs() - im.abs()).abs() < 1e-6)
                 .unwrap_or_else(|| {
-                    panic!("γ = {gamma}: no eigenvalue {re} ± {im}i in {:?}", lin.eigenvalues)
+                    panic!(
+                        "γ = {gamma}: no eigenvalue {re} ± {im}i in {:?}",
+                        lin.eigenvalues
+                    )
                 });
             got.remove(i);
         }
         let slowest = want.iter().map(|w| w.0).fold(f64::NEG_INFINITY, f64::max);
-        assert!((lin.slowest.re - slowest).abs() < 1e-6, "γ = {gamma}: {}", lin.slowest);
+        assert!(
+            (lin.slowest.re - slowest).abs() < 1e-6,
+            "γ = {gamma}: {}",
+            lin.slowest
+        );
     }
 }
