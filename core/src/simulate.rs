@@ -1067,18 +1067,27 @@ mod tests {
         let options = RunOptions::from_model(&model);
         let probe = options.progress.clone();
         let done = std::sync::atomic::AtomicBool::new(false);
+        /// Sets `done` when dropped, so the watcher also stops when the run panics (the scope
+        /// waits for the watcher before it passes the panic on).
+        struct Stop<'a>(&'a std::sync::atomic::AtomicBool);
+        impl Drop for Stop<'_> {
+            fn drop(&mut self) {
+                self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
         let (seen, ok) = std::thread::scope(|s| {
             let watcher = s.spawn(|| {
                 let mut seen = Vec::new();
-                // Until the run returns (whatever it returns: a failing run must not hang this).
+                // Until the run returns or panics: a failing run must not hang this.
                 while !done.load(std::sync::atomic::Ordering::Relaxed) {
                     seen.push(probe.fraction());
                     std::thread::sleep(std::time::Duration::from_micros(200));
                 }
                 seen
             });
+            let stop = Stop(&done);
             let ok = simulate(&model, &options).is_ok();
-            done.store(true, std::sync::atomic::Ordering::Relaxed);
+            drop(stop);
             (watcher.join().unwrap(), ok)
         });
         assert!(ok, "the run failed");
