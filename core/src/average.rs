@@ -132,6 +132,9 @@ pub struct QuadratureAverage {
     inputs: Vec<f64>,
     f_out: Vec<f64>,
     g_out: Vec<f64>,
+    /// Batched tape input (2n rows of one value per node) and output (n rows) of `mean_f`.
+    batch_in: Vec<f64>,
+    batch_out: Vec<f64>,
     /// Gauss–Legendre rule per arc, when f has kinks on the dither path.
     arcs: Option<ArcRule>,
 }
@@ -175,11 +178,14 @@ impl QuadratureAverage {
                 kink_out: vec![0.0; kinks],
             }
         });
+        let nodes = chebyshev_nodes(m.max(1));
         QuadratureAverage {
             n,
             plant,
             law,
-            nodes: chebyshev_nodes(m.max(1)),
+            batch_in: vec![0.0; 2 * n * nodes.len()],
+            batch_out: vec![0.0; n * nodes.len()],
+            nodes,
             inputs: vec![0.0; 2 * n],
             f_out: vec![0.0; n],
             g_out: vec![0.0; n],
@@ -204,20 +210,29 @@ impl QuadratureAverage {
         if self.arcs.is_some() {
             return self.mean_f_split(q, q_dot, out);
         }
-        let n = self.n;
-        out.iter_mut().for_each(|o| *o = 0.0);
-        self.inputs[..n].copy_from_slice(q);
-        for &s in &self.nodes {
-            for ((v, qd), a) in self.inputs[n..].iter_mut().zip(q_dot).zip(self.law.a()) {
+        // All nodes in one batched pass of f's tape: row i of `batch_in` is state entry i at
+        // every node (q_i, then q̇_i + a_i·s_j), row i of `batch_out` is f_i at every node.
+        // Per node the arithmetic is that of one `Plant::f` call, and the sum runs over the
+        // nodes in order from 0.0, so the mean is the same bits as a loop over the nodes.
+        let (n, m) = (self.n, self.nodes.len());
+        let (rows_q, rows_v) = self.batch_in.split_at_mut(n * m);
+        for (row, &qi) in rows_q.chunks_exact_mut(m).zip(q) {
+            row.fill(qi);
+        }
+        for ((row, &qd), &a) in rows_v.chunks_exact_mut(m).zip(q_dot).zip(self.law.a()) {
+            for (v, &s) in row.iter_mut().zip(&self.nodes) {
                 *v = qd + a * s;
             }
-            self.plant.f(&self.inputs, &mut self.f_out);
-            for (o, v) in out.iter_mut().zip(&self.f_out) {
-                *o += v;
-            }
         }
-        let w = 1.0 / self.nodes.len() as f64;
-        out.iter_mut().for_each(|o| *o *= w);
+        self.plant.f_batch(m, &self.batch_in, &mut self.batch_out);
+        let w = 1.0 / m as f64;
+        for (o, row) in out.iter_mut().zip(self.batch_out.chunks_exact(m)) {
+            let mut sum = 0.0;
+            for &v in row {
+                sum += v;
+            }
+            *o = sum * w;
+        }
     }
 
     /// The kink-split mean (module doc).

@@ -149,6 +149,12 @@ impl Plant {
         self.f.eval(x, out);
     }
 
+    /// f at `m` points at once ([`Tape::eval_batch`]): `x[i*m + j]` is state entry i at point j;
+    /// f_i at point j goes to `out[i*m + j]`. The same bits as [`Plant::f`] at each point.
+    pub fn f_batch(&mut self, m: usize, x: &[f64], out: &mut [f64]) {
+        self.f.eval_batch(m, x, out);
+    }
+
     /// J(q).
     #[inline]
     pub fn j(&mut self, q: &[f64]) -> f64 {

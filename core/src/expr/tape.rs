@@ -290,6 +290,10 @@ pub struct Tape {
     n_inputs: usize,
     first_temp: usize,
     outputs: Vec<u32>,
+    /// Register file of [`Tape::eval_batch`]: one row of `batch_points` values per register,
+    /// constant rows preloaded; empty until the first batched call.
+    batch: Vec<f64>,
+    batch_points: usize,
 }
 
 impl Tape {
@@ -364,6 +368,8 @@ impl Tape {
             n_inputs,
             first_temp,
             outputs: outs.into_iter().map(resolve).collect(),
+            batch: Vec::new(),
+            batch_points: 0,
         })
     }
 
@@ -443,6 +449,80 @@ impl Tape {
             *out = get(regs, inputs, n_in, reg);
         }
     }
+
+    /// Evaluate at `m` points in one pass: `inputs[i*m + j]` is input i at point j, and output o
+    /// at point j is written to `outputs[o*m + j]`. Each instruction runs over all points before
+    /// the next, so the dispatch is paid once per instruction instead of once per point; every
+    /// point sees the same operations in the same order as [`Tape::eval`], so the results are
+    /// the same bits. Allocates only when `m` changes.
+    ///
+    /// Missing inputs read as NaN, extra inputs are ignored, and only the outputs that fit are
+    /// written (as in [`Tape::eval`]).
+    pub fn eval_batch(&mut self, m: usize, inputs: &[f64], outputs: &mut [f64]) {
+        if m == 0 {
+            return;
+        }
+        if self.batch_points != m || self.batch.len() != self.regs.len() * m {
+            self.batch.clear();
+            for &r in &self.regs {
+                self.batch.extend(std::iter::repeat_n(r, m));
+            }
+            self.batch_points = m;
+        }
+        let n_in = self.n_inputs * m;
+        let given = inputs.len().min(n_in);
+        self.batch[..given].copy_from_slice(&inputs[..given]);
+        self.batch[given..n_in].fill(f64::NAN);
+        let base = self.first_temp;
+        for (k, op) in self.ops.iter().enumerate() {
+            // Operands are inputs, constants or earlier temporaries: all below the target row.
+            let (src, rest) = self.batch.split_at_mut((base + k) * m);
+            let dst = &mut rest[..m];
+            let row = |i: u32| &src[i as usize * m..(i as usize + 1) * m];
+            match *op {
+                Inst::Add(a, b) => zip2(dst, row(a), row(b), |x, y| x + y),
+                Inst::Sub(a, b) => zip2(dst, row(a), row(b), |x, y| x - y),
+                Inst::Mul(a, b) => zip2(dst, row(a), row(b), |x, y| x * y),
+                Inst::Div(a, b) => zip2(dst, row(a), row(b), |x, y| x / y),
+                Inst::Neg(a) => zip1(dst, row(a), |x| -x),
+                Inst::Powi(a, n) => zip1(dst, row(a), |x| x.powi(n)),
+                Inst::Powf(a, b) => zip2(dst, row(a), row(b), pow),
+                Inst::Call(f, a) => zip1(dst, row(a), |x| f.apply(x)),
+                Inst::MulAdd(a, b, c) => zip3(dst, row(a), row(b), row(c), |x, y, z| x * y + z),
+                Inst::MulSub(a, b, c) => zip3(dst, row(a), row(b), row(c), |x, y, z| x * y - z),
+                Inst::SubMul(a, b, c) => zip3(dst, row(a), row(b), row(c), |x, y, z| z - x * y),
+            }
+        }
+        for (out, &reg) in outputs.chunks_mut(m).zip(&self.outputs) {
+            let r = reg as usize * m;
+            let n = out.len();
+            out.copy_from_slice(&self.batch[r..r + n]);
+        }
+    }
+}
+
+/// `dst[j] = f(a[j])`.
+#[inline(always)]
+fn zip1(dst: &mut [f64], a: &[f64], f: impl Fn(f64) -> f64) {
+    for (d, &x) in dst.iter_mut().zip(a) {
+        *d = f(x);
+    }
+}
+
+/// `dst[j] = f(a[j], b[j])`.
+#[inline(always)]
+fn zip2(dst: &mut [f64], a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) {
+    for ((d, &x), &y) in dst.iter_mut().zip(a).zip(b) {
+        *d = f(x, y);
+    }
+}
+
+/// `dst[j] = f(a[j], b[j], c[j])`.
+#[inline(always)]
+fn zip3(dst: &mut [f64], a: &[f64], b: &[f64], c: &[f64], f: impl Fn(f64, f64, f64) -> f64) {
+    for (((d, &x), &y), &z) in dst.iter_mut().zip(a).zip(b).zip(c) {
+        *d = f(x, y, z);
+    }
 }
 
 #[cfg(test)]
@@ -516,6 +596,48 @@ mod tests {
                 let op = OPS[rng.below(OPS.len())];
                 let l = sub(rng);
                 Expr::Bin(op, l, sub(rng))
+            }
+        }
+    }
+
+    /// Batched evaluation equals one `eval` per point, bit for bit (NaNs as NaNs), including
+    /// outputs that are inputs or constants and a second call with another point count.
+    #[test]
+    fn batch_matches_eval_bit_for_bit() {
+        let mut rng = Rng::new(0x5eed_ba7c);
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+        for _ in 0..200 {
+            let mut exprs: Vec<Expr> = (0..3).map(|_| random_tree(&mut rng, 6)).collect();
+            exprs.push(Expr::sym("y"));
+            exprs.push(Expr::Num(2.5));
+            let inputs = ["x", "y", "z"];
+            let mut tape = Tape::compile(&exprs, &inputs, &consts).unwrap();
+            for m in [7, 32] {
+                let points: Vec<[f64; 3]> = (0..m)
+                    .map(|_| {
+                        [
+                            rng.range(-2.0, 2.0),
+                            rng.range(-2.0, 2.0),
+                            rng.range(0.0, 3.0),
+                        ]
+                    })
+                    .collect();
+                let mut batch_in = vec![0.0; 3 * m];
+                for (j, pt) in points.iter().enumerate() {
+                    for i in 0..3 {
+                        batch_in[i * m + j] = pt[i];
+                    }
+                }
+                let mut batch_out = vec![0.0; exprs.len() * m];
+                tape.eval_batch(m, &batch_in, &mut batch_out);
+                let mut one = vec![0.0; exprs.len()];
+                for (j, pt) in points.iter().enumerate() {
+                    tape.eval(pt, &mut one);
+                    for (o, &want) in one.iter().enumerate() {
+                        let got = batch_out[o * m + j];
+                        assert!(same(want, got), "output {o} at {pt:?}: {want} vs {got}");
+                    }
+                }
             }
         }
     }
