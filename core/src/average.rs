@@ -318,11 +318,6 @@ impl QuadratureAverage {
         }
         out.iter_mut().for_each(|o| *o /= PI);
     }
-
-    /// ∇J(q), written into `out` (len n).
-    pub fn grad_j(&mut self, q: &[f64], out: &mut [f64]) {
-        self.plant.grad_j(q, out);
-    }
 }
 
 impl AveragedField for QuadratureAverage {
@@ -531,6 +526,28 @@ t_end = 1
     /// The kink-split mean of a continuous f with kinks (|·|, sat) against the midpoint rule in θ
     /// with 2·10⁶ points (error O(N⁻²) at a kink, ≈ 1e-12 here), at states where the kinks are
     /// crossed, touched and not reached.
+    /// The description names the rule that is used and its size: Gauss–Chebyshev with M nodes
+    /// when f has no kink, Gauss–Legendre with M/2 nodes per arc when it has.
+    #[test]
+    fn the_description_names_the_rule_and_its_nodes() {
+        let smooth = QuadratureAverage::new(&kinked("-x", "-y_dot"), 32).unwrap();
+        assert!(!smooth.splits_at_kinks());
+        let d = smooth.describe();
+        assert!(
+            d.contains("Gauss–Chebyshev") && d.ends_with("(M = 32)"),
+            "{d}"
+        );
+        let split = QuadratureAverage::new(&kinked("-x*abs(x_dot)", "-sat(2*y_dot)"), 32).unwrap();
+        assert!(split.splits_at_kinks());
+        let d = split.describe();
+        assert!(
+            d.contains("Gauss–Legendre")
+                && d.contains("split at the kinks")
+                && d.contains("(16 nodes per arc)"),
+            "{d}"
+        );
+    }
+
     #[test]
     fn kink_split_mean_matches_fine_midpoint_rule() {
         let model = kinked(
