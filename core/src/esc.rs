@@ -354,6 +354,25 @@ mod tests {
             .sum()
     }
 
+    /// T = 2π/ω, the period the validity indicators and the FMUs' step checks use.
+    #[test]
+    fn the_period_is_two_pi_over_omega() {
+        for omega in [50.0, 0.25, 2.0 * std::f64::consts::PI * 26.3] {
+            let law = EscLaw::new(vec![1.0], vec![0.1], 5.0, omega).unwrap();
+            let t = law.period();
+            assert!(
+                (t * omega - std::f64::consts::TAU).abs() < 1e-14,
+                "ω = {omega}: T = {t}"
+            );
+            // One period later the dither is where it was.
+            let (a, b) = (law.phase(1.0), law.phase(1.0 + t));
+            assert!(
+                (a.sin - b.sin).abs() < 1e-12 && (a.cos - b.cos).abs() < 1e-12,
+                "ω = {omega}: T = {t}"
+            );
+        }
+    }
+
     #[test]
     fn increment_matches_quadrature_for_held_and_linear_j() {
         let law = EscLaw::new(vec![1.0], vec![0.1], 5.0, 50.0).unwrap();
