@@ -354,6 +354,25 @@ mod tests {
             .sum()
     }
 
+    /// d(t) = ω·cos ωt, whether computed from t or from a phase computed before (the FMU's ESC
+    /// slave uses the latter): the same bits.
+    #[test]
+    fn the_dither_is_omega_cos_omega_t_from_t_or_from_its_phase() {
+        let omega = 50.0;
+        let law = EscLaw::new(vec![1.0], vec![0.1], 5.0, omega).unwrap();
+        for t in [0.0, 0.01, 0.3, 1.7, 25.0] {
+            let want = omega * (omega * t).cos();
+            assert_eq!(law.dither(t).to_bits(), want.to_bits(), "t = {t}");
+            assert_eq!(
+                law.dither_at(law.phase(t)).to_bits(),
+                want.to_bits(),
+                "t = {t}"
+            );
+        }
+        // At t = 0 the dither is at its peak ω.
+        assert_eq!(law.dither_at(law.phase(0.0)), omega);
+    }
+
     /// T = 2π/ω, the period the validity indicators and the FMUs' step checks use.
     #[test]
     fn the_period_is_two_pi_over_omega() {
