@@ -200,19 +200,34 @@ fn every_seeded_fault_makes_verify_fail_at_the_expected_check() {
     println!("{}", report.join("\n"));
 }
 
-/// The same pipeline without a fault passes on each model the faults use (so what catches a
-/// fault is the fault).
+/// The same pipeline without a fault passes, as declared, on every shipped model (so what
+/// catches a fault is the fault, and a change to a check that moves any declared number of any
+/// model fails here, not only in `scripts/verify-all`).
 #[test]
-fn the_unfaulted_pipeline_passes() {
-    for stem in [
+fn the_unfaulted_pipeline_passes_on_every_shipped_model() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let mut stems: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            (p.extension()? == "toml").then(|| p.file_stem()?.to_str().map(String::from))?
+        })
+        .collect();
+    stems.sort();
+    // The four models the faults use are among them.
+    for s in [
         "mass_spring",
         "inverted_pendulum",
         "flapper",
         "friction_drag",
     ] {
+        assert!(stems.iter().any(|t| t == s), "models/{s}.toml is missing");
+    }
+    assert_eq!(stems.len(), 9, "shipped models: {stems:?}");
+    for stem in &stems {
         let model = load(stem);
         let d = derived(&model);
         let v = verify_derived(model, d, &Settings::default(), Instant::now()).unwrap();
-        assert!(v.ok(), "{stem}");
+        assert!(v.ok(), "{stem}: {}", verify::report::short::verdict(&v));
     }
 }
