@@ -69,13 +69,7 @@ fn the_drift_is_qdot_f_plus_c_u_hat_and_zero() {
         let mut out = [f64::NAN; 5];
         sys.drift(&x, &mut out);
         let fx = f(&x);
-        let want = [
-            x[2],
-            x[3],
-            fx[0] + C[0] * x[4],
-            fx[1] + C[1] * x[4],
-            0.0,
-        ];
+        let want = [x[2], x[3], fx[0] + C[0] * x[4], fx[1] + C[1] * x[4], 0.0];
         close(&out, &want, &format!("Z at {x:?}"));
     }
 }

@@ -22,10 +22,15 @@ fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
         String::from_utf8_lossy(&result.stderr)
     );
     let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
-    let rows: Vec<&str> = report
-        .lines()
-        .filter(|l| l.starts_with("| ") && l.matches('|').count() >= 7 && !l.starts_with("| #"))
-        .collect();
+    // The claims table: the rows after its header ("| # | …") and separator, up to the first
+    // line that is not a table row (other tables, such as the map's, are not claims).
+    let mut lines = report.lines().skip_while(|l| !l.starts_with("| #"));
+    assert!(lines.next().is_some(), "no claims table: {report}");
+    assert!(
+        lines.next().is_some_and(|l| l.starts_with("|--") || l.starts_with("| --")),
+        "the claims table has no separator row: {report}"
+    );
+    let rows: Vec<&str> = lines.take_while(|l| l.starts_with("| ")).collect();
     assert_eq!(rows.len(), 14, "{report}");
     // Every verdict, and the verdict at the 2% / 5% / 10% bands where the claim has a band, pinned
     // as computed from the shipped models: a claim that flips fails here. The paper claims all
