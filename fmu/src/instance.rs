@@ -278,6 +278,16 @@ impl Instance {
         }
     }
 
+    /// The current state as log lines name it: the FMI 3.0 name ("Step Mode") for an FMI 3.0
+    /// instance, the FMI 2.0 state otherwise ("state StepComplete").
+    fn mode_text(&self) -> String {
+        if self.magic == MAGIC3 {
+            crate::fmi3::state::mode_name(self.mode).to_string()
+        } else {
+            format!("state {:?}", self.mode)
+        }
+    }
+
     /// Check the state table; `Err` if `call` is not allowed now.
     pub fn check(&self, call: Call, name: &str) -> Result<(), CallError> {
         if !call.allowed_in(self.mode) {
@@ -526,9 +536,9 @@ impl Instance {
         };
         if !ok {
             return error(format!(
-                "variable `{name}` ({}) cannot be set in state {:?}",
+                "variable `{name}` ({}) cannot be set in {}",
                 causality.as_str(),
-                self.mode
+                self.mode_text()
             ));
         }
         Ok(())

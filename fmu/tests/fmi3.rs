@@ -512,7 +512,7 @@ fn rejected_cases() -> Vec<Case> {
         Esc,
         ms(),
         Step,
-        "(parameter) cannot be set in state StepComplete",
+        "(parameter) cannot be set in Step Mode",
         |f| f.set(fmu::variables::esc::k(1) as u32, 1.0),
     );
     add(

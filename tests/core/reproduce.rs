@@ -27,7 +27,9 @@ fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
     let mut lines = report.lines().skip_while(|l| !l.starts_with("| #"));
     assert!(lines.next().is_some(), "no claims table: {report}");
     assert!(
-        lines.next().is_some_and(|l| l.starts_with("|--") || l.starts_with("| --")),
+        lines
+            .next()
+            .is_some_and(|l| l.starts_with("|--") || l.starts_with("| --")),
         "the claims table has no separator row: {report}"
     );
     let rows: Vec<&str> = lines.take_while(|l| l.starts_with("| ")).collect();
