@@ -188,6 +188,48 @@ impl Xml {
     }
 }
 
+/// `<UnitDefinitions>` with one `<Unit>` per name (and its `<BaseUnit>` exponents when the
+/// unit is one [`base_unit`] knows); the element is the same in FMI 2.0 and 3.0.
+pub(crate) fn unit_definitions(x: &mut Xml, units: &[String]) -> Result<(), Error> {
+    x.open("UnitDefinitions", &[])?;
+    for u in units {
+        match base_unit(u) {
+            Some(exps) => {
+                x.open("Unit", &[("name", u)])?;
+                let e: Vec<(String, String)> = exps
+                    .iter()
+                    .filter(|(_, e)| *e != 0)
+                    .map(|(n, e)| (n.to_string(), e.to_string()))
+                    .collect();
+                let attrs: Vec<(&str, &str)> =
+                    e.iter().map(|(n, v)| (n.as_str(), v.as_str())).collect();
+                x.empty("BaseUnit", &attrs)?;
+                x.close("Unit")?;
+            }
+            None => x.empty("Unit", &[("name", u)])?,
+        }
+    }
+    x.close("UnitDefinitions")
+}
+
+/// `<LogCategories>` and `<DefaultExperiment>`, which follow the unit definitions in both
+/// versions' modelDescription.
+pub(crate) fn categories_and_experiment(x: &mut Xml, h: &Header) -> Result<(), Error> {
+    x.open("LogCategories", &[])?;
+    for (name, d) in LOG_CATEGORIES {
+        x.empty("Category", &[("name", name), ("description", d)])?;
+    }
+    x.close("LogCategories")?;
+    x.empty(
+        "DefaultExperiment",
+        &[
+            ("startTime", "0.0"),
+            ("stopTime", &num(h.stop_time)),
+            ("stepSize", &num(h.step_size)),
+        ],
+    )
+}
+
 /// The modelDescription.xml text.
 pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
     let mut x = Xml::new("modelDescription.xml")?;
@@ -227,39 +269,9 @@ pub fn model_description(table: &Table, h: &Header) -> Result<String, Error> {
     )?;
     let units = unit_names(table);
     if !units.is_empty() {
-        x.open("UnitDefinitions", &[])?;
-        for u in &units {
-            match base_unit(u) {
-                Some(exps) => {
-                    x.open("Unit", &[("name", u)])?;
-                    let e: Vec<(String, String)> = exps
-                        .iter()
-                        .filter(|(_, e)| *e != 0)
-                        .map(|(n, e)| (n.to_string(), e.to_string()))
-                        .collect();
-                    let attrs: Vec<(&str, &str)> =
-                        e.iter().map(|(n, v)| (n.as_str(), v.as_str())).collect();
-                    x.empty("BaseUnit", &attrs)?;
-                    x.close("Unit")?;
-                }
-                None => x.empty("Unit", &[("name", u)])?,
-            }
-        }
-        x.close("UnitDefinitions")?;
+        unit_definitions(&mut x, &units)?;
     }
-    x.open("LogCategories", &[])?;
-    for (name, d) in LOG_CATEGORIES {
-        x.empty("Category", &[("name", name), ("description", d)])?;
-    }
-    x.close("LogCategories")?;
-    x.empty(
-        "DefaultExperiment",
-        &[
-            ("startTime", "0.0"),
-            ("stopTime", &num(h.stop_time)),
-            ("stepSize", &num(h.step_size)),
-        ],
-    )?;
+    categories_and_experiment(&mut x, h)?;
     x.open("ModelVariables", &[])?;
     for (pos, v) in table.vars.iter().enumerate() {
         x.comment(&format!(" {} ", pos + 1))?;

@@ -5,9 +5,10 @@
 //! `<ContinuousStateDerivative>`, `<InitialUnknown>` elements whose dependencies are value
 //! references (FMI 2.0: indices).
 
-use crate::description::{base_unit, unit_names, Header, Xml, AUTHOR, COPYRIGHT};
+use crate::description::{
+    categories_and_experiment, unit_definitions, unit_names, Header, Xml, AUTHOR, COPYRIGHT,
+};
 use crate::error::Error;
-use crate::log::LOG_CATEGORIES;
 use crate::variables::{BaseType, Causality, Table};
 
 /// FMI 3.0 value references of a table. FMI 2.0 numbers Reals and Integers separately; FMI 3.0
@@ -125,38 +126,8 @@ pub fn model_description(table: &Table, h: &Header, time_unit: &str) -> Result<S
         units.push(time_unit.to_string());
         units.sort();
     }
-    x.open("UnitDefinitions", &[])?;
-    for u in &units {
-        match base_unit(u) {
-            Some(exps) => {
-                x.open("Unit", &[("name", u)])?;
-                let e: Vec<(String, String)> = exps
-                    .iter()
-                    .filter(|(_, e)| *e != 0)
-                    .map(|(n, e)| (n.to_string(), e.to_string()))
-                    .collect();
-                let attrs: Vec<(&str, &str)> =
-                    e.iter().map(|(n, v)| (n.as_str(), v.as_str())).collect();
-                x.empty("BaseUnit", &attrs)?;
-                x.close("Unit")?;
-            }
-            None => x.empty("Unit", &[("name", u)])?,
-        }
-    }
-    x.close("UnitDefinitions")?;
-    x.open("LogCategories", &[])?;
-    for (name, d) in LOG_CATEGORIES {
-        x.empty("Category", &[("name", name), ("description", d)])?;
-    }
-    x.close("LogCategories")?;
-    x.empty(
-        "DefaultExperiment",
-        &[
-            ("startTime", "0.0"),
-            ("stopTime", &num(h.stop_time)),
-            ("stepSize", &num(h.step_size)),
-        ],
-    )?;
+    unit_definitions(&mut x, &units)?;
+    categories_and_experiment(&mut x, h)?;
     x.open("ModelVariables", &[])?;
     let time_vr = refs.time().to_string();
     x.empty(
