@@ -19,7 +19,6 @@ use crate::log::Logger;
 
 const OK: fmi2Status = fmi2Status_fmi2OK;
 const ERROR: fmi2Status = fmi2Status_fmi2Error;
-const FATAL: fmi2Status = fmi2Status_fmi2Fatal;
 
 /// The instance behind `c`, if `c` looks like one.
 unsafe fn instance<'a>(c: fmi2Component) -> Option<&'a mut Instance> {
@@ -71,11 +70,29 @@ unsafe fn traced(
         return ERROR;
     };
     let p: *mut Instance = inst;
+    // SAFETY: p is the live instance, not otherwise borrowed during the call.
+    unsafe { guarded(p, name, args, |inst| inst.check(call, name), f, status_name) }
+}
+
+/// One FMI call on a live instance, for both versions' wrappers: `allowed` (the state table),
+/// then `f`; a failure is logged and moves the instance to Error or Fatal; the `logCalls` trace
+/// line shows `name`, `args()` and the status (`status_name`); a panic is caught, poisons the
+/// instance and returns Fatal (4 in both versions).
+///
+/// # Safety
+/// `p` points to a live [`Instance`] that nothing else borrows during the call.
+pub(crate) unsafe fn guarded(
+    p: *mut Instance,
+    name: &str,
+    args: impl FnOnce() -> String,
+    allowed: impl FnOnce(&Instance) -> Result<(), CallError>,
+    f: impl FnOnce(&mut Instance) -> Result<Status, CallError>,
+    status_name: fn(u32) -> &'static str,
+) -> u32 {
     let r = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: p is the live instance; no other reference to it is used meanwhile.
         let inst = unsafe { &mut *p };
-        let out = inst.check(call, name).and_then(|()| f(inst));
-        let code = match out {
+        let code = match allowed(inst).and_then(|()| f(inst)) {
             Ok(s) => status_code(s),
             Err(fail) => {
                 inst.fail(name, &fail);
@@ -92,13 +109,13 @@ unsafe fn traced(
                 // SAFETY: as above; the panicking borrow has ended.
                 unsafe { &mut *p }.poison(name)
             }));
-            FATAL
+            status_code(Status::Fatal)
         }
     }
 }
 
-/// A slice from a C array; null with a nonzero count is an error.
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], CallError> {
+/// A slice from a C array; null with a nonzero count is an error (FMI 2.0 and 3.0 wrappers).
+pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], CallError> {
     if n == 0 {
         return Ok(&[]);
     }
@@ -111,7 +128,11 @@ unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Cal
 }
 
 /// A mutable slice from a C array.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], CallError> {
+pub(crate) unsafe fn slice_mut<'a, T>(
+    p: *mut T,
+    n: usize,
+    what: &str,
+) -> Result<&'a mut [T], CallError> {
     if n == 0 {
         return Ok(&mut []);
     }

@@ -23,11 +23,11 @@ use fmi_sys::fmi3::*;
 
 use super::description::{ValueRefs, Vr3};
 use super::state::{mode_name, Call3};
-use crate::instance::{error, status_code, CallError, Instance, Status, MAGIC3};
+use crate::ffi::{guarded, slice, slice_mut};
+use crate::instance::{error, CallError, Instance, Status, MAGIC3};
 use crate::log::{Logger, CAT_ERROR};
 
 const ERROR: fmi3Status = fmi3Status_fmi3Error;
-const FATAL: fmi3Status = fmi3Status_fmi3Fatal;
 
 /// The FMI 3.0 instance behind `c`, if `c` looks like one.
 unsafe fn instance<'a>(c: fmi3Instance) -> Option<&'a mut Instance> {
@@ -69,37 +69,18 @@ unsafe fn traced(
         return ERROR;
     };
     let p: *mut Instance = inst;
-    let r = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: p is the live instance; no other reference to it is used meanwhile.
-        let inst = unsafe { &mut *p };
-        let allowed = if call == Call3::Unsupported || call.allowed_in(inst.mode()) {
+    let allowed = |inst: &Instance| {
+        if call == Call3::Unsupported || call.allowed_in(inst.mode()) {
             Ok(())
         } else {
             error(format!(
                 "{name} is not allowed in {}",
                 mode_name(inst.mode())
             ))
-        };
-        let code = match allowed.and_then(|()| f(inst)) {
-            Ok(s) => status_code(s),
-            Err(fail) => {
-                inst.fail(name, &fail);
-                status_code(fail.status)
-            }
-        };
-        inst.trace(|| format!("{name}({}) -> {}", args(), status_name(code)));
-        code
-    }));
-    match r {
-        Ok(s) => s,
-        Err(_) => {
-            let _ = catch_unwind(AssertUnwindSafe(|| {
-                // SAFETY: as above; the panicking borrow has ended.
-                unsafe { &mut *p }.poison(name)
-            }));
-            FATAL
         }
-    }
+    };
+    // SAFETY: p is the live instance, not otherwise borrowed during the call.
+    unsafe { guarded(p, name, args, allowed, f, status_name) }
 }
 
 /// [`traced`] without arguments in the trace line.
@@ -110,32 +91,6 @@ unsafe fn with(
     f: impl FnOnce(&mut Instance) -> Result<Status, CallError>,
 ) -> fmi3Status {
     unsafe { traced(c, name, String::new, call, f) }
-}
-
-/// A slice from a C array; null with a nonzero count is an error.
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], CallError> {
-    if n == 0 {
-        return Ok(&[]);
-    }
-    if p.is_null() || !p.is_aligned() || n > (isize::MAX as usize) / std::mem::size_of::<T>().max(1)
-    {
-        return error(format!("{what} is NULL or misaligned (count {n})"));
-    }
-    // SAFETY: caller's contract: p points to n elements.
-    Ok(unsafe { std::slice::from_raw_parts(p, n) })
-}
-
-/// A mutable slice from a C array.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], CallError> {
-    if n == 0 {
-        return Ok(&mut []);
-    }
-    if p.is_null() || !p.is_aligned() || n > (isize::MAX as usize) / std::mem::size_of::<T>().max(1)
-    {
-        return error(format!("{what} is NULL or misaligned (count {n})"));
-    }
-    // SAFETY: caller's contract.
-    Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
 }
 
 /// One output argument (must not be NULL).
