@@ -141,3 +141,32 @@ fn the_mass_spring_split_is_eq_3_by_hand() {
         close(&y, &[0.0, 0.3, 5.0 * (x[0] - 1.0) * (x[0] - 1.0)], "Ŷ");
     }
 }
+
+/// The exact flow of Ŷ for time s on the flapper: Φ_s(q, v, û) = (q, v + A s, û + k J(q) s)
+/// (the lifted trajectory's change of variables).
+#[test]
+fn the_dither_flow_on_the_flapper_is_v_plus_a_s_and_u_hat_plus_k_j_s() {
+    let model = Model::parse(
+        include_str!("../../models/flapper.toml"),
+        "flapper.toml",
+        "flapper",
+    )
+    .unwrap();
+    let mut lift = vocesc_core::lifted::Lift::from_model(&model, 16).unwrap();
+    let a = a();
+    for x in STATES {
+        for s in [0.0, 1e-3, -0.02] {
+            let mut out = [f64::NAN; 5];
+            lift.dither_flow(s, &x, &mut out);
+            let j = (x[0] - 1.0) * (x[0] - 1.0);
+            let want = [
+                x[0],
+                x[1],
+                x[2] + a[0] * s,
+                x[3] + a[1] * s,
+                x[4] + K * j * s,
+            ];
+            close(&out, &want, &format!("Φ_{s} at {x:?}"));
+        }
+    }
+}
