@@ -639,4 +639,82 @@ mod tests {
             );
         }
     }
+
+    /// sign² = 1 almost everywhere, and so is sign⁻²: ⟨sign(v + A sin θ)²·(v + A sin θ)⟩ = v and
+    /// ⟨(v + A sin θ)/sign(v + A sin θ)²⟩ = v, neither a kink term (the sign is not averaged as
+    /// ⟨|v + A sin θ|⟩).
+    #[test]
+    fn even_powers_of_sign_are_one_not_a_kink() {
+        let a = 0.5;
+        for f in ["sign(x_dot)^2*x_dot", "x_dot/sign(x_dot)^2"] {
+            let (_, mut field) = exact(f, a);
+            for v in [-0.9f64, -0.3, 0.1, 0.45, 0.8] {
+                let got = mean_accel(&mut field, 0.0, v);
+                assert!((got - v).abs() < 1e-12, "{f}, v = {v}: {got} vs {v}");
+            }
+        }
+    }
+
+    /// A term with no closed average (exp of the dithered velocity) goes to the quadrature
+    /// fallback and is added to the closed part: ⟨−x − 0.1·e^(v + A sin θ)⟩ = −x − 0.1·e^v·I₀(A),
+    /// I₀ by its power series; and the description says which route it took.
+    #[test]
+    fn the_quadrature_fallback_is_added_to_the_closed_part() {
+        let a = 0.7;
+        let i0: f64 = (0..30)
+            .map(|k| {
+                let fact: f64 = (1..=k).map(f64::from).product();
+                (a / 2.0f64).powi(2 * k) / (fact * fact)
+            })
+            .sum();
+        let (_, mut field) = exact("-x - 0.1*exp(x_dot)", a);
+        for (x, v) in [(0.0, 0.0), (0.4, -0.3), (-1.2, 0.9)] {
+            let got = mean_accel(&mut field, x, v);
+            let want = -x - 0.1 * v.exp() * i0;
+            assert!(
+                (got - want).abs() < 1e-13,
+                "x = {x}, v = {v}: {got} vs {want}"
+            );
+        }
+        let d = field.describe();
+        assert!(
+            d.contains("closed form") && d.contains("Gauss–Chebyshev") && d.contains("M = 64"),
+            "{d}"
+        );
+        let (_, closed) = exact("-x - abs(x_dot)", a);
+        let d = closed.describe();
+        assert!(
+            d.contains("closed form") && !d.contains("quadrature"),
+            "{d}"
+        );
+    }
+
+    /// A dither amplitude that is a parameter equal to 0: the closed form is 0/0 at v = 0 and
+    /// that component falls back to quadrature of the pulled-back field, which at A = 0 is f
+    /// itself: ⟨−|v| − sign(v)⟩ = −|v| − sign(v), 0 at v = 0.
+    #[test]
+    fn a_zero_parameter_amplitude_falls_back_where_the_closed_form_is_not_a_number() {
+        let src = "[parameters]\nA0 = 0\n[plant]\ncoordinates = [\"x\"]\n\
+                   f = [\"-abs(x_dot) - sign(x_dot) - x\"]\nJ = \"(x - 1)^2\"\n\
+                   [esc]\nc = [1]\na = [\"A0\"]\nk = 1\nomega = 50\n[initial]\nq = [0]\n\
+                   [simulation]\nt_end = 1\n";
+        let m = Model::parse(src, "t.toml", "t").unwrap();
+        let avg = derive(&Fields::of(&m).unwrap()).unwrap();
+        let mut field = ExactField::new(&m, &avg).unwrap();
+        let mut dx = [0.0; 3];
+        field.closed.eval(&[0.5, 0.0, 0.0], &mut dx);
+        assert!(
+            dx[1].is_nan(),
+            "the closed form at A = 0, v = 0 is {}",
+            dx[1]
+        );
+        for (x, v) in [(0.5, 0.0), (0.0, 0.0), (-0.25, 0.3), (1.0, -0.2)] {
+            let got = mean_accel(&mut field, x, v);
+            let want = -f64::abs(v) - if v == 0.0 { 0.0 } else { v.signum() } - x;
+            assert!(
+                (got - want).abs() < 1e-15,
+                "x = {x}, v = {v}: {got} vs {want}"
+            );
+        }
+    }
 }
