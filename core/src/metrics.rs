@@ -152,6 +152,8 @@ pub struct PeriodWindow {
     ring: Vec<f64>,
     /// Samples seen.
     k: usize,
+    /// `k % 129`, kept as it advances (a division per sample was a tenth of a sweep's cost).
+    slot: usize,
     /// The window's interior sum, as [`period_means`] keeps it.
     inner: f64,
     /// The latest period mean.
@@ -163,6 +165,7 @@ impl Default for PeriodWindow {
         PeriodWindow {
             ring: vec![0.0; METRIC_SAMPLES_PER_PERIOD + 1],
             k: 0,
+            slot: 0,
             inner: 0.0,
             mean: None,
         }
@@ -175,8 +178,14 @@ impl PeriodWindow {
         let p = METRIC_SAMPLES_PER_PERIOD;
         let w = p + 1;
         let k = self.k;
-        self.ring[k % w] = v;
+        let slot = self.slot;
+        // The ring holds w = p + 1 values: sample k − p (the oldest) sits in the slot after k's,
+        // sample k − 1 in the one before.
+        let previous = if slot == 0 { w - 1 } else { slot - 1 };
+        let oldest = if slot + 1 == w { 0 } else { slot + 1 };
+        self.ring[slot] = v;
         self.k += 1;
+        self.slot = oldest;
         if k < p {
             return None;
         }
@@ -184,9 +193,9 @@ impl PeriodWindow {
             // Not yet wrapped: the ring is samples 0..=p in order, summed as the batch does.
             self.inner = self.ring[1..p].iter().sum();
         } else {
-            self.inner += self.ring[(k - 1) % w] - self.ring[(k - p) % w];
+            self.inner += self.ring[previous] - self.ring[oldest];
         }
-        let mean = (0.5 * (self.ring[(k - p) % w] + v) + self.inner) / p as f64;
+        let mean = (0.5 * (self.ring[oldest] + v) + self.inner) / p as f64;
         self.mean = Some(mean);
         self.mean
     }
@@ -396,7 +405,7 @@ impl MetricStream {
         }
     }
 
-    fn error_of(&self, q: &dyn Fn(usize) -> f64) -> Option<f64> {
+    fn error_of<Q: Fn(usize) -> f64>(&self, q: Q) -> Option<f64> {
         self.distance.as_ref().map(|(constrained, target)| {
             constrained
                 .iter()

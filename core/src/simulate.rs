@@ -495,7 +495,11 @@ pub fn simulate_with(
         ));
     }
     let x0 = model.initial_state();
-    let grid = RunGrid::new(options);
+    let mut grid = RunGrid::new(options);
+    if grid.fine_len().saturating_mul(model.n().max(1)) <= SERIAL_GRID_VALUES {
+        // A short run reads its times by index (each is read twice per system).
+        grid = grid.with_merged();
+    }
     let mut sys = ClosedLoop::new(&model).map_err(|e| {
         fail(
             "closed loop",
@@ -591,6 +595,9 @@ struct RunGrid {
     k_max: usize,
     /// The number of output times placed before the merged index of the last call.
     hint: std::cell::Cell<usize>,
+    /// The merged times themselves, for a short run ([`RunGrid::with_merged`]): then a time is
+    /// read by index, not located.
+    merged: Option<std::sync::Arc<[f64]>>,
 }
 
 impl RunGrid {
@@ -606,24 +613,41 @@ impl RunGrid {
             dt,
             k_max,
             hint: std::cell::Cell::new(0),
+            merged: None,
         };
-        // Metric times strictly before each output time (the grid is non-decreasing in j).
+        // Metric times strictly before each output time: the grid is non-decreasing in j and
+        // the output times are sorted, so one walk counts them all.
+        let mut before = 0;
         g.place = (0..g.output.len())
             .map(|i| {
                 let s = g.output[i];
-                let (mut lo, mut hi) = (0, g.k_max + 1);
-                while lo < hi {
-                    let mid = (lo + hi) / 2;
-                    if g.fine(mid) < s {
-                        lo = mid + 1;
-                    } else {
-                        hi = mid;
-                    }
+                while before <= g.k_max && g.fine(before) < s {
+                    before += 1;
                 }
-                i + lo
+                i + before
             })
             .collect();
         g
+    }
+
+    /// The grid with its merged times stored (`len()` values), as [`SampleTimes::at`] gives
+    /// them; for a run short enough that they fit beside its other buffers.
+    ///
+    /// [`SampleTimes::at`]: crate::integrate::SampleTimes::at
+    fn with_merged(mut self) -> Self {
+        let len = self.output.len() + self.fine_len();
+        let mut times = Vec::with_capacity(len);
+        let mut i = 0;
+        for m in 0..len {
+            if self.place.get(i) == Some(&m) {
+                times.push(self.output[i]);
+                i += 1;
+            } else {
+                times.push(self.fine(m - i));
+            }
+        }
+        self.merged = Some(times.into());
+        self
     }
 
     fn fine(&self, j: usize) -> f64 {
@@ -678,6 +702,9 @@ impl crate::integrate::SampleTimes for RunGrid {
     }
     #[inline]
     fn at(&self, m: usize) -> f64 {
+        if let Some(times) = &self.merged {
+            return times[m];
+        }
         match self.locate(m) {
             Ok(i) => self.output[i],
             Err(j) => self.fine(j),
@@ -827,7 +854,8 @@ fn run_pair(
             let mut stream = metrics::MetricStream::new(model);
             let mut auto = Autonomous(&mut *averaged);
             let mut sink = PairSink::new(grid, x0.len(), options.fine_kept);
-            let mut pending: std::collections::VecDeque<f64> = Default::default();
+            // The chunk of the full loop's q being read, and where.
+            let (mut pending, mut read) = (Vec::<f64>::new(), 0);
             let start = Instant::now();
             let result = crate::integrate::integrate_into(
                 &mut auto,
@@ -839,14 +867,15 @@ fn run_pair(
                     let _ = t;
                     if sink.sample(t, x) {
                         stream.averaged(x, plant.plant_mut());
-                        if pending.is_empty() {
+                        if read == pending.len() {
                             if let Ok(c) = receive.recv() {
-                                pending.extend(c);
+                                (pending, read) = (c, 0);
                             }
                         }
-                        if pending.len() >= n {
-                            let q: Vec<f64> = pending.drain(..n).collect();
-                            stream.deviation(&q, x);
+                        // Chunks hold whole samples of n values.
+                        if let Some(q) = pending.get(read..read + n) {
+                            stream.deviation(q, x);
+                            read += n;
                         }
                     }
                 },
@@ -1241,6 +1270,12 @@ mod tests {
         merged.sort_by(f64::total_cmp);
         let read: Vec<f64> = (0..n)
             .map(|m| crate::integrate::SampleTimes::at(&grid, m))
+            .collect();
+        assert_eq!(read, merged);
+        // The stored merge reads the same times, by index.
+        let stored = grid.clone().with_merged();
+        let read: Vec<f64> = (0..n)
+            .map(|m| crate::integrate::SampleTimes::at(&stored, m))
             .collect();
         assert_eq!(read, merged);
     }

@@ -43,7 +43,9 @@ pub(crate) trait Embedded {
     /// Called once on an accepted step, before dense output and [`Embedded::accept`]: stages
     /// needed only by accepted steps (DOP853's f at the step end).
     fn finish<S: OdeSystem + ?Sized>(&mut self, sys: &mut S);
-    /// Called before the first dense sample inside an accepted step (DOP853's extra stages).
+    /// Called before the first dense sample inside an accepted step: DOP853's extra stages, and
+    /// for both pairs the step's interpolation coefficients, so each sample of the step costs
+    /// only its polynomial.
     fn prepare_dense<S: OdeSystem + ?Sized>(&mut self, sys: &mut S);
     /// The continuous extension of the last step at θ (prepared).
     fn dense_into(&self, theta: f64, out: &mut [f64]);

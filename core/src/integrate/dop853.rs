@@ -25,6 +25,8 @@ use super::{
 const STAGES: usize = 12;
 const FSAL: usize = 12;
 const EXTENDED: usize = 16;
+/// Dense-output coefficients kept per component (see [`Dop853Stepper::dense`]).
+const COEFFICIENTS: usize = 7;
 
 /// Nodes c₁..c₁₆ (c₁₂ = c₁₃ = 1).
 pub(crate) const C: [f64; EXTENDED] = [
@@ -292,8 +294,10 @@ pub struct Dop853Stepper {
     atol: Vec<f64>,
     /// Stages k₁..k₁₆, one buffer each.
     k: Vec<Vec<f64>>,
-    /// The four dense-output polynomial coefficients `h Σ d_mj k_j`.
-    r: [Vec<f64>; 4],
+    /// Per component, the step's dense-output coefficients `[Δ, h k₁ − Δ, c, r₁, r₂, r₃, r₄]`
+    /// of [`Dop853Stepper::dense`] (`r_m = h Σ d_mj k_j`), set once per step by `prepare`, so
+    /// each sample costs only the polynomial.
+    coef: Vec<f64>,
     stage: Vec<f64>,
     x0: Vec<f64>,
     x1: Vec<f64>,
@@ -315,7 +319,7 @@ impl Dop853Stepper {
             rtol,
             atol,
             k: vec![vec![0.0; dim]; EXTENDED],
-            r: std::array::from_fn(|_| vec![0.0; dim]),
+            coef: vec![0.0; COEFFICIENTS * dim],
             stage: vec![0.0; dim],
             x0: vec![0.0; dim],
             x1: vec![0.0; dim],
@@ -515,18 +519,23 @@ impl Dop853Stepper {
             sys.rhs(t + c * h, &self.stage, &mut self.k[s]);
         }
         self.evals += (EXTENDED - FSAL - 1) as u64;
-        for (row, r) in D.iter().zip(self.r.iter_mut()) {
-            let r = &mut r[..n];
-            r.fill(0.0);
-            for (&d, kj) in row.iter().zip(&self.k) {
-                if d != 0.0 {
-                    for (o, &v) in r.iter_mut().zip(&kj[..n]) {
-                        *o += d * v;
+        let (x0, x1) = (&self.x0[..n], &self.x1[..n]);
+        let (k1, k13) = (&self.k[0][..n], &self.k[FSAL][..n]);
+        for (i, c) in self.coef.chunks_exact_mut(COEFFICIENTS).enumerate() {
+            let dy = x1[i] - x0[i];
+            let b = h * k1[i] - dy;
+            c[0] = dy;
+            c[1] = b;
+            c[2] = dy - h * k13[i] - b;
+            // r_m = h Σ_j d_mj k_j, summed over j in order from 0 (zero coefficients skipped).
+            for (row, r) in D.iter().zip(&mut c[3..]) {
+                let mut sum = 0.0;
+                for (&d, kj) in row.iter().zip(&self.k) {
+                    if d != 0.0 {
+                        sum += d * kj[i];
                     }
                 }
-            }
-            for o in r.iter_mut() {
-                *o *= h;
+                *r = sum * h;
             }
         }
         self.phase = Phase::Dense;
@@ -537,17 +546,14 @@ impl Dop853Stepper {
     fn interpolate(&self, theta: f64, out: &mut [f64]) {
         debug_assert_eq!(self.phase, Phase::Dense);
         let n = self.dim;
-        let h = self.h;
-        let (x0, x1) = (&self.x0[..n], &self.x1[..n]);
-        let (k1, k13) = (&self.k[0][..n], &self.k[FSAL][..n]);
-        let [r1, r2, r3, r4] = &self.r;
         let s = 1.0 - theta;
-        for (i, o) in out[..n].iter_mut().enumerate() {
-            let dy = x1[i] - x0[i];
-            let b = h * k1[i] - dy;
-            let c = dy - h * k13[i] - b;
-            let p = r1[i] + theta * (r2[i] + s * (r3[i] + theta * r4[i]));
-            *o = x0[i] + theta * (dy + s * (b + theta * (c + s * p)));
+        for ((o, &x0), c) in out[..n]
+            .iter_mut()
+            .zip(&self.x0[..n])
+            .zip(self.coef.chunks_exact(COEFFICIENTS))
+        {
+            let p = c[3] + theta * (c[4] + s * (c[5] + theta * c[6]));
+            *o = x0 + theta * (c[0] + s * (c[1] + theta * (c[2] + s * p)));
         }
     }
 

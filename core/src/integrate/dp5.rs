@@ -100,6 +100,10 @@ pub struct Dp5Stepper {
     /// The last attempt produced a non-finite state or error estimate.
     nonfinite: bool,
     evals: u64,
+    /// Per component, the step's dense-output coefficients `[Δ, b, c, d]` of
+    /// [`Dp5Stepper::dense_into`], set by [`Dp5Stepper::prepare_dense`] once per step that
+    /// holds samples, so each sample costs only the polynomial.
+    coef: Vec<f64>,
 }
 
 impl Dp5Stepper {
@@ -126,6 +130,7 @@ impl Dp5Stepper {
             phase: Phase::Empty,
             nonfinite: false,
             evals: 0,
+            coef: vec![0.0; 4 * dim],
         })
     }
 
@@ -336,6 +341,39 @@ impl Dp5Stepper {
         }
     }
 
+    /// The per-component coefficients of [`Dp5Stepper::dense_into`] for the last attempt, the
+    /// same expressions, so [`Dp5Stepper::dense_prepared`] gives its bits.
+    pub(crate) fn prepare_dense(&mut self) {
+        let n = self.dim;
+        let h = self.h;
+        let (x0, x1) = (&self.x0[..n], &self.x1[..n]);
+        let [k1, _, k3, k4, k5, k6, k7] = &self.k;
+        let (k1, k3, k4, k5, k6, k7) = (&k1[..n], &k3[..n], &k4[..n], &k5[..n], &k6[..n], &k7[..n]);
+        for (i, c4) in self.coef.chunks_exact_mut(4).enumerate() {
+            let dy = x1[i] - x0[i];
+            let b = h * k1[i] - dy;
+            let c = dy - h * k7[i] - b;
+            let d =
+                h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+            c4.copy_from_slice(&[dy, b, c, d]);
+        }
+    }
+
+    /// [`Dp5Stepper::dense_into`] from the coefficients of [`Dp5Stepper::prepare_dense`].
+    #[inline]
+    pub(crate) fn dense_prepared(&self, theta: f64, out: &mut [f64]) {
+        let n = self.dim;
+        let s = 1.0 - theta;
+        for ((o, &x0), c4) in out[..n]
+            .iter_mut()
+            .zip(&self.x0[..n])
+            .zip(self.coef.chunks_exact(4))
+        {
+            let (dy, b, c, d) = (c4[0], c4[1], c4[2], c4[3]);
+            *o = x0 + theta * (dy + s * (b + theta * (c + s * d)));
+        }
+    }
+
     /// Starting step (Hairer, Nørsett & Wanner, II.4): match the step to the size
     /// of x and f, then refine with a second-derivative estimate from one Euler
     /// step. Requires a loaded start; costs one evaluation.
@@ -485,9 +523,11 @@ impl Embedded for Dp5Stepper {
     // Stage 7 is evaluated by every attempt (the error estimate needs it), and the
     // interpolant uses only the step's own stages: nothing to add.
     fn finish<S: OdeSystem + ?Sized>(&mut self, _sys: &mut S) {}
-    fn prepare_dense<S: OdeSystem + ?Sized>(&mut self, _sys: &mut S) {}
+    fn prepare_dense<S: OdeSystem + ?Sized>(&mut self, _sys: &mut S) {
+        Dp5Stepper::prepare_dense(self)
+    }
     fn dense_into(&self, theta: f64, out: &mut [f64]) {
-        Dp5Stepper::dense_into(self, theta, out)
+        Dp5Stepper::dense_prepared(self, theta, out)
     }
     fn accept(&mut self) {
         Dp5Stepper::accept(self)
