@@ -826,7 +826,9 @@ fn run_pair(
                     if sink.sample(t, x) {
                         stream.full(t, x, &mut |t, x, u| control.control(t, x, u));
                         if connected {
-                            chunk.extend_from_slice(&x[..n]);
+                            for &q in &x[..n] {
+                                chunk.push(q);
+                            }
                             if chunk.len() == DEVIATION_CHUNK * n {
                                 let full_chunk = std::mem::replace(
                                     &mut chunk,

@@ -432,18 +432,43 @@ impl Dop853Stepper {
     /// `stage = x0 + h Σ_{j<s} a_sj k_j` (zero coefficients skipped).
     #[inline]
     fn fill_stage(&mut self, s: usize, h: f64) {
+        match s {
+            1 => self.fill::<1>(h),
+            2 => self.fill::<2>(h),
+            3 => self.fill::<3>(h),
+            4 => self.fill::<4>(h),
+            5 => self.fill::<5>(h),
+            6 => self.fill::<6>(h),
+            7 => self.fill::<7>(h),
+            8 => self.fill::<8>(h),
+            9 => self.fill::<9>(h),
+            10 => self.fill::<10>(h),
+            11 => self.fill::<11>(h),
+            13 => self.fill::<13>(h),
+            14 => self.fill::<14>(h),
+            15 => self.fill::<15>(h),
+            // Stage 0 is f at the start and stage 12 f at the end: neither is filled.
+            _ => unreachable!("stage {s} is not filled"),
+        }
+    }
+
+    /// [`Dop853Stepper::fill_stage`] for stage `S`, with the row of `A` known when compiled
+    /// (its zeros dropped, the sum unrolled). Per component the sum runs over j in order from
+    /// 0.0, as it always has.
+    #[inline]
+    fn fill<const S: usize>(&mut self, h: f64) {
         let n = self.dim;
-        let st = &mut self.stage[..n];
-        st.fill(0.0);
-        for (j, &a) in A[s][..s].iter().enumerate() {
-            if a != 0.0 {
-                for (o, &kj) in st.iter_mut().zip(&self.k[j][..n]) {
-                    *o += a * kj;
+        let k: [&[f64]; S] = std::array::from_fn(|j| &self.k[j][..n]);
+        let x0 = &self.x0[..n];
+        for (i, o) in self.stage[..n].iter_mut().enumerate() {
+            let mut sum = 0.0;
+            for (j, kj) in k.iter().enumerate() {
+                let a = A[S][j];
+                if a != 0.0 {
+                    sum += a * kj[i];
                 }
             }
-        }
-        for (o, &x) in st.iter_mut().zip(&self.x0[..n]) {
-            *o = x + h * *o;
+            *o = x0[i] + h * sum;
         }
     }
 
