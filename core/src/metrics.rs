@@ -174,6 +174,7 @@ impl Default for PeriodWindow {
 
 impl PeriodWindow {
     /// Add the next sample; returns the period mean ending at it, once a period has been seen.
+    #[inline]
     pub fn push(&mut self, v: f64) -> Option<f64> {
         let p = METRIC_SAMPLES_PER_PERIOD;
         let w = p + 1;

@@ -6,7 +6,7 @@ use std::time::Instant;
 use crate::average::{Autonomous, AveragedField, QuadratureAverage};
 use crate::error::{Error, Result};
 use crate::esc::ClosedLoop;
-use crate::integrate::{integrate, IntegrateError, Options, Stats, Trajectory};
+use crate::integrate::{IntegrateError, Options, Stats, Trajectory};
 use crate::metrics::{self, Metrics};
 use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
 
@@ -356,7 +356,8 @@ impl Outcome {
     }
 }
 
-/// Integrate `sys` on the union of the two time grids and split the result.
+/// Integrate `sys` on the union of the two time grids, each sample put in its own list as it
+/// is computed.
 pub fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
     sys: &mut S,
     x0: &[f64],
@@ -379,46 +380,101 @@ pub fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
             j += 1;
         }
     }
-    let split = |all: &Trajectory| {
-        let dim = all.dim;
-        let (mut a, mut b) = (
-            Trajectory {
-                dim,
-                ..Default::default()
-            },
-            Trajectory {
-                dim,
-                ..Default::default()
-            },
-        );
-        for (k, &t) in all.t.iter().enumerate() {
-            let target = if from_output[k] { &mut a } else { &mut b };
-            target.t.push(t);
-            target.x.extend_from_slice(all.row(k));
-        }
-        (a, b)
+    let mut sink = SplitSink {
+        from_output: &from_output,
+        k: 0,
+        output: Trajectory::new(sys.dim()),
+        fine: Trajectory::new(sys.dim()),
     };
     let start = Instant::now();
-    match integrate(sys, 0.0, x0, &times, opts) {
-        Ok((all, stats)) => {
-            let (output, fine) = split(&all);
-            Outcome::Completed(Sampled {
-                output,
-                fine,
-                stats,
-                seconds: start.elapsed().as_secs_f64(),
-            })
-        }
+    let result = crate::integrate::integrate_into(sys, 0.0, x0, times.as_slice(), opts, &mut sink);
+    let seconds = start.elapsed().as_secs_f64();
+    match result {
+        Ok(stats) => Outcome::Completed(Sampled {
+            output: sink.output,
+            fine: sink.fine,
+            stats,
+            seconds,
+        }),
         Err(e) => {
-            let (output, fine) = e.partial().map(split).unwrap_or_default();
+            // As `integrate` reports it: the error holds every sample in merged order, and
+            // an error before any sampling (bad input) leaves both lists empty.
+            let e = match e.partial() {
+                Some(_) => e.with_partial(sink.merged()),
+                None => e,
+            };
+            let (output, fine) = match e.partial() {
+                Some(_) => (sink.output, sink.fine),
+                None => Default::default(),
+            };
             let partial = Sampled {
                 output,
                 fine,
                 stats: e.stats().unwrap_or_default(),
-                seconds: start.elapsed().as_secs_f64(),
+                seconds,
             };
             Outcome::Stopped { error: e, partial }
         }
+    }
+}
+
+/// [`run_sampled`]'s samples, each put in its list (output or metric grid) as it is computed.
+struct SplitSink<'a> {
+    from_output: &'a [bool],
+    k: usize,
+    output: Trajectory,
+    fine: Trajectory,
+}
+
+impl SplitSink<'_> {
+    /// The samples so far in their merged order.
+    fn merged(&self) -> Trajectory {
+        let dim = self.output.dim;
+        let mut all = Trajectory::new(dim);
+        let (mut i, mut j) = (0, 0);
+        for &out in &self.from_output[..self.k] {
+            let (list, at) = if out {
+                i += 1;
+                (&self.output, i - 1)
+            } else {
+                j += 1;
+                (&self.fine, j - 1)
+            };
+            all.t.push(list.t[at]);
+            all.x.extend_from_slice(list.row(at));
+        }
+        all
+    }
+}
+
+impl crate::integrate::Sink for SplitSink<'_> {
+    fn reserve(&mut self, dim: usize, samples: usize) -> std::result::Result<(), IntegrateError> {
+        let outputs = self.from_output.iter().filter(|&&o| o).count();
+        // The same checks, and errors, as one trajectory of all the samples.
+        samples
+            .checked_mul(dim)
+            .ok_or(IntegrateError::OutputOverflow { samples, dim })?;
+        for (list, len) in [
+            (&mut self.output, outputs),
+            (&mut self.fine, samples - outputs),
+        ] {
+            *list = Trajectory::new(dim);
+            list.t
+                .try_reserve_exact(len)
+                .and_then(|_| list.x.try_reserve_exact(len * dim))
+                .map_err(|error| IntegrateError::Allocation { samples, error })?;
+        }
+        Ok(())
+    }
+
+    fn sample(&mut self, t: f64, x: &[f64]) {
+        let list = if self.from_output[self.k] {
+            &mut self.output
+        } else {
+            &mut self.fine
+        };
+        list.push(t, x);
+        self.k += 1;
     }
 }
 

@@ -542,7 +542,7 @@ impl std::fmt::Display for Tolerance {
 
 impl IntegrateError {
     /// The error with `traj` as its partial trajectory (for the errors that carry one).
-    fn with_partial(mut self, traj: Trajectory) -> Self {
+    pub(crate) fn with_partial(mut self, traj: Trajectory) -> Self {
         if let Self::Diverged { partial, .. }
         | Self::StepSizeTooSmall { partial, .. }
         | Self::TooManySteps { partial, .. } = &mut self
