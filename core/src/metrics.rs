@@ -429,7 +429,7 @@ impl MetricStream {
         self.windows[n].push(x[2 * n]);
         if all && n > 0 {
             let means = &self.means;
-            if let (Some(e), Some(s)) = (self.error_of(&|i| means[i]), &mut self.settling) {
+            if let (Some(e), Some(s)) = (self.error_of(|i| means[i]), &mut self.settling) {
                 s.push(t, e);
             }
         }
@@ -481,7 +481,7 @@ impl MetricStream {
             .collect();
         let any_mean = self.windows.first().is_some_and(|w| w.mean().is_some());
         let final_error = if any_mean {
-            self.error_of(&|i| final_mean_q[i])
+            self.error_of(|i| final_mean_q[i])
         } else {
             None
         };
