@@ -486,12 +486,13 @@ impl Dop853Stepper {
 
         let x0 = &self.x0[..n];
         let x1 = &mut self.x1[..n];
+        let k: [&[f64]; STAGES] = std::array::from_fn(|j| &self.k[j][..n]);
         let (mut err5, mut err3) = (0.0, 0.0);
         let mut finite = true;
         for i in 0..n {
             let (mut sb, mut s5, mut s3) = (0.0, 0.0, 0.0);
             for j in 0..STAGES {
-                let kj = self.k[j][i];
+                let kj = k[j][i];
                 sb += B[j] * kj;
                 s5 += E5[j] * kj;
                 s3 += E3[j] * kj;
@@ -546,6 +547,7 @@ impl Dop853Stepper {
         self.evals += (EXTENDED - FSAL - 1) as u64;
         let (x0, x1) = (&self.x0[..n], &self.x1[..n]);
         let (k1, k13) = (&self.k[0][..n], &self.k[FSAL][..n]);
+        let k: [&[f64]; EXTENDED] = std::array::from_fn(|j| &self.k[j][..n]);
         for (i, c) in self.coef.chunks_exact_mut(COEFFICIENTS).enumerate() {
             let dy = x1[i] - x0[i];
             let b = h * k1[i] - dy;
@@ -555,7 +557,7 @@ impl Dop853Stepper {
             // r_m = h Σ_j d_mj k_j, summed over j in order from 0 (zero coefficients skipped).
             for (row, r) in D.iter().zip(&mut c[3..]) {
                 let mut sum = 0.0;
-                for (&d, kj) in row.iter().zip(&self.k) {
+                for (&d, kj) in row.iter().zip(&k) {
                     if d != 0.0 {
                         sum += d * kj[i];
                     }
