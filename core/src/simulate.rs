@@ -784,6 +784,7 @@ impl FineTail {
         FineTail { cap, traj, next: 0 }
     }
 
+    #[inline]
     fn push(&mut self, t: f64, x: &[f64]) {
         if self.cap == 0 {
             return;
@@ -988,6 +989,7 @@ impl<'a> PairSink<'a> {
     }
 
     /// Take the next sample; true when it is on the metric grid.
+    #[inline]
     fn sample(&mut self, t: f64, x: &[f64]) -> bool {
         let m = self.m;
         self.m += 1;
