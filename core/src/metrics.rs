@@ -152,6 +152,8 @@ pub struct PeriodWindow {
     ring: Vec<f64>,
     /// Samples seen.
     k: usize,
+    /// `k % 129`, kept as it advances (a division per sample was a tenth of a sweep's cost).
+    slot: usize,
     /// The window's interior sum, as [`period_means`] keeps it.
     inner: f64,
     /// The latest period mean.
@@ -163,6 +165,7 @@ impl Default for PeriodWindow {
         PeriodWindow {
             ring: vec![0.0; METRIC_SAMPLES_PER_PERIOD + 1],
             k: 0,
+            slot: 0,
             inner: 0.0,
             mean: None,
         }
@@ -171,12 +174,19 @@ impl Default for PeriodWindow {
 
 impl PeriodWindow {
     /// Add the next sample; returns the period mean ending at it, once a period has been seen.
+    #[inline]
     pub fn push(&mut self, v: f64) -> Option<f64> {
         let p = METRIC_SAMPLES_PER_PERIOD;
         let w = p + 1;
         let k = self.k;
-        self.ring[k % w] = v;
+        let slot = self.slot;
+        // The ring holds w = p + 1 values: sample k − p (the oldest) sits in the slot after k's,
+        // sample k − 1 in the one before.
+        let previous = if slot == 0 { w - 1 } else { slot - 1 };
+        let oldest = if slot + 1 == w { 0 } else { slot + 1 };
+        self.ring[slot] = v;
         self.k += 1;
+        self.slot = oldest;
         if k < p {
             return None;
         }
@@ -184,9 +194,9 @@ impl PeriodWindow {
             // Not yet wrapped: the ring is samples 0..=p in order, summed as the batch does.
             self.inner = self.ring[1..p].iter().sum();
         } else {
-            self.inner += self.ring[(k - 1) % w] - self.ring[(k - p) % w];
+            self.inner += self.ring[previous] - self.ring[oldest];
         }
-        let mean = (0.5 * (self.ring[(k - p) % w] + v) + self.inner) / p as f64;
+        let mean = (0.5 * (self.ring[oldest] + v) + self.inner) / p as f64;
         self.mean = Some(mean);
         self.mean
     }
@@ -396,7 +406,7 @@ impl MetricStream {
         }
     }
 
-    fn error_of(&self, q: &dyn Fn(usize) -> f64) -> Option<f64> {
+    fn error_of<Q: Fn(usize) -> f64>(&self, q: Q) -> Option<f64> {
         self.distance.as_ref().map(|(constrained, target)| {
             constrained
                 .iter()
@@ -419,7 +429,7 @@ impl MetricStream {
         self.windows[n].push(x[2 * n]);
         if all && n > 0 {
             let means = &self.means;
-            if let (Some(e), Some(s)) = (self.error_of(&|i| means[i]), &mut self.settling) {
+            if let (Some(e), Some(s)) = (self.error_of(|i| means[i]), &mut self.settling) {
                 s.push(t, e);
             }
         }
@@ -471,7 +481,7 @@ impl MetricStream {
             .collect();
         let any_mean = self.windows.first().is_some_and(|w| w.mean().is_some());
         let final_error = if any_mean {
-            self.error_of(&|i| final_mean_q[i])
+            self.error_of(|i| final_mean_q[i])
         } else {
             None
         };

@@ -6,7 +6,7 @@ use std::time::Instant;
 use crate::average::{Autonomous, AveragedField, QuadratureAverage};
 use crate::error::{Error, Result};
 use crate::esc::ClosedLoop;
-use crate::integrate::{integrate, IntegrateError, Options, Stats, Trajectory};
+use crate::integrate::{IntegrateError, Options, Stats, Trajectory};
 use crate::metrics::{self, Metrics};
 use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
 
@@ -356,7 +356,8 @@ impl Outcome {
     }
 }
 
-/// Integrate `sys` on the union of the two time grids and split the result.
+/// Integrate `sys` on the union of the two time grids, each sample put in its own list as it
+/// is computed.
 pub fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
     sys: &mut S,
     x0: &[f64],
@@ -379,46 +380,101 @@ pub fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
             j += 1;
         }
     }
-    let split = |all: &Trajectory| {
-        let dim = all.dim;
-        let (mut a, mut b) = (
-            Trajectory {
-                dim,
-                ..Default::default()
-            },
-            Trajectory {
-                dim,
-                ..Default::default()
-            },
-        );
-        for (k, &t) in all.t.iter().enumerate() {
-            let target = if from_output[k] { &mut a } else { &mut b };
-            target.t.push(t);
-            target.x.extend_from_slice(all.row(k));
-        }
-        (a, b)
+    let mut sink = SplitSink {
+        from_output: &from_output,
+        k: 0,
+        output: Trajectory::new(sys.dim()),
+        fine: Trajectory::new(sys.dim()),
     };
     let start = Instant::now();
-    match integrate(sys, 0.0, x0, &times, opts) {
-        Ok((all, stats)) => {
-            let (output, fine) = split(&all);
-            Outcome::Completed(Sampled {
-                output,
-                fine,
-                stats,
-                seconds: start.elapsed().as_secs_f64(),
-            })
-        }
+    let result = crate::integrate::integrate_into(sys, 0.0, x0, times.as_slice(), opts, &mut sink);
+    let seconds = start.elapsed().as_secs_f64();
+    match result {
+        Ok(stats) => Outcome::Completed(Sampled {
+            output: sink.output,
+            fine: sink.fine,
+            stats,
+            seconds,
+        }),
         Err(e) => {
-            let (output, fine) = e.partial().map(split).unwrap_or_default();
+            // As `integrate` reports it: the error holds every sample in merged order, and
+            // an error before any sampling (bad input) leaves both lists empty.
+            let e = match e.partial() {
+                Some(_) => e.with_partial(sink.merged()),
+                None => e,
+            };
+            let (output, fine) = match e.partial() {
+                Some(_) => (sink.output, sink.fine),
+                None => Default::default(),
+            };
             let partial = Sampled {
                 output,
                 fine,
                 stats: e.stats().unwrap_or_default(),
-                seconds: start.elapsed().as_secs_f64(),
+                seconds,
             };
             Outcome::Stopped { error: e, partial }
         }
+    }
+}
+
+/// [`run_sampled`]'s samples, each put in its list (output or metric grid) as it is computed.
+struct SplitSink<'a> {
+    from_output: &'a [bool],
+    k: usize,
+    output: Trajectory,
+    fine: Trajectory,
+}
+
+impl SplitSink<'_> {
+    /// The samples so far in their merged order.
+    fn merged(&self) -> Trajectory {
+        let dim = self.output.dim;
+        let mut all = Trajectory::new(dim);
+        let (mut i, mut j) = (0, 0);
+        for &out in &self.from_output[..self.k] {
+            let (list, at) = if out {
+                i += 1;
+                (&self.output, i - 1)
+            } else {
+                j += 1;
+                (&self.fine, j - 1)
+            };
+            all.t.push(list.t[at]);
+            all.x.extend_from_slice(list.row(at));
+        }
+        all
+    }
+}
+
+impl crate::integrate::Sink for SplitSink<'_> {
+    fn reserve(&mut self, dim: usize, samples: usize) -> std::result::Result<(), IntegrateError> {
+        let outputs = self.from_output.iter().filter(|&&o| o).count();
+        // The same checks, and errors, as one trajectory of all the samples.
+        samples
+            .checked_mul(dim)
+            .ok_or(IntegrateError::OutputOverflow { samples, dim })?;
+        for (list, len) in [
+            (&mut self.output, outputs),
+            (&mut self.fine, samples - outputs),
+        ] {
+            *list = Trajectory::new(dim);
+            list.t
+                .try_reserve_exact(len)
+                .and_then(|_| list.x.try_reserve_exact(len * dim))
+                .map_err(|error| IntegrateError::Allocation { samples, error })?;
+        }
+        Ok(())
+    }
+
+    fn sample(&mut self, t: f64, x: &[f64]) {
+        let list = if self.from_output[self.k] {
+            &mut self.output
+        } else {
+            &mut self.fine
+        };
+        list.push(t, x);
+        self.k += 1;
     }
 }
 
@@ -495,7 +551,11 @@ pub fn simulate_with(
         ));
     }
     let x0 = model.initial_state();
-    let grid = RunGrid::new(options);
+    let mut grid = RunGrid::new(options);
+    if grid.fine_len().saturating_mul(model.n().max(1)) <= SERIAL_GRID_VALUES {
+        // A short run reads its times by index (each is read twice per system).
+        grid = grid.with_merged();
+    }
     let mut sys = ClosedLoop::new(&model).map_err(|e| {
         fail(
             "closed loop",
@@ -591,6 +651,9 @@ struct RunGrid {
     k_max: usize,
     /// The number of output times placed before the merged index of the last call.
     hint: std::cell::Cell<usize>,
+    /// The merged times themselves, for a short run ([`RunGrid::with_merged`]): then a time is
+    /// read by index, not located.
+    merged: Option<std::sync::Arc<[f64]>>,
 }
 
 impl RunGrid {
@@ -606,24 +669,41 @@ impl RunGrid {
             dt,
             k_max,
             hint: std::cell::Cell::new(0),
+            merged: None,
         };
-        // Metric times strictly before each output time (the grid is non-decreasing in j).
+        // Metric times strictly before each output time: the grid is non-decreasing in j and
+        // the output times are sorted, so one walk counts them all.
+        let mut before = 0;
         g.place = (0..g.output.len())
             .map(|i| {
                 let s = g.output[i];
-                let (mut lo, mut hi) = (0, g.k_max + 1);
-                while lo < hi {
-                    let mid = (lo + hi) / 2;
-                    if g.fine(mid) < s {
-                        lo = mid + 1;
-                    } else {
-                        hi = mid;
-                    }
+                while before <= g.k_max && g.fine(before) < s {
+                    before += 1;
                 }
-                i + lo
+                i + before
             })
             .collect();
         g
+    }
+
+    /// The grid with its merged times stored (`len()` values), as [`SampleTimes::at`] gives
+    /// them; for a run short enough that they fit beside its other buffers.
+    ///
+    /// [`SampleTimes::at`]: crate::integrate::SampleTimes::at
+    fn with_merged(mut self) -> Self {
+        let len = self.output.len() + self.fine_len();
+        let mut times = Vec::with_capacity(len);
+        let mut i = 0;
+        for m in 0..len {
+            if self.place.get(i) == Some(&m) {
+                times.push(self.output[i]);
+                i += 1;
+            } else {
+                times.push(self.fine(m - i));
+            }
+        }
+        self.merged = Some(times.into());
+        self
     }
 
     fn fine(&self, j: usize) -> f64 {
@@ -678,6 +758,9 @@ impl crate::integrate::SampleTimes for RunGrid {
     }
     #[inline]
     fn at(&self, m: usize) -> f64 {
+        if let Some(times) = &self.merged {
+            return times[m];
+        }
         match self.locate(m) {
             Ok(i) => self.output[i],
             Err(j) => self.fine(j),
@@ -701,6 +784,7 @@ impl FineTail {
         FineTail { cap, traj, next: 0 }
     }
 
+    #[inline]
     fn push(&mut self, t: f64, x: &[f64]) {
         if self.cap == 0 {
             return;
@@ -799,7 +883,9 @@ fn run_pair(
                     if sink.sample(t, x) {
                         stream.full(t, x, &mut |t, x, u| control.control(t, x, u));
                         if connected {
-                            chunk.extend_from_slice(&x[..n]);
+                            for &q in &x[..n] {
+                                chunk.push(q);
+                            }
                             if chunk.len() == DEVIATION_CHUNK * n {
                                 let full_chunk = std::mem::replace(
                                     &mut chunk,
@@ -827,7 +913,8 @@ fn run_pair(
             let mut stream = metrics::MetricStream::new(model);
             let mut auto = Autonomous(&mut *averaged);
             let mut sink = PairSink::new(grid, x0.len(), options.fine_kept);
-            let mut pending: std::collections::VecDeque<f64> = Default::default();
+            // The chunk of the full loop's q being read, and where.
+            let (mut pending, mut read) = (Vec::<f64>::new(), 0);
             let start = Instant::now();
             let result = crate::integrate::integrate_into(
                 &mut auto,
@@ -839,14 +926,15 @@ fn run_pair(
                     let _ = t;
                     if sink.sample(t, x) {
                         stream.averaged(x, plant.plant_mut());
-                        if pending.is_empty() {
+                        if read == pending.len() {
                             if let Ok(c) = receive.recv() {
-                                pending.extend(c);
+                                (pending, read) = (c, 0);
                             }
                         }
-                        if pending.len() >= n {
-                            let q: Vec<f64> = pending.drain(..n).collect();
-                            stream.deviation(&q, x);
+                        // Chunks hold whole samples of n values.
+                        if let Some(q) = pending.get(read..read + n) {
+                            stream.deviation(q, x);
+                            read += n;
                         }
                     }
                 },
@@ -901,6 +989,7 @@ impl<'a> PairSink<'a> {
     }
 
     /// Take the next sample; true when it is on the metric grid.
+    #[inline]
     fn sample(&mut self, t: f64, x: &[f64]) -> bool {
         let m = self.m;
         self.m += 1;
@@ -1241,6 +1330,12 @@ mod tests {
         merged.sort_by(f64::total_cmp);
         let read: Vec<f64> = (0..n)
             .map(|m| crate::integrate::SampleTimes::at(&grid, m))
+            .collect();
+        assert_eq!(read, merged);
+        // The stored merge reads the same times, by index.
+        let stored = grid.clone().with_merged();
+        let read: Vec<f64> = (0..n)
+            .map(|m| crate::integrate::SampleTimes::at(&stored, m))
             .collect();
         assert_eq!(read, merged);
     }
