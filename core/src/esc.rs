@@ -178,15 +178,21 @@ pub trait Controlled: OdeSystem {
     fn force(&mut self, t: f64, x: &[f64], u: &mut [f64]);
 }
 
+/// Entries of [`ClosedLoop`]'s cache of ω·cos ωt.
+const DITHER_CACHE: usize = 4;
+
 /// The ESC closed loop of eq. (3) as an ODE: a compiled plant under an [`EscLaw`].
 #[derive(Clone, Debug)]
 pub struct ClosedLoop {
     plant: Plant,
     law: EscLaw,
     fj_out: Vec<f64>,
-    /// The last two (t, ω·cos ωt): RK4's midpoint stages share t, and a step's end is the next
-    /// step's start, so half of the cos evaluations are saved.
-    dither_cache: [(f64, f64); 2],
+    /// The last [`DITHER_CACHE`] (t, ω·cos ωt), a ring whose next slot is `dither_next`: RK4's
+    /// midpoint stages share t, a step's end is the next step's start, and a side step to a
+    /// sample between grid points starts where the next grid step starts again (three entries
+    /// back), so those times are not evaluated twice.
+    dither_cache: [(f64, f64); DITHER_CACHE],
+    dither_next: usize,
 }
 
 impl ClosedLoop {
@@ -208,7 +214,8 @@ impl ClosedLoop {
             plant,
             law,
             fj_out: vec![0.0; n + 1],
-            dither_cache: [(f64::NAN, f64::NAN); 2],
+            dither_cache: [(f64::NAN, f64::NAN); DITHER_CACHE],
+            dither_next: 0,
         })
     }
 
@@ -256,18 +263,18 @@ impl ClosedLoop {
         out[2 * n] = self.law.k * self.plant.j(&x[..n]);
     }
 
-    /// ω·cos ωt, from the two-entry cache when t repeats.
+    /// ω·cos ωt, from the cache when t repeats (NaN never matches, so an empty slot is never
+    /// read).
     #[inline(always)]
     fn dither(&mut self, t: f64) -> f64 {
-        let [a, b] = self.dither_cache;
-        if t == a.0 {
-            return a.1;
-        }
-        if t == b.0 {
-            return b.1;
+        for &(s, d) in &self.dither_cache {
+            if t == s {
+                return d;
+            }
         }
         let d = self.law.dither(t);
-        self.dither_cache = [b, (t, d)];
+        self.dither_cache[self.dither_next] = (t, d);
+        self.dither_next = (self.dither_next + 1) % DITHER_CACHE;
         d
     }
 }

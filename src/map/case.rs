@@ -7,9 +7,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Arc;
 
-use vocesc_core::average::{Autonomous, AveragedField};
-use vocesc_core::integrate::{integrate, IntegrateError, Options, Trajectory};
-use vocesc_core::model::DEFAULT_MAX_STEP;
+use vocesc_core::integrate::{IntegrateError, Trajectory};
 use vocesc_core::{Model, Run};
 
 use super::Map;
@@ -201,36 +199,6 @@ fn compare(
     }
 }
 
-/// The closed form integrated on `times`: adaptively (as `simulate` integrates an averaged
-/// system) where it is smooth, with fixed RK4 steps of 1e-4 s where it has kinks (it has no
-/// fast time scale: ω does not enter it). The outer error: no closed form for this model.
-fn closed_form(
-    model: &Model,
-    derived: &Derived,
-    times: &[f64],
-    bound: f64,
-) -> Result<Result<Trajectory, IntegrateError>, String> {
-    let d = derived
-        .as_ref()
-        .map_err(|e| format!("no closed form: {e}"))?;
-    let m = verify::symbolic_gains(model);
-    let mut field = verify::average::ClosedForm::new(&m, &d.averaged, &verify::averaged_label(d))
-        .map_err(|e| format!("the closed form does not compile: {e}"))?;
-    let opts = if field.piecewise_smooth() {
-        Options::rk4(DEFAULT_MAX_STEP).with_bound(bound)
-    } else {
-        vocesc_core::lifted::averaged_options(bound)
-    };
-    Ok(integrate(
-        &mut Autonomous(&mut field as &mut dyn AveragedField),
-        0.0,
-        &model.initial_state(),
-        times,
-        &opts,
-    )
-    .map(|(t, _)| t))
-}
-
 impl Map {
     /// The header of this map's CSV.
     pub fn header(&self) -> Vec<String> {
@@ -339,7 +307,10 @@ impl Map {
         let closed = compare(
             n,
             full,
-            closed_form(&run.model, derived, times, options.bound),
+            (*self
+                .closed_forms
+                .get(&run.model, derived, times, options.bound))
+            .clone(),
         );
         let lifted = compare(
             n,

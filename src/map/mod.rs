@@ -14,6 +14,7 @@
 //!
 //! - [`case`]: one case: the runs, the errors, its CSV row;
 //! - [`mod@run`]: the parallel loop, resuming, shards and merging (on the sweep's table machinery);
+//! - [`closed_form`]: the closed form's trajectory, once per k (ω does not enter it);
 //! - [`figure`]: one PNG per averaged model.
 //!
 //! The map is a [`Sweep`] of `omega` and `k` (so a case's model file is the sweep's, and its
@@ -21,6 +22,7 @@
 //! [`crate::sweep::definition`]); its own columns follow the sweep's metric columns.
 
 pub mod case;
+pub mod closed_form;
 pub mod figure;
 pub mod onset;
 pub mod run;
@@ -173,6 +175,8 @@ pub struct Map {
     pub own: (f64, f64),
     /// The full loop's integrator.
     pub integrator: IntegratorChoice,
+    /// The closed form's trajectory per k, shared along the ω axis.
+    pub closed_forms: closed_form::Cache,
 }
 
 /// `n` log-spaced multipliers from `lo` to `hi` (by powers of 2, so ×1/4 … ×256 in six points
@@ -213,6 +217,7 @@ impl Map {
             settings,
             own,
             integrator,
+            closed_forms: closed_form::Cache::default(),
         })
     }
 

@@ -1,0 +1,81 @@
+//! The closed form's trajectory, integrated once per k of a map and shared along the ω axis.
+//!
+//! The closed form Z + Σ ⟨sin^j⟩/j!·ad^j Z is a first-order average: ω does not enter it (the
+//! dither's integral sin ωt has amplitude 1 at every ω), and every case of a map starts from the
+//! model's initial state and is compared on the same output times. So the cases of one k share
+//! one trajectory, to the bit; integrating it once per k instead of once per case saves the
+//! (ω-independent) cost of all but one of each column of the map, which for a model with kinks
+//! (fixed steps of 1e-4 s) is a large share of a low-ω case.
+
+use std::sync::{Arc, Mutex};
+
+use vocesc_core::average::{Autonomous, AveragedField};
+use vocesc_core::integrate::{integrate, IntegrateError, Options, Trajectory};
+use vocesc_core::model::DEFAULT_MAX_STEP;
+use vocesc_core::Model;
+
+use super::case::Derived;
+
+/// What integrating the closed form gave: the trajectory, the integrator's error, or (outer
+/// error) why there is no closed form for this model.
+pub type Outcome = Result<Result<Trajectory, IntegrateError>, String>;
+
+/// The closed form integrated on `times`: adaptively (as `simulate` integrates an averaged
+/// system) where it is smooth, with fixed RK4 steps of 1e-4 s where it has kinks (it has no
+/// fast time scale: ω does not enter it). The outer error: no closed form for this model.
+pub fn integrate_on(model: &Model, derived: &Derived, times: &[f64], bound: f64) -> Outcome {
+    let d = derived
+        .as_ref()
+        .map_err(|e| format!("no closed form: {e}"))?;
+    let m = verify::symbolic_gains(model);
+    let mut field = verify::average::ClosedForm::new(&m, &d.averaged, &verify::averaged_label(d))
+        .map_err(|e| format!("the closed form does not compile: {e}"))?;
+    let opts = if field.piecewise_smooth() {
+        Options::rk4(DEFAULT_MAX_STEP).with_bound(bound)
+    } else {
+        vocesc_core::lifted::averaged_options(bound)
+    };
+    Ok(integrate(
+        &mut Autonomous(&mut field as &mut dyn AveragedField),
+        0.0,
+        &model.initial_state(),
+        times,
+        &opts,
+    )
+    .map(|(t, _)| t))
+}
+
+/// What a trajectory was computed for: everything it depends on but the model file itself
+/// (the same for every case of a map).
+#[derive(Clone, Debug, PartialEq)]
+struct Key {
+    k: u64,
+    times: Vec<f64>,
+    bound: u64,
+}
+
+/// Closed-form trajectories of one map, by k (shared by the map's worker threads).
+#[derive(Clone, Debug, Default)]
+pub struct Cache {
+    done: Arc<Mutex<Vec<(Key, Arc<Outcome>)>>>,
+}
+
+impl Cache {
+    /// The closed form of `model` (a case of the map: its k) on `times`: computed on the first
+    /// call for this k, times and bound, shared afterwards. Two threads asking for one k at once
+    /// may both compute it (the same bits); neither waits for the other.
+    pub fn get(&self, model: &Model, derived: &Derived, times: &[f64], bound: f64) -> Arc<Outcome> {
+        let key = Key {
+            k: model.gains.k.value.to_bits(),
+            times: times.to_vec(),
+            bound: bound.to_bits(),
+        };
+        let lock = || self.done.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some((_, o)) = lock().iter().find(|(k, _)| *k == key) {
+            return o.clone();
+        }
+        let o = Arc::new(integrate_on(model, derived, times, bound));
+        lock().push((key, o.clone()));
+        o
+    }
+}
