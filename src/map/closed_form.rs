@@ -79,3 +79,65 @@ impl Cache {
         o
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::case::derive;
+
+    fn model(name: &str) -> Model {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(format!("{name}.toml"));
+        Model::load(&path).unwrap()
+    }
+
+    fn with_k(m: &Model, k: f64) -> Model {
+        let mut m = m.clone();
+        m.gains.k = vocesc_core::model::Value {
+            expr: vocesc_core::expr::Expr::Num(k),
+            value: k,
+        };
+        m
+    }
+
+    fn bits(o: &Outcome) -> Vec<u64> {
+        let t = o.as_ref().unwrap().as_ref().unwrap();
+        t.x.iter().map(|v| v.to_bits()).collect()
+    }
+
+    /// The premise of the cache: the closed form's trajectory is the same at every ω, to the
+    /// bit (a smooth model, integrated adaptively, and one with kinks, at fixed steps), and it
+    /// does depend on k (so the cache must key on it).
+    #[test]
+    fn the_closed_form_does_not_depend_on_omega_but_on_k() {
+        let times: Vec<f64> = (0..=20).map(|i| i as f64 * 0.025).collect();
+        for name in ["mass_spring", "flapper"] {
+            let m = model(name);
+            let d = derive(&m);
+            let omega = m.gains.omega.value;
+            let at = |w: f64, k: f64| {
+                let case = vocesc_core::simulate::with_omega(&with_k(&m, k), w);
+                integrate_on(&case, &d, &times, 1e12)
+            };
+            let k = m.gains.k.value;
+            let own = bits(&at(omega, k));
+            assert_eq!(own.len(), times.len() * m.state_names().len(), "{name}");
+            for w in [omega / 4.0, 16.0 * omega, 256.0 * omega] {
+                assert_eq!(bits(&at(w, k)), own, "{name} at ω = {w}");
+            }
+            assert_ne!(bits(&at(omega, 2.0 * k)), own, "{name}: k ×2");
+            // The cache gives what it was asked for, and keeps k apart.
+            let cache = Cache::default();
+            for kk in [k, 2.0 * k, k] {
+                let case = with_k(&m, kk);
+                assert_eq!(
+                    bits(&cache.get(&case, &d, &times, 1e12)),
+                    bits(&at(omega, kk)),
+                    "{name}: cached k = {kk}"
+                );
+            }
+            assert_eq!(cache.done.lock().unwrap().len(), 2, "{name}: one entry per k");
+        }
+    }
+}
