@@ -118,7 +118,9 @@ fn hand_rk4(sys: &mut ClosedLoop, x0: &[f64], h: f64, steps: u64) -> f64 {
 
 /// The baseline of one case: its loop by [`hand_rk4`] at T/128 to t_end.
 fn baseline_case(map: &Map, c: usize) -> f64 {
-    let (m, o) = map.case_setup(c).unwrap_or_else(|e| panic!("case {c}: {e}"));
+    let (m, o) = map
+        .case_setup(c)
+        .unwrap_or_else(|e| panic!("case {c}: {e}"));
     let mut sys = ClosedLoop::new(&m).expect("the case compiles");
     let h = o.period() / 128.0;
     let steps = (o.t_end / h).ceil() as u64;
@@ -287,7 +289,10 @@ fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let scratch = std::env::temp_dir().join(format!("vocesc-bench-map-{}", std::process::id()));
     std::fs::create_dir_all(&scratch).expect("a scratch folder");
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
     let want = |w: &str| args.is_empty() || args.iter().any(|a| a == w);
     if let Ok(l) = std::fs::read_to_string("/proc/loadavg") {
         println!("map bench (load average {})", l.trim());

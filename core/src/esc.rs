@@ -349,6 +349,37 @@ mod tests {
         assert!((u[0] - (6.0 + 0.3 * 50.0 * 5f64.cos())).abs() < 1e-12);
     }
 
+    /// The dither cache returns what an empty cache computes, to the bit, over the times RK4
+    /// asks for (stages, a side step to a sample and back to the grid, a time seen five calls
+    /// ago, which has left the ring): one loop reused against a fresh loop per call.
+    #[test]
+    fn the_dither_cache_changes_no_bit() {
+        let m = Model::parse(
+            include_str!("../../models/mass_spring.toml"),
+            "mass_spring.toml",
+            "mass_spring",
+        )
+        .unwrap();
+        let mut reused = ClosedLoop::new(&m).unwrap();
+        let x = [0.4, -1.2, 2.5];
+        let times = [
+            0.0, 0.05, 0.05, 0.1, // a grid step
+            0.1, 0.12, 0.12, 0.14, // a side step to a sample at 0.14
+            0.1, 0.15, 0.15, 0.2, // the next grid step starts at 0.1 again
+            0.05, 0.3, 0.05, -0.0, 0.0, 1e-300, 0.2,
+        ];
+        for (i, &t) in times.iter().enumerate() {
+            let (mut a, mut b) = ([0.0; 3], [0.0; 3]);
+            reused.rhs(t, &x, &mut a);
+            ClosedLoop::new(&m).unwrap().rhs(t, &x, &mut b);
+            assert_eq!(
+                a.map(f64::to_bits),
+                b.map(f64::to_bits),
+                "call {i}, t = {t}"
+            );
+        }
+    }
+
     /// Midpoint-rule quadrature of k·J(s)·ω·cos ωs: an independent reference.
     fn quadrature(law: &EscLaw, input: LinearInput, t0: f64, t1: f64) -> f64 {
         let m = 200_000;

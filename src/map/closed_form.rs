@@ -137,7 +137,11 @@ mod tests {
                     "{name}: cached k = {kk}"
                 );
             }
-            assert_eq!(cache.done.lock().unwrap().len(), 2, "{name}: one entry per k");
+            assert_eq!(
+                cache.done.lock().unwrap().len(),
+                2,
+                "{name}: one entry per k"
+            );
         }
     }
 }
