@@ -203,6 +203,9 @@ fn breakdown(root: &Path, t: &Target, integrator: Option<IntegratorChoice>) {
         )
         .is_ok()
     });
+    let t_closed = best(repeats, || {
+        vocesc::map::closed_form::integrate_on(&run.model, &derived, &out_t, o.bound).is_ok()
+    });
     let t_case = best(repeats, || map.run_case(c, &derived).1.len());
     let (wx, kx) = map.factors(c);
     println!(
@@ -221,11 +224,15 @@ fn breakdown(root: &Path, t: &Target, integrator: Option<IntegratorChoice>) {
         ("closed loop, sampled on both grids", t_full),
         ("averaged system (DP5), sampled", t_avg),
         ("simulate (both at once, metrics)", t_sim),
+        ("closed form (once per k)", t_closed),
         ("lifted trajectory", t_lifted),
-        ("the whole case (its CSV row)", t_case),
+        (
+            "the whole case (its CSV row), k's closed form cached",
+            t_case,
+        ),
     ] {
         println!(
-            "    {what:40}: {:9.2} ms ({:6.1} ns per metric sample)",
+            "    {what:52}: {:9.2} ms ({:6.1} ns per metric sample)",
             s * 1e3,
             per(s)
         );
