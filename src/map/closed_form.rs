@@ -54,10 +54,13 @@ struct Key {
     bound: u64,
 }
 
+/// One computed trajectory and what it was computed for.
+type Entry = (Key, Arc<Outcome>);
+
 /// Closed-form trajectories of one map, by k (shared by the map's worker threads).
 #[derive(Clone, Debug, Default)]
 pub struct Cache {
-    done: Arc<Mutex<Vec<(Key, Arc<Outcome>)>>>,
+    done: Arc<Mutex<Vec<Entry>>>,
 }
 
 impl Cache {
