@@ -7,7 +7,6 @@ use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use rayon::prelude::*;
 use serde_json::Value as Json;
 
 use super::case::{self, Derived};
@@ -165,23 +164,43 @@ pub fn run(
     let rows = Mutex::new(existing);
     let finished = std::sync::atomic::AtomicUsize::new(0);
     progress(0, todo.len());
-    pool.install(|| {
-        todo.par_iter()
-            .try_for_each(|&case| -> Result<(), SweepError> {
-                let (_, line) = map.run_case(case, &derived);
-                // A poisoned lock: another worker panicked while writing; the file is whole up
-                // to its row, so carry on.
-                let mut w = writer.lock().unwrap_or_else(|p| p.into_inner());
-                w.row(&line)?;
-                drop(w);
-                rows.lock()
-                    .unwrap_or_else(|p| p.into_inner())
-                    .push((case, line));
-                let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                progress(n, todo.len());
-                Ok(())
-            })
-    })?;
+    // One queue in `todo`'s order (costliest first) that every worker takes its next case from:
+    // rayon's splitting of a list would hand one worker the cheap half at the start, and the
+    // run could end on one long case.
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let failed: Mutex<Option<SweepError>> = Mutex::new(None);
+    let worker = || loop {
+        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let Some(&case) = todo.get(i) else { break };
+        if failed.lock().unwrap_or_else(|p| p.into_inner()).is_some() {
+            break;
+        }
+        let (_, line) = map.run_case(case, &derived);
+        // A poisoned lock: another worker panicked while writing; the file is whole up to its
+        // row, so carry on.
+        let mut w = writer.lock().unwrap_or_else(|p| p.into_inner());
+        if let Err(e) = w.row(&line) {
+            failed
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .get_or_insert(e);
+            break;
+        }
+        drop(w);
+        rows.lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push((case, line));
+        let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        progress(n, todo.len());
+    };
+    pool.scope(|s| {
+        for _ in 0..pool.current_num_threads().min(todo.len()) {
+            s.spawn(|_| worker());
+        }
+    });
+    if let Some(e) = failed.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e.into());
+    }
     let mut rows = rows.into_inner().unwrap_or_else(|p| p.into_inner());
     if rows.len() == mine.len() {
         table::write_sorted(&csv, &header, &mut rows)?;
