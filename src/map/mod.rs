@@ -48,7 +48,16 @@ pub const DEFAULT_K_RANGE: (f64, f64) = (0.25, 4.0);
 /// Default points along ω and k.
 pub const DEFAULT_POINTS: (usize, usize) = (16, 16);
 /// Default RK4 steps per dither period of the full loop: one per metric-grid sample (T/128),
-/// so every ω is resolved alike and no sample needs a step of its own.
+/// so every ω is resolved alike.
+///
+/// Why RK4 and not DOP853 (measured on 9 × 2 maps, ω ×1 … ×256, k ×1/2 and ×1): DOP853 at
+/// rtol 1e-8 takes 14–16× fewer steps, but on the flapper (kinks of |φ̇|) its largest errors
+/// |q − q_model| differ from RK4-128's by up to 14 % (3× the larger of 1 % and 1e-3); at rtol
+/// 1e-10 they agree to 0.04 of that allowance (mass_spring: to 1e-5 at either tolerance), so
+/// RK4-128 is accurate enough. A case's cost is mostly not the steps but the work per
+/// metric-grid sample in `simulate` (the sampled averaged system alone ~100 ns per sample,
+/// the loop's sampling as much again; see `benches/map.rs`), so DOP853 at the accuracy the
+/// flapper needs buys little.
 pub const DEFAULT_STEPS_PER_PERIOD: u64 = 128;
 /// Default tolerance on the largest error, in each coordinate's unit.
 pub const DEFAULT_TOLERANCE: f64 = 0.1;
