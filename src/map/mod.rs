@@ -14,6 +14,7 @@
 //!
 //! - [`case`]: one case: the runs, the errors, its CSV row;
 //! - [`mod@run`]: the parallel loop, resuming, shards and merging (on the sweep's table machinery);
+//! - [`closed_form`]: the closed form's trajectory, once per k (ω does not enter it);
 //! - [`figure`]: one PNG per averaged model.
 //!
 //! The map is a [`Sweep`] of `omega` and `k` (so a case's model file is the sweep's, and its
@@ -21,6 +22,7 @@
 //! [`crate::sweep::definition`]); its own columns follow the sweep's metric columns.
 
 pub mod case;
+pub mod closed_form;
 pub mod figure;
 pub mod onset;
 pub mod run;
@@ -46,7 +48,16 @@ pub const DEFAULT_K_RANGE: (f64, f64) = (0.25, 4.0);
 /// Default points along ω and k.
 pub const DEFAULT_POINTS: (usize, usize) = (16, 16);
 /// Default RK4 steps per dither period of the full loop: one per metric-grid sample (T/128),
-/// so every ω is resolved alike and no sample needs a step of its own.
+/// so every ω is resolved alike.
+///
+/// Why RK4 and not DOP853 (measured on 9 × 2 maps, ω ×1 … ×256, k ×1/2 and ×1): DOP853 at
+/// rtol 1e-8 takes 14–16× fewer steps, but on the flapper (kinks of |φ̇|) its largest errors
+/// |q − q_model| differ from RK4-128's by up to 14 % (3× the larger of 1 % and 1e-3); at rtol
+/// 1e-10 they agree to 0.04 of that allowance (mass_spring: to 1e-5 at either tolerance), so
+/// RK4-128 is accurate enough. A case's cost is mostly not the steps but the work per
+/// metric-grid sample in `simulate` (the sampled averaged system alone ~100 ns per sample,
+/// the loop's sampling as much again; see `benches/map.rs`), so DOP853 at the accuracy the
+/// flapper needs buys little.
 pub const DEFAULT_STEPS_PER_PERIOD: u64 = 128;
 /// Default tolerance on the largest error, in each coordinate's unit.
 pub const DEFAULT_TOLERANCE: f64 = 0.1;
@@ -173,6 +184,8 @@ pub struct Map {
     pub own: (f64, f64),
     /// The full loop's integrator.
     pub integrator: IntegratorChoice,
+    /// The closed form's trajectory per k, shared along the ω axis.
+    pub closed_forms: closed_form::Cache,
 }
 
 /// `n` log-spaced multipliers from `lo` to `hi` (by powers of 2, so ×1/4 … ×256 in six points
@@ -213,6 +226,7 @@ impl Map {
             settings,
             own,
             integrator,
+            closed_forms: closed_form::Cache::default(),
         })
     }
 
