@@ -25,7 +25,6 @@ pub const FLOOR: f64 = 1e-6;
 /// vector's is treated as numerically zero.
 pub const ZERO_SCALE: f64 = 1e-7;
 
-/// Run check 1.
 /// Whether a kink argument of f changes sign within 3 difference steps of `x` along a velocity.
 fn near_kink(plant: &mut Plant, x: &[f64]) -> bool {
     let n = plant.n();
@@ -48,6 +47,7 @@ fn near_kink(plant: &mut Plant, x: &[f64]) -> bool {
     false
 }
 
+/// Run check 1.
 pub fn check_brackets(cx: &Context) -> CheckResult {
     let mut r = CheckResult::new(1, "brackets", "symbolic brackets vs numerical brackets");
     let model = cx.model;
@@ -77,6 +77,16 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         } else {
             points.push(x);
         }
+    }
+    // Fewer than half the states left means the kinks cover most of the box: the comparison
+    // would rest on too few states (none at all would pass vacuously).
+    if points.len() < POINTS / 2 {
+        return r.failed(format!(
+            "only {} of {} random states keep their difference stencils off the kinks of f \
+             ({skipped} skipped): too few to compare the brackets",
+            points.len(),
+            POINTS
+        ));
     }
     let mut numeric = match NumericFields::new(model) {
         Ok(n) => n,
@@ -182,4 +192,41 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         g(TOL_AD2)
     );
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use vocesc_core::{Model, Plant};
+
+    use super::near_kink;
+
+    /// The flapper's only kink argument is φ̇ (|φ̇| in f). Stepping φ̇ by h = 3·STEP·(1 + |φ̇|)
+    /// with STEP = 0.01 crosses zero exactly when |φ̇| ≤ 0.03/(1 − 0.03) = 0.0309278…, by hand;
+    /// ż and the positions never move it.
+    #[test]
+    fn a_state_is_near_a_kink_within_three_difference_steps() {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/flapper.toml");
+        let mut plant = Plant::new(&Model::load(path).unwrap()).unwrap();
+        let edge = 0.03 / 0.97;
+        // State order: z, φ, ż, φ̇, û.
+        let at = |phi_dot: f64, z_dot: f64| vec![1.0, 0.5, z_dot, phi_dot, 2.0];
+        for (phi_dot, near) in [
+            (0.0, true),
+            (edge * (1.0 - 1e-9), true),
+            (-edge * (1.0 - 1e-9), true),
+            (edge * (1.0 + 1e-9), false),
+            (-edge * (1.0 + 1e-9), false),
+            (150.0, false),
+        ] {
+            for z_dot in [0.0, 1e-9, -3.0] {
+                assert_eq!(
+                    near_kink(&mut plant, &at(phi_dot, z_dot)),
+                    near,
+                    "phi_dot = {phi_dot}, z_dot = {z_dot}"
+                );
+            }
+        }
+    }
 }

@@ -343,3 +343,45 @@ fn the_readme_shows_the_default_output_of_mass_spring_verbatim() {
         "README.md's verify section is out of date"
     );
 }
+
+/// A3 with a cost that has a second critical point: J = (x − 1)²((x + 1)² + 0.2) on
+/// mass_spring. By hand, J′ = 2(x − 1)(2x² + 2x + 0.2), zero at x = 1 and at
+/// x = (−2 ± √2.4)/4 = −0.1127, −0.8873. The run diverges, so the grid's box spans the initial
+/// x(0) = 3 and the minimizer 1, widened by half its width plus 0.5 on each side:
+/// [1 − 1.5, 3 + 1.5] = [−0.5, 4.5], which holds only the root −0.1127.
+#[test]
+fn a3_finds_the_one_spurious_critical_point_inside_its_box() {
+    let body = std::fs::read_to_string(model_path("mass_spring")).unwrap();
+    let body = body.replace(
+        "J = \"(x - x_desired)^2\"",
+        "J = \"(x - x_desired)^2*((x + 1)^2 + 0.2)\"",
+    );
+    assert!(
+        body.contains("((x + 1)^2 + 0.2)"),
+        "the J line was replaced"
+    );
+    let p = scratch("a3_spurious.toml", &body);
+    let o = verify(&["--verbose", s(&p)]);
+    let t = text(&o);
+    assert_eq!(code(&o), 1, "{t}");
+    let line = t
+        .lines()
+        .find(|l| l.contains("A3 fails on a"))
+        .unwrap_or_else(|| panic!("no A3 line in:\n{t}"));
+    assert!(line.contains("over x ∈ [-0.5000, 4.5000]"), "{line}");
+    assert!(line.contains(": 1 cells away from q*"), "{line}");
+    assert!(
+        line.contains("0 grid points away from q* with J ≤ J*"),
+        "{line}"
+    );
+    // The cell found holds the root, to one grid spacing (40,000 points over 5 m).
+    let q = line
+        .split("first near q = [")
+        .nth(1)
+        .and_then(|r| r.split(']').next())
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("no first point in {line}"));
+    let root = (-2.0 + 2.4f64.sqrt()) / 4.0;
+    let spacing = 5.0 / 39_999.0;
+    assert!((q - root).abs() <= spacing, "{q} vs {root}");
+}
