@@ -114,9 +114,7 @@ fn newton(field: &mut dyn AveragedField, mut x: Vec<f64>, free: &[usize]) -> (Ve
         }
         let jac = jacobian(field, &x);
         let reduced = DMatrix::from_fn(free.len(), free.len(), |i, j| jac[(free[i], free[j])]);
-        let Ok(step) = reduced
-            .svd(true, true)
-            .solve(&DVector::from_column_slice(&f), 1e-12)
+        let Some(step) = verify::linalg::solve(&reduced, &DVector::from_column_slice(&f), 1e-12)
         else {
             break;
         };
@@ -152,7 +150,8 @@ pub fn linearize(model: &Model, nodes: usize) -> vocesc_core::Result<Linearizati
     let jac = jacobian(&mut avg, &x);
     let free = free_indices(model);
     let reduced = DMatrix::from_fn(free.len(), free.len(), |i, j| jac[(free[i], free[j])]);
-    let eigenvalues: Vec<Complex<f64>> = reduced.complex_eigenvalues().iter().copied().collect();
+    // None (a non-finite Jacobian, no convergence): no eigenvalues, a NaN slowest one.
+    let eigenvalues: Vec<Complex<f64>> = verify::linalg::eigenvalues(&reduced).unwrap_or_default();
     let slowest = eigenvalues
         .iter()
         .copied()

@@ -31,6 +31,7 @@ pub mod exact;
 pub mod expect;
 pub mod higher;
 pub mod lang;
+pub mod linalg;
 pub mod normal;
 pub mod numeric;
 pub mod rational;

@@ -21,6 +21,7 @@ pub fn check_assumptions(cx: &Context) -> CheckResult {
     // A2: ∂³f_i/∂q̇_a∂q̇_b∂q̇_c ≡ 0 for all i and a ≤ b ≤ c.
     let mut nonzero = Vec::new();
     let mut undecided = 0usize;
+    let mut undecided_why = Vec::new();
     let mut nonsmooth = false;
     for (i, f) in model.f.iter().enumerate() {
         nonsmooth |= vel.iter().any(|v| nonsmooth_in(f, v));
@@ -40,7 +41,16 @@ pub fn check_assumptions(cx: &Context) -> CheckResult {
                             vel[c],
                             d.simplify()
                         )),
-                        Err(_) => undecided += 1,
+                        Err(why) => {
+                            undecided += 1;
+                            undecided_why.push(format!(
+                                "∂³f_{}/∂{}∂{}∂{} undecided ({why})",
+                                i + 1,
+                                vel[a],
+                                vel[b],
+                                vel[c]
+                            ));
+                        }
                     }
                 }
             }
@@ -59,13 +69,13 @@ pub fn check_assumptions(cx: &Context) -> CheckResult {
         "A2 holds: every third derivative of f in q̇ is identically zero".to_string()
     } else {
         format!(
-            "A2 fails: {}{}",
-            nonzero.join("; "),
-            if undecided > 0 {
-                format!("; {undecided} undecided")
-            } else {
-                String::new()
-            }
+            "A2 fails: {}",
+            nonzero
+                .iter()
+                .chain(&undecided_why)
+                .cloned()
+                .collect::<Vec<_>>()
+                .join("; ")
         )
     });
 

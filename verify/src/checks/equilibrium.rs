@@ -92,7 +92,7 @@ fn newton(
         jac(&x, jx);
         let a = DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
         let b = DVector::from_iterator(free.len(), free.iter().map(|&m| -fx[m]));
-        let Ok(step) = a.svd(true, true).solve(&b, 1e-12) else {
+        let Some(step) = crate::linalg::solve(&a, &b, 1e-12) else {
             break;
         };
         let mut t = 1.0;
@@ -258,8 +258,8 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
 
     jac.eval(&x, &mut jx);
     let a = DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
-    let eig = a.complex_eigenvalues();
-    let max_re = eig.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+    let eig = crate::linalg::eigenvalues(&a);
+    let max_re = crate::linalg::max_real_part(&a);
     let stable = found && max_re < 0.0;
     let predicted = -max_re;
     r.criterion(
@@ -283,19 +283,25 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     r.num("predicted_decay_rate", predicted);
     r.details.push(format!(
         "eigenvalues: {}; {}",
-        eig.iter()
-            .map(|z| if z.im.abs() < 1e-12 * z.re.abs().max(1.0) {
-                g(z.re)
-            } else {
-                format!(
-                    "{}{}{}i",
-                    g(z.re),
-                    if z.im < 0.0 { "-" } else { "+" },
-                    g(z.im.abs())
-                )
-            })
-            .collect::<Vec<_>>()
-            .join(", "),
+        match &eig {
+            Some(eig) => eig
+                .iter()
+                .map(|z| if z.im.abs() < 1e-12 * z.re.abs().max(1.0) {
+                    g(z.re)
+                } else {
+                    format!(
+                        "{}{}{}i",
+                        g(z.re),
+                        if z.im < 0.0 { "-" } else { "+" },
+                        g(z.im.abs())
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join(", "),
+            None => "none (the Jacobian has a non-finite entry, or the eigenvalue iteration \
+                     did not converge)"
+                .to_string(),
+        },
         if stable {
             format!(
                 "locally asymptotically stable, slowest decay rate {} 1/s",
@@ -340,11 +346,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
                 difference_jacobian(&mut quad, &xq, &mut jx);
                 let a =
                     DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
-                let max_re_q = a
-                    .complex_eigenvalues()
-                    .iter()
-                    .map(|z| z.re)
-                    .fold(f64::NEG_INFINITY, f64::max);
+                let max_re_q = crate::linalg::max_real_part(&a);
                 if res_q <= tol {
                     quad_equilibrium = Some(xq.clone());
                 }

@@ -385,3 +385,62 @@ fn a3_finds_the_one_spurious_critical_point_inside_its_box() {
     let spacing = 5.0 / 39_999.0;
     assert!((q - root).abs() <= spacing, "{q} vs {root}");
 }
+
+/// A plant the normal form gives up on: ẍ = … + ẋ³/(x − x). Its third ẋ-derivative 6/(x − x)
+/// divides by an identically zero expression, so A2 is undecided (counted as failing), and the
+/// NaN it produces everywhere must neither hang verify (the eigenvalue iteration looped forever
+/// on a NaN Jacobian) nor pass any check that needs numbers.
+#[test]
+fn a_plant_that_divides_by_zero_fails_a2_as_undecided_and_finishes() {
+    let body = std::fs::read_to_string(model_path("mass_spring")).unwrap();
+    let body = body.replace(
+        "f = [\"-(alpha/m)*x - (beta/m)*x_dot\"]",
+        "f = [\"-(alpha/m)*x - (beta/m)*x_dot + x_dot^3/(x - x)\"]",
+    );
+    assert!(body.contains("/(x - x)"), "the f line was replaced");
+    let p = scratch("divides_by_zero.toml", &body);
+    // Both views, each bounded.
+    let run = |args: &[&str]| {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_verify"))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("the verify binary runs");
+        let start = std::time::Instant::now();
+        while child.try_wait().unwrap().is_none() {
+            if start.elapsed().as_secs() > 120 {
+                child.kill().ok();
+                panic!("verify {args:?} did not finish within 120 s");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        child.wait_with_output().unwrap()
+    };
+    let short = run(&[s(&p)]);
+    assert_eq!(code(&short), 1, "{}", text(&short));
+    assert!(
+        text(&short)
+            .contains("A2: 1 third derivatives of f in q̇ not identically zero (1 undecided)"),
+        "{}",
+        text(&short)
+    );
+    let o = run(&["--verbose", s(&p)]);
+    let t = text(&o);
+    assert_eq!(code(&o), 1, "{t}");
+    assert!(
+        t.contains(
+            "A2 fails: ∂³f_1/∂x_dot∂x_dot∂x_dot undecided (division by an identically zero \
+             expression)"
+        ),
+        "{t}"
+    );
+    assert!(t.contains("eigenvalues: none"), "{t}");
+    let result = t
+        .lines()
+        .find(|l| l.trim_start().starts_with("result: FAILED ("))
+        .unwrap_or_else(|| panic!("no result line in:\n{t}"));
+    for check in ["brackets", "equilibrium", "assumptions"] {
+        assert!(result.contains(check), "{result}");
+    }
+}
