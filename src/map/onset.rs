@@ -168,14 +168,52 @@ impl Onset {
             .filter(|(_, j)| *j)
             .map(|(q, _)| q.as_str())
             .collect();
+        // Cases not compared: the loop failed, or the model did (a NaN error).
+        let failed: Vec<String> = self
+            .row
+            .iter()
+            .filter(|p| {
+                p.status != "ok"
+                    || p.max_error
+                        .iter()
+                        .zip(&self.coordinates)
+                        .any(|(e, (_, j))| *j && !e.is_finite())
+            })
+            .map(|p| {
+                let what = if p.status == "diverged" {
+                    "the loop diverged".to_string()
+                } else if p.status != "ok" {
+                    format!("the loop stopped ({})", p.status.replace('_', " "))
+                } else {
+                    format!("the {} failed", self.model.title())
+                };
+                format!("ω ×{}: {what}", fmt(p.omega_factor))
+            })
+            .collect();
         match self.onset {
+            None if failed.len() == self.row.len() => format!(
+                "the {} cannot be compared with the loop at k ×{}: no case of that row ran ({})",
+                self.model.title(),
+                fmt(self.k_factor),
+                failed.join("; ")
+            ),
             None => format!(
-                "the {} stays {} or more from the loop in {} at every ω up to ×{} (k ×{})",
+                "the {} stays {} or more from the loop in {} at every ω up to ×{} (k ×{}){}",
                 self.model.title(),
                 self.tolerance,
                 judged.join(", "),
                 fmt(self.row.last().map_or(f64::NAN, |p| p.omega_factor)),
-                fmt(self.k_factor)
+                fmt(self.k_factor),
+                if failed.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        ", where both ran; {} of {} cases not compared ({})",
+                        failed.len(),
+                        self.row.len(),
+                        failed.join("; ")
+                    )
+                }
             ),
             Some(i) => {
                 let p = &self.row[i];
@@ -293,7 +331,34 @@ mod tests {
         let o = onset(Averaged::Exact, &h, &r, 2, 0.1).unwrap();
         assert_eq!(o.onset, None);
         assert!(
-            o.sentence().contains("stays 0.1 or more"),
+            o.sentence().contains(
+                "stays 0.1 or more from the loop in z at every ω up to ×16.00 (k ×1.000), where \
+                 both ran; 1 of 5 cases not compared (ω ×16.00: the loop diverged)"
+            ),
+            "{}",
+            o.sentence()
+        );
+    }
+
+    #[test]
+    fn a_row_in_which_nothing_ran_is_not_called_far_from_the_loop() {
+        let (h, r) = table(&["", "", ""], &["diverged", "diverged", "too_many_steps"]);
+        let o = onset(Averaged::Exact, &h, &r, 2, 0.1).unwrap();
+        assert_eq!(o.onset, None);
+        assert_eq!(
+            o.sentence(),
+            "the exact first-order average cannot be compared with the loop at k ×1.000: no case \
+             of that row ran (ω ×1.000: the loop diverged; ω ×2.000: the loop diverged; ω ×4.000: \
+             the loop stopped (too many steps))"
+        );
+        // The loop ran but the model failed everywhere (empty error cells).
+        let (h, r) = table(&["", ""], &["ok", "ok"]);
+        let o = onset(Averaged::Exact, &h, &r, 2, 0.1).unwrap();
+        assert!(
+            o.sentence().contains(
+                "no case of that row ran (ω ×1.000: the exact first-order \
+                 average failed"
+            ),
             "{}",
             o.sentence()
         );
