@@ -125,6 +125,8 @@ pub struct Verification {
     pub timings: Timings,
     /// How far the model is from the averaging regime (`None` if its plant does not compile).
     pub validity: Option<validity::Validity>,
+    /// Why the full loop at the model's own gains did not run to t_end, if it did not.
+    pub base_failure: Option<String>,
 }
 
 impl Verification {
@@ -204,6 +206,7 @@ pub fn verify_derived(
     };
     let validity = validity::indicators(&model).ok();
     let mut results = Vec::new();
+    let mut base_failure = None;
     if !settings.derive_only {
         let closed = ClosedForm::new(&model, &derivation.averaged, &averaged_label(&derivation))
             .map_err(|e| match *e {
@@ -216,6 +219,7 @@ pub fn verify_derived(
         let t = Instant::now();
         let cx = Context::new(&model, &derivation, closed)?;
         timings.base_run = t.elapsed().as_secs_f64();
+        base_failure = cx.base.as_ref().err().map(|e| e.to_string());
         type Check = fn(&Context) -> CheckResult;
         let all: [Check; 6] = [
             checks::check_brackets,
@@ -250,6 +254,7 @@ pub fn verify_derived(
         expectations,
         timings,
         validity,
+        base_failure,
     })
 }
 

@@ -137,6 +137,16 @@ pub fn verdict(v: &Verification) -> String {
         .filter(|(r, o)| !o.ok() && !matches!(r.id, "trajectories" | "equilibrium"))
         .map(|(r, _)| r)
         .collect();
+    // A loop that does not run leaves nothing to compare: say so rather than blame the checks
+    // that needed its trajectory (check 1 samples a box of its own and still finds defects).
+    if let Some(why) = &v.base_failure {
+        if defects.first().map_or(true, |r| r.id != "brackets") {
+            return format!(
+                "the paper's averaged system cannot be judged for this plant: the full loop does \
+                 not run at these gains ({why}), so there is no trajectory to compare it with"
+            );
+        }
+    }
     if let Some(r) = defects.first() {
         return format!(
             "verify found a defect: check {} ({}) fails ({}), so the derivation itself is in doubt",

@@ -444,3 +444,29 @@ fn a_plant_that_divides_by_zero_fails_a2_as_undecided_and_finishes() {
         assert!(result.contains(check), "{result}");
     }
 }
+
+/// A cost undefined below its minimizer, J = √(x − 1): the loop overshoots x = 1 and J turns NaN,
+/// so the loop diverges. The verdict says the loop does not run, and does not blame the checks
+/// that needed its trajectory as defects of the derivation.
+#[test]
+fn a_loop_that_does_not_run_is_not_called_a_defect_of_the_derivation() {
+    let body = std::fs::read_to_string(model_path("mass_spring"))
+        .unwrap()
+        .replace("J = \"(x - x_desired)^2\"", "J = \"sqrt(x - x_desired)\"");
+    assert!(
+        body.contains("sqrt(x - x_desired)"),
+        "the J line was replaced"
+    );
+    let p = scratch("sqrt_j.toml", &body);
+    let o = verify(&[s(&p)]);
+    let t = text(&o);
+    assert_eq!(code(&o), 1, "{t}");
+    assert!(
+        t.contains(
+            "verdict: the paper's averaged system cannot be judged for this plant: the full loop \
+             does not run at these gains (closed loop of mass_spring: solution diverged at t = "
+        ),
+        "{t}"
+    );
+    assert!(!t.contains("found a defect"), "{t}");
+}
