@@ -95,8 +95,14 @@ pub fn write_failure(failure: &RunFailure, dir: &Path) -> Result<Vec<&'static st
     };
     let names = failure.model.state_names();
     output::write_csv(&dir.join(csv), &names, &failure.partial)?;
+    let mut written = vec![csv];
+    if let Some(full) = &failure.full_loop {
+        output::write_csv(&dir.join(TRAJECTORY), &names, full)?;
+        written.insert(0, TRAJECTORY);
+    }
     output::write_json(&dir.join(SUMMARY), &output::failure_json(failure))?;
-    Ok(vec![csv, SUMMARY])
+    written.push(SUMMARY);
+    Ok(written)
 }
 
 /// Write a comparison into `dir` (created if needed): both controllers' samples, the summary,
@@ -121,4 +127,60 @@ pub fn listing(dir: &Path, names: &[&str]) -> String {
         .map(|n| dir.join(n).display().to_string())
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use vocesc_core::integrate::{IntegrateError, Trajectory};
+    use vocesc_core::{Model, RunFailure, RunOptions};
+
+    /// A failure of the averaged system after the loop completed writes both trajectories.
+    #[test]
+    fn a_failure_of_the_averaged_system_writes_the_full_loop_too() {
+        let model = Model::parse(
+            include_str!("../tests/fixtures/mass_spring.toml"),
+            "mass_spring.toml",
+            "mass_spring",
+        )
+        .unwrap();
+        let row = |t: &[f64]| Trajectory {
+            dim: 3,
+            t: t.to_vec(),
+            x: t.iter().flat_map(|&t| [t, 0.0, 0.0]).collect(),
+        };
+        let mut failure = RunFailure {
+            options: RunOptions::from_model(&model),
+            model,
+            system: "averaged system",
+            error: IntegrateError::StepUnresolvable {
+                h: 0.0,
+                t_scale: 1.0,
+            },
+            partial: row(&[0.0, 0.5]),
+            full_loop: Some(row(&[0.0, 0.5, 1.0])),
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let lines = |f: &str| {
+            std::fs::read_to_string(dir.path().join(f))
+                .unwrap()
+                .lines()
+                .count()
+        };
+        let written = super::write_failure(&failure, dir.path()).unwrap();
+        assert_eq!(
+            written,
+            vec![super::TRAJECTORY, super::AVERAGED, super::SUMMARY]
+        );
+        assert_eq!((lines(super::TRAJECTORY), lines(super::AVERAGED)), (4, 3));
+        let summary = std::fs::read_to_string(dir.path().join(super::SUMMARY)).unwrap();
+        assert!(
+            summary.contains("\"full_loop_completed\": true"),
+            "{summary}"
+        );
+        failure.full_loop = None;
+        let dir2 = tempfile::tempdir().unwrap();
+        let written = super::write_failure(&failure, dir2.path()).unwrap();
+        assert_eq!(written, vec![super::AVERAGED, super::SUMMARY]);
+        assert!(!dir2.path().join(super::TRAJECTORY).exists());
+    }
 }

@@ -130,6 +130,7 @@ pub fn failure_json(f: &RunFailure) -> Json {
         "error": f.to_string(),
         "failed_system": f.system,
         "last_sample_time": reached,
+        "full_loop_completed": f.full_loop.is_some(),
         "coordinates": f.model.coordinates,
         "settings": settings_json(&f.options),
     })

@@ -273,6 +273,10 @@ pub struct RunFailure {
     pub error: IntegrateError,
     /// Output samples computed before the failure.
     pub partial: Trajectory,
+    /// The full loop's output samples when it ran to t_end and only the averaged system failed
+    /// (the loop is the result a user asked for; an averaged system outside its regime, such as
+    /// that of a stiff spring, must not cost it).
+    pub full_loop: Option<Trajectory>,
 }
 
 impl std::fmt::Display for RunFailure {
@@ -490,13 +494,26 @@ fn averaged_options(bound: f64, full_steps: u64) -> Options {
 
 /// The averaged system may take at most this many times the full loop's steps adaptively (times
 /// 7 right-hand sides per DP5 step against RK4's 4: about 2× its cost). A field that is only
-/// piecewise smooth (a jump, a kink) can make the adaptive method crawl; it is then integrated
-/// again with fixed-step RK4 at h = T/[`AVERAGED_FALLBACK_STEPS_PER_PERIOD`] (T the dither
-/// period: the averaged system has no faster time scale of its own), which cannot stall.
+/// piecewise smooth (a jump, a kink) can make the adaptive method crawl, and so can a stiff one
+/// (a spring far faster than the dither); it is then integrated again with fixed-step RK4 at the
+/// full loop's step, at most T/[`AVERAGED_FALLBACK_STEPS_PER_PERIOD`] (T the dither period),
+/// which cannot stall. The loop's step resolves the plant's own time scales (the loop ran
+/// with it); T/8 alone made the averaged system of a spring with ω_n = 1000 rad/s ≫ ω = 50
+/// diverge in its second step.
 pub const AVERAGED_STEP_BUDGET: u64 = 1;
 
-/// Steps per dither period of the averaged system's fixed-step fallback.
+/// Fewest steps per dither period of the averaged system's fixed-step fallback.
 pub const AVERAGED_FALLBACK_STEPS_PER_PERIOD: f64 = 8.0;
+
+/// The step of the averaged system's fixed-step fallback: the full loop's RK4 step (T/64 for
+/// an adaptive loop), at most [`DEFAULT_MAX_STEP`] and T/[`AVERAGED_FALLBACK_STEPS_PER_PERIOD`].
+pub fn fallback_step(options: &RunOptions) -> f64 {
+    options
+        .rk4_step()
+        .unwrap_or(options.period() / 64.0)
+        .min(DEFAULT_MAX_STEP)
+        .min(options.period() / AVERAGED_FALLBACK_STEPS_PER_PERIOD)
+}
 
 /// Simulate the full loop of `model` and its exact first-order average.
 pub fn simulate(model: &Model, options: &RunOptions) -> std::result::Result<Run, Box<RunFailure>> {
@@ -509,6 +526,7 @@ pub fn simulate(model: &Model, options: &RunOptions) -> std::result::Result<Run,
                 system: "averaged system",
                 error: IntegrateError::Setup(std::sync::Arc::new(e)),
                 partial: Trajectory::default(),
+                full_loop: None,
             }))
         }
     };
@@ -541,6 +559,7 @@ pub fn simulate_with(
             system,
             error,
             partial,
+            full_loop: None,
         })
     };
     if let Err(e) = options.validate() {
@@ -598,11 +617,11 @@ pub fn simulate_with(
             pair = run_pair(&model, options, &grid, &mut sys, averaged, &x0, &adaptive);
         }
         if let Err(PairFailure::Averaged(IntegrateError::TooManySteps { .. }, _)) = &pair.averaged {
-            let h = options.period() / AVERAGED_FALLBACK_STEPS_PER_PERIOD;
+            let h = fallback_step(options);
             averaged_method = format!(
-                "{averaged_method}; integrated with fixed-step RK4 (h = T/{}) after the \
-                 adaptive method exceeded its budget of {} steps",
-                AVERAGED_FALLBACK_STEPS_PER_PERIOD, adaptive.max_steps
+                "{averaged_method}; integrated with fixed-step RK4 (h = {h:.4e} s, the full \
+                 loop's step) after the adaptive method exceeded its budget of {} steps",
+                adaptive.max_steps
             );
             pair = run_pair(&model, options, &grid, &mut sys, averaged, &x0, &fixed(h));
         }
@@ -616,7 +635,9 @@ pub fn simulate_with(
     let (avg, averaged_stream) = match pair.averaged {
         Ok(a) => a,
         Err(PairFailure::Full(error, partial)) | Err(PairFailure::Averaged(error, partial)) => {
-            return Err(fail("averaged system", error, partial))
+            let mut failure = fail("averaged system", error, partial);
+            failure.full_loop = Some(full.output);
+            return Err(failure);
         }
     };
     stream.take_averaged(averaged_stream);
@@ -1075,6 +1096,56 @@ mod tests {
         }
     }
 
+    /// ẏ = y² from y(0) = 3 (each state but û): y = 3/(1 − 3t) blows up at t = 1/3 and passes
+    /// the bound 1e8 at t = 1/3 − 1/1e8.
+    struct BlowUp(usize);
+
+    impl AveragedField for BlowUp {
+        fn describe(&self) -> String {
+            "blow-up test field".into()
+        }
+        fn dim(&self) -> usize {
+            self.0
+        }
+        fn field(&mut self, x: &[f64], dx: &mut [f64]) {
+            for (d, v) in dx.iter_mut().zip(x) {
+                *d = v * v;
+            }
+            dx[self.0 - 1] = 0.0;
+        }
+    }
+
+    #[test]
+    fn a_failing_averaged_system_keeps_the_completed_full_loop() {
+        let model = Model::parse(
+            include_str!("../../tests/fixtures/mass_spring.toml"),
+            "mass_spring.toml",
+            "mass_spring",
+        )
+        .unwrap();
+        let mut options = RunOptions::from_model(&model);
+        options.t_end = 1.0;
+        options.samples = 101;
+        let failure = simulate_with(&model, &options, &mut BlowUp(2 * model.n() + 1)).unwrap_err();
+        assert_eq!(failure.system, "averaged system");
+        let IntegrateError::Diverged { t, .. } = failure.error else {
+            panic!("{}", failure.error)
+        };
+        let t_blow = 1.0 / 3.0 - 1e-8;
+        assert!(
+            (t - t_blow).abs() < 1e-6,
+            "diverged at {t}, expected {t_blow}"
+        );
+        // The averaged samples stop before 1/3 (every 0.01 s: 0 … 0.33); the loop's are all kept,
+        // equal to a run of the loop with an averaged field that does not fail.
+        assert_eq!(failure.partial.t.len(), 34);
+        let full = failure.full_loop.expect("the full loop completed");
+        assert_eq!(full.t.len(), 101);
+        let fine = simulate_with(&model, &options, &mut Sliding(2 * model.n() + 1)).unwrap();
+        assert_eq!(full.t, fine.full.output.t);
+        assert_eq!(full.x, fine.full.output.x);
+    }
+
     /// `integrator = "dop853"` in a model file selects DOP853 for the full loop, with the
     /// file's rtol and atol; its output agrees with DP5 at a tighter tolerance, in fewer steps.
     #[test]
@@ -1357,8 +1428,10 @@ mod tests {
             "{}",
             run.averaged_method
         );
-        let steps_per_period = AVERAGED_FALLBACK_STEPS_PER_PERIOD;
-        let expected = (options.t_end / options.period() * steps_per_period).round();
+        // The full loop's step: the file's h just under 1e-4 s, 1257 steps per period.
+        let h = options.period() / 1257.0;
+        assert_eq!(fallback_step(&options), h);
+        let expected = (options.t_end / h).round();
         let got = run.averaged.stats.steps as f64;
         assert!(
             (got - expected).abs() <= 2.0,
@@ -1366,7 +1439,6 @@ mod tests {
         );
         // x(0) = 3 slides down to 0.5 at t = 2.5 and stays there (within one step's chatter).
         let last = run.averaged.output.row(run.averaged.output.t.len() - 1)[0];
-        let h = options.period() / steps_per_period;
         assert!((last - 0.5).abs() <= 2.0 * h, "x(t_end) = {last}");
     }
 }

@@ -224,6 +224,45 @@ bound = 1e6
     assert!(summary.contains("\"status\": \"failed\""), "{summary}");
 }
 
+/// A stiff spring (α = 1e6, ω_n = 1000 rad/s against ω = 50): the full loop at h ≈ 1e-4 s is
+/// well inside RK4's stability limit (h·ω_n = 0.1 < 2.8). Its averaged system makes the adaptive
+/// method exceed its budget over 5 s (about 32,000 DP5 steps per second against the loop's
+/// 10,000 RK4 steps) and falls back to fixed steps: at the loop's step it runs (h·ω_n = 0.1); at
+/// T/8 = 0.0157 s (h·ω_n = 15.7) it diverged in its second step and the loop's trajectory was
+/// not written.
+#[test]
+fn a_stiff_springs_averaged_system_falls_back_to_the_loops_step() {
+    let guard = scratch("stiff");
+    let dir = guard.path().to_path_buf();
+    let body = std::fs::read_to_string(model_path("mass_spring"))
+        .unwrap()
+        .replace("alpha = 20 ", "alpha = 1e6 ");
+    assert!(body.contains("alpha = 1e6"), "the alpha line was replaced");
+    let path = dir.join("stiff.toml");
+    std::fs::write(&path, body).unwrap();
+    let out = vocesc()
+        .args(["simulate", path.to_str().unwrap(), "--t-end", "5", "--out"])
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("out").join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    let method = summary["averaged_method"].as_str().unwrap();
+    assert!(
+        method.contains("integrated with fixed-step RK4 (h = 9.9971e-5 s, the full loop's step)"),
+        "{method}"
+    );
+    for file in ["trajectory.csv", "averaged.csv"] {
+        let (_, rows) = read_csv(&dir.join("out").join(file));
+        assert_eq!(rows.len(), 2501, "{file}");
+        assert_eq!(rows.last().unwrap()[0], 5.0, "{file}");
+    }
+}
+
 #[test]
 fn runs_too_large_for_memory_are_refused_up_front() {
     // A run of many periods is no longer refused for its metric grid (the metrics stream); one of
