@@ -12,6 +12,8 @@ pub const STEP: f64 = 1e-2;
 #[derive(Clone, Debug)]
 pub struct NumericFields {
     closed_loop: ClosedLoop,
+    /// Relative step of the differences ([`STEP`] unless set).
+    step: f64,
 }
 
 impl NumericFields {
@@ -19,7 +21,14 @@ impl NumericFields {
     pub fn new(model: &Model) -> Result<Self, Box<vocesc_core::Error>> {
         Ok(NumericFields {
             closed_loop: ClosedLoop::new(model)?,
+            step: STEP,
         })
+    }
+
+    /// The same fields differenced with relative step `step` instead of [`STEP`].
+    pub fn with_step(mut self, step: f64) -> Self {
+        self.step = step;
+        self
     }
 
     /// State dimension 2n + 1.
@@ -50,8 +59,9 @@ impl NumericFields {
         self.ad(order - 1, x, &mut v);
         let mut dv_y = vec![0.0; d];
         let mut dy_v = vec![0.0; d];
-        directional(&mut |p, o| self.ad(order - 1, p, o), x, &y, &mut dv_y);
-        directional(&mut |p, o| self.y(p, o), x, &v, &mut dy_v);
+        let step = self.step;
+        directional_with_step(&mut |p, o| self.ad(order - 1, p, o), x, &y, &mut dv_y, step);
+        directional_with_step(&mut |p, o| self.y(p, o), x, &v, &mut dy_v, step);
         for i in 0..d {
             out[i] = dv_y[i] - dy_v[i];
         }
@@ -63,6 +73,17 @@ impl NumericFields {
 /// differences accurate when v mixes very different scales (the flapper's Ŷ has 4e-6 and 7e3),
 /// and a kink is crossed only by points within that step of it.
 pub fn directional(g: &mut dyn FnMut(&[f64], &mut [f64]), x: &[f64], v: &[f64], out: &mut [f64]) {
+    directional_with_step(g, x, v, out, STEP);
+}
+
+/// [`directional`] with relative step `step` instead of [`STEP`].
+pub fn directional_with_step(
+    g: &mut dyn FnMut(&[f64], &mut [f64]),
+    x: &[f64],
+    v: &[f64],
+    out: &mut [f64],
+    step: f64,
+) {
     let d = out.len();
     out.iter_mut().for_each(|o| *o = 0.0);
     let mut plus = vec![0.0; d];
@@ -74,7 +95,7 @@ pub fn directional(g: &mut dyn FnMut(&[f64], &mut [f64]), x: &[f64], v: &[f64], 
         if vm == 0.0 {
             continue;
         }
-        let h = STEP * (1.0 + x[m].abs());
+        let h = step * (1.0 + x[m].abs());
         for (h, res) in [(h, &mut coarse), (h / 2.0, &mut fine)] {
             p[m] = x[m] + h;
             g(&p, &mut plus);

@@ -21,6 +21,13 @@ pub const TOL_AD2: f64 = 1e-5;
 /// Absolute floor of the relative error, as a fraction of the component's largest magnitude over
 /// the sample (a component that is ~0 at a point is compared against its own scale).
 pub const FLOOR: f64 = 1e-6;
+/// Where the symbolic and numerical brackets differ by more than the tolerance, the difference is
+/// set against the numerical reference's own error, estimated per component as the largest
+/// |N(h) − N(h/2)| over the states (the same differences at half the step): a difference within
+/// this many times that estimate is the
+/// reference's error (rounding when large terms cancel, as in a stiff spring), not a wrong
+/// bracket.
+pub const REFERENCE_ERROR_MARGIN: f64 = 4.0;
 /// A component whose largest magnitude over the sample is at most this fraction of the whole
 /// vector's is treated as numerically zero.
 pub const ZERO_SCALE: f64 = 1e-7;
@@ -113,6 +120,7 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
             tape.eval(x, &mut sym[k]);
             numeric.ad(j, x, &mut num[k]);
         }
+        let mut halved = numeric.clone().with_step(0.5 * crate::numeric::STEP);
         let scale: Vec<f64> = (0..dim)
             .map(|i| {
                 (0..points.len())
@@ -122,6 +130,7 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
             .collect();
         let overall = scale.iter().copied().fold(0.0, f64::max);
         let mut worst = (0.0f64, 0usize, 0usize);
+        let mut denoms = vec![vec![0.0; dim]; points.len()];
         for k in 0..points.len() {
             for i in 0..dim {
                 let diff = (sym[k][i] - num[k][i]).abs();
@@ -132,6 +141,7 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
                 } else {
                     num[k][i].abs().max(FLOOR * scale[i])
                 };
+                denoms[k][i] = denom;
                 let err = if diff == 0.0 {
                     0.0
                 } else if denom > 0.0 {
@@ -161,14 +171,66 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
             g(sym[k][i]),
             g(num[k][i]),
         ));
-        let holds = err <= tol;
+        // Beyond the tolerance: is the difference the numerical reference's own error?
+        let mut beyond = None;
+        if err > tol && err.is_finite() {
+            // The estimate per component, largest over the states: rounding is random from
+            // point to point, so one point's |N(h) − N(h/2)| can be small by chance.
+            let mut estimate = vec![0.0f64; dim];
+            let mut fine = vec![0.0; dim];
+            for (k, x) in points.iter().enumerate() {
+                halved.ad(j, x, &mut fine);
+                for i in 0..dim {
+                    estimate[i] = estimate[i].max((num[k][i] - fine[i]).abs());
+                }
+            }
+            let mut worst_beyond = 0.0f64;
+            for k in 0..points.len() {
+                for i in 0..dim {
+                    let denom = denoms[k][i];
+                    let excess =
+                        (sym[k][i] - num[k][i]).abs() - REFERENCE_ERROR_MARGIN * estimate[i];
+                    let rel = if excess <= 0.0 { 0.0 } else { excess / denom };
+                    worst_beyond = worst_beyond.max(if rel.is_nan() { f64::INFINITY } else { rel });
+                }
+            }
+            // Against the symbolic bracket's own size (the numerical one contains the noise).
+            let sym_size = sym.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let worst_estimate = estimate.iter().fold(0.0f64, |m, e| m.max(*e)) / sym_size;
+            r.num(&format!("ad{j}_beyond_reference_error"), worst_beyond);
+            r.details.push(format!(
+                "ad^{j} Z: the numerical reference's own error, |N(h) − N(h/2)|, reaches {} of \
+                 the symbolic bracket's size; beyond {REFERENCE_ERROR_MARGIN}× it the brackets differ by \
+                 at most {}",
+                g(worst_estimate),
+                g(worst_beyond)
+            ));
+            beyond = Some((worst_beyond, worst_estimate));
+        }
+        // The reference resolves the bracket when its own error stays below the bracket's size.
+        let resolved = beyond.map_or(true, |(_, e)| e < 1.0);
+        let holds = err <= tol || beyond.is_some_and(|(b, e)| b <= tol && e < 1.0);
         r.criterion(
             if j == 1 { "ad1_agrees" } else { "ad2_agrees" },
             holds,
-            format!(
-                "ad^{j} Z: max relative error {}",
-                compared(err, "≤", tol, holds)
-            ),
+            match beyond {
+                _ if !resolved => format!(
+                    "ad^{j} Z: not resolved by the numerical reference: its own error reaches \
+                     {} of the symbolic bracket's size (large terms cancel in the differences, \
+                     as in a stiff plant)",
+                    g(beyond.map_or(f64::NAN, |(_, e)| e))
+                ),
+                Some((b, _)) if b <= tol => format!(
+                    "ad^{j} Z: max relative error {} is the numerical reference's own error \
+                     (beyond it {})",
+                    g(err),
+                    compared(b, "≤", tol, true)
+                ),
+                _ => format!(
+                    "ad^{j} Z: max relative error {}",
+                    compared(err, "≤", tol, holds)
+                ),
+            },
         );
     }
     if skipped > 0 {

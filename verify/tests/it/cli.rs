@@ -470,3 +470,43 @@ fn a_loop_that_does_not_run_is_not_called_a_defect_of_the_derivation() {
     );
     assert!(!t.contains("found a defect"), "{t}");
 }
+
+/// Check 1 on a stiff spring. The brackets of mass_spring are exact (f is linear), but the
+/// numerical ones difference values of size α|x|: at α = 1e6 the numerical ad²Z has an error of
+/// about 3e-4 in a component that is identically zero, which check 1 now sets against the
+/// reference's own error |N(h) − N(h/2)| and passes; at α = 1e9 that error exceeds the bracket's
+/// size, and check 1 says the reference cannot resolve it instead of reporting a wrong bracket.
+#[test]
+fn check_1_tells_the_references_rounding_from_a_wrong_bracket() {
+    let stiff = |alpha: &str| {
+        let body = std::fs::read_to_string(model_path("mass_spring"))
+            .unwrap()
+            .replace("alpha = 20 ", &format!("alpha = {alpha} "));
+        assert!(
+            body.contains(&format!("alpha = {alpha}")),
+            "the alpha line was replaced"
+        );
+        let p = scratch(&format!("stiff_{alpha}.toml"), &body);
+        text(&verify(&[s(&p)]))
+    };
+    let brackets = |t: &str| {
+        t.lines()
+            .find(|l| l.contains("1. brackets"))
+            .unwrap_or_else(|| panic!("no check 1 line in:\n{t}"))
+            .to_string()
+    };
+    let t = stiff("1e6");
+    let line = brackets(&t);
+    assert!(line.contains("PASS"), "{line}");
+    assert!(
+        line.contains("is the numerical reference's own error (beyond it 0.0000 ≤ 1.000e-5)"),
+        "{line}"
+    );
+    let t = stiff("1e9");
+    let line = brackets(&t);
+    assert!(line.contains("FAIL"), "{line}");
+    assert!(
+        line.contains("ad^2 Z: not resolved by the numerical reference: its own error reaches"),
+        "{line}"
+    );
+}
