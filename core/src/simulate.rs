@@ -1076,42 +1076,42 @@ mod tests {
         );
     }
 
-    /// An averaged field that slides on a discontinuity: x' = −sign(x − 0.5) on every component
-    /// (x' = 0 on û). An adaptive method crawls there; the run must still finish, on the
-    /// fixed-step fallback, and say so.
-    struct Sliding(usize);
+    /// A test field: ẏ = rate(y) on every state but û (û′ = 0).
+    struct Field {
+        dim: usize,
+        rate: fn(f64) -> f64,
+    }
 
-    impl AveragedField for Sliding {
+    impl AveragedField for Field {
         fn describe(&self) -> String {
-            "sliding test field".into()
+            "test field".into()
         }
         fn dim(&self) -> usize {
-            self.0
+            self.dim
         }
         fn field(&mut self, x: &[f64], dx: &mut [f64]) {
             for (d, v) in dx.iter_mut().zip(x) {
-                *d = -crate::expr::Func::Sign.apply(v - 0.5);
+                *d = (self.rate)(*v);
             }
-            dx[self.0 - 1] = 0.0;
+            dx[self.dim - 1] = 0.0;
         }
     }
 
-    /// ẏ = y² from y(0) = 3 (each state but û): y = 3/(1 − 3t) blows up at t = 1/3 and passes
-    /// the bound 1e8 at t = 1/3 − 1/1e8.
-    struct BlowUp(usize);
+    /// Slides on a discontinuity: x' = −sign(x − 0.5). An adaptive method crawls there; the run
+    /// must still finish, on the fixed-step fallback, and say so.
+    fn sliding(model: &Model) -> Field {
+        Field {
+            dim: 2 * model.n() + 1,
+            rate: |v| -crate::expr::Func::Sign.apply(v - 0.5),
+        }
+    }
 
-    impl AveragedField for BlowUp {
-        fn describe(&self) -> String {
-            "blow-up test field".into()
-        }
-        fn dim(&self) -> usize {
-            self.0
-        }
-        fn field(&mut self, x: &[f64], dx: &mut [f64]) {
-            for (d, v) in dx.iter_mut().zip(x) {
-                *d = v * v;
-            }
-            dx[self.0 - 1] = 0.0;
+    /// ẏ = y² from y(0) = 3: y = 3/(1 − 3t) blows up at t = 1/3 and passes the bound 1e8 at
+    /// t = 1/3 − 1/1e8.
+    fn blow_up(model: &Model) -> Field {
+        Field {
+            dim: 2 * model.n() + 1,
+            rate: |v| v * v,
         }
     }
 
@@ -1126,7 +1126,7 @@ mod tests {
         let mut options = RunOptions::from_model(&model);
         options.t_end = 1.0;
         options.samples = 101;
-        let failure = simulate_with(&model, &options, &mut BlowUp(2 * model.n() + 1)).unwrap_err();
+        let failure = simulate_with(&model, &options, &mut blow_up(&model)).unwrap_err();
         assert_eq!(failure.system, "averaged system");
         let IntegrateError::Diverged { t, .. } = failure.error else {
             panic!("{}", failure.error)
@@ -1141,7 +1141,7 @@ mod tests {
         assert_eq!(failure.partial.t.len(), 34);
         let full = failure.full_loop.expect("the full loop completed");
         assert_eq!(full.t.len(), 101);
-        let fine = simulate_with(&model, &options, &mut Sliding(2 * model.n() + 1)).unwrap();
+        let fine = simulate_with(&model, &options, &mut sliding(&model)).unwrap();
         assert_eq!(full.t, fine.full.output.t);
         assert_eq!(full.x, fine.full.output.x);
     }
@@ -1421,7 +1421,7 @@ mod tests {
         .unwrap();
         let mut options = RunOptions::from_model(&model);
         options.t_end = 5.0;
-        let mut field = Sliding(2 * model.n() + 1);
+        let mut field = sliding(&model);
         let run = simulate_with(&model, &options, &mut field).unwrap();
         assert!(
             run.averaged_method.contains("fixed-step RK4"),
