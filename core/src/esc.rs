@@ -380,6 +380,38 @@ mod tests {
         }
     }
 
+    /// The cache is a ring of the last four times: RK4's step reads t, t + h/2 (twice), t + h,
+    /// and a side step starts again at t, so four distinct times must all stay cached and the
+    /// fifth replaces the oldest.
+    #[test]
+    fn the_dither_cache_keeps_the_last_four_times() {
+        let m = Model::parse(
+            include_str!("../../models/mass_spring.toml"),
+            "mass_spring.toml",
+            "mass_spring",
+        )
+        .unwrap();
+        let mut sys = ClosedLoop::new(&m).unwrap();
+        let x = [0.4, -1.2, 2.5];
+        let mut dx = [0.0; 3];
+        let cached = |sys: &ClosedLoop| {
+            let mut t: Vec<f64> = sys.dither_cache.iter().map(|&(t, _)| t).collect();
+            t.sort_by(f64::total_cmp);
+            t
+        };
+        for t in [0.1, 0.2, 0.3, 0.4] {
+            sys.rhs(t, &x, &mut dx);
+        }
+        assert_eq!(cached(&sys), vec![0.1, 0.2, 0.3, 0.4]);
+        // A repeated time hits and moves nothing; a new one replaces the oldest, 0.1.
+        sys.rhs(0.2, &x, &mut dx);
+        sys.rhs(0.5, &x, &mut dx);
+        assert_eq!(cached(&sys), vec![0.2, 0.3, 0.4, 0.5]);
+        for &(t, d) in &sys.dither_cache {
+            assert_eq!(d.to_bits(), sys.law.dither(t).to_bits());
+        }
+    }
+
     /// Midpoint-rule quadrature of k·J(s)·ω·cos ωs: an independent reference.
     fn quadrature(law: &EscLaw, input: LinearInput, t0: f64, t1: f64) -> f64 {
         let m = 200_000;
