@@ -23,6 +23,10 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+#[path = "common/mod.rs"]
+mod common;
+use common::{best, cpu_seconds};
+
 use rayon::prelude::*;
 use vocesc::map::{case, Map, Settings};
 use vocesc_core::average::{Autonomous, QuadratureAverage};
@@ -56,31 +60,6 @@ const TARGETS: [Target; 2] = [
         seconds: 120.0,
     },
 ];
-
-/// (own CPU, children's CPU) in seconds, from /proc/self/stat.
-fn cpu_seconds() -> (f64, f64) {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
-    let f: Vec<f64> = rest
-        .split_whitespace()
-        .map(|x| x.parse().unwrap_or(f64::NAN))
-        .collect();
-    // rest[0] is field 3 (state): utime 14, stime 15, cutime 16, cstime 17.
-    let tick = |i: usize| f.get(i - 3).copied().unwrap_or(f64::NAN) / 100.0;
-    (tick(14) + tick(15), tick(16) + tick(17))
-}
-
-/// Best wall time per call of `f` over `repeats` calls (after one warm-up).
-fn best<T>(repeats: usize, mut f: impl FnMut() -> T) -> f64 {
-    std::hint::black_box(f());
-    let mut best = f64::INFINITY;
-    for _ in 0..repeats {
-        let start = Instant::now();
-        std::hint::black_box(f());
-        best = best.min(start.elapsed().as_secs_f64());
-    }
-    best
-}
 
 /// Classical RK4 written out, `steps` steps of `h` from t = 0 (the baseline: no sampling, no
 /// metrics, no divergence check).

@@ -314,15 +314,19 @@ impl Controlled for ClosedLoop {
 mod tests {
     use super::*;
 
-    /// The right-hand side against the mass-spring loop written out by hand (paper eq. mass).
-    #[test]
-    fn rhs_is_paper_eq_3() {
-        let m = Model::parse(
+    fn mass_spring() -> Model {
+        Model::parse(
             include_str!("../../models/mass_spring.toml"),
             "mass_spring.toml",
             "mass_spring",
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    /// The right-hand side against the mass-spring loop written out by hand (paper eq. mass).
+    #[test]
+    fn rhs_is_paper_eq_3() {
+        let m = mass_spring();
         let mut sys = ClosedLoop::new(&m).unwrap();
         let mut dx = [0.0; 3];
         for (t, x) in [
@@ -354,12 +358,7 @@ mod tests {
     /// ago, which has left the ring): one loop reused against a fresh loop per call.
     #[test]
     fn the_dither_cache_changes_no_bit() {
-        let m = Model::parse(
-            include_str!("../../models/mass_spring.toml"),
-            "mass_spring.toml",
-            "mass_spring",
-        )
-        .unwrap();
+        let m = mass_spring();
         let mut reused = ClosedLoop::new(&m).unwrap();
         let x = [0.4, -1.2, 2.5];
         let times = [
@@ -385,12 +384,7 @@ mod tests {
     /// fifth replaces the oldest.
     #[test]
     fn the_dither_cache_keeps_the_last_four_times() {
-        let m = Model::parse(
-            include_str!("../../models/mass_spring.toml"),
-            "mass_spring.toml",
-            "mass_spring",
-        )
-        .unwrap();
+        let m = mass_spring();
         let mut sys = ClosedLoop::new(&m).unwrap();
         let x = [0.4, -1.2, 2.5];
         let mut dx = [0.0; 3];
