@@ -286,7 +286,21 @@ fn drive<R: Rk4Kernel, S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink +
         return Err(IntegrateError::GridTooLong { h, t_last });
     }
 
-    let grid = Grid { t0, h };
+    // The grid is laid back from the last sample time, so that time is a grid point: a run's
+    // metric grid (T/128 back from t_end) then falls on the steps whenever h divides T/128, and
+    // costs no side steps. When t_last − t0 is not a whole number of steps, the first step is
+    // the short one, from t0 to the first grid point after it.
+    let steps = ((t_last - t0) / h - SNAP).ceil().max(0.0);
+    let anchor = t_last - steps * h;
+    let anchor = if (anchor - t0).abs() <= SNAP * h {
+        t0
+    } else {
+        anchor
+    };
+    let grid = Grid { t0: anchor, h };
+    // The time of the state with grid index i: t0 itself for i = 0 (it may lie after the
+    // grid's first point), the grid point otherwise.
+    let time_of = |i: u64| if i == 0 { t0 } else { grid.at(i) };
     let bound = opts.bound;
     sink.reserve(n, times.len())?;
     let mut x = x0.to_vec();
@@ -305,6 +319,8 @@ fn drive<R: Rk4Kernel, S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink +
         let s = times.at(idx);
         let (target, on_grid) = match grid.locate(s) {
             Slot::Grid(k) => (k, true),
+            // t0 itself (or within the snap of it), when t0 is not a grid point.
+            Slot::After(0) if (s - t0).abs() <= SNAP * h => (0, true),
             Slot::After(k) => (k, false),
         };
         if target > i {
@@ -317,7 +333,12 @@ fn drive<R: Rk4Kernel, S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink +
             };
             while i < end {
                 let t_next = grid.at(i + 1);
-                stepper.step_to(sys, grid.at(i), h, t_next, &x, &mut x_next);
+                if i == 0 {
+                    let t = time_of(0);
+                    stepper.step_to(sys, t, t_next - t, t_next, &x, &mut x_next);
+                } else {
+                    stepper.step_to(sys, grid.at(i), h, t_next, &x, &mut x_next);
+                }
                 i += 1;
                 if let Some(j) = first_violation(&x_next, bound) {
                     return Err(IntegrateError::Diverged {
@@ -331,7 +352,7 @@ fn drive<R: Rk4Kernel, S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink +
             }
             if i < target {
                 return Err(IntegrateError::TooManySteps {
-                    t: grid.at(i),
+                    t: time_of(i),
                     max_steps: opts.max_steps,
                     partial: Trajectory::default(),
                     stats: stats(i, partial_steps),
@@ -342,7 +363,7 @@ fn drive<R: Rk4Kernel, S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink +
             sink.sample(s, &x);
         } else {
             // Side step into a scratch buffer: the grid state `x` is left untouched.
-            let ti = grid.at(i);
+            let ti = time_of(i);
             stepper.step_to(sys, ti, s - ti, s, &x, &mut x_sample);
             partial_steps += 1;
             if let Some(j) = first_violation(&x_sample, bound) {

@@ -70,14 +70,33 @@ fn residual(field: Eval, free: &[usize], x: &[f64], fx: &mut [f64]) -> f64 {
     free.iter().map(|&m| fx[m].abs()).fold(0.0, f64::max)
 }
 
-/// Newton's method with backtracking on the free unknowns; the step solves the linearization
-/// in the least-squares sense (SVD), so a singular Jacobian does not stop it. Returns the last
-/// iterate, its residual and the starting residual.
+/// The unknowns and equations of Newton's method among the free components: an equilibrium of
+/// a non-cyclic coordinate has q̄̇ = 0 exactly (its row q̄' = q̄̇ says so), so that velocity is
+/// held at the start's 0 and its row, then identically 0, is left out. Only a cyclic
+/// coordinate's velocity is an unknown (a relative equilibrium may need one), with its q̄̇' row.
+/// Without this, rounding left q̄̇ a hair off 0 where f has a kink in q̄̇ (sign(x_dot)), and
+/// whether Newton then found the equilibrium at q̄̇ = 0 turned on the last bits of the start.
+fn newton_system(n: usize, cyclic: &[bool], free: &[usize]) -> (Vec<usize>, Vec<usize>) {
+    let held = |m: usize| m >= n && m < 2 * n && !cyclic[m - n];
+    let identically_zero = |m: usize| m < n && !cyclic[m];
+    let unknowns = free.iter().copied().filter(|&m| !held(m)).collect();
+    let equations = free
+        .iter()
+        .copied()
+        .filter(|&m| !identically_zero(m))
+        .collect();
+    (unknowns, equations)
+}
+
+/// Newton's method with backtracking on the given unknowns and equations (as many of each, see
+/// [`newton_system`]); the step solves the linearization in the least-squares sense (SVD), so a
+/// singular Jacobian does not stop it. The residual is max |F_m| over the free components.
+/// Returns the last iterate, its residual and the starting residual.
 fn newton(
     field: Eval,
     jac: Eval,
     mut x: Vec<f64>,
-    free: &[usize],
+    (free, unknowns, equations): (&[usize], &[usize], &[usize]),
     fx: &mut [f64],
     jx: &mut [f64],
 ) -> (Vec<f64>, f64, f64) {
@@ -90,8 +109,10 @@ fn newton(
         }
         field(&x, fx);
         jac(&x, jx);
-        let a = DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
-        let b = DVector::from_iterator(free.len(), free.iter().map(|&m| -fx[m]));
+        let a = DMatrix::from_fn(equations.len(), unknowns.len(), |i, j| {
+            jx[equations[i] * dim + unknowns[j]]
+        });
+        let b = DVector::from_iterator(equations.len(), equations.iter().map(|&m| -fx[m]));
         let Some(step) = crate::linalg::solve(&a, &b, 1e-12) else {
             break;
         };
@@ -99,7 +120,7 @@ fn newton(
         let mut improved = false;
         for _ in 0..30 {
             let mut trial = x.clone();
-            for (k, &m) in free.iter().enumerate() {
+            for (k, &m) in unknowns.iter().enumerate() {
                 trial[m] += t * step[k];
             }
             let rt = residual(field, free, &trial, fx);
@@ -155,6 +176,8 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         .collect();
     // Unknowns and equations: everything but the positions of cyclic coordinates.
     let free: Vec<usize> = (0..dim).filter(|&m| !(m < n && cyclic[m])).collect();
+    let (unknowns, equations) = newton_system(n, &cyclic, &free);
+    let system = (free.as_slice(), unknowns.as_slice(), equations.as_slice());
     let jac_exprs: Vec<Expr> = avg
         .iter()
         .flat_map(|e| names.iter().map(move |v| e.diff(v)))
@@ -218,7 +241,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
             &mut |x, o| field.eval(x, o),
             &mut |x, o| jac.eval(x, o),
             x0,
-            &free,
+            system,
             &mut fx,
             &mut jx,
         );
@@ -334,7 +357,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
                     &mut |p, o| quad.field(p, o),
                     &mut |p, o| difference_jacobian(&mut quad_j, p, o),
                     x0,
-                    &free,
+                    system,
                     &mut fx,
                     &mut jx,
                 );
@@ -607,6 +630,67 @@ pub(crate) fn statement(f: &Facts) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A field with a Coulomb kink in the velocity, as the Taylor form of friction_drag has:
+    /// x' = v, v' = −x − 0.5·sign(v) + u, u' = 1 − x. Its equilibrium (1, 0, 1) sits on the kink
+    /// (sign 0 = 0). Newton from starts whose û differs in the last bits finds it every time:
+    /// the velocity is held at 0 and its identically-zero row left out. With v an unknown
+    /// (rounding leaves it a hair off 0, where sign(v) = ±1) it was found from some of these
+    /// starts and not from others.
+    #[test]
+    fn newton_finds_an_equilibrium_on_a_velocity_kink_from_any_start() {
+        let sign = |v: f64| {
+            if v > 0.0 {
+                1.0
+            } else if v < 0.0 {
+                -1.0
+            } else {
+                0.0
+            }
+        };
+        let mut field = |x: &[f64], o: &mut [f64]| {
+            o[0] = x[1];
+            o[1] = -x[0] - 0.5 * sign(x[1]) + x[2];
+            o[2] = 1.0 - x[0];
+        };
+        // The Jacobian of the tape: d sign = 0.
+        let mut jac = |_: &[f64], o: &mut [f64]| {
+            o.copy_from_slice(&[0.0, 1.0, 0.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.0]);
+        };
+        let free = [0, 1, 2];
+        let (unknowns, equations) = newton_system(1, &[false], &free);
+        assert_eq!(unknowns, [0, 2], "x and û; x_dot is held");
+        assert_eq!(
+            equations,
+            [1, 2],
+            "x_dot' and û'; x' = x_dot is identically 0"
+        );
+        let (mut fx, mut jx) = ([0.0; 3], [0.0; 9]);
+        for k in 0..64 {
+            let u0 = 0.9 * (1.0 + k as f64 * f64::EPSILON);
+            let (x, res, _) = newton(
+                &mut field,
+                &mut jac,
+                vec![1.3, 0.0, u0],
+                (&free, &unknowns, &equations),
+                &mut fx,
+                &mut jx,
+            );
+            assert!(res <= 1e-12, "start û = {u0:e}: residual {res:e} at {x:?}");
+            assert!((x[0] - 1.0).abs() < 1e-12 && x[1] == 0.0 && (x[2] - 1.0).abs() < 1e-12);
+        }
+    }
+
+    /// A cyclic coordinate's velocity stays an unknown (a relative equilibrium may need one);
+    /// its position is not among the free components.
+    #[test]
+    fn a_cyclic_velocity_is_an_unknown() {
+        // n = 2: z (not cyclic), φ (cyclic); free = all but φ's position (index 1).
+        let free = [0, 2, 3, 4];
+        let (unknowns, equations) = newton_system(2, &[false, true], &free);
+        assert_eq!(unknowns, [0, 3, 4]);
+        assert_eq!(equations, [2, 3, 4]);
+    }
 
     fn facts() -> Facts {
         Facts {

@@ -32,7 +32,11 @@ fn off_grid_samples_are_fourth_order() {
     let errs: Vec<f64> = (0..4)
         .map(|k| {
             let h = 0.1 / f64::powi(2.0, k);
-            let (tr, _) = integrate(&mut Oscillator, 0.0, &OSC_X0, &[s], &Options::rk4(h)).unwrap();
+            // The last time, 10, is a grid point of every h, so the grid starts at t0 and s is
+            // reached by a side step.
+            let (tr, stats) =
+                integrate(&mut Oscillator, 0.0, &OSC_X0, &[s, 10.0], &Options::rk4(h)).unwrap();
+            assert_eq!(stats.rhs_evals, 4 * (stats.steps + 1), "one side step");
             max_abs_diff(tr.row(0), &oscillator_exact(s))
         })
         .collect();
@@ -196,5 +200,81 @@ fn specialised_driver_matches_the_general_stepper_bit_for_bit() {
         let got: Vec<u64> = tr.row(0).iter().map(|v| v.to_bits()).collect();
         let want: Vec<u64> = x.iter().map(|v| v.to_bits()).collect();
         assert_eq!(got, want, "dim {dim}");
+    }
+}
+
+/// The grid is laid back from the last sample time: a run to a time that is not a whole number
+/// of steps takes the short step first (from t0 to the first grid point after it) and ends on a
+/// grid point, with no side step; its error is still fourth order.
+#[test]
+fn the_grid_ends_at_the_last_sample_and_the_short_step_comes_first() {
+    let mut seen = Vec::new();
+    let mut sys = FnSystem::new(1, |t: f64, _x: &[f64], dx: &mut [f64]| {
+        seen.push(t);
+        dx[0] = 0.0;
+    });
+    let (h, t_end) = (0.1, 1.05);
+    let (_, stats) = integrate(&mut sys, 0.0, &[0.0], &[t_end], &Options::rk4(h)).unwrap();
+    // 11 steps: 0 → 0.05 (short), then 0.05 + i·0.1 up to 1.05; no side step.
+    assert_eq!(stats.steps, 11);
+    assert_eq!(stats.rhs_evals, 4 * 11);
+    // The grid is anchor + i·h with anchor = t_end − 11·h (as the driver computes it).
+    let anchor = t_end - 11.0 * h;
+    let first_end = anchor + h;
+    assert!((first_end - 0.05).abs() < 1e-15);
+    assert_eq!(seen[0], 0.0);
+    assert_eq!(seen[1], 0.5 * first_end, "the short step's midpoint");
+    assert_eq!(seen[3], first_end);
+    assert_eq!(seen[4], first_end, "the second step starts on the grid");
+    assert_eq!(seen[43], anchor + 11.0 * h);
+    assert!((seen[43] - t_end).abs() < 1e-15);
+
+    // Fourth order at a time off every grid from 0, 6 + 1/3, now the last sample.
+    let s = 6.0 + 1.0 / 3.0;
+    let errs: Vec<f64> = (0..4)
+        .map(|k| {
+            let h = 0.1 / f64::powi(2.0, k);
+            let (tr, stats) =
+                integrate(&mut Oscillator, 0.0, &OSC_X0, &[1.0, s], &Options::rk4(h)).unwrap();
+            // 1.0 is off this grid (6 + 1/3 − 1 is not a multiple of h): one side step.
+            assert_eq!(stats.rhs_evals, 4 * (stats.steps + 1));
+            assert_eq!(stats.steps, (s / h).ceil() as u64);
+            assert!(max_abs_diff(tr.row(0), &oscillator_exact(1.0)) < h.powi(4) / 10.0);
+            max_abs_diff(tr.row(1), &oscillator_exact(s))
+        })
+        .collect();
+    for w in errs.windows(2) {
+        let p = order(w[0], w[1]);
+        assert!(
+            (3.8..=4.2).contains(&p),
+            "observed order {p}, errors {errs:?}"
+        );
+    }
+}
+
+/// A run's metric grid (T/128 back from t_end) costs no side steps when h = T/128, whatever
+/// t_end is: the grids coincide.
+#[test]
+fn the_metric_grid_falls_on_the_steps_at_128_steps_per_period() {
+    let omega = 3200.0;
+    let period = std::f64::consts::TAU / omega;
+    for t_end in [25.0, 5.0, 1.234] {
+        let times = crate::simulate::metric_times(t_end, period);
+        let h = period / 128.0;
+        let (tr, stats) =
+            integrate(&mut Oscillator, 0.0, &OSC_X0, &times, &Options::rk4(h)).unwrap();
+        assert_eq!(tr.len(), times.len());
+        assert_eq!(stats.steps, times.len() as u64, "t_end {t_end}");
+        assert_eq!(
+            stats.rhs_evals,
+            4 * stats.steps,
+            "t_end {t_end}: no side step"
+        );
+        let (t, x) = tr.last().unwrap();
+        assert_eq!(t, t_end);
+        assert!(
+            max_abs_diff(x, &oscillator_exact(t_end)) < 1e-9,
+            "t_end {t_end}"
+        );
     }
 }
