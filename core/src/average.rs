@@ -262,40 +262,14 @@ impl QuadratureAverage {
                 if g0 == 0.0 && i > 0 {
                     rule.breaks.push(phase(i));
                 } else if g0 * g1 < 0.0 {
-                    // Regula falsi (Illinois) in φ on [φ_i, φ_{i+1}].
-                    let (mut lo, mut hi, mut glo, mut ghi) = (phase(i), phase(i + 1), g0, g1);
-                    let mut side = 0i8;
-                    let mut root = 0.5 * (lo + hi);
-                    for _ in 0..60 {
-                        root = (lo * ghi - hi * glo) / (ghi - glo);
-                        if !(root > lo && root < hi) {
-                            root = 0.5 * (lo + hi);
-                        }
-                        Self::dither_inputs(&mut self.inputs, n, q_dot, a, root.sin());
-                        self.plant.kinks(&self.inputs, &mut rule.kink_out);
-                        let g = rule.kink_out[k];
-                        if g == 0.0 || hi - lo < 1e-15 {
-                            break;
-                        }
-                        if (g < 0.0) == (glo < 0.0) {
-                            lo = root;
-                            glo = g;
-                            if side == -1 {
-                                ghi *= 0.5;
-                            }
-                            side = -1;
-                        } else {
-                            hi = root;
-                            ghi = g;
-                            if side == 1 {
-                                glo *= 0.5;
-                            }
-                            side = 1;
-                        }
-                        if (hi - lo).abs() < 4.0 * f64::EPSILON {
-                            break;
-                        }
-                    }
+                    let inputs = &mut self.inputs;
+                    let plant = &mut self.plant;
+                    let kink_out = &mut rule.kink_out;
+                    let (root, _) = illinois((phase(i), g0), (phase(i + 1), g1), |phi| {
+                        Self::dither_inputs(inputs, n, q_dot, a, phi.sin());
+                        plant.kinks(inputs, kink_out);
+                        kink_out[k]
+                    });
                     rule.breaks.push(root);
                 }
             }
@@ -318,6 +292,50 @@ impl QuadratureAverage {
         }
         out.iter_mut().for_each(|o| *o /= PI);
     }
+}
+
+/// The root of g in (lo, hi), where g(lo) and g(hi) have opposite signs, by regula falsi with the
+/// Illinois modification (the end kept twice in a row has its g halved), falling back to the
+/// midpoint when an iterate leaves the bracket. Stops at g = 0, at a bracket narrower than
+/// 1e-15 (or 4 ulp), or after 60 evaluations. Returns the root and the number of evaluations.
+fn illinois(
+    (mut lo, mut glo): (f64, f64),
+    (mut hi, mut ghi): (f64, f64),
+    mut g: impl FnMut(f64) -> f64,
+) -> (f64, usize) {
+    let mut side = 0i8;
+    let mut root = 0.5 * (lo + hi);
+    let mut evaluations = 0;
+    for _ in 0..60 {
+        root = (lo * ghi - hi * glo) / (ghi - glo);
+        if !(root > lo && root < hi) {
+            root = 0.5 * (lo + hi);
+        }
+        let gr = g(root);
+        evaluations += 1;
+        if gr == 0.0 || hi - lo < 1e-15 {
+            break;
+        }
+        if (gr < 0.0) == (glo < 0.0) {
+            lo = root;
+            glo = gr;
+            if side == -1 {
+                ghi *= 0.5;
+            }
+            side = -1;
+        } else {
+            hi = root;
+            ghi = gr;
+            if side == 1 {
+                glo *= 0.5;
+            }
+            side = 1;
+        }
+        if (hi - lo).abs() < 4.0 * f64::EPSILON {
+            break;
+        }
+    }
+    (root, evaluations)
 }
 
 impl AveragedField for QuadratureAverage {
@@ -358,6 +376,36 @@ impl AveragedField for QuadratureAverage {
 
 #[cfg(test)]
 mod tests {
+    /// The kink finder against asin: the root of sin φ − s on a bracket of one kink-sample
+    /// spacing (π/64, as `mean_f_split` gives it) and on the whole half-period, to a few ulp,
+    /// in few evaluations: Illinois converges superlinearly, where plain regula falsi keeps one
+    /// end on a convex g (and bisection halves the bracket) and needs tens of evaluations.
+    #[test]
+    fn the_kink_finder_converges_superlinearly_to_the_root() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        for (s, lo, hi, most) in [
+            (0.3, 0.3f64.asin() - 0.02, 0.3f64.asin() + 0.029, 6),
+            (
+                -0.71,
+                (-0.71f64).asin() - 0.04,
+                (-0.71f64).asin() + 0.009,
+                6,
+            ),
+            (0.9, -FRAC_PI_2, FRAC_PI_2 - PI / 64.0, 12),
+        ] {
+            let g = |phi: f64| phi.sin() - s;
+            let (root, evaluations) = super::illinois((lo, g(lo)), (hi, g(hi)), g);
+            let want = f64::asin(s);
+            assert!(
+                (root - want).abs() <= 4.0 * f64::EPSILON,
+                "s = {s}: root {root} against asin {want}"
+            );
+            assert!(
+                (3..=most).contains(&evaluations),
+                "s = {s}: {evaluations} evaluations (expected 3..={most})"
+            );
+        }
+    }
     use super::*;
 
     /// ⟨sin^j θ⟩ = (j−1)!!/j!! for even j, 0 for odd j.
