@@ -113,6 +113,10 @@ fn rhs_is_drift_plus_dither_times_dither_field_and_the_force_is_c_u_hat_plus_a_d
             sys.control(t, x, &mut u);
             let force = [C[0] * x[4] + a[0] * d, C[1] * x[4] + a[1] * d];
             close(&u, &force, &format!("u at t = {t}, {x:?}"));
+            // The same force through the trait the comparisons (Section III.C) read it by.
+            let mut u = [f64::NAN; 2];
+            vocesc_core::esc::Controlled::force(&mut sys, t, x, &mut u);
+            close(&u, &force, &format!("Controlled::force at t = {t}, {x:?}"));
         }
     }
 }
