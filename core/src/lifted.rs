@@ -472,6 +472,8 @@ mod tests {
             let mut lift = Lift::from_model(&m, DEFAULT_PHASES).unwrap();
             let law = lift.law().clone();
             let got = lift.predicted_ripple(&m.initial_state());
+            // One per coordinate (a zip over an empty result would pass vacuously).
+            assert_eq!(got.len(), m.n(), "{stem}: {got:?}");
             for (g, a) in got.iter().zip(law.a()) {
                 let want = 2.0 * a.abs() / law.omega();
                 assert!(close(*g, want, 1e-9), "{stem}: {got:?} vs {want}");
