@@ -732,6 +732,66 @@ mod tests {
         assert_eq!(settling_time(&e, 10.0), Some(1.0));
     }
 
+    /// q(t) = 1 + 2e^{−t} + 0.01·sin(2πt/T) on the metric grid (T = 0.5): its period mean is
+    /// 1 + 2e^{−t}(e^T − 1)/T exactly (the sine averages out), so with q0 = 3 and q* = 1 it
+    /// enters the band f·|q0 − q*| at t_f = ln((e^T − 1)/(T f)) and stays: the settling time of
+    /// each fraction is the first grid time at or after t_f.
+    #[test]
+    fn settling_times_of_an_exponential_approach_are_analytic() {
+        let period: f64 = 0.5;
+        let dt = period / METRIC_SAMPLES_PER_PERIOD as f64;
+        let t: Vec<f64> = (0..=(12.0 / dt) as usize).map(|k| k as f64 * dt).collect();
+        let x: Vec<f64> = t
+            .iter()
+            .flat_map(|&t| {
+                let q = 1.0 + 2.0 * (-t).exp() + 0.01 * (std::f64::consts::TAU * t / period).sin();
+                [q, 0.0, 0.0]
+            })
+            .collect();
+        let fine = Trajectory { dim: 3, t, x };
+        let fractions = [0.02, 0.05, 0.1];
+        let got = settling_times(&fine, 1, &[3.0], &[Some(1.0)], &fractions);
+        assert_eq!(got.len(), 3, "{got:?}");
+        for (g, f) in got.iter().zip(fractions) {
+            let want = ((period.exp() - 1.0) / (period * f)).ln();
+            let g = g.unwrap_or_else(|| panic!("fraction {f}: not settled"));
+            assert!(
+                g >= want - 1e-9 && g <= want + dt + 1e-9,
+                "fraction {f}: settled at {g}, analytic {want} (grid {dt})"
+            );
+        }
+        // No target: one None per fraction.
+        assert_eq!(
+            settling_times(&fine, 1, &[3.0], &[None], &fractions),
+            [None; 3]
+        );
+    }
+
+    /// ripple_second_half is the peak-to-peak over t ≥ t_end/2 only: a signal with a jump of 5
+    /// in its first half and a sine of amplitude 0.1 (sampled at its peaks) in the second.
+    #[test]
+    fn the_second_half_ripple_ignores_the_first_half() {
+        let period: f64 = 1.0;
+        let dt = period / METRIC_SAMPLES_PER_PERIOD as f64;
+        let t: Vec<f64> = (0..=(20.0 / dt) as usize).map(|k| k as f64 * dt).collect();
+        let x: Vec<f64> = t
+            .iter()
+            .flat_map(|&t| {
+                let q = if t < 3.0 { 5.0 } else { 0.0 }
+                    + 0.1 * (std::f64::consts::TAU * t / period).sin();
+                [q, 0.0, 0.0]
+            })
+            .collect();
+        let fine = Trajectory { dim: 3, t, x };
+        let m = controller_metrics(&fine, 1, &[5.0], &[Some(0.0)], &mut |_, _, u| u[0] = 0.0);
+        assert!(
+            (m.ripple_second_half[0] - 0.2).abs() < 1e-12,
+            "{:?}",
+            m.ripple_second_half
+        );
+        assert!((m.ripple_last_10_periods[0] - 0.2).abs() < 1e-12);
+    }
+
     #[test]
     fn trapezoid_is_exact_for_linear_functions() {
         let t = [0.0, 0.5, 2.0, 3.0];
