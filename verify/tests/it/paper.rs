@@ -25,6 +25,8 @@ fn eval(model: &Model, exprs: &[Expr], x: &[f64]) -> Vec<f64> {
 }
 
 fn close(got: &[f64], want: &[f64], what: &str) {
+    // A zip over a shorter result would pass on what it leaves out.
+    assert_eq!(got.len(), want.len(), "{what}: {got:?} vs {want:?}");
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
         assert!(
             (g - w).abs() <= 1e-10 * w.abs().max(1.0),
