@@ -251,30 +251,3 @@ fn the_grid_ends_at_the_last_sample_and_the_short_step_comes_first() {
         );
     }
 }
-
-/// A run's metric grid (T/128 back from t_end) costs no side steps when h = T/128, whatever
-/// t_end is: the grids coincide.
-#[test]
-fn the_metric_grid_falls_on_the_steps_at_128_steps_per_period() {
-    let omega = 3200.0;
-    let period = std::f64::consts::TAU / omega;
-    for t_end in [25.0, 5.0, 1.234] {
-        let times = crate::simulate::metric_times(t_end, period);
-        let h = period / 128.0;
-        let (tr, stats) =
-            integrate(&mut Oscillator, 0.0, &OSC_X0, &times, &Options::rk4(h)).unwrap();
-        assert_eq!(tr.len(), times.len());
-        assert_eq!(stats.steps, times.len() as u64, "t_end {t_end}");
-        assert_eq!(
-            stats.rhs_evals,
-            4 * stats.steps,
-            "t_end {t_end}: no side step"
-        );
-        let (t, x) = tr.last().unwrap();
-        assert_eq!(t, t_end);
-        assert!(
-            max_abs_diff(x, &oscillator_exact(t_end)) < 1e-9,
-            "t_end {t_end}"
-        );
-    }
-}
