@@ -732,6 +732,14 @@ mod tests {
         assert_eq!(settling_time(&e, 10.0), Some(1.0));
     }
 
+    /// A one-coordinate state (q(t), 0, 0) on the metric grid of period T from 0 to t_end.
+    fn one_coordinate_grid(period: f64, t_end: f64, q: impl Fn(f64) -> f64) -> Trajectory {
+        let dt = period / METRIC_SAMPLES_PER_PERIOD as f64;
+        let t: Vec<f64> = (0..=(t_end / dt) as usize).map(|k| k as f64 * dt).collect();
+        let x = t.iter().flat_map(|&t| [q(t), 0.0, 0.0]).collect();
+        Trajectory { dim: 3, t, x }
+    }
+
     /// q(t) = 1 + 2e^{−t} + 0.01·sin(2πt/T) on the metric grid (T = 0.5): its period mean is
     /// 1 + 2e^{−t}(e^T − 1)/T exactly (the sine averages out), so with q0 = 3 and q* = 1 it
     /// enters the band f·|q0 − q*| at t_f = ln((e^T − 1)/(T f)) and stays: the settling time of
@@ -740,15 +748,9 @@ mod tests {
     fn settling_times_of_an_exponential_approach_are_analytic() {
         let period: f64 = 0.5;
         let dt = period / METRIC_SAMPLES_PER_PERIOD as f64;
-        let t: Vec<f64> = (0..=(12.0 / dt) as usize).map(|k| k as f64 * dt).collect();
-        let x: Vec<f64> = t
-            .iter()
-            .flat_map(|&t| {
-                let q = 1.0 + 2.0 * (-t).exp() + 0.01 * (std::f64::consts::TAU * t / period).sin();
-                [q, 0.0, 0.0]
-            })
-            .collect();
-        let fine = Trajectory { dim: 3, t, x };
+        let fine = one_coordinate_grid(period, 12.0, |t| {
+            1.0 + 2.0 * (-t).exp() + 0.01 * (std::f64::consts::TAU * t / period).sin()
+        });
         let fractions = [0.02, 0.05, 0.1];
         let got = settling_times(&fine, 1, &[3.0], &[Some(1.0)], &fractions);
         assert_eq!(got.len(), 3, "{got:?}");
@@ -772,17 +774,9 @@ mod tests {
     #[test]
     fn the_second_half_ripple_ignores_the_first_half() {
         let period: f64 = 1.0;
-        let dt = period / METRIC_SAMPLES_PER_PERIOD as f64;
-        let t: Vec<f64> = (0..=(20.0 / dt) as usize).map(|k| k as f64 * dt).collect();
-        let x: Vec<f64> = t
-            .iter()
-            .flat_map(|&t| {
-                let q = if t < 3.0 { 5.0 } else { 0.0 }
-                    + 0.1 * (std::f64::consts::TAU * t / period).sin();
-                [q, 0.0, 0.0]
-            })
-            .collect();
-        let fine = Trajectory { dim: 3, t, x };
+        let fine = one_coordinate_grid(period, 20.0, |t| {
+            (if t < 3.0 { 5.0 } else { 0.0 }) + 0.1 * (std::f64::consts::TAU * t / period).sin()
+        });
         let m = controller_metrics(&fine, 1, &[5.0], &[Some(0.0)], &mut |_, _, u| u[0] = 0.0);
         assert!(
             (m.ripple_second_half[0] - 0.2).abs() < 1e-12,
