@@ -13,7 +13,9 @@
 //! - the baseline: every case of the map's full loop as the hand-written RK4 loop at 128 steps
 //!   per period (what the old default integrated), no sampling, on a 2-thread pool;
 //! - the map itself, `vocesc map … --jobs 2` (the release binary, as a user runs it): wall and
-//!   CPU time, the ratio to the target and to the baseline's CPU.
+//!   CPU time, the ratio to the target and to the baseline's CPU. mass_spring is mapped twice:
+//!   as its model file's `[map]` section lays it out (ω ×1/4 … ×16, 16 × 17: the default
+//!   command) and over the tool's own default ω ×1/4 … ×256 (16 × 16), for the record.
 //!
 //! `cargo bench --bench map` runs all of it; `cargo bench --bench map -- cases` only the
 //! per-case breakdown; `-- mass_spring` or `-- flapper` one map and its baseline.
@@ -46,11 +48,20 @@ struct Target {
     seconds: f64,
 }
 
-const TARGETS: [Target; 2] = [
+const TARGETS: [Target; 3] = [
+    // The model file's own range (its `[map]`: ω ×1/4 … ×16, 16 × 17).
     Target {
         model: "mass_spring",
         t_end: None,
         flags: &[],
+        seconds: 15.0,
+    },
+    // The tool's default range, which mass_spring's file narrows (for the record: the columns
+    // ω ×16 … ×256 are nine tenths of the cost).
+    Target {
+        model: "mass_spring",
+        t_end: None,
+        flags: &["--omega-range", "0.25:256", "--points", "16x16"],
         seconds: 15.0,
     },
     Target {
@@ -219,8 +230,21 @@ fn breakdown(root: &Path, t: &Target, integrator: Option<IntegratorChoice>) {
 }
 
 /// The baseline over every case of a map, and the map through the binary.
-fn whole(root: &Path, scratch: &Path, t: &Target) {
-    let map = map_of(root, t, Settings::default());
+fn whole(root: &Path, scratch: &Path, t: &Target, index: usize) {
+    // What the binary maps: the model file's `[map]` defaults, then the target's flags.
+    let model = vocesc_core::Model::load(root.join(format!("models/{}.toml", t.model)))
+        .unwrap_or_else(|e| panic!("{}: {e}", t.model));
+    let mut settings = Settings::for_model(&model);
+    for pair in t.flags.chunks(2) {
+        match pair {
+            ["--omega-range", r] => {
+                settings.omega_range = vocesc::map::parse_range("--omega-range", r).unwrap()
+            }
+            ["--points", p] => settings.points = vocesc::map::parse_points(p).unwrap(),
+            _ => {}
+        }
+    }
+    let map = map_of(root, t, settings);
     let cases = map.sweep.cases();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(CORES)
@@ -241,7 +265,7 @@ fn whole(root: &Path, scratch: &Path, t: &Target) {
     println!(
         "  baseline, {cases} cases' loops as hand-written RK4 at T/128 to t_end ({CORES} threads): {base_wall:6.2} s wall, {base_cpu:6.2} s CPU"
     );
-    let out: PathBuf = scratch.join(t.model);
+    let out: PathBuf = scratch.join(format!("{}-{index}", t.model));
     let (_, child0) = cpu_seconds();
     let start = Instant::now();
     let status = std::process::Command::new(env!("CARGO_BIN_EXE_vocesc"))
@@ -288,14 +312,20 @@ fn main() {
             rtol: 1e-8,
             atol: 1e-10,
         };
+        let mut seen = Vec::new();
         for t in &TARGETS {
+            // One breakdown per model (its case at ω ×64 in the tool's default layout).
+            if seen.contains(&t.model) {
+                continue;
+            }
+            seen.push(t.model);
             breakdown(root, t, None);
             breakdown(root, t, Some(dop853));
         }
     }
-    for t in &TARGETS {
+    for (i, t) in TARGETS.iter().enumerate() {
         if want(t.model) {
-            whole(root, &scratch, t);
+            whole(root, &scratch, t, i);
         }
     }
     std::fs::remove_dir_all(&scratch).ok();

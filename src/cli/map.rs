@@ -48,13 +48,15 @@ pub struct MapArgs {
     /// Model file (TOML), e.g. models/mass_spring.toml.
     #[arg(required_unless_present = "merge")]
     pub model: Option<PathBuf>,
-    /// Multipliers of the model's ω, LO:HI, log-spaced [default: 0.25:256].
+    /// Multipliers of the model's ω, LO:HI, log-spaced [default: the model file's
+    /// map.omega_range, else 0.25:256].
     #[arg(long, value_name = "LO:HI")]
     pub omega_range: Option<String>,
-    /// Multipliers of the model's k, LO:HI, log-spaced [default: 0.25:4].
+    /// Multipliers of the model's k, LO:HI, log-spaced [default: the model file's map.k_range,
+    /// else 0.25:4].
     #[arg(long, value_name = "LO:HI")]
     pub k_range: Option<String>,
-    /// Points along ω and along k, NxM [default: 16x16].
+    /// Points along ω and along k, NxM [default: the model file's map.points, else 16x16].
     #[arg(long, value_name = "NxM")]
     pub points: Option<String>,
     /// End time in seconds of every case [default: the model's simulation.t_end].
@@ -214,11 +216,15 @@ fn run_inner(a: MapArgs) -> Result<()> {
     if a.jobs == Some(0) {
         bail!("--jobs 0: give at least 1 worker thread");
     }
+    let integrator = integrator(&a)?;
+    let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
+    // The model's own `[map]` defaults, then the flags.
+    let loaded = vocesc_core::Model::load(model).map_err(crate::sweep::SweepError::from)?;
     let mut settings = Settings {
         t_end: a.t_end,
-        integrator: integrator(&a)?,
-        shard: a.shard.as_deref().map(Shard::parse).transpose()?,
-        ..Settings::default()
+        integrator,
+        shard,
+        ..Settings::for_model(&loaded)
     };
     if let Some(r) = &a.omega_range {
         settings.omega_range = map::parse_range("--omega-range", r)?;

@@ -62,7 +62,7 @@ pub const DEFAULT_STEPS_PER_PERIOD: u64 = 128;
 /// Default tolerance on the largest error, in each coordinate's unit.
 pub const DEFAULT_TOLERANCE: f64 = 0.1;
 /// Most points along one axis.
-pub const MAX_POINTS: usize = 1000;
+pub const MAX_POINTS: usize = vocesc_core::model::map::MAX_POINTS;
 
 /// What to map: the model file, the multiplier ranges and counts, the horizon, the integrator.
 #[derive(Clone, Debug)]
@@ -82,6 +82,8 @@ pub struct Settings {
 }
 
 impl Default for Settings {
+    /// The tool's defaults ([`DEFAULT_OMEGA_RANGE`], [`DEFAULT_K_RANGE`], [`DEFAULT_POINTS`]),
+    /// whatever the model file's `[map]` section says (see [`Settings::for_model`]).
     fn default() -> Self {
         Settings {
             omega_range: DEFAULT_OMEGA_RANGE,
@@ -90,6 +92,20 @@ impl Default for Settings {
             t_end: None,
             integrator: None,
             shard: None,
+        }
+    }
+}
+
+impl Settings {
+    /// The defaults of `model`'s map: its `[map]` section where it has one, the tool's
+    /// defaults elsewhere. `vocesc map` starts from these and applies its flags.
+    pub fn for_model(model: &vocesc_core::Model) -> Settings {
+        let d = Settings::default();
+        Settings {
+            omega_range: model.map.omega_range.unwrap_or(d.omega_range),
+            k_range: model.map.k_range.unwrap_or(d.k_range),
+            points: model.map.points.unwrap_or(d.points),
+            ..d
         }
     }
 }

@@ -280,3 +280,74 @@ fn verify_number_fields_other_than_value_rel_abs_are_located_errors() {
     assert!(e.contains("unknown field `tol`"), "{e}");
     assert!(e.contains("`value`, `rel`"), "{e}");
 }
+
+/// The fixture with a `[map]` section of these lines.
+fn with_map(lines: &str) -> String {
+    format!("{GOOD}\n[map]\n{lines}\n")
+}
+
+#[test]
+fn a_map_section_sets_the_models_map_defaults() {
+    assert_eq!(
+        Model::parse(GOOD, "m.toml", "m").unwrap().map,
+        vocesc_core::model::MapDefaults::default()
+    );
+    let text = with_map("omega_range = [0.25, 16]\nk_range = [\"1/alpha\", 2]\npoints = [9, 5]");
+    let m = Model::parse(&text, "m.toml", "m").unwrap();
+    // alpha = 20 in the fixture.
+    assert_eq!(m.map.omega_range, Some((0.25, 16.0)));
+    assert_eq!(m.map.k_range, Some((1.0 / 20.0, 2.0)));
+    assert_eq!(m.map.points, Some((9, 5)));
+    let text = with_map("points = [16, 17]");
+    let m = Model::parse(&text, "m.toml", "m").unwrap();
+    assert_eq!((m.map.omega_range, m.map.points), (None, Some((16, 17))));
+}
+
+#[test]
+fn a_bad_map_section_is_a_located_error() {
+    let text = with_map("omega_range = [0.25, 16, 64]");
+    check(
+        &text,
+        "[0.25, 16, 64]",
+        0,
+        "map.omega_range has 3 entries, expected 2: [LO, HI]",
+    );
+    let text = with_map("k_range = [0, 4]");
+    check(
+        &text,
+        "[0, 4]",
+        0,
+        "map.k_range = [0, 4]: multipliers must be positive",
+    );
+    let text = with_map("omega_range = [16, 0.25]");
+    check(&text, "[16, 0.25]", 0, "LO must be less than HI");
+    let text = with_map("omega_range = [4, 4]");
+    check(&text, "[4, 4]", 0, "LO must be less than HI");
+    let text = with_map("points = [16, 1]");
+    check(
+        &text,
+        "1]",
+        0,
+        "map.points[2] must be an integer between 2 and 1000, got 1",
+    );
+    let text = with_map("points = [1001, 16]");
+    check(
+        &text,
+        "1001",
+        0,
+        "map.points[1] must be an integer between 2 and 1000",
+    );
+    let text = with_map("points = [16]");
+    check(&text, "[16]", 0, "map.points has 1 entries, expected 2");
+    let text = with_map("omega_range = [\"1/(m - 1)\", 4]");
+    check(
+        &text,
+        "\"1/(m",
+        0,
+        "map.omega_range[1] must be a finite number",
+    );
+    let text = with_map("omega = [1, 4]");
+    let e = error_of(&text);
+    assert!(e.contains("unknown field `omega`"), "{e}");
+    assert!(e.contains("`omega_range`, `k_range`, `points`"), "{e}");
+}

@@ -475,6 +475,89 @@ fn bad_input_gets_a_clear_error() {
     );
 }
 
+/// The ω values (as multipliers of the model's own) and the k values of a map's definition.
+fn axes(dir: &Path) -> (Vec<f64>, Vec<f64>) {
+    let def: Json =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("map.json")).unwrap()).unwrap();
+    let axis = |i: usize| -> Vec<f64> {
+        let v = &def["vary"][i];
+        let own = num(v["model_value"].as_str().unwrap());
+        v["values"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| num(x.as_str().unwrap()) / own)
+            .collect()
+    };
+    (axis(0), axis(1))
+}
+
+/// A model file's `[map]` section is the map's default, and each flag overrides its entry:
+/// ω ×1 … ×4 over 2 points is {1, 4}, over 3 points {1, 2, 4} (log-spaced); without a `[map]`
+/// section the tool's own ×1/4 … ×256 (16 points) and ×1/4 … ×4 apply.
+#[test]
+fn a_model_files_map_section_is_the_default_and_flags_override_it() {
+    let g = scratch("section");
+    let text = std::fs::read_to_string(model_path("mass_spring")).unwrap();
+    let base = text.split("\n[map]").next().unwrap().to_string();
+    let file = g.path().join("m.toml");
+    std::fs::write(
+        &file,
+        format!("{base}\n[map]\nomega_range = [1, 4]\nk_range = [0.5, 1]\npoints = [2, 2]\n"),
+    )
+    .unwrap();
+    let out = g.path().join("a");
+    ok(&["map", s(&file), "--t-end", "1", "--out", s(&out), "--quiet"]);
+    assert_eq!(axes(&out), (vec![1.0, 4.0], vec![0.5, 1.0]));
+    let out = g.path().join("b");
+    ok(&[
+        "map",
+        s(&file),
+        "--t-end",
+        "1",
+        "--points",
+        "3x2",
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    assert_eq!(axes(&out), (vec![1.0, 2.0, 4.0], vec![0.5, 1.0]));
+    let out = g.path().join("c");
+    ok(&[
+        "map",
+        s(&file),
+        "--t-end",
+        "1",
+        "--omega-range",
+        "2:4",
+        "--k-range",
+        "1:2",
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    assert_eq!(axes(&out), (vec![2.0, 4.0], vec![1.0, 2.0]));
+    // Without the section: the tool's defaults, read from map.json (one shard of 256 runs
+    // only case 0, ω ×1/4 and k ×1/4, to 0.2 s).
+    let file = g.path().join("plain.toml");
+    std::fs::write(&file, &base).unwrap();
+    let out = g.path().join("d");
+    ok(&[
+        "map",
+        s(&file),
+        "--t-end",
+        "0.2",
+        "--shard",
+        "1/256",
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    let (w, k) = axes(&out);
+    assert_eq!((w.len(), k.len()), (16, 16));
+    assert_eq!((w[0], w[15], k[0], k[15]), (0.25, 256.0, 0.25, 4.0));
+}
+
 /// The report's flapper map against the issue's own measurements (issue 11, made with a
 /// separate RK4 run at 100 steps per period over 5 s): the largest |z − z̄| 3.3 / 3.7 / 2.6 /
 /// 0.58 m and |φ − φ̄| 206 / 2.7 / 0.9 / 0.3 rad at ω ×1 / 4 / 16 / 64, and at ×64 z(5 s) =

@@ -704,6 +704,10 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
         Some(b) => Some(build_baseline(cx, b, &parameters, n, gains.omega.value)?),
         None => None,
     };
+    let map = match &raw.map {
+        Some(m) => build_map(cx, m, &parameters)?,
+        None => MapDefaults::default(),
+    };
     let name = raw
         .name
         .as_ref()
@@ -728,5 +732,69 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
             .as_ref()
             .map(|v| build_verify(cx, v))
             .transpose()?,
+        map,
+    })
+}
+
+/// `[map]`: two multiplier ranges (positive, LO < HI) and the points along each axis.
+fn build_map(cx: &Cx, raw: &RawMap, parameters: &[Parameter]) -> Result<MapDefaults> {
+    let pair = |v: &SVec<RawScalar>, what: &str| -> Result<(f64, f64)> {
+        let items = v.get_ref();
+        if items.len() != 2 {
+            return Err(cx.err(
+                v.span(),
+                format!(
+                    "{what} has {} entries, expected 2: [LO, HI], multipliers of the model's own value",
+                    items.len()
+                ),
+            ));
+        }
+        let lo = scalar(cx, &items[0], parameters, &format!("{what}[1]"))?.value;
+        let hi = scalar(cx, &items[1], parameters, &format!("{what}[2]"))?.value;
+        if !(lo > 0.0 && hi > 0.0) {
+            return Err(cx.err(
+                v.span(),
+                format!("{what} = [{lo}, {hi}]: multipliers must be positive (the axes are logarithmic)"),
+            ));
+        }
+        if lo >= hi {
+            return Err(cx.err(
+                v.span(),
+                format!("{what} = [{lo}, {hi}]: LO must be less than HI"),
+            ));
+        }
+        Ok((lo, hi))
+    };
+    let points = match &raw.points {
+        Some(v) => {
+            let items = v.get_ref();
+            if items.len() != 2 {
+                return Err(cx.err(
+                    v.span(),
+                    format!(
+                        "map.points has {} entries, expected 2: [along ω, along k]",
+                        items.len()
+                    ),
+                ));
+            }
+            let max = map::MAX_POINTS as i64;
+            let w = positive_int(cx, &items[0], "map.points[1]", 2, max)? as usize;
+            let k = positive_int(cx, &items[1], "map.points[2]", 2, max)? as usize;
+            Some((w, k))
+        }
+        None => None,
+    };
+    Ok(MapDefaults {
+        omega_range: raw
+            .omega_range
+            .as_ref()
+            .map(|v| pair(v, "map.omega_range"))
+            .transpose()?,
+        k_range: raw
+            .k_range
+            .as_ref()
+            .map(|v| pair(v, "map.k_range"))
+            .transpose()?,
+        points,
     })
 }

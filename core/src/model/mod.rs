@@ -12,10 +12,12 @@ use crate::expr::Expr;
 
 pub mod baseline;
 mod build;
+pub mod map;
 mod schema;
 pub mod verify;
 
 pub use baseline::{BaselineInitial, BaselineSpec, Ge2021, Suttner2022, Variant};
+pub use map::MapDefaults;
 pub use verify::{Located, VerifySection};
 
 /// Default number of Gauss–Chebyshev nodes of the averaged system (see [`crate::average`]).
@@ -200,6 +202,8 @@ pub struct Model {
     /// The `[verify]` section, if any: expectations the verify tool checks (typed and located
     /// here; their meaning is verify's).
     pub verify: Option<VerifySection>,
+    /// The `[map]` section: the model's own defaults for `vocesc map`.
+    pub map: MapDefaults,
 }
 
 impl Model {

@@ -56,6 +56,16 @@ pub(super) struct RawModel {
     pub(super) simulation: RawSimulation,
     pub(super) baseline: Option<RawBaseline>,
     pub(super) verify: Option<RawVerify>,
+    pub(super) map: Option<RawMap>,
+}
+
+/// `[map]`: the model's defaults for `vocesc map`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawMap {
+    pub(super) omega_range: Option<SVec<RawScalar>>,
+    pub(super) k_range: Option<SVec<RawScalar>>,
+    pub(super) points: Option<SVec<i64>>,
 }
 
 /// `[parameter_info]` entry: the unit and description of one parameter (both optional).
