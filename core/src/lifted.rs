@@ -416,6 +416,50 @@ mod tests {
         }
     }
 
+    /// Two coordinates and a J of both (no shipped model has one: their J reads one
+    /// coordinate), so each ∂J/∂q_i·(v_i + A_i s) term of F's û row is exercised: ⟨F⟩ against
+    /// the quadrature average, and the û row of the mean against its hand form
+    /// −k Σ_i ∂J/∂q_i·A_i/2 (⟨s⟩ = 0, ⟨s²⟩ = 1/2).
+    #[test]
+    fn mean_of_f_with_j_of_every_coordinate() {
+        let text = r#"
+[parameters]
+[plant]
+coordinates = ["p", "r"]
+f = ["-2*p - 0.5*p_dot + r", "-r - r_dot^3"]
+J = "(p - 1)^2 + 3*(r + 0.5)^2"
+[esc]
+c = [1, -2]
+a = [0.4, 0.7]
+k = 1.5
+omega = 40
+[initial]
+q = [0, 0]
+[simulation]
+t_end = 1
+"#;
+        let m = Model::parse(text, "two.toml", "two").unwrap();
+        let mut lift = Lift::from_model(&m, DEFAULT_PHASES).unwrap();
+        let mut quad = QuadratureAverage::new(&m, 32).unwrap();
+        let mut rng = crate::test_rng::Rng::new(11);
+        for _ in 0..20 {
+            let y: Vec<f64> = (0..5).map(|_| rng.range(-2.0, 2.0)).collect();
+            let (mut a, mut b) = (vec![0.0; 5], vec![0.0; 5]);
+            lift.mean_field(&y, &mut a);
+            quad.field(&y, &mut b);
+            for (x, w) in a.iter().zip(&b) {
+                assert!(close(*x, *w, 1e-11), "{a:?} vs {b:?} at {y:?}");
+            }
+            let grad = [2.0 * (y[0] - 1.0), 6.0 * (y[1] + 0.5)];
+            let want = -1.5 * (grad[0] * 0.4 + grad[1] * 0.7) / 2.0;
+            assert!(
+                close(a[4], want, 1e-12),
+                "û row {} vs {want} at {y:?}",
+                a[4]
+            );
+        }
+    }
+
     /// Linear plant f = −κ q − β v, J = (q − r)²: by hand, F − ⟨F⟩ has only sin θ and cos 2θ
     /// terms and its zero-mean antiderivative is
     /// w_q = −a cos θ, w_v = (β a − c k J) cos θ, w_û = k J' v cos θ + (k J' a/4) sin 2θ.
