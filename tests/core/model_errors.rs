@@ -305,49 +305,49 @@ fn a_map_section_sets_the_models_map_defaults() {
 
 #[test]
 fn a_bad_map_section_is_a_located_error() {
-    let text = with_map("omega_range = [0.25, 16, 64]");
-    check(
-        &text,
-        "[0.25, 16, 64]",
-        0,
-        "map.omega_range has 3 entries, expected 2: [LO, HI]",
-    );
-    let text = with_map("k_range = [0, 4]");
-    check(
-        &text,
-        "[0, 4]",
-        0,
-        "map.k_range = [0, 4]: multipliers must be positive",
-    );
-    let text = with_map("omega_range = [16, 0.25]");
-    check(&text, "[16, 0.25]", 0, "LO must be less than HI");
-    let text = with_map("omega_range = [4, 4]");
-    check(&text, "[4, 4]", 0, "LO must be less than HI");
-    let text = with_map("points = [16, 1]");
-    check(
-        &text,
-        "1]",
-        0,
-        "map.points[2] must be an integer between 2 and 1000, got 1",
-    );
-    let text = with_map("points = [1001, 16]");
-    check(
-        &text,
-        "1001",
-        0,
-        "map.points[1] must be an integer between 2 and 1000",
-    );
-    let text = with_map("points = [16]");
-    check(&text, "[16]", 0, "map.points has 1 entries, expected 2");
-    let text = with_map("omega_range = [\"1/(m - 1)\", 4]");
-    check(
-        &text,
-        "\"1/(m",
-        0,
-        "map.omega_range[1] must be a finite number",
-    );
-    let text = with_map("omega = [1, 4]");
-    let e = error_of(&text);
+    // (the section's line, where the error points, what it says)
+    let cases = [
+        (
+            "omega_range = [0.25, 16, 64]",
+            "[0.25, 16, 64]",
+            "map.omega_range has 3 entries, expected 2: [LO, HI]",
+        ),
+        (
+            "k_range = [0, 4]",
+            "[0, 4]",
+            "map.k_range = [0, 4]: multipliers must be positive",
+        ),
+        (
+            "omega_range = [16, 0.25]",
+            "[16, 0.25]",
+            "LO must be less than HI",
+        ),
+        ("omega_range = [4, 4]", "[4, 4]", "LO must be less than HI"),
+        (
+            "points = [16, 1]",
+            "1]",
+            "map.points[2] must be an integer between 2 and 1000, got 1",
+        ),
+        (
+            "points = [1001, 16]",
+            "1001",
+            "map.points[1] must be an integer between 2 and 1000",
+        ),
+        (
+            "points = [16]",
+            "[16]",
+            "map.points has 1 entries, expected 2",
+        ),
+        (
+            "omega_range = [\"1/(m - 1)\", 4]",
+            "\"1/(m",
+            "map.omega_range[1] must be a finite number",
+        ),
+    ];
+    for (line, needle, message) in cases {
+        check(&with_map(line), needle, 0, message);
+    }
+    let e = error_of(&with_map("omega = [1, 4]"));
     assert!(e.contains("unknown field `omega`"), "{e}");
     assert!(e.contains("`omega_range`, `k_range`, `points`"), "{e}");
 }

@@ -738,63 +738,54 @@ fn build(cx: &Cx, raw: RawModel, default_name: &str) -> Result<Model> {
 
 /// `[map]`: two multiplier ranges (positive, LO < HI) and the points along each axis.
 fn build_map(cx: &Cx, raw: &RawMap, parameters: &[Parameter]) -> Result<MapDefaults> {
-    let pair = |v: &SVec<RawScalar>, what: &str| -> Result<(f64, f64)> {
-        let items = v.get_ref();
-        if items.len() != 2 {
-            return Err(cx.err(
-                v.span(),
-                format!(
-                    "{what} has {} entries, expected 2: [LO, HI], multipliers of the model's own value",
-                    items.len()
-                ),
-            ));
+    // Each entry is a pair; `shape` says what its two entries are.
+    let two = |span: Range<usize>, len: usize, what: &str, shape: &str| -> Result<()> {
+        if len == 2 {
+            return Ok(());
         }
+        Err(cx.err(
+            span,
+            format!("{what} has {len} entries, expected 2: {shape}"),
+        ))
+    };
+    let range = |v: &SVec<RawScalar>, what: &str| -> Result<(f64, f64)> {
+        let items = v.get_ref();
+        two(
+            v.span(),
+            items.len(),
+            what,
+            "[LO, HI], multipliers of the model's own value",
+        )?;
         let lo = scalar(cx, &items[0], parameters, &format!("{what}[1]"))?.value;
         let hi = scalar(cx, &items[1], parameters, &format!("{what}[2]"))?.value;
-        if !(lo > 0.0 && hi > 0.0) {
-            return Err(cx.err(
-                v.span(),
-                format!("{what} = [{lo}, {hi}]: multipliers must be positive (the axes are logarithmic)"),
-            ));
-        }
-        if lo >= hi {
-            return Err(cx.err(
-                v.span(),
-                format!("{what} = [{lo}, {hi}]: LO must be less than HI"),
-            ));
-        }
-        Ok((lo, hi))
+        let wrong = if !(lo > 0.0 && hi > 0.0) {
+            "multipliers must be positive (the axes are logarithmic)"
+        } else if lo >= hi {
+            "LO must be less than HI"
+        } else {
+            return Ok((lo, hi));
+        };
+        Err(cx.err(v.span(), format!("{what} = [{lo}, {hi}]: {wrong}")))
     };
-    let points = match &raw.points {
-        Some(v) => {
-            let items = v.get_ref();
-            if items.len() != 2 {
-                return Err(cx.err(
-                    v.span(),
-                    format!(
-                        "map.points has {} entries, expected 2: [along ω, along k]",
-                        items.len()
-                    ),
-                ));
-            }
-            let max = map::MAX_POINTS as i64;
-            let w = positive_int(cx, &items[0], "map.points[1]", 2, max)? as usize;
-            let k = positive_int(cx, &items[1], "map.points[2]", 2, max)? as usize;
-            Some((w, k))
-        }
-        None => None,
+    let points = |v: &SVec<i64>| -> Result<(usize, usize)> {
+        let items = v.get_ref();
+        two(v.span(), items.len(), "map.points", "[along ω, along k]")?;
+        let max = map::MAX_POINTS as i64;
+        let w = positive_int(cx, &items[0], "map.points[1]", 2, max)?;
+        let k = positive_int(cx, &items[1], "map.points[2]", 2, max)?;
+        Ok((w as usize, k as usize))
     };
     Ok(MapDefaults {
         omega_range: raw
             .omega_range
             .as_ref()
-            .map(|v| pair(v, "map.omega_range"))
+            .map(|v| range(v, "map.omega_range"))
             .transpose()?,
         k_range: raw
             .k_range
             .as_ref()
-            .map(|v| pair(v, "map.k_range"))
+            .map(|v| range(v, "map.k_range"))
             .transpose()?,
-        points,
+        points: raw.points.as_ref().map(points).transpose()?,
     })
 }
