@@ -792,6 +792,37 @@ mod tests {
         let y: Vec<f64> = t.iter().map(|t| 3.0 * t + 1.0).collect();
         assert!((trapezoid(&t, &y) - (1.5 * 9.0 + 3.0)).abs() < 1e-12);
     }
+
+    /// Within the first period the window's ripple is max − min of every sample so far, the
+    /// first included (by hand: −3, 1, 2 give 5). cargo-mutants: `self.k - count` → `/` in the
+    /// second fold started it at sample 1, which no test saw (from one period on, both folds
+    /// visit every slot of the ring, so the change is equivalent there).
+    #[test]
+    fn the_window_ripple_of_a_first_period_counts_its_first_sample() {
+        let mut w = PeriodWindow::default();
+        for v in [-3.0, 1.0, 2.0] {
+            w.push(v);
+        }
+        assert_eq!(w.ripple(), 5.0);
+        let mut w = PeriodWindow::default();
+        for v in [4.0, -1.0, 0.5] {
+            w.push(v);
+        }
+        assert_eq!(w.ripple(), 5.0);
+    }
+
+    /// A mean exactly on the band's edge is inside it, in the stream as in the batch rule (by
+    /// hand: band 0.1, errors 0.5, 0.1, 0.05, 0.1 at t = 0 … 3 settle at t = 1).
+    #[test]
+    fn a_mean_on_the_band_edge_is_inside() {
+        let errors = [(0.0, 0.5), (1.0, 0.1), (2.0, 0.05), (3.0, 0.1)];
+        assert_eq!(settling_time(&errors, 0.1), Some(1.0));
+        let mut rule = SettlingRule::new(0.1);
+        for (t, e) in errors {
+            rule.push(t, e);
+        }
+        assert_eq!(rule.time(), Some(1.0));
+    }
 }
 
 /// Metrics of one controller in a comparison (Section III.C), from its fine grid (128 samples
