@@ -786,6 +786,32 @@ mod tests {
         assert!((m.ripple_last_10_periods[0] - 0.2).abs() < 1e-12);
     }
 
+    /// The second half starts at t_end/2 itself: a spike of 3 on exactly that sample (t = 10 of
+    /// 20, a grid point) is its ripple. cargo-mutants: `t < t_end/2` → `<=` left it out.
+    #[test]
+    fn the_second_half_starts_at_half_the_horizon() {
+        let fine = one_coordinate_grid(1.0, 20.0, |t| if t == 10.0 { 3.0 } else { 0.0 });
+        let m = controller_metrics(&fine, 1, &[5.0], &[Some(0.0)], &mut |_, _, u| u[0] = 0.0);
+        assert_eq!(m.ripple_second_half, [3.0]);
+    }
+
+    /// V̇ values already at or below the threshold 1e-9·(largest |V̇| so far) are counted at
+    /// once, not kept for the final count, so the stream's memory stays bounded: after 100.0,
+    /// a thousand values of 1e-9 (below 1e-7) leave only the 100.0 pending. cargo-mutants:
+    /// `1e-9 * scale` → `/` kept them all (the final count was still right: `finish` judges
+    /// the pending values again).
+    #[test]
+    fn lyapunov_values_below_the_threshold_are_not_kept() {
+        let mut s = LyapunovStats::default();
+        s.push(100.0);
+        for _ in 0..1000 {
+            s.push(1e-9);
+        }
+        assert_eq!((s.pending.len(), s.nonpositive), (1, 1000));
+        let l = s.finish();
+        assert_eq!(l.fraction_nonpositive, 1000.0 / 1001.0);
+    }
+
     #[test]
     fn trapezoid_is_exact_for_linear_functions() {
         let t = [0.0, 0.5, 2.0, 3.0];
