@@ -406,6 +406,21 @@ mod tests {
             );
         }
     }
+
+    /// An end where g is almost 0 while the root is far from it: the regula falsi iterate
+    /// rounds onto that end (1e-300/0.3 is below half an ulp of 0.5), so the finder must halve
+    /// the bracket there instead. Kept on the end, it would evaluate the same point again and
+    /// again, and Illinois' halving of the far end's g would need ~940 evaluations to move it.
+    #[test]
+    fn the_kink_finder_bisects_when_the_iterate_lands_on_an_end() {
+        let g = |phi: f64| if phi < 1.2 { -1e-300 } else { phi - 1.2 };
+        let (root, evaluations) = super::illinois((0.5, g(0.5)), (1.5, g(1.5)), g);
+        assert!(
+            (root - 1.2).abs() <= 1e-12,
+            "root {root} (expected 1.2), {evaluations} evaluations"
+        );
+        assert!(evaluations <= 60, "{evaluations} evaluations");
+    }
     use super::*;
 
     /// ⟨sin^j θ⟩ = (j−1)!!/j!! for even j, 0 for odd j.
