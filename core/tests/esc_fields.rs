@@ -174,3 +174,55 @@ fn the_dither_flow_on_the_flapper_is_v_plus_a_s_and_u_hat_plus_k_j_s() {
         }
     }
 }
+
+/// The transformed field of the lifted trajectory is the drift pulled back through the dither
+/// flow (variation of constants, x = Φ_s(y)): DΦ_s(y)·F(s, y) = Z(Φ_s(y)). Φ_s(q, v, û) =
+/// (q, v + A s, û + k J(q) s), so DΦ_s·F = (F_q, F_v, F_û + k s ∇J(q)·F_q), with ∇J = (2(z − 1), 0)
+/// by hand; the right side is [`ClosedLoop::drift`] at [`Lift::dither_flow`]'s point. On the
+/// flapper, with s across [−1, 1] and states where every term of f and of ∇J matters.
+///
+/// [`Lift::dither_flow`]: vocesc_core::lifted::Lift::dither_flow
+#[test]
+fn the_transformed_field_is_the_drift_pulled_back_through_the_dither_flow() {
+    let model = Model::parse(
+        include_str!("../../models/flapper.toml"),
+        "flapper.toml",
+        "flapper",
+    )
+    .unwrap();
+    let mut lift = vocesc_core::lifted::Lift::from_model(&model, 16).unwrap();
+    let mut sys = flapper();
+    for y in STATES {
+        for s in [-1.0, -0.37, 0.0, 0.05, 0.81] {
+            let mut field = [f64::NAN; 5];
+            lift.transformed_field(s, &y, &mut field);
+            let mut x = [f64::NAN; 5];
+            lift.dither_flow(s, &y, &mut x);
+            let mut z = [f64::NAN; 5];
+            sys.drift(&x, &mut z);
+            let grad_j = [2.0 * (y[0] - 1.0), 0.0];
+            let correction = K * s * (grad_j[0] * field[0] + grad_j[1] * field[1]);
+            let pushed = [
+                field[0],
+                field[1],
+                field[2],
+                field[3],
+                field[4] + correction,
+            ];
+            for i in 0..5 {
+                // The û row is a difference of two terms of size |F_û|: rounding scales with them.
+                let scale = z[i]
+                    .abs()
+                    .max(field[i].abs())
+                    .max(correction.abs())
+                    .max(1.0);
+                assert!(
+                    (pushed[i] - z[i]).abs() <= 1e-12 * scale,
+                    "s = {s}, y = {y:?}: DΦ·F [{i}] = {} against Z(Φ_s(y)) = {} (F = {field:?})",
+                    pushed[i],
+                    z[i]
+                );
+            }
+        }
+    }
+}
