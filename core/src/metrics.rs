@@ -795,6 +795,27 @@ mod tests {
         assert_eq!(m.ripple_second_half, [3.0]);
     }
 
+    /// The last ten periods of a 25 s run (T = 1) are t ∈ [15, 25], ten periods of samples and
+    /// both ends: a spike of 3 on t = 15 itself is their ripple, and a spike of −7 one sample
+    /// earlier is not. cargo-mutants: `10·p + 1` → `10·p − 1` samples started the window two
+    /// samples late and gave 0.
+    #[test]
+    fn the_last_ten_periods_start_ten_periods_before_the_end() {
+        let dt = 1.0 / METRIC_SAMPLES_PER_PERIOD as f64;
+        let fine = one_coordinate_grid(1.0, 25.0, |t| {
+            if t == 15.0 {
+                3.0
+            } else if t == 15.0 - dt {
+                -7.0
+            } else {
+                0.0
+            }
+        });
+        let m = controller_metrics(&fine, 1, &[5.0], &[Some(0.0)], &mut |_, _, u| u[0] = 0.0);
+        assert_eq!(m.ripple_last_10_periods, [3.0]);
+        assert_eq!(m.ripple_second_half, [10.0]);
+    }
+
     /// V̇ values already at or below the threshold 1e-9·(largest |V̇| so far) are counted at
     /// once, not kept for the final count, so the stream's memory stays bounded: after 100.0,
     /// a thousand values of 1e-9 (below 1e-7) leave only the 100.0 pending. cargo-mutants:
