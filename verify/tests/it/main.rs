@@ -3,6 +3,7 @@
 
 mod averaging;
 mod canon;
+mod checks;
 mod cli;
 mod expect;
 mod faults;

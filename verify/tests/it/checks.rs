@@ -1,0 +1,101 @@
+//! Single checks on plants no shipped model is: each test builds the context of one model file
+//! written here and runs one check, so the guard it pins is reached directly.
+
+use verify::average::ClosedForm;
+use verify::bracket::derive;
+use verify::checks::{check_assumptions, check_brackets, Context, NOT_CARRIED_OUT};
+use verify::lang::Limits;
+use verify::symbolic_gains;
+use vocesc_core::Model;
+
+/// A model file: a unit mass with the given f, J = (x − 2)², started at the minimizer with a
+/// small dither (a = 0.1), over 5 s.
+fn model(f: &str) -> Model {
+    let text = format!(
+        "name = \"check_probe\"\n\
+         [plant]\ncoordinates = [\"x\"]\nf = [\"{f}\"]\nJ = \"(x - 2)^2\"\nminimizer = {{ x = 2 }}\n\
+         [esc]\nc = [1]\na = [0.1]\nk = 0.5\nomega = 40\n\
+         [initial]\nq = [2]\n\
+         [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n"
+    );
+    symbolic_gains(&Model::parse(&text, "check_probe.toml", "check_probe").unwrap())
+}
+
+/// Check 1 compares the brackets at random states of the loop's box whose difference stencils
+/// (±3·STEP·(1 + |q̇|) = ±0.03 … ±0.04 m/s here) stay off the kinks of f. |sin(60 ẋ)| has a
+/// kink every π/60 ≈ 0.052 m/s, so no state of a box within |ẋ| < 0.75 is more than a
+/// stencil's reach from one. On a damped spring toward x = 2 the loop's speed stays below
+/// 0.13 m/s (0.122 measured), so the box is within |ẋ| < 0.25: nearly every state is skipped,
+/// and with fewer than half of the 64 left the check must fail and say why rather than compare
+/// on the few left (or, with none, pass vacuously). cargo-mutants: `points.len() < POINTS / 2`
+/// → `==` compared anyway.
+#[test]
+fn check_1_refuses_to_compare_when_the_kinks_cover_the_box() {
+    let model = model("-2*(x - 2) - 2*x_dot - 0.1*abs(sin(60*x_dot))");
+    let derivation = derive(&model, 8, &Limits::default()).unwrap();
+    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+    let cx = Context::new(&model, &derivation, closed).unwrap();
+    let run = cx.base.as_ref().expect("the loop runs");
+    let speeds = run.full.output.column(1);
+    let top = speeds.fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(
+        top < 0.5,
+        "the loop's speed reaches {top} m/s: the box is not the one meant"
+    );
+    let r = check_brackets(&cx);
+    let why = r
+        .criterion_named(NOT_CARRIED_OUT)
+        .unwrap_or_else(|| panic!("check 1 was carried out: {:?}", r.details));
+    assert!(!why.holds);
+    assert!(
+        why.text
+            .contains("random states keep their difference stencils off the kinks of f"),
+        "{}",
+        why.text
+    );
+}
+
+/// Check 5's A3 on a J of two coordinates, which no shipped model has (the flapper's J reads z
+/// alone): J = (x − 1)² + (y − 1)²(y − 2)² on two damped springs, q* = (1, 1). By hand, ∇J = 0
+/// where x = 1 and (y − 1)(y − 2)(2y − 3) = 0: besides q*, at (1, 1.5) (a saddle) and (1, 2)
+/// (a second minimum, J = J*). The loop starts at y = 2.2, so the grid's box, the loop's range
+/// and q* widened by half, spans y from below 1 to above 2 and holds both. A3 must fail, with
+/// each of the two points in one to four cells of the grid (2 … 8 spurious cells), the first
+/// (in the grid's order, lowest y first) at the saddle. cargo-mutants: `rest /= per` → `*=` in
+/// the grid's index decoding put every point on the lowest y, where no cell is critical.
+#[test]
+fn check_5_finds_the_critical_points_of_a_j_of_two_coordinates() {
+    let text = "name = \"check_probe_2d\"\n\
+         [plant]\ncoordinates = [\"x\", \"y\"]\n\
+         f = [\"-(x - 1) - x_dot\", \"-(y - 1) - y_dot\"]\n\
+         J = \"(x - 1)^2 + (y - 1)^2*(y - 2)^2\"\nminimizer = { x = 1, y = 1 }\n\
+         [esc]\nc = [1, 1]\na = [0.05, 0.05]\nk = 0.2\nomega = 40\n\
+         [initial]\nq = [1, 2.2]\n\
+         [simulation]\nt_end = 2\nsamples = 201\nintegrator = \"rk4\"\n";
+    let model =
+        symbolic_gains(&Model::parse(text, "check_probe_2d.toml", "check_probe_2d").unwrap());
+    let derivation = derive(&model, 8, &Limits::default()).unwrap();
+    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+    let cx = Context::new(&model, &derivation, closed).unwrap();
+    let r = check_assumptions(&cx);
+    let a3 = r.criterion_named("a3").expect("A3 was judged");
+    assert!(!a3.holds, "A3 holds: {}", a3.text);
+    let cells = r.number("a3_spurious_critical_cells").unwrap();
+    assert!(
+        (2.0..=8.0).contains(&cells),
+        "{cells} spurious cells: {}",
+        a3.text
+    );
+    let first = a3
+        .text
+        .split("first near q = [")
+        .nth(1)
+        .and_then(|rest| rest.split(']').next())
+        .unwrap_or_else(|| panic!("no first spurious cell in: {}", a3.text));
+    let q: Vec<f64> = first.split(", ").map(|v| v.parse().unwrap()).collect();
+    assert!(
+        (q[0] - 1.0).abs() <= 0.02 && (q[1] - 1.5).abs() <= 0.05,
+        "first spurious cell at {q:?}, expected next to the saddle (1, 1.5): {}",
+        a3.text
+    );
+}
