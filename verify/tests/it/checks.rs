@@ -3,7 +3,9 @@
 
 use verify::average::ClosedForm;
 use verify::bracket::derive;
-use verify::checks::{check_assumptions, check_brackets, Context, NOT_CARRIED_OUT};
+use verify::checks::{
+    check_assumptions, check_brackets, check_higher_order, Context, NOT_CARRIED_OUT,
+};
 use verify::lang::Limits;
 use verify::symbolic_gains;
 use vocesc_core::Model;
@@ -97,5 +99,37 @@ fn check_5_finds_the_critical_points_of_a_j_of_two_coordinates() {
         (q[0] - 1.0).abs() <= 0.02 && (q[1] - 1.5).abs() <= 0.05,
         "first spurious cell at {q:?}, expected next to the saddle (1, 1.5): {}",
         a3.text
+    );
+}
+
+/// Check 6 on a nonsmooth plant (spectral path) reports max |g₃|/ω² against max |g₁|. g₁ and
+/// g₃ are fields of the transformed system that do not depend on ω, so doubling ω divides the
+/// number by 4, up to how much the sampled states move (the loop's slow motion is the same to
+/// first order). On models/friction_drag.toml at ω = 40 and 80 rad/s (measured: 3.16e-3 and
+/// 8.14e-4, ratio 0.258). cargo-mutants: `g3 / (ω·ω) / scale` → `g3 * (ω·ω) / scale`
+/// multiplied it by 4 instead (ratio 4.13).
+#[test]
+fn check_6_g3_over_omega_squared_falls_as_one_over_omega_squared() {
+    let text = std::fs::read_to_string(crate::model_path("friction_drag")).unwrap();
+    assert!(
+        text.contains("\nomega = 40 "),
+        "the model file's ω is not 40"
+    );
+    let at = |omega: &str| {
+        let body = text.replace("\nomega = 40 ", &format!("\nomega = {omega} "));
+        let model =
+            symbolic_gains(&Model::parse(&body, "friction_drag.toml", "friction_drag").unwrap());
+        let derivation = derive(&model, 8, &Limits::default()).unwrap();
+        let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+        let cx = Context::new(&model, &derivation, closed).unwrap();
+        check_higher_order(&cx)
+            .number("g3_over_omega2_max_rel")
+            .expect("the spectral path reports g3/ω²")
+    };
+    let (once, twice) = (at("40"), at("80"));
+    let ratio = twice / once;
+    assert!(
+        (ratio - 0.25).abs() <= 0.05,
+        "g3/ω² went from {once} at ω to {twice} at 2ω: ratio {ratio}, expected 1/4"
     );
 }
