@@ -530,6 +530,40 @@ mod tests {
 
     /// The closed form ⟨|v + A sin θ|⟩ = (2/π)(v·asin(v/A) + √(A² − v²)) for |v| ≤ A,
     /// |v| otherwise, and ⟨sign(v + A sin θ)⟩ = (2/π)·asin(v/A).
+    /// What the reports print (`printed`: the normal form of each component) is the closed
+    /// average itself: one expression per state component, with the same value at states on
+    /// both sides of the kinks and beyond the dither's reach. cargo-mutants: `printed` → `vec![]`
+    /// left every report without the exact average, and no test looked.
+    #[test]
+    fn the_printed_average_is_the_closed_average() {
+        for f in [
+            "-abs(x_dot) - 2*x",
+            "x_dot^3*sign(x_dot) - x*abs(x_dot)",
+            "sin(x_dot) + x*cos(2*x_dot + x)",
+        ] {
+            let m = model(f, 0.5);
+            let avg = derive(&Fields::of(&m).unwrap()).unwrap();
+            let printed = avg.printed();
+            assert_eq!(printed.len(), 3, "{f}: {printed:?}");
+            assert_eq!(avg.closed.len(), 3, "{f}");
+            for (x, v, u) in [(0.3, -0.2, 1.5), (-1.1, 0.45, -0.4), (2.0, 0.9, 0.0)] {
+                let env = |name: &str| match name {
+                    "x" => Some(x),
+                    "x_dot" => Some(v),
+                    "u_hat" => Some(u),
+                    _ => None,
+                };
+                for (i, (p, c)) in printed.iter().zip(&avg.closed).enumerate() {
+                    let (pv, cv) = (p.eval(&env).unwrap(), c.eval(&env).unwrap());
+                    assert!(
+                        (pv - cv).abs() <= 1e-12 * cv.abs().max(1.0),
+                        "{f} [{i}] at ({x}, {v}, {u}): printed {pv} ({p}) vs closed {cv} ({c})"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn abs_and_sign_match_the_closed_forms() {
         let a = 0.5;
