@@ -4,7 +4,8 @@
 use verify::average::ClosedForm;
 use verify::bracket::derive;
 use verify::checks::{
-    check_assumptions, check_brackets, check_higher_order, Context, NOT_CARRIED_OUT,
+    check_assumptions, check_brackets, check_equilibrium, check_higher_order, Context,
+    NOT_CARRIED_OUT,
 };
 use verify::lang::Limits;
 use verify::symbolic_gains;
@@ -131,5 +132,45 @@ fn check_6_g3_over_omega_squared_falls_as_one_over_omega_squared() {
     assert!(
         (ratio - 0.25).abs() <= 0.05,
         "g3/ω² went from {once} at ω to {twice} at 2ω: ratio {ratio}, expected 1/4"
+    );
+}
+
+/// Check 4's reference, the equilibrium of core's quadrature average, is the best of its Newton
+/// starts. On the flapper (φ cyclic: seven starts for φ̇) every start reaches the same hover
+/// state; the best is converged to rounding (residual 2.9e-13 measured), the worst only to
+/// 7.1e-10. cargo-mutants: `res_q < best` → `>` kept the worst.
+#[test]
+fn check_4_keeps_the_best_newton_start_of_the_quadrature_reference() {
+    let model = symbolic_gains(&Model::load(crate::model_path("flapper")).unwrap());
+    let derivation = derive(&model, 8, &Limits::default()).unwrap();
+    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+    let cx = Context::new(&model, &derivation, closed).unwrap();
+    let r = check_equilibrium(&cx);
+    let residual = r
+        .number("quadrature_residual")
+        .expect("a quadrature reference");
+    assert!(
+        (0.0..=1e-11).contains(&residual),
+        "the quadrature equilibrium's residual is {residual}: {:?}",
+        r.details
+    );
+}
+
+/// Check 4 reports how far the averaged equilibrium sits from the minimizer. On mass_spring the
+/// averaged system's last row is û' = a·k·(q* − x), by hand from Z + ¼[Ŷ,[Ŷ,Z]], so its
+/// equilibrium has x = q* = 1 exactly: the offset is 0 to rounding. cargo-mutants: `x_i − q*`
+/// → `x_i + q*` reported 2.
+#[test]
+fn check_4_the_averaged_equilibrium_sits_on_the_minimizer() {
+    let model = symbolic_gains(&Model::load(crate::model_path("mass_spring")).unwrap());
+    let derivation = derive(&model, 8, &Limits::default()).unwrap();
+    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+    let cx = Context::new(&model, &derivation, closed).unwrap();
+    let r = check_equilibrium(&cx);
+    let offset = r.number("q_offset_from_minimizer").expect("an offset");
+    assert!(
+        (0.0..=1e-9).contains(&offset),
+        "offset {offset}: {:?}",
+        r.details
     );
 }
