@@ -174,3 +174,43 @@ fn check_4_the_averaged_equilibrium_sits_on_the_minimizer() {
         r.details
     );
 }
+
+/// Check 4 on a stable plant: mass_spring's averaged system linearizes, by hand, to
+/// x' = v, v' = −20x − 2v + 3û, û' = −1.5x (α = 20, β = 2, m = 1, c = 3, a·k = 0.3·5), with
+/// characteristic polynomial λ³ + 2λ² + 20λ + 4.5: a real root near −0.23 and a complex pair
+/// near −0.89 ± 4.34i, so the slowest decay rate is minus the real root. The largest real part
+/// must be that root, and the report must call the equilibrium stable with that rate.
+/// cargo-mutants: `found && max_re < 0` → `== 0` called it "NOT asymptotically stable".
+#[test]
+fn check_4_linearizes_mass_spring_to_its_characteristic_polynomial() {
+    let p = |l: f64| ((l + 2.0) * l + 20.0) * l + 4.5;
+    let (mut lo, mut hi) = (-1.0f64, 0.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if p(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let root = 0.5 * (lo + hi);
+    let model = symbolic_gains(&Model::load(crate::model_path("mass_spring")).unwrap());
+    let derivation = derive(&model, 8, &Limits::default()).unwrap();
+    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+    let cx = Context::new(&model, &derivation, closed).unwrap();
+    let r = check_equilibrium(&cx);
+    let max_re = r.number("max_real_eigenvalue").unwrap();
+    assert!(
+        (max_re - root).abs() <= 1e-9,
+        "largest real part {max_re}, by hand {root}"
+    );
+    let said = format!(
+        "locally asymptotically stable, slowest decay rate {:.4} 1/s",
+        -root
+    );
+    assert!(
+        r.details.iter().any(|d| d.contains(&said)),
+        "no `{said}` in {:?}",
+        r.details
+    );
+}
