@@ -30,8 +30,9 @@ fn model(f: &str) -> Model {
 /// stencil's reach from one. On a damped spring toward x = 2 the loop's speed stays below
 /// 0.13 m/s (0.122 measured), so the box is within |ẋ| < 0.25: nearly every state is skipped,
 /// and with fewer than half of the 64 left the check must fail and say why rather than compare
-/// on the few left (or, with none, pass vacuously). cargo-mutants: `points.len() < POINTS / 2`
-/// → `==` compared anyway.
+/// on the few left (or, with none, pass vacuously), after its bound of 100·64 skipped draws.
+/// cargo-mutants: `points.len() < POINTS / 2` → `==` compared anyway; `skipped < 100·POINTS`
+/// → `<=` drew one state past the bound.
 #[test]
 fn check_1_refuses_to_compare_when_the_kinks_cover_the_box() {
     let model = model("-2*(x - 2) - 2*x_dot - 0.1*abs(sin(60*x_dot))");
@@ -56,6 +57,8 @@ fn check_1_refuses_to_compare_when_the_kinks_cover_the_box() {
         "{}",
         why.text
     );
+    // The draw is bounded: it stops after 100·64 states skipped.
+    assert!(why.text.contains("(6400 skipped)"), "{}", why.text);
 }
 
 /// Check 5's A3 on a J of two coordinates, which no shipped model has (the flapper's J reads z
