@@ -14,9 +14,14 @@ use vocesc_core::Model;
 /// A model file: a unit mass with the given f, J = (x − 2)², started at the minimizer with a
 /// small dither (a = 0.1), over 5 s.
 fn model(f: &str) -> Model {
+    model_with(f, "(x - 2)^2")
+}
+
+/// [`model`] with another J (minimizer still x = 2).
+fn model_with(f: &str, j: &str) -> Model {
     let text = format!(
         "name = \"check_probe\"\n\
-         [plant]\ncoordinates = [\"x\"]\nf = [\"{f}\"]\nJ = \"(x - 2)^2\"\nminimizer = {{ x = 2 }}\n\
+         [plant]\ncoordinates = [\"x\"]\nf = [\"{f}\"]\nJ = \"{j}\"\nminimizer = {{ x = 2 }}\n\
          [esc]\nc = [1]\na = [0.1]\nk = 0.5\nomega = 40\n\
          [initial]\nq = [2]\n\
          [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n"
@@ -216,4 +221,31 @@ fn check_4_linearizes_mass_spring_to_its_characteristic_polynomial() {
         "no `{said}` in {:?}",
         r.details
     );
+}
+
+/// Check 5's A3 reports the smallest rise of J above J* on its grid away from q*, relative to
+/// J's range there. For J = (x − 2)² + J* the grid's points nearest q* are a few spacings
+/// (box / 40,000) away, so the rise is below 1e-6 of the range whatever the constant J*: adding
+/// a constant to J changes neither the rise nor the range. cargo-mutants: `J − J*` → `J / J*`
+/// reported ≥ 1 for J* = 3 (and divided by zero for J* = 0).
+#[test]
+fn check_5_a3_measures_the_rise_of_j_above_its_minimum() {
+    for j in ["(x - 2)^2", "(x - 2)^2 + 3"] {
+        let model = model_with("-2*(x - 2) - 2*x_dot", j);
+        let derivation = derive(&model, 8, &Limits::default()).unwrap();
+        let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+        let cx = Context::new(&model, &derivation, closed).unwrap();
+        let r = check_assumptions(&cx);
+        let rise = r.number("a3_min_relative_rise").unwrap();
+        assert!(
+            rise > 0.0 && rise <= 1e-6,
+            "J = {j}: relative rise {rise}: {:?}",
+            r.details
+        );
+        assert!(
+            r.criterion_named("a3").unwrap().holds,
+            "J = {j}: {:?}",
+            r.details
+        );
+    }
 }
