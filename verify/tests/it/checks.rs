@@ -249,3 +249,25 @@ fn check_5_a3_measures_the_rise_of_j_above_its_minimum() {
         );
     }
 }
+
+/// Check 1 on mass_spring stiffened to α = 1e8: its brackets are exact (f is linear), and the
+/// numerical ad²Z's difference from them is the reference's own rounding, 0.13 of the bracket's
+/// size (measured) — below 1, so the reference resolves the bracket and both sub-criteria hold
+/// (α = 1e9, where it reaches 1.6, is the CLI test's unresolved case). cargo-mutants:
+/// `estimate / size` → `estimate % size` compared the absolute error (1.85 here) with 1 and
+/// called the bracket unresolved.
+#[test]
+fn check_1_sets_the_reference_error_against_the_brackets_size() {
+    let text = std::fs::read_to_string(crate::model_path("mass_spring")).unwrap();
+    assert!(text.contains("alpha = 20 "), "the alpha line");
+    let body = text.replace("alpha = 20 ", "alpha = 1e8 ");
+    let model = symbolic_gains(&Model::parse(&body, "stiff.toml", "stiff").unwrap());
+    let derivation = derive(&model, 8, &Limits::default()).unwrap();
+    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+    let cx = Context::new(&model, &derivation, closed).unwrap();
+    let r = check_brackets(&cx);
+    for id in ["ad1_agrees", "ad2_agrees"] {
+        let c = r.criterion_named(id).unwrap();
+        assert!(c.holds, "{id}: {} ({:?})", c.text, r.details);
+    }
+}
