@@ -321,14 +321,21 @@ fn spectral_only(
     // Per component, against the largest size of g₁ in that component along the run (and of
     // g₁ overall, for a component whose g₁ vanishes).
     let overall = g1max.iter().copied().fold(f64::MIN_POSITIVE, f64::max);
+    let per_component: Vec<(String, f64)> = (0..d)
+        .map(|i| {
+            let scale = g1max[i].max(1e-6 * overall);
+            (
+                cx.model.state_names()[i].clone(),
+                g3max[i] / (omega * omega) / scale,
+            )
+        })
+        .collect();
     let (mut ratio, mut worst) = (0.0f64, 0usize);
     let mut per = Vec::with_capacity(d);
-    for i in 0..d {
-        let scale = g1max[i].max(1e-6 * overall);
-        let rho = g3max[i] / (omega * omega) / scale;
-        per.push(format!("{} {}", cx.model.state_names()[i], g(rho)));
-        if rho > ratio {
-            ratio = rho;
+    for (i, (name, rho)) in per_component.iter().enumerate() {
+        per.push(format!("{name} {}", g(*rho)));
+        if *rho > ratio {
+            ratio = *rho;
             worst = i;
         }
     }
@@ -348,15 +355,6 @@ fn spectral_only(
         per.join(", "),
         worst_name
     ));
-    let per_component: Vec<(String, f64)> = (0..d)
-        .map(|i| {
-            let scale = g1max[i].max(1e-6 * overall);
-            (
-                cx.model.state_names()[i].clone(),
-                g3max[i] / (omega * omega) / scale,
-            )
-        })
-        .collect();
     r.note = Some(spectral_statement(&per_component));
     r.criterion = format!(
         "g2 = 0 numerically: |g2| ≤ {} of the size of the terms it averages",
