@@ -530,6 +530,23 @@ mod tests {
 
     /// The closed form ⟨|v + A sin θ|⟩ = (2/π)(v·asin(v/A) + √(A² − v²)) for |v| ≤ A,
     /// |v| otherwise, and ⟨sign(v + A sin θ)⟩ = (2/π)·asin(v/A).
+    /// The exact field of a plant with a kink in a velocity is only piecewise smooth (asin and √
+    /// of v at |v| = A, and sign itself beyond), which the simulator integrates with fixed steps;
+    /// a smooth plant's is smooth. cargo-mutants: `piecewise_smooth` → `false` handed the
+    /// friction field to the adaptive integrator, and no test looked.
+    #[test]
+    fn a_kink_in_a_velocity_makes_the_exact_field_piecewise_smooth() {
+        for (f, piecewise) in [
+            ("-sign(x_dot) - x", true),
+            ("-x_dot*abs(x_dot)", true),
+            ("-2*x - x_dot", false),
+            ("sin(x_dot) - x", false),
+        ] {
+            let (_, field) = exact(f, 0.5);
+            assert_eq!(field.piecewise_smooth(), piecewise, "{f}");
+        }
+    }
+
     /// What the reports print (`printed`: the normal form of each component) is the closed
     /// average itself: one expression per state component, with the same value at states on
     /// both sides of the kinks and beyond the dither's reach. cargo-mutants: `printed` → `vec![]`
