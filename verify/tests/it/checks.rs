@@ -19,10 +19,15 @@ fn model(f: &str) -> Model {
 
 /// [`model`] with another J (minimizer still x = 2).
 fn model_with(f: &str, j: &str) -> Model {
+    model_with_k(f, j, 0.5)
+}
+
+/// [`model_with`] and another gain k.
+fn model_with_k(f: &str, j: &str, k: f64) -> Model {
     let text = format!(
         "name = \"check_probe\"\n\
          [plant]\ncoordinates = [\"x\"]\nf = [\"{f}\"]\nJ = \"{j}\"\nminimizer = {{ x = 2 }}\n\
-         [esc]\nc = [1]\na = [0.1]\nk = 0.5\nomega = 40\n\
+         [esc]\nc = [1]\na = [0.1]\nk = {k}\nomega = 40\n\
          [initial]\nq = [2]\n\
          [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n"
     );
@@ -270,4 +275,26 @@ fn check_1_sets_the_reference_error_against_the_brackets_size() {
         let c = r.criterion_named(id).unwrap();
         assert!(c.holds, "{id}: {} ({:?})", c.text, r.details);
     }
+}
+
+/// The loop depends on J only through k·J (û' = k·J(q)·ω cos ωt), so J → 10·J with k → k/10
+/// is the same loop, the same box and the same grid: A3's relative rise of J above J* is a
+/// ratio of two values of J − J* and must not change (to rounding), where a product of them
+/// would grow 100-fold. cargo-mutants: `min_rise / j_scale` → `*`.
+#[test]
+fn check_5_a3s_relative_rise_does_not_change_when_j_is_scaled_against_k() {
+    let rise = |j: &str, k: f64| {
+        let model = model_with_k("-2*(x - 2) - 2*x_dot", j, k);
+        let derivation = derive(&model, 8, &Limits::default()).unwrap();
+        let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+        let cx = Context::new(&model, &derivation, closed).unwrap();
+        check_assumptions(&cx)
+            .number("a3_min_relative_rise")
+            .unwrap()
+    };
+    let (once, scaled) = (rise("(x - 2)^2", 0.5), rise("10*(x - 2)^2", 0.05));
+    assert!(
+        (scaled - once).abs() <= 1e-9 * once,
+        "relative rise {once} for J, {scaled} for 10·J with k/10"
+    );
 }
