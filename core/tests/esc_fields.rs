@@ -24,14 +24,18 @@ fn a() -> [f64; 2] {
     [5.322e-13 / I_F, 2.575e-5 / I_F]
 }
 
-fn flapper() -> ClosedLoop {
-    let model = Model::parse(
+/// models/flapper.toml, parsed.
+fn flapper_model() -> Model {
+    Model::parse(
         include_str!("../../models/flapper.toml"),
         "flapper.toml",
         "flapper",
     )
-    .unwrap();
-    ClosedLoop::new(&model).unwrap()
+    .unwrap()
+}
+
+fn flapper() -> ClosedLoop {
+    ClosedLoop::new(&flapper_model()).unwrap()
 }
 
 /// f(q, q̇) of eq. (flap), by hand.
@@ -150,12 +154,7 @@ fn the_mass_spring_split_is_eq_3_by_hand() {
 /// (the lifted trajectory's change of variables).
 #[test]
 fn the_dither_flow_on_the_flapper_is_v_plus_a_s_and_u_hat_plus_k_j_s() {
-    let model = Model::parse(
-        include_str!("../../models/flapper.toml"),
-        "flapper.toml",
-        "flapper",
-    )
-    .unwrap();
+    let model = flapper_model();
     let mut lift = vocesc_core::lifted::Lift::from_model(&model, 16).unwrap();
     let a = a();
     for x in STATES {
@@ -184,12 +183,7 @@ fn the_dither_flow_on_the_flapper_is_v_plus_a_s_and_u_hat_plus_k_j_s() {
 /// [`Lift::dither_flow`]: vocesc_core::lifted::Lift::dither_flow
 #[test]
 fn the_transformed_field_is_the_drift_pulled_back_through_the_dither_flow() {
-    let model = Model::parse(
-        include_str!("../../models/flapper.toml"),
-        "flapper.toml",
-        "flapper",
-    )
-    .unwrap();
+    let model = flapper_model();
     let mut lift = vocesc_core::lifted::Lift::from_model(&model, 16).unwrap();
     let mut sys = flapper();
     for y in STATES {

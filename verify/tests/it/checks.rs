@@ -34,6 +34,14 @@ fn model_with_k(f: &str, j: &str, k: f64) -> Model {
     symbolic_gains(&Model::parse(&text, "check_probe.toml", "check_probe").unwrap())
 }
 
+/// Run `check` on the checks' context of `model`: its derivation, closed form and base run.
+fn with_context<T>(model: &Model, check: impl FnOnce(&Context) -> T) -> T {
+    let derivation = derive(model, 8, &Limits::default()).unwrap();
+    let closed = ClosedForm::new(model, &derivation.averaged, "closed form").unwrap();
+    let cx = Context::new(model, &derivation, closed).unwrap();
+    check(&cx)
+}
+
 /// Check 1 compares the brackets at random states of the loop's box whose difference stencils
 /// (±3·STEP·(1 + |q̇|) = ±0.03 … ±0.04 m/s here) stay off the kinks of f. |sin(60 ẋ)| has a
 /// kink every π/60 ≈ 0.052 m/s, so no state of a box within |ẋ| < 0.75 is more than a
@@ -46,17 +54,19 @@ fn model_with_k(f: &str, j: &str, k: f64) -> Model {
 #[test]
 fn check_1_refuses_to_compare_when_the_kinks_cover_the_box() {
     let model = model("-2*(x - 2) - 2*x_dot - 0.1*abs(sin(60*x_dot))");
-    let derivation = derive(&model, 8, &Limits::default()).unwrap();
-    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
-    let cx = Context::new(&model, &derivation, closed).unwrap();
-    let run = cx.base.as_ref().expect("the loop runs");
-    let speeds = run.full.output.column(1);
-    let top = speeds.fold(0.0f64, |m, v| m.max(v.abs()));
+    let (top, r) = with_context(&model, |cx| {
+        let run = cx.base.as_ref().expect("the loop runs");
+        let top = run
+            .full
+            .output
+            .column(1)
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        (top, check_brackets(cx))
+    });
     assert!(
         top < 0.5,
         "the loop's speed reaches {top} m/s: the box is not the one meant"
     );
-    let r = check_brackets(&cx);
     let why = r
         .criterion_named(NOT_CARRIED_OUT)
         .unwrap_or_else(|| panic!("check 1 was carried out: {:?}", r.details));
@@ -90,10 +100,7 @@ fn check_5_finds_the_critical_points_of_a_j_of_two_coordinates() {
          [simulation]\nt_end = 2\nsamples = 201\nintegrator = \"rk4\"\n";
     let model =
         symbolic_gains(&Model::parse(text, "check_probe_2d.toml", "check_probe_2d").unwrap());
-    let derivation = derive(&model, 8, &Limits::default()).unwrap();
-    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
-    let cx = Context::new(&model, &derivation, closed).unwrap();
-    let r = check_assumptions(&cx);
+    let r = with_context(&model, check_assumptions);
     let a3 = r.criterion_named("a3").expect("A3 was judged");
     assert!(!a3.holds, "A3 holds: {}", a3.text);
     let cells = r.number("a3_spurious_critical_cells").unwrap();
@@ -133,10 +140,7 @@ fn check_6_g3_over_omega_squared_falls_as_one_over_omega_squared() {
         let body = text.replace("\nomega = 40 ", &format!("\nomega = {omega} "));
         let model =
             symbolic_gains(&Model::parse(&body, "friction_drag.toml", "friction_drag").unwrap());
-        let derivation = derive(&model, 8, &Limits::default()).unwrap();
-        let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
-        let cx = Context::new(&model, &derivation, closed).unwrap();
-        check_higher_order(&cx)
+        with_context(&model, check_higher_order)
             .number("g3_over_omega2_max_rel")
             .expect("the spectral path reports g3/ω²")
     };
@@ -155,10 +159,7 @@ fn check_6_g3_over_omega_squared_falls_as_one_over_omega_squared() {
 #[test]
 fn check_4_keeps_the_best_newton_start_of_the_quadrature_reference() {
     let model = symbolic_gains(&Model::load(crate::model_path("flapper")).unwrap());
-    let derivation = derive(&model, 8, &Limits::default()).unwrap();
-    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
-    let cx = Context::new(&model, &derivation, closed).unwrap();
-    let r = check_equilibrium(&cx);
+    let r = with_context(&model, check_equilibrium);
     let residual = r
         .number("quadrature_residual")
         .expect("a quadrature reference");
@@ -176,10 +177,7 @@ fn check_4_keeps_the_best_newton_start_of_the_quadrature_reference() {
 #[test]
 fn check_4_the_averaged_equilibrium_sits_on_the_minimizer() {
     let model = symbolic_gains(&Model::load(crate::model_path("mass_spring")).unwrap());
-    let derivation = derive(&model, 8, &Limits::default()).unwrap();
-    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
-    let cx = Context::new(&model, &derivation, closed).unwrap();
-    let r = check_equilibrium(&cx);
+    let r = with_context(&model, check_equilibrium);
     let offset = r.number("q_offset_from_minimizer").expect("an offset");
     assert!(
         (0.0..=1e-9).contains(&offset),
@@ -208,10 +206,7 @@ fn check_4_linearizes_mass_spring_to_its_characteristic_polynomial() {
     }
     let root = 0.5 * (lo + hi);
     let model = symbolic_gains(&Model::load(crate::model_path("mass_spring")).unwrap());
-    let derivation = derive(&model, 8, &Limits::default()).unwrap();
-    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
-    let cx = Context::new(&model, &derivation, closed).unwrap();
-    let r = check_equilibrium(&cx);
+    let r = with_context(&model, check_equilibrium);
     let max_re = r.number("max_real_eigenvalue").unwrap();
     assert!(
         (max_re - root).abs() <= 1e-9,
@@ -237,10 +232,7 @@ fn check_4_linearizes_mass_spring_to_its_characteristic_polynomial() {
 fn check_5_a3_measures_the_rise_of_j_above_its_minimum() {
     for j in ["(x - 2)^2", "(x - 2)^2 + 3"] {
         let model = model_with("-2*(x - 2) - 2*x_dot", j);
-        let derivation = derive(&model, 8, &Limits::default()).unwrap();
-        let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
-        let cx = Context::new(&model, &derivation, closed).unwrap();
-        let r = check_assumptions(&cx);
+        let r = with_context(&model, check_assumptions);
         let rise = r.number("a3_min_relative_rise").unwrap();
         assert!(
             rise > 0.0 && rise <= 1e-6,
@@ -267,10 +259,7 @@ fn check_1_sets_the_reference_error_against_the_brackets_size() {
     assert!(text.contains("alpha = 20 "), "the alpha line");
     let body = text.replace("alpha = 20 ", "alpha = 1e8 ");
     let model = symbolic_gains(&Model::parse(&body, "stiff.toml", "stiff").unwrap());
-    let derivation = derive(&model, 8, &Limits::default()).unwrap();
-    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
-    let cx = Context::new(&model, &derivation, closed).unwrap();
-    let r = check_brackets(&cx);
+    let r = with_context(&model, check_brackets);
     for id in ["ad1_agrees", "ad2_agrees"] {
         let c = r.criterion_named(id).unwrap();
         assert!(c.holds, "{id}: {} ({:?})", c.text, r.details);
@@ -285,10 +274,7 @@ fn check_1_sets_the_reference_error_against_the_brackets_size() {
 fn check_5_a3s_relative_rise_does_not_change_when_j_is_scaled_against_k() {
     let rise = |j: &str, k: f64| {
         let model = model_with_k("-2*(x - 2) - 2*x_dot", j, k);
-        let derivation = derive(&model, 8, &Limits::default()).unwrap();
-        let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
-        let cx = Context::new(&model, &derivation, closed).unwrap();
-        check_assumptions(&cx)
+        with_context(&model, check_assumptions)
             .number("a3_min_relative_rise")
             .unwrap()
     };
