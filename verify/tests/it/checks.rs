@@ -34,6 +34,17 @@ fn model_with_k(f: &str, j: &str, k: f64) -> Model {
     symbolic_gains(&Model::parse(&text, "check_probe.toml", "check_probe").unwrap())
 }
 
+/// The shipped model `stem`, with verify's symbolic gains, and with `edit` = (line, new line)
+/// applied to its file first (the line must be there).
+fn shipped(stem: &str, edit: Option<(&str, &str)>) -> Model {
+    let mut text = std::fs::read_to_string(crate::model_path(stem)).unwrap();
+    if let Some((from, to)) = edit {
+        assert!(text.contains(from), "no `{from}` in models/{stem}.toml");
+        text = text.replace(from, to);
+    }
+    symbolic_gains(&Model::parse(&text, &format!("{stem}.toml"), stem).unwrap())
+}
+
 /// Run `check` on the checks' context of `model`: its derivation, closed form and base run.
 fn with_context<T>(model: &Model, check: impl FnOnce(&Context) -> T) -> T {
     let derivation = derive(model, 8, &Limits::default()).unwrap();
@@ -131,15 +142,9 @@ fn check_5_finds_the_critical_points_of_a_j_of_two_coordinates() {
 /// multiplied it by 4 instead (ratio 4.13).
 #[test]
 fn check_6_g3_over_omega_squared_falls_as_one_over_omega_squared() {
-    let text = std::fs::read_to_string(crate::model_path("friction_drag")).unwrap();
-    assert!(
-        text.contains("\nomega = 40 "),
-        "the model file's ω is not 40"
-    );
     let at = |omega: &str| {
-        let body = text.replace("\nomega = 40 ", &format!("\nomega = {omega} "));
-        let model =
-            symbolic_gains(&Model::parse(&body, "friction_drag.toml", "friction_drag").unwrap());
+        let line = format!("\nomega = {omega} ");
+        let model = shipped("friction_drag", Some(("\nomega = 40 ", &line)));
         with_context(&model, check_higher_order)
             .number("g3_over_omega2_max_rel")
             .expect("the spectral path reports g3/ω²")
@@ -158,7 +163,7 @@ fn check_6_g3_over_omega_squared_falls_as_one_over_omega_squared() {
 /// 7.1e-10. cargo-mutants: `res_q < best` → `>` kept the worst.
 #[test]
 fn check_4_keeps_the_best_newton_start_of_the_quadrature_reference() {
-    let model = symbolic_gains(&Model::load(crate::model_path("flapper")).unwrap());
+    let model = shipped("flapper", None);
     let r = with_context(&model, check_equilibrium);
     let residual = r
         .number("quadrature_residual")
@@ -176,7 +181,7 @@ fn check_4_keeps_the_best_newton_start_of_the_quadrature_reference() {
 /// → `x_i + q*` reported 2.
 #[test]
 fn check_4_the_averaged_equilibrium_sits_on_the_minimizer() {
-    let model = symbolic_gains(&Model::load(crate::model_path("mass_spring")).unwrap());
+    let model = shipped("mass_spring", None);
     let r = with_context(&model, check_equilibrium);
     let offset = r.number("q_offset_from_minimizer").expect("an offset");
     assert!(
@@ -205,7 +210,7 @@ fn check_4_linearizes_mass_spring_to_its_characteristic_polynomial() {
         }
     }
     let root = 0.5 * (lo + hi);
-    let model = symbolic_gains(&Model::load(crate::model_path("mass_spring")).unwrap());
+    let model = shipped("mass_spring", None);
     let r = with_context(&model, check_equilibrium);
     let max_re = r.number("max_real_eigenvalue").unwrap();
     assert!(
@@ -255,10 +260,7 @@ fn check_5_a3_measures_the_rise_of_j_above_its_minimum() {
 /// called the bracket unresolved.
 #[test]
 fn check_1_sets_the_reference_error_against_the_brackets_size() {
-    let text = std::fs::read_to_string(crate::model_path("mass_spring")).unwrap();
-    assert!(text.contains("alpha = 20 "), "the alpha line");
-    let body = text.replace("alpha = 20 ", "alpha = 1e8 ");
-    let model = symbolic_gains(&Model::parse(&body, "stiff.toml", "stiff").unwrap());
+    let model = shipped("mass_spring", Some(("alpha = 20 ", "alpha = 1e8 ")));
     let r = with_context(&model, check_brackets);
     for id in ["ad1_agrees", "ad2_agrees"] {
         let c = r.criterion_named(id).unwrap();
