@@ -286,3 +286,36 @@ fn check_5_a3s_relative_rise_does_not_change_when_j_is_scaled_against_k() {
         "relative rise {once} for J, {scaled} for 10·J with k/10"
     );
 }
+
+/// When the loop cannot run, A3's box is the initial state widened by ±0.5 (here x ∈ [1.5, 2.5]
+/// around x0 = q* = 2), and its 40,000 grid points run from end to end: spacing 1/39,999. J =
+/// (x − 2)²(3c − 2 − 2x)/6 has J' = (x − 2)(c − x), by hand: a minimum at q* and a maximum at
+/// c = 2.49999, inside the box's last cell [2.499975, 2.5]. A3 must find exactly that one
+/// spurious cell; J > J* elsewhere on the box, so nothing else fails. cargo-mutants:
+/// `k / (per − 1)` → `k / (per + 1)` in the grid points stopped the grid at 2.49995, short of c,
+/// and A3 held.
+#[test]
+fn check_5_a3s_grid_reaches_the_top_of_its_box() {
+    let model = model_with("1e300*x_dot + 1e300", "(x - 2)^2*(3*2.49999 - 2 - 2*x)/6");
+    let r = with_context(&model, |cx| {
+        assert!(
+            cx.base.is_err(),
+            "the loop ran: the box is not the one meant"
+        );
+        check_assumptions(cx)
+    });
+    let a3 = r.criterion_named("a3").expect("A3 was judged");
+    assert!(!a3.holds, "A3 holds: {}", a3.text);
+    assert_eq!(
+        r.number("a3_spurious_critical_cells"),
+        Some(1.0),
+        "{}",
+        a3.text
+    );
+    assert!(a3.text.contains("x ∈ [1.5000, 2.5000]"), "{}", a3.text);
+    assert!(
+        a3.text.contains("0 grid points away from q* with J ≤ J*"),
+        "{}",
+        a3.text
+    );
+}
