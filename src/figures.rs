@@ -85,14 +85,13 @@ pub fn run_figure_with(run: &Run, lifted: Option<&Trajectory>, path: &Path) -> R
 }
 
 /// The lifted trajectory of a run ([`vocesc_core::lifted`]) on the figure's times (the first
-/// output sample, then the fine metric grid), so its ripple is drawn like the loop's.
+/// output sample, then the fine metric grid), so its ripple is drawn like the loop's; with
+/// [`Run::lift`]'s note when its averaged system needed the fixed-step fallback.
 pub fn lifted_for_figure(
     run: &Run,
-) -> std::result::Result<Trajectory, vocesc_core::integrate::IntegrateError> {
+) -> std::result::Result<vocesc_core::lifted::LiftedRun, vocesc_core::integrate::IntegrateError> {
     let times = from_start(&run.full.fine, &run.full.output).t;
-    let opts = vocesc_core::lifted::averaged_options(run.options.bound);
-    vocesc_core::lifted::lifted_trajectory(&run.model, run.options.average_nodes, &times, &opts)
-        .map(|(_, lifted)| lifted)
+    run.lift(&times)
 }
 
 /// Add the lifted trajectory to every state panel of a run figure (they come first, in the

@@ -301,7 +301,12 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
             // A figure that cannot be drawn only costs the figure: the data files are the result.
             let lifted = if a.lifted {
                 match vocesc::figures::lifted_for_figure(&run) {
-                    Ok(l) => Some(l),
+                    Ok(l) => {
+                        if let Some(how) = &l.fallback {
+                            eprintln!("note: {how}");
+                        }
+                        Some(l.lifted)
+                    }
                     Err(e) => {
                         eprintln!("warning: no lifted trajectory: {e}");
                         None

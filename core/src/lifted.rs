@@ -354,6 +354,53 @@ pub fn averaged_options(bound: f64) -> Options {
     Options::dp5(1e-10, 1e-12).with_bound(bound)
 }
 
+/// A run's lifted trajectory ([`lift_within`]) and how its averaged system was integrated.
+#[derive(Clone, Debug)]
+pub struct LiftedRun {
+    /// The averaged trajectory z.
+    pub averaged: Trajectory,
+    /// The lifted trajectory x_lift.
+    pub lifted: Trajectory,
+    /// Set when the adaptive method exceeded its budget and z was integrated again with
+    /// fixed-step RK4: how, in words.
+    pub fallback: Option<String>,
+}
+
+/// The lifted trajectory of `model` on `times` within a step budget ([`crate::simulate::Run::lift`]
+/// for a run's): adaptive DP5 ([`averaged_options`]) for at most `budget` steps and rejected
+/// attempts, then, past it, fixed-step RK4 with step `h`, which cannot stall.
+pub fn lift_within(
+    model: &Model,
+    nodes: usize,
+    times: &[f64],
+    bound: f64,
+    budget: u64,
+    h: f64,
+) -> std::result::Result<LiftedRun, IntegrateError> {
+    let adaptive = averaged_options(bound).with_max_steps(budget);
+    match lifted_trajectory(model, nodes, times, &adaptive) {
+        Ok((averaged, lifted)) => Ok(LiftedRun {
+            averaged,
+            lifted,
+            fallback: None,
+        }),
+        Err(IntegrateError::TooManySteps { t, .. }) => {
+            let fixed = Options::rk4(h).with_bound(bound);
+            let (averaged, lifted) = lifted_trajectory(model, nodes, times, &fixed)?;
+            Ok(LiftedRun {
+                averaged,
+                lifted,
+                fallback: Some(format!(
+                    "the lift's averaged system was integrated with fixed-step RK4 (h = {h:.4e} \
+                     s, the loop's step) after adaptive DP5 exceeded its budget of {budget} steps \
+                     at t = {t:.6} s"
+                )),
+            })
+        }
+        Err(e) => Err(e),
+    }
+}
+
 /// The lifted trajectory of `model`'s loop (at the model's ω) on `times`: the exact
 /// first-order average ([`QuadratureAverage`], `nodes` nodes) integrated from the shifted start
 /// [`Lift::averaged_start`] with `opts`, then lifted. Returns the averaged trajectory z and
@@ -378,7 +425,7 @@ mod tests {
     use super::*;
     use crate::average::AveragedField;
     use crate::model::Model;
-    use crate::simulate::{simulate, with_omega, RunOptions};
+    use crate::simulate::{simulate, RunOptions};
 
     fn model(stem: &str) -> Model {
         let text = std::fs::read_to_string(format!(
@@ -548,14 +595,10 @@ t_end = 1
             opts.t_end = 5.0;
             opts.samples = 501;
             let run = simulate(&base, &opts).unwrap();
-            let m = with_omega(&base, opts.omega);
-            let (_, lift) = lifted_trajectory(
-                &m,
-                opts.average_nodes,
-                &run.full.output.t,
-                &averaged_options(opts.bound),
-            )
-            .unwrap();
+            // The run's own lift: within its budget, so adaptive, at the run's ω.
+            let lifted = run.lift(&run.full.output.t).unwrap();
+            assert!(lifted.fallback.is_none(), "{:?}", lifted.fallback);
+            let lift = lifted.lifted;
             lifted_q.push(max_error(0..1, &run.full.output, &lift));
             lifted_x.push(max_error(0..3, &run.full.output, &lift));
             bare.push(max_error(0..1, &run.full.output, &run.averaged.output));
@@ -569,5 +612,37 @@ t_end = 1
             let q = order(&bare, i);
             assert!((0.7..=1.3).contains(&q), "bare {bare:?}: order {q}");
         }
+    }
+
+    /// Past its step budget the lift's averaged system is integrated again with fixed-step RK4,
+    /// and the lift says so. On mass_spring over 5 s (adaptive DP5 takes ~1,400 steps), a budget
+    /// of 10 steps stops the adaptive attempt; the fixed-step lifts at h = 0.025 and 0.0125 s must
+    /// then differ from the unbudgeted adaptive one (rtol 1e-10, an independent integrator of the
+    /// same system) by RK4's error, falling 16-fold per halving of h (fourth order).
+    #[test]
+    fn the_lift_falls_back_to_fixed_steps_past_its_budget() {
+        let m = model("mass_spring");
+        let opts = RunOptions::from_model(&m);
+        let times: Vec<f64> = (0..=500).map(|i| 0.01 * i as f64).collect();
+        let lift = |budget: u64, h: f64| {
+            lift_within(&m, opts.average_nodes, &times, opts.bound, budget, h).unwrap()
+        };
+        let free = lift(u64::MAX, 0.05);
+        assert!(free.fallback.is_none(), "{:?}", free.fallback);
+        let mut errors = Vec::new();
+        for h in [0.025, 0.0125] {
+            let fixed = lift(10, h);
+            let how = fixed.fallback.expect("no fallback within 10 steps");
+            assert!(
+                how.contains("fixed-step RK4") && how.contains("budget of 10 steps"),
+                "{how}"
+            );
+            errors.push(max_error(0..3, &free.lifted, &fixed.lifted));
+        }
+        let ratio = errors[0] / errors[1];
+        assert!(
+            (12.0..=20.0).contains(&ratio) && errors[0] < 1e-3,
+            "fixed-step errors {errors:?}: ratio {ratio}, not RK4's 16"
+        );
     }
 }

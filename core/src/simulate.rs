@@ -7,6 +7,7 @@ use crate::average::{Autonomous, AveragedField, QuadratureAverage};
 use crate::error::{Error, Result};
 use crate::esc::ClosedLoop;
 use crate::integrate::{IntegrateError, Options, Stats, Trajectory};
+use crate::lifted::{lift_within, LiftedRun};
 use crate::metrics::{self, Metrics};
 use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
 
@@ -260,6 +261,25 @@ pub struct Run {
     pub metrics: Metrics,
 }
 
+impl Run {
+    /// The lifted trajectory of this run on `times` (with its ω, quadrature nodes and bound),
+    /// within the step budget of its own averaged system: adaptive DP5 for at most
+    /// [`averaged_step_budget`] of the full loop's steps, then fixed-step RK4 at the loop's step
+    /// ([`fallback_step`]), which cannot stall ([`lift_within`]). An average whose kinks are too
+    /// dense for its quadrature to resolve (sign(sin 1000 q̇)) is rough in the state, and the
+    /// adaptive method then crawls: with the integrator's default budget it took hours.
+    pub fn lift(&self, times: &[f64]) -> std::result::Result<LiftedRun, IntegrateError> {
+        lift_within(
+            &self.model,
+            self.options.average_nodes,
+            times,
+            self.options.bound,
+            averaged_step_budget(self.full.stats.steps),
+            fallback_step(&self.options),
+        )
+    }
+}
+
 /// A run that failed part-way: the error and what was computed before it.
 #[derive(Debug)]
 pub struct RunFailure {
@@ -486,8 +506,7 @@ impl crate::integrate::Sink for SplitSink<'_> {
 /// method with a tight tolerance is both faster and more accurate than the loop's fixed step.
 /// Its step budget is a small multiple of the full loop's ([`AVERAGED_STEP_BUDGET`]).
 fn averaged_options(bound: f64, full_steps: u64) -> Options {
-    let budget = full_steps.saturating_mul(AVERAGED_STEP_BUDGET).max(100_000);
-    let mut o = Options::dp5(1e-10, 1e-12).with_max_steps(budget);
+    let mut o = Options::dp5(1e-10, 1e-12).with_max_steps(averaged_step_budget(full_steps));
     o.bound = bound;
     o
 }
@@ -501,6 +520,12 @@ fn averaged_options(bound: f64, full_steps: u64) -> Options {
 /// with it); T/8 alone made the averaged system of a spring with ω_n = 1000 rad/s ≫ ω = 50
 /// diverge in its second step.
 pub const AVERAGED_STEP_BUDGET: u64 = 1;
+
+/// The adaptive averaged system's step budget (steps and rejected attempts) beside a full loop
+/// of `full_steps` steps: [`AVERAGED_STEP_BUDGET`] times those, at least 100,000.
+pub fn averaged_step_budget(full_steps: u64) -> u64 {
+    full_steps.saturating_mul(AVERAGED_STEP_BUDGET).max(100_000)
+}
 
 /// Fewest steps per dither period of the averaged system's fixed-step fallback.
 pub const AVERAGED_FALLBACK_STEPS_PER_PERIOD: f64 = 8.0;

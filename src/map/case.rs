@@ -312,17 +312,7 @@ impl Map {
                 .get(&run.model, derived, times, options.bound))
             .clone(),
         );
-        let lifted = compare(
-            n,
-            full,
-            Ok(vocesc_core::lifted::lifted_trajectory(
-                &run.model,
-                options.average_nodes,
-                times,
-                &vocesc_core::lifted::averaged_options(options.bound),
-            )
-            .map(|(_, l)| l)),
-        );
+        let lifted = compare(n, full, Ok(run.lift(times).map(|lift| lift.lifted)));
         Ok((run, vec![closed, exact, lifted]))
     }
 }

@@ -14,7 +14,7 @@
 //! shared [`super::Context`] for it (the checks run in order; recomputing check 3 would double
 //! its cost).
 
-use vocesc_core::lifted::{averaged_options, lifted_trajectory, Lift, DEFAULT_PHASES};
+use vocesc_core::lifted::{Lift, DEFAULT_PHASES};
 use vocesc_core::{Model, Run};
 
 use super::trajectories::{max_q_error, order};
@@ -38,19 +38,19 @@ pub fn smooth(model: &Model) -> bool {
 }
 
 /// max ‖q − q_lift‖∞ over the run's output samples, with q_lift lifted from the quadrature
-/// average at the run's ω.
-pub fn lifted_error(run: &Run) -> Result<f64, String> {
+/// average at the run's ω, and, when the lift's adaptive integration exceeded its budget, how
+/// it was integrated instead ([`Run::lift`]).
+pub fn lifted_error(run: &Run) -> Result<(f64, Option<String>), String> {
     let n = run.model.n();
     let all: Vec<usize> = (0..n).collect();
     let full = &run.full.output;
-    let (_, lift) = lifted_trajectory(
-        &run.model,
-        run.options.average_nodes,
-        &full.t,
-        &averaged_options(run.options.bound),
-    )
-    .map_err(|e| format!("lifted trajectory at ω = {}: {e}", g(run.options.omega)))?;
-    Ok(max_q_error(&all, full, &lift))
+    let lift = run
+        .lift(&full.t)
+        .map_err(|e| format!("lifted trajectory at ω = {}: {e}", g(run.options.omega)))?;
+    let fallback = lift
+        .fallback
+        .map(|how| format!("at ω = {}: {how}", g(run.options.omega)));
+    Ok((max_q_error(&all, full, &lift.lifted), fallback))
 }
 
 /// Add the lifted errors at ω, 2ω, 4ω and their orders to check 3; returns whether the
@@ -226,9 +226,43 @@ mod tests {
         }
         let d = number(&r, "equilibrium", "ripple_rel_diff");
         assert!(d <= RIPPLE_TOLERANCE, "{d}");
-        // Predicted 2|A|/ω = 0.012; measured 0.0121 (relative 1.1%).
-        assert!((number(&r, "equilibrium", "predicted_ripple_x") - 0.012).abs() < 1e-9);
+        // Predicted 2|A|/ω = 0.012; measured 0.0121 (relative 1.1%). The relative difference
+        // is |predicted − measured| over the larger, from the two numbers as reported.
+        // cargo-mutants: `scale > 0` → `<` in report_ripple reported 0.
+        let p = number(&r, "equilibrium", "predicted_ripple_x");
+        let m = number(&r, "equilibrium", "measured_ripple_x");
+        assert!((p - 0.012).abs() < 1e-9, "{p}");
+        assert!((m - 0.0121).abs() <= 0.0002, "{m}");
+        assert!(
+            (d - (p - m).abs() / p.max(m)).abs() <= 1e-12,
+            "{d} from {p}, {m}"
+        );
         assert!(r.iter().all(|c| c.verdict == Verdict::Pass));
+        // Both orders pass, so check 3 adds no note (its notes explain a failure).
+        // cargo-mutants: `closed_ok && !lifted_ok` → `||` said the lift fell short.
+        let t = r.iter().find(|c| c.id == "trajectories").unwrap();
+        assert_eq!(t.note, None);
+    }
+
+    /// An infinite error (a run or lift that failed) makes the order at that doubling fail on a
+    /// smooth model, though log₂(∞/e) = ∞ would clear any bound, and says why.
+    /// cargo-mutants: `a.is_finite() && b.is_finite()` → `||` passed it.
+    #[test]
+    fn an_infinite_lifted_error_fails_its_order() {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/mass_spring.toml");
+        let model = Model::load(path).unwrap();
+        let mut r = CheckResult::new(3, "trajectories", "lifted");
+        let ok = report_lifted(&mut r, &model, &[f64::INFINITY, 1e-3, 2.5e-4]);
+        assert!(!ok);
+        let first = r.criterion_named("lifted_order_1w_2w").unwrap();
+        assert!(!first.holds, "{}", first.text);
+        assert!(
+            first.text.contains("an error is not finite"),
+            "{}",
+            first.text
+        );
+        let second = r.criterion_named("lifted_order_2w_4w").unwrap();
+        assert!(second.holds, "{}", second.text);
     }
 
     /// The cubic pendulum is pre-asymptotic from ω to 2ω (pinned both sides) and so fails
@@ -240,6 +274,12 @@ mod tests {
         assert!((1.4..=1.75).contains(&p), "{p}");
         let t = r.iter().find(|c| c.id == "trajectories").unwrap();
         assert_eq!(t.verdict, Verdict::Fail);
+        // The closed form converges (orders 0.99, 1.02) and the lift does not: the note says so.
+        let note = t.note.as_deref().unwrap_or_default();
+        assert!(
+            note.starts_with("The closed form converges at first order, but the lifted"),
+            "{note}"
+        );
         let e = r.iter().find(|c| c.id == "equilibrium").unwrap();
         assert!(e.details.iter().any(|d| d.contains("reported as measured")));
     }

@@ -69,7 +69,10 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
                 closed_err.push(closed.map_or(f64::INFINITY, |c| max_q_error(&all, full, c)));
                 quad_err.push(max_q_error(&all, full, quad));
                 match lifted::lifted_error(&run) {
-                    Ok(e) => lifted_err[w] = e,
+                    Ok((e, fallback)) => {
+                        lifted_err[w] = e;
+                        r.details.extend(fallback);
+                    }
                     Err(e) => r.details.push(e),
                 }
                 for (i, pc) in per_coord.iter_mut().enumerate() {
