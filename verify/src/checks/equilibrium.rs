@@ -811,4 +811,29 @@ mod tests {
         let series: Vec<(f64, f64)> = (0..1000).map(|k| (k as f64 * 0.01, 1.0)).collect();
         assert!(measured_decay_rate(&series).is_none());
     }
+
+    /// The fit needs at least 32 points between 30% of the start and 3× the floor, and half a
+    /// unit of ln d across them. d = e^{−t} over 10 s (floor e^{−10}) puts the window at
+    /// t ∈ [ln(10/3), 10 − ln 3] = [1.20, 8.90]: 7.7 units of ln d. With 20 samples (dt = 0.526)
+    /// 15 fall in it: too few, whatever the span. With 200 they suffice, and the envelope of a
+    /// decreasing exponential is itself, so the fit is exact: rate 1 (to rounding).
+    /// cargo-mutants: `pts.len() < 32 || span < 0.5` → `&&` fitted the 15.
+    #[test]
+    fn a_decay_fit_needs_32_points() {
+        let series = |n: usize| -> Vec<(f64, f64)> {
+            (0..n)
+                .map(|k| {
+                    let t = 10.0 * k as f64 / (n - 1) as f64;
+                    (t, (-t).exp())
+                })
+                .collect()
+        };
+        assert_eq!(measured_decay_rate(&series(20)), None);
+        let (rate, first, last) = measured_decay_rate(&series(200)).unwrap();
+        assert!((rate - 1.0).abs() <= 1e-12, "{rate}");
+        assert!(
+            (1.20..=1.30).contains(&first) && (8.80..=8.90).contains(&last),
+            "fit over [{first}, {last}]"
+        );
+    }
 }
