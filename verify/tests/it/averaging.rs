@@ -41,6 +41,38 @@ fn higher_order_lifts_converge_at_orders_two_and_three() {
             let o = get(&n, key);
             assert!((o - 3.1).abs() <= 0.4, "{stem} {key} = {o}, predicted 3");
         }
+        // Period means of q against z: the bare average from x(0) misses the O(1/ω) shift of
+        // the start, so its error falls at first order (from 2ω on: compare_pendulum is
+        // pre-asymptotic before, 1.65); from the transformed start the error is O(1/ω²), and
+        // the O(1/ω²) correction shrinks it further. Measured: bare 0.93–1.05, first-order
+        // 1.96–2.04, corrected 4.7–12× smaller than first-order. cargo-mutants: `mean − z` →
+        // `mean / z` in the period-mean errors made them O(1) ratios.
+        let means = |kind: &str| -> Vec<f64> {
+            ["1w", "2w", "4w"]
+                .iter()
+                .map(|w| get(&n, &format!("mean_error_{kind}_{w}")))
+                .collect()
+        };
+        let order = |e: &[f64], i: usize| (e[i] / e[i + 1]).log2();
+        let (bare, first, corrected) = (means("bare"), means("first"), means("corrected"));
+        let p = order(&bare, 1);
+        assert!(
+            (p - 1.0).abs() <= 0.15,
+            "{stem}: bare means {bare:?}, order {p}"
+        );
+        for i in 0..2 {
+            let p = order(&first, i);
+            assert!(
+                (p - 2.0).abs() <= 0.1,
+                "{stem}: first-order means {first:?}, order {p}"
+            );
+        }
+        for (c, f) in corrected.iter().zip(&first) {
+            assert!(
+                *c < 0.5 * f,
+                "{stem}: corrected means {corrected:?} vs {first:?}"
+            );
+        }
     }
 }
 
