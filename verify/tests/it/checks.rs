@@ -319,3 +319,45 @@ fn check_5_a3s_grid_reaches_the_top_of_its_box() {
         a3.text
     );
 }
+
+/// The closed form is integrated with fixed-step RK4 at the model's RK4 step or, for a model
+/// with an adaptive integrator, at T/64 of the dither, at most 1e-4 s. On a spring of
+/// ω_n = 1000 rad/s dithered at ω = 4000 rad/s (T/64 = 2.45e-5 s), started 1e-3 m off its
+/// rest, RK4's error over 0.1 s, ~t·ω_n·(h·ω_n)⁴/120 of the amplitude, is ~3e-10 m at
+/// T/64 and ~8e-8 m at 1e-4 s; against DOP853 at rtol 1e-13 it must be the first.
+/// cargo-mutants: `period / 64` → `period % 64` took the 1e-4 s cap above ω = 982 rad/s.
+#[test]
+fn the_closed_form_is_integrated_at_a_64th_of_a_fast_dither_period() {
+    use verify::checks::closed_trajectory;
+    use vocesc_core::average::Autonomous;
+    use vocesc_core::integrate::{integrate, Options};
+    use vocesc_core::RunOptions;
+    let text = "name = \"check_probe_stiff\"\n\
+         [plant]\ncoordinates = [\"x\"]\nf = [\"-1e6*(x - 2) - 2*x_dot\"]\nJ = \"(x - 2)^2\"\n\
+         minimizer = { x = 2 }\n\
+         [esc]\nc = [1]\na = [0.1]\nk = 0.5\nomega = 4000\n\
+         [initial]\nq = [2.001]\n\
+         [simulation]\nt_end = 0.1\nsamples = 1001\nintegrator = \"dop853\"\n";
+    let model =
+        symbolic_gains(&Model::parse(text, "check_probe_stiff.toml", "check_probe_stiff").unwrap());
+    let derivation = derive(&model, 8, &Limits::default()).unwrap();
+    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+    let options = RunOptions::from_model(&model);
+    let times: Vec<f64> = (0..=1000).map(|i| 1e-4 * i as f64).collect();
+    let rk4 = closed_trajectory(&model, &options, &closed, &times).unwrap();
+    let mut field = closed.clone();
+    let (reference, _) = integrate(
+        &mut Autonomous(&mut field),
+        0.0,
+        &model.initial_state(),
+        &times,
+        &Options::dop853(1e-13, 1e-15),
+    )
+    .unwrap();
+    let error = rk4
+        .iter()
+        .zip(reference.iter())
+        .map(|((_, a), (_, b))| (a[0] - b[0]).abs())
+        .fold(0.0, f64::max);
+    assert!(error <= 3e-9, "closed form's RK4 error {error} m");
+}
