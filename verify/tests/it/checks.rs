@@ -361,3 +361,28 @@ fn the_closed_form_is_integrated_at_a_64th_of_a_fast_dither_period() {
         .fold(0.0, f64::max);
     assert!(error <= 3e-9, "closed form's RK4 error {error} m");
 }
+
+/// Check 1 on a wrong bracket that is small: [Y, Z]'s q row is the dither amplitude c·a = 0.1
+/// here, so flipping its sign makes the symbolic and numerical brackets differ by 0.2 at every
+/// state, a relative error of exactly 2, far beyond the numerical reference's own error
+/// (differences of a linear field: rounding only). Check 1 must fail ad¹ with both its relative
+/// error and the part beyond REFERENCE_ERROR_MARGIN (4) times the reference's error at 2.
+/// cargo-mutants: `4·estimate` → `4 + estimate` excused any difference below 4 as the
+/// reference's error, and the wrong bracket passed.
+#[test]
+fn check_1_fails_a_small_wrong_bracket() {
+    use vocesc_core::expr::neg;
+    let model = model("-2*(x - 2) - 2*x_dot");
+    let mut derivation = derive(&model, 8, &Limits::default()).unwrap();
+    let e = &mut derivation.orders[0].exprs[0];
+    *e = neg(e.clone());
+    let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+    let cx = Context::new(&model, &derivation, closed).unwrap();
+    let r = check_brackets(&cx);
+    let ad1 = r.criterion_named("ad1_agrees").unwrap();
+    assert!(!ad1.holds, "{}", ad1.text);
+    for name in ["ad1_max_rel_error", "ad1_beyond_reference_error"] {
+        let v = r.number(name).unwrap();
+        assert!((v - 2.0).abs() <= 1e-6, "{name} = {v}: {:?}", r.details);
+    }
+}
