@@ -300,4 +300,14 @@ mod tests {
         let b: [&[f64]; 2] = [&[1.0, 2.0], &[0.0, 1.0]];
         assert_eq!(per_component(&a, &b), vec![0.0, 1.0]);
     }
+
+    /// By hand: at the first point (reference norm 2) the differences 0.5, 0.5 are 0.25 of it;
+    /// at the second (norm 4) the difference 4 is 1 of it; the worst per component is 0.25, 1.
+    /// cargo-mutants: `d / denom` → `d * denom` gave 1, 16.
+    #[test]
+    fn per_component_divides_by_each_points_norm() {
+        let a: [&[f64]; 2] = [&[1.5, 2.5], &[0.0, 0.0]];
+        let b: [&[f64]; 2] = [&[1.0, 2.0], &[0.0, 4.0]];
+        assert_eq!(per_component(&a, &b), vec![0.25, 1.0]);
+    }
 }
