@@ -568,31 +568,46 @@ pub(crate) fn statement(f: &Facts) -> String {
         )
     } else {
         let linear = |q: f64| (RATE_RATIO.0..=RATE_RATIO.1).contains(&q);
-        let rate = match f.rate_ratio {
-            Some(q) if linear(q) => format!(
-                "the loop decays toward it at {} times the predicted rate",
-                g(q)
+        // (joiner, clause): "and" when the rate agrees one way or the other, "but" when not.
+        let (joiner, rate) = match f.rate_ratio {
+            Some(q) if linear(q) => (
+                "and",
+                format!(
+                    "the loop decays toward it at {} times the predicted rate",
+                    g(q)
+                ),
             ),
-            Some(q) if f.rate_ok => format!(
-                "the loop decays toward it at {} times the linear prediction but at {} times the \
-                 rate of the averaged trajectory itself (the horizon ends before the linear regime)",
-                g(q),
-                g(f.same_ratio)
+            Some(q) if f.rate_ok => (
+                "and",
+                format!(
+                    "the loop decays toward it at {} times the linear prediction but at {} times \
+                     the rate of the averaged trajectory itself (the horizon ends before the \
+                     linear regime)",
+                    g(q),
+                    g(f.same_ratio)
+                ),
             ),
-            Some(q) => format!(
-                "but the loop decays toward it at {} times the predicted rate, outside [{}, {}]",
-                g(q),
-                RATE_RATIO.0,
-                RATE_RATIO.1
+            Some(q) => (
+                "but",
+                format!(
+                    "the loop decays toward it at {} times the predicted rate, outside [{}, {}]",
+                    g(q),
+                    RATE_RATIO.0,
+                    RATE_RATIO.1
+                ),
             ),
-            None if f.rate_ok => format!(
-                "the loop decays at {} times the rate of the averaged trajectory",
-                g(f.same_ratio)
+            None if f.rate_ok => (
+                "and",
+                format!(
+                    "the loop decays at {} times the rate of the averaged trajectory",
+                    g(f.same_ratio)
+                ),
             ),
-            None => "but the loop's decay toward it is not measurable".into(),
+            None => ("but", "the loop's decay toward it is not measurable".into()),
         };
         format!(
-            "The closed-form averaged system has a stable equilibrium (largest Re λ = {}), and {rate}.",
+            "The closed-form averaged system has a stable equilibrium (largest Re λ = {}), \
+             {joiner} {rate}.",
             g(f.max_re)
         )
     };
@@ -724,6 +739,11 @@ mod tests {
             ..facts()
         });
         assert!(s.contains("but the loop decays toward it at 3.5000 times the predicted rate, outside [0.5, 2]"), "{s}");
+        // One conjunction: "…(largest Re λ = -0.4000), but the loop…", not "and but".
+        assert!(
+            s.contains("(largest Re λ = -0.4000), but the loop decays"),
+            "{s}"
+        );
         // inverted_pendulum_cubic: 0.45 of the linear rate, 1.1 of the averaged trajectory's.
         let s = statement(&Facts {
             rate_ratio: Some(0.4493),
@@ -736,6 +756,10 @@ mod tests {
             ..facts()
         });
         assert!(s.contains("not measurable"), "{s}");
+        assert!(
+            s.contains("-0.4000), but the loop's decay toward it is not measurable"),
+            "{s}"
+        );
     }
 
     #[test]

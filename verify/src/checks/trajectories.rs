@@ -269,6 +269,27 @@ pub(crate) fn quadrature_statement(per: &[(String, [f64; 3])]) -> String {
 mod tests {
     use super::*;
 
+    /// The error is the largest |q_i − q̄_i| over the samples both have, and ∞ when the
+    /// averaged trajectory stopped short of the loop's (it did not reach t_end).
+    /// cargo-mutants: `avg.len() < full.len()` → `>` compared the short one on its samples.
+    #[test]
+    fn an_averaged_trajectory_that_stops_short_has_an_infinite_error() {
+        let traj = |rows: &[[f64; 2]]| {
+            let mut t = Trajectory::new(2);
+            for (k, r) in rows.iter().enumerate() {
+                t.t.push(k as f64);
+                t.x.extend_from_slice(r);
+            }
+            t
+        };
+        let full = traj(&[[0.0, 5.0], [1.0, 5.0], [2.0, 5.0]]);
+        let same = traj(&[[0.0, 0.0], [1.5, 9.0], [2.0, 9.0]]);
+        assert_eq!(max_q_error(&[0], &full, &same), 0.5);
+        assert_eq!(max_q_error(&[0, 1], &full, &same), 5.0);
+        let short = traj(&[[0.0, 5.0], [1.0, 5.0]]);
+        assert_eq!(max_q_error(&[0], &full, &short), f64::INFINITY);
+    }
+
     fn coord(name: &str, e: [f64; 3]) -> (String, [f64; 3]) {
         (name.to_string(), e)
     }

@@ -386,3 +386,49 @@ fn check_1_fails_a_small_wrong_bracket() {
         assert!((v - 2.0).abs() <= 1e-6, "{name} = {v}: {:?}", r.details);
     }
 }
+
+/// Check 4's ripple on a coordinate that does not move: y is neither dithered (c = a = 0) nor
+/// forced, and starts at rest, so both its predicted ripple (2|A_y|/ω = 0) and the loop's are
+/// exactly 0, which agree (relative difference 0, not 0/0). x is mass_spring-like; check 3
+/// passes, so the ripple is judged, and holds. cargo-mutants: `scale > 0` → `>=` in
+/// report_ripple divided 0 by 0 and failed the ripple.
+#[test]
+fn check_4_a_coordinate_without_ripple_agrees() {
+    use verify::checks::{check_equilibrium, check_trajectories};
+    let text = "name = \"check_probe_still\"\n\
+         [plant]\ncoordinates = [\"x\", \"y\"]\n\
+         f = [\"-2*(x - 2) - 2*x_dot\", \"-y - y_dot\"]\nJ = \"(x - 2)^2\"\nminimizer = { x = 2 }\n\
+         [esc]\nc = [1, 0]\na = [0.1, 0]\nk = 0.5\nomega = 40\n\
+         [initial]\nq = [2, 0]\n\
+         [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n";
+    let model =
+        symbolic_gains(&Model::parse(text, "check_probe_still.toml", "check_probe_still").unwrap());
+    let r = with_context(&model, |cx| {
+        let t = check_trajectories(cx);
+        assert!(
+            t.criterion_named("order_1w_2w").unwrap().holds,
+            "{:?}",
+            t.details
+        );
+        check_equilibrium(cx)
+    });
+    assert_eq!(r.number("predicted_ripple_y"), Some(0.0));
+    assert_eq!(r.number("measured_ripple_y"), Some(0.0));
+    let (p, m) = (
+        r.number("predicted_ripple_x").unwrap(),
+        r.number("measured_ripple_x").unwrap(),
+    );
+    // x: 2|A|/ω = 0.005, and the loop's ripple to 3e-4 of it (measured 2.7e-4).
+    assert!((p - 0.005).abs() <= 1e-9, "{p}");
+    let rel = r.number("ripple_rel_diff").unwrap();
+    assert!(
+        (rel - (p - m).abs() / p.max(m)).abs() <= 1e-12,
+        "{rel}: {:?}",
+        r.details
+    );
+    assert!(
+        r.criterion_named("ripple").unwrap().holds,
+        "{:?}",
+        r.details
+    );
+}
