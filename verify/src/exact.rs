@@ -768,4 +768,32 @@ mod tests {
             );
         }
     }
+
+    /// The exact average is an averaged system to integrate (`vocesc simulate --averaged
+    /// exact`): on a smooth plant whose average has a cubic term, its trajectory and that of
+    /// core's quadrature average (exact for this polynomial; an independent implementation)
+    /// agree to the integrator's tolerance. cargo-mutants: `dim` → 0 made it a system of no
+    /// state.
+    #[test]
+    fn the_exact_average_integrates_like_the_quadrature_average() {
+        let f = "-x - x_dot - 0.2*x_dot^3";
+        let (_, mut field) = exact(f, 0.3);
+        assert_eq!(field.dim(), 3);
+        let m = model(f, 0.3);
+        let opts = vocesc_core::RunOptions::from_model(&m);
+        let quad = vocesc_core::simulate(&m, &opts).unwrap();
+        let ours = vocesc_core::simulate_with(&m, &opts, &mut field).unwrap();
+        let (a, b) = (&quad.averaged.output, &ours.averaged.output);
+        assert_eq!(a.len(), b.len());
+        assert!(a.len() > 10);
+        let worst =
+            a.x.iter()
+                .zip(&b.x)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+        assert!(
+            worst <= 1e-8,
+            "exact vs quadrature averaged trajectories: {worst}"
+        );
+    }
 }

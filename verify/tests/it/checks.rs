@@ -432,3 +432,49 @@ fn check_4_a_coordinate_without_ripple_agrees() {
         r.details
     );
 }
+
+/// Check 2 on terms the exact average has no closed form for: a square of a sine, and a
+/// product of two cosines, of the dithered velocity. They must go to the exact average's
+/// quadrature fallback, and then agree with core's quadrature average to rounding (both
+/// converge exponentially on smooth terms). (Even terms: their means do not vanish at the
+/// loop's rest, where an odd term's would leave only rounding to compare.) cargo-mutants: the
+/// guard `k == 1 && trig.is_none()` → `true` averaged sin² as sin, and a product as its last
+/// factor alone.
+#[test]
+fn check_2_averages_powers_and_products_of_trig_terms_by_quadrature() {
+    use verify::checks::check_closed_form;
+    for term in ["sin(x_dot)^2", "cos(x_dot)*cos(2*x_dot)"] {
+        let model = model(&format!("-2*(x - 2) - 2*x_dot + 0.5*{term}"));
+        let r = with_context(&model, check_closed_form);
+        let d = r.number("max_rel_diff").unwrap();
+        assert!(
+            d <= 1e-9,
+            "{term}: exact vs quadrature {d}: {:?}",
+            r.details
+        );
+    }
+}
+
+/// Check 5 says how A2 holds: identically for a smooth f (mass_spring), almost everywhere for
+/// one with abs/sign of a velocity (friction_drag). cargo-mutants: `a2 && nonsmooth` → `||`
+/// called the smooth plant's A2 "almost everywhere".
+#[test]
+fn check_5_says_whether_a2_holds_identically_or_almost_everywhere() {
+    for (stem, says) in [
+        (
+            "mass_spring",
+            "A2 holds: every third derivative of f in q̇ is identically zero",
+        ),
+        (
+            "friction_drag",
+            "A2 holds almost everywhere: the third derivatives in q̇ vanish",
+        ),
+    ] {
+        let r = with_context(&shipped(stem, None), check_assumptions);
+        assert!(
+            r.details.iter().any(|d| d.starts_with(says)),
+            "{stem}: {:?}",
+            r.details
+        );
+    }
+}
