@@ -368,7 +368,7 @@ fn the_closed_form_is_integrated_at_a_64th_of_a_fast_dither_period() {
 /// (differences of a linear field: rounding only). Check 1 must fail ad¹ with both its relative
 /// error and the part beyond REFERENCE_ERROR_MARGIN (4) times the reference's error at 2.
 /// cargo-mutants: `4·estimate` → `4 + estimate` excused any difference below 4 as the
-/// reference's error, and the wrong bracket passed.
+/// reference's error, and the wrong bracket passed (and see below).
 #[test]
 fn check_1_fails_a_small_wrong_bracket() {
     use vocesc_core::expr::neg;
@@ -385,6 +385,18 @@ fn check_1_fails_a_small_wrong_bracket() {
         let v = r.number(name).unwrap();
         assert!((v - 2.0).abs() <= 1e-6, "{name} = {v}: {:?}", r.details);
     }
+    // ad²Z was left alone, and holds; the comparison is on check 1's 64 states (no kinks here,
+    // so none skipped). cargo-mutants: `j == 1` → `!=` swapped the two criteria's names;
+    // `points.len() < POINTS` → `<=` drew 65.
+    let ad2 = r.criterion_named("ad2_agrees").unwrap();
+    assert!(ad2.holds, "{}", ad2.text);
+    assert!(
+        r.details
+            .iter()
+            .any(|d| d.starts_with("64 random states in the box")),
+        "{:?}",
+        r.details
+    );
 }
 
 /// Check 4's ripple on a coordinate that does not move: y is neither dithered (c = a = 0) nor
