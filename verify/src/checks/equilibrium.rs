@@ -444,17 +444,20 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
             g(same_method_ratio)
         ));
     }
+    // measured/predicted, once: for the number, the detail, the sub-criterion and the
+    // statement.
+    let rate_ratio = measured.map(|(m, _, _)| m / predicted);
     match measured {
         Some((rate, t0, t1)) => {
             r.num("measured_decay_rate", rate);
-            r.num("rate_ratio", rate / predicted);
+            r.num("rate_ratio", rate_ratio.unwrap_or(f64::NAN));
             r.details.push(format!(
                 "measured decay rate of the full loop's period means toward q*: {} 1/s \
                  (fit over t = {}..{} s); measured/predicted = {}",
                 g(rate),
                 g(t0),
                 g(t1),
-                g(rate / predicted)
+                g(rate_ratio.unwrap_or(f64::NAN))
             ));
         }
         None => {
@@ -467,9 +470,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
             );
         }
     }
-    let rate_ok = measured
-        .map(|(m, _, _)| (RATE_RATIO.0..=RATE_RATIO.1).contains(&(m / predicted)))
-        .unwrap_or(false);
+    let rate_ok = rate_ratio.is_some_and(|q| (RATE_RATIO.0..=RATE_RATIO.1).contains(&q));
     let same_ok = (SAME_METHOD_RATIO.0..=SAME_METHOD_RATIO.1).contains(&same_method_ratio);
     r.criterion(
         "decay_rate",
@@ -477,7 +478,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         format!(
             "measured/predicted decay rate {} {} [{}, {}], full/averaged measured {} {} [{}, {}] \
              (either suffices)",
-            measured.map_or("not measurable".to_string(), |(m, _, _)| g(m / predicted)),
+            rate_ratio.map_or("not measurable".to_string(), g),
             if rate_ok { "within" } else { "not within" },
             RATE_RATIO.0,
             RATE_RATIO.1,
@@ -499,7 +500,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         residual: res,
         max_re,
         quadrature,
-        rate_ratio: measured.map(|(m, _, _)| m / predicted),
+        rate_ratio,
         rate_ok: rate_ok || same_ok,
         same_ratio: same_method_ratio,
         ripple,
@@ -725,6 +726,10 @@ mod tests {
     fn stable_and_matching() {
         let s = statement(&facts());
         assert!(s.starts_with("The closed-form averaged system has a stable equilibrium (largest Re λ = -0.4000), and the loop decays toward it at 1.0200 times"), "{s}");
+        // Within [0.5, 2] of the linear prediction: said so, without the averaged trajectory's
+        // fallback comparison. cargo-mutants: the guard `linear(q)` → `false` took that branch.
+        assert!(s.contains("at 1.0200 times the predicted rate."), "{s}");
+        assert!(!s.contains("linear prediction but"), "{s}");
         assert!(
             s.contains("within 0.1 in every coordinate (x (0.0110))"),
             "{s}"

@@ -490,3 +490,30 @@ fn check_5_says_whether_a2_holds_identically_or_almost_everywhere() {
         );
     }
 }
+
+/// Check 4 on mass_spring: the loop's measured decay rate over the linearization's predicted
+/// one (two numbers it reports, from a fit of the loop's period means and from the
+/// eigenvalues) is its rate ratio, and the decay sub-criterion judges and says that ratio
+/// (1.024 measured: inside [0.5, 2]). cargo-mutants: `m / predicted` → `m % predicted` in the
+/// sub-criterion's test (0.024: outside; the other fit, within [0.67, 1.5], still passed it).
+#[test]
+fn check_4_judges_the_decay_rate_by_measured_over_predicted() {
+    use verify::checks::check_equilibrium;
+    let r = with_context(&shipped("mass_spring", None), check_equilibrium);
+    let (measured, predicted) = (
+        r.number("measured_decay_rate").unwrap(),
+        r.number("predicted_decay_rate").unwrap(),
+    );
+    let ratio = r.number("rate_ratio").unwrap();
+    assert!((ratio - measured / predicted).abs() <= 1e-12, "{ratio}");
+    assert!((0.9..=1.1).contains(&ratio), "{ratio}");
+    let c = r.criterion_named("decay_rate").unwrap();
+    assert!(c.holds, "{}", c.text);
+    assert!(
+        c.text.starts_with("measured/predicted decay rate ")
+            && c.text.contains(" within [0.5, 2]")
+            && !c.text.contains("not within [0.5, 2]"),
+        "{}",
+        c.text
+    );
+}
