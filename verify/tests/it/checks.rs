@@ -488,7 +488,46 @@ fn check_5_says_whether_a2_holds_identically_or_almost_everywhere() {
             "{stem}: {:?}",
             r.details
         );
+        // The note about the kinks is for the nonsmooth plant only. cargo-mutants: the note's
+        // `a2 && nonsmooth` → `||` gave mass_spring one.
+        let note = r.note.as_deref();
+        if stem == "mass_spring" {
+            assert_eq!(note, None);
+        } else {
+            assert!(
+                note.is_some_and(|n| n.starts_with("f contains abs/sign of a velocity")),
+                "{note:?}"
+            );
+        }
     }
+}
+
+/// A3 counts the grid points away from q* where J ≤ J*, and the smallest rise there. On the
+/// fallback box x ∈ [1.5, 2.5] (the loop cannot run), J = (x − 2)²(1 − 5(x − 2)) has a local
+/// minimum at q* = 2 but falls below J* = 0 for x > 2.2: by hand, the grid points
+/// x_k = 1.5 + k/39,999 with k ≥ 28,000, i.e. 12,000 of them, and the lowest rise is J(2.5) =
+/// −0.375 against J's range there, max |J − J*| = J(1.5) = 0.875: −3/7. cargo-mutants:
+/// deleting the `!` of `if !close` counted only the points next to q*.
+#[test]
+fn check_5_a3_counts_the_points_where_j_falls_below_its_minimum() {
+    let model = model_with("1e300*x_dot + 1e300", "(x - 2)^2*(1 - 5*(x - 2))");
+    let r = with_context(&model, |cx| {
+        assert!(
+            cx.base.is_err(),
+            "the loop ran: the box is not the one meant"
+        );
+        check_assumptions(cx)
+    });
+    let a3 = r.criterion_named("a3").unwrap();
+    assert!(!a3.holds, "{}", a3.text);
+    assert!(
+        a3.text
+            .contains("; 12000 grid points away from q* with J ≤ J*"),
+        "{}",
+        a3.text
+    );
+    let rise = r.number("a3_min_relative_rise").unwrap();
+    assert!((rise + 3.0 / 7.0).abs() <= 1e-9, "{rise}");
 }
 
 /// Check 4 on mass_spring: the loop's measured decay rate over the linearization's predicted
@@ -516,4 +555,58 @@ fn check_4_judges_the_decay_rate_by_measured_over_predicted() {
         "{}",
         c.text
     );
+}
+
+/// Check 6's second-order lift x_lift = Φ_{sin ωt}(z + u₁/ω + u₂/ω²) of the whole state, on
+/// mass_spring at ω, 2ω, 4ω. Check 6 reads q alone, which the dither flow Φ does not move; in
+/// q̇ and û the flow (A sin ωt, kJ sin ωt) is the O(1) part of the motion, and the lift must
+/// follow it there too: its whole-state error falls at the lift's order (third), not stays
+/// O(1).
+/// cargo-mutants: `y + sin τ·Ŷ(y)` → `y − sin τ·Ŷ(y)` in Compiled::lift flowed backward.
+#[test]
+fn the_second_order_lift_follows_the_whole_state() {
+    use verify::higher::{Compiled, Symbolic};
+    use vocesc_core::average::Autonomous;
+    use vocesc_core::integrate::{integrate, Options};
+    let model = shipped("mass_spring", None);
+    let errors = with_context(&model, |cx| {
+        let exact = cx.derivation.exact.as_ref().unwrap();
+        let sym = Symbolic::derive(&cx.derivation.fields, &exact.transformed).unwrap();
+        let mut c = Compiled::new(&model, &cx.derivation.fields, &sym).unwrap();
+        let x0 = model.initial_state();
+        [1.0, 2.0, 4.0].map(|factor| {
+            let run = cx.run_at(factor).unwrap();
+            let omega = run.options.omega;
+            let full = &run.full.output;
+            let z0 = c.initial(&x0, omega, 2);
+            let mut field = c.field(omega, 2);
+            let (z, _) = integrate(
+                &mut Autonomous(&mut field),
+                0.0,
+                &z0,
+                &full.t,
+                &Options::dp5(1e-11, 1e-13),
+            )
+            .unwrap();
+            (0..full.len())
+                .flat_map(|k| {
+                    let lifted = c.lift(full.t[k], z.row(k), omega, 2);
+                    full.row(k)
+                        .iter()
+                        .zip(lifted)
+                        .map(|(a, b)| (a - b).abs())
+                        .collect::<Vec<_>>()
+                })
+                .fold(0.0, f64::max)
+        })
+    });
+    // Measured: 0.341, 0.0269, 0.00346 (orders 3.67, 2.96: third order, the first doubling
+    // pre-asymptotic, as check 6's orders in q, 2.94–3.41, on the smooth models).
+    for i in 0..2 {
+        let p = (errors[i] / errors[i + 1]).log2();
+        assert!(
+            (2.5..=3.8).contains(&p),
+            "whole-state errors {errors:?}: order {p}, predicted 3"
+        );
+    }
 }
