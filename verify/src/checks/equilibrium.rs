@@ -864,5 +864,17 @@ mod tests {
             (1.20..=1.30).contains(&first) && (8.80..=8.90).contains(&last),
             "fit over [{first}, {last}]"
         );
+        // At the bound, with h = 0.25: over [0, 10] the window [1.204, 8.901] holds samples 5
+        // to 35, 31 of them (too few); over [0, 10.25] it reaches 9.151, sample 36: 32.
+        // cargo-mutants: `< 32` → `<= 32`.
+        let sampled = |n: usize| -> Vec<(f64, f64)> {
+            (0..n)
+                .map(|k| (0.25 * k as f64, (-0.25 * k as f64).exp()))
+                .collect()
+        };
+        assert_eq!(measured_decay_rate(&sampled(41)), None);
+        let (rate, first, last) = measured_decay_rate(&sampled(42)).unwrap();
+        assert!((rate - 1.0).abs() <= 1e-12, "{rate}");
+        assert_eq!((first, last), (1.25, 9.0));
     }
 }

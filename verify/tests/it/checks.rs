@@ -610,3 +610,26 @@ fn the_second_order_lift_follows_the_whole_state() {
         );
     }
 }
+
+/// Check 4's Newton starts for a cyclic coordinate's velocity. y is cyclic (f and J do not
+/// read it) with ÿ = 1 − ẏ², undithered: its relative equilibria are ẏ = ±1 (by hand), and
+/// at the start ẏ = 0 the Jacobian of 1 − ẏ² vanishes, so Newton cannot leave it. Only the
+/// other starts (ẏ = ±1, ±10, ±100) reach an equilibrium, which must be found. cargo-mutants:
+/// `x0[n + i]` → `x0[n − i]` wrote the starts into y instead of ẏ.
+#[test]
+fn check_4_starts_newton_at_several_velocities_of_a_cyclic_coordinate() {
+    use verify::checks::check_equilibrium;
+    let text = "name = \"check_probe_cyclic\"\n\
+         [plant]\ncoordinates = [\"x\", \"y\"]\n\
+         f = [\"-2*(x - 2) - 2*x_dot\", \"1 - y_dot^2\"]\nJ = \"(x - 2)^2\"\nminimizer = { x = 2 }\n\
+         [esc]\nc = [1, 0]\na = [0.1, 0]\nk = 0.5\nomega = 40\n\
+         [initial]\nq = [2, 0]\n\
+         [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n";
+    let model = symbolic_gains(
+        &Model::parse(text, "check_probe_cyclic.toml", "check_probe_cyclic").unwrap(),
+    );
+    let r = with_context(&model, check_equilibrium);
+    let found = r.criterion_named("equilibrium_found").unwrap();
+    assert!(found.holds, "{} ({:?})", found.text, r.details);
+    assert_eq!(r.number("q_offset_from_minimizer"), Some(0.0));
+}
