@@ -633,3 +633,24 @@ fn check_4_starts_newton_at_several_velocities_of_a_cyclic_coordinate() {
     assert!(found.holds, "{} ({:?})", found.text, r.details);
     assert_eq!(r.number("q_offset_from_minimizer"), Some(0.0));
 }
+
+/// Check 3's statement on a two-coordinate plant whose closed form fails (the flapper, as
+/// declared in its model file) speaks per coordinate, from the per-coordinate errors of the
+/// exact first-order average it reports: both z and phi are named, with the orders their
+/// `quadrature_max_error_*` numbers give. cargo-mutants: `n > 1` → `n == 1` spoke of the whole
+/// q under the name of the first coordinate.
+#[test]
+fn check_3_speaks_per_coordinate_on_the_flapper() {
+    use verify::checks::check_trajectories;
+    let r = with_context(&shipped("flapper", None), check_trajectories);
+    let note = r.note.clone().unwrap_or_default();
+    for c in ["z", "phi"] {
+        let e: Vec<f64> = ["1w", "2w", "4w"]
+            .iter()
+            .map(|w| r.number(&format!("quadrature_max_error_{c}_{w}")).unwrap())
+            .collect();
+        let orders = [(e[0] / e[1]).log2(), (e[1] / e[2]).log2()];
+        let said = format!("{c} (orders {:.4}, {:.4})", orders[0], orders[1]);
+        assert!(note.contains(&said), "no `{said}` in: {note}");
+    }
+}
