@@ -22,16 +22,22 @@ fn model_with(f: &str, j: &str) -> Model {
     model_with_k(f, j, 0.5)
 }
 
+/// A model file written here, named `stem` (its body after the name line), with verify's
+/// symbolic gains.
+fn written(stem: &str, body: &str) -> Model {
+    let text = format!("name = \"{stem}\"\n{body}");
+    symbolic_gains(&Model::parse(&text, &format!("{stem}.toml"), stem).unwrap())
+}
+
 /// [`model_with`] and another gain k.
 fn model_with_k(f: &str, j: &str, k: f64) -> Model {
-    let text = format!(
-        "name = \"check_probe\"\n\
-         [plant]\ncoordinates = [\"x\"]\nf = [\"{f}\"]\nJ = \"{j}\"\nminimizer = {{ x = 2 }}\n\
+    let body = format!(
+        "[plant]\ncoordinates = [\"x\"]\nf = [\"{f}\"]\nJ = \"{j}\"\nminimizer = {{ x = 2 }}\n\
          [esc]\nc = [1]\na = [0.1]\nk = {k}\nomega = 40\n\
          [initial]\nq = [2]\n\
          [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n"
     );
-    symbolic_gains(&Model::parse(&text, "check_probe.toml", "check_probe").unwrap())
+    written("check_probe", &body)
 }
 
 /// The shipped model `stem`, with verify's symbolic gains, and with `edit` = (line, new line)
@@ -102,15 +108,13 @@ fn check_1_refuses_to_compare_when_the_kinks_cover_the_box() {
 /// the grid's index decoding put every point on the lowest y, where no cell is critical.
 #[test]
 fn check_5_finds_the_critical_points_of_a_j_of_two_coordinates() {
-    let text = "name = \"check_probe_2d\"\n\
-         [plant]\ncoordinates = [\"x\", \"y\"]\n\
+    let body = "[plant]\ncoordinates = [\"x\", \"y\"]\n\
          f = [\"-(x - 1) - x_dot\", \"-(y - 1) - y_dot\"]\n\
          J = \"(x - 1)^2 + (y - 1)^2*(y - 2)^2\"\nminimizer = { x = 1, y = 1 }\n\
          [esc]\nc = [1, 1]\na = [0.05, 0.05]\nk = 0.2\nomega = 40\n\
          [initial]\nq = [1, 2.2]\n\
          [simulation]\nt_end = 2\nsamples = 201\nintegrator = \"rk4\"\n";
-    let model =
-        symbolic_gains(&Model::parse(text, "check_probe_2d.toml", "check_probe_2d").unwrap());
+    let model = written("check_probe_2d", body);
     let r = with_context(&model, check_assumptions);
     let a3 = r.criterion_named("a3").expect("A3 was judged");
     assert!(!a3.holds, "A3 holds: {}", a3.text);
@@ -287,6 +291,19 @@ fn check_5_a3s_relative_rise_does_not_change_when_j_is_scaled_against_k() {
     );
 }
 
+/// Check 5 on the box of a loop that cannot run (f = 1e300·(ẋ + 1) blows up at once): the
+/// initial state x0 = q* = 2 widened by ±0.5, so x ∈ [1.5, 2.5], with the given J.
+fn a3_on_the_fallback_box(j: &str) -> verify::checks::CheckResult {
+    let model = model_with("1e300*x_dot + 1e300", j);
+    with_context(&model, |cx| {
+        assert!(
+            cx.base.is_err(),
+            "the loop ran: the box is not the one meant"
+        );
+        check_assumptions(cx)
+    })
+}
+
 /// When the loop cannot run, A3's box is the initial state widened by ±0.5 (here x ∈ [1.5, 2.5]
 /// around x0 = q* = 2), and its 40,000 grid points run from end to end: spacing 1/39,999. J =
 /// (x − 2)²(3c − 2 − 2x)/6 has J' = (x − 2)(c − x), by hand: a minimum at q* and a maximum at
@@ -296,14 +313,7 @@ fn check_5_a3s_relative_rise_does_not_change_when_j_is_scaled_against_k() {
 /// and A3 held.
 #[test]
 fn check_5_a3s_grid_reaches_the_top_of_its_box() {
-    let model = model_with("1e300*x_dot + 1e300", "(x - 2)^2*(3*2.49999 - 2 - 2*x)/6");
-    let r = with_context(&model, |cx| {
-        assert!(
-            cx.base.is_err(),
-            "the loop ran: the box is not the one meant"
-        );
-        check_assumptions(cx)
-    });
+    let r = a3_on_the_fallback_box("(x - 2)^2*(3*2.49999 - 2 - 2*x)/6");
     let a3 = r.criterion_named("a3").expect("A3 was judged");
     assert!(!a3.holds, "A3 holds: {}", a3.text);
     assert_eq!(
@@ -332,14 +342,13 @@ fn the_closed_form_is_integrated_at_a_64th_of_a_fast_dither_period() {
     use vocesc_core::average::Autonomous;
     use vocesc_core::integrate::{integrate, Options};
     use vocesc_core::RunOptions;
-    let text = "name = \"check_probe_stiff\"\n\
-         [plant]\ncoordinates = [\"x\"]\nf = [\"-1e6*(x - 2) - 2*x_dot\"]\nJ = \"(x - 2)^2\"\n\
+    let body =
+        "[plant]\ncoordinates = [\"x\"]\nf = [\"-1e6*(x - 2) - 2*x_dot\"]\nJ = \"(x - 2)^2\"\n\
          minimizer = { x = 2 }\n\
          [esc]\nc = [1]\na = [0.1]\nk = 0.5\nomega = 4000\n\
          [initial]\nq = [2.001]\n\
          [simulation]\nt_end = 0.1\nsamples = 1001\nintegrator = \"dop853\"\n";
-    let model =
-        symbolic_gains(&Model::parse(text, "check_probe_stiff.toml", "check_probe_stiff").unwrap());
+    let model = written("check_probe_stiff", body);
     let derivation = derive(&model, 8, &Limits::default()).unwrap();
     let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
     let options = RunOptions::from_model(&model);
@@ -407,14 +416,12 @@ fn check_1_fails_a_small_wrong_bracket() {
 #[test]
 fn check_4_a_coordinate_without_ripple_agrees() {
     use verify::checks::{check_equilibrium, check_trajectories};
-    let text = "name = \"check_probe_still\"\n\
-         [plant]\ncoordinates = [\"x\", \"y\"]\n\
+    let body = "[plant]\ncoordinates = [\"x\", \"y\"]\n\
          f = [\"-2*(x - 2) - 2*x_dot\", \"-y - y_dot\"]\nJ = \"(x - 2)^2\"\nminimizer = { x = 2 }\n\
          [esc]\nc = [1, 0]\na = [0.1, 0]\nk = 0.5\nomega = 40\n\
          [initial]\nq = [2, 0]\n\
          [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n";
-    let model =
-        symbolic_gains(&Model::parse(text, "check_probe_still.toml", "check_probe_still").unwrap());
+    let model = written("check_probe_still", body);
     let r = with_context(&model, |cx| {
         let t = check_trajectories(cx);
         assert!(
@@ -510,14 +517,7 @@ fn check_5_says_whether_a2_holds_identically_or_almost_everywhere() {
 /// deleting the `!` of `if !close` counted only the points next to q*.
 #[test]
 fn check_5_a3_counts_the_points_where_j_falls_below_its_minimum() {
-    let model = model_with("1e300*x_dot + 1e300", "(x - 2)^2*(1 - 5*(x - 2))");
-    let r = with_context(&model, |cx| {
-        assert!(
-            cx.base.is_err(),
-            "the loop ran: the box is not the one meant"
-        );
-        check_assumptions(cx)
-    });
+    let r = a3_on_the_fallback_box("(x - 2)^2*(1 - 5*(x - 2))");
     let a3 = r.criterion_named("a3").unwrap();
     assert!(!a3.holds, "{}", a3.text);
     assert!(
@@ -619,15 +619,12 @@ fn the_second_order_lift_follows_the_whole_state() {
 #[test]
 fn check_4_starts_newton_at_several_velocities_of_a_cyclic_coordinate() {
     use verify::checks::check_equilibrium;
-    let text = "name = \"check_probe_cyclic\"\n\
-         [plant]\ncoordinates = [\"x\", \"y\"]\n\
+    let body = "[plant]\ncoordinates = [\"x\", \"y\"]\n\
          f = [\"-2*(x - 2) - 2*x_dot\", \"1 - y_dot^2\"]\nJ = \"(x - 2)^2\"\nminimizer = { x = 2 }\n\
          [esc]\nc = [1, 0]\na = [0.1, 0]\nk = 0.5\nomega = 40\n\
          [initial]\nq = [2, 0]\n\
          [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n";
-    let model = symbolic_gains(
-        &Model::parse(text, "check_probe_cyclic.toml", "check_probe_cyclic").unwrap(),
-    );
+    let model = written("check_probe_cyclic", body);
     let r = with_context(&model, check_equilibrium);
     let found = r.criterion_named("equilibrium_found").unwrap();
     assert!(found.holds, "{} ({:?})", found.text, r.details);
