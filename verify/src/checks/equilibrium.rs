@@ -139,6 +139,40 @@ fn newton(
     (x, res, r0)
 }
 
+/// How far the root of each equation's linearization lies from `x`: the largest
+/// |F_m(x)| / max_j |∂F_m/∂x_j(x)| over the equations (∞ where F_m ≠ 0 and its row of the
+/// Jacobian vanishes). A root has it of the size of the residual over the slope; a point where
+/// F only tends to 0 (an asymptote, F = e^x as x → −∞) has it of order 1 or more, however
+/// small the residual.
+fn newton_distance(field: Eval, jac: Eval, x: &[f64], equations: &[usize]) -> f64 {
+    let dim = x.len();
+    let (mut fx, mut jx) = (vec![0.0; dim], vec![0.0; dim * dim]);
+    field(x, &mut fx);
+    jac(x, &mut jx);
+    equations
+        .iter()
+        .map(|&m| {
+            let slope = jx[m * dim..(m + 1) * dim]
+                .iter()
+                .fold(0.0, |a: f64, v| a.max(v.abs()));
+            match (fx[m] == 0.0, slope > 0.0) {
+                (true, _) => 0.0,
+                (false, true) => fx[m].abs() / slope,
+                (false, false) => f64::INFINITY,
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The largest [`newton_distance`] of a root at `x`: 1e-3·(1 + max |x_m|). Measured on the
+/// shipped models: ≤ 4e-15 at every equilibrium (closed form and quadrature), 6.9 and 7.8
+/// where the flappers' closed forms have none, and 1.0 at the asymptote of J = e^(x−2)
+/// (x̄ = −24, residual 2.6e-12). A root where F vanishes to higher order (F = x³, Newton's
+/// residual 1e-13 at x = 5e-5) lies within, at a third of x.
+fn distance_tolerance(x: &[f64]) -> f64 {
+    1e-3 * (1.0 + x.iter().fold(0.0, |a: f64, v| a.max(v.abs())))
+}
+
 /// Row-major Jacobian of an averaged field by central differences.
 fn difference_jacobian(field: &mut dyn AveragedField, x: &[f64], out: &mut [f64]) {
     let dim = x.len();
@@ -254,14 +288,23 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     };
     let x = x_best;
     let tol = 1e-8 * (1.0 + r0);
-    let found = res <= tol;
+    let dist = newton_distance(
+        &mut |x, o| field.eval(x, o),
+        &mut |x, o| jac.eval(x, o),
+        &x,
+        &equations,
+    );
+    let dist_tol = distance_tolerance(&x);
+    let found = res <= tol && dist <= dist_tol;
     r.num("residual", res);
+    r.num("newton_distance", dist);
     r.details.push(format!(
-        "equilibrium {}: x̄* = [{}] ({}), residual {}",
+        "equilibrium {}: x̄* = [{}] ({}), residual {}, its linearization's root {} away",
         if found { "found" } else { "NOT found" },
         x.iter().map(|v| g(*v)).collect::<Vec<_>>().join(", "),
         names.join(", "),
-        g(res)
+        g(res),
+        g(dist)
     ));
     if cyclic.iter().any(|c| *c) {
         r.details.push(format!(
@@ -289,8 +332,9 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         "equilibrium_found",
         found,
         format!(
-            "closed form: Newton residual {}",
-            compared(res, "≤", tol, found)
+            "closed form: Newton residual {}, its linearization's root away by {}",
+            compared(res, "≤", tol, res <= tol),
+            compared(dist, "≤", dist_tol, dist <= dist_tol)
         ),
     );
     r.criterion(
@@ -366,20 +410,28 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
                 }
             }
             if let Some((xq, res_q)) = best {
+                let dist_q = newton_distance(
+                    &mut |p, o| quad.field(p, o),
+                    &mut |p, o| difference_jacobian(&mut quad_j, p, o),
+                    &xq,
+                    &equations,
+                );
+                let found_q = res_q <= tol && dist_q <= distance_tolerance(&xq);
                 difference_jacobian(&mut quad, &xq, &mut jx);
                 let a =
                     DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
                 let max_re_q = crate::linalg::max_real_part(&a);
-                if res_q <= tol {
+                if found_q {
                     quad_equilibrium = Some(xq.clone());
                 }
-                quadrature = Some((res_q <= tol, max_re_q));
+                quadrature = Some((found_q, max_re_q));
                 r.num("quadrature_residual", res_q);
+                r.num("quadrature_newton_distance", dist_q);
                 r.num("quadrature_max_real_eigenvalue", max_re_q);
                 r.details.push(format!(
                 "exact first-order average (quadrature, for reference): equilibrium {} at [{}], \
                  residual {}, largest real part of the eigenvalues {}",
-                if res_q <= tol { "found" } else { "NOT found" },
+                if found_q { "found" } else { "NOT found" },
                 xq.iter().map(|v| g(*v)).collect::<Vec<_>>().join(", "),
                 g(res_q),
                 g(max_re_q)
@@ -498,6 +550,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     r.note = Some(statement(&Facts {
         found,
         residual: res,
+        asymptote: (res <= tol && !found).then_some(dist),
         max_re,
         quadrature,
         rate_ratio,
@@ -525,6 +578,9 @@ pub(crate) struct Facts {
     pub found: bool,
     /// Its Newton residual.
     pub residual: f64,
+    /// Where that residual is within tolerance but the point is no root (the field only tends
+    /// to 0 there): the distance to its linearization's root.
+    pub asymptote: Option<f64>,
     /// Largest real part of the eigenvalues of its linearization.
     pub max_re: f64,
     /// The exact first-order average (quadrature): equilibrium found, largest real part.
@@ -555,7 +611,16 @@ pub(crate) fn statement(f: &Facts) -> String {
         Some((false, _)) => format!("; {has} the exact first-order average"),
         None => String::new(),
     };
-    let mut s = if !f.found {
+    let mut s = if let (false, Some(d)) = (f.found, f.asymptote) {
+        format!(
+            "The closed-form averaged system has no equilibrium here: Newton's residual {} is \
+             small only because the field tends to 0 along its path (its linearization's root \
+             is {} away){}.",
+            g(f.residual),
+            g(d),
+            quad("nor has")
+        )
+    } else if !f.found {
         format!(
             "The closed-form averaged system has no equilibrium here (Newton residual {}){}.",
             g(f.residual),
@@ -712,6 +777,7 @@ mod tests {
         Facts {
             found: true,
             residual: 1e-14,
+            asymptote: None,
             max_re: -0.4,
             quadrature: Some((true, -0.4)),
             rate_ratio: Some(1.02),
@@ -784,6 +850,51 @@ mod tests {
             ..facts()
         });
         assert!(s.contains("nor has the exact first-order average."), "{s}");
+    }
+
+    #[test]
+    fn no_equilibrium_only_an_asymptote() {
+        // J = e^(x−2): Newton runs down to x̄ = −24, where û' = −(a1 k/2)·e^(x̄−2) is 2.6e-12.
+        let s = statement(&Facts {
+            found: false,
+            residual: 2.622e-12,
+            asymptote: Some(1.0),
+            max_re: -3.9e-13,
+            quadrature: Some((false, -5.5e-11)),
+            ..facts()
+        });
+        assert!(s.starts_with("The closed-form averaged system has no equilibrium here: Newton's residual 2.622e-12 is small only because the field tends to 0 along its path (its linearization's root is 1.0000 away); nor has the exact first-order average."), "{s}");
+        assert!(!s.contains("stable"), "{s}");
+    }
+
+    /// The distance to the linearization's root tells a root from an asymptote, whatever the
+    /// residual: F = (e^x, x_dot) is 1e-12 at x = ln 1e-12 but its root is a unit away
+    /// (F/F' = 1); F = (x − 1, x_dot) at x = 1 + 1e-9 has its root 1e-9 away; a row with
+    /// F ≠ 0 and no slope has none (∞), and F = 0 is a root whatever its slope.
+    #[test]
+    fn newton_distance_is_residual_over_slope() {
+        let d = |f: fn(f64) -> f64, df: fn(f64) -> f64, x: f64| {
+            newton_distance(
+                &mut |p, o| {
+                    o[0] = f(p[0]);
+                    o[1] = p[1];
+                },
+                &mut |p, o| o.copy_from_slice(&[df(p[0]), 0.0, 0.0, 1.0]),
+                &[x, 0.0],
+                &[0, 1],
+            )
+        };
+        let x = 1e-12f64.ln();
+        assert!((d(f64::exp, f64::exp, x) - 1.0).abs() < 1e-12);
+        let near = d(|x| x - 1.0, |_| 1.0, 1.0 + 1e-9);
+        assert!((near - 1e-9).abs() < 1e-15, "{near:e}");
+        assert_eq!(d(|_| 1e-20, |_| 0.0, 0.0), f64::INFINITY);
+        assert_eq!(d(|_| 0.0, |_| 0.0, 0.0), 0.0);
+        // Three times the slope (as the largest entry of the row), a third of the distance.
+        let steep = d(|x| 3.0 * (x - 1.0), |_| 3.0, 1.0 + 3e-9);
+        assert!((steep - 3e-9).abs() < 1e-15, "{steep:e}");
+        // The tolerance: 1e-3·(1 + max |x_m|).
+        assert_eq!(distance_tolerance(&[-24.0, 0.0, 162.0]), 1e-3 * 163.0);
     }
 
     #[test]

@@ -195,6 +195,52 @@ fn check_4_the_averaged_equilibrium_sits_on_the_minimizer() {
     );
 }
 
+/// Check 4 does not take an asymptote for an equilibrium. With J = e^(x−2) (no minimizer) the
+/// averaged system's last row is û' = −(a k/2)·e^(x−2), by hand from Z + ¼[Ŷ,[Ŷ,Z]] (J's
+/// derivative is J itself), which has no zero: Newton runs down x toward −∞, where the residual
+/// falls below its tolerance (2.6e-12 at x̄ = −24, measured) while the root of the row's
+/// linearization stays a unit away (F/F' = 1). Before the distance was asked, check 4 called
+/// that point a stable equilibrium (eigenvalue −3.9e-13).
+#[test]
+fn check_4_an_asymptote_is_no_equilibrium() {
+    let model = written(
+        "check_probe_asymptote",
+        "[plant]\ncoordinates = [\"x\"]\nf = [\"-20*x - 2*x_dot\"]\nJ = \"exp(x - 2)\"\n\
+         [esc]\nc = [3]\na = [0.3]\nk = 5\nomega = 50\n\
+         [initial]\nq = [3]\n\
+         [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n",
+    );
+    let r = with_context(&model, check_equilibrium);
+    let found = r
+        .criterion_named("equilibrium_found")
+        .expect("the sub-criterion");
+    assert!(!found.holds, "{}: {:?}", found.text, r.details);
+    let residual = r.number("residual").unwrap();
+    assert!(
+        residual <= 1e-8,
+        "the residual is within tolerance: {residual}"
+    );
+    let distance = r.number("newton_distance").unwrap();
+    assert!(
+        (distance - 1.0).abs() < 1e-6,
+        "F/F' of e^x is 1: {distance}"
+    );
+    let quad = r.number("quadrature_newton_distance").unwrap();
+    assert!(
+        (quad - 1.0).abs() < 1e-4,
+        "the quadrature average's too: {quad}"
+    );
+    let note = r.note.as_deref().unwrap();
+    assert!(
+        note.contains("no equilibrium here: Newton's residual"),
+        "{note}"
+    );
+    assert!(
+        note.contains("nor has the exact first-order average"),
+        "{note}"
+    );
+}
+
 /// Check 4 on a stable plant: mass_spring's averaged system linearizes, by hand, to
 /// x' = v, v' = −20x − 2v + 3û, û' = −1.5x (α = 20, β = 2, m = 1, c = 3, a·k = 0.3·5), with
 /// characteristic polynomial λ³ + 2λ² + 20λ + 4.5: a real root near −0.23 and a complex pair
