@@ -602,6 +602,34 @@ mod tests {
         }
     }
 
+    /// Smooth powers of a dithered velocity by the moments of sin θ, ⟨s²⟩ = 1/2, ⟨s⁴⟩ = 3/8,
+    /// ⟨s⁶⟩ = 5/16 (odd ones 0), against the binomial expansion by hand:
+    /// ⟨(v + As)⁴⟩ = v⁴ + 3v²A² + (3/8)A⁴ and
+    /// ⟨(v + As)⁶⟩ = v⁶ + (15/2)v⁴A² + (45/8)v²A⁴ + (5/16)A⁶. cargo-mutants: `2·i − 1` → `2/i − 1`
+    /// in `moment` made ⟨s⁴⟩ = ⟨s⁶⟩ = 0 and no test looked (the shipped models have no power
+    /// of a dithered state above the third).
+    #[test]
+    fn smooth_powers_by_the_moments_of_sin() {
+        for a in [0.7, -1.3] {
+            let (avg, mut field) = exact("x_dot^4 - 2*x_dot^6", a);
+            assert!(avg.is_closed());
+            for v in [-0.4f64, 0.0, 0.9] {
+                let (a2, v2) = (a * a, v * v);
+                let four = v2 * v2 + 3.0 * v2 * a2 + 0.375 * a2 * a2;
+                let six = v2 * v2 * v2
+                    + 7.5 * v2 * v2 * a2
+                    + 5.625 * v2 * a2 * a2
+                    + 0.3125 * a2 * a2 * a2;
+                let want = four - 2.0 * six;
+                let got = mean_accel(&mut field, 0.0, v);
+                assert!(
+                    (got - want).abs() <= 1e-14 * want.abs().max(1.0),
+                    "a = {a}, v = {v}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
     /// Higher powers next to a kink (K_n for n up to 5) and a negative amplitude, against the
     /// midpoint rule: v⁵·sign and v⁴·|v| are C⁴ at the kink, so 20 000 points give ~1e-13.
     #[test]
