@@ -988,4 +988,28 @@ mod tests {
         assert!((rate - 1.0).abs() <= 1e-12, "{rate}");
         assert_eq!((first, last), (1.25, 9.0));
     }
+
+    /// Half a unit of ln d across the window, however many points: d = b + (1 − b)e^{−t} over
+    /// 10 s in steps of 5 ms flattens at b, so the window runs from 0.3 down to 3b (3× the
+    /// floor). For b = 0.08 that is ln(0.3/0.24) = 0.22 units over t ∈ [1.43, 1.75], 64
+    /// samples: too little decay to fit. For b = 0.03, ln(0.3/0.09) = 1.2 units: fitted.
+    /// cargo-mutants: `span < 0.5` → `span == 0.5` fitted the first.
+    #[test]
+    fn a_decay_fit_needs_half_a_unit_of_log_decay() {
+        let series = |b: f64| -> Vec<(f64, f64)> {
+            (0..=2000)
+                .map(|k| {
+                    let t = 0.005 * k as f64;
+                    (t, b + (1.0 - b) * (-t).exp())
+                })
+                .collect()
+        };
+        assert_eq!(measured_decay_rate(&series(0.08)), None);
+        let (_, first, last) = measured_decay_rate(&series(0.03)).unwrap();
+        // e^{−t} from (0.3 − b)/(1 − b) down to (3·d(10) − b)/(1 − b): t from 1.279 to 2.781.
+        assert!(
+            (1.27..=1.29).contains(&first) && (2.77..=2.79).contains(&last),
+            "fit over [{first}, {last}]"
+        );
+    }
 }

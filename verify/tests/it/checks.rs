@@ -138,6 +138,25 @@ fn check_5_finds_the_critical_points_of_a_j_of_two_coordinates() {
     );
 }
 
+/// Check 6 on a nonsmooth plant (spectral path) reports the g₂ it measured: g₂ = ⟨DF·u₁⟩
+/// vanishes for any F that is a function of sin θ (F(π − θ) = F(θ) makes DF even and u₁ odd
+/// about θ = π/2), so what the quadrature leaves is rounding against the size of the terms it
+/// averages, not an exact 0: 2.2e-16 measured on models/friction_drag.toml. cargo-mutants:
+/// `g2_scale > 0` → `< 0` skipped every state and reported 0 without having looked.
+#[test]
+fn check_6_reports_the_g2_it_measured_on_the_spectral_path() {
+    let model = shipped("friction_drag", None);
+    let r = with_context(&model, check_higher_order);
+    let g2 = r
+        .number("g2_max_rel")
+        .expect("the spectral path reports g2");
+    assert!(
+        (1e-17..=1e-13).contains(&g2),
+        "g2 relative to its terms: {g2:e}"
+    );
+    assert!(r.criterion_named("g2_vanishes").unwrap().holds);
+}
+
 /// Check 6 on a nonsmooth plant (spectral path) reports max |g₃|/ω² against max |g₁|. g₁ and
 /// g₃ are fields of the transformed system that do not depend on ω, so doubling ω divides the
 /// number by 4, up to how much the sampled states move (the loop's slow motion is the same to
