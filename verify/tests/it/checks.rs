@@ -622,6 +622,22 @@ fn check_4_judges_the_decay_rate_by_measured_over_predicted() {
     );
 }
 
+/// The checks' runs at factor·ω: 1 is the base run, 2 and 4 are simulated once and shared, any
+/// other factor is simulated as asked. cargo-mutants: `factor == 2` → `!=` in the slot choice
+/// kept a factor-4 run in the first slot and handed it out for ½.
+#[test]
+fn the_checks_runs_are_at_the_factor_asked() {
+    let model = shipped("mass_spring", None);
+    with_context(&model, |cx| {
+        let omega = cx.options.omega;
+        assert_eq!(omega, 50.0, "mass_spring's ω");
+        for factor in [4.0, 0.5, 2.0, 1.0, 4.0, 3.0] {
+            let run = cx.run_at(factor).unwrap();
+            assert_eq!(run.options.omega, factor * omega, "factor {factor}");
+        }
+    });
+}
+
 /// Check 6's second-order lift x_lift = Φ_{sin ωt}(z + u₁/ω + u₂/ω²) of the whole state, on
 /// mass_spring at ω, 2ω, 4ω. Check 6 reads q alone, which the dither flow Φ does not move; in
 /// q̇ and û the flow (A sin ωt, kJ sin ωt) is the O(1) part of the motion, and the lift must
