@@ -337,6 +337,18 @@ fn check_1_sets_the_reference_error_against_the_brackets_size() {
     }
 }
 
+/// A3 on a J that depends on q in form only (J = 0·x, constant): J − J* is 0 at every point of
+/// the grid, so A3 fails (every point away from q* has J ≤ J*) and the relative rise of J above
+/// J* is reported as 0, not as 0/0. cargo-mutants: `j_scale > 0` → `>=` reported NaN.
+#[test]
+fn check_5_a_constant_j_rises_by_nothing() {
+    let model = model_with_k("-2*(x - 2) - 2*x_dot", "0*x", 1.0);
+    let r = with_context(&model, check_assumptions);
+    let a3 = r.criterion_named("a3").expect("A3 was judged");
+    assert!(!a3.holds, "{}", a3.text);
+    assert_eq!(r.number("a3_min_relative_rise"), Some(0.0), "{}", a3.text);
+}
+
 /// The loop depends on J only through k·J (û' = k·J(q)·ω cos ωt), so J → 10·J with k → k/10
 /// is the same loop, the same box and the same grid: A3's relative rise of J above J* is a
 /// ratio of two values of J − J* and must not change (to rounding), where a product of them
@@ -459,6 +471,16 @@ fn check_1_fails_a_small_wrong_bracket() {
         let v = r.number(name).unwrap();
         assert!((v - 2.0).abs() <= 1e-6, "{name} = {v}: {:?}", r.details);
     }
+    // Its text states the error against the tolerance and does not excuse it as the
+    // reference's own. cargo-mutants: the guard `b <= tol` → `true` on that excuse printed
+    // "beyond it 2.0000 ≤ 1.000e-7".
+    assert!(
+        ad1.text
+            .starts_with("ad^1 Z: max relative error 2.0000, not ≤ ")
+            && !ad1.text.contains("reference's own error"),
+        "{}",
+        ad1.text
+    );
     // ad²Z was left alone, and holds; the comparison is on check 1's 64 states (no kinks here,
     // so none skipped). cargo-mutants: `j == 1` → `!=` swapped the two criteria's names;
     // `points.len() < POINTS` → `<=` drew 65.
