@@ -196,6 +196,16 @@ fn check_4_keeps_the_best_newton_start_of_the_quadrature_reference() {
         "the quadrature equilibrium's residual is {residual}: {:?}",
         r.details
     );
+    // The closed form has none (its residual stays at 5.86); the statement says that the exact
+    // average has one, as its sub-criterion found. cargo-mutants: `res_q <= tol` → `>` in the
+    // facts of the statement said "nor has the exact first-order average".
+    let note = r.note.as_deref().unwrap();
+    assert!(
+        note.starts_with(
+            "The closed-form averaged system has no equilibrium here (Newton residual"
+        ) && note.contains("; the exact first-order average has one, but it is unstable"),
+        "{note}"
+    );
 }
 
 /// Check 4 reports how far the averaged equilibrium sits from the minimizer. On mass_spring the
