@@ -630,6 +630,45 @@ mod tests {
         }
     }
 
+    /// The tally of terms per method (what check 2 reports) counts every term once, by its
+    /// method: on a smooth plant all go by moments; with a kink and a Bessel term beside them,
+    /// each method's count is the number of its terms. cargo-mutants: `c.0 += 1` → `*= 1`
+    /// reported no term by moments.
+    #[test]
+    fn the_terms_are_counted_by_method() {
+        for f in [
+            "x_dot^4 - 2*x_dot^6",
+            "-abs(x_dot) + sin(x_dot) - x*x_dot^2",
+        ] {
+            let (avg, _) = exact(f, 0.5);
+            let by = |k: usize| {
+                avg.terms
+                    .iter()
+                    .filter(|t| {
+                        k == match t.method {
+                            Method::Moments => 0,
+                            Method::Kink { .. } => 1,
+                            Method::Bessel => 2,
+                            Method::Quadrature { .. } => 3,
+                        }
+                    })
+                    .count()
+            };
+            let c = avg.counts();
+            assert_eq!(c, (by(0), by(1), by(2), by(3)), "{f}");
+            assert!(c.0 > 0, "{f}: {c:?}");
+        }
+        let (smooth, _) = exact("x_dot^4 - 2*x_dot^6", 0.5);
+        assert_eq!(smooth.counts(), (smooth.terms.len(), 0, 0, 0));
+        let (mixed, _) = exact("-abs(x_dot) + sin(x_dot) - x*x_dot^2", 0.5);
+        let (_, kinks, bessel, quadrature) = mixed.counts();
+        assert!(
+            kinks > 0 && bessel > 0 && quadrature == 0,
+            "{:?}",
+            mixed.counts()
+        );
+    }
+
     /// Higher powers next to a kink (K_n for n up to 5) and a negative amplitude, against the
     /// midpoint rule: v⁵·sign and v⁴·|v| are C⁴ at the kink, so 20 000 points give ~1e-13.
     #[test]
