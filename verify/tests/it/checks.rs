@@ -350,13 +350,37 @@ fn check_1_sets_the_reference_error_against_the_brackets_size() {
 /// A3 on a J that depends on q in form only (J = 0·x, constant): J − J* is 0 at every point of
 /// the grid, so A3 fails (every point away from q* has J ≤ J*) and the relative rise of J above
 /// J* is reported as 0, not as 0/0. cargo-mutants: `j_scale > 0` → `>=` reported NaN.
+/// And check 4 on it (below).
 #[test]
-fn check_5_a_constant_j_rises_by_nothing() {
+fn checks_5_and_4_on_a_constant_j() {
     let model = model_with_k("-2*(x - 2) - 2*x_dot", "0*x", 1.0);
     let r = with_context(&model, check_assumptions);
     let a3 = r.criterion_named("a3").expect("A3 was judged");
     assert!(!a3.holds, "{}", a3.text);
     assert_eq!(r.number("a3_min_relative_rise"), Some(0.0), "{}", a3.text);
+    // Its averaged system, û' ≡ 0 (∇J = 0), linearizes to x' = v, v' = −2x − 2v + û, û' = 0:
+    // eigenvalues −1 ± i and exactly 0 (a zero row). Largest real part 0 is not asymptotic
+    // stability. cargo-mutants: `max_re < 0` → `<=` in check 4's wording called it "locally
+    // asymptotically stable".
+    let e = with_context(&model, check_equilibrium);
+    assert_eq!(
+        e.number("max_real_eigenvalue"),
+        Some(0.0),
+        "{:?}",
+        e.details
+    );
+    let eig = e
+        .details
+        .iter()
+        .find(|d| d.starts_with("eigenvalues: "))
+        .unwrap();
+    assert!(
+        eig.starts_with(
+            "eigenvalues: -1.0000+1.0000i, -1.0000-1.0000i, 0.0000; NOT asymptotically stable"
+        ),
+        "{eig}"
+    );
+    assert!(!e.criterion_named("eigenvalues_stable").unwrap().holds);
 }
 
 /// The loop depends on J only through k·J (û' = k·J(q)·ω cos ωt), so J → 10·J with k → k/10
