@@ -141,20 +141,24 @@ fn check_5_finds_the_critical_points_of_a_j_of_two_coordinates() {
 /// Check 6 on a nonsmooth plant (spectral path) reports the g₂ it measured: g₂ = ⟨DF·u₁⟩
 /// vanishes for any F that is a function of sin θ (F(π − θ) = F(θ) makes DF even and u₁ odd
 /// about θ = π/2), so what the quadrature leaves is rounding against the size of the terms it
-/// averages, not an exact 0: 2.2e-16 measured on models/friction_drag.toml. cargo-mutants:
-/// `g2_scale > 0` → `< 0` skipped every state and reported 0 without having looked.
+/// averages, not an exact 0: 2.2e-16 measured on models/friction_drag.toml and 2.6e-16 on
+/// models/flapper.toml, whose terms are large (û ≈ 200), so that the absolute g₂ there is
+/// 9.8e-10. cargo-mutants: `g2_scale > 0` → `< 0` skipped every state and reported 0 without
+/// having looked; `|g2| / scale` → `%` reported the absolute g₂.
 #[test]
 fn check_6_reports_the_g2_it_measured_on_the_spectral_path() {
-    let model = shipped("friction_drag", None);
-    let r = with_context(&model, check_higher_order);
-    let g2 = r
-        .number("g2_max_rel")
-        .expect("the spectral path reports g2");
-    assert!(
-        (1e-17..=1e-13).contains(&g2),
-        "g2 relative to its terms: {g2:e}"
-    );
-    assert!(r.criterion_named("g2_vanishes").unwrap().holds);
+    for stem in ["friction_drag", "flapper"] {
+        let model = shipped(stem, None);
+        let r = with_context(&model, check_higher_order);
+        let g2 = r
+            .number("g2_max_rel")
+            .expect("the spectral path reports g2");
+        assert!(
+            (1e-17..=1e-13).contains(&g2),
+            "{stem}: g2 relative to its terms: {g2:e}"
+        );
+        assert!(r.criterion_named("g2_vanishes").unwrap().holds, "{stem}");
+    }
 }
 
 /// Check 6 on a nonsmooth plant (spectral path) reports max |g₃|/ω² against max |g₁|. g₁ and
