@@ -212,6 +212,30 @@ fn check_4_keeps_the_best_newton_start_of_the_quadrature_reference() {
     );
 }
 
+/// Check 4's Newton tolerance is relative to the start's residual: on mass_spring stiffened to
+/// α = 1e8 the equilibrium has û* = α·q*/c = 3.3e7 and terms of size α, so the quadrature
+/// average's Newton ends at a residual of 7.3e-7 (measured; rounding of 1e8-sized terms, its
+/// root 7e-15 away), above 1e-8 but well within 1e-8·(1 + r0) for a start residual r0 of that
+/// size. cargo-mutants: `1e-8·(1 + r0)` → `1e-8/(1 + r0)` reported "NOT found".
+#[test]
+fn check_4_the_newton_tolerance_scales_with_the_start_residual() {
+    let model = shipped("mass_spring", Some(("alpha = 20 ", "alpha = 1e8 ")));
+    let r = with_context(&model, check_equilibrium);
+    let residual = r.number("quadrature_residual").unwrap();
+    assert!(
+        (1e-8..=1e-5).contains(&residual),
+        "quadrature residual {residual:e}"
+    );
+    assert!(
+        r.details
+            .iter()
+            .any(|d| d.starts_with("exact first-order average (quadrature, for reference): equilibrium found at [1.0000, 0.0000, 3.333e7]")),
+        "{:?}",
+        r.details
+    );
+    assert!(r.criterion_named("equilibrium_found").unwrap().holds);
+}
+
 /// Check 4 reports how far the averaged equilibrium sits from the minimizer. On mass_spring the
 /// averaged system's last row is û' = a·k·(q* − x), by hand from Z + ¼[Ŷ,[Ŷ,Z]], so its
 /// equilibrium has x = q* = 1 exactly: the offset is 0 to rounding. cargo-mutants: `x_i − q*`
