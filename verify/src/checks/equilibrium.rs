@@ -604,6 +604,12 @@ pub(crate) fn statement(f: &Facts) -> String {
              in the closed form",
             g(re)
         ),
+        Some((true, re)) if re.is_nan() => "; the exact first-order average has one, but the \
+            eigenvalues of its linearization could not be computed"
+            .to_string(),
+        Some((true, re)) if re == 0.0 => "; the exact first-order average has one, not \
+            asymptotically stable (largest Re λ = 0)"
+            .to_string(),
         Some((true, re)) => format!(
             "; the exact first-order average has one, but it is unstable (largest Re λ = {})",
             g(re)
@@ -626,7 +632,19 @@ pub(crate) fn statement(f: &Facts) -> String {
             g(f.residual),
             quad("nor has")
         )
-    } else if f.max_re >= 0.0 {
+    } else if f.max_re.is_nan() {
+        format!(
+            "The closed-form averaged system has an equilibrium, but the eigenvalues of its \
+             linearization could not be computed{}.",
+            quad("nor has")
+        )
+    } else if f.max_re == 0.0 {
+        format!(
+            "The closed-form averaged system's equilibrium is not asymptotically stable \
+             (largest Re λ = 0: a mode that neither grows nor decays){}.",
+            quad("nor has")
+        )
+    } else if f.max_re > 0.0 {
         format!(
             "The closed-form averaged system's equilibrium is unstable (largest Re λ = {}){}.",
             g(f.max_re),
@@ -895,6 +913,28 @@ mod tests {
         assert!((steep - 3e-9).abs() < 1e-15, "{steep:e}");
         // The tolerance: 1e-3·(1 + max |x_m|).
         assert_eq!(distance_tolerance(&[-24.0, 0.0, 162.0]), 1e-3 * 163.0);
+    }
+
+    /// A linearization whose eigenvalues are unknown (NaN: a non-finite Jacobian entry) or whose
+    /// largest real part is exactly 0 (a zero row, as for a constant J) is not called stable,
+    /// nor unstable. Before, NaN fell through every comparison to "has a stable equilibrium
+    /// (largest Re λ = NaN)", and 0 read "unstable".
+    #[test]
+    fn neither_stable_nor_unstable() {
+        let s = statement(&Facts {
+            max_re: f64::NAN,
+            quadrature: Some((true, f64::NAN)),
+            ..facts()
+        });
+        assert_eq!(s, "The closed-form averaged system has an equilibrium, but the eigenvalues of its linearization could not be computed; the exact first-order average has one, but the eigenvalues of its linearization could not be computed. The predicted ripple matches the loop's within 0.1 in every coordinate (x (0.0110)).");
+        assert!(!s.contains("has a stable"), "{s}");
+        let s = statement(&Facts {
+            max_re: 0.0,
+            quadrature: Some((true, 0.0)),
+            ..facts()
+        });
+        assert!(s.starts_with("The closed-form averaged system's equilibrium is not asymptotically stable (largest Re λ = 0: a mode that neither grows nor decays); the exact first-order average has one, not asymptotically stable (largest Re λ = 0)."), "{s}");
+        assert!(!s.contains("decays toward it"), "{s}");
     }
 
     #[test]

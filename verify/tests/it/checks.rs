@@ -409,6 +409,11 @@ fn checks_5_and_4_on_a_constant_j() {
         "{eig}"
     );
     assert!(!e.criterion_named("eigenvalues_stable").unwrap().holds);
+    let note = e.note.as_deref().unwrap();
+    assert!(
+        note.starts_with("The closed-form averaged system's equilibrium is not asymptotically stable (largest Re λ = 0"),
+        "{note}"
+    );
 }
 
 /// The loop depends on J only through k·J (û' = k·J(q)·ω cos ωt), so J → 10·J with k → k/10
