@@ -607,7 +607,7 @@ pub(crate) fn statement(f: &Facts) -> String {
         Some((true, re)) if re.is_nan() => "; the exact first-order average has one, but the \
             eigenvalues of its linearization could not be computed"
             .to_string(),
-        Some((true, re)) if re == 0.0 => "; the exact first-order average has one, not \
+        Some((true, 0.0)) => "; the exact first-order average has one, not \
             asymptotically stable (largest Re λ = 0)"
             .to_string(),
         Some((true, re)) => format!(
