@@ -142,7 +142,7 @@ fn check_5_finds_the_critical_points_of_a_j_of_two_coordinates() {
 /// vanishes for any F that is a function of sin θ (F(π − θ) = F(θ) makes DF even and u₁ odd
 /// about θ = π/2), so what the quadrature leaves is rounding against the size of the terms it
 /// averages, not an exact 0: 2.2e-16 measured on models/friction_drag.toml and 2.6e-16 on
-/// models/flapper.toml, whose terms are large (û ≈ 200), so that the absolute g₂ there is
+/// models/flapper.toml, whose terms are far larger than friction_drag's: its absolute g₂ is
 /// 9.8e-10. cargo-mutants: `g2_scale > 0` → `< 0` skipped every state and reported 0 without
 /// having looked; `|g2| / scale` → `%` reported the absolute g₂.
 #[test]
