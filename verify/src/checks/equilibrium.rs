@@ -139,16 +139,13 @@ fn newton(
     (x, res, r0)
 }
 
-/// How far the root of each equation's linearization lies from `x`: the largest
-/// |F_m(x)| / max_j |∂F_m/∂x_j(x)| over the equations (∞ where F_m ≠ 0 and its row of the
+/// How far the root of each equation's linearization lies from x, given `fx` = F(x) and `jx`,
+/// its row-major Jacobian there: the largest |F_m(x)| / max_j |∂F_m/∂x_j(x)| over the equations (∞ where F_m ≠ 0 and its row of the
 /// Jacobian vanishes). A root has it of the size of the residual over the slope; a point where
 /// F only tends to 0 (an asymptote, F = e^x as x → −∞) has it of order 1 or more, however
 /// small the residual.
-fn newton_distance(field: Eval, jac: Eval, x: &[f64], equations: &[usize]) -> f64 {
-    let dim = x.len();
-    let (mut fx, mut jx) = (vec![0.0; dim], vec![0.0; dim * dim]);
-    field(x, &mut fx);
-    jac(x, &mut jx);
+fn newton_distance(fx: &[f64], jx: &[f64], equations: &[usize]) -> f64 {
+    let dim = fx.len();
     equations
         .iter()
         .map(|&m| {
@@ -288,12 +285,10 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     };
     let x = x_best;
     let tol = 1e-8 * (1.0 + r0);
-    let dist = newton_distance(
-        &mut |x, o| field.eval(x, o),
-        &mut |x, o| jac.eval(x, o),
-        &x,
-        &equations,
-    );
+    // F and its Jacobian at the iterate: for the distance and for the eigenvalues below.
+    field.eval(&x, &mut fx);
+    jac.eval(&x, &mut jx);
+    let dist = newton_distance(&fx, &jx, &equations);
     let dist_tol = distance_tolerance(&x);
     let found = res <= tol && dist <= dist_tol;
     r.num("residual", res);
@@ -322,7 +317,6 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         .fold(0.0, f64::max);
     r.num("q_offset_from_minimizer", offset);
 
-    jac.eval(&x, &mut jx);
     let a = DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
     let eig = crate::linalg::eigenvalues(&a);
     let max_re = crate::linalg::max_real_part(&a);
@@ -410,14 +404,10 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
                 }
             }
             if let Some((xq, res_q)) = best {
-                let dist_q = newton_distance(
-                    &mut |p, o| quad.field(p, o),
-                    &mut |p, o| difference_jacobian(&mut quad_j, p, o),
-                    &xq,
-                    &equations,
-                );
-                let found_q = res_q <= tol && dist_q <= distance_tolerance(&xq);
+                quad.field(&xq, &mut fx);
                 difference_jacobian(&mut quad, &xq, &mut jx);
+                let dist_q = newton_distance(&fx, &jx, &equations);
+                let found_q = res_q <= tol && dist_q <= distance_tolerance(&xq);
                 let a =
                     DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
                 let max_re_q = crate::linalg::max_real_part(&a);
@@ -891,16 +881,9 @@ mod tests {
     /// F ≠ 0 and no slope has none (∞), and F = 0 is a root whatever its slope.
     #[test]
     fn newton_distance_is_residual_over_slope() {
+        // At (x, 0): F = (f(x), 0) and its Jacobian [[f'(x), 0], [0, 1]].
         let d = |f: fn(f64) -> f64, df: fn(f64) -> f64, x: f64| {
-            newton_distance(
-                &mut |p, o| {
-                    o[0] = f(p[0]);
-                    o[1] = p[1];
-                },
-                &mut |p, o| o.copy_from_slice(&[df(p[0]), 0.0, 0.0, 1.0]),
-                &[x, 0.0],
-                &[0, 1],
-            )
+            newton_distance(&[f(x), 0.0], &[df(x), 0.0, 0.0, 1.0], &[0, 1])
         };
         let x = 1e-12f64.ln();
         assert!((d(f64::exp, f64::exp, x) - 1.0).abs() < 1e-12);
