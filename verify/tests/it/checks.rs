@@ -273,8 +273,9 @@ fn check_4_an_asymptote_is_no_equilibrium() {
         .expect("the sub-criterion");
     assert!(!found.holds, "{}: {:?}", found.text, r.details);
     let residual = r.number("residual").unwrap();
+    // Within Newton's tolerance (1e-8·(1 + r0)), yet not 0: 3.3e-12 measured on this horizon.
     assert!(
-        residual <= 1e-8,
+        (1e-14..=1e-8).contains(&residual),
         "the residual is within tolerance: {residual}"
     );
     let distance = r.number("newton_distance").unwrap();
