@@ -321,7 +321,9 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     let eig = crate::linalg::eigenvalues(&a);
     let max_re = crate::linalg::max_real_part(&a);
     let stable = found && max_re < 0.0;
-    let predicted = -max_re;
+    // A decay rate is predicted only by a linearization that decays (NaN otherwise: a neutral
+    // or growing mode, or unknown eigenvalues, predicts none, and no ratio is formed with it).
+    let predicted = if max_re < 0.0 { -max_re } else { f64::NAN };
     r.criterion(
         "equilibrium_found",
         found,
@@ -488,7 +490,9 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     }
     // measured/predicted, once: for the number, the detail, the sub-criterion and the
     // statement.
-    let rate_ratio = measured.map(|(m, _, _)| m / predicted);
+    let rate_ratio = measured
+        .filter(|_| predicted > 0.0)
+        .map(|(m, _, _)| m / predicted);
     match measured {
         Some((rate, t0, t1)) => {
             r.num("measured_decay_rate", rate);
@@ -499,7 +503,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
                 g(rate),
                 g(t0),
                 g(t1),
-                g(rate_ratio.unwrap_or(f64::NAN))
+                rate_ratio.map_or("none (no decay predicted)".to_string(), g)
             ));
         }
         None => {
@@ -520,7 +524,15 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         format!(
             "measured/predicted decay rate {} {} [{}, {}], full/averaged measured {} {} [{}, {}] \
              (either suffices)",
-            rate_ratio.map_or("not measurable".to_string(), g),
+            rate_ratio.map_or(
+                if predicted > 0.0 {
+                    "not measurable"
+                } else {
+                    "not predicted"
+                }
+                .to_string(),
+                g
+            ),
             if rate_ok { "within" } else { "not within" },
             RATE_RATIO.0,
             RATE_RATIO.1,

@@ -410,6 +410,19 @@ fn checks_5_and_4_on_a_constant_j() {
         "{eig}"
     );
     assert!(!e.criterion_named("eigenvalues_stable").unwrap().holds);
+    // A neutral mode predicts no decay: no rate (it was −0.0) and no ratio (it was −inf).
+    let predicted = e.number("predicted_decay_rate").unwrap();
+    assert!(predicted.is_nan(), "predicted decay rate {predicted}");
+    let ratio = e.number("rate_ratio").unwrap();
+    assert!(ratio.is_nan(), "measured/predicted {ratio}");
+    let decay = e.criterion_named("decay_rate").unwrap();
+    assert!(
+        decay
+            .text
+            .starts_with("measured/predicted decay rate not predicted"),
+        "{}",
+        decay.text
+    );
     let note = e.note.as_deref().unwrap();
     assert!(
         note.starts_with("The closed-form averaged system's equilibrium is not asymptotically stable (largest Re λ = 0"),
