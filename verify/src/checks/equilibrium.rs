@@ -1047,4 +1047,33 @@ mod tests {
             "fit over [{first}, {last}]"
         );
     }
+
+    /// Values below 10⁻¹² of the first are rounding, not decay, and are left out of the fit. A
+    /// series falling from 10³ at rate 1 to 10⁻¹⁰ (t = 30), then at rate 0.3 down to an exact 0
+    /// at the end (floor 0), is fitted only down to 10⁻⁹ (t = 27.6): rate 1. Fitting the slow
+    /// tail as well gives about 0.6. cargo-mutants: `1e-12 * env[0]` → `/`.
+    #[test]
+    fn a_decay_fit_stops_at_a_relative_rounding_floor() {
+        let d = |t: f64| {
+            if t <= 30.0 {
+                1e3 * (-t).exp()
+            } else {
+                1e3 * (-30.0f64).exp() * (-0.3 * (t - 30.0)).exp()
+            }
+        };
+        let mut series: Vec<(f64, f64)> = (0..1000)
+            .map(|k| (0.1 * k as f64, d(0.1 * k as f64)))
+            .collect();
+        series.push((100.0, 0.0));
+        let (rate, first, last) = measured_decay_rate(&series).unwrap();
+        assert!(
+            (rate - 1.0).abs() <= 1e-9,
+            "rate {rate} over [{first}, {last}]"
+        );
+        // 300 (0.3 of the first) at t = ln(1e3/300) = 1.20; 1e-9 at t = ln(1e12) = 27.63.
+        assert!(
+            (1.2..=1.3).contains(&first) && (27.5..=27.7).contains(&last),
+            "fit over [{first}, {last}]"
+        );
+    }
 }
