@@ -358,3 +358,31 @@ pub(crate) fn g(v: f64) -> String {
         format!("{v:.3e}")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A component's range is its finite values' (min, max), a constant one included (its min
+    /// is its max); a component with no finite value has (0, 0). cargo-mutants: `lo > hi` →
+    /// `lo == hi` gave the constant component (0, 0) and the non-finite one (∞, −∞).
+    #[test]
+    fn ranges_are_over_the_finite_values_of_each_component() {
+        let traj = Trajectory {
+            dim: 3,
+            t: vec![0.0, 1.0, 2.0],
+            x: vec![
+                1.0,
+                f64::NAN,
+                5.0,
+                -2.0,
+                f64::NAN,
+                5.0,
+                3.0,
+                f64::INFINITY,
+                5.0,
+            ],
+        };
+        assert_eq!(ranges(&traj), [(-2.0, 3.0), (0.0, 0.0), (5.0, 5.0)]);
+    }
+}
