@@ -732,6 +732,31 @@ pub(crate) fn statement(f: &Facts) -> String {
 mod tests {
     use super::*;
 
+    /// Backtracking takes a step only where it lowers the residual max |F_m|. F = (5, y − 3) has
+    /// its residual held at 5 by a component no step can move (its row of the Jacobian is 0):
+    /// the Newton step to y = 3 leaves it at 5, so Newton stops at its start (0, 0), by hand,
+    /// rather than wander at a residual that does not fall. cargo-mutants: `rt < res` → `<=`
+    /// accepted that step.
+    #[test]
+    fn newton_takes_no_step_that_does_not_lower_the_residual() {
+        let mut field = |x: &[f64], o: &mut [f64]| {
+            o[0] = 5.0;
+            o[1] = x[1] - 3.0;
+        };
+        let mut jac = |_: &[f64], o: &mut [f64]| o.copy_from_slice(&[0.0, 0.0, 0.0, 1.0]);
+        let all = [0, 1];
+        let (mut fx, mut jx) = (vec![0.0; 2], vec![0.0; 4]);
+        let (x, res, r0) = newton(
+            &mut field,
+            &mut jac,
+            vec![0.0, 0.0],
+            (&all, &all, &all),
+            &mut fx,
+            &mut jx,
+        );
+        assert_eq!((x, res, r0), (vec![0.0, 0.0], 5.0, 5.0));
+    }
+
     /// A field with a Coulomb kink in the velocity, as the Taylor form of friction_drag has:
     /// x' = v, v' = −x − 0.5·sign(v) + u, u' = 1 − x. Its equilibrium (1, 0, 1) sits on the kink
     /// (sign 0 = 0). Newton from starts whose û differs in the last bits finds it every time:

@@ -815,31 +815,41 @@ fn check_4_starts_newton_at_several_velocities_of_a_cyclic_coordinate() {
     assert_eq!(r.number("q_offset_from_minimizer"), Some(0.0));
 }
 
-/// Check 4's starts include negative velocities of a cyclic coordinate. ÿ = −sat(ẏ + 10), with
-/// sat(u) = (|u + 1| − |u − 1|)/2 = clamp(u, −1, 1), has its one relative equilibrium at
-/// ẏ = −10 (by hand), and is flat (slope 0) outside ẏ ∈ [−11, −9], where Newton cannot move:
-/// of the starts 0, ±1, ±10, ±100 only −10 reaches it. cargo-mutants: `-10.0` → `10.0` in the
-/// list of starts found none.
+/// Check 4's starts include the negative velocities of a cyclic coordinate. ÿ = −sat(ẏ − r),
+/// with sat(u) = |u + ½| − |u − ½| = clamp(2u, −1, 1), has its one relative equilibrium at
+/// ẏ = r (by hand), and is flat (slope 0) outside ẏ ∈ [r − ½, r + ½], where Newton cannot
+/// move: of the starts 0, ±1, ±10, ±100 only r reaches it, for r = −1, −10 and −100.
+/// cargo-mutants: `-10.0` → `10.0` and `-100.0` → `100.0` in the list of starts found none.
 #[test]
 fn check_4_starts_newton_at_negative_velocities_of_a_cyclic_coordinate() {
     use verify::checks::check_equilibrium;
-    let body = "[plant]\ncoordinates = [\"x\", \"y\"]\n\
-         f = [\"-2*(x - 2) - 2*x_dot\", \"-(abs(y_dot + 11) - abs(y_dot + 9))/2\"]\nJ = \"(x - 2)^2\"\n\
-         minimizer = { x = 2 }\n\
-         [esc]\nc = [1, 0]\na = [0.1, 0]\nk = 0.5\nomega = 40\n\
-         [initial]\nq = [2, 0]\n\
-         [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n";
-    let model = written("check_probe_cyclic_negative", body);
-    let r = with_context(&model, check_equilibrium);
-    let found = r.criterion_named("equilibrium_found").unwrap();
-    assert!(found.holds, "{} ({:?})", found.text, r.details);
-    let at = r
-        .details
-        .iter()
-        .find(|d| d.starts_with("equilibrium found: x̄* = ["))
-        .unwrap();
-    // x̄* = [x, y, ẋ, ẏ, û]: ẏ = −10.
-    assert!(at.contains(", 0.0000, -10.0000, "), "{at}");
+    for (root, shown) in [(1.0, "-1.0000"), (10.0, "-10.0000"), (100.0, "-100.0000")] {
+        let body = format!(
+            "[plant]\ncoordinates = [\"x\", \"y\"]\n\
+             f = [\"-2*(x - 2) - 2*x_dot\", \"-(abs(y_dot + {}) - abs(y_dot + {}))\"]\n\
+             J = \"(x - 2)^2\"\nminimizer = {{ x = 2 }}\n\
+             [esc]\nc = [1, 0]\na = [0.1, 0]\nk = 0.5\nomega = 40\n\
+             [initial]\nq = [2, 0]\n\
+             [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n",
+            root + 0.5,
+            root - 0.5
+        );
+        let model = written(&format!("check_probe_cyclic_at_minus_{root}"), &body);
+        let r = with_context(&model, check_equilibrium);
+        let found = r.criterion_named("equilibrium_found").unwrap();
+        assert!(
+            found.holds,
+            "ẏ* = −{root}: {} ({:?})",
+            found.text, r.details
+        );
+        let at = r
+            .details
+            .iter()
+            .find(|d| d.starts_with("equilibrium found: x̄* = ["))
+            .unwrap();
+        // x̄* = [x, y, ẋ, ẏ, û].
+        assert!(at.contains(&format!(", 0.0000, {shown}, ")), "{at}");
+    }
 }
 
 /// Check 3's statement on a two-coordinate plant whose closed form fails (the flapper, as
