@@ -757,6 +757,31 @@ mod tests {
         assert_eq!((x, res, r0), (vec![0.0, 0.0], 5.0, 5.0));
     }
 
+    /// Backtracking halves a step that overshoots. On F = atan(x) from x = 2 the full Newton step
+    /// lands at 2 − 5·atan 2 = −3.54, where |F| = 1.30 exceeds |F(2)| = 1.11; half of it lands
+    /// at −0.77, |F| = 0.66, and Newton goes on to the root 0 (by hand). cargo-mutants: `t *= 0.5`
+    /// → `t += 0.5` only lengthened the step and stopped at the start.
+    #[test]
+    fn newton_shortens_a_step_that_overshoots() {
+        let mut field = |x: &[f64], o: &mut [f64]| o[0] = x[0].atan();
+        let mut jac = |x: &[f64], o: &mut [f64]| o[0] = 1.0 / (1.0 + x[0] * x[0]);
+        let (mut fx, mut jx) = (vec![0.0], vec![0.0]);
+        let (x, res, r0) = newton(
+            &mut field,
+            &mut jac,
+            vec![2.0],
+            (&[0], &[0], &[0]),
+            &mut fx,
+            &mut jx,
+        );
+        assert_eq!(r0, 2f64.atan());
+        assert!(
+            x[0].abs() <= 1e-13 && res <= 1e-13,
+            "x = {}, residual {res}",
+            x[0]
+        );
+    }
+
     /// A field with a Coulomb kink in the velocity, as the Taylor form of friction_drag has:
     /// x' = v, v' = −x − 0.5·sign(v) + u, u' = 1 − x. Its equilibrium (1, 0, 1) sits on the kink
     /// (sign 0 = 0). Newton from starts whose û differs in the last bits finds it every time:

@@ -184,6 +184,33 @@ fn check_6_g3_over_omega_squared_falls_as_one_over_omega_squared() {
     );
 }
 
+/// Check 1 says how many random states it skipped because a kink of f lies within their
+/// difference stencil, where it skipped any: friction_drag's Coulomb term sign(ẋ) does (its
+/// box holds velocities near 0), the smooth mass_spring's has no kink to skip. cargo-mutants:
+/// `skipped > 0` → `== 0` wrote "0 random states skipped" for the smooth model only.
+#[test]
+fn check_1_reports_the_states_it_skipped_at_a_kink() {
+    let skipped = |stem: &str| {
+        with_context(&shipped(stem, None), check_brackets)
+            .details
+            .into_iter()
+            .find(|d| d.contains("random states skipped"))
+    };
+    let kinked = skipped("friction_drag").expect("friction_drag skipped no state");
+    // At least one, and fewer than the sampler's cap, 100 × its 64 states (beyond it check 1
+    // reports too few states instead).
+    let count: usize = kinked.split(' ').next().unwrap().parse().unwrap();
+    assert!((1..6400).contains(&count), "{kinked}");
+    assert!(
+        kinked.ends_with(
+            "random states skipped: a kink of f lies within their difference \
+                          stencil (the brackets hold almost everywhere)"
+        ),
+        "{kinked}"
+    );
+    assert_eq!(skipped("mass_spring"), None);
+}
+
 /// Check 4's reference, the equilibrium of core's quadrature average, is the best of its Newton
 /// starts. On the flapper (φ cyclic: seven starts for φ̇) every start reaches the same hover
 /// state; the best is converged to rounding (residual 2.9e-13 measured), the worst only to
