@@ -2,6 +2,7 @@
 //! case is a `[verify]` fixture (`tests/fixtures/expect/`) appended to the cubic pendulum
 //! (`tests/fixtures/cubic.toml`, checks 3 and 5 fail), run through the real binary; every fixture
 //! but the one under test declares both failures as measured, so the exit status is the case's.
+//! One case has its own model: a plant that blows up, for a check that cannot be carried out.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -173,4 +174,43 @@ fn the_removed_one_sided_bounds_say_what_replaced_them() {
         "`at_least` was removed: declare each number with its measured value and a two-sided \
          tolerance, `numbers = { name = { value = <measured>, rel = 0.05 } }`",
     );
+}
+
+/// An expectation on a check that could not be carried out is not refused for the names it
+/// declares (such a check reports none of them): verify runs, and the check's outcome says that
+/// each declared sub-criterion was not evaluated — exit 1, not a refused model (exit 2). The
+/// plant ẍ = 1e300·(ẋ + 1) blows up at once, so check 2 has no trajectory to sample its states
+/// from and reports only `carried_out`.
+/// cargo-mutants: `CheckResult::carried_out` → `true` refused the model ("has no
+/// sub-criterion").
+#[test]
+fn an_expectation_on_a_check_not_carried_out_names_what_was_not_evaluated() {
+    let body = "name = \"blows_up\"\n\
+        [plant]\ncoordinates = [\"x\"]\nf = [\"1e300*x_dot + 1e300\"]\nJ = \"(x - 2)^2\"\n\
+        minimizer = { x = 2 }\n\
+        [esc]\nc = [1]\na = [0.1]\nk = 0.5\nomega = 40\n\
+        [initial]\nq = [2]\n\
+        [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n\
+        [verify.expect.closed_form]\nverdict = \"fail\"\nreason = \"r\"\n\
+        failing = [\"exact_agrees\"]\nnumbers = { max_rel_diff = { value = 1, rel = 0.05 } }\n";
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("verify-expect");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("blows_up.toml");
+    std::fs::write(&path, body).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_verify"))
+        .arg("--verbose")
+        .arg(&path)
+        .output()
+        .expect("the verify binary runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(o.status.code(), Some(1), "{text}");
+    let want = format!(
+        "{} sub-criterion `exact_agrees` was not evaluated (the check reports carried_out)",
+        at("blows_up", body, "\"exact_agrees\"")
+    );
+    assert!(text.contains(&want), "want `{want}` in:\n{text}");
 }
