@@ -476,6 +476,29 @@ fn check_5_a3s_relative_rise_does_not_change_when_j_is_scaled_against_k() {
     );
 }
 
+/// Check 5's A3 on a box of negative q: J = (x + 2)² has its one critical point at q* = −2, so
+/// A3 holds with no spurious critical cell (by hand). The grid points next to q* are those
+/// within a grid spacing of it, (hi − lo)/(per − 1). cargo-mutants: `hi − lo` → `hi + lo` made
+/// the spacing negative on this box, so no point was next to q* and the cell holding q* counted
+/// as spurious.
+#[test]
+fn check_5_a3_holds_around_a_negative_minimizer() {
+    let body = "[plant]\ncoordinates = [\"x\"]\nf = [\"-2*(x + 2) - 2*x_dot\"]\n\
+                J = \"(x + 2)^2\"\nminimizer = { x = -2 }\n\
+                [esc]\nc = [1]\na = [0.1]\nk = 0.5\nomega = 40\n\
+                [initial]\nq = [-2]\n\
+                [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n";
+    let r = with_context(&written("check_probe_negative", body), check_assumptions);
+    let a3 = r.criterion_named("a3").expect("A3 was judged");
+    assert!(a3.holds, "{}", a3.text);
+    assert_eq!(
+        r.number("a3_spurious_critical_cells"),
+        Some(0.0),
+        "{}",
+        a3.text
+    );
+}
+
 /// Check 5 on the box of a loop that cannot run (f = 1e300·(ẋ + 1) blows up at once): the
 /// initial state x0 = q* = 2 widened by ±0.5, so x ∈ [1.5, 2.5], with the given J.
 fn a3_on_the_fallback_box(j: &str) -> verify::checks::CheckResult {
