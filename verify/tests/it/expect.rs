@@ -21,10 +21,16 @@ fn fixture(case: &str) -> String {
 /// and stderr, the model text).
 fn run(case: &str) -> (i32, String, String) {
     let body = format!("{CUBIC}{}", fixture(case));
+    let (code, text) = verify_model(case, &body);
+    (code, text, body)
+}
+
+/// Write `body` as `case.toml` and run verify on it: (exit status, stdout and stderr).
+fn verify_model(case: &str, body: &str) -> (i32, String) {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("verify-expect");
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("{case}.toml"));
-    std::fs::write(&path, &body).unwrap();
+    std::fs::write(&path, body).unwrap();
     // The full report: the sub-criteria and declarations are behind --verbose.
     let o = Command::new(env!("CARGO_BIN_EXE_verify"))
         .arg("--verbose")
@@ -36,7 +42,7 @@ fn run(case: &str) -> (i32, String, String) {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-    (o.status.code().expect("exited normally"), text, body)
+    (o.status.code().expect("exited normally"), text)
 }
 
 /// `case.toml:<line>:<column>:` of the first `needle` in the model text (found in the test's own
@@ -193,21 +199,8 @@ fn an_expectation_on_a_check_not_carried_out_names_what_was_not_evaluated() {
         [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n\
         [verify.expect.closed_form]\nverdict = \"fail\"\nreason = \"r\"\n\
         failing = [\"exact_agrees\"]\nnumbers = { max_rel_diff = { value = 1, rel = 0.05 } }\n";
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("verify-expect");
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("blows_up.toml");
-    std::fs::write(&path, body).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_verify"))
-        .arg("--verbose")
-        .arg(&path)
-        .output()
-        .expect("the verify binary runs");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    assert_eq!(o.status.code(), Some(1), "{text}");
+    let (code, text) = verify_model("blows_up", body);
+    assert_eq!(code, 1, "{text}");
     let want = format!(
         "{} sub-criterion `exact_agrees` was not evaluated (the check reports carried_out)",
         at("blows_up", body, "\"exact_agrees\"")
