@@ -499,6 +499,45 @@ fn check_5_a3_holds_around_a_negative_minimizer() {
     );
 }
 
+/// Check 5's A3 on a J of two coordinates counts the same spurious critical cells when x and y
+/// swap roles, a symmetry of the grid test. J = relu(y − x + 0.3)², relu(u) = (u + |u|)/2, is
+/// flat (∇J = 0) on the half-plane x − y > 0.3, and its mirror image relu(x − y + 0.3)² on
+/// y − x > 0.3. On the loop-less box (x, y ∈ [1.5, 2.5] for both, the same grid) the two must
+/// count the same cells, 9870: a cell is critical where one of its corners is flat (there
+/// ∇J = 0, elsewhere ∂J/∂x and ∂J/∂y have one sign each). Along the edge of the first
+/// half-plane the flat corner of a cell is (x₁, y₀), of the second (x₀, y₁). cargo-mutants:
+/// `c >> d & 1` → `c >> d ^ 1` left the corner (x₁, y₀) out of every cell, and so counted fewer
+/// cells for the first J.
+#[test]
+fn check_5_a3_counts_the_same_cells_when_the_coordinates_swap() {
+    let count = |j: &str| {
+        let body = format!(
+            "[plant]\ncoordinates = [\"x\", \"y\"]\n\
+             f = [\"1e300*x_dot + 1e300\", \"1e300*y_dot + 1e300\"]\nJ = \"{j}\"\n\
+             minimizer = {{ x = 2, y = 2 }}\n\
+             [esc]\nc = [1, 1]\na = [0.1, 0.1]\nk = 0.5\nomega = 40\n\
+             [initial]\nq = [2, 2]\n\
+             [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n"
+        );
+        with_context(&written("check_probe_flat_half_plane", &body), |cx| {
+            assert!(
+                cx.base.is_err(),
+                "the loop ran: the box is not the one meant"
+            );
+            check_assumptions(cx)
+                .number("a3_spurious_critical_cells")
+                .unwrap()
+        })
+    };
+    let relu_squared = |u: &str| format!("((({u}) + abs({u}))/2)^2");
+    let one = count(&relu_squared("y - x + 0.3"));
+    let other = count(&relu_squared("x - y + 0.3"));
+    // By hand: 200 grid points per coordinate, x_i = 1.5 + i/199, so the flattest corner of cell
+    // (i, j), i, j = 0…198, has y − x = (j − i ∓ 1)/199, flat where that is < −0.3, i.e. for
+    // j − i ≤ −59 (margin 0.0015 against rounding): Σ_{m=1}^{140} m = 9870 cells.
+    assert_eq!((one, other), (9870.0, 9870.0));
+}
+
 /// Check 5 on the box of a loop that cannot run (f = 1e300·(ẋ + 1) blows up at once): the
 /// initial state x0 = q* = 2 widened by ±0.5, so x ∈ [1.5, 2.5], with the given J.
 fn a3_on_the_fallback_box(j: &str) -> verify::checks::CheckResult {
