@@ -287,6 +287,18 @@ pub(crate) fn spectral_statement(per: &[(String, f64)]) -> String {
     )
 }
 
+/// max |g₃|/ω² per component, against the largest |g₁| of that component along the run, or
+/// against 10⁻⁶ of the largest |g₁| of any component when that is larger (a component whose g₁
+/// vanishes would otherwise divide by zero).
+fn correction_ratios(g1max: &[f64], g3max: &[f64], omega: f64) -> Vec<f64> {
+    let overall = g1max.iter().copied().fold(f64::MIN_POSITIVE, f64::max);
+    g1max
+        .iter()
+        .zip(g3max)
+        .map(|(g1, g3)| g3 / (omega * omega) / g1.max(1e-6 * overall))
+        .collect()
+}
+
 /// The spectral route (F not polynomial in sin θ): g₂ ≈ 0 and the size of g₃/ω² along the base
 /// run, without simulating the correction.
 fn spectral_only(
@@ -318,17 +330,12 @@ fn spectral_only(
             }
         }
     }
-    // Per component, against the largest size of g₁ in that component along the run (and of
-    // g₁ overall, for a component whose g₁ vanishes).
-    let overall = g1max.iter().copied().fold(f64::MIN_POSITIVE, f64::max);
-    let per_component: Vec<(String, f64)> = (0..d)
-        .map(|i| {
-            let scale = g1max[i].max(1e-6 * overall);
-            (
-                cx.model.state_names()[i].clone(),
-                g3max[i] / (omega * omega) / scale,
-            )
-        })
+    let per_component: Vec<(String, f64)> = cx
+        .model
+        .state_names()
+        .iter()
+        .cloned()
+        .zip(correction_ratios(&g1max, &g3max, omega))
         .collect();
     let (mut ratio, mut worst) = (0.0f64, 0usize);
     let mut per = Vec::with_capacity(d);
@@ -378,6 +385,22 @@ mod tests {
 
     fn c(name: &str, r: f64) -> (String, f64) {
         (name.to_string(), r)
+    }
+
+    /// By hand: 4/2² / 8 = 1/8; a component with g₁ ≡ 0 is measured against 10⁻⁶ · 8, so
+    /// 3/2² / (8·10⁻⁶) = 93 750, and so is one whose g₁ is below that floor.
+    #[test]
+    fn the_correction_is_measured_against_g1_or_a_floor_of_the_largest_g1() {
+        let rel = |got: f64, want: f64| ((got - want) / want).abs();
+        let r = correction_ratios(&[8.0, 0.0, 1e-9], &[4.0, 3.0, 3.0], 2.0);
+        assert_eq!(r.len(), 3);
+        assert!(rel(r[0], 0.125) < 1e-15, "{r:?}");
+        assert!(rel(r[1], 93_750.0) < 1e-12, "{r:?}");
+        assert!(rel(r[2], 93_750.0) < 1e-12, "{r:?}");
+        // Every g₁ zero: the floor is a millionth of the smallest positive normal number, so a
+        // g₃ that does not vanish is infinitely large against it, and one that does is 0, not NaN.
+        let r = correction_ratios(&[0.0, 0.0], &[1.0, 0.0], 1.0);
+        assert_eq!(r, [f64::INFINITY, 0.0]);
     }
 
     /// One test per statement kind; every number in the text is one of its inputs.
