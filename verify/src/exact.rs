@@ -633,7 +633,7 @@ mod tests {
     /// The tally of terms per method (what check 2 reports) counts every term once, by its
     /// method: on a smooth plant all go by moments; with a kink and a Bessel term beside them,
     /// each method's count is the number of its terms. cargo-mutants: `c.0 += 1` → `*= 1`
-    /// reported no term by moments.
+    /// reported no term by moments, and `c.3 += 1` → `*= 1` none by quadrature.
     #[test]
     fn the_terms_are_counted_by_method() {
         for f in [
@@ -666,6 +666,15 @@ mod tests {
             kinks > 0 && bessel > 0 && quadrature == 0,
             "{:?}",
             mixed.counts()
+        );
+        // Three terms without a closed form (exp, and the two monomials of |u|·sign(u − 0.1)
+        // with their two different kinks; see the next test), and x_dot² by moments.
+        let (fallback, _) = exact("exp(x_dot) - abs(x_dot)*sign(x_dot - 0.1) + x_dot^2", 0.6);
+        let (moments, kinks, bessel, quadrature) = fallback.counts();
+        assert!(
+            moments > 0 && kinks == 0 && bessel == 0 && quadrature == 3,
+            "{:?}",
+            fallback.terms
         );
     }
 
