@@ -220,17 +220,8 @@ pub fn verify_derived(
         let cx = Context::new(&model, &derivation, closed)?;
         timings.base_run = t.elapsed().as_secs_f64();
         base_failure = cx.base.as_ref().err().map(|e| e.to_string());
-        type Check = fn(&Context) -> CheckResult;
-        let all: [Check; 6] = [
-            checks::check_brackets,
-            checks::check_closed_form,
-            checks::check_trajectories,
-            checks::check_equilibrium,
-            checks::check_assumptions,
-            checks::check_higher_order,
-        ];
         let mut raw = Vec::new();
-        for check in all {
+        for check in checks::ALL {
             let t = Instant::now();
             let mut r = check(&cx);
             r.list_criteria();

@@ -311,21 +311,18 @@ impl<'a> Context<'a> {
     }
 }
 
-/// Run every check.
-pub fn run_all(cx: &Context) -> Vec<CheckResult> {
-    let mut all = vec![
-        check_brackets(cx),
-        check_closed_form(cx),
-        check_trajectories(cx),
-        check_equilibrium(cx),
-        check_assumptions(cx),
-        check_higher_order(cx),
-    ];
-    for r in &mut all {
-        r.list_criteria();
-    }
-    all
-}
+/// One check: its result on a context.
+pub type Check = fn(&Context) -> CheckResult;
+
+/// Every check, in the order of its id (1–6) and of the report.
+pub const ALL: [Check; 6] = [
+    check_brackets,
+    check_closed_form,
+    check_trajectories,
+    check_equilibrium,
+    check_assumptions,
+    check_higher_order,
+];
 
 /// Per-component (min, max) of a trajectory.
 pub(crate) fn ranges(traj: &Trajectory) -> Vec<(f64, f64)> {
