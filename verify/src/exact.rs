@@ -506,6 +506,37 @@ mod tests {
         Model::parse(&src, "t.toml", "t").unwrap()
     }
 
+    /// F is formed only when the flow of Ŷ is x + sŶ: a component of Ŷ that depends on a
+    /// state the dither moves is refused, naming both. Ŷ = (0, a, k(x − 1)²) of eq. (3) is
+    /// accepted; Ŷ = (0, a·ẋ, …) or (0, a, k·û) is not, and the (unmoved) x may appear anywhere.
+    #[test]
+    fn a_dither_field_that_moves_its_own_argument_is_refused() {
+        let m = model("-x", 0.5);
+        let paper = Fields::of(&m).unwrap();
+        assert_eq!(paper.state, ["x", "x_dot", "u_hat"]);
+        assert!(transformed_field(&paper).is_ok());
+        for (i, arg, on) in [
+            (1, "x_dot", "x_dot"),
+            (2, "u_hat", "u_hat"),
+            (1, "u_hat", "u_hat"),
+        ] {
+            let mut f = paper.clone();
+            f.y[i] = mul(f.y[i].clone(), Expr::sym(arg));
+            match transformed_field(&f) {
+                Err(ExactError::NotTranslation { component, on: o }) => {
+                    assert_eq!(
+                        (component.as_str(), o.as_str()),
+                        (paper.state[i].as_str(), on)
+                    );
+                }
+                other => panic!("Ŷ_{i}·{arg}: {other:?}"),
+            }
+        }
+        let mut f = paper.clone();
+        f.y[1] = mul(f.y[1].clone(), Expr::sym("x"));
+        assert!(transformed_field(&f).is_ok());
+    }
+
     /// ⟨F⟩ of the x_dot component at (x, v, û = 0), and the average plus its terms.
     fn exact(f: &str, a: f64) -> (ExactAverage, ExactField) {
         let m = model(f, a);
