@@ -732,6 +732,90 @@ mod tests {
         }
     }
 
+    /// A kink whose slope in sin θ is a parameter of unknown sign: ⟨s^n·sign(α + β s)⟩ carries
+    /// sign(β) for odd n, with β = p·A symbolic. Against the midpoint rule at p = ±2 (20 000
+    /// points; u·|pu − 0.3| is C⁰ at its kink, so ~1e-8).
+    #[test]
+    fn a_kink_with_a_parameter_slope_carries_its_sign() {
+        for p in [2.0, -2.0] {
+            let src = format!(
+                "[plant]\ncoordinates = [\"x\"]\nf = [\"x_dot*abs(p*x_dot - 0.3)\"]\n\
+                 J = \"(x - 1)^2\"\n[parameters]\np = {p}\n[esc]\nc = [1]\na = [0.7]\nk = 1\n\
+                 omega = 50\n[initial]\nq = [0]\n[simulation]\nt_end = 1\n"
+            );
+            let m = Model::parse(&src, "t.toml", "t").unwrap();
+            let avg = derive(&Fields::of(&m).unwrap()).unwrap();
+            assert!(avg.is_closed(), "{:?}", avg.terms);
+            assert!(avg.counts().1 > 0, "{:?}", avg.terms);
+            let mut field = ExactField::new(&m, &avg).unwrap();
+            for v in [-0.9, -0.2, 0.0, 0.1, 0.5] {
+                let got = mean_accel(&mut field, 0.0, v);
+                let want = midpoint(20_000, |s| {
+                    let u = v + 0.7 * s;
+                    u * (p * u - 0.3).abs()
+                });
+                assert!(
+                    (got - want).abs() < 1e-7,
+                    "p = {p}, v = {v}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    /// A kink or sin/cos whose argument holds another function of the dithered velocity is not
+    /// affine in sin θ: averaged by quadrature, with that reason, and still right (midpoint rule).
+    /// The fallback's 64 nodes put a jump of 2 at most one node of weight 1/64 off at each of
+    /// the sign's two crossings in θ (≤ 1/16); the cos is analytic (spectral, ~1e-15).
+    #[test]
+    fn arguments_not_affine_in_the_phase_go_to_quadrature() {
+        let a = 0.6;
+        for (f, why, g, tol) in [
+            (
+                "sign(x_dot + 0.5*sin(x_dot))",
+                "a kink whose argument is not affine in sin θ",
+                (|u: f64| (u + 0.5 * u.sin()).signum()) as fn(f64) -> f64,
+                1.0 / 16.0,
+            ),
+            (
+                "cos(x_dot + 0.5*sin(x_dot))",
+                "sin/cos of an argument not affine in sin θ",
+                |u: f64| (u + 0.5 * u.sin()).cos(),
+                1e-13,
+            ),
+        ] {
+            let (avg, mut field) = exact(f, a);
+            let reasons: Vec<&str> = avg
+                .terms
+                .iter()
+                .filter_map(|t| match &t.method {
+                    Method::Quadrature { reason } => Some(reason.as_str()),
+                    _ => None,
+                })
+                .collect();
+            assert_eq!(reasons, [why], "{f}: {:?}", avg.terms);
+            for v in [-0.4, 0.05, 0.8] {
+                let got = mean_accel(&mut field, 0.0, v);
+                let want = midpoint(20_000, |s| g(v + a * s));
+                assert!((got - want).abs() < tol, "{f}, v = {v}: {got} vs {want}");
+            }
+        }
+    }
+
+    /// ⟨s·sin(v + A s)⟩ = J₁(A)·cos v, the Bessel term for sin times sin θ, from u·sin u with
+    /// u = v + A s (its other term, v·sin u, is J₀(A)·v·sin v); against the midpoint rule.
+    #[test]
+    fn sin_of_a_velocity_times_the_phase_by_bessel_functions() {
+        let a = 1.3;
+        let (avg, mut field) = exact("x_dot*sin(x_dot)", a);
+        assert!(avg.is_closed());
+        assert_eq!(avg.counts().2, 2, "{:?}", avg.terms);
+        for v in [0.0, 0.4, -1.1, 3.0] {
+            let got = mean_accel(&mut field, 0.0, v);
+            let want = midpoint(256, |s| (v + a * s) * (v + a * s).sin());
+            assert!((got - want).abs() < 1e-14, "v = {v}: {got} vs {want}");
+        }
+    }
+
     /// ⟨sin(v + A s)⟩ = J₀(A) sin v and ⟨s·cos(v + A s)⟩ = −J₁(A) sin v, against the midpoint rule
     /// (spectrally accurate for these analytic integrands).
     #[test]
