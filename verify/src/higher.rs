@@ -628,6 +628,55 @@ mod tests {
         f = [\"-kappa*x - beta*x_dot - 0.2*x_dot^3\"]\nJ = \"(x - 1)^2\"\n[esc]\nc = [2]\n\
         a = [0.4]\nk = 3\nomega = 30\n[initial]\nq = [0.5]\n[simulation]\nt_end = 1\n";
 
+    /// The zero-mean antiderivative of samples at τ_j = 2πj/N, by hand: of 3 + cos τ − 2 sin 3τ
+    /// it is sin τ + (2/3)·cos 3τ (the mean 3 dropped).
+    #[test]
+    fn the_spectral_antiderivative_is_the_zero_mean_integral() {
+        let m = model(SPRING);
+        let f = crate::exact::transformed_field(&Fields::of(&m).unwrap()).unwrap();
+        let spec = Spectral::new(&m, &f, 64).unwrap();
+        let tau = |j: usize| TAU * j as f64 / 64.0;
+        let v: Vec<f64> = (0..64)
+            .map(|j| 3.0 + tau(j).cos() - 2.0 * (3.0 * tau(j)).sin())
+            .collect();
+        let w = spec.antiderivative(&v);
+        assert_eq!(w.len(), 64);
+        for (j, got) in w.iter().enumerate() {
+            let want = tau(j).sin() + 2.0 / 3.0 * (3.0 * tau(j)).cos();
+            assert!((got - want).abs() < 1e-13, "τ_{j}: {got} vs {want}");
+        }
+    }
+
+    /// The field of order 1 is g₁ and says so; that of order 2 is g₁ + g₃/ω² (ω = 30) and says
+    /// so (the name is how an integration failure of check 6 tells the two apart).
+    #[test]
+    fn the_corrected_field_is_of_the_order_it_names() {
+        let m = model(SPRING);
+        let fields = Fields::of(&m).unwrap();
+        let f = crate::exact::transformed_field(&fields).unwrap();
+        let sym = Symbolic::derive(&fields, &f).expect("polynomial in s");
+        let mut c = Compiled::new(&m, &fields, &sym).unwrap();
+        let z = [0.5, 0.1, -0.3];
+        let (g1, g3) = c.terms(&z);
+        for (order, name, w) in [
+            (1, "first-order average g1", 0.0),
+            (2, "average corrected to O(1/ω²): g1 + g3/ω²", 1.0 / 900.0),
+        ] {
+            let mut field = c.field(30.0, order);
+            assert_eq!(field.describe(), name);
+            let mut dz = [0.0; 3];
+            field.field(&z, &mut dz);
+            for i in 0..3 {
+                let want = g1[i] + w * g3[i];
+                assert!(
+                    (dz[i] - want).abs() < 1e-14 * (1.0 + want.abs()),
+                    "order {order}, {i}"
+                );
+            }
+        }
+        assert!(g3.iter().any(|v| v.abs() > 1e-3), "{g3:?}");
+    }
+
     /// g₂ vanishes symbolically, and the symbolic g₁, g₂, g₃ agree with the spectral ones.
     #[test]
     fn symbolic_and_spectral_terms_agree_and_g2_vanishes() {
