@@ -577,6 +577,30 @@ fn check_5_a3s_grid_reaches_the_top_of_its_box() {
     );
 }
 
+/// A3's smallest rise of J above J*, by hand, on the fallback box x ∈ [1.5, 2.5] (grid spacing
+/// h = 1/39,999): q* = 2 falls halfway between two grid points, at ±h/2, which are within
+/// 1.01·h of it and so near q*; the nearest points away from it are at ±1.5h. The rise there is
+/// (1.5h)², J's range on the box (x − 2)² at its ends is 0.25, so the relative rise is
+/// 9h² = 5.6254e-9, and the same for J + 3 (J − J* near 2 then loses ~1e-15 of 1.4e-9 to the
+/// rounding of 3 + 1.4e-9, so 1e-6 there). cargo-mutants: the spacing `hi − lo` → `hi / lo`
+/// (5/3 here) counted the ±1.5h points as near (25h²), and J's range `|J − J*|` → `|J + J*|`
+/// made it 6.25 for J* = 3 (0.36h²).
+#[test]
+fn check_5_a3s_relative_rise_by_hand_on_the_fallback_box() {
+    let h = 1.0 / 39_999.0;
+    let want = 9.0 * h * h;
+    for (j, tol) in [("(x - 2)^2", 1e-9), ("(x - 2)^2 + 3", 1e-6)] {
+        let r = a3_on_the_fallback_box(j);
+        let a3 = r.criterion_named("a3").expect("A3 was judged");
+        assert!(a3.holds, "J = {j}: {}", a3.text);
+        let rise = r.number("a3_min_relative_rise").unwrap();
+        assert!(
+            ((rise - want) / want).abs() < tol,
+            "J = {j}: relative rise {rise:e}, by hand {want:e}"
+        );
+    }
+}
+
 /// The closed form is integrated with fixed-step RK4 at the model's RK4 step or, for a model
 /// with an adaptive integrator, at T/64 of the dither, at most 1e-4 s. On a spring of
 /// ω_n = 1000 rad/s dithered at ω = 4000 rad/s (T/64 = 2.45e-5 s), started 1e-3 m off its
