@@ -54,6 +54,18 @@ fn near_kink(plant: &mut Plant, x: &[f64]) -> bool {
     false
 }
 
+/// What a bracket component's difference is measured against: the numerical value, at least
+/// [`FLOOR`] of the component's largest magnitude `scale` over the sample (a component that is ~0
+/// at a point is compared with its own size); a component that is zero up to difference noise
+/// (`scale` ≤ [`ZERO_SCALE`] of the whole vector's, `overall`) is compared with the vector's size.
+fn denominator(num: f64, scale: f64, overall: f64) -> f64 {
+    if scale <= ZERO_SCALE * overall {
+        overall
+    } else {
+        num.abs().max(FLOOR * scale)
+    }
+}
+
 /// Run check 1.
 pub fn check_brackets(cx: &Context) -> CheckResult {
     let mut r = CheckResult::new(1, "brackets", "symbolic brackets vs numerical brackets");
@@ -134,13 +146,7 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         for k in 0..points.len() {
             for i in 0..dim {
                 let diff = (sym[k][i] - num[k][i]).abs();
-                // A component that is zero up to difference noise (≤ ZERO_SCALE of the vector's
-                // size) is compared with the vector's size.
-                let denom = if scale[i] <= ZERO_SCALE * overall {
-                    overall
-                } else {
-                    num[k][i].abs().max(FLOOR * scale[i])
-                };
+                let denom = denominator(num[k][i], scale[i], overall);
                 denoms[k][i] = denom;
                 let err = if diff == 0.0 {
                     0.0
@@ -262,7 +268,20 @@ mod tests {
 
     use vocesc_core::{Model, Plant};
 
-    use super::near_kink;
+    use super::{denominator, near_kink};
+
+    /// By hand, with FLOOR = 1e-6 and ZERO_SCALE = 1e-7: a value against itself (−5 → 5); a
+    /// value ~0 against 1e-6 of its component's size 1e4, 0.01; a component of size 1e-8
+    /// (≤ 1e-7 of the vector's 1) against the vector's size 1, whatever its value.
+    #[test]
+    fn a_bracket_component_is_measured_against_its_value_its_size_or_the_vectors() {
+        assert_eq!(denominator(-5.0, 1e4, 1e4), 5.0);
+        assert_eq!(denominator(0.0, 1e4, 1e4), 1e-6 * 1e4);
+        assert_eq!(denominator(-3e-3, 1e4, 1e4), 1e-6 * 1e4);
+        assert_eq!(denominator(2e-9, 1e-8, 1.0), 1.0);
+        assert_eq!(denominator(0.0, 1e-7, 1.0), 1.0);
+        assert_eq!(denominator(0.0, 2e-7, 1.0), 1e-6 * 2e-7);
+    }
 
     /// The flapper's only kink argument is φ̇ (|φ̇| in f). Stepping φ̇ by h = 3·STEP·(1 + |φ̇|)
     /// with STEP = 0.01 crosses zero exactly when |φ̇| ≤ 0.03/(1 − 0.03) = 0.0309278…, by hand;
