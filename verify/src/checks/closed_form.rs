@@ -294,6 +294,25 @@ mod tests {
         );
     }
 
+    /// By hand: at a point where the reference is 0 (norm 0) a difference is measured against
+    /// 1e-9 of the reference's largest size over all points (1000 here): 1e-3 / 1e-6 = 1000, in
+    /// both the worst difference and the per-component one; an all-zero reference divides by the
+    /// smallest normal number. cargo-mutants: `1e-9 * scale` → `/` gave 1e9 (twice).
+    #[test]
+    fn a_difference_at_a_zero_of_the_reference_is_measured_against_its_size_elsewhere() {
+        let a: [&[f64]; 2] = [&[1000.0, 0.0], &[1e-3, 0.0]];
+        let b: [&[f64]; 2] = [&[1000.0, 0.0], &[0.0, 0.0]];
+        let w = worst_difference(&a, &b);
+        assert!((w.rel - 1000.0).abs() < 1e-9, "{}", w.rel);
+        assert_eq!((w.point, w.component, w.abs), (1, 0, 1e-3));
+        let per = per_component(&a, &b);
+        assert!((per[0] - 1000.0).abs() < 1e-9 && per[1] == 0.0, "{per:?}");
+        let z: [&[f64]; 1] = [&[0.0]];
+        let d: [&[f64]; 1] = [&[1e-300]];
+        assert_eq!(worst_difference(&d, &z).rel, 1e-300 / f64::MIN_POSITIVE);
+        assert_eq!(per_component(&d, &z), [1e-300 / f64::MIN_POSITIVE]);
+    }
+
     #[test]
     fn per_component_uses_the_point_scale() {
         let a: [&[f64]; 2] = [&[1.0, 2.5], &[0.0, 0.0]];

@@ -1054,6 +1054,10 @@ mod tests {
                 .collect()
         };
         assert_eq!(measured_decay_rate(&series(20)), None);
+        // No series, or one of a single sample, is no fit (not a panic on an empty envelope).
+        // cargo-mutants: `len < 8` → `len == 8` went on with the empty series.
+        assert_eq!(measured_decay_rate(&[]), None);
+        assert_eq!(measured_decay_rate(&[(0.0, 1.0)]), None);
         let (rate, first, last) = measured_decay_rate(&series(200)).unwrap();
         assert!((rate - 1.0).abs() <= 1e-12, "{rate}");
         assert!(

@@ -755,6 +755,34 @@ fn check_2_averages_powers_and_products_of_trig_terms_by_quadrature() {
     }
 }
 
+/// Check 2's note is for what needs explaining. On mass_spring (smooth; the bracket series
+/// vanishes, so Taylor form, exact average and quadrature agree to rounding) there is none. On
+/// friction_drag the Taylor form differs from the exact average (the Coulomb kink), and the note
+/// says where and that the kink is why. cargo-mutants: `verdict == Fail` → `!=` called a passing
+/// check a defect; `ty.rel > TOL` → `<` explained an agreement, and → `==` left the kink
+/// unexplained.
+#[test]
+fn check_2_explains_a_taylor_form_that_differs_and_nothing_else() {
+    use verify::checks::check_closed_form;
+    use verify::checks::Verdict;
+    let r = with_context(&shipped("mass_spring", None), check_closed_form);
+    assert_eq!(r.verdict, Verdict::Pass, "{:?}", r.details);
+    assert!(
+        r.number("taylor_max_rel_diff").unwrap() <= 1e-9,
+        "{:?}",
+        r.details
+    );
+    assert_eq!(r.note, None);
+    let r = with_context(&shipped("friction_drag", None), check_closed_form);
+    assert_eq!(r.verdict, Verdict::Pass, "{:?}", r.details);
+    let note = r.note.as_deref().unwrap_or_default();
+    assert!(
+        note.starts_with("The paper's Taylor form differs from the first-order average")
+            && note.contains("which holds only away from the kinks"),
+        "{note}"
+    );
+}
+
 /// Check 5 says how A2 holds: identically for a smooth f (mass_spring), almost everywhere for
 /// one with abs/sign of a velocity (friction_drag). cargo-mutants: `a2 && nonsmooth` → `||`
 /// called the smooth plant's A2 "almost everywhere".
