@@ -960,7 +960,9 @@ fn check_4_starts_newton_at_several_velocities_of_a_cyclic_coordinate() {
 /// with sat(u) = |u + ½| − |u − ½| = clamp(2u, −1, 1), has its one relative equilibrium at
 /// ẏ = r (by hand), and is flat (slope 0) outside ẏ ∈ [r − ½, r + ½], where Newton cannot
 /// move: of the starts 0, ±1, ±10, ±100 only r reaches it, for r = −1, −10 and −100.
-/// cargo-mutants: `-10.0` → `10.0` and `-100.0` → `100.0` in the list of starts found none.
+/// cargo-mutants: `-10.0` → `10.0` and `-100.0` → `100.0` in the list of starts found none;
+/// in the quadrature reference's starts, `x0[n + i]` → `x0[n − i]` or `x0[n · i]` set a
+/// position instead of ẏ, and keeping a start only at an equal residual (`<` → `==`) kept 0.
 #[test]
 fn check_4_starts_newton_at_negative_velocities_of_a_cyclic_coordinate() {
     use verify::checks::check_equilibrium;
@@ -990,6 +992,17 @@ fn check_4_starts_newton_at_negative_velocities_of_a_cyclic_coordinate() {
             .unwrap();
         // x̄* = [x, y, ẋ, ẏ, û].
         assert!(at.contains(&format!(", 0.0000, {shown}, ")), "{at}");
+        // The quadrature reference starts from the same velocities and finds the same point.
+        let quad = r
+            .details
+            .iter()
+            .find(|d| d.starts_with("exact first-order average (quadrature, for reference):"))
+            .unwrap();
+        assert!(
+            quad.contains("equilibrium found at [")
+                && quad.contains(&format!(", 0.0000, {shown}, ")),
+            "{quad}"
+        );
     }
 }
 
