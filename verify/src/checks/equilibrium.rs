@@ -901,6 +901,18 @@ mod tests {
             s.contains("-0.4000), but the loop's decay toward it is not measurable"),
             "{s}"
         );
+        // No linear prediction to compare with, but the loop decays as the averaged trajectory
+        // does (the same fit, ratio 1.1). cargo-mutants: the guard `f.rate_ok` → `false` called
+        // that not measurable.
+        let s = statement(&Facts {
+            rate_ratio: None,
+            rate_ok: true,
+            ..facts()
+        });
+        assert!(
+            s.contains("-0.4000), and the loop decays at 1.1000 times the rate of the averaged trajectory."),
+            "{s}"
+        );
     }
 
     #[test]
