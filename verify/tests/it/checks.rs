@@ -172,8 +172,18 @@ fn check_6_g3_over_omega_squared_falls_as_one_over_omega_squared() {
     let at = |omega: &str| {
         let line = format!("\nomega = {omega} ");
         let model = shipped("friction_drag", Some(("\nomega = 40 ", &line)));
-        with_context(&model, check_higher_order)
-            .number("g3_over_omega2_max_rel")
+        let r = with_context(&model, check_higher_order);
+        // Every 80th of the loop's 4001 output samples (4001 / 50 states, rounded down), so
+        // ⌈4001/80⌉ = 51 states, by hand. cargo-mutants: `len / POINTS` → `len * POINTS` took
+        // the first state only.
+        assert!(
+            r.details
+                .iter()
+                .any(|d| d.ends_with("at 51 states of the loop")),
+            "{:?}",
+            r.details
+        );
+        r.number("g3_over_omega2_max_rel")
             .expect("the spectral path reports g3/ω²")
     };
     let (once, twice) = (at("40"), at("80"));
