@@ -537,6 +537,17 @@ mod tests {
         assert!(transformed_field(&f).is_ok());
     }
 
+    /// Why each term averaged by quadrature has no closed form, in term order.
+    fn quadrature_reasons(avg: &ExactAverage) -> Vec<&str> {
+        avg.terms
+            .iter()
+            .filter_map(|t| match &t.method {
+                Method::Quadrature { reason } => Some(reason.as_str()),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// ⟨F⟩ of the x_dot component at (x, v, û = 0), and the average plus its terms.
     fn exact(f: &str, a: f64) -> (ExactAverage, ExactField) {
         let m = model(f, a);
@@ -784,14 +795,7 @@ mod tests {
             ),
         ] {
             let (avg, mut field) = exact(f, a);
-            let reasons: Vec<&str> = avg
-                .terms
-                .iter()
-                .filter_map(|t| match &t.method {
-                    Method::Quadrature { reason } => Some(reason.as_str()),
-                    _ => None,
-                })
-                .collect();
+            let reasons = quadrature_reasons(&avg);
             assert_eq!(reasons, [why], "{f}: {:?}", avg.terms);
             for v in [-0.4, 0.05, 0.8] {
                 let got = mean_accel(&mut field, 0.0, v);
@@ -848,14 +852,7 @@ mod tests {
         let a = 0.6;
         let (avg, mut field) = exact("exp(x_dot) - abs(x_dot)*sign(x_dot - 0.1) + x_dot^2", a);
         assert!(!avg.is_closed());
-        let reasons: Vec<&str> = avg
-            .terms
-            .iter()
-            .filter_map(|t| match &t.method {
-                Method::Quadrature { reason } => Some(reason.as_str()),
-                _ => None,
-            })
-            .collect();
+        let reasons = quadrature_reasons(&avg);
         // (v + A s)·sign(v + A s − 0.1)·sign(v + A s) expands into two monomials, plus exp.
         assert_eq!(reasons.len(), 3, "{:?}", avg.terms);
         assert!(
