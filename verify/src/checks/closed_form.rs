@@ -24,10 +24,7 @@ struct Worst {
 /// Worst difference relative to the reference field's size at each point (floored at 1e-9 of
 /// its largest size along the trajectory, for points near an equilibrium); NaN counts as ∞.
 fn worst_difference(vals: &[&[f64]], reference: &[&[f64]]) -> Worst {
-    let scale = reference
-        .iter()
-        .flat_map(|b| b.iter().map(|v| v.abs()))
-        .fold(0.0, f64::max);
+    let scale = largest_size(reference);
     let mut w = Worst {
         rel: 0.0,
         abs: 0.0,
@@ -35,8 +32,7 @@ fn worst_difference(vals: &[&[f64]], reference: &[&[f64]]) -> Worst {
         component: 0,
     };
     for (p, (a, b)) in vals.iter().zip(reference).enumerate() {
-        let norm = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        let denom = norm.max(1e-9 * scale).max(f64::MIN_POSITIVE);
+        let denom = point_scale(b, scale);
         for i in 0..a.len() {
             let d = (a[i] - b[i]).abs();
             let d = if d.is_nan() { f64::INFINITY } else { d };
@@ -51,18 +47,29 @@ fn worst_difference(vals: &[&[f64]], reference: &[&[f64]]) -> Worst {
     w
 }
 
+/// The largest |value| of any component at any point.
+fn largest_size(reference: &[&[f64]]) -> f64 {
+    reference
+        .iter()
+        .flat_map(|b| b.iter().map(|v| v.abs()))
+        .fold(0.0, f64::max)
+}
+
+/// What a difference at one point is measured against: the reference's size there, at least
+/// 1e-9 of its largest size anywhere (`scale`), and never 0.
+fn point_scale(b: &[f64], scale: f64) -> f64 {
+    let norm = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    norm.max(1e-9 * scale).max(f64::MIN_POSITIVE)
+}
+
 /// The worst relative difference per component, with the same per-point scale as
 /// [`worst_difference`].
 fn per_component(vals: &[&[f64]], reference: &[&[f64]]) -> Vec<f64> {
-    let scale = reference
-        .iter()
-        .flat_map(|b| b.iter().map(|v| v.abs()))
-        .fold(0.0, f64::max);
+    let scale = largest_size(reference);
     let dim = reference.first().map_or(0, |b| b.len());
     let mut out = vec![0.0f64; dim];
     for (a, b) in vals.iter().zip(reference) {
-        let norm = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        let denom = norm.max(1e-9 * scale).max(f64::MIN_POSITIVE);
+        let denom = point_scale(b, scale);
         for i in 0..dim {
             let d = (a[i] - b[i]).abs();
             let d = if d.is_nan() { f64::INFINITY } else { d };
