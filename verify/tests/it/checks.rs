@@ -273,6 +273,41 @@ fn check_4_the_newton_tolerance_scales_with_the_start_residual() {
     assert!(r.criterion_named("equilibrium_found").unwrap().holds);
 }
 
+/// Check 4's Newton tolerance has an absolute floor, 1e-8, under its relative part: a start
+/// that is already an equilibrium to rounding is one. With the loop refused (û(0) = 0.3 over a
+/// bound of 0.2) Newton starts from the model's own state, q* = 0.1, q̇ = 0, û = 0.3, where the
+/// averaged q̈ row is −3·0.1 + 0.3 = −5.6e-17 in doubles (0.1·3 rounds up) and the last,
+/// û' ∝ (0.1 − x), is 0: the start's residual r0 is that rounding, below Newton's 1e-13·(1 + r0),
+/// so Newton takes no step. cargo-mutants: `1e-8·(1 + r0)` → `1e-8·(1·r0)` made the tolerance
+/// 1e-8·r0 < r0 and reported "NOT found".
+#[test]
+fn check_4_a_start_at_the_equilibrium_to_rounding_is_found() {
+    let model = written(
+        "check_probe_start_at_equilibrium",
+        "[plant]\ncoordinates = [\"x\"]\nf = [\"-3*x - 2*x_dot\"]\nJ = \"(x - 0.1)^2\"\n\
+         minimizer = { x = 0.1 }\n\
+         [esc]\nc = [1]\na = [0.3]\nk = 5\nomega = 50\n\
+         [initial]\nq = [0.1]\nq_dot = [0]\nu_hat = 0.3\n\
+         [simulation]\nt_end = 1\nsamples = 101\nintegrator = \"rk4\"\nbound = 0.2\n",
+    );
+    let r = with_context(&model, check_equilibrium);
+    let residual = r.number("residual").unwrap();
+    // 3·0.1 − 0.3 = 2^−54 = 5.55e-17 in doubles.
+    assert!(
+        (residual - (3.0 * 0.1 - 0.3)).abs() <= 1e-20,
+        "start residual {residual:e}: {:?}",
+        r.details
+    );
+    assert!(
+        r.details
+            .iter()
+            .any(|d| d.starts_with("equilibrium found: x̄* = [0.1000, 0.0000, 0.3000]")),
+        "{:?}",
+        r.details
+    );
+    assert!(r.criterion_named("equilibrium_found").unwrap().holds);
+}
+
 /// Check 4 reports how far the averaged equilibrium sits from the minimizer. On mass_spring the
 /// averaged system's last row is û' = a·k·(q* − x), by hand from Z + ¼[Ŷ,[Ŷ,Z]], so its
 /// equilibrium has x = q* = 1 exactly: the offset is 0 to rounding. cargo-mutants: `x_i − q*`
