@@ -518,9 +518,11 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     }
     let rate_ok = rate_ratio.is_some_and(|q| (RATE_RATIO.0..=RATE_RATIO.1).contains(&q));
     let same_ok = (SAME_METHOD_RATIO.0..=SAME_METHOD_RATIO.1).contains(&same_method_ratio);
+    // The sub-criterion and the statement: one verdict on the decay rate.
+    let decay_ok = rate_ok || same_ok;
     r.criterion(
         "decay_rate",
-        rate_ok || same_ok,
+        decay_ok,
         format!(
             "measured/predicted decay rate {} {} [{}, {}], full/averaged measured {} {} [{}, {}] \
              (either suffices)",
@@ -556,7 +558,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         max_re,
         quadrature,
         rate_ratio,
-        rate_ok: rate_ok || same_ok,
+        rate_ok: decay_ok,
         same_ratio: same_method_ratio,
         ripple,
     }));
