@@ -17,7 +17,7 @@
 use vocesc_core::lifted::{Lift, DEFAULT_PHASES};
 use vocesc_core::{Model, Run};
 
-use super::trajectories::{max_q_error, order};
+use super::trajectories::{max_q_error, order, order_reached};
 use super::{compared, g, CheckResult, Verdict};
 use crate::bracket::nonsmooth_in;
 
@@ -75,20 +75,19 @@ pub fn report_lifted(r: &mut CheckResult, model: &Model, errors: &[f64; 3]) -> b
         ("lifted_order_1w_2w", (errors[0], errors[1]), p1),
         ("lifted_order_2w_4w", (errors[1], errors[2]), p2),
     ] {
-        let finite = a.is_finite() && b.is_finite();
-        let reached = finite && p >= MIN_LIFTED_ORDER;
-        ok &= reached;
+        let reached = order_reached(a, b, MIN_LIFTED_ORDER);
+        ok &= reached == Some(true);
         // On nonsmooth f the order is only reported: the sub-criterion holds.
         r.criterion(
             id,
-            !smooth || reached,
-            match (smooth, finite) {
-                (_, false) => "lifted trajectory: an error is not finite".to_string(),
-                (true, _) => format!(
+            !smooth || reached == Some(true),
+            match (smooth, reached) {
+                (_, None) => "lifted trajectory: an error is not finite".to_string(),
+                (true, Some(holds)) => format!(
                     "lifted trajectory: observed order {} (smooth f)",
-                    compared(p, "≥", MIN_LIFTED_ORDER, reached)
+                    compared(p, "≥", MIN_LIFTED_ORDER, holds)
                 ),
-                (false, true) => format!(
+                (false, Some(_)) => format!(
                     "lifted trajectory: observed order {} (f has abs/sign: reported as measured)",
                     g(p)
                 ),

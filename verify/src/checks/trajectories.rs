@@ -38,6 +38,13 @@ pub(super) fn order(a: f64, b: f64) -> f64 {
     }
 }
 
+/// Whether errors `a` and `b`, at ω and 2ω, fall at least at order `min`: `None` when either is
+/// not finite (a run or an average failed; the order of a ratio with ∞ in it, ±∞, says
+/// nothing), else whether [`order`]`(a, b) ≥ min`.
+pub(super) fn order_reached(a: f64, b: f64, min: f64) -> Option<bool> {
+    (a.is_finite() && b.is_finite()).then(|| order(a, b) >= min)
+}
+
 /// Run check 3.
 pub fn check_trajectories(cx: &Context) -> CheckResult {
     let mut r = CheckResult::new(
@@ -167,19 +174,20 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
         ("order_1w_2w", (closed_err[0], closed_err[1]), p1),
         ("order_2w_4w", (closed_err[1], closed_err[2]), p2),
     ] {
-        let finite = a.is_finite() && b.is_finite();
-        let holds = finite && p >= MIN_ORDER;
+        let reached = order_reached(a, b, MIN_ORDER);
+        let holds = reached == Some(true);
         closed_ok &= holds;
         r.criterion(
             id,
             holds,
-            if finite {
-                format!(
+            match reached {
+                Some(_) => format!(
                     "closed form: observed order {}",
                     compared(p, "≥", MIN_ORDER, holds)
-                )
-            } else {
-                "closed form: an error is not finite (the run or the closed form failed)".into()
+                ),
+                None => {
+                    "closed form: an error is not finite (the run or the closed form failed)".into()
+                }
             },
         );
     }
@@ -224,9 +232,8 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
 
 /// Whether errors at ω, 2ω, 4ω fall at first order: both observed orders ≥ [`MIN_ORDER`].
 fn converges(e: &[f64; 3]) -> bool {
-    e.iter().all(|v| v.is_finite())
-        && order(e[0], e[1]) >= MIN_ORDER
-        && order(e[1], e[2]) >= MIN_ORDER
+    order_reached(e[0], e[1], MIN_ORDER) == Some(true)
+        && order_reached(e[1], e[2], MIN_ORDER) == Some(true)
 }
 
 /// The sentence about the exact first-order average, per coordinate, from its errors at ω, 2ω,
@@ -288,6 +295,37 @@ mod tests {
         assert_eq!(max_q_error(&[0, 1], &full, &same), 5.0);
         let short = traj(&[[0.0, 5.0], [1.0, 5.0]]);
         assert_eq!(max_q_error(&[0], &full, &short), f64::INFINITY);
+    }
+
+    /// An order is judged only between finite errors: a run that failed at ω (error ∞) and
+    /// succeeded at 2ω has the order log₂(∞/b) = ∞, which must not pass. Between finite errors
+    /// the order is log₂(a/b): 0.4 → 0.1 is 2, 0.4 → 0.2 is 1, and 0.25 → 0.2 is 0.32 (by hand).
+    /// cargo-mutants: `a.is_finite() && b.is_finite()` → `||` passed check 3's closed-form
+    /// order for an error that was ∞ at ω.
+    #[test]
+    fn an_order_is_reached_only_between_finite_errors() {
+        let inf = f64::INFINITY;
+        for (a, b) in [
+            (inf, 0.1),
+            (0.1, inf),
+            (inf, inf),
+            (f64::NAN, 0.1),
+            (0.1, f64::NAN),
+        ] {
+            assert_eq!(order_reached(a, b, MIN_ORDER), None, "{a} → {b}");
+        }
+        assert_eq!(order_reached(0.4, 0.1, 1.8), Some(true));
+        assert_eq!(order_reached(0.4, 0.2, 1.8), Some(false));
+        assert_eq!(order_reached(0.4, 0.2, MIN_ORDER), Some(true));
+        assert_eq!(order_reached(0.25, 0.2, MIN_ORDER), Some(false));
+        // A first-order fall stays first order whatever the scale of the errors.
+        assert_eq!(order_reached(4e6, 2e6, MIN_ORDER), Some(true));
+        // Equal errors: order 0.
+        assert_eq!(order_reached(0.3, 0.3, MIN_ORDER), Some(false));
+        // Not converging in one doubling is not converging: only the first falls here.
+        assert!(!converges(&[0.4, 0.2, 0.2]));
+        assert!(!converges(&[inf, 0.2, 0.1]));
+        assert!(converges(&[0.4, 0.2, 0.1]));
     }
 
     fn coord(name: &str, e: [f64; 3]) -> (String, [f64; 3]) {

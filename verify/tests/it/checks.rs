@@ -737,8 +737,9 @@ fn check_1_fails_a_small_wrong_bracket() {
 /// Check 4's ripple on a coordinate that does not move: y is neither dithered (c = a = 0) nor
 /// forced, and starts at rest, so both its predicted ripple (2|A_y|/ω = 0) and the loop's are
 /// exactly 0, which agree (relative difference 0, not 0/0). x is mass_spring-like; check 3
-/// passes, so the ripple is judged, and holds. cargo-mutants: `scale > 0` → `>=` in
-/// report_ripple divided 0 by 0 and failed the ripple.
+/// passes, so the ripple is judged, holds, and says so. cargo-mutants: `scale > 0` → `>=` in
+/// report_ripple divided 0 by 0 and failed the ripple; deleting the criterion text's arm for a
+/// passing check 3 called the judged ripple "does not apply (check 3 does not pass)".
 #[test]
 fn check_4_a_coordinate_without_ripple_agrees() {
     use verify::checks::{check_equilibrium, check_trajectories};
@@ -755,6 +756,14 @@ fn check_4_a_coordinate_without_ripple_agrees() {
             "{:?}",
             t.details
         );
+        // Two coordinates: check 3 reports each one's error, and q's is the larger of them.
+        for w in ["1w", "2w", "4w"] {
+            let (x, y) = (
+                t.number(&format!("max_error_x_{w}")).unwrap(),
+                t.number(&format!("max_error_y_{w}")).unwrap(),
+            );
+            assert_eq!(t.number(&format!("max_q_error_{w}")), Some(x.max(y)), "{w}");
+        }
         check_equilibrium(cx)
     });
     assert_eq!(r.number("predicted_ripple_y"), Some(0.0));
@@ -771,8 +780,34 @@ fn check_4_a_coordinate_without_ripple_agrees() {
         "{rel}: {:?}",
         r.details
     );
+    let ripple = r.criterion_named("ripple").unwrap();
+    assert!(ripple.holds, "{:?}", r.details);
     assert!(
-        r.criterion_named("ripple").unwrap().holds,
+        ripple
+            .text
+            .starts_with("predicted vs measured ripple: relative difference ")
+            && ripple.text.ends_with(" ≤ 0.1000 (check 3 passes)"),
+        "{}",
+        ripple.text
+    );
+}
+
+/// Check 3 reports errors per coordinate only when there are several: with one, they would
+/// repeat q's. cargo-mutants: `n > 1` → `n >= 1` added max_error_x_* and a "coordinate x:"
+/// detail beside max_q_error_* on a one-coordinate plant.
+#[test]
+fn check_3_reports_a_single_coordinate_once() {
+    use verify::checks::check_trajectories;
+    let model = model_with("-2*(x - 2) - 2*x_dot", "(x - 2)^2");
+    let r = with_context(&model, check_trajectories);
+    for w in ["1w", "2w", "4w"] {
+        assert!(r.number(&format!("max_q_error_{w}")).is_some(), "{w}");
+        for name in ["max_error_x", "quadrature_max_error_x"] {
+            assert_eq!(r.number(&format!("{name}_{w}")), None, "{name}_{w}");
+        }
+    }
+    assert!(
+        !r.details.iter().any(|d| d.starts_with("coordinate x:")),
         "{:?}",
         r.details
     );
