@@ -4,7 +4,7 @@
 use verify::average::ClosedForm;
 use verify::bracket::derive;
 use verify::checks::{
-    check_assumptions, check_brackets, check_equilibrium, check_higher_order, Context,
+    check_assumptions, check_brackets, check_equilibrium, check_higher_order, CheckResult, Context,
     NOT_CARRIED_OUT,
 };
 use verify::lang::Limits;
@@ -57,6 +57,15 @@ fn with_context<T>(model: &Model, check: impl FnOnce(&Context) -> T) -> T {
     let closed = ClosedForm::new(model, &derivation.averaged, "closed form").unwrap();
     let cx = Context::new(model, &derivation, closed).unwrap();
     check(&cx)
+}
+
+/// The first of a check's details that starts with `prefix`; fails the test, listing them,
+/// when none does.
+fn detail<'a>(r: &'a CheckResult, prefix: &str) -> &'a str {
+    match r.details.iter().find(|d| d.starts_with(prefix)) {
+        Some(d) => d,
+        None => panic!("no detail starting with `{prefix}` in {:?}", r.details),
+    }
 }
 
 /// Check 1 compares the brackets at random states of the loop's box whose difference stencils
@@ -263,13 +272,7 @@ fn check_4_the_newton_tolerance_scales_with_the_start_residual() {
         (1e-8..=1e-5).contains(&residual),
         "quadrature residual {residual:e}"
     );
-    assert!(
-        r.details
-            .iter()
-            .any(|d| d.starts_with("exact first-order average (quadrature, for reference): equilibrium found at [1.0000, 0.0000, 3.333e7]")),
-        "{:?}",
-        r.details
-    );
+    detail(&r, "exact first-order average (quadrature, for reference): equilibrium found at [1.0000, 0.0000, 3.333e7]");
     assert!(r.criterion_named("equilibrium_found").unwrap().holds);
 }
 
@@ -298,13 +301,7 @@ fn check_4_a_start_at_the_equilibrium_to_rounding_is_found() {
         "start residual {residual:e}: {:?}",
         r.details
     );
-    assert!(
-        r.details
-            .iter()
-            .any(|d| d.starts_with("equilibrium found: x̄* = [0.1000, 0.0000, 0.3000]")),
-        "{:?}",
-        r.details
-    );
+    detail(&r, "equilibrium found: x̄* = [0.1000, 0.0000, 0.3000]");
     assert!(r.criterion_named("equilibrium_found").unwrap().holds);
 }
 
@@ -470,11 +467,7 @@ fn checks_5_and_4_on_a_constant_j() {
         "{:?}",
         e.details
     );
-    let eig = e
-        .details
-        .iter()
-        .find(|d| d.starts_with("eigenvalues: "))
-        .unwrap();
+    let eig = detail(&e, "eigenvalues: ");
     assert!(
         eig.starts_with(
             "eigenvalues: -1.0000+1.0000i, -1.0000-1.0000i, 0.0000; NOT asymptotically stable"
@@ -725,13 +718,7 @@ fn check_1_fails_a_small_wrong_bracket() {
     // `points.len() < POINTS` → `<=` drew 65.
     let ad2 = r.criterion_named("ad2_agrees").unwrap();
     assert!(ad2.holds, "{}", ad2.text);
-    assert!(
-        r.details
-            .iter()
-            .any(|d| d.starts_with("64 random states in the box")),
-        "{:?}",
-        r.details
-    );
+    detail(&r, "64 random states in the box");
 }
 
 /// Check 4's ripple on a coordinate that does not move: y is neither dithered (c = a = 0) nor
@@ -1065,19 +1052,11 @@ fn check_4_starts_newton_at_negative_velocities_of_a_cyclic_coordinate() {
             "ẏ* = −{root}: {} ({:?})",
             found.text, r.details
         );
-        let at = r
-            .details
-            .iter()
-            .find(|d| d.starts_with("equilibrium found: x̄* = ["))
-            .unwrap();
+        let at = detail(&r, "equilibrium found: x̄* = [");
         // x̄* = [x, y, ẋ, ẏ, û].
         assert!(at.contains(&format!(", 0.0000, {shown}, ")), "{at}");
         // The quadrature reference starts from the same velocities and finds the same point.
-        let quad = r
-            .details
-            .iter()
-            .find(|d| d.starts_with("exact first-order average (quadrature, for reference):"))
-            .unwrap();
+        let quad = detail(&r, "exact first-order average (quadrature, for reference):");
         assert!(
             quad.contains("equilibrium found at [")
                 && quad.contains(&format!(", 0.0000, {shown}, ")),
