@@ -14,7 +14,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 
 use crate::lang::Limits;
-use crate::{report, verify, Settings};
+use crate::{report, verify_with_progress, Settings};
 
 /// The options of `verify MODEL`.
 #[derive(clap::Args, Debug, Clone)]
@@ -66,7 +66,23 @@ impl VerifyArgs {
 
 /// Verify, print and write the report; `Ok(true)` when verify should exit 0.
 fn run_inner(args: VerifyArgs) -> anyhow::Result<bool> {
-    let v = verify(&args.model, &args.settings())?;
+    // The stage and the time so far, on stderr while verify works (drawn only on a terminal,
+    // and cleared before the report).
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new_spinner()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    bar.enable_steady_tick(Duration::from_millis(200));
+    let verified = verify_with_progress(&args.model, &args.settings(), &|stage| {
+        bar.set_message(format!("{stage} …"))
+    });
+    bar.finish_and_clear();
+    let v = verified?;
     if args.quiet {
         println!("{}: {}", v.model.file, report::result_line(&v));
     } else if args.verbose {

@@ -174,10 +174,53 @@ pub fn symbolic_gains(model: &Model) -> Model {
     m
 }
 
+/// A stage of verify's work, told as it starts to a progress display ([`verify_with_progress`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Deriving the brackets and the closed-form averaged system (egg).
+    Derive,
+    /// The runs the checks share: the full loop and core's exact first-order average at the
+    /// model's ω, and the closed form on the same output times.
+    BaseRun,
+    /// Check `number` (1–6) of [`checks::ALL`], `id` as in [`checks::CHECK_IDS`].
+    Check {
+        /// Its number, 1–6.
+        number: usize,
+        /// Its identifier.
+        id: &'static str,
+    },
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Stage::Derive => write!(f, "deriving the brackets and the averaged system"),
+            Stage::BaseRun => write!(f, "running the full loop and its exact average at ω"),
+            Stage::Check { number, id } => write!(
+                f,
+                "check {number} of {}: {}",
+                checks::ALL.len(),
+                report::short::short_title(id)
+            ),
+        }
+    }
+}
+
 /// Load, derive and check one model file.
 pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyError> {
+    verify_with_progress(path, settings, &|_| {})
+}
+
+/// [`verify`], telling `progress` each [`Stage`] as it starts (the checks of a plant the
+/// averaging does not fit can take minutes; the command line shows the stage and the time).
+pub fn verify_with_progress(
+    path: &Path,
+    settings: &Settings,
+    progress: &dyn Fn(Stage),
+) -> Result<Verification, VerifyError> {
     let start = Instant::now();
     let model = symbolic_gains(&Model::load(path).map_err(Box::new)?);
+    progress(Stage::Derive);
     let derivation =
         bracket::derive(&model, settings.max_order, &settings.limits).map_err(|reason| {
             VerifyError::Derive {
@@ -185,7 +228,7 @@ pub fn verify(path: &Path, settings: &Settings) -> Result<Verification, VerifyEr
                 reason,
             }
         })?;
-    verify_derived(model, derivation, settings, start)
+    checked(model, derivation, settings, start, progress)
 }
 
 /// Check a derivation against the numerical side of `model` (its plant, its simulations, its
@@ -198,6 +241,17 @@ pub fn verify_derived(
     derivation: Derivation,
     settings: &Settings,
     start: Instant,
+) -> Result<Verification, VerifyError> {
+    checked(model, derivation, settings, start, &|_| {})
+}
+
+/// [`verify_derived`], telling `progress` each [`Stage`] as it starts.
+fn checked(
+    model: Model,
+    derivation: Derivation,
+    settings: &Settings,
+    start: Instant,
+    progress: &dyn Fn(Stage),
 ) -> Result<Verification, VerifyError> {
     let expectations = Expectations::of(&model)?;
     let mut timings = Timings {
@@ -217,11 +271,13 @@ pub fn verify_derived(
                 other => VerifyError::Model(Box::new(other)),
             })?;
         let t = Instant::now();
+        progress(Stage::BaseRun);
         let cx = Context::new(&model, &derivation, closed)?;
         timings.base_run = t.elapsed().as_secs_f64();
         base_failure = cx.base.as_ref().err().map(|e| e.to_string());
         let mut raw = Vec::new();
-        for check in checks::ALL {
+        for (i, (check, id)) in checks::ALL.iter().zip(checks::CHECK_IDS).enumerate() {
+            progress(Stage::Check { number: i + 1, id });
             let t = Instant::now();
             let mut r = check(&cx);
             r.list_criteria();

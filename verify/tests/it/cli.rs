@@ -510,3 +510,57 @@ fn check_1_tells_the_references_rounding_from_a_wrong_bracket() {
         "{line}"
     );
 }
+
+/// verify tells a progress display each stage as it starts: the derivation, the shared runs,
+/// then checks 1–6 in the order of the report, each under the id its result carries; with
+/// --derive-only, the derivation only; a model that does not load, nothing. The command line
+/// draws them only on a terminal: on a pipe stderr stays empty.
+#[test]
+fn verify_tells_each_stage_as_it_starts() {
+    use std::cell::RefCell;
+    use verify::{verify_with_progress, Settings, Stage};
+    let path = model_path("mass_spring");
+    let seen = RefCell::new(Vec::new());
+    let v = verify_with_progress(&path, &Settings::default(), &|st| {
+        seen.borrow_mut().push(st)
+    })
+    .unwrap();
+    let seen = seen.into_inner();
+    let ids: Vec<&str> = v.results.iter().map(|(r, _)| r.id).collect();
+    assert_eq!(ids.len(), 6);
+    let mut want = vec![Stage::Derive, Stage::BaseRun];
+    want.extend(
+        ids.iter()
+            .enumerate()
+            .map(|(i, &id)| Stage::Check { number: i + 1, id }),
+    );
+    assert_eq!(seen, want);
+    assert_eq!(
+        seen.iter().map(ToString::to_string).collect::<Vec<_>>()[1..5],
+        [
+            "running the full loop and its exact average at ω",
+            "check 1 of 6: brackets",
+            "check 2 of 6: exact average",
+            "check 3 of 6: trajectories",
+        ]
+    );
+
+    let seen = RefCell::new(Vec::new());
+    let settings = Settings {
+        derive_only: true,
+        ..Settings::default()
+    };
+    verify_with_progress(&path, &settings, &|st| seen.borrow_mut().push(st)).unwrap();
+    assert_eq!(seen.into_inner(), [Stage::Derive]);
+
+    let seen = RefCell::new(Vec::new());
+    let bad = scratch("progress_bad.toml", "name = \"x\"\n[plant\n");
+    assert!(
+        verify_with_progress(&bad, &Settings::default(), &|st| seen.borrow_mut().push(st)).is_err()
+    );
+    assert!(seen.into_inner().is_empty());
+
+    let o = verify(&[s(&path)]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    assert_eq!(String::from_utf8_lossy(&o.stderr), "");
+}
