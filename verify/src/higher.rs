@@ -628,6 +628,15 @@ mod tests {
         f = [\"-kappa*x - beta*x_dot - 0.2*x_dot^3\"]\nJ = \"(x - 1)^2\"\n[esc]\nc = [2]\n\
         a = [0.4]\nk = 3\nomega = 30\n[initial]\nq = [0.5]\n[simulation]\nt_end = 1\n";
 
+    /// SPRING: its model, fields, pulled-back field F and F's symbolic terms.
+    fn spring() -> (Model, Fields, Vec<Expr>, Symbolic) {
+        let m = model(SPRING);
+        let fields = Fields::of(&m).unwrap();
+        let f = crate::exact::transformed_field(&fields).unwrap();
+        let sym = Symbolic::derive(&fields, &f).expect("polynomial in s");
+        (m, fields, f, sym)
+    }
+
     /// The zero-mean antiderivative of samples at τ_j = 2πj/N, by hand: of 3 + cos τ − 2 sin 3τ
     /// it is sin τ + (2/3)·cos 3τ (the mean 3 dropped).
     #[test]
@@ -651,10 +660,7 @@ mod tests {
     /// so (the name is how an integration failure of check 6 tells the two apart).
     #[test]
     fn the_corrected_field_is_of_the_order_it_names() {
-        let m = model(SPRING);
-        let fields = Fields::of(&m).unwrap();
-        let f = crate::exact::transformed_field(&fields).unwrap();
-        let sym = Symbolic::derive(&fields, &f).expect("polynomial in s");
+        let (m, fields, _, sym) = spring();
         let mut c = Compiled::new(&m, &fields, &sym).unwrap();
         let z = [0.5, 0.1, -0.3];
         let (g1, g3) = c.terms(&z);
@@ -680,10 +686,7 @@ mod tests {
     /// g₂ vanishes symbolically, and the symbolic g₁, g₂, g₃ agree with the spectral ones.
     #[test]
     fn symbolic_and_spectral_terms_agree_and_g2_vanishes() {
-        let m = model(SPRING);
-        let fields = Fields::of(&m).unwrap();
-        let f = crate::exact::transformed_field(&fields).unwrap();
-        let sym = Symbolic::derive(&fields, &f).expect("polynomial in s");
+        let (m, fields, f, sym) = spring();
         assert!(sym.g2_vanishes, "{:?}", sym.g2);
         let mut c = Compiled::new(&m, &fields, &sym).unwrap();
         let mut spec = Spectral::new(&m, &f, 64).unwrap();
