@@ -75,7 +75,10 @@ pub fn write_run_with(
     let names = run.model.state_names();
     output::write_csv(&dir.join(TRAJECTORY), &names, &run.full.output)?;
     output::write_csv(&dir.join(AVERAGED), &names, &run.averaged.output)?;
-    output::write_json(&dir.join(SUMMARY), &output::summary_json(run))?;
+    let mut summary = output::summary_json(run);
+    let (verdict, slowest) = crate::settle::judge(run);
+    summary["settles"] = crate::settle::json(&verdict, &slowest);
+    output::write_json(&dir.join(SUMMARY), &summary)?;
     let figure = figures::run_figure_with(run, lifted, &dir.join(RUN_FIGURE)).map(|()| RUN_FIGURE);
     Ok(Written {
         data: vec![TRAJECTORY, AVERAGED, SUMMARY],

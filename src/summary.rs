@@ -7,6 +7,8 @@ use std::fmt::Write as _;
 use vocesc_core::compare::Comparison;
 use vocesc_core::Run;
 
+use crate::settle::{Settle, Slowest};
+
 pub use verify::report::short::Style;
 
 fn paint(style: Style, word: &str, good: bool) -> String {
@@ -17,9 +19,15 @@ fn paint(style: Style, word: &str, good: bool) -> String {
     }
 }
 
-/// Whether the loop settles, in words: `settles at the target: yes — …` / `no — …`, or that the
-/// model names no target.
+/// Whether the loop settles, in words: `settles at the target: yes — …`, `undetermined — …` or
+/// `no — …` ([`crate::settle`]'s rule), or that the model names no target.
 pub fn settle_verdict(run: &Run, style: Style) -> String {
+    let (verdict, slowest) = crate::settle::judge(run);
+    settle_words(run, &verdict, &slowest, style)
+}
+
+/// [`settle_verdict`] for a verdict already judged.
+pub fn settle_words(run: &Run, verdict: &Settle, slowest: &Slowest, style: Style) -> String {
     let m = &run.metrics;
     let model = &run.model;
     let targets: Vec<String> = model
@@ -28,30 +36,49 @@ pub fn settle_verdict(run: &Run, style: Style) -> String {
         .zip(&m.target)
         .filter_map(|(name, t)| t.map(|t| format!("{name} = {t}")))
         .collect();
-    match (m.settling_time, m.settling_band, m.final_error) {
-        (_, None, _) | (_, _, None) => {
+    let t_end = run.options.t_end;
+    let band = m.settling_band.unwrap_or(f64::NAN);
+    let tail = crate::settle::slowest_words(slowest);
+    match verdict {
+        Settle::NotAsked => {
             "settles at the target: not asked (the model file names no minimizer)".into()
         }
-        (Some(t), Some(b), Some(e)) => format!(
+        Settle::Yes { entered, required } => format!(
             "settles at the target ({}): {} — the period-mean stays within ±{} of it from \
-             t = {t:.3} s to t_end = {} s (final error {e:.3e})",
+             t = {entered:.3} s to t_end = {t_end} s, at least the {} s the rule asks (final \
+             error {:.3e})",
             targets.join(", "),
             paint(style, "yes", true),
-            g(b),
-            run.options.t_end
+            g(band),
+            g(*required),
+            m.final_error.unwrap_or(f64::NAN)
         ),
-        (None, Some(b), Some(e)) => format!(
-            "settles at the target ({}): {} — the final period-mean error {e:.3e} is {} the \
-             band ±{} by t_end = {} s",
+        Settle::Undetermined {
+            entered,
+            run_to,
+            why,
+        } => format!(
+            "settles at the target ({}): {} — entered the band ±{} at t = {entered:.3} s, but {why}{}",
+            targets.join(", "),
+            paint(style, "undetermined", false),
+            g(band),
+            if run_to.is_finite() {
+                format!("; run to at least t = {} s (--t-end) to decide", g(*run_to))
+            } else {
+                String::new()
+            }
+        ),
+        Settle::No { error, band } => format!(
+            "settles at the target ({}): {} — the final period-mean error {error:.3e} is {} the \
+             band ±{} by t_end = {t_end} s{tail}",
             targets.join(", "),
             paint(style, "no", false),
-            if e > b {
+            if error > band {
                 "outside"
             } else {
                 "inside, but it left"
             },
-            g(b),
-            run.options.t_end
+            g(*band),
         ),
     }
 }
@@ -134,12 +161,13 @@ pub fn simulate_summary(run: &Run, verbose: bool, style: Style) -> String {
 pub fn compare_verdict(c: &Comparison, style: Style) -> String {
     let (p, b) = (&c.proposed, &c.baseline);
     let t_end = c.options.t_end;
+    let (tp, tb) = compared_settling(c);
     let when = |t: Option<f64>| {
         t.map_or(format!("does not settle by {t_end} s"), |t| {
             format!("settles at {t:.2} s")
         })
     };
-    let (word, good, why) = match (p.metrics.settling_time, b.metrics.settling_time) {
+    let (word, good, why) = match (tp, tb) {
         _ if p.failure.is_some() => (
             "no",
             false,
@@ -171,31 +199,42 @@ pub fn compare_verdict(c: &Comparison, style: Style) -> String {
         (Some(_), None) => (
             "yes",
             true,
-            format!(
-                "{} {}, {} {}",
-                p.short,
-                when(p.metrics.settling_time),
-                b.short,
-                when(None)
-            ),
+            format!("{} {}, {} {}", p.short, when(tp), b.short, when(None)),
         ),
         (None, Some(_)) => (
             "no",
             false,
-            format!(
-                "{} {}, {} {}",
-                p.short,
-                when(None),
-                b.short,
-                when(b.metrics.settling_time)
-            ),
+            format!("{} {}, {} {}", p.short, when(None), b.short, when(tb)),
         ),
         (None, None) => ("no", false, format!("neither settles by {t_end} s")),
     };
     format!(
-        "{} settles first: {} — {why} (5% band)",
+        "{} settles first: {} — {why} (5% band; a settling time counts when the stay after it \
+         is what the settling rule asks: the proposed ESC's averaged loop sets its time \
+         constants, the baseline has only the ten periods and a fifth of the run)",
         p.short,
         paint(style, word, good)
+    )
+}
+
+/// The settling times of a comparison's two controllers that [`crate::settle`]'s rule accepts
+/// (`None`: not settled, or a stay too short to show it).
+pub fn compared_settling(c: &Comparison) -> (Option<f64>, Option<f64>) {
+    let t_end = c.options.t_end;
+    let slowest = Slowest::of(&c.model, c.options.average_nodes);
+    (
+        crate::settle::proven(
+            c.proposed.metrics.settling_time,
+            t_end,
+            c.proposed.period,
+            &slowest,
+        ),
+        crate::settle::proven(
+            c.baseline.metrics.settling_time,
+            t_end,
+            c.baseline.period,
+            &crate::settle::NO_AVERAGE,
+        ),
     )
 }
 

@@ -21,7 +21,8 @@ pub const FINE_KEPT: usize = 2 * vocesc_core::simulate::METRIC_SAMPLES_PER_PERIO
 /// Columns between the status columns and the metrics.
 pub const FACTOR_COLUMNS: [&str; 2] = ["omega_factor", "k_factor"];
 /// Columns after the averaged models' columns.
-pub const TAIL_COLUMNS: [&str; 3] = ["steps_closed_loop", "steps_averaged", "message"];
+/// `settles` is `vocesc simulate`'s settling verdict (src/settle.rs).
+pub const TAIL_COLUMNS: [&str; 4] = ["settles", "steps_closed_loop", "steps_averaged", "message"];
 
 /// An averaged model the loop is compared with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -234,7 +235,7 @@ impl Map {
                 for _ in Averaged::ALL {
                     cells.extend(std::iter::repeat(String::new()).take(2 + 2 * n));
                 }
-                cells.extend([String::new(), String::new(), text_cell(msg)]);
+                cells.extend([String::new(), String::new(), String::new(), text_cell(msg)]);
             };
         let outcome = catch_unwind(AssertUnwindSafe(|| self.run_unguarded(case, derived)));
         match outcome {
@@ -279,6 +280,7 @@ impl Map {
                         messages.push(format!("{}: {msg}", m.name()));
                     }
                 }
+                cells.push(crate::settle::judge(&run).0.word().to_string());
                 cells.push(run.full.stats.steps.to_string());
                 cells.push(run.averaged.stats.steps.to_string());
                 cells.push(text_cell(&messages.join("; ")));

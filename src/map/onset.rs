@@ -23,6 +23,8 @@ pub struct Point {
     pub final_error: f64,
     /// The loop's settling time (NaN: not settled).
     pub settling_time: f64,
+    /// The settling verdict of the row (`settles`: yes, no, undetermined; empty in older maps).
+    pub settles: String,
 }
 
 /// The onset of one averaged model.
@@ -130,6 +132,10 @@ pub fn onset(
                     .collect(),
                 final_error: num(&c, col("final_error")),
                 settling_time: num(&c, col("settling_time")),
+                settles: col("settles")
+                    .and_then(|i| c.get(i))
+                    .map(|v| v.to_string())
+                    .unwrap_or_default(),
             }
         })
         .collect();
@@ -233,10 +239,14 @@ impl Onset {
                     fmt(self.k_factor),
                     means.join(", "),
                     fmt(p.final_error),
-                    if p.settling_time.is_finite() {
-                        format!("settled at {} s", fmt(p.settling_time))
-                    } else {
-                        "not settled".into()
+                    match (p.settles.as_str(), p.settling_time.is_finite()) {
+                        ("yes", true) => format!("settled at {} s", fmt(p.settling_time)),
+                        ("undetermined", true) => format!(
+                            "in the band from {} s, but too briefly for the settling rule \
+                             (undetermined)",
+                            fmt(p.settling_time)
+                        ),
+                        _ => "not settled".into(),
                     }
                 )
             }

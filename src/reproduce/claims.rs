@@ -2,6 +2,7 @@
 //! Scenarios are looked up by the model's `name` (the `name` key of its model file), so a claim
 //! follows its model whatever the file is called.
 
+use crate::settle;
 use vocesc_core::compare::Comparison;
 use vocesc_core::metrics::ControllerMetrics;
 use vocesc_core::output;
@@ -164,6 +165,7 @@ fn not_evaluated(source: &'static str, text: String, criterion: String, why: Str
         criterion,
         holds: None,
         bands: None,
+        undetermined: false,
     }
 }
 
@@ -189,8 +191,14 @@ pub const BANDS: [f64; 3] = [0.02, 0.05, 0.10];
 
 /// The run settles at its minimizer.
 fn settle_claim(scenarios: &[Scenario], name: &str, source: &'static str, text: &str) -> Claim {
-    let criterion =
-        "the period-mean of q enters and stays in the 5% band around q* before t_end".to_string();
+    let criterion = format!(
+        "the period-mean of q enters the 5% band around q* and stays to t_end for the longest of \
+         {} dither periods, {}% of the run and {} time constants of the averaged loop's slowest \
+         mode (an unstable averaged equilibrium, or none found, leaves it undetermined)",
+        settle::MIN_PERIODS,
+        100.0 * settle::MIN_FRACTION,
+        settle::TIME_CONSTANTS
+    );
     match run_of(scenarios, name) {
         Err(why) => not_evaluated(source, text.into(), criterion, why),
         Ok(run) => {
@@ -209,12 +217,32 @@ fn settle_claim(scenarios: &[Scenario], name: &str, source: &'static str, text: 
                 .zip(&times)
                 .map(|(b, t)| format!("±{:.0}%: {}", 100.0 * b, output::opt_time(*t)))
                 .collect();
+            let (verdict, slowest) = settle::judge(run);
+            let period = std::f64::consts::TAU / run.options.omega;
+            // The same rule at each band: entered in time to stay what the rule asks.
+            let at_band = |t: Option<f64>| {
+                settle::rule(t, 0.0, 0.0, run.options.t_end, period, &slowest).settles()
+            };
+            let why = match &verdict {
+                settle::Settle::Undetermined { why, run_to, .. } => format!(
+                    "; undetermined: {why}{}",
+                    if run_to.is_finite() {
+                        format!(" (a run to t = {run_to:.1} s would decide)")
+                    } else {
+                        String::new()
+                    }
+                ),
+                settle::Settle::Yes { required, .. } => {
+                    format!("; stayed at least the {required:.2} s the rule asks")
+                }
+                _ => settle::slowest_words(&slowest),
+            };
             Claim {
                 source,
                 text: text.into(),
                 measured: format!(
                     "{name}: period-mean of ({}) at t = {} s is ({}); settling time {} (band ±{:.3}); \
-                     settling {}",
+                     settling {}{why}",
                     run.model.coordinates.join(", "),
                     run.options.t_end,
                     q.join(", "),
@@ -223,8 +251,13 @@ fn settle_claim(scenarios: &[Scenario], name: &str, source: &'static str, text: 
                     by_band.join(", ")
                 ),
                 criterion,
-                holds: Some(m.settling_time.is_some()),
-                bands: Some([times[0].is_some(), times[1].is_some(), times[2].is_some()]),
+                holds: match verdict {
+                    settle::Settle::Yes { .. } => Some(true),
+                    settle::Settle::No { .. } => Some(false),
+                    _ => None,
+                },
+                bands: Some([at_band(times[0]), at_band(times[1]), at_band(times[2])]),
+                undetermined: matches!(verdict, settle::Settle::Undetermined { .. }),
             }
         }
     }
@@ -259,6 +292,7 @@ fn sign_claim(
                 criterion,
                 holds: Some(if positive { u > 0.0 } else { u < 0.0 }),
                 bands: None,
+                undetermined: false,
             }
         }
     }
@@ -267,15 +301,12 @@ fn sign_claim(
 /// The proposed ESC settles before the baseline does.
 fn faster_claim(scenarios: &[Scenario], name: &str, text: &str) -> Claim {
     let criterion =
-        "proposed ESC's settling time < baseline's (a baseline that never settles counts as slower)"
+        "proposed ESC's settling time < baseline's, each counted when the settling rule accepts it (a baseline that never settles counts as slower)"
             .to_string();
     match comparison_of(scenarios, name) {
         Err(why) => not_evaluated("III.C", text.into(), criterion, why),
         Ok((c, note)) => {
-            let (p, b) = (
-                c.proposed.metrics.settling_time,
-                c.baseline.metrics.settling_time,
-            );
+            let (p, b) = crate::summary::compared_settling(c);
             let holds = match (p, b) {
                 (Some(p), Some(b)) => p < b,
                 (Some(_), None) => true,
@@ -295,6 +326,7 @@ fn faster_claim(scenarios: &[Scenario], name: &str, text: &str) -> Claim {
                 criterion,
                 holds: Some(holds),
                 bands: None,
+                undetermined: false,
             }
         }
     }
@@ -334,6 +366,7 @@ fn ripple_claim(scenarios: &[Scenario], name: &str, text: &str, near_equilibrium
                 criterion,
                 holds: Some(b >= FAR_LOWER_RIPPLE * p),
                 bands: None,
+                undetermined: false,
             }
         }
     }
@@ -363,6 +396,7 @@ fn hover_control_claim(scenarios: &[Scenario], name: &str) -> Claim {
                 criterion,
                 holds: Some(force.abs() <= NEAR_ZERO_CONTROL * g),
                 bands: Some(BANDS.map(|b| force.abs() <= b * g)),
+                undetermined: false,
             }
         }
     }

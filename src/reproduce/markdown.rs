@@ -71,6 +71,7 @@ fn write_claims(md: &mut String, claims: &[Claim]) {
         let verdict = match c.holds {
             Some(true) => "**holds**",
             Some(false) => "**does not hold**",
+            None if c.undetermined => "**undetermined**",
             None => "not evaluated",
         };
         let bands = match c.bands {

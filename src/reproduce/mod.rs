@@ -41,14 +41,18 @@ pub struct Claim {
     /// For a claim judged against a band: its verdict with the band at 2%, 5% (the one in
     /// `holds`) and 10% (the bands of `claims::BANDS`), so a verdict at the edge of its band shows.
     pub bands: Option<[bool; 3]>,
+    /// The evidence decides neither way (`holds` is `None`): a settling claim whose stay in the
+    /// band is too short for [`crate::settle`]'s rule; `measured` says why.
+    pub undetermined: bool,
 }
 
 impl Claim {
-    /// "holds", "does not hold" or "not evaluated".
+    /// "holds", "does not hold", "undetermined" or "not evaluated".
     pub fn verdict(&self) -> &'static str {
         match self.holds {
             Some(true) => "holds",
             Some(false) => "does not hold",
+            None if self.undetermined => "undetermined",
             None => "not evaluated",
         }
     }

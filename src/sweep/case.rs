@@ -107,7 +107,7 @@ impl Sweep {
                     String::new(),
                     String::new(),
                     None,
-                    (String::new(), String::new()),
+                    (String::new(), String::new(), String::new()),
                     format!("panicked: {what}"),
                 )
             }
@@ -121,6 +121,7 @@ impl Sweep {
             Some(m) => cells.extend(m),
             None => cells.extend(std::iter::repeat(String::new()).take(columns)),
         }
+        cells.push(steps.2);
         cells.push(steps.0);
         cells.push(steps.1);
         cells.push(text_cell(&message));
@@ -140,10 +141,10 @@ impl Sweep {
         String,
         String,
         Option<Vec<String>>,
-        (String, String),
+        (String, String, String),
         String,
     ) {
-        let none = (String::new(), String::new());
+        let none = (String::new(), String::new(), String::new());
         let (model, mut options) = match self.case_setup(case) {
             Ok(s) => s,
             Err(e) => {
@@ -174,6 +175,7 @@ impl Sweep {
                     (
                         run.full.stats.steps.to_string(),
                         run.averaged.stats.steps.to_string(),
+                        crate::settle::judge(&run).0.word().to_string(),
                     ),
                     String::new(),
                 )

@@ -23,7 +23,9 @@ pub const CASE: &str = "case";
 /// Columns between the varied names and the metrics.
 pub const STATUS_COLUMNS: [&str; 3] = ["status", "failed_system", "stop_time"];
 /// Columns after the metrics.
-pub const TAIL_COLUMNS: [&str; 3] = ["steps_closed_loop", "steps_averaged", "message"];
+/// `settles` is the settling verdict of `vocesc simulate` (src/settle.rs): yes, no,
+/// undetermined or not_asked, empty for a case that did not run to t_end.
+pub const TAIL_COLUMNS: [&str; 4] = ["settles", "steps_closed_loop", "steps_averaged", "message"];
 
 /// A number as `summary.json` writes it; null (NaN, ±∞) as an empty cell.
 pub fn cell(v: f64) -> String {

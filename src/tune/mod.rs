@@ -19,7 +19,7 @@
 //!    proposal.
 
 pub mod file;
-pub mod linear;
+pub use crate::linear;
 
 use std::path::Path;
 
@@ -330,16 +330,25 @@ impl Tuner {
         let times: Vec<f64> = (0..=steps)
             .map(|i| options.t_end * i as f64 / steps as f64)
             .collect();
-        let opts = Options::dp5(1e-8, 1e-10).with_bound(options.bound);
+        // Within a step budget, as simulate's averaged run: an average that is rough in the state
+        // (a steep friction term between quadrature nodes) makes DP5 crawl, so past the budget
+        // fixed-step RK4 at simulate's fallback step, which cannot stall.
+        let opts = Options::dp5(1e-8, 1e-10)
+            .with_bound(options.bound)
+            .with_max_steps(PREDICTION_STEP_BUDGET);
         let x0 = model.initial_state();
-        let Ok((traj, _)) = integrate(
-            &mut vocesc_core::average::Autonomous(&mut avg),
-            0.0,
-            &x0,
-            &times,
-            &opts,
-        ) else {
-            return Some(p);
+        let field = &mut vocesc_core::average::Autonomous(&mut avg);
+        let traj = match integrate(field, 0.0, &x0, &times, &opts) {
+            Ok((traj, _)) => traj,
+            Err(vocesc_core::integrate::IntegrateError::TooManySteps { .. }) => {
+                let fixed = Options::rk4(vocesc_core::simulate::fallback_step(&options))
+                    .with_bound(options.bound);
+                match integrate(field, 0.0, &x0, &times, &fixed) {
+                    Ok((traj, _)) => traj,
+                    Err(_) => return Some(p),
+                }
+            }
+            Err(_) => return Some(p),
         };
         let errors: Vec<(f64, f64)> = (0..traj.len())
             .map(|r| (traj.t[r], distance_to_target(&model, &traj.row(r)[..n])))
@@ -625,6 +634,9 @@ fn predicted_force(model: &Model, traj: &vocesc_core::integrate::Trajectory) -> 
     peak
 }
 
+/// Adaptive steps of one prediction's averaged run before it falls back to fixed-step RK4.
+pub const PREDICTION_STEP_BUDGET: u64 = 20_000;
+
 /// The measured values of a completed run.
 pub fn measured(run: &vocesc_core::Run) -> Measured {
     let n = run.model.n();
@@ -648,8 +660,15 @@ pub fn measured(run: &vocesc_core::Run) -> Measured {
             force = force.max(law.force(i, row[2 * n], d).abs());
         }
     }
+    // A settling time counts only when the settling rule accepts it (src/settle.rs).
+    let slowest = crate::settle::Slowest::of(&run.model, run.options.average_nodes);
     Measured {
-        settle: run.metrics.settling_time,
+        settle: crate::settle::proven(
+            run.metrics.settling_time,
+            run.options.t_end,
+            run.options.period(),
+            &slowest,
+        ),
         ripple: run.metrics.ripple.iter().copied().fold(0.0, f64::max),
         force,
         failure: None,

@@ -6,6 +6,7 @@ mod figures;
 mod model_errors;
 mod paper;
 mod reproduce;
+mod settle;
 
 use std::path::PathBuf;
 

@@ -35,23 +35,28 @@ fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
     let rows: Vec<&str> = lines.take_while(|l| l.starts_with("| ")).collect();
     assert_eq!(rows.len(), 14, "{report}");
     // Every verdict, and the verdict at the 2% / 5% / 10% bands where the claim has a band, pinned
-    // as computed from the shipped models: a claim that flips fails here. The paper claims all
-    // of them; 11 and 12 (the paper-text flapper: z period-mean 0.948 at 25 s, 5.2% off; mean
-    // force c1·û 9% of g) do not hold at 5%, and hold only at 10% (11) or not at all (12).
+    // as computed from the shipped models: a claim that flips fails here. A settling claim holds
+    // only when the period mean stays in the band for the settling rule's time (src/settle.rs:
+    // the longest of 10 dither periods, 20% of the run and 3 time constants of the averaged
+    // loop's slowest mode). So 3 and 5 (the inverted pendulums enter the 5% band at 23.4 s and
+    // 22.9 s of 25 s, against 14.5 s and 8.7 s asked) and 13 (flapper_authors: the averaged
+    // equilibrium is unstable, doubling time 17.7 s) are undetermined; 1 at 2% enters too late
+    // for the 13.06 s (3τ, τ = 4.35 s) it asks. 11 and 12 (the paper-text flapper: z period-mean
+    // 0.948 at 25 s, 5.2% off; mean force c1·û 9% of g) do not hold.
     let expected = [
+        ("no / holds / holds", "**holds**"),
+        ("—", "**holds**"),
+        ("no / no / no", "**undetermined**"),
+        ("—", "**holds**"),
+        ("no / no / no", "**undetermined**"),
         ("holds / holds / holds", "**holds**"),
         ("—", "**holds**"),
-        ("no / holds / holds", "**holds**"),
-        ("—", "**holds**"),
-        ("no / holds / holds", "**holds**"),
-        ("holds / holds / holds", "**holds**"),
         ("—", "**holds**"),
         ("—", "**holds**"),
         ("—", "**holds**"),
-        ("—", "**holds**"),
+        ("no / no / no", "**does not hold**"),
         ("no / no / holds", "**does not hold**"),
-        ("no / no / holds", "**does not hold**"),
-        ("no / holds / holds", "**holds**"),
+        ("no / no / no", "**undetermined**"),
         ("holds / holds / holds", "**holds**"),
     ];
     for (row, (bands, verdict)) in rows.iter().zip(expected) {
