@@ -86,8 +86,29 @@ pub fn period_means(fine: &Trajectory, col: usize) -> Vec<(f64, f64)> {
 pub fn last_period_ripple(fine: &Trajectory, col: usize) -> f64 {
     let v: Vec<f64> = fine.column(col).collect();
     let tail = &v[v.len().saturating_sub(METRIC_SAMPLES_PER_PERIOD + 1)..];
-    let max = tail.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let min = tail.iter().cloned().fold(f64::INFINITY, f64::min);
+    ripple_about_chord(tail.len(), METRIC_SAMPLES_PER_PERIOD + 1, |i| tail[i])
+}
+
+/// Peak-to-peak of the `count` values `at(0)`, …, `at(count − 1)` (oldest first) about the
+/// chord from the first to the last when they span a whole period (`count == period`): a
+/// coordinate that advances each period (a cyclic one, such as a spinning rotor's angle) shows
+/// its oscillation, not its advance. For a periodic signal the ends agree and the chord is flat.
+/// Less than a period is taken as it is.
+fn ripple_about_chord(count: usize, period: usize, at: impl Fn(usize) -> f64) -> f64 {
+    if count == 0 {
+        return f64::NEG_INFINITY;
+    }
+    let slope = if count > 1 && count == period {
+        (at(count - 1) - at(0)) / (count - 1) as f64
+    } else {
+        0.0
+    };
+    let (mut max, mut min) = (f64::NEG_INFINITY, f64::INFINITY);
+    for i in 0..count {
+        let v = at(i) - slope * i as f64;
+        max = max.max(v);
+        min = min.min(v);
+    }
     max - min
 }
 
@@ -206,18 +227,12 @@ impl PeriodWindow {
         self.mean
     }
 
-    /// Peak-to-peak over the last period, as [`last_period_ripple`] (folded oldest first).
+    /// Peak-to-peak over the last period about its chord, as [`last_period_ripple`].
     pub fn ripple(&self) -> f64 {
         let w = self.ring.len();
         let count = self.k.min(w);
-        let (mut max, mut min) = (f64::NEG_INFINITY, f64::INFINITY);
-        for j in self.k - count..self.k {
-            max = max.max(self.ring[j % w]);
-        }
-        for j in self.k - count..self.k {
-            min = min.min(self.ring[j % w]);
-        }
-        max - min
+        let first = self.k - count;
+        ripple_about_chord(count, w, |i| self.ring[(first + i) % w])
     }
 }
 
@@ -722,6 +737,17 @@ mod tests {
             r <= exact + 1e-12 && r > exact * (1.0 - 4e-4),
             "{r} vs {exact}"
         );
+    }
+
+    /// A coordinate that advances each period (a cyclic one: 2 per period) carrying an
+    /// oscillation 0.1·sin 2πt: its ripple is the oscillation's 0.2 (the peaks fall on samples 32
+    /// and 96 of 128), not the advance of 2. Without the chord it would be 2.0.
+    #[test]
+    fn the_ripple_of_a_drifting_coordinate_is_its_oscillation() {
+        let g = |t: f64| 2.0 * t + 0.1 * (std::f64::consts::TAU * t).sin();
+        let tr = fine_of(g, 4);
+        let r = last_period_ripple(&tr, 0);
+        assert!((r - 0.2).abs() < 1e-12, "{r}");
     }
 
     #[test]

@@ -112,6 +112,10 @@ pub fn report_lifted(r: &mut CheckResult, model: &Model, errors: &[f64; 3]) -> b
     !smooth || ok
 }
 
+/// Fraction of the largest ripple of any coordinate below which a coordinate's ripple counts as
+/// none (its relative difference is taken against this).
+pub const RIPPLE_FLOOR: f64 = 1e-4;
+
 /// Add the predicted ripple at the quadrature equilibrium `z_star` and the measured ripple of
 /// the base run to check 4, with its sub-criterion `ripple` (which holds when it does not apply:
 /// check 3 did not pass, or no equilibrium or run to compare). Returns the relative difference
@@ -146,9 +150,16 @@ pub fn report_ripple(
     let mut worst = 0.0f64;
     let mut parts = Vec::new();
     let mut per = Vec::new();
+    // A coordinate the dither barely moves (a cyclic one driven by a constant torque: its
+    // ripple is rounding) is measured against the largest ripple of any coordinate.
+    let largest = predicted
+        .iter()
+        .chain(measured)
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
     for (i, name) in model.coordinates.iter().enumerate() {
         let (p, m) = (predicted[i], measured[i]);
-        let scale = p.abs().max(m.abs());
+        let scale = p.abs().max(m.abs()).max(RIPPLE_FLOOR * largest);
         let rel = if scale > 0.0 {
             (p - m).abs() / scale
         } else {

@@ -1085,3 +1085,40 @@ fn check_3_speaks_per_coordinate_on_the_flapper() {
         assert!(note.contains(&said), "no `{said}` in: {note}");
     }
 }
+
+/// Check 4's ripple on a cyclic coordinate (models/zoo/cyclic_rotor.toml): the rotor angle φ
+/// is driven by a constant torque, φ'' = τ − c_r φ', so once spun up it advances τ/c_r·T =
+/// 2·2π/50 = 0.2513 rad each period and has no oscillation at all (the dither and the ESC act on
+/// x only, and f_φ does not depend on x): its ripple is 0 by hand. Measured as max − min over the
+/// last period it was the advance, 0.2513, against a predicted 0, and check 4 failed a loop
+/// that averaging describes. The ripple is now taken about the period's chord, and a ripple
+/// below 1e-4 of the largest counts as none.
+#[test]
+fn check_4_the_ripple_of_a_cyclic_coordinate_is_not_its_advance() {
+    use verify::checks::{check_equilibrium, check_trajectories};
+    let model = shipped("zoo/cyclic_rotor", None);
+    let r = with_context(&model, |cx| {
+        let t = check_trajectories(cx);
+        assert!(
+            t.criterion_named("order_1w_2w").unwrap().holds,
+            "{:?}",
+            t.details
+        );
+        check_equilibrium(cx)
+    });
+    let advance = 2.0 * std::f64::consts::TAU / 50.0;
+    assert!((advance - 0.2513).abs() < 1e-4);
+    let m = r.number("measured_ripple_phi").unwrap();
+    assert!(m.abs() < 1e-6 * advance, "measured ripple of phi {m}");
+    let (px, mx) = (
+        r.number("predicted_ripple_x").unwrap(),
+        r.number("measured_ripple_x").unwrap(),
+    );
+    // x: 2|A|/ω = 2·0.4/50 = 0.016 by hand, and the loop's to 1%.
+    assert!(
+        (px - 0.016).abs() <= 1e-4 && (mx - 0.016).abs() <= 1.6e-4,
+        "{px} {mx}"
+    );
+    let ripple = r.criterion_named("ripple").unwrap();
+    assert!(ripple.holds, "{:?}", r.details);
+}
