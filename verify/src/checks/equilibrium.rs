@@ -17,6 +17,10 @@ use super::{compared, g, CheckResult, Context};
 use crate::average::unknown_name;
 
 /// Accepted ratio between measured and predicted decay rates.
+/// Fraction of the largest eigenvalue's size by which the slowest real part must be below 0
+/// for the linearization to count as stable.
+pub const STABLE_MARGIN: f64 = 1e-6;
+
 pub const RATE_RATIO: (f64, f64) = (0.5, 2.0);
 /// Accepted ratio between the full loop's and the closed-form trajectory's measured rates.
 pub const SAME_METHOD_RATIO: (f64, f64) = (0.67, 1.5);
@@ -320,10 +324,18 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     let a = DMatrix::from_fn(free.len(), free.len(), |i, j| jx[free[i] * dim + free[j]]);
     let eig = crate::linalg::eigenvalues(&a);
     let max_re = crate::linalg::max_real_part(&a);
-    let stable = found && max_re < 0.0;
+    // A real part within STABLE_MARGIN of the largest eigenvalue's size of 0 is a mode that
+    // neither grows nor decays to the linearization's accuracy (a J flat at its minimum leaves
+    // Newton 1e-5 from q*, and a slowest eigenvalue of −2e-9 there), not a stable one.
+    let margin = STABLE_MARGIN
+        * eig
+            .as_ref()
+            .map_or(0.0, |e| e.iter().fold(0.0f64, |m, l| m.max(l.norm())));
+    let decays = max_re < -margin;
+    let stable = found && decays;
     // A decay rate is predicted only by a linearization that decays (NaN otherwise: a neutral
     // or growing mode, or unknown eigenvalues, predicts none, and no ratio is formed with it).
-    let predicted = if max_re < 0.0 { -max_re } else { f64::NAN };
+    let predicted = if decays { -max_re } else { f64::NAN };
     r.criterion(
         "equilibrium_found",
         found,
@@ -335,10 +347,10 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     );
     r.criterion(
         "eigenvalues_stable",
-        max_re < 0.0,
+        decays,
         format!(
             "largest real part of the eigenvalues {}{}",
-            compared(max_re, "<", 0.0, max_re < 0.0),
+            compared(max_re, "<", -margin, decays),
             if found { "" } else { " (at the last iterate)" }
         ),
     );
@@ -557,6 +569,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         asymptote: (res <= tol && !found).then_some(dist),
         max_re,
         quadrature,
+        margin,
         rate_ratio,
         rate_ok: decay_ok,
         same_ratio: same_method_ratio,
@@ -589,6 +602,9 @@ pub(crate) struct Facts {
     pub max_re: f64,
     /// The exact first-order average (quadrature): equilibrium found, largest real part.
     pub quadrature: Option<(bool, f64)>,
+    /// |Re λ| up to which a mode counts as neither growing nor decaying ([`STABLE_MARGIN`] of
+    /// the largest eigenvalue's size).
+    pub margin: f64,
     /// Measured/predicted decay rate of the full loop, when measurable.
     pub rate_ratio: Option<f64>,
     /// The decay-rate sub-criterion.
@@ -599,11 +615,20 @@ pub(crate) struct Facts {
     pub ripple: Vec<(String, f64)>,
 }
 
+/// A real part as the statement prints it: an exact 0 as "0".
+fn zero_or_g(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else {
+        g(v)
+    }
+}
+
 /// Check 4 in words: the closed form's equilibrium and its stability, the exact average beside
 /// it, the decay rate, and the ripple per coordinate.
 pub(crate) fn statement(f: &Facts) -> String {
     let quad = |has: &str| match f.quadrature {
-        Some((true, re)) if re < 0.0 => format!(
+        Some((true, re)) if re < -f.margin => format!(
             "; the exact first-order average has a stable one (largest Re λ = {}), so the fault is \
              in the closed form",
             g(re)
@@ -611,9 +636,11 @@ pub(crate) fn statement(f: &Facts) -> String {
         Some((true, re)) if re.is_nan() => "; the exact first-order average has one, but the \
             eigenvalues of its linearization could not be computed"
             .to_string(),
-        Some((true, 0.0)) => "; the exact first-order average has one, not \
-            asymptotically stable (largest Re λ = 0)"
-            .to_string(),
+        Some((true, re)) if re.abs() <= f.margin => format!(
+            "; the exact first-order average has one, not asymptotically stable (largest Re λ \
+             = {})",
+            zero_or_g(re)
+        ),
         Some((true, re)) => format!(
             "; the exact first-order average has one, but it is unstable (largest Re λ = {})",
             g(re)
@@ -642,10 +669,11 @@ pub(crate) fn statement(f: &Facts) -> String {
              linearization could not be computed{}.",
             quad("nor has")
         )
-    } else if f.max_re == 0.0 {
+    } else if f.max_re.abs() <= f.margin {
         format!(
             "The closed-form averaged system's equilibrium is not asymptotically stable \
-             (largest Re λ = 0: a mode that neither grows nor decays){}.",
+             (largest Re λ = {}: a mode that neither grows nor decays){}.",
+            zero_or_g(f.max_re),
             quad("nor has")
         )
     } else if f.max_re > 0.0 {
@@ -852,6 +880,7 @@ mod tests {
             asymptote: None,
             max_re: -0.4,
             quadrature: Some((true, -0.4)),
+            margin: 0.0,
             rate_ratio: Some(1.02),
             rate_ok: true,
             same_ratio: 1.1,

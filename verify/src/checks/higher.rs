@@ -199,18 +199,37 @@ pub fn check_higher_order(cx: &Context) -> CheckResult {
         "g2 ≡ 0, and the second-order lift converges at observed order ≥ {MIN_ORDER} for both \
          doublings of ω"
     );
+    // The O(1/ω²) expansion differentiates f and J twice; where they have a kink (|·|, sign,
+    // sat, min, max of a state: a contact, a deadzone, a flat J) the order is only reported.
+    let smooth = super::lifted::smooth(cx.model);
+    if !smooth {
+        r.note = Some(format!(
+            "{} f or J has a kink (abs, sign, sat, min or max of a state), where the O(1/ω²) \
+             expansion, which needs them twice differentiable, does not apply: the orders are \
+             reported, not required.",
+            r.note.take().unwrap_or_default()
+        ));
+    }
     for (id, o) in ["lift2_order_1w_2w", "lift2_order_2w_4w"]
         .into_iter()
         .zip(o2)
     {
-        let holds = o >= MIN_ORDER;
+        let reached = o >= MIN_ORDER;
         r.criterion(
             id,
-            holds,
-            format!(
-                "second-order lift: observed order {}",
-                compared(o, "≥", MIN_ORDER, holds)
-            ),
+            reached || !smooth,
+            if smooth {
+                format!(
+                    "second-order lift: observed order {}",
+                    compared(o, "≥", MIN_ORDER, reached)
+                )
+            } else {
+                format!(
+                    "second-order lift: observed order {} (f or J has a kink: reported, not \
+                     required)",
+                    g(o)
+                )
+            },
         );
     }
     r

@@ -134,7 +134,7 @@ pub fn verdict(v: &Verification) -> String {
     let defects: Vec<&CheckResult> = v
         .results
         .iter()
-        .filter(|(r, o)| !o.ok() && !matches!(r.id, "trajectories" | "equilibrium"))
+        .filter(|(r, o)| !o.ok() && is_derivation(r.id))
         .map(|(r, _)| r)
         .collect();
     // A loop that does not run leaves nothing to compare: say so rather than blame the checks
@@ -177,24 +177,7 @@ pub fn verdict(v: &Verification) -> String {
                 g(t.number("order_2w_4w")),
                 g(e.number("max_real_eigenvalue"))
             );
-            let beyond: Vec<String> = v
-                .results
-                .iter()
-                .filter(|(r, _)| r.verdict == Verdict::Fail)
-                .map(|(r, o)| {
-                    format!(
-                        "check {} ({}) {}: {}",
-                        r.number,
-                        short_title(r.id),
-                        if o.ok() { "fails as declared" } else { "fails" },
-                        deciding(r).unwrap_or_default()
-                    )
-                })
-                .collect();
-            if !beyond.is_empty() {
-                s.push_str("; beyond that, ");
-                s.push_str(&beyond.join("; "));
-            }
+            s.push_str(&beyond(v, &[]));
             s
         }
         (Some(t), Some(e)) => {
@@ -213,16 +196,47 @@ pub fn verdict(v: &Verification) -> String {
                 .filter(|(r, _)| matches!(r.id, "trajectories" | "equilibrium"))
                 .any(|(_, o)| matches!(o, Outcome::ExpectedFail));
             format!(
-                "{head} no — {}{}",
+                "{head} no — {}{}{}",
                 why.join("; and "),
                 if declared {
                     " (declared in the model file)"
                 } else {
                     ""
-                }
+                },
+                beyond(v, &["trajectories", "equilibrium"])
             )
         }
         _ => format!("{head} not decided (checks 3 and 4 did not both run)"),
+    }
+}
+
+/// Whether a failure of check `id` puts the derivation itself in doubt: checks 1 and 2 set the
+/// derivation against independent numerics. The others judge the plant (the paper's assumptions,
+/// the loop against the averaged system, the O(1/ω²) theory at these gains).
+fn is_derivation(id: &str) -> bool {
+    matches!(id, "brackets" | "closed_form")
+}
+
+/// "; beyond that, check k (…) fails: …" for every failing check not in `skip` (empty: none).
+fn beyond(v: &Verification, skip: &[&str]) -> String {
+    let parts: Vec<String> = v
+        .results
+        .iter()
+        .filter(|(r, _)| r.verdict == Verdict::Fail && !skip.contains(&r.id))
+        .map(|(r, o)| {
+            format!(
+                "check {} ({}) {}: {}",
+                r.number,
+                short_title(r.id),
+                if o.ok() { "fails as declared" } else { "fails" },
+                deciding(r).unwrap_or_default()
+            )
+        })
+        .collect();
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!("; beyond that, {}", parts.join("; "))
     }
 }
 

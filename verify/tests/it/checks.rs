@@ -1122,3 +1122,55 @@ fn check_4_the_ripple_of_a_cyclic_coordinate_is_not_its_advance() {
     let ripple = r.criterion_named("ripple").unwrap();
     assert!(ripple.holds, "{:?}", r.details);
 }
+
+/// Check 4 on quartic_J (J = (x − 1)⁴): ∂u̇/∂x = −(k/2)·a·12(x − 1)² vanishes at x* = 1, so the
+/// averaged linearization has an eigenvalue 0 exactly, by hand. Newton stops ~1e-5 from the
+/// triple root, where that eigenvalue is −2e-9: to the linearization's accuracy a mode that
+/// neither grows nor decays, not a stable one (before: "stable, largest Re λ = −2.27e-9").
+/// STABLE_MARGIN = 0 passes eigenvalues_stable again (checked).
+#[test]
+fn check_4_a_zero_eigenvalue_to_rounding_is_not_stable() {
+    let r = with_context(&shipped("zoo/quartic_J", None), check_equilibrium);
+    let re = r.number("max_real_eigenvalue").unwrap();
+    assert!(re.abs() < 1e-6, "{re}");
+    let stable = r.criterion_named("eigenvalues_stable").unwrap();
+    assert!(!stable.holds, "{}", stable.text);
+    let note = r.note.clone().unwrap_or_default();
+    assert!(note.contains("neither grows nor decays"), "{note}");
+}
+
+/// Check 6 on contact (f has max(0, x − gap), a kink in x that the loop sits on): the O(1/ω²)
+/// expansion needs f twice differentiable, so the second-order lift's order is reported, not
+/// required, and the check does not call the derivation into doubt. On a smooth plant it stays
+/// required (mass_spring: see check_6_… above). Deleting `|| !smooth` failed it (checked).
+#[test]
+fn check_6_reports_the_lift_order_on_a_kinked_plant() {
+    let r = with_context(&shipped("zoo/contact", None), check_higher_order);
+    for id in ["lift2_order_1w_2w", "lift2_order_2w_4w"] {
+        let c = r.criterion_named(id).unwrap();
+        assert!(
+            c.holds && c.text.contains("reported, not required"),
+            "{id}: {}",
+            c.text
+        );
+    }
+    // At the first doubling the kink costs the lift its order (2.12 measured, 2.5 required on
+    // smooth plants).
+    let o = r.number("lift2_order_1w_2w").unwrap();
+    assert!(
+        o < 2.5,
+        "the lift order {o} no longer shows the kink's effect"
+    );
+}
+
+/// A failing check 5 (the paper's A3: ∇J ≠ 0 away from q*) is a fact about the plant, not a
+/// defect of the derivation: flat_J (J = max(0, |x − 1| − 0.2)², flat on [0.8, 1.2]) fails A3,
+/// and the verdict says so without "verify found a defect".
+#[test]
+fn a_failed_assumption_is_not_called_a_defect() {
+    let path = crate::model_path("zoo/flat_J");
+    let v = verify::verify(&path, &verify::Settings::default()).unwrap();
+    let said = verify::report::short::verdict(&v);
+    assert!(!said.contains("defect"), "{said}");
+    assert!(said.contains("check 5 (assumptions) fails"), "{said}");
+}
