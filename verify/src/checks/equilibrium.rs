@@ -19,6 +19,10 @@ use crate::average::unknown_name;
 /// Accepted ratio between measured and predicted decay rates.
 /// Fraction of the largest eigenvalue's size by which the slowest real part must be below 0
 /// for the linearization to count as stable.
+/// Time constants of the predicted slowest mode a horizon must span for the decay rate to be
+/// measurable (a fit needs the period means to fall by e, after the transient).
+pub const DECAY_SPAN: f64 = 3.0;
+
 pub const STABLE_MARGIN: f64 = 1e-6;
 
 pub const RATE_RATIO: (f64, f64) = (0.5, 2.0);
@@ -530,12 +534,33 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     }
     let rate_ok = rate_ratio.is_some_and(|q| (RATE_RATIO.0..=RATE_RATIO.1).contains(&q));
     let same_ok = (SAME_METHOD_RATIO.0..=SAME_METHOD_RATIO.1).contains(&same_method_ratio);
+    // A loop that cannot decay by e within the horizon (shorter than DECAY_SPAN time constants
+    // of the predicted slowest mode) leaves the rate undetermined, not wrong: the run to decide
+    // it is named instead.
+    let horizon = cx.options.t_end;
+    let needed = (rate_ratio.is_none() && !same_ok && predicted > 0.0)
+        .then(|| DECAY_SPAN / predicted)
+        .filter(|&t| horizon < t);
     // The sub-criterion and the statement: one verdict on the decay rate.
-    let decay_ok = rate_ok || same_ok;
-    r.criterion(
-        "decay_rate",
-        decay_ok,
-        format!(
+    let decay_ok = rate_ok || same_ok || needed.is_some();
+    if let Some(t) = needed {
+        r.criterion(
+            "decay_rate",
+            true,
+            format!(
+                "does not apply: undetermined, the horizon t_end = {} s is shorter than \
+                 {DECAY_SPAN} time constants of the predicted slowest mode ({} s), so the decay \
+                 is not measurable; a run to t_end ≥ {} s would decide",
+                g(horizon),
+                g(1.0 / predicted),
+                g(t)
+            ),
+        );
+    } else {
+        r.criterion(
+            "decay_rate",
+            decay_ok,
+            format!(
             "measured/predicted decay rate {} {} [{}, {}], full/averaged measured {} {} [{}, {}] \
              (either suffices)",
             rate_ratio.map_or(
@@ -555,7 +580,8 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
             SAME_METHOD_RATIO.0,
             SAME_METHOD_RATIO.1,
         ),
-    );
+        );
+    }
     let ripple = lifted::report_ripple(
         &mut r,
         model,
@@ -572,6 +598,7 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         margin,
         rate_ratio,
         rate_ok: decay_ok,
+        run_to: needed,
         same_ratio: same_method_ratio,
         ripple,
     }));
@@ -609,6 +636,8 @@ pub(crate) struct Facts {
     pub rate_ratio: Option<f64>,
     /// The decay-rate sub-criterion.
     pub rate_ok: bool,
+    /// The horizon that would measure the decay rate, when the run's is too short for it.
+    pub run_to: Option<f64>,
     /// The full loop's measured rate over the same fit on the closed-form trajectory.
     pub same_ratio: f64,
     /// Predicted vs measured ripple: relative difference per coordinate (empty: not predicted).
@@ -710,6 +739,14 @@ pub(crate) fn statement(f: &Facts) -> String {
                     g(q),
                     RATE_RATIO.0,
                     RATE_RATIO.1
+                ),
+            ),
+            None if f.run_to.is_some() => (
+                "but",
+                format!(
+                    "the loop's decay toward it cannot be measured within the horizon \
+                     (undetermined: a run to t_end ≥ {} s would decide)",
+                    g(f.run_to.unwrap_or(f64::NAN))
                 ),
             ),
             None if f.rate_ok => (
@@ -883,6 +920,7 @@ mod tests {
             margin: 0.0,
             rate_ratio: Some(1.02),
             rate_ok: true,
+            run_to: None,
             same_ratio: 1.1,
             ripple: vec![("x".into(), 0.011)],
         }

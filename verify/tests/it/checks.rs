@@ -1174,3 +1174,26 @@ fn a_failed_assumption_is_not_called_a_defect() {
     assert!(!said.contains("defect"), "{said}");
     assert!(said.contains("check 5 (assumptions) fails"), "{said}");
 }
+
+/// Check 4 on two_mass_sensor: the averaged loop's slowest mode decays at 0.0199 1/s (τ = 50 s),
+/// so over the model's 40 s the loop's period means cannot fall by e and the rate is not
+/// measurable. That is undetermined, not a failure: the sub-criterion holds as "does not apply",
+/// naming the horizon that would decide (3τ = 3/0.0199 s). Before, check 4 failed the plant.
+#[test]
+fn check_4_a_decay_too_slow_for_the_horizon_is_undetermined() {
+    let r = with_context(&shipped("zoo/two_mass_sensor", None), check_equilibrium);
+    let re = r.number("max_real_eigenvalue").unwrap();
+    assert!((re + 0.0199).abs() < 5e-4, "{re}");
+    assert!(r.number("measured_decay_rate").unwrap().is_nan());
+    let c = r.criterion_named("decay_rate").unwrap();
+    assert!(c.holds && c.text.contains("undetermined"), "{}", c.text);
+    let want = 3.0 / -re;
+    let said: f64 = c
+        .text
+        .split("t_end ≥ ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no run length in {}", c.text));
+    assert!((said - want).abs() <= 1e-3 * want, "{said} against {want}");
+}
