@@ -33,19 +33,35 @@ fn order(a: f64, b: f64) -> f64 {
     }
 }
 
-/// Integrate an averaged field from z0 on `times` (DP5, tight tolerances).
+/// Integrate an averaged field from z0 on `times`: DP5 at tight tolerances within the step
+/// budget simulate gives its own averaged run (a multiple of the loop's `full_steps`), then
+/// fixed-step RK4 at simulate's fallback step for `run`, which cannot stall (a field that is
+/// rough in the state makes the adaptive method crawl).
 fn averaged(
     field: &mut dyn vocesc_core::average::AveragedField,
     z0: &[f64],
     times: &[f64],
-    bound: f64,
+    run: &Run,
 ) -> Result<Trajectory, String> {
-    let mut o = Options::dp5(1e-11, 1e-13).with_max_steps(2_000_000);
+    let bound = run.options.bound;
+    let budget = vocesc_core::simulate::averaged_step_budget(run.full.stats.steps);
+    let mut o = Options::dp5(1e-11, 1e-13).with_max_steps(budget);
     o.bound = bound;
     let what = field.describe();
-    integrate(&mut Autonomous(field), 0.0, z0, times, &o)
-        .map(|(t, _)| t)
-        .map_err(|e| format!("{what}: {e}"))
+    let mut system = Autonomous(field);
+    match integrate(&mut system, 0.0, z0, times, &o) {
+        Ok((t, _)) => Ok(t),
+        Err(vocesc_core::integrate::IntegrateError::TooManySteps { .. }) => {
+            let mut fixed = Options::rk4(vocesc_core::simulate::fallback_step(&run.options));
+            fixed.bound = bound;
+            integrate(&mut system, 0.0, z0, times, &fixed)
+                .map(|(t, _)| t)
+                .map_err(|e| {
+                    format!("{what}: not resolved within the budget ({budget} DP5 steps, then RK4): {e}")
+                })
+        }
+        Err(e) => Err(format!("{what}: {e}")),
+    }
 }
 
 /// Errors of one frequency: (lift 1, lift 2, period-mean bare, period-mean order 1, order 2).
@@ -57,7 +73,7 @@ fn errors(cx: &Context, c: &mut Compiled, run: &Run, omega: f64) -> Result<[f64;
     for (order, slot) in [(1usize, 0usize), (2, 1)] {
         let z0 = c.initial(&x0, omega, order);
         let mut field = c.field(omega, order);
-        let z = averaged(&mut field, &z0, &full.t, cx.options.bound)?;
+        let z = averaged(&mut field, &z0, &full.t, run)?;
         for k in 0..full.len() {
             let lifted = c.lift(full.t[k], z.row(k), omega, order);
             for (a, b) in full.row(k)[..n].iter().zip(&lifted) {
@@ -82,7 +98,7 @@ fn errors(cx: &Context, c: &mut Compiled, run: &Run, omega: f64) -> Result<[f64;
     let skip = times.len() - centres.len();
     for (slot, (z0, order)) in starts.iter().enumerate() {
         let mut field = c.field(omega, *order);
-        let z = averaged(&mut field, z0, &times, cx.options.bound)?;
+        let z = averaged(&mut field, z0, &times, run)?;
         for k in skip..times.len() {
             for (i, m) in means.iter().enumerate() {
                 let d = (m[k - skip].1 - z.row(k)[i]).abs();
