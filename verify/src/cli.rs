@@ -1,33 +1,60 @@
 //! The command line of verify, as a clap argument group: the `verify` binary flattens
 //! [`VerifyArgs`] into its parser, and the application can offer the same as `vocesc verify MODEL`.
 //!
-//! Exit status: 0 when every check passes or fails exactly as the model file's `[verify]` table
+//! Several models (files, directories) run in parallel and end in one status. Exit status: 0
+//! when every check of every model passes or fails exactly as its model file's `[verify]` table
 //! declares; 1 when a check fails otherwise (a declared failure disappears, a sub-criterion's
 //! verdict differs from `failing`, or a declared number leaves its tolerance; each is also printed
 //! to stderr with its place in the model file); 2 for bad input (command line, model file,
 //! `[verify]` table, unwritable report).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 
 use crate::lang::Limits;
+use crate::report::ci::{self, ModelResult};
 use crate::{report, verify_with_progress, Settings};
 
-/// The options of `verify MODEL`.
+/// How `verify` writes its results on stdout.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// The report for people (default view, `--quiet`, `--verbose`), and a summary table for
+    /// several models.
+    Text,
+    /// One JSON object per model, one per line: the `--json` report's schema, or
+    /// `{"file", "status": "bad input", "error"}` for a model refused as bad input.
+    Jsonl,
+}
+
+/// The options of `verify MODEL...`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct VerifyArgs {
-    /// The model file (TOML, see models/README.md).
-    pub model: PathBuf,
+    /// The model files (TOML, see models/README.md); a directory stands for the `*.toml` files
+    /// in it (not its subdirectories). Several are verified in parallel (`--jobs`).
+    #[arg(required = true, value_name = "MODEL")]
+    pub models: Vec<PathBuf>,
     /// Write the derivation (fields, brackets, averaged system) as a standalone LaTeX document
-    /// to this file.
+    /// to this file (one model only).
     #[arg(long, value_name = "FILE")]
     pub latex: Option<PathBuf>,
-    /// Write the JSON report to this file.
+    /// Write the JSON report to this file (one model only; for several, `--format jsonl`).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Write a JUnit XML report to this file: a testsuite per model, a testcase per check,
+    /// failures naming the model file and the line of its `[verify.expect.<check>]` table.
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
+    /// What stdout carries.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+    /// Models verified at once [default: one per core].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    pub jobs: Option<u16>,
     /// Only derive (no numerical checks); exit 0 unless the input is bad.
     #[arg(long)]
     pub derive_only: bool,
@@ -64,73 +91,227 @@ impl VerifyArgs {
     }
 }
 
-/// Verify, print and write the report; `Ok(true)` when verify should exit 0.
-fn run_inner(args: VerifyArgs) -> anyhow::Result<bool> {
-    // The stage and the time so far, on stderr while verify works (drawn only on a terminal,
-    // and cleared before the report).
-    let bar = if args.quiet {
+/// The model files `paths` stand for: each file as given, each directory's `*.toml` files
+/// (sorted).
+pub fn expand(paths: &[PathBuf]) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut files: Vec<PathBuf> = std::fs::read_dir(p)
+                .map(|entries| {
+                    entries
+                        .filter_map(|e| e.ok().map(|e| e.path()))
+                        .filter(|f| f.is_file() && f.extension().is_some_and(|e| e == "toml"))
+                        .collect()
+                })
+                .unwrap_or_default();
+            files.sort();
+            if files.is_empty() {
+                // Kept, so that verify names it as bad input rather than checking nothing.
+                out.push(p.clone());
+            }
+            out.extend(files);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    out
+}
+
+/// Verify one model on a thread of its own with a large stack (derived expressions can be
+/// deeper than parsed ones, and tree walks recurse), telling `progress` its stages.
+fn verify_one(
+    path: &Path,
+    settings: &Settings,
+    progress: &(dyn Fn(crate::Stage) + Sync),
+) -> ModelResult {
+    let file = path.display().to_string();
+    let start = Instant::now();
+    let result = std::thread::scope(|scope| {
+        std::thread::Builder::new()
+            .stack_size(256 << 20)
+            .spawn_scoped(scope, || {
+                verify_with_progress(path, settings, &|stage| progress(stage))
+            })
+            .map(|h| h.join())
+    });
+    let seconds = start.elapsed().as_secs_f64();
+    match result {
+        Ok(Ok(Ok(v))) => ModelResult::Done {
+            file,
+            verification: Box::new(v),
+            seconds,
+        },
+        Ok(Ok(Err(e))) => ModelResult::Bad {
+            file,
+            message: format!("{:#}", anyhow::Error::new(e)),
+            seconds,
+        },
+        Ok(Err(_)) => ModelResult::Bad {
+            file,
+            message: "internal error (panic); please report it".into(),
+            seconds,
+        },
+        Err(e) => ModelResult::Bad {
+            file,
+            message: format!("cannot start: {e}"),
+            seconds,
+        },
+    }
+}
+
+/// The exit status of a run: 2 when any input is bad, else 1 when any model is not as declared
+/// (with `--derive-only`, only bad input counts), else 0.
+fn status(results: &[ModelResult], derive_only: bool) -> u8 {
+    if results.iter().any(|m| matches!(m, ModelResult::Bad { .. })) {
+        2
+    } else if derive_only || results.iter().all(ModelResult::ok) {
+        0
+    } else {
+        1
+    }
+}
+
+/// Verify every model, print, and write the reports; the exit status.
+fn run_inner(args: VerifyArgs) -> anyhow::Result<u8> {
+    let models = expand(&args.models);
+    let several = models.len() > 1;
+    if several && (args.json.is_some() || args.latex.is_some()) {
+        anyhow::bail!(
+            "--json and --latex write one model's report; for {} models use --format jsonl",
+            models.len()
+        );
+    }
+    let settings = args.settings();
+    let jobs = args
+        .jobs
+        .map(usize::from)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .min(models.len())
+        .max(1);
+    // Progress on stderr while verify works (drawn only on a terminal, cleared before the
+    // report): one model's stage and time, or how many of several are done.
+    let quiet = args.quiet || args.format == Format::Jsonl;
+    let bar = if quiet {
         indicatif::ProgressBar::hidden()
+    } else if several {
+        indicatif::ProgressBar::new(models.len() as u64)
     } else {
         indicatif::ProgressBar::new_spinner()
     };
+    let template = if several {
+        "{elapsed} verified {pos}/{len} models {msg}"
+    } else {
+        "{spinner} {elapsed} {msg}"
+    };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+        indicatif::ProgressStyle::with_template(template)
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
     );
     bar.enable_steady_tick(Duration::from_millis(200));
-    let verified = verify_with_progress(&args.model, &args.settings(), &|stage| {
-        bar.set_message(format!("{stage} …"))
+    let next = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<ModelResult>>> =
+        Mutex::new((0..models.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(path) = models.get(i) else { break };
+                let stage = |stage: crate::Stage| {
+                    if !several {
+                        bar.set_message(format!("{stage} …"));
+                    }
+                };
+                let result = verify_one(path, &settings, &stage);
+                if several {
+                    bar.inc(1);
+                }
+                if let Ok(mut s) = slots.lock() {
+                    s[i] = Some(result);
+                }
+            });
+        }
     });
     bar.finish_and_clear();
-    let v = verified?;
-    if args.quiet {
-        println!("{}: {}", v.model.file, report::result_line(&v));
-    } else if args.verbose {
-        print!("{}", report::text(&v));
-    } else {
-        print!(
-            "{}",
-            report::short::summary(&v, report::short::Style::detect())
-        );
-    }
-    // What differs from a declared expected failure, located in the model file, also on stderr
-    // (so it shows with --quiet).
-    for (r, o) in &v.results {
-        if let Some(d) = o.description() {
-            for part in d.split("; ") {
-                eprintln!("verify: {}: {part}", r.id);
+    let results: Vec<ModelResult> = slots
+        .into_inner()
+        .unwrap_or_default()
+        .into_iter()
+        .flatten()
+        .collect();
+    let style = report::short::Style::detect();
+    for m in &results {
+        match m {
+            ModelResult::Bad { message, .. } => eprintln!("verify: {message}"),
+            ModelResult::Done {
+                verification: v, ..
+            } => {
+                match args.format {
+                    Format::Jsonl => println!("{}", serde_json::to_string(&report::json(v))?),
+                    Format::Text if args.quiet => {
+                        println!("{}: {}", v.model.file, report::result_line(v))
+                    }
+                    // Several models: the table below, unless each report is asked for.
+                    Format::Text if several && !args.verbose => {}
+                    Format::Text if args.verbose && !several => print!("{}", report::text(v)),
+                    Format::Text if args.verbose => {
+                        print!("{}", report::short::summary(v, style))
+                    }
+                    Format::Text => print!("{}", report::short::summary(v, style)),
+                }
+                // What differs from a declared expected failure, located in the model file,
+                // also on stderr (so it shows with --quiet).
+                for (r, o) in &v.results {
+                    if let Some(d) = o.description() {
+                        for part in d.split("; ") {
+                            eprintln!("verify: {}: {}: {part}", v.model.file, r.id);
+                        }
+                    }
+                }
             }
         }
+        if let (Format::Jsonl, ModelResult::Bad { file, message, .. }) = (args.format, m) {
+            println!(
+                "{}",
+                serde_json::json!({"file": file, "status": "bad input", "error": message})
+            );
+        }
     }
-    if let Some(path) = &args.latex {
-        std::fs::write(path, report::latex::document(&v))
-            .with_context(|| format!("cannot write the LaTeX document to {}", path.display()))?;
+    if several && args.format == Format::Text && !args.quiet {
+        print!("{}", ci::table(&results));
     }
-    if let Some(path) = &args.json {
-        let body = serde_json::to_string_pretty(&report::json(&v))?;
-        std::fs::write(path, body + "\n")
-            .with_context(|| format!("cannot write the JSON report to {}", path.display()))?;
+    if std::env::var("GITHUB_ACTIONS").is_ok_and(|v| v == "true") {
+        for line in ci::github_annotations(&results) {
+            eprintln!("{line}");
+        }
     }
-    Ok(args.derive_only || v.ok())
+    if let Some(path) = &args.junit {
+        std::fs::write(path, ci::junit(&results))
+            .with_context(|| format!("cannot write the JUnit report to {}", path.display()))?;
+    }
+    if let [ModelResult::Done {
+        verification: v, ..
+    }] = results.as_slice()
+    {
+        if let Some(path) = &args.latex {
+            std::fs::write(path, report::latex::document(v)).with_context(|| {
+                format!("cannot write the LaTeX document to {}", path.display())
+            })?;
+        }
+        if let Some(path) = &args.json {
+            let body = serde_json::to_string_pretty(&report::json(v))?;
+            std::fs::write(path, body + "\n")
+                .with_context(|| format!("cannot write the JSON report to {}", path.display()))?;
+        }
+    }
+    Ok(status(&results, args.derive_only))
 }
 
 /// Run verify with these options, printing the report to stdout and problems to stderr.
 /// Exit status 0: every check passes or fails as declared; 1: a check failed; 2: bad input.
 pub fn run(args: VerifyArgs) -> ExitCode {
-    // Derived expressions can be deeper than parsed ones; tree walks get a large stack.
-    let worker = std::thread::Builder::new()
-        .stack_size(256 << 20)
-        .spawn(move || run_inner(args));
-    let result = match worker {
-        Ok(handle) => handle.join(),
-        Err(e) => {
-            eprintln!("verify: cannot start: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    match result {
-        Ok(Ok(true)) => ExitCode::SUCCESS,
-        Ok(Ok(false)) => ExitCode::from(1),
+    match std::panic::catch_unwind(move || run_inner(args)) {
+        Ok(Ok(code)) => ExitCode::from(code),
         Ok(Err(e)) => {
             eprintln!("verify: {e:#}");
             ExitCode::from(2)

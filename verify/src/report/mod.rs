@@ -1,5 +1,6 @@
 //! Reports of a verification: plain text (stdout), LaTeX (`--latex`) and JSON (`--json FILE`).
 
+pub mod ci;
 pub mod latex;
 pub mod short;
 pub mod validity;

@@ -564,3 +564,107 @@ fn verify_tells_each_stage_as_it_starts() {
     assert_eq!(code(&o), 0, "{}", text(&o));
     assert_eq!(String::from_utf8_lossy(&o.stderr), "");
 }
+
+/// Several models in one run: one exit status over all of them (0 only when every model is as
+/// declared, 1 when one is not, 2 when one is bad input, whatever the others), a summary table
+/// with a row per model, and a directory standing for its `*.toml` files.
+#[test]
+fn several_models_end_in_one_status_and_a_table() {
+    let ok = model_path("mass_spring");
+    let failing = model_path("zoo/quartic_J");
+    let bad = scratch("several_bad.toml", "[plant]\ncoordinates = [\"x\"]\n");
+    let o = verify(&[s(&ok), s(&model_path("inverted_pendulum"))]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let table = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        table.contains("2 models: 2 as declared, 0 not, 0 bad input"),
+        "{table}"
+    );
+    let o = verify(&[s(&ok), s(&failing)]);
+    assert_eq!(code(&o), 1, "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    let row = out.lines().find(|l| l.contains("quartic_J")).unwrap();
+    assert!(row.contains("FAIL") && row.contains("FAILED"), "{row}");
+    let o = verify(&[s(&failing), s(&bad), s(&ok)]);
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    assert!(
+        text(&o).contains("3 models: 1 as declared, 1 not, 1 bad input"),
+        "{}",
+        text(&o)
+    );
+    // models/ is its nine shipped files (not zoo/, a subdirectory).
+    let dir = model_path("mass_spring").parent().unwrap().to_path_buf();
+    let o = verify(&["--quiet", s(&dir)]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let lines = String::from_utf8_lossy(&o.stdout).lines().count();
+    let shipped = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "toml")
+        })
+        .count();
+    assert_eq!(lines, shipped, "{}", text(&o));
+    // --json writes one model's report.
+    let o = verify(&[s(&ok), s(&failing), "--json", "/dev/null"]);
+    assert_eq!(code(&o), 2, "{}", text(&o));
+}
+
+/// `--format jsonl`: stdout is one JSON object per model, in the order given, each the `--json`
+/// report of that model (or a bad-input record), and nothing else.
+#[test]
+fn jsonl_is_one_report_per_line() {
+    let bad = scratch("jsonl_bad.toml", "[plant]\ncoordinates = [\"x\"]\n");
+    let o = verify(&[
+        "--format",
+        "jsonl",
+        s(&model_path("mass_spring")),
+        s(&bad),
+        s(&model_path("zoo/quartic_J")),
+    ]);
+    assert_eq!(code(&o), 2, "{}", text(&o));
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect();
+    assert_eq!(lines.len(), 3);
+    assert_eq!(lines[0]["model"], "mass_spring", "{}", lines[0]);
+    assert_eq!(lines[1]["status"], "bad input");
+    assert!(lines[1]["error"]
+        .as_str()
+        .unwrap()
+        .contains("jsonl_bad.toml:"));
+    assert_eq!(lines[2]["model"], "quartic_J");
+}
+
+/// With GITHUB_ACTIONS=true, each failure is an `::error file=…,line=…` workflow command on
+/// stderr: a failing check at line 1 (nothing declared for it), bad input at its own line.
+#[test]
+fn github_actions_get_annotations() {
+    let bad = scratch("gha_bad.toml", "name = \"x\"\n[plant]\ncoordinates = 3\n");
+    let o = Command::new(env!("CARGO_BIN_EXE_verify"))
+        .args(["--quiet", s(&model_path("zoo/quartic_J")), s(&bad)])
+        .env("GITHUB_ACTIONS", "true")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    let annotations: Vec<&str> = err.lines().filter(|l| l.starts_with("::error ")).collect();
+    assert_eq!(annotations.len(), 3, "{err}");
+    assert!(
+        annotations
+            .iter()
+            .any(|l| l.contains("quartic_J.toml,line=1,title=verify equilibrium::")),
+        "{err}"
+    );
+    assert!(
+        annotations
+            .iter()
+            .any(|l| l.contains("gha_bad.toml,line=3,title=verify model::")),
+        "{err}"
+    );
+    let o = verify(&["--quiet", s(&model_path("zoo/quartic_J"))]);
+    assert!(!text(&o).contains("::error"), "{}", text(&o));
+}
