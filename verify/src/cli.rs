@@ -161,11 +161,17 @@ fn verify_one(
 }
 
 /// The exit status of a run: 2 when any input is bad, else 1 when any model is not as declared
-/// (with `--derive-only`, only bad input counts), else 0.
+/// (with `--derive-only`, when a pinned equation differs), else 0.
 fn status(results: &[ModelResult], derive_only: bool) -> u8 {
     if results.iter().any(|m| matches!(m, ModelResult::Bad { .. })) {
         2
-    } else if derive_only || results.iter().all(ModelResult::ok) {
+    } else if results.iter().all(|m| match m {
+        // With --derive-only only the pinned equations are judged.
+        ModelResult::Done { verification, .. } if derive_only => {
+            verification.pins.iter().all(crate::pins::Pin::ok)
+        }
+        m => m.ok(),
+    }) {
         0
     } else {
         1
@@ -258,6 +264,9 @@ fn run_inner(args: VerifyArgs) -> anyhow::Result<u8> {
                         print!("{}", report::short::summary(v, style))
                     }
                     Format::Text => print!("{}", report::short::summary(v, style)),
+                }
+                for p in v.pins.iter().filter_map(|p| p.failure()) {
+                    eprintln!("verify: {p}");
                 }
                 // What differs from a declared expected failure, located in the model file,
                 // also on stderr (so it shows with --quiet).

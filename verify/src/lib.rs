@@ -34,6 +34,7 @@ pub mod lang;
 pub mod linalg;
 pub mod normal;
 pub mod numeric;
+pub mod pins;
 pub mod rational;
 pub mod report;
 pub mod validity;
@@ -127,6 +128,8 @@ pub struct Verification {
     pub validity: Option<validity::Validity>,
     /// Why the full loop at the model's own gains did not run to t_end, if it did not.
     pub base_failure: Option<String>,
+    /// The model file's pinned equations against the derivation.
+    pub pins: Vec<pins::Pin>,
 }
 
 impl Verification {
@@ -139,6 +142,7 @@ impl Verification {
                 .iter()
                 .all(|o| o.mismatched.is_empty())
             && self.derivation.averaged_mismatched.is_empty()
+            && self.pins.iter().all(pins::Pin::ok)
     }
 }
 
@@ -254,6 +258,8 @@ fn checked(
     progress: &dyn Fn(Stage),
 ) -> Result<Verification, VerifyError> {
     let expectations = Expectations::of(&model)?;
+    let pins = pins::check(&model, &derivation)
+        .map_err(|e| VerifyError::Model(Box::new(vocesc_core::Error::Model(e))))?;
     let mut timings = Timings {
         derive: derivation.seconds,
         ..Default::default()
@@ -302,6 +308,7 @@ fn checked(
         timings,
         validity,
         base_failure,
+        pins,
     })
 }
 

@@ -7,7 +7,7 @@ use toml::Spanned;
 
 use super::baseline::build_baseline;
 use super::schema::*;
-use super::verify::{ExpectEntry, ExpectedNumber};
+use super::verify::{ExpectEntry, ExpectedNumber, PinTable};
 use super::*;
 use crate::error::{Error, ModelError, Result, SourceLocation};
 use crate::expr::{self, Func};
@@ -313,8 +313,78 @@ fn located<T: Clone>(cx: &Cx, s: &Spanned<T>) -> Located<T> {
 /// replaced them.
 fn build_verify(cx: &Cx, raw: &RawVerify) -> Result<VerifySection> {
     let mut expect = Vec::with_capacity(raw.expect.len());
+    let mut pins = Vec::new();
     for (check, table) in &raw.expect {
         let t = table.get_ref();
+        if super::verify::pins_equations(check.get_ref()) {
+            let fields = [
+                ("verdict", t.verdict.as_ref().map(|v| v.span())),
+                ("reason", t.reason.as_ref().map(|v| v.span())),
+                ("failing", t.failing.as_ref().map(|v| v.span())),
+                ("at_least", t.at_least.as_ref().map(|v| v.span())),
+                ("at_most", t.at_most.as_ref().map(|v| v.span())),
+            ];
+            if let Some((key, Some(span))) = fields.into_iter().find(|(_, s)| s.is_some()) {
+                return Err(cx.err(
+                    span,
+                    format!(
+                        "[verify.expect.{}] pins equations, `state = \"expression\"`; `{key}` \
+                         belongs to a check's table",
+                        check.get_ref()
+                    ),
+                ));
+            }
+            if let Some((name, _)) = t.numbers.first() {
+                return Err(cx.err(
+                    name.span(),
+                    "numbers belong to a check's table, not to pinned equations",
+                ));
+            }
+            if t.pins.is_empty() {
+                return Err(cx.err(
+                    table.span(),
+                    format!(
+                        "[verify.expect.{}] pins no equation; expected lines `state = \"expression\"`",
+                        check.get_ref()
+                    ),
+                ));
+            }
+            pins.push(PinTable {
+                what: located(cx, check),
+                location: cx.location(table.span()),
+                pins: t
+                    .pins
+                    .iter()
+                    .map(|(k, v)| (located(cx, k), located(cx, v)))
+                    .collect(),
+            });
+            continue;
+        }
+        if let Some((key, _)) = t.pins.first() {
+            return Err(cx.err(
+                key.span(),
+                format!(
+                    "unknown field `{}`, expected `verdict`, `reason`, `failing` or `numbers` \
+                     (pinned equations go in [verify.expect.averaged], \
+                     [verify.expect.exact_average] or [verify.expect.ad<j>])",
+                    key.get_ref()
+                ),
+            ));
+        }
+        let (Some(verdict), Some(reason)) = (&t.verdict, &t.reason) else {
+            return Err(cx.err(
+                table.span(),
+                format!(
+                    "missing field `{}` in [verify.expect.{}]",
+                    if t.verdict.is_none() {
+                        "verdict"
+                    } else {
+                        "reason"
+                    },
+                    check.get_ref()
+                ),
+            ));
+        };
         for (key, old) in [("at_least", &t.at_least), ("at_most", &t.at_most)] {
             if let Some(old) = old {
                 return Err(cx.err(
@@ -331,8 +401,8 @@ fn build_verify(cx: &Cx, raw: &RawVerify) -> Result<VerifySection> {
         expect.push(ExpectEntry {
             check: located(cx, check),
             location: cx.location(table.span()),
-            verdict: located(cx, &t.verdict),
-            reason: located(cx, &t.reason),
+            verdict: located(cx, verdict),
+            reason: located(cx, reason),
             failing: t.failing.as_ref().map(|f| Located {
                 value: f.get_ref().iter().map(|s| located(cx, s)).collect(),
                 location: cx.location(f.span()),
@@ -352,7 +422,7 @@ fn build_verify(cx: &Cx, raw: &RawVerify) -> Result<VerifySection> {
                 .collect(),
         });
     }
-    Ok(VerifySection { expect })
+    Ok(VerifySection { expect, pins })
 }
 
 /// Parameters, in file order; each may use the ones above it.

@@ -18,7 +18,7 @@ pub mod verify;
 
 pub use baseline::{BaselineInitial, BaselineSpec, Ge2021, Suttner2022, Variant};
 pub use map::MapDefaults;
-pub use verify::{Located, VerifySection};
+pub use verify::{pins_equations, Located, PinTable, VerifySection};
 
 /// Default number of Gauss–Chebyshev nodes of the averaged system (see [`crate::average`]).
 pub const DEFAULT_AVERAGE_NODES: usize = 32;

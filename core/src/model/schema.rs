@@ -161,24 +161,75 @@ pub(super) struct RawVerify {
     pub(super) expect: IndexMap<Spanned<String>, Spanned<RawExpect>>,
 }
 
-/// One `[verify.expect.<check>]` table.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+/// One `[verify.expect.<name>]` table: a check's declared failure (`verdict`, `reason`,
+/// `failing`, `numbers`), or pinned equations (`state = "expression"`, for `averaged`,
+/// `exact_average` and `ad1` … `ad<j>`). Read key by key so every key and value keeps its span;
+/// which keys a table may have is decided in [`super::build`].
 pub(super) struct RawExpect {
-    pub(super) verdict: Spanned<String>,
-    pub(super) reason: Spanned<String>,
+    pub(super) verdict: Option<Spanned<String>>,
+    pub(super) reason: Option<Spanned<String>>,
     /// The sub-criteria that fail.
-    #[serde(default)]
     pub(super) failing: Option<SVec<String>>,
     /// The measured numbers, each with a tolerance.
-    #[serde(default)]
     pub(super) numbers: IndexMap<Spanned<String>, Spanned<RawExpectedNumber>>,
     /// The removed one-sided form: read only to say what replaced it.
-    #[serde(default)]
     pub(super) at_least: Option<Spanned<toml::Value>>,
     /// The removed one-sided form: read only to say what replaced it.
-    #[serde(default)]
     pub(super) at_most: Option<Spanned<toml::Value>>,
+    /// Every other key with a string value: a pinned equation, `state = "expression"`.
+    pub(super) pins: Vec<(Spanned<String>, Spanned<String>)>,
+}
+
+impl<'de> Deserialize<'de> for RawExpect {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RawExpect;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "a table of `verdict`, `reason`, `failing` and `numbers`, or of pinned \
+                     equations `state = \"expression\"`",
+                )
+            }
+            fn visit_map<A: de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> std::result::Result<RawExpect, A::Error> {
+                let mut t = RawExpect {
+                    verdict: None,
+                    reason: None,
+                    failing: None,
+                    numbers: IndexMap::new(),
+                    at_least: None,
+                    at_most: None,
+                    pins: Vec::new(),
+                };
+                while let Some(key) = map.next_key::<Spanned<String>>()? {
+                    match key.get_ref().as_str() {
+                        "verdict" => t.verdict = Some(map.next_value()?),
+                        "reason" => t.reason = Some(map.next_value()?),
+                        "failing" => t.failing = Some(map.next_value()?),
+                        "numbers" => t.numbers = map.next_value()?,
+                        "at_least" => t.at_least = Some(map.next_value()?),
+                        "at_most" => t.at_most = Some(map.next_value()?),
+                        _ => {
+                            let value: Spanned<String> = map.next_value().map_err(|_| {
+                                de::Error::custom(format!(
+                                    "unknown field `{}`: a [verify.expect] table has `verdict`, \
+                                     `reason`, `failing` and `numbers`, or pinned equations \
+                                     `state = \"expression\"`",
+                                    key.get_ref()
+                                ))
+                            })?;
+                            t.pins.push((key, value));
+                        }
+                    }
+                }
+                Ok(t)
+            }
+        }
+        d.deserialize_map(V)
+    }
 }
 
 /// `name = { value = 1.5, rel = 0.05 }` in `numbers`.

@@ -11,6 +11,13 @@
 //! numbers = { max_q_error_4w = { value = 188.77, rel = 0.05 }, order_2w_4w = { value = -0.0024, abs = 0.05 } }
 //! ```
 //!
+//! Pinned equations, which verify compares with its derivation by the exact normal form:
+//!
+//! ```toml
+//! [verify.expect.averaged]                     # or exact_average, ad1, ad2, ...
+//! u_hat = "k*a1*(x_desired - x)"               # state = expression, in the model syntax
+//! ```
+//!
 //! Each number is its measured value with a two-sided tolerance (`rel`, relative to the value,
 //! and/or `abs`). The one-sided `at_least` / `at_most` bounds of earlier versions are refused
 //! with a located error that shows the form replacing them.
@@ -56,9 +63,31 @@ pub struct ExpectEntry {
     pub numbers: Vec<ExpectedNumber>,
 }
 
+/// One table of pinned equations: `[verify.expect.averaged]`, `[verify.expect.exact_average]`
+/// or `[verify.expect.ad<j>]`, each line `state = "expression"` in the model syntax.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PinTable {
+    /// What is pinned: `averaged`, `exact_average` or `ad<j>` (the table's key).
+    pub what: Located<String>,
+    /// Where the whole table is.
+    pub location: SourceLocation,
+    /// (state name, expression as written), in file order.
+    pub pins: Vec<(Located<String>, Located<String>)>,
+}
+
+/// Whether `[verify.expect.<name>]` pins equations rather than declaring a check's failure.
+pub fn pins_equations(name: &str) -> bool {
+    matches!(name, "averaged" | "exact_average")
+        || name
+            .strip_prefix("ad")
+            .is_some_and(|j| !j.is_empty() && j.bytes().all(|b| b.is_ascii_digit()))
+}
+
 /// The `[verify]` section.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct VerifySection {
-    /// The `[verify.expect.*]` tables, in file order.
+    /// The `[verify.expect.<check>]` tables, in file order.
     pub expect: Vec<ExpectEntry>,
+    /// The pinned equations, in file order.
+    pub pins: Vec<PinTable>,
 }

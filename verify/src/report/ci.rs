@@ -117,6 +117,14 @@ pub fn failures(results: &[ModelResult]) -> Vec<Failure> {
                         message: format!("check {} ({}) {}", r.number, r.id, why(r, o)),
                     });
                 }
+                for p in v.pins.iter().filter(|p| !p.ok()) {
+                    out.push(Failure {
+                        file: file.clone(),
+                        line: p.location.line,
+                        check: format!("pin {}.{}", p.what, p.state),
+                        message: p.failure().unwrap_or_default(),
+                    });
+                }
                 if let Some(d) = derivation_mismatch(v) {
                     out.push(Failure {
                         file: file.clone(),
@@ -249,6 +257,30 @@ pub fn junit(results: &[ModelResult]) -> String {
                             xml(o.label()),
                             xml(&r.details.join("\n"))
                         );
+                    }
+                }
+                for p in &v.pins {
+                    t += 1;
+                    let head = format!(
+                        "    <testcase name=\"pin {}.{}\" classname=\"verify.{}\" file=\"{}\" line=\"{}\" time=\"0.000\"",
+                        xml(&p.what),
+                        xml(&p.state),
+                        xml(&stem(file)),
+                        xml(file),
+                        p.location.line
+                    );
+                    match p.failure() {
+                        None => {
+                            let _ = writeln!(cases, "{head}/>");
+                        }
+                        Some(msg) => {
+                            f += 1;
+                            let _ = writeln!(
+                                cases,
+                                "{head}>\n      <failure message=\"{}\" type=\"pinned equation\"/>\n    </testcase>",
+                                xml(&msg)
+                            );
+                        }
                     }
                 }
                 t += 1;

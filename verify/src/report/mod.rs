@@ -146,12 +146,15 @@ pub fn derivation_text(d: &Derivation, p: &Printer) -> String {
 
 /// The last line of every view: `result: ok` or `result: FAILED (the checks that failed)`.
 pub fn result_line(v: &Verification) -> String {
-    let failed: Vec<String> = v
+    let mut failed: Vec<String> = v
         .results
         .iter()
         .filter(|(_, o)| !o.ok())
         .map(|(r, _)| r.id.to_string())
         .collect();
+    if v.pins.iter().any(|p| !p.ok()) {
+        failed.push("pinned equations".into());
+    }
     format!(
         "result: {}",
         if v.ok() {
@@ -223,6 +226,7 @@ pub fn text(v: &Verification) -> String {
             t.total * 1e3
         );
     }
+    out.push_str(&short::pins_lines(v));
     let _ = writeln!(out, "  {}", result_line(v));
     out
 }
@@ -358,9 +362,32 @@ pub fn json(v: &Verification) -> Value {
         })
         .collect();
     let t = &v.timings;
+    let pins: Vec<Value> = v
+        .pins
+        .iter()
+        .map(|pin| {
+            json!({
+                "what": pin.what,
+                "state": pin.state,
+                "line": pin.location.line,
+                "expected": pin.expected,
+                "derived": pin.derived,
+                "agrees": pin.ok(),
+                "difference": match &pin.verdict {
+                    crate::pins::PinVerdict::Differs { difference } => Some(difference.clone()),
+                    _ => None,
+                },
+                "undecided": match &pin.verdict {
+                    crate::pins::PinVerdict::Undecided(why) => Some(why.clone()),
+                    _ => None,
+                },
+            })
+        })
+        .collect();
     json!({
         "schema_version": SCHEMA_VERSION,
         "symbols": symbols_json(v),
+        "pins": pins,
         "model": v.model.name,
         "file": v.model.file,
         "state": names,

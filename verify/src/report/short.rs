@@ -295,7 +295,24 @@ pub fn summary(v: &Verification, style: Style) -> String {
             check_line(&mut out, r, o, style, width);
         }
     }
+    out.push_str(&pins_lines(v));
     let _ = writeln!(out, "  verdict: {}", verdict(v));
     let _ = writeln!(out, "  {}", super::result_line(v));
+    out
+}
+
+/// "  pinned equations: 3 of 3 agree with the derivation", and each one that does not.
+pub fn pins_lines(v: &Verification) -> String {
+    if v.pins.is_empty() {
+        return String::new();
+    }
+    let agree = v.pins.iter().filter(|p| p.ok()).count();
+    let mut out = format!(
+        "  pinned equations: {agree} of {} agree with the derivation (exact normal form)\n",
+        v.pins.len()
+    );
+    for p in v.pins.iter().filter_map(|p| p.failure()) {
+        let _ = writeln!(out, "    {p}");
+    }
     out
 }

@@ -668,3 +668,82 @@ fn github_actions_get_annotations() {
     let o = verify(&["--quiet", s(&model_path("zoo/quartic_J"))]);
     assert!(!text(&o).contains("::error"), "{}", text(&o));
 }
+
+/// mass_spring with its `[verify.expect.averaged]` u_hat pin (the paper's third row,
+/// −(k/2)·2(x − x_desired)·a1) replaced by `pin`.
+fn with_u_hat_pin(name: &str, pin: &str) -> PathBuf {
+    let text = std::fs::read_to_string(model_path("mass_spring")).unwrap();
+    let from = "u_hat = \"(1/4)*(-2*k)*2*(x - x_desired)*a1\"";
+    assert!(
+        text.contains(from),
+        "mass_spring.toml pins u_hat as the paper prints it"
+    );
+    scratch(name, &text.replace(from, &format!("u_hat = \"{pin}\"")))
+}
+
+/// Pinned equations are judged by the exact normal form: the paper's row written reordered and
+/// factored agrees (exit 0, also with --derive-only); one sign or a factor 2 off fails (exit 1)
+/// with the simplified difference, expected − derived, and the pin's line; an expression that
+/// does not parse or names an unknown symbol is bad input at its column (exit 2).
+#[test]
+fn pinned_equations_are_compared_by_the_normal_form() {
+    for (k, pin) in ["-a1*k*(x - x_desired)", "k*a1*x_desired - x*a1*k"]
+        .iter()
+        .enumerate()
+    {
+        let p = with_u_hat_pin(&format!("pin_same{k}.toml"), pin);
+        let o = verify(&["--derive-only", s(&p)]);
+        assert_eq!(code(&o), 0, "{pin}: {}", text(&o));
+        assert!(
+            text(&o).contains("pinned equations: 3 of 3 agree"),
+            "{}",
+            text(&o)
+        );
+    }
+    let text_of = |p: &Path| std::fs::read_to_string(p).unwrap();
+    for (k, (pin, difference)) in [
+        ("k*a1*(x - x_desired)", "2*a1*k*(x - x_desired)"),
+        ("-2*k*a1*(x - x_desired)", "a1*k*(x_desired - x)"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let p = with_u_hat_pin(&format!("pin_off{k}.toml"), pin);
+        let line = text_of(&p)
+            .lines()
+            .position(|l| l.starts_with("u_hat = \""))
+            .unwrap()
+            + 1;
+        for flags in [&["--derive-only"][..], &[][..]] {
+            let mut args = flags.to_vec();
+            args.push(s(&p));
+            let o = verify(&args);
+            assert_eq!(code(&o), 1, "{pin} {flags:?}: {}", text(&o));
+            let t = text(&o);
+            assert!(
+                t.contains(&format!("pin_off{k}.toml:{line}: [verify.expect.averaged] u_hat differs from the derivation: expected − derived = {difference}")),
+                "{pin}: {t}"
+            );
+        }
+    }
+    for (k, (pin, want, col)) in [
+        ("k*a1*(x - x_desired", "expected", 0),
+        ("k*a1*(x - x_wanted)", "unknown name `x_wanted`", 10),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let p = with_u_hat_pin(&format!("pin_bad{k}.toml"), pin);
+        let o = verify(&["--derive-only", s(&p)]);
+        assert_eq!(code(&o), 2, "{pin}: {}", text(&o));
+        let t = text(&o);
+        assert!(t.contains(want), "{pin}: {t}");
+        if *col > 0 {
+            // `u_hat = "` is 9 characters: the name starts at column 9 + 1 + its offset.
+            assert!(
+                t.contains(&format!(":{}: [verify.expect.averaged]", 10 + col)),
+                "{t}"
+            );
+        }
+    }
+}
