@@ -52,6 +52,12 @@ pub struct VerifyArgs {
     /// What stdout carries.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
+    /// Accept this run's results into each model file's `[verify.expect]` tables: the declared
+    /// numbers' measured values and the pinned equations that differ, keeping comments and
+    /// layout, and print the diff. Tolerances are kept, and a newly failing check or
+    /// sub-criterion is reported, never declared on its own (exit 1 when anything is refused).
+    #[arg(long)]
+    pub update_expectations: bool,
     /// Models verified at once [default: one per core].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     pub jobs: Option<u16>,
@@ -313,7 +319,61 @@ fn run_inner(args: VerifyArgs) -> anyhow::Result<u8> {
                 .with_context(|| format!("cannot write the JSON report to {}", path.display()))?;
         }
     }
+    if args.update_expectations {
+        return Ok(update_files(&results));
+    }
     Ok(status(&results, args.derive_only))
+}
+
+/// Rewrite each verified model file with its run's results accepted, print the diff and what
+/// was refused; the exit status (2 bad input, 1 something refused, 0 otherwise).
+fn update_files(results: &[ModelResult]) -> u8 {
+    let mut code = 0u8;
+    for m in results {
+        let ModelResult::Done {
+            file,
+            verification: v,
+            ..
+        } = m
+        else {
+            code = 2;
+            continue;
+        };
+        let old = match std::fs::read_to_string(file) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("verify: cannot read {file}: {e}");
+                code = 2;
+                continue;
+            }
+        };
+        let u = match crate::update::update(&old, v) {
+            Ok(u) => u,
+            Err(e) => {
+                eprintln!("verify: {file}: cannot edit it: {e}");
+                code = 2;
+                continue;
+            }
+        };
+        for r in &u.refused {
+            eprintln!("verify: {file}: not updated: {r}");
+        }
+        if !u.refused.is_empty() && code == 0 {
+            code = 1;
+        }
+        if u.text == old {
+            println!("{file}: expectations unchanged");
+            continue;
+        }
+        if let Err(e) = std::fs::write(file, &u.text) {
+            eprintln!("verify: cannot write {file}: {e}");
+            code = 2;
+            continue;
+        }
+        println!("{file}: updated {} value(s)", u.changed.len());
+        print!("{}", crate::update::diff(file, &old, &u.text));
+    }
+    code
 }
 
 /// Run verify with these options, printing the report to stdout and problems to stderr.

@@ -37,6 +37,7 @@ pub mod numeric;
 pub mod pins;
 pub mod rational;
 pub mod report;
+pub mod update;
 pub mod validity;
 
 use std::path::Path;

@@ -171,7 +171,10 @@ pub fn check(model: &Model, derivation: &Derivation) -> Result<Vec<Pin>, Box<Mod
                             "the exact normal form does not decide this equality ({why:?})"
                         )),
                     };
-                    (d.to_string(), verdict)
+                    let printed = Poly::from_expr(d)
+                        .map(|p| p.to_factored_expr().to_string())
+                        .unwrap_or_else(|_| d.to_string());
+                    (printed, verdict)
                 }
             };
             out.push(Pin {

@@ -747,3 +747,60 @@ fn pinned_equations_are_compared_by_the_normal_form() {
         }
     }
 }
+
+/// `--update-expectations` round trip on a copy of friction_drag whose declared max error at ω is
+/// moved outside its 5% (0.2645 → 0.35: verify exits 1) and whose u_hat pin is off by a sign:
+/// the update rewrites only `value = …` numbers and the pin, keeps every other line (comments,
+/// tolerances) byte for byte, and verify then exits 0. A sub-criterion the run finds failing
+/// but the file does not declare is refused, not added (exit 1, the file's `failing` kept).
+#[test]
+fn update_expectations_accepts_numbers_and_pins_and_never_loosens() {
+    let file = std::fs::read_to_string(model_path("friction_drag")).unwrap();
+    let edited = file
+        .replace(
+            "max_q_error_1w = { value = 0.2645, rel = 0.05 }",
+            "max_q_error_1w = { value = 0.35, rel = 0.05 }",
+        )
+        + "\n# pinned by hand, off by a sign\n[verify.expect.averaged]\nu_hat = \"k*a1*(x - x_desired)\"\n";
+    let p = scratch("update_round_trip.toml", &edited);
+    assert_eq!(code(&verify(&["--quiet", s(&p)])), 1);
+    let o = verify(&["--quiet", "--update-expectations", s(&p)]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    let after = std::fs::read_to_string(&p).unwrap();
+    assert_eq!(after.lines().count(), edited.lines().count());
+    for (a, b) in edited.lines().zip(after.lines()) {
+        if a != b {
+            let number = a.contains("{ value = ") && b.contains("{ value = ");
+            assert!(
+                number || a.starts_with("u_hat = "),
+                "changed a line that is not a value: {a} → {b}"
+            );
+            if number {
+                // The tolerance is kept as written.
+                assert_eq!(a.split(", ").nth(1), b.split(", ").nth(1), "{a} → {b}");
+            }
+        }
+    }
+    assert!(after.contains("# pinned by hand, off by a sign"));
+    let o = verify(&["--quiet", s(&p)]);
+    assert_eq!(code(&o), 0, "{}", text(&o));
+    // Declare one sub-criterion too few: the update refuses to add it.
+    let fewer = file.replace(
+        "failing = [\"order_1w_2w\", \"order_2w_4w\"]",
+        "failing = [\"order_1w_2w\"]",
+    );
+    assert_ne!(
+        fewer, file,
+        "friction_drag.toml declares order_1w_2w and order_2w_4w"
+    );
+    let p = scratch("update_refuses.toml", &fewer);
+    let o = verify(&["--quiet", "--update-expectations", s(&p)]);
+    assert_eq!(code(&o), 1, "{}", text(&o));
+    assert!(
+        text(&o).contains("order_2w_4w now fails: not added"),
+        "{}",
+        text(&o)
+    );
+    let after = std::fs::read_to_string(&p).unwrap();
+    assert!(after.contains("failing = [\"order_1w_2w\"]\n"), "{after}");
+}
