@@ -3,8 +3,9 @@ system reads it: the counts of suites, cases, failures and errors against what t
 
 The run: mass_spring (every check passes), zoo/quartic_J (checks 3 and 4 fail, undeclared: its
 J is flat at the minimum) and a model file with a syntax error (bad input). So, by hand: three
-suites; 6 checks + 1 derivation case for each verified model and one case for the refused one,
-15 cases; 2 failures, both in quartic_J; 1 error, in the bad file, at its line 3.
+suites; 6 checks + 1 derivation case for each verified model, plus mass_spring's 3 pinned
+equations (the paper's averaged system, [verify.expect.averaged]), and one case for the refused
+one: 18 cases; 2 failures, both in quartic_J; 1 error, in the bad file, at its line 3.
 """
 
 import os
@@ -39,10 +40,12 @@ def test_junit_counts_match_the_run(tmp_path):
     suites = list(xml)
     assert [s.name for s in suites] == [
         str(ROOT / "models/mass_spring.toml"), str(ROOT / "models/zoo/quartic_J.toml"), str(bad)]
-    assert (xml.tests, xml.failures, xml.errors) == (15, 2, 1)
+    assert (xml.tests, xml.failures, xml.errors) == (18, 2, 1)
     by_name = {s.name: s for s in suites}
     mass, quartic, refused = (by_name[n] for n in (s.name for s in suites))
-    assert (mass.tests, mass.failures, mass.errors) == (7, 0, 0)
+    assert (mass.tests, mass.failures, mass.errors) == (10, 0, 0)
+    assert sorted(c.name for c in mass if c.name.startswith("pin ")) == [
+        "pin averaged.u_hat", "pin averaged.x", "pin averaged.x_dot"]
     assert (quartic.tests, quartic.failures, quartic.errors) == (7, 2, 0)
     failed = sorted(c.name for c in quartic if any(isinstance(r, junitparser.Failure) for r in c.result))
     assert failed == ["3 trajectories", "4 equilibrium"]
