@@ -69,3 +69,70 @@ impl AveragedField for ClosedForm {
         self.tape.eval(x, dx);
     }
 }
+
+/// The averaged system verify integrates and shows: the Taylor form where it is the average
+/// ([`crate::bracket::Derivation::taylor_is_average`]), else the exact average ⟨F⟩ (its
+/// quadrature terms by Gauss–Chebyshev nodes), so that a divergent series is never integrated
+/// as if it were the averaged system.
+#[derive(Clone, Debug)]
+pub enum Averaged {
+    /// The Taylor form Z + Σ ⟨sin^j⟩/j!·ad^j Z.
+    Taylor(ClosedForm),
+    /// The exact first-order average.
+    Exact(crate::exact::ExactField),
+}
+
+impl Averaged {
+    /// The averaged system of `derivation` over `model` (gains named as derived): `taylor` when
+    /// the series is the average, else the exact average. Fails when the exact average could
+    /// not be formed (the text says why) or does not compile.
+    pub fn of(
+        model: &Model,
+        derivation: &crate::bracket::Derivation,
+        taylor: ClosedForm,
+    ) -> Result<Averaged, String> {
+        if derivation.taylor_is_average() {
+            return Ok(Averaged::Taylor(taylor));
+        }
+        let exact = derivation.exact.as_ref().map_err(|e| {
+            format!(
+                "{}, and the exact average was not formed: {e}",
+                derivation.series.problem().unwrap_or_default()
+            )
+        })?;
+        crate::exact::ExactField::new(model, exact)
+            .map(Averaged::Exact)
+            .map_err(|e| format!("the exact average does not compile: {e}"))
+    }
+
+    fn inner(&mut self) -> &mut dyn AveragedField {
+        match self {
+            Averaged::Taylor(t) => t,
+            Averaged::Exact(e) => e,
+        }
+    }
+}
+
+impl AveragedField for Averaged {
+    fn describe(&self) -> String {
+        match self {
+            Averaged::Taylor(t) => t.describe(),
+            Averaged::Exact(e) => e.describe(),
+        }
+    }
+    fn dim(&self) -> usize {
+        match self {
+            Averaged::Taylor(t) => t.dim(),
+            Averaged::Exact(e) => e.dim(),
+        }
+    }
+    fn piecewise_smooth(&self) -> bool {
+        match self {
+            Averaged::Taylor(t) => t.piecewise_smooth(),
+            Averaged::Exact(e) => e.piecewise_smooth(),
+        }
+    }
+    fn field(&mut self, x: &[f64], dx: &mut [f64]) {
+        self.inner().field(x, dx);
+    }
+}

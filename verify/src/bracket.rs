@@ -197,6 +197,8 @@ pub struct Derivation {
     /// The exact first-order average ⟨F⟩ (kinks and Bessel terms in closed form), or why it
     /// could not be formed.
     pub exact: Result<crate::exact::ExactAverage, crate::exact::ExactError>,
+    /// Whether the Taylor form (the series cut at `max_order`) converges, when it does not end.
+    pub series: crate::series::Series,
     /// Wall time of the whole derivation (s).
     pub seconds: f64,
 }
@@ -211,6 +213,12 @@ impl Derivation {
     /// closed form is a truncation).
     pub fn truncated(&self) -> bool {
         self.vanishing.is_none()
+    }
+
+    /// Whether the Taylor form [`Self::averaged`] is the averaged system: the series ends, or
+    /// [`crate::series`] finds it converged at the cut. Otherwise the exact average is.
+    pub fn taylor_is_average(&self) -> bool {
+        self.series.taylor_is_average()
     }
 }
 
@@ -327,7 +335,9 @@ pub fn derive(model: &Model, max_order: usize, limits: &Limits) -> Result<Deriva
     let polys: Vec<_> = raw_avg.iter().map(Poly::from_expr).collect();
     let (averaged, averaged_egg, averaged_mismatched) = simplify_checked(&raw_avg, &polys, limits);
     let exact = crate::exact::derive(&fields);
+    let series = crate::series::assess(model, &orders, vanishing, max_order);
     Ok(Derivation {
+        series,
         exact,
         fields,
         orders,

@@ -36,6 +36,7 @@ pub mod normal;
 pub mod numeric;
 pub mod rational;
 pub mod report;
+pub mod series;
 pub mod validity;
 
 use std::path::Path;

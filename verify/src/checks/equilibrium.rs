@@ -188,6 +188,24 @@ fn difference_jacobian(field: &mut dyn AveragedField, x: &[f64], out: &mut [f64]
     }
 }
 
+/// The Jacobian of `f` at `x` by central differences (row-major, dim × dim), steps
+/// 1e-6·(1 + |x_j|).
+fn central_jacobian(f: &mut dyn AveragedField, x: &[f64], out: &mut [f64]) {
+    let dim = x.len();
+    let (mut xp, mut fp, mut fm) = (x.to_vec(), vec![0.0; dim], vec![0.0; dim]);
+    for j in 0..dim {
+        let h = 1e-6 * (1.0 + x[j].abs());
+        xp[j] = x[j] + h;
+        f.field(&xp, &mut fp);
+        xp[j] = x[j] - h;
+        f.field(&xp, &mut fm);
+        xp[j] = x[j];
+        for i in 0..dim {
+            out[i * dim + j] = (fp[i] - fm[i]) / (2.0 * h);
+        }
+    }
+}
+
 /// Run check 4.
 pub fn check_equilibrium(cx: &Context) -> CheckResult {
     let mut r = CheckResult::new(
@@ -199,7 +217,17 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     let n = model.n();
     let dim = 2 * n + 1;
     let names = model.state_names();
-    let avg = &cx.derivation.averaged;
+    // The Taylor form where it is the averaged system (its Jacobian structural); otherwise the
+    // exact average, evaluated numerically (Jacobian by central differences), so a divergent
+    // series is never taken for the averaged system.
+    let exact = match (&cx.averaged, cx.derivation.exact.as_ref()) {
+        (Ok(crate::average::Averaged::Exact(e)), Ok(avg)) => Some((e.clone(), &avg.transformed)),
+        _ => None,
+    };
+    let avg = match &exact {
+        Some((_, transformed)) => *transformed,
+        None => &cx.derivation.averaged,
+    };
     let cyclic: Vec<bool> = model
         .coordinates
         .iter()
@@ -209,22 +237,46 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     let free: Vec<usize> = (0..dim).filter(|&m| !(m < n && cyclic[m])).collect();
     let (unknowns, equations) = newton_system(n, &cyclic, &free);
     let system = (free.as_slice(), unknowns.as_slice(), equations.as_slice());
-    let jac_exprs: Vec<Expr> = avg
-        .iter()
-        .flat_map(|e| names.iter().map(move |v| e.diff(v)))
-        .collect();
-    let mut field = match cx.compile_state(avg, "the averaged field") {
-        Ok(t) => t,
-        Err(e) => {
-            return r.failed(format!(
-                "averaged field does not compile: {}",
-                unknown_name(&e)
-            ))
+    type Eval = Box<dyn FnMut(&[f64], &mut [f64])>;
+    let (mut field, mut jac): (Eval, Eval) = match exact {
+        Some((e, _)) => {
+            r.details.push(format!(
+                "the equilibrium of the exact average (the Taylor form is not the averaged \
+                 system: {}); Jacobian by central differences",
+                cx.derivation.series.problem().unwrap_or_default()
+            ));
+            let mut f = e.clone();
+            let mut g = e;
+            (
+                Box::new(move |x, o| f.field(x, o)),
+                Box::new(move |x, o| central_jacobian(&mut g, x, o)),
+            )
         }
-    };
-    let mut jac = match cx.compile_state(&jac_exprs, "the Jacobian of the averaged field") {
-        Ok(t) => t,
-        Err(e) => return r.failed(format!("Jacobian does not compile: {}", unknown_name(&e))),
+        None => {
+            let jac_exprs: Vec<Expr> = avg
+                .iter()
+                .flat_map(|e| names.iter().map(move |v| e.diff(v)))
+                .collect();
+            let mut f = match cx.compile_state(avg, "the averaged field") {
+                Ok(t) => t,
+                Err(e) => {
+                    return r.failed(format!(
+                        "averaged field does not compile: {}",
+                        unknown_name(&e)
+                    ))
+                }
+            };
+            let mut j = match cx.compile_state(&jac_exprs, "the Jacobian of the averaged field") {
+                Ok(t) => t,
+                Err(e) => {
+                    return r.failed(format!("Jacobian does not compile: {}", unknown_name(&e)))
+                }
+            };
+            (
+                Box::new(move |x, o| f.eval(x, o)),
+                Box::new(move |x, o| j.eval(x, o)),
+            )
+        }
     };
 
     // Initial guess: the minimizer (or the full loop's final period mean), q̇ = 0, and the full
@@ -269,8 +321,8 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
             }
         }
         let (xs, res, r0) = newton(
-            &mut |x, o| field.eval(x, o),
-            &mut |x, o| jac.eval(x, o),
+            &mut |x, o| field(x, o),
+            &mut |x, o| jac(x, o),
             x0,
             system,
             &mut fx,
@@ -286,8 +338,8 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     let x = x_best;
     let tol = 1e-8 * (1.0 + r0);
     // F and its Jacobian at the iterate: for the distance and for the eigenvalues below.
-    field.eval(&x, &mut fx);
-    jac.eval(&x, &mut jx);
+    field(&x, &mut fx);
+    jac(&x, &mut jx);
     let dist = newton_distance(&fx, &jx, &equations);
     let dist_tol = distance_tolerance(&x);
     let found = res <= tol && dist <= dist_tol;

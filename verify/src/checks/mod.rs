@@ -11,7 +11,7 @@ mod trajectories;
 
 use std::sync::Arc;
 
-use vocesc_core::average::Autonomous;
+use vocesc_core::average::{Autonomous, AveragedField};
 use vocesc_core::expr::{Expr, Tape};
 use vocesc_core::integrate::{IntegrateError, Options, Trajectory};
 use vocesc_core::simulate::{run_sampled, Outcome};
@@ -176,6 +176,10 @@ pub enum RunError {
         #[source]
         source: Arc<IntegrateError>,
     },
+    /// There is no averaged system to integrate (the Taylor form is not the average and the
+    /// exact average was not formed).
+    #[error("no averaged system: {0}")]
+    NoAverage(String),
     /// The closed form was not integrated because the base run failed.
     #[error("no base run: {0}")]
     NoBaseRun(Arc<RunFailure>),
@@ -197,14 +201,17 @@ pub struct Context<'a> {
     pub plant: Plant,
     /// Its derivation.
     pub derivation: &'a Derivation,
-    /// The compiled closed-form average.
+    /// The compiled closed-form average (the Taylor form, as derived; check 2 measures it).
     pub closed: ClosedForm,
+    /// The averaged system the checks integrate: the Taylor form where the series is the
+    /// average, else the exact average ([`crate::average::Averaged`]); or why neither is.
+    pub averaged: Result<crate::average::Averaged, String>,
     /// The model's run settings.
     pub options: RunOptions,
     /// Full loop and quadrature average at the model's ω (or why it failed).
     pub base: Result<Run, RunError>,
-    /// The closed-form averaged system from the same initial state, on the base run's output
-    /// times (or why it failed).
+    /// [`Self::averaged`] from the same initial state, on the base run's output times (or why
+    /// it failed).
     pub closed_run: Result<Trajectory, RunError>,
     /// The runs at 2ω and 4ω, made on first use and shared by checks 3 and 6.
     scaled: [std::sync::OnceLock<Result<Run, RunError>>; 2],
@@ -224,10 +231,10 @@ pub(crate) fn core_run(model: &Model, options: &RunOptions) -> Result<Run, RunEr
 /// can be discontinuous (sign(q̇) in the flapper), where an adaptive method grinds to a halt in a
 /// sliding motion. A run that stops early is an error here: the checks compare whole
 /// trajectories.
-pub fn closed_trajectory(
+pub fn closed_trajectory<F: AveragedField + Clone>(
     model: &Model,
     options: &RunOptions,
-    closed: &ClosedForm,
+    closed: &F,
     times: &[f64],
 ) -> Result<Trajectory, RunError> {
     let h = options
@@ -258,16 +265,19 @@ impl<'a> Context<'a> {
         let plant = Plant::new(model)?;
         let options = RunOptions::from_model(model);
         let base = core_run(model, &options);
-        let closed_run = match &base {
-            Ok(run) => closed_trajectory(model, &options, &closed, &run.full.output.t),
-            Err(RunError::Simulate(e)) => Err(RunError::NoBaseRun(e.clone())),
-            Err(e) => Err(e.clone()),
+        let averaged = crate::average::Averaged::of(model, derivation, closed.clone());
+        let closed_run = match (&base, &averaged) {
+            (Ok(_), Err(why)) => Err(RunError::NoAverage(why.clone())),
+            (Ok(run), Ok(avg)) => closed_trajectory(model, &options, avg, &run.full.output.t),
+            (Err(RunError::Simulate(e)), _) => Err(RunError::NoBaseRun(e.clone())),
+            (Err(e), _) => Err(e.clone()),
         };
         Ok(Context {
             model,
             plant,
             derivation,
             closed,
+            averaged,
             options,
             base,
             closed_run,

@@ -15,6 +15,51 @@ use crate::checks::{g, Verdict};
 use crate::lang::RunInfo;
 use crate::{averaged_label, Verification};
 
+/// The name of a term of the exact average averaged numerically, `avg_theta(g)`, in every
+/// report (text, JSON, LaTeX as ⟨g⟩_θ).
+pub const AVG_THETA: &str = "avg_theta";
+
+/// What [`AVG_THETA`] means, for reports.
+pub const AVG_THETA_DEFINITION: &str = "avg_theta(g) = (1/2π)·∫₀^2π g dθ: the phase mean over \
+    the dither of g, written over sin(theta), computed by Gauss–Chebyshev quadrature (64 nodes in \
+    sin θ; exact for a polynomial in sin θ of degree < 128)";
+
+/// The exact average ⟨F⟩ per component as complete text: the closed part in the canonical form
+/// of `p`, plus `avg_theta(term)` for each term averaged numerically.
+pub fn exact_components(p: &Printer, e: &crate::exact::ExactAverage) -> Vec<String> {
+    let mut out: Vec<(String, bool)> = e
+        .printed()
+        .iter()
+        .map(|c| {
+            let zero = matches!(c, Expr::Num(v) if *v == 0.0);
+            (if zero { String::new() } else { p.text(c) }, zero)
+        })
+        .collect();
+    for t in &e.terms {
+        if let crate::exact::Method::Quadrature { .. } = t.method {
+            let (text, _) = &mut out[t.component];
+            let term = format!("{AVG_THETA}({})", p.text(&t.term));
+            *text = if text.is_empty() {
+                term
+            } else {
+                format!("{text} + {term}")
+            };
+        }
+    }
+    out.into_iter()
+        .map(|(t, _)| if t.is_empty() { "0".into() } else { t })
+        .collect()
+}
+
+/// `name = text` lines, aligned.
+pub(crate) fn text_components(out: &mut String, names: &[String], texts: &[String], suffix: &str) {
+    let width = names.iter().map(|n| n.len()).max().unwrap_or(0) + suffix.len();
+    for (name, t) in names.iter().zip(texts) {
+        let label = format!("{name}{suffix}");
+        let _ = writeln!(out, "    {label:<width$} = {t}");
+    }
+}
+
 /// How "identically zero" is decided, for reports.
 pub const ZERO_TEST: &str = "canonical polynomial normal form with exact rational coefficients \
     over atoms (symbols, f(P) for built-in f, 1/P, P^E), independent of the e-graph";
@@ -38,6 +83,35 @@ pub(crate) fn vanishing_text(d: &Derivation) -> String {
         None => format!(
             "FLAG: ad^j Z did not vanish up to the maximum order {} (the closed form is truncated)",
             d.max_order
+        ),
+    }
+}
+
+/// The series verdict in one line ([`crate::series`]).
+pub(crate) fn series_text(d: &Derivation) -> String {
+    use crate::series::Series;
+    match &d.series {
+        Series::Ends { vanishing } => {
+            format!("ends at order {} (ad^{vanishing} Z ≡ 0)", vanishing - 1)
+        }
+        Series::Converges {
+            cut,
+            nearest,
+            remainder,
+        } => format!(
+            "converges at the cut (order {cut}): estimated remainder {}{}",
+            g(*remainder),
+            nearest.as_ref().map_or(String::new(), |s| format!(
+                "; nearest singularity: {} has radius {} in {}, the dither sweeps ±{}",
+                s.factor,
+                g(s.radius),
+                s.velocity.as_deref().unwrap_or("s"),
+                g(s.reach)
+            ))
+        ),
+        other => format!(
+            "{}; the averaged system is the exact average ⟨F⟩, not the Taylor form",
+            other.problem().unwrap_or_default()
         ),
     }
 }
@@ -115,6 +189,9 @@ pub fn derivation_text(d: &Derivation, p: &Printer) -> String {
             d.averaged_mismatched
         );
     }
+    if d.truncated() {
+        let _ = writeln!(out, "  series: {}", series_text(d));
+    }
     match &d.exact {
         Ok(e) => {
             let (_, kinks, bessel, numeric) = e.counts();
@@ -124,12 +201,15 @@ pub fn derivation_text(d: &Derivation, p: &Printer) -> String {
                  {kinks} terms split at a kink, {bessel} by Bessel functions, {numeric} by \
                  quadrature; sat(x) clamps x to [−1, 1]):"
             );
-            components(&mut out, p, names, &e.printed(), "'");
+            text_components(&mut out, names, &exact_components(p, e), "'");
+            if !e.is_closed() {
+                let _ = writeln!(out, "    where {AVG_THETA_DEFINITION}");
+            }
             for t in &e.terms {
                 if let crate::exact::Method::Quadrature { reason } = &t.method {
                     let _ = writeln!(
                         out,
-                        "    + ⟨{}⟩ by quadrature in {}' ({reason})",
+                        "    ({AVG_THETA}({}) in {}': no closed form, {reason})",
                         p.text(&t.term),
                         names[t.component]
                     );
@@ -249,7 +329,8 @@ fn exact_json(d: &Derivation, p: &Printer, names: &[String]) -> Value {
     use crate::exact::Method;
     match &d.exact {
         Ok(e) => json!({
-            "components": named(p, names, &e.printed()),
+            "components": names.iter().zip(exact_components(p, e)).map(|(n, t)| json!({ "state": n, "expr": t })).collect::<Vec<_>>(),
+            "numerical_terms": if e.is_closed() { json!({}) } else { json!({ AVG_THETA: AVG_THETA_DEFINITION }) },
             "transformed_field": named(p, names, &e.transformed),
             "phase_symbol": crate::exact::PHASE,
             "closed": e.is_closed(),
@@ -270,6 +351,42 @@ fn exact_json(d: &Derivation, p: &Printer, names: &[String]) -> Value {
         }),
         Err(e) => json!({ "error": e.to_string() }),
     }
+}
+
+fn series_json(d: &Derivation) -> Value {
+    use crate::series::Series;
+    let singular = |s: &Option<crate::series::Singular>| {
+        s.as_ref().map(|s| {
+            json!({
+                "factor": s.factor,
+                "velocity": s.velocity,
+                "radius": s.radius,
+                "reach": s.reach,
+                "why": s.why,
+            })
+        })
+    };
+    let (verdict, nearest, ratio, remainder) = match &d.series {
+        Series::Ends { .. } => ("ends", None, None, None),
+        Series::Converges {
+            nearest, remainder, ..
+        } => ("converges", singular(nearest), None, Some(*remainder)),
+        Series::Diverges {
+            singular: s, ratio, ..
+        } => ("diverges", singular(s), Some(*ratio), None),
+        Series::NotConverged {
+            remainder, ratio, ..
+        } => ("not_converged", None, Some(*ratio), Some(*remainder)),
+        Series::Unknown { .. } => ("unknown", None, None, None),
+    };
+    json!({
+        "verdict": verdict,
+        "text": series_text(d),
+        "problem": d.series.problem(),
+        "singular": nearest,
+        "term_ratio": ratio,
+        "remainder": remainder,
+    })
 }
 
 /// Version of the JSON report's layout (see verify/ARCHITECTURE.md); bumped on any change
@@ -379,6 +496,8 @@ pub fn json(v: &Verification) -> Value {
             "mismatched": d.averaged_mismatched,
         },
         "exact_average": exact_json(d, p, names),
+        "series": series_json(d),
+        "averaged_system": if d.taylor_is_average() { "averaged" } else { "exact_average" },
         "validity": v.validity.as_ref().map(validity::json),
         "checks": checks,
         "timings": {

@@ -240,11 +240,33 @@ pub fn summary(v: &Verification, style: Style) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "verify {} ({})", v.model.file, v.model.name);
     let d = &v.derivation;
-    let _ = writeln!(out, "  averaged system, {}:", averaged_label(d));
     let printer = crate::canon::Printer::of(&v.model);
-    super::components(&mut out, &printer, &d.fields.state, &d.averaged, "'");
-    if d.vanishing.is_none() {
-        let _ = writeln!(out, "  {}", super::vanishing_text(d));
+    match (&d.exact, d.series.problem()) {
+        (Ok(e), Some(problem)) => {
+            let _ = writeln!(
+                out,
+                "  {problem}: the averaged system is the exact first-order \
+                 average ⟨F⟩, not the Taylor form (which is in --verbose):"
+            );
+            let texts = super::exact_components(&printer, e);
+            super::text_components(&mut out, &d.fields.state, &texts, "'");
+            if !e.is_closed() {
+                let _ = writeln!(out, "    where {}", super::AVG_THETA_DEFINITION);
+            }
+        }
+        (exact, problem) => {
+            let _ = writeln!(out, "  averaged system, {}:", averaged_label(d));
+            super::components(&mut out, &printer, &d.fields.state, &d.averaged, "'");
+            if d.vanishing.is_none() {
+                let _ = writeln!(out, "  {}", super::vanishing_text(d));
+            }
+            if let (Err(e), Some(problem)) = (exact, problem) {
+                let _ = writeln!(
+                    out,
+                    "  {problem}, and the exact average was not formed: {e}"
+                );
+            }
+        }
     }
     let defects: Vec<String> = d
         .orders
