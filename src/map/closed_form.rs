@@ -12,6 +12,7 @@ use std::sync::{Arc, Mutex};
 use vocesc_core::average::{Autonomous, AveragedField};
 use vocesc_core::integrate::{integrate, IntegrateError, Options, Trajectory};
 use vocesc_core::model::DEFAULT_MAX_STEP;
+use vocesc_core::simulate::averaged_step_budget;
 use vocesc_core::Model;
 
 use super::case::Derived;
@@ -21,28 +22,59 @@ use super::case::Derived;
 pub type Outcome = Result<Result<Trajectory, IntegrateError>, String>;
 
 /// The closed form integrated on `times`: adaptively (as `simulate` integrates an averaged
-/// system) where it is smooth, with fixed RK4 steps of 1e-4 s where it has kinks (it has no
-/// fast time scale: ω does not enter it). The outer error: no closed form for this model.
+/// system) where it is smooth, within [`averaged_step_budget`]'s floor, then, past that budget,
+/// with fixed RK4 steps of 1e-4 s (as `simulate`'s averaged run falls back); with fixed RK4 steps
+/// of 1e-4 s from the start where it has kinks (it has no fast time scale: ω does not enter it).
+/// The fixed steps are budgeted too (the steps to the last time, and 1% more). The outer error:
+/// no closed form for this model, the Taylor form is not its averaged system (the bracket series
+/// diverges or has not converged at the cut: verify's [`verify::series`]; the exact column is
+/// the averaged system then), or the closed form was not resolved within the budget.
 pub fn integrate_on(model: &Model, derived: &Derived, times: &[f64], bound: f64) -> Outcome {
     let d = derived
         .as_ref()
         .map_err(|e| format!("no closed form: {e}"))?;
+    if let Some(problem) = d.series.problem() {
+        return Err(format!(
+            "not integrated: {problem}, so the Taylor form is not the averaged system (the exact \
+             average is)"
+        ));
+    }
     let m = verify::symbolic_gains(model);
     let mut field = verify::average::ClosedForm::new(&m, &d.averaged, &verify::averaged_label(d))
         .map_err(|e| format!("the closed form does not compile: {e}"))?;
-    let opts = if field.piecewise_smooth() {
-        Options::rk4(DEFAULT_MAX_STEP).with_bound(bound)
-    } else {
-        vocesc_core::lifted::averaged_options(bound)
+    let h = DEFAULT_MAX_STEP;
+    let span = times.last().copied().unwrap_or(0.0);
+    let fixed_steps = ((span / h).ceil() as u64).saturating_mul(101) / 100 + 1;
+    let fixed = Options::rk4(h)
+        .with_bound(bound)
+        .with_max_steps(fixed_steps);
+    let adaptive =
+        vocesc_core::lifted::averaged_options(bound).with_max_steps(averaged_step_budget(0));
+    let x0 = model.initial_state();
+    let piecewise = field.piecewise_smooth();
+    let mut run = |opts: &Options| {
+        integrate(
+            &mut Autonomous(&mut field as &mut dyn AveragedField),
+            0.0,
+            &x0,
+            times,
+            opts,
+        )
+        .map(|(t, _)| t)
     };
-    Ok(integrate(
-        &mut Autonomous(&mut field as &mut dyn AveragedField),
-        0.0,
-        &model.initial_state(),
-        times,
-        &opts,
-    )
-    .map(|(t, _)| t))
+    if piecewise {
+        return Ok(run(&fixed));
+    }
+    match run(&adaptive) {
+        Err(IntegrateError::TooManySteps { max_steps, .. }) => match run(&fixed) {
+            Err(e @ IntegrateError::TooManySteps { .. }) => Err(format!(
+                "not resolved within the budget: the adaptive method exceeded {max_steps} steps, \
+                 then fixed-step RK4 (h = {h:e} s): {e}"
+            )),
+            other => Ok(other),
+        },
+        other => Ok(other),
+    }
 }
 
 /// What a trajectory was computed for: everything it depends on but the model file itself

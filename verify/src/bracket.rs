@@ -199,6 +199,8 @@ pub struct Derivation {
     pub exact: Result<crate::exact::ExactAverage, crate::exact::ExactError>,
     /// Whether the Taylor form (the series cut at `max_order`) converges, when it does not end.
     pub series: crate::series::Series,
+    /// Set when the dither does not reach J (A·∇J ≡ 0): the learning law vanishes.
+    pub unreached: Option<crate::reach::Unreached>,
     /// Wall time of the whole derivation (s).
     pub seconds: f64,
 }
@@ -338,6 +340,7 @@ pub fn derive(model: &Model, max_order: usize, limits: &Limits) -> Result<Deriva
     let series = crate::series::assess(model, &orders, vanishing, max_order);
     Ok(Derivation {
         series,
+        unreached: crate::reach::unreached(model),
         exact,
         fields,
         orders,

@@ -35,6 +35,7 @@ pub mod linalg;
 pub mod normal;
 pub mod numeric;
 pub mod rational;
+pub mod reach;
 pub mod report;
 pub mod series;
 pub mod validity;

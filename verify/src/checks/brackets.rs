@@ -111,6 +111,17 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         Ok(n) => n,
         Err(e) => return r.failed(format!("the closed loop does not compile: {e}")),
     };
+    // The drift's size over the sample: the absolute scale of a bracket that is zero.
+    let drift_size = match cx.compile_state(&cx.derivation.fields.z, "the drift") {
+        Ok(mut tape) => {
+            let mut z = vec![0.0; dim];
+            points.iter().fold(0.0f64, |m, x| {
+                tape.eval(x, &mut z);
+                z.iter().fold(m, |m, v| m.max(v.abs()))
+            })
+        }
+        Err(e) => return r.failed(format!("the drift does not compile: {}", unknown_name(&e))),
+    };
     for (j, tol) in [(1usize, TOL_AD1), (2, TOL_AD2)] {
         let exprs: Vec<Expr> = match cx.derivation.order(j) {
             Some(o) => o.exprs.clone(),
@@ -141,12 +152,23 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
             })
             .collect();
         let overall = scale.iter().copied().fold(0.0, f64::max);
+        // A component that is exactly zero symbolically at every state is judged absolutely,
+        // against the symbolic bracket's overall size (the drift's where the whole bracket is
+        // zero): its numerical value is difference noise, with no size of its own to divide by.
+        let sym_size = sym.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let absolute = if sym_size > 0.0 { sym_size } else { drift_size };
+        let exact_zero: Vec<bool> = (0..dim).map(|i| sym.iter().all(|s| s[i] == 0.0)).collect();
         let mut worst = (0.0f64, 0usize, 0usize);
         let mut denoms = vec![vec![0.0; dim]; points.len()];
         for k in 0..points.len() {
             for i in 0..dim {
                 let diff = (sym[k][i] - num[k][i]).abs();
-                let denom = denominator(num[k][i], scale[i], overall);
+                // (One whose noise is below ZERO_SCALE of the vector's is so already.)
+                let denom = if exact_zero[i] && scale[i] > ZERO_SCALE * overall {
+                    absolute
+                } else {
+                    denominator(num[k][i], scale[i], overall)
+                };
                 denoms[k][i] = denom;
                 let err = if diff == 0.0 {
                     0.0
@@ -201,8 +223,7 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
                 }
             }
             // Against the symbolic bracket's own size (the numerical one contains the noise).
-            let sym_size = sym.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-            let worst_estimate = estimate.iter().fold(0.0f64, |m, e| m.max(*e)) / sym_size;
+            let worst_estimate = estimate.iter().fold(0.0f64, |m, e| m.max(*e)) / absolute;
             r.num(&format!("ad{j}_beyond_reference_error"), worst_beyond);
             r.details.push(format!(
                 "ad^{j} Z: the numerical reference's own error, |N(h) − N(h/2)|, reaches {} of \

@@ -12,7 +12,7 @@
 
 use std::fmt::Write;
 
-use vocesc_core::expr::Func;
+use vocesc_core::expr::{Expr, Func};
 
 use crate::canon::{Factor, Printer, Sum, Term};
 use crate::rational::Rational;
@@ -465,6 +465,19 @@ fn escape(s: &str) -> String {
         .replace('$', "\\$")
 }
 
+/// Running text with the few symbols verify's sentences use (±, π, θ, ≤, ≥) in math mode.
+fn text_tex(s: &str) -> String {
+    [
+        ("±", "$\\pm$"),
+        ("π", "$\\pi$"),
+        ("θ", "$\\theta$"),
+        ("≤", "$\\le$"),
+        ("≥", "$\\ge$"),
+    ]
+    .iter()
+    .fold(escape(s), |t, (u, tex)| t.replace(u, tex))
+}
+
 /// The whole derivation of `v` as a standalone LaTeX document (article, amsmath).
 pub fn document(v: &Verification) -> String {
     let d = &v.derivation;
@@ -567,28 +580,69 @@ pub fn document(v: &Verification) -> String {
         }
         out.push_str("\\end{align*}\n");
     };
-    averaged(
-        &mut out,
-        format!(
-            "Averaged system $\\dot{{\\bar{{\\mathbf{{x}}}}}} = {series}${}",
-            if d.truncated() {
-                format!(", the series cut at order {}", d.max_order)
-            } else {
-                String::new()
-            }
-        ),
-        &d.averaged,
+    let taylor_title = format!(
+        "Averaged system $\\dot{{\\bar{{\\mathbf{{x}}}}}} = {series}${}",
+        if d.truncated() {
+            format!(", the series cut at order {}", d.max_order)
+        } else {
+            String::new()
+        }
     );
+    let problem = d.series.problem();
+    let taylor_title = match (&problem, &d.exact) {
+        (Some(why), Ok(_)) => format!(
+            "Taylor form {}, not the averaged system: {}",
+            taylor_title.trim_start_matches("Averaged system "),
+            text_tex(why)
+        ),
+        _ => taylor_title,
+    };
+    averaged(&mut out, taylor_title, &d.averaged);
     if let Ok(e) = &d.exact {
-        averaged(
-            &mut out,
-            "Exact first-order average $\\dot{\\bar{\\mathbf{x}}} = \\langle F\\rangle$ \
-             ($\\operatorname{sat}$ clamps to $[-1, 1]$)"
-                .to_string(),
-            &e.printed(),
+        let title = format!(
+            "{} $\\dot{{\\bar{{\\mathbf{{x}}}}}} = \\langle F\\rangle$ \
+             ($\\operatorname{{sat}}$ clamps to $[-1, 1]$)",
+            if problem.is_some() {
+                "Averaged system: the exact first-order average"
+            } else {
+                "Exact first-order average"
+            }
         );
-        if !e.is_closed() {
-            out.push_str("Terms averaged by quadrature are not shown.\n");
+        if e.is_closed() {
+            averaged(&mut out, title, &e.printed());
+        } else {
+            // The closed part, then each term without a closed form as its phase mean.
+            let phase = |name: &str| {
+                (name == crate::exact::PHASE).then(|| {
+                    vocesc_core::expr::call(vocesc_core::expr::Func::Sin, Expr::sym("theta"))
+                })
+            };
+            let _ = writeln!(out, "\n\\paragraph{{{title}}}\n\\begin{{align*}}");
+            let n = names.len();
+            for (k, (s, c)) in names.iter().zip(e.printed()).enumerate() {
+                let mut rhs = Vec::new();
+                if !matches!(c, Expr::Num(v) if v == 0.0) {
+                    rhs.push(expression(&p, &c, true));
+                }
+                for t in e.terms.iter().filter(|t| t.component == k) {
+                    if let crate::exact::Method::Quadrature { .. } = t.method {
+                        rhs.push(format!(
+                            "\\bigl\\langle {} \\bigr\\rangle_{{\\theta}}",
+                            expression(&p, &t.term.substitute(&phase), true)
+                        ));
+                    }
+                }
+                if rhs.is_empty() {
+                    rhs.push("0".into());
+                }
+                let _ = write!(out, "  {} &= {}", averaged_lhs(s), rhs.join(" + "));
+                out.push_str(if k + 1 < n { " \\\\\n" } else { "\n" });
+            }
+            out.push_str("\\end{align*}\n");
+            out.push_str(
+                "where $\\langle g\\rangle_\\theta = \\frac{1}{2\\pi}\\int_0^{2\\pi} g\\,d\\theta$ \
+                 is computed by Gauss--Chebyshev quadrature (64 nodes in $\\sin\\theta$).\n",
+            );
         }
     }
     out.push_str("\\end{document}\n");

@@ -497,6 +497,8 @@ pub fn json(v: &Verification) -> Value {
         },
         "exact_average": exact_json(d, p, names),
         "series": series_json(d),
+        "dither_reaches_j": d.unreached.is_none(),
+        "undithered_j_coordinates": d.unreached.as_ref().map(|u| u.coordinates.clone()),
         "averaged_system": if d.taylor_is_average() { "averaged" } else { "exact_average" },
         "validity": v.validity.as_ref().map(validity::json),
         "checks": checks,
@@ -506,6 +508,7 @@ pub fn json(v: &Verification) -> Value {
             "checks_s": t.checks.iter().map(|(id, s)| (id.to_string(), json!(s))).collect::<serde_json::Map<_, _>>(),
             "total_s": t.total,
         },
+        "verdict": short::verdict(v),
         "ok": v.ok(),
     })
 }

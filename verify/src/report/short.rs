@@ -128,6 +128,10 @@ fn first_sentence(s: &str) -> &str {
 /// another check is named first.
 pub fn verdict(v: &Verification) -> String {
     let find = |id: &str| v.results.iter().find(|(r, _)| r.id == id);
+    // A structural zero first: no check can make ESC seek where the dither does not reach J.
+    if let Some(u) = &v.derivation.unreached {
+        return u.text();
+    }
     if v.results.is_empty() {
         return "derived only (--derive-only): no numerical check was run".into();
     }
@@ -240,6 +244,9 @@ pub fn summary(v: &Verification, style: Style) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "verify {} ({})", v.model.file, v.model.name);
     let d = &v.derivation;
+    if let Some(u) = &d.unreached {
+        let _ = writeln!(out, "  {}", u.text());
+    }
     let printer = crate::canon::Printer::of(&v.model);
     match (&d.exact, d.series.problem()) {
         (Ok(e), Some(problem)) => {
