@@ -23,6 +23,7 @@
 //! | learning loop gain | q̇ → û → q̇ (−k s ∇J · C) | T·√(k·\|C·∇J\|) |
 //! | learning rate | q → û → q̇ → q (−k s (q̇ + A s)ᵀ∇²J · C · I) | T·(k·max_s \|s·(q̇ + A s)ᵀ∇²J C\|)^⅓ |
 //! | resonance | the linearized plant driven at ω | ρ((K − ω²I + iωB)⁻¹(K + iωB)) |
+//! | plant faster than the dither | the linearized plant's fastest mode ω_n = max \|λ\| | 2ω_n/ω |
 //!
 //! The rest of the block ∂F_q̇/∂q, C·k s ∇Jᵀ, closes the cycle q → q̇ → q with the same
 //! magnitude k·|s|·|C·∇J| as the loop-gain cycle, so it is not counted twice.
@@ -41,6 +42,12 @@
 //! term is the spectral radius of the relative deviation, (K − ω²I + iωB)⁻¹(K + iωB). It is
 //! ≈ ω_n²/ω² + β/ω far above the natural frequencies and peaks near ω = ω_n (the shipped
 //! `compare_mass_spring` runs at ω = 3.2 against ω_n = √10: 1.18).
+//!
+//! The last term says in words what the stiffness and damping terms imply: averaging needs the
+//! dither faster than the plant, and from ω_n = ω/2 on (2ω_n/ω ≥ 1) the plant's fastest mode
+//! follows the dither instead of averaging it (a spring k = 10⁴ against ω = 50: ω_n = 100,
+//! 2ω_n/ω = 4). With |λ| ≤ B + √K it is at most (2/π)·max(damping, stiffness), so it never
+//! decides the reading alone; it names the cause.
 //!
 //! All terms scale as 1/ω for large ω (the resonance term as 1/ω or faster), so doubling ω
 //! halves the largest one.
@@ -276,6 +283,20 @@ fn mean_jacobians(avg: &mut QuadratureAverage, n: usize, z: &[f64]) -> (Vec<f64>
     (dq, dv)
 }
 
+/// ω_n: the largest |λ| of the linearized plant q̈ = ∂⟨f⟩/∂q·q + ∂⟨f⟩/∂q̇·q̇ (its fastest mode;
+/// √κ for a spring κ with light damping). ∞ when the eigenvalues cannot be computed.
+pub fn plant_rate(n: usize, dfq: &[f64], dfv: &[f64]) -> f64 {
+    let m = nalgebra::DMatrix::from_fn(2 * n, 2 * n, |i, j| match (i < n, j < n) {
+        (true, true) => 0.0,
+        (true, false) => f64::from(u8::from(j - n == i)),
+        (false, true) => dfq[(i - n) * n + j],
+        (false, false) => dfv[(i - n) * n + (j - n)],
+    });
+    crate::linalg::eigenvalues(&m).map_or(f64::INFINITY, |e| {
+        e.iter().fold(0.0, |r, l| r.max(l.norm()))
+    })
+}
+
 /// The resonance number ρ((K − ω²I + iωB)⁻¹(K + iωB)), K = −∂⟨f⟩/∂q, B = −∂⟨f⟩/∂q̇.
 pub fn resonance(n: usize, dfq: &[f64], dfv: &[f64], omega: f64) -> f64 {
     let i_w = Complex::new(0.0, omega);
@@ -312,6 +333,7 @@ pub fn indicators_at(model: &Model, omega: f64) -> vocesc_core::Result<Validity>
 
     let (mut damping, mut stiffness, mut loop_gain, mut learning, mut reso) =
         (Max::new(), Max::new(), Max::new(), Max::new(), Max::new());
+    let mut speed = Max::new();
     let mut grad = vec![0.0; n];
     let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
     for (label, z) in &states {
@@ -363,6 +385,7 @@ pub fn indicators_at(model: &Model, omega: f64) -> vocesc_core::Result<Validity>
             format!("{label}, phase mean ∂⟨f⟩/∂q̇")
         });
         reso.offer(resonance(n, &mq, &mv, omega), || label.to_string());
+        speed.offer(2.0 * plant_rate(n, &mq, &mv) / omega, || label.to_string());
     }
     let terms = vec![
         Term {
@@ -394,6 +417,12 @@ pub fn indicators_at(model: &Model, omega: f64) -> vocesc_core::Result<Validity>
             name: "resonance ρ((K − ω² + iωB)⁻¹(K + iωB))",
             value: reso.value,
             at: reso.at,
+        },
+        Term {
+            id: "plant_speed",
+            name: "plant faster than the dither 2ω_n/ω",
+            value: speed.value,
+            at: speed.at,
         },
     ];
     let largest = (0..terms.len())

@@ -207,7 +207,7 @@ fn reports_show_the_indicators() {
     let json = verify::report::json(&v);
     assert_eq!(json["validity"]["largest"], "loop_gain");
     assert_eq!(json["validity"]["reading"], "marginal");
-    assert_eq!(json["validity"]["terms"].as_array().unwrap().len(), 5);
+    assert_eq!(json["validity"]["terms"].as_array().unwrap().len(), 6);
     let lg = json["validity"]["largest_value"].as_f64().unwrap();
     // T·√(k·|c·∇J(q0)|) = (2π/50)·√(5·3·4).
     let want = std::f64::consts::TAU / 50.0 * 60f64.sqrt();
