@@ -179,4 +179,57 @@ mod tests {
             );
         }
     }
+
+    /// A divergent bracket series (models/zoo/stribeck.toml: tanh(50·ẋ) has radius π/100 in ẋ,
+    /// the dither sweeps ±0.5) is not integrated as if it were the averaged system: the case
+    /// says why instead (on main, its adaptive integration ran for minutes without a budget).
+    #[test]
+    fn a_divergent_series_is_not_integrated() {
+        let m = model("zoo/stribeck");
+        let times: Vec<f64> = (0..=20).map(|i| i as f64).collect();
+        match integrate_on(&m, &derive(&m), &times, 1e12) {
+            Err(why) => assert!(
+                why.starts_with(
+                    "not integrated: the Taylor form diverges here: tanh(50*x_dot) has radius 0.0314"
+                ),
+                "{why}"
+            ),
+            Ok(r) => panic!("integrated: {:?}", r.map(|t| t.len())),
+        }
+    }
+
+    /// The adaptive run has a budget: a spring of ω_n = 2·10⁴ rad/s (α = 4·10⁸) needs more than
+    /// 20 s · 2·10⁴ / 3.3 ≈ 1.2·10⁵ DP5 steps (its stability limit alone), past the 10⁵ floor of
+    /// `averaged_step_budget`, so the closed form is integrated again with fixed-step RK4 at
+    /// 1e-4 s (stable: h·ω_n = 2 < 2.8): the result is that RK4 run, to the bit (the
+    /// unbudgeted adaptive run gives other bits).
+    #[test]
+    fn the_adaptive_run_falls_back_past_its_budget() {
+        let src = "[parameters]\nalpha = 4e8\n[plant]\ncoordinates = [\"x\"]\n\
+                   f = [\"-alpha*x - 2*x_dot\"]\nJ = \"(x - 1)^2\"\n[esc]\nc = [3]\na = [0.3]\n\
+                   k = 5\nomega = 50\n[initial]\nq = [0.001]\n[simulation]\nt_end = 20\n";
+        let m = Model::parse(src, "stiff.toml", "stiff").unwrap();
+        let times: Vec<f64> = (0..=20).map(|i| i as f64).collect();
+        let d = derive(&m);
+        let got = integrate_on(&m, &d, &times, 1e12);
+        let d = d.unwrap();
+        let mut field = verify::average::ClosedForm::new(
+            &verify::symbolic_gains(&m),
+            &d.averaged,
+            &verify::averaged_label(&d),
+        )
+        .unwrap();
+        let (rk4, _) = integrate(
+            &mut Autonomous(&mut field as &mut dyn AveragedField),
+            0.0,
+            &m.initial_state(),
+            &times,
+            &Options::rk4(DEFAULT_MAX_STEP).with_bound(1e12),
+        )
+        .unwrap();
+        assert_eq!(
+            bits(&got),
+            rk4.x.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+    }
 }

@@ -12,6 +12,7 @@ mod paper;
 mod report_json;
 mod sympy;
 mod validity;
+mod zoo;
 
 use std::path::PathBuf;
 
