@@ -79,7 +79,7 @@ pub enum Averaged {
     /// The Taylor form Z + Σ ⟨sin^j⟩/j!·ad^j Z.
     Taylor(ClosedForm),
     /// The exact first-order average.
-    Exact(crate::exact::ExactField),
+    Exact(Box<crate::exact::ExactField>),
 }
 
 impl Averaged {
@@ -101,14 +101,14 @@ impl Averaged {
             )
         })?;
         crate::exact::ExactField::new(model, exact)
-            .map(Averaged::Exact)
+            .map(|e| Averaged::Exact(Box::new(e)))
             .map_err(|e| format!("the exact average does not compile: {e}"))
     }
 
     fn inner(&mut self) -> &mut dyn AveragedField {
         match self {
             Averaged::Taylor(t) => t,
-            Averaged::Exact(e) => e,
+            Averaged::Exact(e) => e.as_mut(),
         }
     }
 }

@@ -221,7 +221,9 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
     // exact average, evaluated numerically (Jacobian by central differences), so a divergent
     // series is never taken for the averaged system.
     let exact = match (&cx.averaged, cx.derivation.exact.as_ref()) {
-        (Ok(crate::average::Averaged::Exact(e)), Ok(avg)) => Some((e.clone(), &avg.transformed)),
+        (Ok(crate::average::Averaged::Exact(e)), Ok(avg)) => {
+            Some(((**e).clone(), &avg.transformed))
+        }
         _ => None,
     };
     let avg = match &exact {
