@@ -7,6 +7,7 @@ use std::fmt::Write;
 
 use crate::checks::{CheckResult, Verdict};
 use crate::expect::Outcome;
+use crate::validity::Reading;
 use crate::{averaged_label, Verification};
 
 /// ANSI colours, or none (not a terminal, or `NO_COLOR` set).
@@ -135,10 +136,24 @@ pub fn verdict(v: &Verification) -> String {
     if v.results.is_empty() {
         return "derived only (--derive-only): no numerical check was run".into();
     }
+    // Outside the averaging regime (the validity indicators read "does not hold"), check 6's
+    // second-order lift failing its order is the regime, not a defect of the derivation.
+    let outside = v
+        .validity
+        .as_ref()
+        .is_some_and(|val| matches!(val.reading, Reading::DoesNotHold { .. }));
+    let lift_only = |r: &CheckResult| {
+        r.id == "higher_order"
+            && r.criteria
+                .iter()
+                .filter(|c| !c.holds)
+                .all(|c| c.id.starts_with("lift2_order"))
+    };
     let defects: Vec<&CheckResult> = v
         .results
         .iter()
         .filter(|(r, o)| !o.ok() && !matches!(r.id, "trajectories" | "equilibrium"))
+        .filter(|(r, _)| !(outside && lift_only(r)))
         .map(|(r, _)| r)
         .collect();
     // A loop that does not run leaves nothing to compare: say so rather than blame the checks
@@ -216,8 +231,14 @@ pub fn verdict(v: &Verification) -> String {
                 .iter()
                 .filter(|(r, _)| matches!(r.id, "trajectories" | "equilibrium"))
                 .any(|(_, o)| matches!(o, Outcome::ExpectedFail));
+            let regime = match (&v.validity, declared) {
+                (Some(val), false) if outside => {
+                    format!("; the validity indicators read: averaging {}", val.reading)
+                }
+                _ => String::new(),
+            };
             format!(
-                "{head} no — {}{}",
+                "{head} no — {}{}{regime}",
                 why.join("; and "),
                 if declared {
                     " (declared in the model file)"

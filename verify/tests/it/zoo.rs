@@ -275,3 +275,31 @@ fn stiff_plant_is_faster_than_the_dither() {
     let got = m.term("plant_speed").unwrap().value;
     assert!((got - want).abs() <= 1e-6 * want, "{got} vs {want}");
 }
+
+/// The stiff plant's verdict is the regime, not a defect: check 6's second-order lift fails its
+/// order there because averaging does not hold (the indicators say so), and the verdict says
+/// that, naming the plant faster than the dither.
+#[test]
+fn stiff_plant_verdict_is_the_regime_not_a_defect() {
+    let v = verify::verify(&zoo_path("stiff"), &verify::Settings::default()).unwrap();
+    let verdict = verify::report::short::verdict(&v);
+    assert!(
+        verdict.starts_with("the paper's averaged system holds for this plant: no — "),
+        "{verdict}"
+    );
+    assert!(
+        verdict.contains("the validity indicators read: averaging does not hold")
+            && verdict.contains("plant faster than the dither 2ω_n/ω"),
+        "{verdict}"
+    );
+    let (h, _) = v
+        .results
+        .iter()
+        .find(|(r, _)| r.id == "higher_order")
+        .unwrap();
+    assert!(h
+        .criteria
+        .iter()
+        .any(|c| !c.holds && c.id.starts_with("lift2_order")));
+    assert!(!v.ok());
+}
