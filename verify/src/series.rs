@@ -128,10 +128,9 @@ impl Series {
                 ratio,
                 cut,
             } => Some(format!(
-                "the Taylor form diverges here: its terms grow (ratio {} between orders {} and {})",
-                g(*ratio),
-                cut - cut % 2 - 2,
-                cut - cut % 2
+                "the Taylor form diverges here: its terms grow (ratio {} between the last two even \
+                 orders up to {cut})",
+                g(*ratio)
             )),
             Series::NotConverged {
                 cut,
@@ -392,5 +391,27 @@ pub fn assess(model: &Model, orders: &[Order], vanishing: Option<usize>, cut: us
         cut,
         nearest,
         remainder,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    /// The distances by hand: tan's poles at ±π/2, 3π/2, …; asin's branch points at ±1; tanh and
+    /// atan the worst case over real arguments (iπ/2 and i away at argument 0).
+    #[test]
+    fn distances_to_the_nearest_singularity() {
+        let close = |a: f64, b: f64| assert!((a - b).abs() <= 1e-15, "{a} vs {b}");
+        close(Kind::Tan.distance(0.0).0, FRAC_PI_2);
+        close(Kind::Tan.distance(1.5).0, FRAC_PI_2 - 1.5);
+        close(Kind::Tan.distance(-1.5).0, FRAC_PI_2 - 1.5);
+        close(Kind::Tan.distance(PI).0, FRAC_PI_2);
+        close(Kind::Asin.distance(0.5).0, 0.5);
+        close(Kind::Asin.distance(-0.75).0, 0.25);
+        close(Kind::Tanh.distance(3.0).0, FRAC_PI_2);
+        close(Kind::Atan.distance(3.0).0, 1.0);
+        close(Kind::Zero.distance(-0.2).0, 0.2);
     }
 }
