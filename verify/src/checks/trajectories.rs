@@ -54,6 +54,12 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
     );
     let n = cx.model.n();
     let omega = cx.options.omega;
+    if let Some(problem) = cx.derivation.series.problem() {
+        r.details.push(format!(
+            "{problem}: the averaged system compared here (\"closed form\") is the exact \
+             average ⟨F⟩, not the Taylor form"
+        ));
+    }
     let closed = match &cx.closed_run {
         Ok(t) => Some(t),
         Err(e) => {
