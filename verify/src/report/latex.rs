@@ -635,7 +635,13 @@ pub fn document(v: &Verification) -> String {
                 if rhs.is_empty() {
                     rhs.push("0".into());
                 }
-                let _ = write!(out, "  {} &= {}", averaged_lhs(s), rhs.join(" + "));
+                // One term a line: a phase mean is long.
+                let _ = write!(
+                    out,
+                    "  {} &= {}",
+                    averaged_lhs(s),
+                    rhs.join(" \\\\\n  &\\quad + ")
+                );
                 out.push_str(if k + 1 < n { " \\\\\n" } else { "\n" });
             }
             out.push_str("\\end{align*}\n");

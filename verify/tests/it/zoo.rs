@@ -303,3 +303,41 @@ fn stiff_plant_verdict_is_the_regime_not_a_defect() {
         .any(|c| !c.holds && c.id.starts_with("lift2_order")));
     assert!(!v.ok());
 }
+
+/// The LaTeX document shows the exact average as the averaged system, each quadrature term as
+/// ⟨g⟩_θ with its definition, titles the Taylor form as not the averaged system, and compiles
+/// with pdflatex without errors or overfull boxes.
+#[test]
+fn stribeck_latex_shows_the_exact_average_with_its_phase_means() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("latex-zoo-stribeck");
+    std::fs::create_dir_all(&dir).unwrap();
+    let tex = dir.join("stribeck.tex");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_verify"))
+        .args(["--derive-only", "--latex"])
+        .arg(&tex)
+        .arg(zoo_path("stribeck"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc = std::fs::read_to_string(&tex).unwrap();
+    let exact = doc
+        .find("\\paragraph{Averaged system: the exact first-order average")
+        .expect("the exact average titled as the averaged system");
+    assert_eq!(doc[exact..].matches("\\bigr\\rangle_{\\theta}").count(), 2);
+    assert!(doc[exact..].contains("where $\\langle g\\rangle_\\theta = \\frac{1}{2\\pi}"));
+    assert!(doc.contains("\\paragraph{Taylor form"), "{doc}");
+    assert!(doc.contains("not the averaged system: the Taylor form diverges here"));
+    assert!(!doc.contains("not shown"));
+    let o = std::process::Command::new("pdflatex")
+        .args(["-interaction=nonstopmode", "-halt-on-error", "stribeck.tex"])
+        .current_dir(&dir)
+        .output()
+        .expect("pdflatex (Debian texlive-latex-base)");
+    let log = std::fs::read_to_string(dir.join("stribeck.log")).unwrap_or_default();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let bad: Vec<&str> = log
+        .lines()
+        .filter(|l| l.starts_with("Overfull \\hbox") || l.starts_with("! "))
+        .collect();
+    assert!(bad.is_empty(), "{bad:?}");
+}
