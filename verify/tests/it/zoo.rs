@@ -341,3 +341,54 @@ fn stribeck_latex_shows_the_exact_average_with_its_phase_means() {
         .collect();
     assert!(bad.is_empty(), "{bad:?}");
 }
+
+/// Check 4 on stribeck solves the exact average (the Taylor form diverges), by hand: û' = a1·k·(1
+/// − x) puts x* = 1; at v = 0 the friction's phase mean vanishes (odd in s), so û* = (k_s + k3)/c1
+/// = 2.25; the Jacobian is [[0, 1, 0], [−(k_s + 3k3), D, c1], [−a1·k, 0, 0]] with
+/// D = −b − ⟨∂_v[(F_c + F_s e^{−(v/v_s)²}) tanh(50v)] at v = a1 sin θ⟩ (a 20 000-point midpoint
+/// rule here). Its largest real eigenvalue against check 4's: the code's phase mean is 64-node
+/// Gauss–Chebyshev quadrature of a front 0.02 wide in v, measured 2.3e-4 off (relative), so
+/// ±1e-3 relative.
+#[test]
+fn stribeck_equilibrium_is_the_exact_averages() {
+    let v = verify::verify(&zoo_path("stribeck"), &verify::Settings::default()).unwrap();
+    let (r, _) = v
+        .results
+        .iter()
+        .find(|(r, _)| r.id == "equilibrium")
+        .unwrap();
+    let (k_s, k3, b, f_c, f_s, v_s, a1, c1, k) = (4.0, 0.5, 0.2, 0.3, 0.2, 0.1, 0.5, 2.0, 1.0);
+    let n = 20_000;
+    let dfriction = |w: f64| {
+        let t = (50.0 * w).tanh();
+        let e = (-(w / v_s).powi(2)).exp();
+        (f_s * e * (-2.0 * w / (v_s * v_s))) * t + (f_c + f_s * e) * 50.0 * (1.0 - t * t)
+    };
+    let mean: f64 = (0..n)
+        .map(|i| dfriction(a1 * (2.0 * PI * (i as f64 + 0.5) / n as f64).sin()))
+        .sum::<f64>()
+        / n as f64;
+    let d = -b - mean;
+    let jac = nalgebra::DMatrix::from_row_slice(
+        3,
+        3,
+        &[0.0, 1.0, 0.0, -(k_s + 3.0 * k3), d, c1, -a1 * k, 0.0, 0.0],
+    );
+    let want = verify::linalg::eigenvalues(&jac)
+        .unwrap()
+        .iter()
+        .fold(f64::NEG_INFINITY, |m, l| m.max(l.re));
+    let got = r.number("max_real_eigenvalue").unwrap();
+    assert!(
+        (got - want).abs() <= 1e-3 * want.abs(),
+        "{got} vs {want} (D = {d})"
+    );
+    assert!(want < 0.0);
+    assert!(
+        r.details
+            .iter()
+            .any(|d| d.starts_with("the equilibrium of the exact average")),
+        "{:?}",
+        r.details
+    );
+}
