@@ -36,7 +36,9 @@ pub mod normal;
 pub mod numeric;
 pub mod pins;
 pub mod rational;
+pub mod reach;
 pub mod report;
+pub mod series;
 pub mod update;
 pub mod validity;
 

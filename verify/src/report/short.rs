@@ -7,6 +7,7 @@ use std::fmt::Write;
 
 use crate::checks::{CheckResult, Verdict};
 use crate::expect::Outcome;
+use crate::validity::Reading;
 use crate::{averaged_label, Verification};
 
 /// ANSI colours, or none (not a terminal, or `NO_COLOR` set).
@@ -128,9 +129,19 @@ fn first_sentence(s: &str) -> &str {
 /// another check is named first.
 pub fn verdict(v: &Verification) -> String {
     let find = |id: &str| v.results.iter().find(|(r, _)| r.id == id);
+    // A structural zero first: no check can make ESC seek where the dither does not reach J.
+    if let Some(u) = &v.derivation.unreached {
+        return u.text();
+    }
     if v.results.is_empty() {
         return "derived only (--derive-only): no numerical check was run".into();
     }
+    // Outside the averaging regime (the validity indicators read "does not hold"), a "no" names
+    // the regime.
+    let outside = v
+        .validity
+        .as_ref()
+        .is_some_and(|val| matches!(val.reading, Reading::DoesNotHold { .. }));
     let defects: Vec<&CheckResult> = v
         .results
         .iter()
@@ -195,8 +206,14 @@ pub fn verdict(v: &Verification) -> String {
                 .iter()
                 .filter(|(r, _)| matches!(r.id, "trajectories" | "equilibrium"))
                 .any(|(_, o)| matches!(o, Outcome::ExpectedFail));
+            let regime = match (&v.validity, declared) {
+                (Some(val), false) if outside => {
+                    format!("; the validity indicators read: averaging {}", val.reading)
+                }
+                _ => String::new(),
+            };
             format!(
-                "{head} no — {}{}{}",
+                "{head} no — {}{}{regime}{}",
                 why.join("; and "),
                 if declared {
                     " (declared in the model file)"
@@ -254,11 +271,36 @@ pub fn summary(v: &Verification, style: Style) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "verify {} ({})", v.model.file, v.model.name);
     let d = &v.derivation;
-    let _ = writeln!(out, "  averaged system, {}:", averaged_label(d));
+    if let Some(u) = &d.unreached {
+        let _ = writeln!(out, "  {}", u.text());
+    }
     let printer = crate::canon::Printer::of(&v.model);
-    super::components(&mut out, &printer, &d.fields.state, &d.averaged, "'");
-    if d.vanishing.is_none() {
-        let _ = writeln!(out, "  {}", super::vanishing_text(d));
+    match (&d.exact, d.series.problem()) {
+        (Ok(e), Some(problem)) => {
+            let _ = writeln!(
+                out,
+                "  {problem}: the averaged system is the exact first-order \
+                 average ⟨F⟩, not the Taylor form (which is in --verbose):"
+            );
+            let texts = super::exact_components(&printer, e);
+            super::text_components(&mut out, &d.fields.state, &texts, "'");
+            if !e.is_closed() {
+                let _ = writeln!(out, "    where {}", super::AVG_THETA_DEFINITION);
+            }
+        }
+        (exact, problem) => {
+            let _ = writeln!(out, "  averaged system, {}:", averaged_label(d));
+            super::components(&mut out, &printer, &d.fields.state, &d.averaged, "'");
+            if d.vanishing.is_none() {
+                let _ = writeln!(out, "  {}", super::vanishing_text(d));
+            }
+            if let (Err(e), Some(problem)) = (exact, problem) {
+                let _ = writeln!(
+                    out,
+                    "  {problem}, and the exact average was not formed: {e}"
+                );
+            }
+        }
     }
     let defects: Vec<String> = d
         .orders
