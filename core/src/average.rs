@@ -35,12 +35,14 @@ use crate::esc::EscLaw;
 use crate::integrate::OdeSystem;
 use crate::model::Model;
 use crate::plant::Plant;
+pub use crate::quadrature::Estimate;
+use crate::quadrature::{gauss_kronrod, KinkFinder};
 
 /// Default number of Gauss–Chebyshev nodes M.
 pub const DEFAULT_NODES: usize = crate::model::DEFAULT_AVERAGE_NODES;
 
 /// Phases at which each kink argument is sampled to find its sign changes.
-pub const KINK_SAMPLES: usize = 64;
+pub const KINK_SAMPLES: usize = crate::quadrature::KINK_SAMPLES;
 
 /// The nodes x_j and weights w_j of n-point Gauss–Legendre quadrature on [−1, 1] (exact for
 /// polynomials of degree ≤ 2n − 1), by Newton's method on the Legendre polynomial P_n.
@@ -137,6 +139,14 @@ pub struct QuadratureAverage {
     batch_out: Vec<f64>,
     /// Gauss–Legendre rule per arc, when f has kinks on the dither path.
     arcs: Option<ArcRule>,
+    /// Adaptive Gauss–Kronrod over the arcs, when f is not a polynomial in the velocities away
+    /// from its kinks (a steep smooth term such as tanh(50·v)).
+    adaptive: bool,
+    finder: KinkFinder,
+    breaks: Vec<f64>,
+    slopes: Vec<f64>,
+    /// Whether the last break search was resolved within its budget.
+    kinks_resolved: bool,
 }
 
 /// Quadrature split at the kinks: Gauss–Legendre on each arc between sign changes.
@@ -144,11 +154,6 @@ pub struct QuadratureAverage {
 struct ArcRule {
     x: Vec<f64>,
     w: Vec<f64>,
-    /// Kink argument values, one row of `kink_count` per sample phase.
-    samples: Vec<f64>,
-    /// Arc boundaries in φ ∈ [−π/2, π/2].
-    breaks: Vec<f64>,
-    kink_out: Vec<f64>,
 }
 
 impl QuadratureAverage {
@@ -167,18 +172,17 @@ impl QuadratureAverage {
     pub fn from_parts(plant: Plant, law: EscLaw, m: usize) -> Self {
         let n = plant.n();
         let kinks = plant.kink_count();
+        let plant_breaks = kinks + plant.soft_kink_count();
         let dithered = law.a().iter().any(|&a| a != 0.0);
-        let arcs = (kinks > 0 && dithered).then(|| {
-            let (x, w) = gauss_legendre((m / 2).max(8));
-            ArcRule {
-                x,
-                w,
-                samples: vec![0.0; (KINK_SAMPLES + 1) * kinks],
-                breaks: Vec::with_capacity(KINK_SAMPLES + 2),
-                kink_out: vec![0.0; kinks],
-            }
-        });
         let nodes = chebyshev_nodes(m.max(1));
+        let polynomial = plant
+            .velocity_degree()
+            .is_some_and(|d| (d as usize) < 2 * nodes.len());
+        let adaptive = dithered && (plant.soft_kink_count() > 0 || (kinks == 0 && !polynomial));
+        let arcs = (kinks > 0 && dithered && !adaptive).then(|| {
+            let (x, w) = gauss_legendre((m / 2).max(8));
+            ArcRule { x, w }
+        });
         QuadratureAverage {
             n,
             plant,
@@ -190,12 +194,23 @@ impl QuadratureAverage {
             f_out: vec![0.0; n],
             g_out: vec![0.0; n],
             arcs,
+            adaptive,
+            finder: KinkFinder::default(),
+            breaks: Vec::new(),
+            slopes: vec![0.0; n * (plant_breaks)],
+            kinks_resolved: true,
         }
     }
 
     /// Whether the phase is split at kinks of f (module doc) rather than Gauss–Chebyshev.
     pub fn splits_at_kinks(&self) -> bool {
         self.arcs.is_some()
+    }
+
+    /// Whether the mean is taken by the adaptive, error-controlled rule (module doc): f is not a
+    /// polynomial in the velocities away from its kinks.
+    pub fn is_adaptive(&self) -> bool {
+        self.adaptive
     }
 
     /// Set the dithered velocities q̇ + A·s in `inputs`.
@@ -207,9 +222,139 @@ impl QuadratureAverage {
 
     /// ⟨f(q, q̇ + A sin θ)⟩_θ at (q, q̇), written into `out` (len n).
     pub fn mean_f(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) {
+        if self.adaptive {
+            self.mean_f_adaptive(q, q_dot, out);
+            return;
+        }
         if self.arcs.is_some() {
             return self.mean_f_split(q, q_dot, out);
         }
+        self.mean_f_chebyshev(q, q_dot, out);
+    }
+
+    /// ⟨f(q, q̇ + A sin θ)⟩_θ at (q, q̇) into `out`, with its error estimate: the same value as
+    /// [`QuadratureAverage::mean_f`]. The estimate is a rounding bound for the Gauss–Chebyshev
+    /// rule (exact for f polynomial of degree ≤ 2M − 1 in the velocities), the adaptive rule's own
+    /// for the adaptive rule, and, for the fixed kink-split rule, its difference from the
+    /// adaptive rule on the same arcs plus that rule's estimate; ∞ when the kinks could not all
+    /// be located within the budget.
+    pub fn mean_f_with_error(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) -> Estimate {
+        if self.adaptive {
+            return self.mean_f_adaptive(q, q_dot, out);
+        }
+        if self.arcs.is_some() {
+            self.mean_f_split(q, q_dot, out);
+            let mut check = vec![0.0; self.n];
+            let mut est = self.kronrod_on_breaks(q_dot, &mut check);
+            let diff = out
+                .iter()
+                .zip(&check)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            est.error += diff;
+            est.resolved = est.error <= est.tolerance;
+            if !self.kinks_resolved {
+                est.error = f64::INFINITY;
+                est.resolved = false;
+            }
+            return est;
+        }
+        self.mean_f_chebyshev(q, q_dot, out);
+        let m = self.nodes.len();
+        let worst = self
+            .batch_out
+            .chunks_exact(m)
+            .map(|row| row.iter().map(|v| v.abs()).sum::<f64>() / m as f64)
+            .fold(0.0, f64::max);
+        Estimate::rounding(2.0 * m as f64 * f64::EPSILON * worst)
+    }
+
+    /// [`QuadratureAverage::field`] with the error estimate of its ⟨f⟩ ([`Self::mean_f_with_error`]).
+    pub fn field_with_error(&mut self, x: &[f64], dx: &mut [f64]) -> Estimate {
+        let n = self.n;
+        let mut mean = vec![0.0; n];
+        let est = self.mean_f_with_error(&x[..n], &x[n..2 * n], &mut mean);
+        self.field(x, dx);
+        // `field` took the mean again by the same rule: the same bits.
+        debug_assert!(mean
+            .iter()
+            .zip(&dx[n..2 * n])
+            .zip(self.law.c())
+            .all(|((m, d), c)| (m + c * x[2 * n]).to_bits() == d.to_bits() || m.is_nan()));
+        est
+    }
+
+    /// Find the breaks (kinks and soft kinks of f on the dither path) at (q, q̇) into
+    /// `self.breaks`, with −π/2 and π/2, sorted. `self.inputs[..n]` must hold q.
+    fn find_breaks(&mut self, q_dot: &[f64]) {
+        use std::f64::consts::FRAC_PI_2;
+        let n = self.n;
+        let a = self.law.a();
+        let count = self.plant.kink_count() + self.plant.soft_kink_count();
+        let inputs = std::cell::RefCell::new(&mut self.inputs);
+        let plant = std::cell::RefCell::new(&mut self.plant);
+        let slopes = &mut self.slopes;
+        self.breaks.clear();
+        self.breaks.push(-FRAC_PI_2);
+        let monotone = plant.borrow().break_monotone().to_vec();
+        self.kinks_resolved = self.finder.find(
+            &monotone,
+            &mut |phi, out| {
+                let mut x = inputs.borrow_mut();
+                Self::dither_inputs(&mut x[..], n, q_dot, a, phi.sin());
+                plant.borrow_mut().breaks(&x[..], out);
+            },
+            &mut |phi, out| {
+                let mut x = inputs.borrow_mut();
+                Self::dither_inputs(&mut x[..], n, q_dot, a, phi.sin());
+                plant.borrow_mut().break_slopes(&x[..], slopes);
+                let c = phi.cos();
+                for k in 0..count {
+                    out[k] = c * (0..n).map(|i| a[i] * slopes[k * n + i]).sum::<f64>();
+                }
+            },
+            &mut self.breaks,
+        );
+        self.breaks.push(FRAC_PI_2);
+        self.breaks.sort_by(f64::total_cmp);
+    }
+
+    /// Adaptive Gauss–Kronrod over the arcs of `self.breaks` (module doc), into `out`.
+    fn kronrod_on_breaks(&mut self, q_dot: &[f64], out: &mut [f64]) -> Estimate {
+        use std::f64::consts::PI;
+        let n = self.n;
+        let a = self.law.a();
+        let (inputs, plant) = (&mut self.inputs, &mut self.plant);
+        let mut est = gauss_kronrod(
+            &self.breaks,
+            n,
+            |phi, o| {
+                Self::dither_inputs(inputs, n, q_dot, a, phi.sin());
+                plant.f(inputs, o);
+            },
+            out,
+        );
+        out.iter_mut().for_each(|o| *o /= PI);
+        est.error /= PI;
+        est.tolerance /= PI;
+        est
+    }
+
+    /// The adaptive, error-controlled mean (module doc).
+    fn mean_f_adaptive(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) -> Estimate {
+        let n = self.n;
+        self.inputs[..n].copy_from_slice(q);
+        self.find_breaks(q_dot);
+        let mut est = self.kronrod_on_breaks(q_dot, out);
+        if !self.kinks_resolved {
+            est.error = f64::INFINITY;
+            est.resolved = false;
+        }
+        est
+    }
+
+    /// The Gauss–Chebyshev mean (module doc).
+    fn mean_f_chebyshev(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) {
         // All nodes in one batched pass of f's tape: row i of `batch_in` is state entry i at
         // every node (q_i, then q̇_i + a_i·s_j), row i of `batch_out` is f_i at every node.
         // Per node the arithmetic is that of one `Plant::f` call, and the sum runs over the
@@ -237,47 +382,19 @@ impl QuadratureAverage {
 
     /// The kink-split mean (module doc).
     fn mean_f_split(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) {
-        use std::f64::consts::{FRAC_PI_2, PI};
+        use std::f64::consts::PI;
         let n = self.n;
-        let Some(rule) = self.arcs.as_mut() else {
+        if self.arcs.is_none() {
+            return;
+        }
+        self.inputs[..n].copy_from_slice(q);
+        self.find_breaks(q_dot);
+        let Some(rule) = self.arcs.as_ref() else {
             return;
         };
-        let kinks = self.plant.kink_count();
         let a = self.law.a();
-        self.inputs[..n].copy_from_slice(q);
-        let phase = |i: usize| -FRAC_PI_2 + PI * i as f64 / KINK_SAMPLES as f64;
-        for i in 0..=KINK_SAMPLES {
-            Self::dither_inputs(&mut self.inputs, n, q_dot, a, phase(i).sin());
-            self.plant
-                .kinks(&self.inputs, &mut rule.samples[i * kinks..(i + 1) * kinks]);
-        }
-        rule.breaks.clear();
-        rule.breaks.push(-FRAC_PI_2);
-        for k in 0..kinks {
-            for i in 0..KINK_SAMPLES {
-                let (g0, g1) = (
-                    rule.samples[i * kinks + k],
-                    rule.samples[(i + 1) * kinks + k],
-                );
-                if g0 == 0.0 && i > 0 {
-                    rule.breaks.push(phase(i));
-                } else if g0 * g1 < 0.0 {
-                    let inputs = &mut self.inputs;
-                    let plant = &mut self.plant;
-                    let kink_out = &mut rule.kink_out;
-                    let (root, _) = illinois((phase(i), g0), (phase(i + 1), g1), |phi| {
-                        Self::dither_inputs(inputs, n, q_dot, a, phi.sin());
-                        plant.kinks(inputs, kink_out);
-                        kink_out[k]
-                    });
-                    rule.breaks.push(root);
-                }
-            }
-        }
-        rule.breaks.push(FRAC_PI_2);
-        rule.breaks.sort_by(f64::total_cmp);
         out.iter_mut().for_each(|o| *o = 0.0);
-        for arc in rule.breaks.windows(2) {
+        for arc in self.breaks.windows(2) {
             let (mid, half) = (0.5 * (arc[0] + arc[1]), 0.5 * (arc[1] - arc[0]));
             if half <= 0.0 {
                 continue;
@@ -294,52 +411,15 @@ impl QuadratureAverage {
     }
 }
 
-/// The root of g in (lo, hi), where g(lo) and g(hi) have opposite signs, by regula falsi with the
-/// Illinois modification (the end kept twice in a row has its g halved), falling back to the
-/// midpoint when an iterate leaves the bracket. Stops at g = 0, at a bracket narrower than
-/// 1e-15 (or 4 ulp), or after 60 evaluations. Returns the root and the number of evaluations.
-fn illinois(
-    (mut lo, mut glo): (f64, f64),
-    (mut hi, mut ghi): (f64, f64),
-    mut g: impl FnMut(f64) -> f64,
-) -> (f64, usize) {
-    let mut side = 0i8;
-    let mut root = 0.5 * (lo + hi);
-    let mut evaluations = 0;
-    for _ in 0..60 {
-        root = (lo * ghi - hi * glo) / (ghi - glo);
-        if !(root > lo && root < hi) {
-            root = 0.5 * (lo + hi);
-        }
-        let gr = g(root);
-        evaluations += 1;
-        if gr == 0.0 || hi - lo < 1e-15 {
-            break;
-        }
-        if (gr < 0.0) == (glo < 0.0) {
-            lo = root;
-            glo = gr;
-            if side == -1 {
-                ghi *= 0.5;
-            }
-            side = -1;
-        } else {
-            hi = root;
-            ghi = gr;
-            if side == 1 {
-                glo *= 0.5;
-            }
-            side = 1;
-        }
-        if (hi - lo).abs() < 4.0 * f64::EPSILON {
-            break;
-        }
-    }
-    (root, evaluations)
-}
-
 impl AveragedField for QuadratureAverage {
     fn describe(&self) -> String {
+        if self.adaptive {
+            return format!(
+                "exact first-order average, adaptive Gauss–Kronrod (G7/K15) quadrature over the \
+                 dither phase split at the kinks and steep terms of f (tolerance {:e})",
+                crate::quadrature::REL_TOL
+            );
+        }
         match &self.arcs {
             Some(rule) => format!(
                 "exact first-order average, Gauss–Legendre quadrature over the dither phase split \
@@ -394,7 +474,7 @@ mod tests {
             (0.9, -FRAC_PI_2, FRAC_PI_2 - PI / 64.0, 12),
         ] {
             let g = |phi: f64| phi.sin() - s;
-            let (root, evaluations) = super::illinois((lo, g(lo)), (hi, g(hi)), g);
+            let (root, evaluations) = crate::quadrature::illinois((lo, g(lo)), (hi, g(hi)), g);
             let want = f64::asin(s);
             assert!(
                 (root - want).abs() <= 4.0 * f64::EPSILON,
@@ -414,7 +494,7 @@ mod tests {
     #[test]
     fn the_kink_finder_bisects_when_the_iterate_lands_on_an_end() {
         let g = |phi: f64| if phi < 1.2 { -1e-300 } else { phi - 1.2 };
-        let (root, evaluations) = super::illinois((0.5, g(0.5)), (1.5, g(1.5)), g);
+        let (root, evaluations) = crate::quadrature::illinois((0.5, g(0.5)), (1.5, g(1.5)), g);
         assert!(
             (root - 1.2).abs() <= 1e-12,
             "root {root} (expected 1.2), {evaluations} evaluations"
@@ -526,21 +606,31 @@ mod tests {
         }
     }
 
-    /// Each arc gets ⌈m/2⌉ (at least 8) Gauss–Legendre nodes: an integrand that oscillates
-    /// within the arcs, ⟨cos(20(v + A sin θ))⟩ = J₀(20A)·cos(20v) beside Coulomb friction's
-    /// (2/π)·asin(v/A), is exact to 1e-12 only with that many (8 nodes per arc: off by ~1e-3).
+    /// Each arc gets ⌈m/2⌉ (at least 8) Gauss–Legendre nodes: an integrand of high degree within
+    /// the arcs, ⟨(2(v + A sin θ))²⁰⟩ by the binomial moments of sin θ beside Coulomb friction's
+    /// (2/π)·asin(v/A), is exact to 1e-12 only with that many (8 nodes per arc: off by more than
+    /// 1e-6). (A smooth non-polynomial term such as cos(20·v) goes to the adaptive rule instead.)
     #[test]
     fn each_arc_gets_half_the_nodes() {
-        let model = kinked("-mu*sign(x_dot) + cos(20*x_dot)", "0");
-        let v: f64 = 0.2;
-        let want = -0.5 * 2.0 / std::f64::consts::PI * (v / 0.5).asin()
-            + libm::j0(20.0 * 0.5) * (20.0 * v).cos();
+        let model = kinked("-mu*sign(x_dot) + (2*x_dot)^20", "0");
+        let (v, a): (f64, f64) = (0.2, 0.5);
+        let binomial =
+            |n: u64, k: u64| -> f64 { (1..=k).map(|i| (n + 1 - i) as f64 / i as f64).product() };
+        let poly: f64 = (0..=20u64)
+            .map(|k| {
+                binomial(20, k)
+                    * (2.0 * v).powi(20 - k as i32)
+                    * (2.0 * a).powi(k as i32)
+                    * sin_moment(k as u32)
+            })
+            .sum();
+        let want = -0.5 * 2.0 / std::f64::consts::PI * (v / a).asin() + poly;
         let mut got = [0.0; 2];
-        QuadratureAverage::new(&model, 64)
-            .unwrap()
-            .mean_f(&[0.0, 0.0], &[v, 0.0], &mut got);
+        let mut avg = QuadratureAverage::new(&model, 64).unwrap();
+        assert!(avg.splits_at_kinks() && !avg.is_adaptive());
+        avg.mean_f(&[0.0, 0.0], &[v, 0.0], &mut got);
         assert!(
-            (got[0] - want).abs() < 1e-12,
+            (got[0] - want).abs() < 1e-12 * want.abs().max(1.0),
             "m = 64: {} vs {want}",
             got[0]
         );
@@ -549,9 +639,193 @@ mod tests {
             .mean_f(&[0.0, 0.0], &[v, 0.0], &mut got);
         let err = (got[0] - want).abs();
         assert!(
-            err > 1e-6 && err < 1e-1,
+            err > 1e-6 && err < 1e-1 * want.abs(),
             "m = 16 (8 nodes per arc): error {err:e}"
         );
+    }
+
+    /// A one-coordinate model with dither amplitude `a` and acceleration `f`.
+    fn single(f: &str, a: f64) -> Model {
+        let src = format!(
+            "[plant]\ncoordinates = [\"x\"]\nf = [\"{f}\"]\nJ = \"(x - 1)^2\"\n[esc]\nc = [2]\n\
+             a = [{a}]\nk = 1\nomega = 40\n[initial]\nq = [0]\n[simulation]\nt_end = 1\n"
+        );
+        Model::parse(&src, "t.toml", "t").unwrap()
+    }
+
+    /// The adaptive mean of a one-coordinate f at (x, v), with its estimate.
+    fn adaptive_mean(f: &str, a: f64, x: f64, v: f64) -> (f64, Estimate) {
+        let mut avg = QuadratureAverage::new(&single(f, a), DEFAULT_NODES).unwrap();
+        assert!(avg.is_adaptive(), "{f}");
+        let mut out = [0.0];
+        let est = avg.mean_f_with_error(&[x], &[v], &mut out);
+        let mut again = [0.0];
+        avg.mean_f(&[x], &[v], &mut again);
+        assert_eq!(
+            out[0].to_bits(),
+            again[0].to_bits(),
+            "{f}: mean_f and with_error"
+        );
+        (out[0], est)
+    }
+
+    /// The estimate bounds the true error and is small: `est ≥ |got − want|`, `est ≤ bound`.
+    fn assert_bounded(what: &str, got: f64, want: f64, est: Estimate, bound: f64) {
+        let err = (got - want).abs();
+        assert!(
+            est.resolved && est.error >= err && est.error <= bound && err <= bound,
+            "{what}: {got} vs {want} (error {err:e}), estimate {est:?}"
+        );
+    }
+
+    /// The modified Bessel function I₀(c) by its power series Σ (c/2)^{2k}/(k!)².
+    fn bessel_i0(c: f64) -> f64 {
+        let (mut term, mut sum) = (1.0f64, 1.0f64);
+        for k in 1..200 {
+            term *= (c / 2.0) * (c / 2.0) / (k * k) as f64;
+            sum += term;
+        }
+        sum
+    }
+
+    /// Steep smooth terms against analytic means: ⟨tanh(κ(v + A sin θ))⟩ = 0 at v = 0 (odd in
+    /// sin θ), ⟨e^{c(v + A s)}⟩ = e^{cv}·I₀(cA), ⟨1/(1 + κ²(A s)²)⟩ = 1/√(1 + κ²A²) and
+    /// ⟨atan(κ(v + A s))⟩ = 0 at v = 0; each to 1e-12 relative, with an estimate that bounds the
+    /// true error. The 32-node Gauss–Chebyshev rule misses the Lorentzian by > 1e-4 and the tanh
+    /// (slightly off v = 0) by > 1e-6.
+    #[test]
+    fn the_adaptive_rule_meets_analytic_means_of_steep_terms() {
+        let (got, est) = adaptive_mean("tanh(50*x_dot)", 0.5, 0.0, 0.0);
+        assert_bounded("tanh at v = 0", got, 0.0, est, 1e-13);
+        let (got, est) = adaptive_mean("-0.3*atan(100*x_dot)", 0.5, 0.0, 0.0);
+        assert_bounded("atan at v = 0", got, 0.0, est, 1e-13);
+        for (c, a, v) in [
+            (3.0f64, 1.0f64, 0.0f64),
+            (30.0, 0.5, 0.1),
+            (-8.0, 0.4, -0.3),
+        ] {
+            let f = format!("exp({c}*x_dot)");
+            let want = (c * v).exp() * bessel_i0(c * a);
+            let (got, est) = adaptive_mean(&f, a, 0.0, v);
+            assert_bounded(&f, got, want, est, 1e-12 * want.abs());
+        }
+        let want = 1.0 / (1.0f64 + 2500.0).sqrt();
+        let (got, est) = adaptive_mean("1/(1 + (100*x_dot)^2)", 0.5, 0.0, 0.0);
+        assert_bounded("Lorentzian", got, want, est, 1e-12 * want);
+        let cheb = phase_mean(32, |s| 1.0 / (1.0 + (50.0 * s) * (50.0 * s)));
+        assert!(
+            (cheb - want).abs() > 1e-4,
+            "Gauss–Chebyshev {cheb} vs {want}"
+        );
+        let cheb = phase_mean(32, |s| (50.0 * 0.5 * s + 1e-3).tanh());
+        let (got, _) = adaptive_mean("tanh(50*x_dot)", 0.5, 0.0, 2e-5);
+        assert!((cheb - got).abs() > 1e-6, "Gauss–Chebyshev {cheb} vs {got}");
+    }
+
+    /// ⟨sin^n θ⟩ = (n−1)!!/n!! and ⟨|sin θ|⟩ = 2/π by the adaptive rule on its own, with the
+    /// estimate bounding the error.
+    #[test]
+    fn the_adaptive_rule_integrates_moments_and_a_kink() {
+        for n in 0..=12 {
+            let (got, est) = crate::quadrature::adaptive_phase_mean(|s| s.powi(n as i32), &[]);
+            assert_bounded(&format!("sin^{n}"), got, sin_moment(n), est, 1e-13);
+        }
+        let (got, est) = crate::quadrature::adaptive_phase_mean(f64::abs, &[0.0]);
+        assert_bounded("|sin|", got, 2.0 / std::f64::consts::PI, est, 1e-13);
+        // Without the split at 0 the kink costs subdivisions, but the estimate stays honest.
+        let (got, est) = crate::quadrature::adaptive_phase_mean(f64::abs, &[0.1]);
+        assert_bounded(
+            "|sin|, split off the kink",
+            got,
+            2.0 / std::f64::consts::PI,
+            est,
+            1e-11,
+        );
+    }
+
+    /// The Stribeck plant of issue 28 at states where the tanh and the Stribeck bump are crossed
+    /// and not reached, against the midpoint rule in θ with 40 000 points (spectrally accurate for
+    /// this analytic integrand: its nearest singularity is π/100 off the real axis in v).
+    #[test]
+    fn the_adaptive_rule_resolves_stribeck_friction() {
+        let f = "(-4*x - 0.5*x^3 - 0.2*x_dot - (0.3 + 0.2*exp(-(x_dot/0.1)^2))*tanh(50*x_dot))/1";
+        let g = |x: f64, u: f64| {
+            -4.0 * x
+                - 0.5 * x * x * x
+                - 0.2 * u
+                - (0.3 + 0.2 * (-(u / 0.1) * (u / 0.1)).exp()) * (50.0 * u).tanh()
+        };
+        for (x, v) in [(0.0, 0.0), (0.3, 0.12), (-1.0, -0.49), (2.0, 0.8)] {
+            let (got, est) = adaptive_mean(f, 0.5, x, v);
+            let big = 40_000;
+            let want = (0..big)
+                .map(|j| {
+                    g(
+                        x,
+                        v + 0.5 * (std::f64::consts::TAU * (j as f64 + 0.5) / big as f64).sin(),
+                    )
+                })
+                .sum::<f64>()
+                / big as f64;
+            assert_bounded(
+                &format!("({x}, {v})"),
+                got,
+                want,
+                est,
+                1e-12 * want.abs().max(1.0),
+            );
+        }
+    }
+
+    /// ⟨sign(sin(κ(v + A sin θ)))⟩ with κ = 1000, A = 0.4: ~255 sign changes per half period.
+    /// By hand: the zeros are at u = jπ/κ, φ_j = asin((jπ/κ − v)/A), and the mean is the signed
+    /// sum of the arcs between them over π. The kinks are found at the argument's own rate.
+    #[test]
+    fn a_kink_argument_with_hundreds_of_sign_changes_is_resolved() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let (kappa, a) = (1000.0f64, 0.4f64);
+        let mut avg = QuadratureAverage::new(&single("sign(sin(1000*x_dot))", a), 32).unwrap();
+        for v in [0.0, 0.0123, -0.2] {
+            let lo = ((v - a) * kappa / PI).ceil() as i64;
+            let hi = ((v + a) * kappa / PI).floor() as i64;
+            let mut edges = vec![-FRAC_PI_2];
+            edges.extend((lo..=hi).map(|j| ((j as f64 * PI / kappa - v) / a).asin()));
+            edges.push(FRAC_PI_2);
+            let want: f64 = edges
+                .windows(2)
+                .map(|w| {
+                    let mid = v + a * (0.5 * (w[0] + w[1])).sin();
+                    (kappa * mid).sin().signum() * (w[1] - w[0])
+                })
+                .sum::<f64>()
+                / PI;
+            let mut got = [0.0];
+            let est = avg.mean_f_with_error(&[0.0], &[v], &mut got);
+            assert!(
+                (got[0] - want).abs() < 1e-11 && est.resolved && est.error < 1e-11,
+                "v = {v}: {} vs {want}, {est:?}",
+                got[0]
+            );
+        }
+    }
+
+    /// No shipped model takes the adaptive rule: their f is a polynomial in the velocities away
+    /// from abs/sign/sat, so their numbers come from the fixed rules they always did.
+    #[test]
+    fn shipped_models_keep_their_fixed_rules() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+        let mut seen = 0;
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                let src = std::fs::read_to_string(&p).unwrap();
+                let m = Model::parse(&src, "m.toml", "m").unwrap();
+                let avg = QuadratureAverage::new(&m, DEFAULT_NODES).unwrap();
+                assert!(!avg.is_adaptive(), "{}", p.display());
+                seen += 1;
+            }
+        }
+        assert!(seen >= 9);
     }
 
     /// A two-coordinate model with dither amplitudes 0.5 and 0.7 and the given f.

@@ -27,6 +27,7 @@ pub mod metrics;
 pub mod model;
 pub mod output;
 pub mod plant;
+pub mod quadrature;
 pub mod simulate;
 #[cfg(test)]
 mod test_rng;

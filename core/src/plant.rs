@@ -7,7 +7,7 @@
 //! (q, q̇) in the order of [`Model::f_inputs`], J and ∇J take q.
 
 use crate::error::{Error, Result};
-use crate::expr::{Expr, Func, Tape};
+use crate::expr::{BinOp, Expr, Func, Tape};
 use crate::model::Model;
 
 /// The compiled plant of one model, for one set of parameter values.
@@ -31,6 +31,17 @@ pub struct Plant {
     /// The kink arguments of f along the dither path ([`velocity_kinks`]) over (q, q̇).
     kinks: Tape,
     kink_count: usize,
+    /// The kink arguments, then the soft ones ([`velocity_soft_kinks`]), over (q, q̇): where
+    /// the phase is split.
+    breaks: Tape,
+    /// ∂g/∂q̇_i of each of those arguments g (row-major: argument, then velocity).
+    break_slopes: Tape,
+    /// Per argument of `breaks`: whether it is affine in the velocities (then it is monotone
+    /// along the folded dither path v + A·sin φ, φ ∈ [−π/2, π/2]).
+    break_monotone: Vec<bool>,
+    soft_count: usize,
+    /// The degree of f as a polynomial in the velocities (None: not a polynomial in them).
+    velocity_degree: Option<u32>,
 }
 
 /// The arguments g of f's kinks that a velocity dither can cross: every `abs(g)` and `sign(g)`
@@ -73,6 +84,113 @@ pub fn velocity_kinks(f: &[Expr], velocities: &[String]) -> Vec<Expr> {
     out
 }
 
+/// The arguments of f's steep smooth terms along the dither path ("soft kinks"): for every call
+/// of a function other than abs/sign/sat whose argument g depends on a velocity (tanh, atan, exp,
+/// sin, …), g itself and the base b of every power b^p inside g that depends on a velocity (the
+/// centre v/v_s of exp(−(v/v_s)²)); the denominator of a quotient and the base of a power with a
+/// non-integer or negative exponent, when they depend on a velocity. Each once. f is a polynomial
+/// in the velocities (away from the kinks of [`velocity_kinks`]) exactly when this is empty.
+pub fn velocity_soft_kinks(f: &[Expr], velocities: &[String]) -> Vec<Expr> {
+    fn dep(e: &Expr, vel: &[String]) -> bool {
+        vel.iter().any(|v| e.depends_on(v))
+    }
+    fn push(g: &Expr, out: &mut Vec<Expr>) {
+        if !out.contains(g) {
+            out.push(g.clone());
+        }
+    }
+    fn bases(e: &Expr, vel: &[String], out: &mut Vec<Expr>) {
+        match e {
+            Expr::Num(_) | Expr::Sym(_) => {}
+            Expr::Neg(a) | Expr::Call(_, a) => bases(a, vel, out),
+            Expr::Bin(op, a, b) => {
+                if *op == BinOp::Pow && dep(a, vel) {
+                    push(a, out);
+                }
+                bases(a, vel, out);
+                bases(b, vel, out);
+            }
+        }
+    }
+    fn walk(e: &Expr, vel: &[String], out: &mut Vec<Expr>) {
+        match e {
+            Expr::Num(_) | Expr::Sym(_) => {}
+            Expr::Neg(a) => walk(a, vel, out),
+            Expr::Bin(op, a, b) => {
+                walk(a, vel, out);
+                walk(b, vel, out);
+                let integer_power = matches!(**b, Expr::Num(p) if p >= 0.0 && p.fract() == 0.0);
+                match op {
+                    BinOp::Div if dep(b, vel) => push(b, out),
+                    BinOp::Pow if dep(b, vel) => {
+                        push(b, out);
+                        if dep(a, vel) {
+                            push(a, out);
+                        }
+                    }
+                    BinOp::Pow if dep(a, vel) && !integer_power => push(a, out),
+                    _ => {}
+                }
+            }
+            Expr::Call(func, a) => {
+                walk(a, vel, out);
+                if !dep(a, vel) || matches!(func, Func::Abs | Func::Sign | Func::Sat) {
+                    return;
+                }
+                push(a, out);
+                bases(a, vel, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for e in f {
+        walk(e, velocities, &mut out);
+    }
+    out
+}
+
+/// Whether `g` is affine in the `velocities` (each ∂g/∂v is free of them): then g(q, v + A·sin φ)
+/// is monotone in φ on [−π/2, π/2] and changes sign there at most once.
+pub fn affine_in(g: &Expr, velocities: &[String]) -> bool {
+    velocities.iter().all(|v| {
+        let d = g.diff(v);
+        !velocities.iter().any(|w| d.depends_on(w))
+    })
+}
+
+/// The degree of `e` as a polynomial in the `velocities`, None when it is not one (a velocity
+/// inside a function, a denominator or a non-integer power).
+pub fn velocity_degree(e: &Expr, velocities: &[String]) -> Option<u32> {
+    let dep = |e: &Expr| velocities.iter().any(|v| e.depends_on(v));
+    if !dep(e) {
+        return Some(0);
+    }
+    match e {
+        Expr::Num(_) => Some(0),
+        Expr::Sym(_) => Some(1),
+        Expr::Neg(a) => velocity_degree(a, velocities),
+        Expr::Bin(op, a, b) => {
+            let (da, db) = (
+                velocity_degree(a, velocities),
+                velocity_degree(b, velocities),
+            );
+            match op {
+                BinOp::Add | BinOp::Sub => Some(da?.max(db?)),
+                BinOp::Mul => da?.checked_add(db?),
+                BinOp::Div if !dep(b) => da,
+                BinOp::Pow => match **b {
+                    Expr::Num(p) if p >= 0.0 && p.fract() == 0.0 && p <= 1e6 => {
+                        da?.checked_mul(p as u32)
+                    }
+                    _ => None,
+                },
+                _ => None,
+            }
+        }
+        Expr::Call(..) => None,
+    }
+}
+
 impl Plant {
     /// The plant with the model file's own parameter values.
     pub fn new(model: &Model) -> Result<Plant> {
@@ -101,10 +219,27 @@ impl Plant {
         };
         let velocities: Vec<String> = (0..model.n()).map(|i| model.velocity(i)).collect();
         let kinks = velocity_kinks(&model.f, &velocities);
+        let soft = velocity_soft_kinks(&model.f, &velocities);
+        let mut breaks = kinks.clone();
+        breaks.extend(soft.iter().cloned());
+        let slopes: Vec<Expr> = breaks
+            .iter()
+            .flat_map(|g| velocities.iter().map(|v| g.diff(v)))
+            .collect();
+        let velocity_degree = model
+            .f
+            .iter()
+            .map(|e| velocity_degree(e, &velocities))
+            .try_fold(0u32, |d, e| Some(d.max(e?)));
         let plant = Plant {
             n: model.n(),
             kinks: compile(&kinks, &state, "the kinks of f")?,
             kink_count: kinks.len(),
+            break_slopes: compile(&slopes, &state, "the slopes of the kinks of f")?,
+            break_monotone: breaks.iter().map(|g| affine_in(g, &velocities)).collect(),
+            breaks: compile(&breaks, &state, "the kinks of f")?,
+            soft_count: soft.len(),
+            velocity_degree,
             fj: compile(&fj, &state, "f and J")?,
             f: compile(&model.f, &state, "f")?,
             j: compile(std::slice::from_ref(&model.j), &q, "J")?,
@@ -180,6 +315,37 @@ impl Plant {
     #[inline]
     pub fn kinks(&mut self, x: &[f64], out: &mut [f64]) {
         self.kinks.eval(x, out);
+    }
+
+    /// Number of soft kink arguments of f ([`velocity_soft_kinks`]); 0 when f is a polynomial in
+    /// the velocities away from its kinks.
+    pub fn soft_kink_count(&self) -> usize {
+        self.soft_count
+    }
+
+    /// The degree of f as a polynomial in the velocities, None when it is not one (a velocity
+    /// inside any function, abs/sign/sat included, or in a denominator).
+    pub fn velocity_degree(&self) -> Option<u32> {
+        self.velocity_degree
+    }
+
+    /// Whether each break argument ([`Plant::breaks`]) is affine in the velocities, hence
+    /// monotone along the folded dither path.
+    pub fn break_monotone(&self) -> &[bool] {
+        &self.break_monotone
+    }
+
+    /// The kink arguments, then the soft kink arguments, at x = (q, q̇) (len
+    /// [`Plant::kink_count`] + [`Plant::soft_kink_count`]): where the phase mean is split.
+    #[inline]
+    pub fn breaks(&mut self, x: &[f64], out: &mut [f64]) {
+        self.breaks.eval(x, out);
+    }
+
+    /// ∂g/∂q̇_i of each break argument g at x, row-major (argument, then velocity).
+    #[inline]
+    pub fn break_slopes(&mut self, x: &[f64], out: &mut [f64]) {
+        self.break_slopes.eval(x, out);
     }
 }
 
