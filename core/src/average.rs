@@ -38,6 +38,10 @@ use crate::plant::Plant;
 pub use crate::quadrature::Estimate;
 use crate::quadrature::{gauss_kronrod, KinkFinder};
 
+/// After a phase mean over the budget inside an integration, this many further calls take
+/// Gauss–Chebyshev without searching (the search would cost the budget again), then one retries.
+pub const RETRY_AFTER: u64 = 1024;
+
 /// Default number of Gauss–Chebyshev nodes M.
 pub const DEFAULT_NODES: usize = crate::model::DEFAULT_AVERAGE_NODES;
 
@@ -110,6 +114,11 @@ pub trait AveragedField {
     fn piecewise_smooth(&self) -> bool {
         false
     }
+    /// After an integration: what the field could not resolve within its budget, if anything
+    /// (the simulator appends it to the run's description of the averaged system).
+    fn resolution_note(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Adapter: an averaged field as an (autonomous) ODE for the integrators.
@@ -147,6 +156,17 @@ pub struct QuadratureAverage {
     slopes: Vec<f64>,
     /// Whether the last break search was resolved within its budget.
     kinks_resolved: bool,
+    /// Phase means taken inside an integration ([`QuadratureAverage::mean_f`]) and those of them
+    /// over the budget ([`crate::quadrature::FIELD_KINK_BUDGET`], [`crate::quadrature::FIELD_ARCS`]),
+    /// which fell back to Gauss–Chebyshev.
+    calls: u64,
+    over_budget: u64,
+    /// After a mean over the budget, the next [`RETRY_AFTER`] calls go straight to
+    /// Gauss–Chebyshev (the search itself costs the budget): until this call number.
+    skip_until: u64,
+    /// Whether some kink argument is not monotone along the dither path (its average can have
+    /// kinks in the state as dense as its sign changes).
+    dense: bool,
 }
 
 /// Quadrature split at the kinks: Gauss–Legendre on each arc between sign changes.
@@ -173,6 +193,7 @@ impl QuadratureAverage {
         let n = plant.n();
         let kinks = plant.kink_count();
         let plant_breaks = kinks + plant.soft_kink_count();
+        let dense = plant.break_monotone()[..kinks].iter().any(|m| !m);
         let dithered = law.a().iter().any(|&a| a != 0.0);
         let nodes = chebyshev_nodes(m.max(1));
         let polynomial = plant
@@ -199,6 +220,10 @@ impl QuadratureAverage {
             breaks: Vec::new(),
             slopes: vec![0.0; n * (plant_breaks)],
             kinks_resolved: true,
+            calls: 0,
+            over_budget: 0,
+            skip_until: 0,
+            dense: dense && dithered,
         }
     }
 
@@ -221,15 +246,42 @@ impl QuadratureAverage {
     }
 
     /// ⟨f(q, q̇ + A sin θ)⟩_θ at (q, q̇), written into `out` (len n).
+    ///
+    /// This is the mean an integration of the averaged system takes at every right-hand side:
+    /// where the kinks are too dense for [`crate::quadrature::FIELD_KINK_BUDGET`] evaluations or
+    /// [`crate::quadrature::FIELD_ARCS`] arcs, it falls back to Gauss–Chebyshev and counts the
+    /// call ([`QuadratureAverage::over_budget`]), and so do the next [`RETRY_AFTER`] calls without
+    /// searching; [`QuadratureAverage::mean_f_with_error`] has no such limit.
     pub fn mean_f(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) {
-        if self.adaptive {
-            self.mean_f_adaptive(q, q_dot, out);
+        use crate::quadrature::{FIELD_ARCS, FIELD_KINK_BUDGET};
+        self.calls += 1;
+        if self.adaptive || self.arcs.is_some() {
+            let n = self.n;
+            if self.calls <= self.skip_until {
+                self.over_budget += 1;
+                self.mean_f_chebyshev(q, q_dot, out);
+                return;
+            }
+            self.inputs[..n].copy_from_slice(q);
+            self.find_breaks(q_dot, FIELD_KINK_BUDGET);
+            if !self.kinks_resolved || self.breaks.len() > FIELD_ARCS + 1 {
+                self.over_budget += 1;
+                self.skip_until = self.calls + RETRY_AFTER;
+                self.mean_f_chebyshev(q, q_dot, out);
+            } else if self.adaptive {
+                self.kronrod_on_breaks(q_dot, out);
+            } else {
+                self.split_on_breaks(q_dot, out);
+            }
             return;
         }
-        if self.arcs.is_some() {
-            return self.mean_f_split(q, q_dot, out);
-        }
         self.mean_f_chebyshev(q, q_dot, out);
+    }
+
+    /// Phase means taken by [`QuadratureAverage::mean_f`] over its budget (they fell back to
+    /// Gauss–Chebyshev), and all of them.
+    pub fn over_budget(&self) -> (u64, u64) {
+        (self.over_budget, self.calls)
     }
 
     /// ⟨f(q, q̇ + A sin θ)⟩_θ at (q, q̇) into `out`, with its error estimate: the same value as
@@ -243,7 +295,9 @@ impl QuadratureAverage {
             return self.mean_f_adaptive(q, q_dot, out);
         }
         if self.arcs.is_some() {
-            self.mean_f_split(q, q_dot, out);
+            self.inputs[..self.n].copy_from_slice(q);
+            self.find_breaks(q_dot, crate::quadrature::KINK_BUDGET);
+            self.split_on_breaks(q_dot, out);
             let mut check = vec![0.0; self.n];
             let mut est = self.kronrod_on_breaks(q_dot, &mut check);
             let diff = out
@@ -272,21 +326,15 @@ impl QuadratureAverage {
     /// [`QuadratureAverage::field`] with the error estimate of its ⟨f⟩ ([`Self::mean_f_with_error`]).
     pub fn field_with_error(&mut self, x: &[f64], dx: &mut [f64]) -> Estimate {
         let n = self.n;
-        let mut mean = vec![0.0; n];
+        let mut mean = std::mem::take(&mut self.g_out);
         let est = self.mean_f_with_error(&x[..n], &x[n..2 * n], &mut mean);
-        self.field(x, dx);
-        // `field` took the mean again by the same rule: the same bits.
-        debug_assert!(mean
-            .iter()
-            .zip(&dx[n..2 * n])
-            .zip(self.law.c())
-            .all(|((m, d), c)| (m + c * x[2 * n]).to_bits() == d.to_bits() || m.is_nan()));
+        self.assemble(x, mean, dx);
         est
     }
 
     /// Find the breaks (kinks and soft kinks of f on the dither path) at (q, q̇) into
     /// `self.breaks`, with −π/2 and π/2, sorted. `self.inputs[..n]` must hold q.
-    fn find_breaks(&mut self, q_dot: &[f64]) {
+    fn find_breaks(&mut self, q_dot: &[f64], budget: usize) {
         use std::f64::consts::FRAC_PI_2;
         let n = self.n;
         let a = self.law.a();
@@ -298,6 +346,7 @@ impl QuadratureAverage {
         self.breaks.push(-FRAC_PI_2);
         let monotone = plant.borrow().break_monotone().to_vec();
         self.kinks_resolved = self.finder.find(
+            budget,
             &monotone,
             &mut |phi, out| {
                 let mut x = inputs.borrow_mut();
@@ -344,7 +393,7 @@ impl QuadratureAverage {
     fn mean_f_adaptive(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) -> Estimate {
         let n = self.n;
         self.inputs[..n].copy_from_slice(q);
-        self.find_breaks(q_dot);
+        self.find_breaks(q_dot, crate::quadrature::KINK_BUDGET);
         let mut est = self.kronrod_on_breaks(q_dot, out);
         if !self.kinks_resolved {
             est.error = f64::INFINITY;
@@ -380,15 +429,10 @@ impl QuadratureAverage {
         }
     }
 
-    /// The kink-split mean (module doc).
-    fn mean_f_split(&mut self, q: &[f64], q_dot: &[f64], out: &mut [f64]) {
+    /// The kink-split mean (module doc) on the arcs of `self.breaks`.
+    fn split_on_breaks(&mut self, q_dot: &[f64], out: &mut [f64]) {
         use std::f64::consts::PI;
         let n = self.n;
-        if self.arcs.is_none() {
-            return;
-        }
-        self.inputs[..n].copy_from_slice(q);
-        self.find_breaks(q_dot);
         let Some(rule) = self.arcs.as_ref() else {
             return;
         };
@@ -438,11 +482,41 @@ impl AveragedField for QuadratureAverage {
         2 * self.n + 1
     }
 
+    fn piecewise_smooth(&self) -> bool {
+        // Kink arguments that are not monotone along the dither path (sin(1000·v)) put kinks in
+        // the average as dense as their sign changes.
+        self.dense
+    }
+
+    fn resolution_note(&self) -> Option<String> {
+        (self.over_budget > 0).then(|| {
+            format!(
+                "its phase mean was not resolved within the budget at {} of {} states ({} \
+                 kink-argument evaluations, {} arcs: the kinks of f change sign more often along \
+                 the dither path), where Gauss–Chebyshev with M = {} was used instead (after a \
+                 state over the budget, for the next {RETRY_AFTER} states without a search)",
+                self.over_budget,
+                self.calls,
+                crate::quadrature::FIELD_KINK_BUDGET,
+                crate::quadrature::FIELD_ARCS,
+                self.nodes.len()
+            )
+        })
+    }
+
     fn field(&mut self, x: &[f64], dx: &mut [f64]) {
         let n = self.n;
-        let u = x[2 * n];
         let mut mean = std::mem::take(&mut self.g_out);
         self.mean_f(&x[..n], &x[n..2 * n], &mut mean);
+        self.assemble(x, mean, dx);
+    }
+}
+
+impl QuadratureAverage {
+    /// The averaged field from ⟨f⟩ (`mean`, which becomes the scratch buffer again).
+    fn assemble(&mut self, x: &[f64], mut mean: Vec<f64>, dx: &mut [f64]) {
+        let n = self.n;
+        let u = x[2 * n];
         dx[..n].copy_from_slice(&x[n..2 * n]);
         for i in 0..n {
             dx[n + i] = mean[i] + self.law.c()[i] * u;
@@ -457,7 +531,7 @@ impl AveragedField for QuadratureAverage {
 #[cfg(test)]
 mod tests {
     /// The kink finder against asin: the root of sin φ − s on a bracket of one kink-sample
-    /// spacing (π/64, as `mean_f_split` gives it) and on the whole half-period, to a few ulp,
+    /// spacing (π/64, as the kink finder gives it) and on the whole half-period, to a few ulp,
     /// in few evaluations: Illinois converges superlinearly, where plain regula falsi keeps one
     /// end on a convex g (and bisection halves the bracket) and needs tens of evaluations.
     #[test]

@@ -25,6 +25,13 @@ pub const KINK_SAMPLES: usize = 64;
 /// argument is not monotone (e.g. sin(1000·v) crosses zero hundreds of times a half period).
 pub const KINK_BUDGET: usize = 1 << 16;
 
+/// The same budget for a phase mean inside an integration of the averaged system (one per
+/// right-hand side, up to millions per run), with at most [`FIELD_ARCS`] arcs.
+pub const FIELD_KINK_BUDGET: usize = 1024;
+
+/// Arcs a phase mean inside an integration may split the phase into.
+pub const FIELD_ARCS: usize = 64;
+
 /// The error estimate of a phase mean (or of an integral).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Estimate {
@@ -287,8 +294,8 @@ pub fn adaptive_phase_mean(mut g: impl FnMut(f64) -> f64, splits: &[f64]) -> (f6
 /// by regula falsi, as the fixed kink-split rule always did. Any other argument (sin(1000·v),
 /// v³ − c) is also sampled there, and each sample interval [φ₀, φ₁] is bisected until
 /// L·(φ₁ − φ₀) ≤ 2(|g₀| + |g₁|), with L the largest |dg/dφ| at its ends and middle: then g has
-/// no room to turn back and cross twice. Bisection stops at [`KINK_BUDGET`] evaluations; the
-/// finder then reports the kinks as not resolved.
+/// no room to turn back and cross twice. Bisection stops at a budget of evaluations (e.g.
+/// [`KINK_BUDGET`]); the finder then reports the kinks as not resolved.
 #[derive(Clone, Debug, Default)]
 pub struct KinkFinder {
     samples: Vec<f64>,
@@ -300,9 +307,10 @@ pub struct KinkFinder {
 impl KinkFinder {
     /// Append to `breaks` every sign change of the `monotone.len()` arguments that `eval`
     /// writes at φ (and whose φ-derivatives `slope` writes, for the non-monotone ones). Returns
-    /// whether every interval was resolved within the budget.
+    /// whether every interval was resolved within `budget` evaluations.
     pub fn find(
         &mut self,
+        budget: usize,
         monotone: &[bool],
         eval: &mut dyn FnMut(f64, &mut [f64]),
         slope: &mut dyn FnMut(f64, &mut [f64]),
@@ -358,7 +366,7 @@ impl KinkFinder {
                     let lipschitz = d0.abs().max(d1.abs()).max(dm.abs());
                     let narrow = !(pm > p0 && pm < p1) || p1 - p0 < 1e-13;
                     let certain = lipschitz * (p1 - p0) <= 2.0 * (g0.abs() + g1.abs());
-                    if !(certain || narrow) && spent < KINK_BUDGET {
+                    if !(certain || narrow) && spent < budget {
                         self.stack.push([pm, gm, dm, p1, g1, d1]);
                         self.stack.push([p0, g0, d0, pm, gm, dm]);
                         continue;

@@ -666,6 +666,9 @@ pub fn simulate_with(
         }
     };
     stream.take_averaged(averaged_stream);
+    if let Some(note) = averaged.resolution_note() {
+        averaged_method = format!("{averaged_method}; {note}");
+    }
     let metrics = stream.finish(&model);
     options.progress.set(1.0);
     Ok(Run {

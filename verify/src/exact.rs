@@ -23,13 +23,16 @@
 //!   ⟨sin(α + β s)⟩ = J₀(β) sin α, ⟨cos(α + β s)⟩ = J₀(β) cos α, ⟨s sin(α + β s)⟩ = J₁(β) cos α,
 //!   ⟨s cos(α + β s)⟩ = −J₁(β) sin α;
 //! - anything else (two different kinks in one monomial, s inside another function, …) is kept
-//!   as a term of F and averaged numerically ([`ExactField`]: Gauss–Chebyshev quadrature); each
-//!   such term is listed with the reason.
+//!   as a term of F and averaged numerically ([`ExactField`]: core's adaptive Gauss–Kronrod rule,
+//!   split where a kink or steep argument of those terms changes sign, with an error estimate);
+//!   each such term is listed with the reason.
 //!
 //! The result is independent of core's quadrature average and is checked against it (check 2).
 
 use vocesc_core::average::AveragedField;
 use vocesc_core::expr::{add, call, div, mul, neg, sub, Expr, Func, Tape};
+use vocesc_core::plant::{affine_in, velocity_kinks, velocity_soft_kinks};
+use vocesc_core::quadrature::{gauss_kronrod, Estimate, KinkFinder};
 use vocesc_core::{Model, Plant};
 
 use crate::bracket::Fields;
@@ -39,7 +42,8 @@ use crate::rational::Rational;
 /// The symbol standing for s = sin θ in F (not a valid model name, so it cannot collide).
 pub const PHASE: &str = "sin(theta)";
 
-/// Gauss–Chebyshev nodes for the terms averaged numerically.
+/// Gauss–Chebyshev nodes of the fallback where the closed form is not a number (a zero dither
+/// amplitude given as a parameter).
 pub const FALLBACK_NODES: usize = 64;
 
 /// How a monomial of F was averaged.
@@ -395,8 +399,9 @@ fn average_component(component: usize, f: &Expr, terms: &mut Vec<Term>) -> (Expr
     (closed, numeric)
 }
 
-/// The exact average as a compiled field: the closed part plus Gauss–Chebyshev quadrature of
-/// the terms without a closed form.
+/// The exact average as a compiled field: the closed part plus error-controlled quadrature of the
+/// terms without a closed form (core's [`vocesc_core::quadrature`]: adaptive Gauss–Kronrod over
+/// the folded phase, split where a kink or steep argument of those terms changes sign).
 #[derive(Clone, Debug)]
 pub struct ExactField {
     /// Kink terms (asin/√ with an infinite slope at |v| = |A|) or quadrature terms present.
@@ -410,6 +415,15 @@ pub struct ExactField {
     nodes: Vec<f64>,
     inputs: Vec<f64>,
     out: Vec<f64>,
+    /// The kink and steep arguments of the numerical terms over (state, s), their ∂/∂s, and
+    /// whether each is affine in s (monotone on the fold).
+    splits: Tape,
+    split_slopes: Tape,
+    split_monotone: Vec<bool>,
+    finder: KinkFinder,
+    breaks: Vec<f64>,
+    /// The error estimate of the last [`AveragedField::field`] call.
+    last: Estimate,
 }
 
 impl ExactField {
@@ -432,7 +446,30 @@ impl ExactField {
             .terms
             .iter()
             .any(|t| matches!(t.method, Method::Kink { .. } | Method::Quadrature { .. }));
+        let phase = [PHASE.to_string()];
+        let mut args = velocity_kinks(&avg.numeric, &phase);
+        for g in velocity_soft_kinks(&avg.numeric, &phase) {
+            if !args.contains(&g) {
+                args.push(g);
+            }
+        }
+        let slopes: Vec<Expr> = args.iter().map(|g| g.diff(PHASE)).collect();
+        let split_monotone = args.iter().map(|g| affine_in(g, &phase)).collect();
         Ok(ExactField {
+            splits: plant.compile(
+                &args,
+                &inputs,
+                "the kinks of the terms averaged numerically",
+            )?,
+            split_slopes: plant.compile(
+                &slopes,
+                &inputs,
+                "the slopes of the kinks of the terms averaged numerically",
+            )?,
+            split_monotone,
+            finder: KinkFinder::default(),
+            breaks: Vec::new(),
+            last: Estimate::rounding(0.0),
             piecewise,
             closed,
             numeric,
@@ -445,13 +482,76 @@ impl ExactField {
     }
 }
 
+impl ExactField {
+    /// [`AveragedField::field`] with the error estimate of the terms averaged numerically
+    /// (absolute, the largest over the components; a rounding bound when every term is closed).
+    pub fn field_with_error(&mut self, x: &[f64], dx: &mut [f64]) -> Estimate {
+        self.field(x, dx);
+        self.last
+    }
+
+    /// ⟨numeric terms⟩ at the state in `self.inputs[..dim]`, added to `dx`.
+    fn numeric_mean(&mut self, dx: &mut [f64]) -> Estimate {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let Some(tape) = &mut self.numeric else {
+            return Estimate::rounding(0.0);
+        };
+        let dim = self.dim;
+        let inputs = std::cell::RefCell::new(&mut self.inputs);
+        let (args, slopes) = (&mut self.splits, &mut self.split_slopes);
+        self.breaks.clear();
+        self.breaks.push(-FRAC_PI_2);
+        let resolved = self.finder.find(
+            vocesc_core::quadrature::KINK_BUDGET,
+            &self.split_monotone,
+            &mut |phi, out| {
+                let mut x = inputs.borrow_mut();
+                x[dim] = phi.sin();
+                args.eval(&x[..], out);
+            },
+            &mut |phi, out| {
+                let mut x = inputs.borrow_mut();
+                x[dim] = phi.sin();
+                slopes.eval(&x[..], out);
+                let c = phi.cos();
+                out.iter_mut().for_each(|o| *o *= c);
+            },
+            &mut self.breaks,
+        );
+        self.breaks.push(FRAC_PI_2);
+        self.breaks.sort_by(f64::total_cmp);
+        let mut mean = vec![0.0; dim];
+        let x = inputs.into_inner();
+        let mut est = gauss_kronrod(
+            &self.breaks,
+            dim,
+            |phi, o| {
+                x[dim] = phi.sin();
+                tape.eval(&x[..], o);
+            },
+            &mut mean,
+        );
+        for (d, m) in dx.iter_mut().zip(&mean) {
+            *d += m / PI;
+        }
+        est.error /= PI;
+        est.tolerance /= PI;
+        if !resolved {
+            est.error = f64::INFINITY;
+            est.resolved = false;
+        }
+        est
+    }
+}
+
 impl AveragedField for ExactField {
     fn describe(&self) -> String {
         match self.numeric {
             None => "exact first-order average in closed form".into(),
             Some(_) => format!(
-                "exact first-order average in closed form, some terms by Gauss–Chebyshev \
-                 quadrature (M = {FALLBACK_NODES})"
+                "exact first-order average in closed form, some terms by adaptive Gauss–Kronrod \
+                 (G7/K15) quadrature over the dither phase (tolerance {:e})",
+                vocesc_core::quadrature::REL_TOL
             ),
         }
     }
@@ -465,15 +565,8 @@ impl AveragedField for ExactField {
         self.closed.eval(x, dx);
         let w = 1.0 / self.nodes.len() as f64;
         self.inputs[..self.dim].copy_from_slice(x);
-        if let Some(tape) = &mut self.numeric {
-            for &s in &self.nodes {
-                self.inputs[self.dim] = s;
-                tape.eval(&self.inputs, &mut self.out);
-                for (d, v) in dx.iter_mut().zip(&self.out) {
-                    *d += w * v;
-                }
-            }
-        }
+        let closed = dx.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        self.last = Estimate::rounding(16.0 * f64::EPSILON * closed).max(self.numeric_mean(dx));
         if dx.iter().any(|v| v.is_nan()) && x.iter().all(|v| v.is_finite()) {
             let mut mean = vec![0.0; self.dim];
             for &s in &self.nodes {
@@ -879,6 +972,62 @@ mod tests {
         }
     }
 
+    /// The terms without a closed form go to the adaptive rule, split at their kinks and steep
+    /// arguments, and come with an estimate that bounds the true error. By hand: with
+    /// u = v + A sin φ, |u|·sign(u − 0.1) is u except on 0 < u < 0.1, where it is −u, so
+    /// ⟨e^u − |u| sign(u − 0.1) + u²⟩ = e^v I₀(A) − v + (2/π)[v(φ₁ − φ₀) − A(cos φ₁ − cos φ₀)]
+    /// + v² + A²/2, φ₀ = asin(−v/A), φ₁ = asin((0.1 − v)/A); and ⟨tanh(50 u)⟩ = 0 at v = 0,
+    /// against the 40 000-point midpoint rule elsewhere (analytic, so spectrally accurate; summed
+    /// with compensation).
+    #[test]
+    fn terms_without_a_closed_form_are_resolved_with_an_estimate() {
+        let (a, v) = (0.6f64, 0.25f64);
+        let (_, mut field) = exact("exp(x_dot) - abs(x_dot)*sign(x_dot - 0.1) + x_dot^2", a);
+        let i0: f64 = (0..40)
+            .map(|k| {
+                let fact: f64 = (1..=k).map(f64::from).product();
+                (a / 2.0).powi(2 * k) / (fact * fact)
+            })
+            .sum();
+        let (p0, p1) = ((-v / a).asin(), ((0.1 - v) / a).asin());
+        let want = v.exp() * i0 - v
+            + 2.0 / PI * (v * (p1 - p0) - a * (p1.cos() - p0.cos()))
+            + v * v
+            + a * a / 2.0;
+        let mut dx = [0.0; 3];
+        let est = field.field_with_error(&[0.0, v, 0.0], &mut dx);
+        let err = (dx[1] - want).abs();
+        assert!(
+            est.resolved && est.error >= err && est.error <= 1e-11,
+            "{} vs {want} (error {err:e}), {est:?}",
+            dx[1]
+        );
+        let (_, mut field) = exact("-0.3*tanh(50*x_dot) - x", 0.5);
+        for (x, v) in [(0.0f64, 0.0f64), (0.4, 0.13), (-1.0, -0.45)] {
+            // Neumaier-compensated, so the reference's own rounding stays near 1e-16.
+            let (mut sum, mut c) = (0.0f64, 0.0f64);
+            for j in 0..40_000 {
+                let s = (TAU * (j as f64 + 0.5) / 40_000.0).sin();
+                let t = -0.3 * (50.0 * (v + 0.5 * s)).tanh();
+                let next = sum + t;
+                c += if sum.abs() >= t.abs() {
+                    (sum - next) + t
+                } else {
+                    (t - next) + sum
+                };
+                sum = next;
+            }
+            let want = (sum + c) / 40_000.0 - x;
+            let est = field.field_with_error(&[x, v, 0.0], &mut dx);
+            let err = (dx[1] - want).abs();
+            assert!(
+                est.resolved && est.error >= err && est.error <= 1e-11,
+                "({x}, {v}): {} vs {want} (error {err:e}), {est:?}",
+                dx[1]
+            );
+        }
+    }
+
     /// sign² = 1 almost everywhere, and so is sign⁻²: ⟨sign(v + A sin θ)²·(v + A sin θ)⟩ = v and
     /// ⟨(v + A sin θ)/sign(v + A sin θ)²⟩ = v, neither a kink term (the sign is not averaged as
     /// ⟨|v + A sin θ|⟩).
@@ -896,7 +1045,7 @@ mod tests {
 
     /// A term with no closed average (exp of the dithered velocity) goes to the quadrature
     /// fallback and is added to the closed part: ⟨−x − 0.1·e^(v + A sin θ)⟩ = −x − 0.1·e^v·I₀(A),
-    /// I₀ by its power series; and the description says which route it took.
+    /// I₀ by its power series; and the description says which route it took (the adaptive rule).
     #[test]
     fn the_quadrature_fallback_is_added_to_the_closed_part() {
         let a = 0.7;
@@ -917,7 +1066,7 @@ mod tests {
         }
         let d = field.describe();
         assert!(
-            d.contains("closed form") && d.contains("Gauss–Chebyshev") && d.contains("M = 64"),
+            d.contains("closed form") && d.contains("Gauss–Kronrod") && d.contains("1e-12"),
             "{d}"
         );
         let (_, closed) = exact("-x - abs(x_dot)", a);

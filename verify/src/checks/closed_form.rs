@@ -79,6 +79,88 @@ fn per_component(vals: &[&[f64]], reference: &[&[f64]]) -> Vec<f64> {
     out
 }
 
+/// The comparison of two averages within their stated errors (absolute error estimates per
+/// state, the largest over the components), on the per-point scale of [`worst_difference`].
+#[derive(Debug, Default)]
+struct Judged {
+    /// The largest stated error of the exact average, relative to the point's scale.
+    exact: f64,
+    /// The same for core's quadrature average.
+    quadrature: f64,
+    /// A state where the two differ by more than TOL and more than their stated errors allow.
+    unexplained: bool,
+    /// Among the states that differ by more than TOL within the stated errors: the largest
+    /// stated error of each side beyond the tolerance, relative to the point's scale.
+    unresolved_exact: f64,
+    unresolved_quadrature: f64,
+}
+
+impl Judged {
+    /// Which side is not resolved and by how much, when a difference beyond TOL is explained by
+    /// the stated errors.
+    fn unresolved_statement(&self) -> Option<String> {
+        let side = |name: &str, e: f64| {
+            (e > TOL).then(|| {
+                format!(
+                    "{name} is not resolved: its error estimate is {} relative, {} times the \
+                     tolerance {}",
+                    g(e),
+                    g(e / TOL),
+                    g(TOL)
+                )
+            })
+        };
+        let sides: Vec<String> = [
+            side(
+                "the exact average's quadrature of its terms without a closed form",
+                self.unresolved_exact,
+            ),
+            side("core's quadrature average", self.unresolved_quadrature),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        (!sides.is_empty()).then(|| sides.join(" and "))
+    }
+}
+
+/// Judge each state: agree within TOL; or differ within the stated errors `errors[p]` = (exact,
+/// quadrature) with at least one of them beyond TOL (that side is not resolved); or differ
+/// beyond both (unexplained).
+fn within_errors(vals: &[&[f64]], reference: &[&[f64]], errors: &[(f64, f64)]) -> Judged {
+    let scale = largest_size(reference);
+    let mut j = Judged::default();
+    for ((a, b), &(ee, eq)) in vals.iter().zip(reference).zip(errors) {
+        let denom = point_scale(b, scale);
+        let (ee, eq) = (ee / denom, eq / denom);
+        j.exact = j.exact.max(ee);
+        j.quadrature = j.quadrature.max(eq);
+        let d = a
+            .iter()
+            .zip(b.iter())
+            .map(|(x, y)| {
+                let d = (x - y).abs();
+                if d.is_nan() {
+                    f64::INFINITY
+                } else {
+                    d
+                }
+            })
+            .fold(0.0, f64::max)
+            / denom;
+        if d <= TOL {
+            continue;
+        }
+        if (ee > TOL || eq > TOL) && d <= ee + eq + TOL {
+            j.unresolved_exact = j.unresolved_exact.max(ee);
+            j.unresolved_quadrature = j.unresolved_quadrature.max(eq);
+        } else {
+            j.unexplained = true;
+        }
+    }
+    j
+}
+
 /// Why the paper's Taylor form can differ from the first-order average.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Cause {
@@ -164,24 +246,29 @@ pub fn check_closed_form(cx: &Context) -> CheckResult {
     let step = (traj.len() / POINTS).max(1);
     let rows: Vec<usize> = (0..traj.len()).step_by(step).collect();
     let mut samples = Vec::with_capacity(rows.len());
+    let mut errors = Vec::with_capacity(rows.len());
     for &k in &rows {
         let x = traj.row(k);
         let mut e = vec![0.0; dim];
         let mut t = vec![0.0; dim];
         let mut q = vec![0.0; dim];
-        exact_field.field(x, &mut e);
+        let exact_error = exact_field.field_with_error(x, &mut e);
         taylor.field(x, &mut t);
-        quad.field(x, &mut q);
+        let quad_error = quad.field_with_error(x, &mut q);
         samples.push((e, t, q));
+        errors.push((exact_error.error, quad_error.error));
     }
     let reference: Vec<&[f64]> = samples.iter().map(|(_, _, q)| q.as_slice()).collect();
     let exact_vals: Vec<&[f64]> = samples.iter().map(|(e, _, _)| e.as_slice()).collect();
     let taylor_vals: Vec<&[f64]> = samples.iter().map(|(_, t, _)| t.as_slice()).collect();
     let ex = worst_difference(&exact_vals, &reference);
     let ty = worst_difference(&taylor_vals, &reference);
+    let judged = within_errors(&exact_vals, &reference, &errors);
     r.num("max_rel_diff", ex.rel);
     r.num("max_abs_diff", ex.abs);
     r.num("taylor_max_rel_diff", ty.rel);
+    r.num("exact_rel_error_estimate", judged.exact);
+    r.num("quadrature_rel_error_estimate", judged.quadrature);
     let (moments, kinks, bessel, numeric) = exact.counts();
     r.details.push(format!(
         "exact average ⟨F⟩: {} terms of F by the moments of sin θ, {kinks} split at a kink, \
@@ -229,15 +316,37 @@ pub fn check_closed_form(cx: &Context) -> CheckResult {
         g(TOL)
     );
     let holds = ex.rel <= TOL;
+    let unresolved = (!holds && !judged.unexplained)
+        .then(|| judged.unresolved_statement())
+        .flatten();
+    r.details.push(format!(
+        "stated errors, relative, largest over the states: exact average {}, quadrature {}",
+        g(judged.exact),
+        g(judged.quadrature)
+    ));
     r.criterion(
         "exact_agrees",
         holds,
-        format!(
-            "exact average vs quadrature: max relative difference {}",
-            compared(ex.rel, "≤", TOL, holds)
-        ),
+        match &unresolved {
+            Some(why) => format!(
+                "exact average vs quadrature: undetermined, max relative difference {} \
+                 lies within the stated errors ({why})",
+                compared(ex.rel, "≤", TOL, holds)
+            ),
+            None => format!(
+                "exact average vs quadrature: max relative difference {}",
+                compared(ex.rel, "≤", TOL, holds)
+            ),
+        },
     );
-    if r.verdict == Verdict::Fail {
+    if let Some(why) = unresolved {
+        r.undetermined = true;
+        r.note = Some(format!(
+            "Undetermined, not a defect: {why}, so the difference of the two averages is within \
+             what that side can vouch for. Check 2 holds them against each other only to their \
+             stated errors."
+        ));
+    } else if r.verdict == Verdict::Fail {
         r.note = Some(
             "The exact average and core's quadrature average are two independent statements of \
              the same first-order average and disagree; this points to a defect."

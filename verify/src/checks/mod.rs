@@ -71,6 +71,10 @@ pub struct CheckResult {
     pub details: Vec<String>,
     /// A plain-words remark, when the numbers need one.
     pub note: Option<String>,
+    /// The check fails because one of the computations it compares did not resolve its own
+    /// problem (its error estimate exceeds the tolerance), not because they disagree: the
+    /// verdict names no defect for it.
+    pub undetermined: bool,
 }
 
 impl CheckResult {
@@ -85,6 +89,7 @@ impl CheckResult {
             criterion: String::new(),
             details: Vec::new(),
             note: None,
+            undetermined: false,
         }
     }
 

@@ -134,7 +134,9 @@ pub fn verdict(v: &Verification) -> String {
     let defects: Vec<&CheckResult> = v
         .results
         .iter()
-        .filter(|(r, o)| !o.ok() && !matches!(r.id, "trajectories" | "equilibrium"))
+        .filter(|(r, o)| {
+            !o.ok() && !r.undetermined && !matches!(r.id, "trajectories" | "equilibrium")
+        })
         .map(|(r, _)| r)
         .collect();
     // A loop that does not run leaves nothing to compare: say so rather than blame the checks
