@@ -27,8 +27,16 @@
 //! is smooth, so the mean is accurate to rounding (≈ 1e-14) instead of O(M⁻²), and — what matters
 //! for integrating it — it is a continuous function of the state: ⟨sign(v + A sin θ)⟩ =
 //! (2/π)·asin(v/A) rather than a staircase with a jump at every node crossing. A kink argument
-//! that changes sign twice between two samples is missed; with 64 samples this needs a kink
-//! argument that is not monotone in sin φ on a scale finer than π/64.
+//! affine in the velocities is monotone on the fold and changes sign at most once; any other
+//! (sin(1000·v)) is sampled at its own rate ([`crate::quadrature::KinkFinder`]).
+//!
+//! # Steep smooth terms: adaptive, with an error estimate
+//! When f is not a polynomial in the velocities away from its kinks (tanh(50·v), exp(−(v/v_s)²),
+//! atan, 1/(1 + v²); [`crate::plant::velocity_soft_kinks`]) the mean is taken by adaptive
+//! Gauss–Kronrod over the same fold, split also where those steep arguments change sign, to about
+//! 1e-12 ([`crate::quadrature`]). [`QuadratureAverage::mean_f_with_error`] returns the estimate
+//! on every path; inside an integration ([`QuadratureAverage::mean_f`]) the kink search has a
+//! budget, and a state over it is counted and said ([`AveragedField::resolution_note`]).
 
 use crate::error::Result;
 use crate::esc::EscLaw;

@@ -429,6 +429,47 @@ mod tests {
         assert_eq!(per_component(&d, &z), [1e-300 / f64::MIN_POSITIVE]);
     }
 
+    /// By hand, at one state of size 1 (so relative = absolute): a difference of 1e-6 beyond
+    /// TOL = 1e-9 with core's stated error 1e-5 is core's side not resolved, 1e4 times the
+    /// tolerance; with the exact side's error 1e-5 instead it is that side; with both errors at
+    /// rounding level it is unexplained (a defect), and so is a difference (1e-4) beyond both
+    /// stated errors (1e-5 + 1e-5 + TOL). Agreement within TOL is neither.
+    #[test]
+    fn a_difference_within_the_stated_errors_names_the_unresolved_side() {
+        let a: [&[f64]; 1] = [&[1.0 + 1e-6]];
+        let b: [&[f64]; 1] = [&[1.0]];
+        let j = within_errors(&a, &b, &[(1e-16, 1e-5)]);
+        assert!(
+            !j.unexplained && j.quadrature == 1e-5 && j.exact == 1e-16,
+            "{j:?}"
+        );
+        let s = j.unresolved_statement().unwrap();
+        assert!(
+            s.starts_with("core's quadrature average is not resolved: its error estimate is 1.000e-5 relative, 10000")
+                && !s.contains("exact average's"),
+            "{s}"
+        );
+        let s = within_errors(&a, &b, &[(1e-5, 0.0)])
+            .unresolved_statement()
+            .unwrap();
+        assert!(
+            s.starts_with(
+                "the exact average's quadrature of its terms without a closed form is not resolved"
+            ),
+            "{s}"
+        );
+        let j = within_errors(&a, &b, &[(1e-16, 1e-16)]);
+        assert!(j.unexplained && j.unresolved_statement().is_none(), "{j:?}");
+        let far: [&[f64]; 1] = [&[1.0 + 1e-4]];
+        assert!(within_errors(&far, &b, &[(1e-5, 1e-5)]).unexplained);
+        let near: [&[f64]; 1] = [&[1.0 + 1e-10]];
+        let j = within_errors(&near, &b, &[(1e-5, 1e-5)]);
+        assert!(
+            !j.unexplained && j.unresolved_statement().is_none(),
+            "{j:?}"
+        );
+    }
+
     #[test]
     fn per_component_uses_the_point_scale() {
         let a: [&[f64]; 2] = [&[1.0, 2.5], &[0.0, 0.0]];

@@ -142,6 +142,17 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
         g(q1),
         g(q2)
     ));
+    // Core's average says when its phase mean ran out of its budget (dense kinks of f).
+    if let Ok(run) = &cx.base {
+        if let Some((_, note)) = run
+            .averaged_method
+            .split_once("; its phase mean was not resolved")
+        {
+            r.details.push(format!(
+                "exact first-order average (quadrature) at ω: its phase mean was not resolved{note}"
+            ));
+        }
+    }
     if n > 1 {
         for (i, (c, q)) in per_coord.iter().enumerate() {
             let name = &cx.model.coordinates[i];
