@@ -975,8 +975,8 @@ mod tests {
     /// The terms without a closed form go to the adaptive rule, split at their kinks and steep
     /// arguments, and come with an estimate that bounds the true error. By hand: with
     /// u = v + A sin φ, |u|·sign(u − 0.1) is u except on 0 < u < 0.1, where it is −u, so
-    /// ⟨e^u − |u| sign(u − 0.1) + u²⟩ = e^v I₀(A) − v + (2/π)[v(φ₁ − φ₀) − A(cos φ₁ − cos φ₀)]
-    /// + v² + A²/2, φ₀ = asin(−v/A), φ₁ = asin((0.1 − v)/A); and ⟨tanh(50 u)⟩ = 0 at v = 0,
+    /// ⟨e^u − |u| sign(u − 0.1) + u²⟩ = e^v I₀(A) − v + (2/π)[v(φ₁ − φ₀) − A(cos φ₁ − cos φ₀)] +
+    /// v² + A²/2, φ₀ = asin(−v/A), φ₁ = asin((0.1 − v)/A); and ⟨tanh(50 u)⟩ = 0 at v = 0,
     /// against the 40 000-point midpoint rule elsewhere (analytic, so spectrally accurate; summed
     /// with compensation).
     #[test]
