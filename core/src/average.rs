@@ -891,6 +891,32 @@ mod tests {
         }
     }
 
+    /// A polynomial in the velocities of degree ≥ 2M is beyond Gauss–Chebyshev's exactness and
+    /// takes the adaptive rule: ⟨(v + A s)⁷⁰⟩ by the binomial moments of sin θ; degree 3 keeps
+    /// Gauss–Chebyshev, whose estimate is its rounding bound 2M·ε·⟨|f|⟩ (by hand for f = −1 + 0·v³:
+    /// 64ε). cargo-mutants: `velocity_degree` → Some(0) sent degree 70 to Gauss–Chebyshev, and
+    /// `2M·ε` → `2/M·ε` shrank the bound 1024-fold; no test looked.
+    #[test]
+    fn a_high_degree_polynomial_takes_the_adaptive_rule() {
+        let (v, a): (f64, f64) = (0.3, 0.8);
+        let binomial =
+            |n: u64, k: u64| -> f64 { (1..=k).map(|i| (n + 1 - i) as f64 / i as f64).product() };
+        let want: f64 = (0..=70u64)
+            .map(|k| {
+                binomial(70, k) * v.powi(70 - k as i32) * a.powi(k as i32) * sin_moment(k as u32)
+            })
+            .sum();
+        let (got, est) = adaptive_mean("x_dot^70", a, 0.0, v);
+        assert_bounded("v^70", got, want, est, 1e-12 * want);
+        let mut cheb = QuadratureAverage::new(&single("-1 + 0*x_dot^3", a), 32).unwrap();
+        assert!(!cheb.is_adaptive() && !cheb.splits_at_kinks());
+        let mut out = [0.0];
+        let est = cheb.mean_f_with_error(&[0.0], &[v], &mut out);
+        assert_eq!(out[0], -1.0);
+        assert_eq!(est.error, 64.0 * f64::EPSILON, "{est:?}");
+        assert!(est.resolved);
+    }
+
     /// No shipped model takes the adaptive rule: their f is a polynomial in the velocities away
     /// from abs/sign/sat, so their numbers come from the fixed rules they always did.
     #[test]
