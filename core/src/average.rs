@@ -917,6 +917,35 @@ mod tests {
         assert!(est.resolved);
     }
 
+    /// Inside an integration the kink search has a budget: sign(sin(1000·v)) exceeds it, so
+    /// `mean_f` falls back to Gauss–Chebyshev, counts every such call (searching again only after
+    /// RETRY_AFTER of them) and says so; a plant within the budget counts none. The fixed
+    /// kink-split rule's estimate (Coulomb friction, against (2/π)·asin(v/A)) is resolved and
+    /// bounds its error. cargo-mutants: `over_budget += 1` → `*= 1` and `resolved = error ≤ tol`
+    /// → `>` survived.
+    #[test]
+    fn phase_means_over_the_budget_are_counted_and_said() {
+        let mut dense = QuadratureAverage::new(&single("sign(sin(1000*x_dot))", 0.4), 32).unwrap();
+        assert!(dense.piecewise_smooth());
+        let mut out = [0.0];
+        for i in 0..3000 {
+            dense.mean_f(&[0.0], &[1e-4 * i as f64], &mut out);
+        }
+        assert_eq!(dense.over_budget(), (3000, 3000));
+        let note = dense.resolution_note().unwrap();
+        assert!(note.contains("at 3000 of 3000 states"), "{note}");
+        let mut friction = QuadratureAverage::new(&single("-sign(x_dot) - x", 0.5), 32).unwrap();
+        assert!(friction.splits_at_kinks() && !friction.piecewise_smooth());
+        for v in [0.0f64, 0.2, -0.45] {
+            let est = friction.mean_f_with_error(&[0.0], &[v], &mut out);
+            let want = -2.0 / std::f64::consts::PI * (v / 0.5).asin();
+            assert_bounded(&format!("friction at {v}"), out[0], want, est, 1e-13);
+            friction.mean_f(&[0.0], &[v], &mut out);
+        }
+        assert_eq!(friction.over_budget(), (0, 3));
+        assert!(friction.resolution_note().is_none());
+    }
+
     /// No shipped model takes the adaptive rule: their f is a polynomial in the velocities away
     /// from abs/sign/sat, so their numbers come from the fixed rules they always did.
     #[test]
