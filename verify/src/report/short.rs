@@ -145,7 +145,7 @@ pub fn verdict(v: &Verification) -> String {
     let defects: Vec<&CheckResult> = v
         .results
         .iter()
-        .filter(|(r, o)| !o.ok() && is_derivation(r.id))
+        .filter(|(r, o)| !o.ok() && !r.undetermined && is_derivation(r.id))
         .map(|(r, _)| r)
         .collect();
     // A loop that does not run leaves nothing to compare: say so rather than blame the checks
