@@ -56,7 +56,7 @@ impl Slowest {
                 }
             }
         };
-        if !(lin.residual <= FOUND) {
+        if lin.residual.is_nan() || lin.residual > FOUND {
             return Slowest::Unknown {
                 why: format!(
                     "Newton found no equilibrium of the averaged system (residual {:.1e})",
