@@ -175,7 +175,7 @@ fn kronrod(
     (value, error, size)
 }
 
-/// ∫ g over [breaks[0], breaks.last()] of a `dim`-valued g, split at every break, written into
+/// ∫ g over \[breaks\[0\], breaks.last()\] of a `dim`-valued g, split at every break, written into
 /// `out`: adaptive G7/K15, bisecting the subinterval with the largest error until the summed
 /// error is at most max([`REL_TOL`]·‖∫g‖∞, REL_TOL·0.1·‖∫|g|‖∞) or [`MAX_INTERVALS`] are used.
 /// The returned error is the summed estimate (largest component per subinterval).

@@ -237,6 +237,11 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
         // The reference resolves the bracket when its own error stays below the bracket's size.
         let resolved = beyond.map_or(true, |(_, e)| e < 1.0);
         let holds = err <= tol || beyond.is_some_and(|(b, e)| b <= tol && e < 1.0);
+        // The numerical side did not resolve the bracket: that says nothing against the
+        // derivation, so the failure is undetermined, not a defect.
+        if !holds && !resolved {
+            r.undetermined = true;
+        }
         r.criterion(
             if j == 1 { "ad1_agrees" } else { "ad2_agrees" },
             holds,
@@ -244,7 +249,8 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
                 _ if !resolved => format!(
                     "ad^{j} Z: not resolved by the numerical reference: its own error reaches \
                      {} of the symbolic bracket's size (large terms cancel in the differences, \
-                     as in a stiff plant)",
+                     as in a stiff plant, or f has kinks denser than the stencil): undetermined, \
+                     not a defect of the derivation",
                     g(beyond.map_or(f64::NAN, |(_, e)| e))
                 ),
                 Some((b, _)) if b <= tol => format!(

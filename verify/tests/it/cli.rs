@@ -509,6 +509,9 @@ fn check_1_tells_the_references_rounding_from_a_wrong_bracket() {
         line.contains("ad^2 Z: not resolved by the numerical reference: its own error reaches"),
         "{line}"
     );
+    // The numerical side is the one unsure: undetermined, and the verdict names no defect.
+    assert!(line.contains("undetermined, not a defect"), "{line}");
+    assert!(!t.contains("verify found a defect"), "{t}");
 }
 
 /// verify tells a progress display each stage as it starts: the derivation, the shared runs,
