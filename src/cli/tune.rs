@@ -185,9 +185,18 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             }
         }
     };
-    let outcome = tuner.search(&progress);
+    let (outcome, unpredicted) = tuner.search_within(&progress, tune::PREDICTION_SECONDS);
     if let Some(b) = &bar {
         b.finish_and_clear();
+    }
+    if unpredicted > 0 {
+        eprintln!(
+            "tune: {unpredicted} of {} candidates were not predicted within the budget ({} s of \
+             predictions: the averaged system is costly to evaluate here); the result covers \
+             the others",
+            tuner.sweep.cases(),
+            tune::PREDICTION_SECONDS
+        );
     }
     match outcome {
         Outcome::Found {

@@ -409,17 +409,42 @@ impl Tuner {
     /// The whole search: predict every grid point, confirm the nearest passing ones.
     /// `progress(done, total)` is called as predictions finish.
     pub fn search(&self, progress: &(dyn Fn(usize, usize) + Sync)) -> Outcome {
+        self.search_within(progress, PREDICTION_SECONDS).0
+    }
+
+    /// [`Tuner::search`], predicting for at most `seconds` of wall time: candidates not reached
+    /// by then are left unpredicted (an average that is costly to evaluate, such as
+    /// sign(sin 1000·q̇)'s, took minutes over the grid), and their number is returned beside the
+    /// outcome, which covers the ones predicted.
+    pub fn search_within(
+        &self,
+        progress: &(dyn Fn(usize, usize) + Sync),
+        seconds: f64,
+    ) -> (Outcome, usize) {
         let total = self.sweep.cases();
         let done = std::sync::atomic::AtomicUsize::new(0);
+        let skipped = std::sync::atomic::AtomicUsize::new(0);
+        let start = std::time::Instant::now();
         let preds: Vec<Prediction> = (0..total)
             .into_par_iter()
             .filter_map(|c| {
-                let p = self.predict(c);
+                let p = if start.elapsed().as_secs_f64() > seconds {
+                    skipped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    None
+                } else {
+                    self.predict(c)
+                };
                 let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 progress(d, total);
                 p
             })
             .collect();
+        let skipped = skipped.into_inner();
+        (self.decide(preds), skipped)
+    }
+
+    /// Confirm the nearest predicted passing candidates by full runs (`preds`: the predictions).
+    fn decide(&self, preds: Vec<Prediction>) -> Outcome {
         let mut passing: Vec<&Prediction> = preds.iter().filter(|p| self.predicted_ok(p)).collect();
         passing.sort_by(|a, b| a.distance.total_cmp(&b.distance));
         let chosen: Vec<&Prediction> = passing.into_iter().take(CONFIRM).collect();
@@ -633,6 +658,9 @@ fn predicted_force(model: &Model, traj: &vocesc_core::integrate::Trajectory) -> 
     }
     peak
 }
+
+/// Wall time (s) the predictions of one search may take before the rest are left unpredicted.
+pub const PREDICTION_SECONDS: f64 = 12.0;
 
 /// Adaptive steps of one prediction's averaged run before it falls back to fixed-step RK4.
 pub const PREDICTION_STEP_BUDGET: u64 = 20_000;

@@ -242,6 +242,30 @@ pub fn closed_trajectory<F: AveragedField + Clone>(
     closed: &F,
     times: &[f64],
 ) -> Result<Trajectory, RunError> {
+    closed_trajectory_within(model, options, closed, times, None)
+}
+
+/// [`closed_trajectory`], or, with `budget`, adaptive DP5 (simulate's averaged tolerances) within
+/// that many steps first: for a smooth field that is costly to evaluate (the exact average with
+/// terms averaged numerically, where the Taylor form diverges), fixed steps at the loop's step
+/// took a minute.
+pub fn closed_trajectory_within<F: AveragedField + Clone>(
+    model: &Model,
+    options: &RunOptions,
+    closed: &F,
+    times: &[f64],
+    budget: Option<u64>,
+) -> Result<Trajectory, RunError> {
+    let x0 = model.initial_state();
+    if let Some(steps) = budget {
+        let mut field = closed.clone();
+        let adaptive = vocesc_core::lifted::averaged_options(options.bound).with_max_steps(steps);
+        if let Outcome::Completed(sampled) =
+            run_sampled(&mut Autonomous(&mut field), &x0, times, &[], &adaptive)
+        {
+            return Ok(sampled.output);
+        }
+    }
     let h = options
         .rk4_step()
         .unwrap_or(options.period() / 64.0)
@@ -249,7 +273,6 @@ pub fn closed_trajectory<F: AveragedField + Clone>(
     let mut opts = Options::rk4(h);
     opts.bound = options.bound;
     let mut field = closed.clone();
-    let x0 = model.initial_state();
     match run_sampled(&mut Autonomous(&mut field), &x0, times, &[], &opts) {
         Outcome::Completed(sampled) => Ok(sampled.output),
         Outcome::Stopped { error, .. } => Err(RunError::ClosedForm {
@@ -273,7 +296,14 @@ impl<'a> Context<'a> {
         let averaged = crate::average::Averaged::of(model, derivation, closed.clone());
         let closed_run = match (&base, &averaged) {
             (Ok(_), Err(why)) => Err(RunError::NoAverage(why.clone())),
-            (Ok(run), Ok(avg)) => closed_trajectory(model, &options, avg, &run.full.output.t),
+            (Ok(run), Ok(avg)) => {
+                // The exact average stands in for a divergent Taylor form: costly to evaluate
+                // (terms averaged numerically), so adaptive steps first, within simulate's
+                // budget for its averaged run, then the fixed steps.
+                let budget = matches!(avg, crate::average::Averaged::Exact(_))
+                    .then(|| vocesc_core::simulate::averaged_step_budget(run.full.stats.steps));
+                closed_trajectory_within(model, &options, avg, &run.full.output.t, budget)
+            }
             (Err(RunError::Simulate(e)), _) => Err(RunError::NoBaseRun(e.clone())),
             (Err(e), _) => Err(e.clone()),
         };
