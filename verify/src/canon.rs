@@ -61,11 +61,21 @@ pub enum Factor {
 /// Where a factor goes in a product: (class, index in model or state order).
 type Rank = (u8, usize);
 
+/// Terms of a normal form beyond which [`Printer::canonical`] prints the expression as derived.
+pub const MAX_TERMS: usize = 400;
+/// Tree nodes of an expression beyond which [`Printer::canonical`] prints it as derived.
+pub const MAX_NODES: usize = 20_000;
+/// Factoring steps (calls of the recursive build) after which [`Printer::canonical`] gives up
+/// and the expression is printed as derived (the 8th bracket of atan(100·v) took minutes).
+pub const MAX_WORK: usize = 20_000;
+
 /// The ordering context: the model's parameters and the state names.
 #[derive(Clone, Debug, Default)]
 pub struct Printer {
     parameters: Vec<String>,
     states: Vec<String>,
+    /// Steps of the current [`Printer::canonical`] (factoring can take exponentially many).
+    work: std::cell::Cell<usize>,
 }
 
 #[derive(Clone, Debug)]
@@ -85,6 +95,7 @@ impl Printer {
         Printer {
             parameters: parameters.to_vec(),
             states: states.to_vec(),
+            work: std::cell::Cell::new(0),
         }
     }
 
@@ -99,9 +110,20 @@ impl Printer {
         &self.states
     }
 
-    /// `e` in canonical form (or `None` when its normal form cannot be computed).
+    /// `e` in canonical form (or `None` when its normal form cannot be computed, or is too large
+    /// to order and factor in reasonable time: more than [`MAX_TERMS`] terms, as the high
+    /// brackets of a steep friction term reach, where the form as derived is printed instead).
     pub fn canonical(&self, e: &Expr) -> Option<Sum> {
-        Poly::from_expr(e).ok().map(|p| self.sum(&p))
+        if e.node_count() > MAX_NODES {
+            return None;
+        }
+        self.work.set(0);
+        let sum = Poly::from_expr(e)
+            .ok()
+            .filter(|p| p.len() <= MAX_TERMS)
+            .map(|p| self.sum(&p))?;
+        // Out of its budget the factoring stopped part way: print the form as derived.
+        (self.work.get() <= MAX_WORK).then_some(sum)
     }
 
     /// `e` in canonical form as an expression (`e` itself when the normal form fails).
@@ -233,7 +255,9 @@ impl Printer {
 
     /// The terms of a sum of monomials, factored and in canonical order, with their sort keys.
     fn build(&self, raws: &[Raw]) -> Vec<(Key, Term)> {
-        let mut out: Vec<(Key, Term)> = if raws.len() <= 1 {
+        self.work.set(self.work.get() + 1);
+        let out_of_budget = self.work.get() > MAX_WORK;
+        let mut out: Vec<(Key, Term)> = if raws.len() <= 1 || out_of_budget {
             raws.iter()
                 .map(|r| {
                     let t = self.single(r);
