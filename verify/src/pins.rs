@@ -67,12 +67,11 @@ impl Pin {
 }
 
 /// A located error in a pin (exit 2): at the pin's expression, `offset` bytes into it.
-fn located(model: &Model, at: &SourceLocation, offset: usize, message: String) -> Box<ModelError> {
+fn located(at: &SourceLocation, offset: usize, message: String) -> Box<ModelError> {
     let mut location = at.clone();
     // The value's location is its opening quote: the expression starts one column later.
     location.column += 1 + offset;
     location.width = 1;
-    let _ = model;
     Box::new(ModelError { location, message })
 }
 
@@ -136,7 +135,6 @@ pub fn check(model: &Model, derivation: &Derivation) -> Result<Vec<Pin>, Box<Mod
             };
             let parsed = parse(&text.value).map_err(|e| {
                 located(
-                    model,
                     &text.location,
                     e.span.start,
                     format!("[verify.expect.{what}] {}: {e}", state.value),
@@ -144,7 +142,6 @@ pub fn check(model: &Model, derivation: &Derivation) -> Result<Vec<Pin>, Box<Mod
             })?;
             if let Some((name, span)) = parsed.symbols.iter().find(|(n, _)| !names.contains(n)) {
                 return Err(located(
-                    model,
                     &text.location,
                     span.start,
                     format!(

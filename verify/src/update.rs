@@ -129,12 +129,7 @@ pub fn update(text: &str, v: &Verification) -> Result<Update, toml_edit::TomlErr
     }
     for p in &v.pins {
         if let PinVerdict::Differs { .. } = p.verdict {
-            let derived = v
-                .pins
-                .iter()
-                .find(|q| q.what == p.what && q.state == p.state)
-                .map(|q| q.derived.clone())
-                .unwrap_or_default();
+            let derived = p.derived.clone();
             let slot = &mut doc["verify"]["expect"][p.what.as_str()][p.state.as_str()];
             out.changed.push(format!(
                 "[verify.expect.{}] {}: \"{}\" → \"{derived}\"",
