@@ -25,6 +25,7 @@ pub mod integrate;
 pub mod lifted;
 pub mod metrics;
 pub mod model;
+pub mod orbit;
 pub mod output;
 pub mod plant;
 pub mod quadrature;
