@@ -40,7 +40,7 @@ pub fn warm_up(
     let (traj, _) =
         integrate(&mut closed, 0.0, &x0, &[t], &options).map_err(|source| MapError::Diverged {
             start: x0.clone(),
-            source,
+            source: Box::new(source),
         })?;
     let mut x = traj.last().map(|(_, x)| x.to_vec()).unwrap_or(x0);
     for (i, c) in map.cyclic().iter().enumerate() {

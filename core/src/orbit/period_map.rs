@@ -137,7 +137,7 @@ pub enum MapError {
         /// The start of the period.
         start: Vec<f64>,
         /// The integrator's error, with the time it failed at.
-        source: IntegrateError,
+        source: Box<IntegrateError>,
     },
     /// The loop could not be set up (a plant or law error).
     #[error("{0}")]
@@ -205,7 +205,7 @@ impl PeriodMap {
             integrate(&mut self.system.closed, 0.0, x0, &[t], &self.options).map_err(|source| {
                 MapError::Diverged {
                     start: x0.to_vec(),
-                    source,
+                    source: Box::new(source),
                 }
             })?;
         Ok(last_row(&traj))
@@ -268,7 +268,7 @@ impl PeriodMap {
             integrate(&mut self.system, 0.0, &start, &[t], &self.options).map_err(|source| {
                 MapError::Diverged {
                     start: x0.to_vec(),
-                    source,
+                    source: Box::new(source),
                 }
             })?;
         let end = last_row(&traj);
@@ -302,7 +302,7 @@ impl PeriodMap {
             .map(|(traj, _)| traj)
             .map_err(|source| MapError::Diverged {
                 start: x0.to_vec(),
-                source,
+                source: Box::new(source),
             })
     }
 }
