@@ -12,6 +12,7 @@ pub mod figures;
 pub mod files;
 pub mod linear;
 pub mod map;
+pub mod orbit;
 pub mod plot;
 pub mod reproduce;
 pub mod settle;

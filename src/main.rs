@@ -72,6 +72,10 @@ enum Command {
     /// confirmed by full-loop runs; writes <stem>_tuned.toml.
     #[command(long_about = vocesc::cli::tune::LONG_ABOUT)]
     Tune(vocesc::cli::tune::TuneArgs),
+    /// The loop's exact periodic steady state: shooting, Floquet multipliers, continuation in ω or
+    /// k; orbit.csv, orbit.json (continuation.csv and a figure).
+    #[command(long_about = vocesc::cli::orbit::LONG_ABOUT)]
+    Orbit(vocesc::cli::orbit::OrbitArgs),
     /// Build the ESC and plant FMUs (FMI 2.0 co-simulation) and the SSP of a model file.
     Fmu(vocesc::cli::fmu::FmuArgs),
 }
@@ -184,6 +188,12 @@ fn main() -> ExitCode {
         Command::Fmu(args) => vocesc::cli::fmu::run(args).map_err(Failure::from),
         Command::Sweep(args) => vocesc::cli::sweep::run(args).map_err(Failure::from),
         Command::Map(args) => vocesc::cli::map::run(args).map_err(Failure::from),
+        Command::Orbit(args) => vocesc::cli::orbit::run(args).map_err(|e| match e {
+            vocesc::cli::orbit::OrbitFailure::BadInput(e) => Failure::BadInput(e),
+            vocesc::cli::orbit::OrbitFailure::NotFound(why) => {
+                Failure::RunFailed(anyhow::anyhow!(why))
+            }
+        }),
         Command::Tune(args) => vocesc::cli::tune::run(args).map_err(|e| match e {
             vocesc::cli::tune::TuneError::BadInput(e) => Failure::BadInput(e),
             vocesc::cli::tune::TuneError::NotMet(why) => Failure::RunFailed(anyhow::anyhow!(why)),

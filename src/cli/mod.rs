@@ -2,5 +2,6 @@
 
 pub mod fmu;
 pub mod map;
+pub mod orbit;
 pub mod sweep;
 pub mod tune;
