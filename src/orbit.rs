@@ -411,18 +411,18 @@ pub fn write_branch_csv(
 /// parameter, then max |μ|, each with averaging's prediction overlaid.
 pub fn branch_figure(
     model: &Model,
-    branch: &Branch,
+    traced: &Traced,
     predictions: &[Prediction],
     path: &Path,
 ) -> anyhow::Result<()> {
+    let branch = &traced.branch;
     let n = model.n();
     let p = branch.parameter.name();
     let xs: Vec<f64> = branch.points.iter().map(|b| b.value).collect();
     let mut fig = Figure::new(
         &format!(
-            "{}: the exact periodic orbit against averaging along {p} ({})",
-            model.name,
-            branch.end.words(branch.parameter)
+            "{}: the exact periodic orbit against averaging along {p}",
+            model.name
         ),
         &format!(
             "{p} ({})",
@@ -543,8 +543,34 @@ pub fn branch_figure(
 }
 
 /// The branch's end and its points as JSON (continuation.json).
-pub fn branch_json(model: &Model, branch: &Branch, predictions: &[Prediction]) -> Value {
-    let end = match &branch.end {
+pub fn branch_json(model: &Model, traced: &Traced, predictions: &[Prediction]) -> Value {
+    let branch = &traced.branch;
+    let ends: Vec<Value> = traced
+        .ends
+        .iter()
+        .map(|(toward, end)| {
+            let mut e = end_json(end);
+            e["toward"] = json!(toward);
+            e["words"] = json!(end.words(branch.parameter));
+            e
+        })
+        .collect();
+    json!({
+        "schema_version": SCHEMA_VERSION,
+        "model": model.name,
+        "parameter": branch.parameter.name(),
+        "ends": ends,
+        "points": branch.points.iter().zip(predictions).map(|(b, pr)| {
+            let mut o = orbit_json(model, &b.orbit, pr);
+            o["value"] = json!(b.value);
+            o["arclength"] = json!(b.arclength);
+            o
+        }).collect::<Vec<_>>(),
+    })
+}
+
+fn end_json(end: &BranchEnd) -> Value {
+    match end {
         BranchEnd::Reached => json!({"kind": "reached"}),
         BranchEnd::Fold { at } => json!({"kind": "fold", "at": at}),
         BranchEnd::PeriodDoubling { at, multiplier } => {
@@ -558,24 +584,12 @@ pub fn branch_json(model: &Model, branch: &Branch, predictions: &[Prediction]) -
         }
         BranchEnd::Lost { at, reason } => json!({"kind": "lost", "at": at, "reason": reason}),
         BranchEnd::Budget { at } => json!({"kind": "budget", "at": at}),
-    };
-    json!({
-        "schema_version": SCHEMA_VERSION,
-        "model": model.name,
-        "parameter": branch.parameter.name(),
-        "end": end,
-        "end_words": branch.end.words(branch.parameter),
-        "points": branch.points.iter().zip(predictions).map(|(b, pr)| {
-            let mut o = orbit_json(model, &b.orbit, pr);
-            o["value"] = json!(b.value);
-            o["arclength"] = json!(b.arclength);
-            o
-        }).collect::<Vec<_>>(),
-    })
+    }
 }
 
 /// The printed table of a branch: one row per orbit, then how it ended.
-pub fn branch_table(model: &Model, branch: &Branch, predictions: &[Prediction]) -> String {
+pub fn branch_table(model: &Model, traced: &Traced, predictions: &[Prediction]) -> String {
+    let branch = &traced.branch;
     let n = model.n();
     let p = branch.parameter.name();
     let mut s = String::new();
@@ -649,6 +663,49 @@ pub fn branch_table(model: &Model, branch: &Branch, predictions: &[Prediction]) 
             if b.arclength { " (arclength step)" } else { "" }
         );
     }
-    let _ = writeln!(s, "  end: {}", branch.end.words(branch.parameter));
+    for (toward, end) in &traced.ends {
+        let _ = writeln!(
+            s,
+            "  toward {} = {}: {}",
+            branch.parameter.name(),
+            num(*toward),
+            end.words(branch.parameter)
+        );
+    }
     s
+}
+
+/// A traced branch: its points in increasing parameter order, and how it ended in each direction
+/// followed (the value it was followed toward, the end).
+#[derive(Clone, Debug)]
+pub struct Traced {
+    /// The points, sorted by the parameter.
+    pub branch: Branch,
+    /// (followed toward, end), one per direction.
+    pub ends: Vec<(f64, BranchEnd)>,
+}
+
+impl Traced {
+    /// Join branches followed from one orbit in different directions.
+    pub fn join(branches: Vec<(f64, Branch)>) -> Traced {
+        let mut ends = Vec::new();
+        let mut points: Vec<vocesc_core::orbit::BranchPoint> = Vec::new();
+        let mut parameter = Parameter::Omega;
+        for (i, (toward, b)) in branches.into_iter().enumerate() {
+            parameter = b.parameter;
+            ends.push((toward, b.end.clone()));
+            // Every branch starts at the same orbit: keep it once.
+            points.extend(b.points.into_iter().skip(usize::from(i > 0)));
+        }
+        points.sort_by(|a, b| a.value.total_cmp(&b.value));
+        let end = ends.first().map_or(BranchEnd::Reached, |e| e.1.clone());
+        Traced {
+            branch: Branch {
+                parameter,
+                points,
+                end,
+            },
+            ends,
+        }
+    }
 }

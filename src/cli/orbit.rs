@@ -54,6 +54,10 @@ pub struct OrbitArgs {
     /// Orbits along the continuation, geometrically spaced, both ends included.
     #[arg(long, default_value_t = 64, value_name = "N")]
     pub points: usize,
+    /// Start the continuation at this value of the parameter and follow it both ways to LO and
+    /// HI [default: HI for omega, LO for k].
+    #[arg(long, value_name = "P")]
+    pub from: Option<f64>,
     /// Wall-clock budget of the continuation in seconds; past it the branch ends, said so.
     #[arg(long, default_value_t = 120.0, value_name = "S")]
     pub budget: f64,
@@ -268,10 +272,15 @@ fn branch(
     out: &std::path::Path,
     (parameter, lo, hi): (Parameter, f64, f64),
 ) -> Result<(), OrbitFailure> {
-    let (from, to) = match parameter {
-        Parameter::Omega => (hi, lo),
-        Parameter::K => (lo, hi),
-    };
+    let from = a.from.unwrap_or(match parameter {
+        Parameter::Omega => hi,
+        Parameter::K => lo,
+    });
+    ensure(
+        from.is_finite() && from >= lo && from <= hi,
+        format!("--from {from}: must lie in the range {lo}:{hi}"),
+    )?;
+    let towards: Vec<f64> = [lo, hi].into_iter().filter(|t| *t != from).collect();
     let start_model = with_parameter(model, parameter, from);
     let start_prediction = Prediction::of(&start_model);
     let (orbit, mut map) = solve(&start_model, settings, warm, &start_prediction)?;
@@ -286,36 +295,62 @@ fn branch(
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let spec = Continuation {
-        parameter,
-        to,
-        points: a.points,
-        max_seconds: a.budget,
-    };
-    let branch = continue_orbit(&mut map, orbit, &spec, settings, &mut |done, _, value| {
-        bar.set_position(done as u64);
-        bar.set_message(format!("{} = {value:.6}", parameter.name()));
-    });
+    // The points are shared out over the directions by their span in ln p.
+    let span: f64 = towards.iter().map(|t| (t / from).ln().abs()).sum();
+    let mut branches = Vec::new();
+    let mut done_before = 0;
+    for &to in &towards {
+        let share = ((t_share(to, from, span) * a.points as f64).round() as usize).max(2);
+        let spec = Continuation {
+            parameter,
+            to,
+            points: share,
+            max_seconds: a.budget / towards.len() as f64,
+        };
+        let b = continue_orbit(
+            &mut map,
+            orbit.clone(),
+            &spec,
+            settings,
+            &mut |done, _, value| {
+                bar.set_position((done_before + done) as u64);
+                bar.set_message(format!("{} = {value:.6}", parameter.name()));
+            },
+        );
+        done_before += b.points.len();
+        branches.push((to, b));
+    }
     bar.finish_and_clear();
+    let traced = report::Traced::join(branches);
+    let branch = &traced.branch;
     let predictions: Vec<Prediction> = branch
         .points
         .iter()
         .map(|b| Prediction::of(&with_parameter(model, parameter, b.value)))
         .collect();
-    report::write_branch_csv(model, &branch, &predictions, &out.join("continuation.csv"))?;
-    let json = report::branch_json(model, &branch, &predictions);
+    report::write_branch_csv(model, branch, &predictions, &out.join("continuation.csv"))?;
+    let json = report::branch_json(model, &traced, &predictions);
     std::fs::write(
         out.join("continuation.json"),
         serde_json::to_string_pretty(&json)?,
     )
     .with_context(|| format!("cannot write {}", out.join("continuation.json").display()))?;
-    report::branch_figure(model, &branch, &predictions, &out.join("continuation.png"))?;
+    report::branch_figure(model, &traced, &predictions, &out.join("continuation.png"))?;
     if !a.quiet {
-        print!("{}", report::branch_table(model, &branch, &predictions));
+        print!("{}", report::branch_table(model, &traced, &predictions));
         println!(
             "\nwrote {}/continuation.csv, continuation.json, continuation.png",
             out.display()
         );
     }
     Ok(())
+}
+
+/// The fraction of the points for the direction toward `to`.
+fn t_share(to: f64, from: f64, span: f64) -> f64 {
+    if span > 0.0 {
+        (to / from).ln().abs() / span
+    } else {
+        1.0
+    }
 }

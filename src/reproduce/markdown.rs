@@ -30,6 +30,18 @@ pub fn markdown(report: &Report) -> String {
                 None => {}
             }
         }
+        if let Some((_, orbits)) = report.orbits.iter().find(|(stem, _)| *stem == s.stem) {
+            match orbits {
+                Ok(o) => md.push_str(&super::orbit::markdown(o)),
+                Err(e) => {
+                    let _ = writeln!(
+                        md,
+                        "The exact periodic orbits could not be computed: {e}
+"
+                    );
+                }
+            }
+        }
     }
     md
 }

@@ -8,6 +8,7 @@
 mod claims;
 mod jobs;
 mod markdown;
+pub mod orbit;
 pub mod validity;
 
 use std::path::{Path, PathBuf};
@@ -87,6 +88,8 @@ pub struct Report {
     pub seconds: f64,
     /// The flapper's validity map ([`validity`]), if the models folder has the flapper.
     pub validity: Option<std::result::Result<validity::Validity, String>>,
+    /// The flappers' exact periodic orbits ([`orbit`]), by scenario stem.
+    pub orbits: Vec<(String, std::result::Result<orbit::Orbits, String>)>,
 }
 
 /// Run every `*.toml` in `models_dir`, writing per-scenario outputs under `out`, and evaluate the
@@ -103,11 +106,20 @@ pub fn reproduce(models_dir: &Path, out: &Path, progress: &Progress<'_>) -> Resu
         .iter()
         .find(|s| s.name() == Some(validity::MODEL))
         .map(|s| validity::run(&models_dir.join(format!("{}.toml", s.stem)), out, &s.stem));
+    let orbits = scenarios
+        .iter()
+        .filter(|s| s.name().is_some_and(|n| orbit::MODELS.contains(&n)))
+        .map(|s| {
+            let file = models_dir.join(format!("{}.toml", s.stem));
+            (s.stem.clone(), orbit::run(&file, &s.stem))
+        })
+        .collect();
     Ok(Report {
         scenarios,
         claims,
         seconds: start.elapsed().as_secs_f64(),
         validity,
+        orbits,
     })
 }
 
