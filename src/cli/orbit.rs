@@ -58,8 +58,9 @@ pub struct OrbitArgs {
     /// HI [default: HI for omega, LO for k].
     #[arg(long, value_name = "P")]
     pub from: Option<f64>,
-    /// Wall-clock budget of the continuation in seconds; past it the branch ends, said so.
-    #[arg(long, default_value_t = 120.0, value_name = "S")]
+    /// Wall-clock budget in seconds, of each Newton solve and of the continuation; past it the
+    /// solve or the branch ends, said so.
+    #[arg(long, default_value_t = 60.0, value_name = "S")]
     pub budget: f64,
     /// Seconds of the loop run from the model's initial state for Newton's first guess
     /// [default: the model's simulation.t_end].
@@ -216,9 +217,14 @@ pub fn run(a: OrbitArgs) -> Result<(), OrbitFailure> {
         a.rtol > 0.0 && a.atol > 0.0 && a.rtol.is_finite() && a.atol.is_finite(),
         "--rtol and --atol must be positive".into(),
     )?;
+    ensure(
+        a.budget.is_finite() && a.budget > 0.0,
+        format!("--budget {}: must be positive", a.budget),
+    )?;
     let settings = Settings {
         rtol: a.rtol,
         atol: a.atol,
+        max_seconds: a.budget.min(Settings::default().max_seconds),
         ..Settings::default()
     };
     let warm = a.warm_up.unwrap_or(model.simulation.t_end);

@@ -18,6 +18,10 @@ pub use shoot::{find_orbit, NotFound, Orbit, OrbitError, Settings, Stability};
 use crate::integrate::integrate;
 use crate::model::Model;
 
+/// Most integrator steps of a warm-up, whatever its length (a budget: a loop with dense kinks
+/// stops here and Newton starts from another guess).
+pub const WARM_UP_STEPS: u64 = 2_000_000;
+
 /// A guess for Newton: the loop integrated from the model's initial state for `periods` periods,
 /// its state at the last period boundary (cyclic positions set to 0).
 pub fn warm_up(

@@ -23,6 +23,8 @@ pub struct Settings {
     pub max_steps: u64,
     /// A multiplier within this of the unit circle leaves the stability undetermined.
     pub margin: f64,
+    /// Wall-clock budget of one Newton solve, in seconds: past it the solve stops, not found.
+    pub max_seconds: f64,
 }
 
 impl Default for Settings {
@@ -33,8 +35,9 @@ impl Default for Settings {
             tolerance: 1e-9,
             max_iterations: 40,
             samples: 1024,
-            max_steps: 2_000_000,
+            max_steps: 500_000,
             margin: 1e-6,
+            max_seconds: 30.0,
         }
     }
 }
@@ -172,6 +175,8 @@ pub(crate) fn newton(
     guess: &[f64],
     settings: &Settings,
 ) -> Result<Converged, OrbitError> {
+    let clock = std::time::Instant::now();
+    let over = |clock: &std::time::Instant| clock.elapsed().as_secs_f64() > settings.max_seconds;
     let free = free_indices(map);
     let mut x = guess.to_vec();
     let mut best = NotFound {
@@ -207,6 +212,13 @@ pub(crate) fn newton(
         if it == settings.max_iterations {
             break;
         }
+        if over(&clock) {
+            best.reason = format!(
+                "not resolved within the budget of {} s",
+                settings.max_seconds
+            );
+            return Err(OrbitError::NotFound(best));
+        }
         let Some(step) = newton_step(&jac, &free, &x, &px) else {
             best.reason = "DP − I is singular (a multiplier at 1)".into();
             return Err(OrbitError::NotFound(best));
@@ -214,6 +226,9 @@ pub(crate) fn newton(
         let mut accepted = false;
         let mut lambda = 1.0;
         for _ in 0..10 {
+            if over(&clock) {
+                break;
+            }
             let trial: Vec<f64> = x.iter().zip(&step).map(|(a, s)| a + lambda * s).collect();
             if let Ok(pt) = map.apply(&trial) {
                 let r = scaled_residual(&free, &trial, &pt);
