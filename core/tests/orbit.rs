@@ -367,25 +367,29 @@ fn averaged_rate() -> f64 {
 ///   peak-to-peak = 2·max, so the third harmonic enters at relative ω⁻⁴. To that order it is the
 ///   forced linear response (A/ω)/√((1 − α/ω²)² + β²/ω²) = (A/ω)(1 + 18/ω² + 286/ω⁴ + …).
 ///   Pinned: e_r = ripple·ω/(2A) − 1 against 18/ω² + 286/ω⁴ within 0.01/ω², and the observed
-///   order log₂(e_r(ω)/e_r(2ω)) = 2 ± 0.02 (measured 2.0070, 2.0018, 2.0004 at ω = 50·2^j).
+///   order log₂(e_r(ω)/e_r(2ω)) = 2 ± 0.02 (measured 2.0070, 2.0018, 2.0004, 2.0001 at
+///   ω = 50·2^j, j = 0 … 4; e_r·ω² = 18.117, 18.029, 18.007, 18.002, 18.0005). At ω = 800 the
+///   minimum of x lies 0.4 samples before phase 0 (lag ≈ 2/ω): this case caught the ripple's
+///   end samples going unrefined (e_r·ω² was 17.000, the ripple short by 1.2e-9).
 /// - **Ripple of û: (4/3)kA²/ω²·(1 + O(ω⁻²)), p = 2.** v₂ = kA²(sin τ − sin³τ/3) has
 ///   extrema ±2/3 at τ = ±π/2; v₃ = (4/3)kA² cos³τ vanishes there, so the ε correction to the
 ///   extrema is second order. Pinned: the observed order 2 ± 0.02 (measured 2.0098, 2.0030,
-///   2.0018) and e_u·ω² = 34.0 ± 0.4 (measured 34.31, 34.08, 34.01, 33.96; the coefficient is
-///   measured, not derived).
+///   2.0018, 1.9984) and e_u·ω² = 34.0 ± 0.4 (measured 34.31, 34.08, 34.01, 33.96, 34.00; the
+///   coefficient is measured, not derived).
 /// - **Floquet rate → the averaged linearization's, error O(ω⁻²).** The O(1/ω) term of
 ///   second-order averaging is ⟨[∫g, g]⟩ over the oscillating part g, whose pieces are
 ///   sin^j τ·(brackets); a sine-only odd part against a cosine-only even part (or their
 ///   integrals) has zero mean, so the 1/ω term vanishes and the first correction is ω⁻².
-///   Pinned: observed order 2 ± 0.02 (measured 2.0052, 2.0013, 2.0003) and
-///   (rate − λ_avg)·ω² = 3.74 ± 0.03 (measured 3.760, 3.747, 3.743, 3.743).
+///   Pinned: observed order 2 ± 0.02 (measured 2.0052, 2.0013, 2.0003, 2.0001) and
+///   (rate − λ_avg)·ω² = 3.74 ± 0.03 (measured 3.760, 3.747, 3.743, 3.743, 3.742), λ_avg =
+///   0.229669 1/s.
 #[test]
 fn mass_spring_orbit_tends_to_averaging() {
     let m = model("mass_spring");
     let (a, k, alpha, beta): (f64, f64, f64, f64) = (0.3, 5.0, 20.0, 2.0);
     let lam = averaged_rate();
     let (mut er, mut eu, mut ed) = (Vec::new(), Vec::new(), Vec::new());
-    for j in 0..4 {
+    for j in 0..5 {
         let w = 50.0 * f64::powi(2.0, j);
         let (map, o) = orbit_at(&m, Some(w));
         // Newton stops at a scaled residual r ≤ 1e-9, which leaves the start off by up to about
@@ -444,7 +448,7 @@ fn mass_spring_orbit_tends_to_averaging() {
         eu.push(e_u);
         ed.push(e_d);
     }
-    for j in 0..3 {
+    for j in 0..4 {
         let orders = [
             (er[j] / er[j + 1]).log2(),
             (eu[j] / eu[j + 1]).log2(),

@@ -292,7 +292,19 @@ pub(crate) fn summarise(
     let samples = map.sample(&solved.x, settings.samples.max(8))?;
     let last = samples.row(samples.len() - 1);
     let mean: Vec<f64> = last[d..].iter().map(|s| s / period).collect();
-    let (min, max) = extrema(&samples, d);
+    // A component's advance over the period: a cyclic position's drift, 0 for the others (their
+    // samples are periodic, so the ends' neighbours wrap around).
+    let advance: Vec<f64> = (0..d)
+        .map(|i| {
+            if i < n && map.cyclic()[i] {
+                solved.px[i] - solved.x[i]
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let cyclic: Vec<bool> = (0..d).map(|i| i < n && map.cyclic()[i]).collect();
+    let (min, max) = extrema(&samples, d, &advance, &cyclic);
     let mu = multipliers(&solved.jacobian, &free);
     let max_multiplier = mu.first().map_or(f64::NAN, |m| m.norm());
     // Differences of P carry the integrator's error over the step: a wider undecided band.
@@ -334,25 +346,41 @@ pub(crate) fn summarise(
     })
 }
 
-/// Least and largest value of the first `d` columns, each sampled extremum refined by the
-/// parabola through it and its two neighbours.
-fn extrema(samples: &Trajectory, d: usize) -> (Vec<f64>, Vec<f64>) {
+/// Least and largest value of the first `d` columns over the period, each sampled extremum
+/// refined by the parabola through it and its two neighbours. At the ends (phase 0 = phase T) the
+/// missing neighbour is the other end's, shifted by the component's `advance` over the period:
+/// an extremum within half a sample of phase 0 is refined like any other. A cyclic position's
+/// extremum over the closed period stays at the end when the parabola's vertex lies outside it.
+fn extrema(
+    samples: &Trajectory,
+    d: usize,
+    advance: &[f64],
+    cyclic: &[bool],
+) -> (Vec<f64>, Vec<f64>) {
     let rows = samples.len();
     let mut min = vec![f64::INFINITY; d];
     let mut max = vec![f64::NEG_INFINITY; d];
     for c in 0..d {
         let col: Vec<f64> = (0..rows).map(|r| samples.row(r)[c]).collect();
         let refine = |i: usize| -> f64 {
-            if i == 0 || i + 1 >= col.len() {
+            if col.len() < 3 {
                 return col[i];
             }
-            let (a, b, e) = (col[i - 1], col[i], col[i + 1]);
+            let last = col.len() - 1;
+            let (a, b, e) = if i == 0 {
+                (col[last - 1] - advance[c], col[0], col[1])
+            } else if i == last {
+                (col[last - 1], col[last], col[1] + advance[c])
+            } else {
+                (col[i - 1], col[i], col[i + 1])
+            };
             let curv = a - 2.0 * b + e;
             if curv == 0.0 {
                 return b;
             }
             let s = 0.5 * (a - e) / curv;
-            if s.abs() > 1.0 {
+            let outside = (i == 0 && s < 0.0) || (i == last && s > 0.0);
+            if s.abs() > 1.0 || (cyclic[c] && outside) {
                 return b;
             }
             b - 0.25 * (a - e) * s
