@@ -170,8 +170,12 @@ fn a_long_run_on_the_flapper_orbit_repeats_it() {
     // |1 − μ| = 0.0056, so a residual r leaves the start off by about r/|1 − μ|. At the default
     // (residual 3.3e-10) the run drifts 9.3e-8 from the start in û (1.4e-8 of its scale) and
     // this check fails; at 1e-10 (residual 1.6e-12) every difference is below 1e-8 of scale.
+    // And 4096 samples, not 1024: the wing drag's |φ̇|φ̇ puts strong harmonics into φ̇, whose
+    // peak the 1024-sample parabola misses by 1.8e-6 (9.9e-9 of its scale, 185 rad/s: at the
+    // bound's edge).
     let settings = Settings {
         tolerance: 1e-10,
+        samples: 4096,
         ..Settings::default()
     };
     repeats("flapper", &settings, 200, 1e-8);
