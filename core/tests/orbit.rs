@@ -13,8 +13,8 @@
 
 use vocesc_core::integrate::{integrate, Options};
 use vocesc_core::orbit::{
-    continue_orbit, find_orbit, warm_up, BranchEnd, Continuation, JacobianMethod, Orbit,
-    Parameter, PeriodMap, Settings,
+    continue_orbit, find_orbit, warm_up, BranchEnd, Continuation, JacobianMethod, Orbit, Parameter,
+    PeriodMap, Settings,
 };
 use vocesc_core::{ClosedLoop, EscLaw, Model, Plant};
 
@@ -84,9 +84,11 @@ fn trapezoid_mean(samples: &[Vec<f64>], c: usize) -> f64 {
 /// max − min of column `c` over the samples: at 2¹⁶ samples a period, a smooth extremum of
 /// amplitude R is missed by at most R·(π/2¹⁶)²/2 ≈ 1.1e-9·R.
 fn sampled_ripple(samples: &[Vec<f64>], c: usize) -> f64 {
-    let (lo, hi) = samples.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
-        (lo.min(r[c]), hi.max(r[c]))
-    });
+    let (lo, hi) = samples
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+            (lo.min(r[c]), hi.max(r[c]))
+        });
     hi - lo
 }
 
@@ -96,7 +98,10 @@ fn sampled_ripple(samples: &[Vec<f64>], c: usize) -> f64 {
 fn repeats(name: &str, settings: &Settings, periods: usize, tol: f64) {
     let m = model(name);
     let (map, orbit) = orbit_with(&m, None, settings);
-    println!("{name}: residual {:.2e}, max|μ| {}", orbit.residual, orbit.max_multiplier);
+    println!(
+        "{name}: residual {:.2e}, max|μ| {}",
+        orbit.residual, orbit.max_multiplier
+    );
     let run = long_run(&m, map.law(), &orbit.start, periods, &tight());
     let d = orbit.start.len();
     let n = orbit.drift.len();
@@ -108,14 +113,13 @@ fn repeats(name: &str, settings: &Settings, periods: usize, tol: f64) {
         }
     };
     for (k, x) in run.boundaries.iter().enumerate() {
-        for i in 0..d {
+        for (i, xi) in x.iter().enumerate() {
             let want = orbit.start[i] + advance(i, k + 1);
             let scale = 1.0 + orbit.max[i].abs().max(orbit.min[i].abs());
             assert!(
-                (x[i] - want).abs() <= tol * scale,
-                "{name}: component {i} after {} periods: {} vs the orbit's {want}",
+                (xi - want).abs() <= tol * scale,
+                "{name}: component {i} after {} periods: {xi} vs the orbit's {want}",
                 k + 1,
-                x[i]
             );
         }
     }
@@ -206,11 +210,19 @@ fn variational_against_differences(name: &str) -> f64 {
         ..Settings::default()
     };
     let mut fine = PeriodMap::new(&m, settings.options()).expect("compiles");
-    assert_eq!(fine.jacobian_method(), JacobianMethod::Variational, "{name}");
+    assert_eq!(
+        fine.jacobian_method(),
+        JacobianMethod::Variational,
+        "{name}"
+    );
     // Off the orbit as well as on it: the variational equations hold everywhere.
     let mut worst: f64 = 0.0;
     for shift in [0.0, 1e-2] {
-        let x0: Vec<f64> = orbit.start.iter().map(|v| v + shift * (1.0 + v.abs())).collect();
+        let x0: Vec<f64> = orbit
+            .start
+            .iter()
+            .map(|v| v + shift * (1.0 + v.abs()))
+            .collect();
         let (_, dp) = fine.apply_with_jacobian(&x0).expect("DP runs");
         let h = 1e-4;
         let d1 = central(&mut fine, &x0, h);
@@ -399,7 +411,11 @@ fn mass_spring_orbit_tends_to_averaging() {
         // Newton stops at a scaled residual r ≤ 1e-9, which leaves the start off by up to about
         // r/(1 − max|μ|) (max|μ| = 0.971 at ω = 50, closer to 1 above).
         let acc = 2.0 * Settings::default().tolerance / (1.0 - o.max_multiplier);
-        assert!((o.mean[0] - 1.0).abs() <= acc, "ω {w}: mean x {}", o.mean[0]);
+        assert!(
+            (o.mean[0] - 1.0).abs() <= acc,
+            "ω {w}: mean x {}",
+            o.mean[0]
+        );
         assert!(
             (o.mean[2] - 20.0 / 3.0).abs() <= acc * (1.0 + 20.0 / 3.0),
             "ω {w}: mean û {}",
@@ -459,7 +475,10 @@ fn mass_spring_orbit_tends_to_averaging() {
             (ed[j] / ed[j + 1]).log2(),
         ];
         println!("orders (ripple x, ripple û, decay rate): {orders:.4?}");
-        for (what, p) in ["ripple of x", "ripple of û", "Floquet rate"].iter().zip(orders) {
+        for (what, p) in ["ripple of x", "ripple of û", "Floquet rate"]
+            .iter()
+            .zip(orders)
+        {
             assert!(
                 (p - 2.0).abs() <= 0.02,
                 "{what}: observed order {p} at ω = {} → {}, derived 2",
@@ -501,7 +520,10 @@ fn continuation_agrees_with_independent_solves() {
         let o = find_orbit(&mut fresh, &[1.0, 0.0, 20.0 / 3.0], &settings).expect("found");
         for i in 0..3 {
             let diff = (p.orbit.start[i] - o.start[i]).abs();
-            println!("mass_spring ω {}: component {i} differs by {diff:.2e}", p.value);
+            println!(
+                "mass_spring ω {}: component {i} differs by {diff:.2e}",
+                p.value
+            );
             assert!(
                 diff <= 1e-7 * (1.0 + o.start[i].abs()),
                 "ω {}: the branch's start {:?} vs an independent solve's {:?}",
