@@ -8,8 +8,9 @@
 //! - on mass_spring, the orbit against the asymptotics derived below (orders in 1/ω);
 //! - the Floquet rate against the contraction of perturbed long runs, also where f jumps
 //!   (models/zoo/coulomb.toml: sign friction, DP by central differences);
-//! - continuation against independent solves at the same ω, and a branch end against a direct
-//!   measurement of the multiplier that ends it.
+//! - continuation against independent solves at the same ω; lightly_damped's unstable branch
+//!   (no crossing, end `Reached`) and mass_spring's Neimark–Sacker in k (averaging's Routh–Hurwitz
+//!   k = 400/9) against direct measurements of max|μ| from perturbed runs.
 
 use vocesc_core::integrate::{integrate, Options};
 use vocesc_core::orbit::{
@@ -239,6 +240,7 @@ fn variational_against_differences(name: &str) -> f64 {
                 let tol = 2.0 * trunc + noise + own;
                 let err = (dp[(i, j)] - d1[j][i]).abs();
                 worst = worst.max(err / tol);
+
                 assert!(
                     err <= tol,
                     "{name}: DP[{i}][{j}] = {} vs differences {} (tolerance {tol:.2e})",
@@ -559,4 +561,62 @@ fn continuation_agrees_with_independent_solves() {
         assert!(direct > 1.0);
         assert!((direct - last.orbit.max_multiplier).abs() <= 1e-6);
     }
+}
+
+/// (e) A known bifurcation: mass_spring continued in k at ω = 50. The averaged linearization
+/// λ³ + 2λ² + 20λ + c·a·k (c·a = 0.9) loses stability by Routh–Hurwitz where 2·20 = 0.9k,
+/// k = 400/9 ≈ 44.44, through a complex pair (λ = ±i√20): the orbit's complex multiplier pair
+/// leaves the unit circle near there, a Neimark–Sacker bifurcation. The named end is checked
+/// against that and against direct measurements of max|μ| from perturbed runs on either side.
+#[test]
+fn continuation_in_k_ends_at_neimark_sacker() {
+    let settings = Settings::default();
+    let m = model("mass_spring");
+    let (mut map, orbit) = orbit_at(&m, None);
+    let spec = Continuation {
+        parameter: Parameter::K,
+        to: 80.0,
+        points: 64,
+        max_seconds: 60.0,
+    };
+    let branch = continue_orbit(&mut map, orbit, &spec, &settings, &mut |_, _, _| {});
+    println!(
+        "k branch: {} points, end {:?}",
+        branch.points.len(),
+        branch.end
+    );
+    let BranchEnd::NeimarkSacker { at, multiplier } = branch.end else {
+        panic!("expected a Neimark–Sacker end, got {:?}", branch.end);
+    };
+    assert!(multiplier.im.abs() > 0.1, "{multiplier}");
+    let n = branch.points.len();
+    let opts = Options::dop853(1e-13, 1e-15);
+    for p in &branch.points[n - 2..] {
+        let law = map.law().clone();
+        let law = EscLaw::new(law.c().to_vec(), law.a().to_vec(), p.value, law.omega()).unwrap();
+        let direct = measured_radius(&m, &law, &p.orbit.start, 40, 1e-6, &opts);
+        println!(
+            "k {}: max|μ| {} vs measured {direct}",
+            p.value, p.orbit.max_multiplier
+        );
+        assert!((direct - p.orbit.max_multiplier).abs() <= 1e-6);
+    }
+    let (before, after) = (&branch.points[n - 2], &branch.points[n - 1]);
+    assert!(before.orbit.max_multiplier < 1.0 && after.orbit.max_multiplier > 1.0);
+    assert!(before.value < at && at < after.value);
+    // At the named k, an independent solve and perturbed runs put max|μ| on the unit circle
+    // (to the end's linear interpolation between points 1.9 apart in k: measured 1 + 1e-5).
+    let law = map.law().clone();
+    let law = EscLaw::new(law.c().to_vec(), law.a().to_vec(), at, law.omega()).unwrap();
+    let mut fresh = PeriodMap::new(&m, settings.options()).expect("compiles");
+    fresh.set_law(law.clone());
+    let o = find_orbit(&mut fresh, &[1.0, 0.0, 20.0 / 3.0], &settings).expect("found");
+    let direct = measured_radius(&m, &law, &o.start, 40, 1e-6, &opts);
+    println!(
+        "Neimark–Sacker at k ≈ {at} (averaged: {}); max|μ| there measured {direct}",
+        400.0 / 9.0
+    );
+    assert!((direct - 1.0).abs() <= 2e-4, "max|μ| at k = {at}: {direct}");
+    // Averaging's k = 400/9, moved by O(1/ω²) at ω = 50 (measured −0.63%).
+    assert!((at - 400.0 / 9.0).abs() <= 0.01 * 400.0 / 9.0);
 }
