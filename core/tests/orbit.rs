@@ -254,6 +254,12 @@ fn variational_against_differences(name: &str) -> f64 {
     worst
 }
 
+/// (b) DP from the variational equations against central differences of P written here (steps
+/// h and 2h, h = 1e-4·(1 + |x_j|), P at rtol 1e-13), on the orbit and 1% off it, entry by entry
+/// within 2·(truncation, from the two steps) + 100·rtol·(1 + |P_i|)/h + 100·rtol·(1 + |DP_ij|).
+/// Worst error / tolerance measured: mass_spring 0.033, flapper 0.49 (|φ̇|'s kinks), two_mass_sensor
+/// < 0.001 (its errors ≤ 8e-12 against a noise allowance of 1e-7). A 0.1% error in DP's û row
+/// fails it.
 #[test]
 fn variational_dp_agrees_with_central_differences() {
     for name in ["mass_spring", "flapper", "zoo/two_mass_sensor"] {
