@@ -201,6 +201,23 @@ pub(crate) fn newton(
         }
         best.iterations = it;
         if res <= settings.tolerance {
+            // One more full step: near a multiplier close to 1 (the flapper's slow pair) the
+            // error in x is the residual over |1 − μ|, and the step removes most of it.
+            if let Some(step) = newton_step(&jac, &free, &x, &px) {
+                let polished: Vec<f64> = x.iter().zip(&step).map(|(a, s)| a + s).collect();
+                if let Ok(pp) = map.apply(&polished) {
+                    let r = scaled_residual(&free, &polished, &pp);
+                    if r < res {
+                        return Ok(Converged {
+                            x: polished,
+                            px: pp,
+                            jacobian: jac,
+                            residual: r,
+                            iterations: it + 1,
+                        });
+                    }
+                }
+            }
             return Ok(Converged {
                 x,
                 px,
