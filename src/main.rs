@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 
+use vocesc::cli::integrator::{self, IntegratorArg};
 use vocesc::files;
 use vocesc::summary::Style;
 use vocesc_core::baseline::Variant;
@@ -29,16 +30,6 @@ const EXIT_BAD_INPUT: u8 = 2;
 struct Cli {
     #[command(subcommand)]
     command: Command,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum IntegratorArg {
-    /// Classical RK4, fixed step dividing the dither period.
-    Rk4,
-    /// Adaptive Dormand–Prince 5(4).
-    Dp5,
-    /// Adaptive Dormand–Prince 8(5,3): far fewer steps at tight tolerances.
-    Dop853,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -221,41 +212,13 @@ fn run_options(model: &Model, a: &SimulateArgs) -> anyhow::Result<RunOptions> {
     if let Some(n) = a.samples {
         o.samples = n;
     }
-    let kind = a.integrator.map_or_else(
-        || o.integrator.name(),
-        |k| match k {
-            IntegratorArg::Rk4 => "rk4",
-            IntegratorArg::Dp5 => "dp5",
-            IntegratorArg::Dop853 => "dop853",
-        },
-    );
-    if kind == "rk4" && (a.rtol.is_some() || a.atol.is_some()) {
-        anyhow::bail!("--rtol/--atol apply to --integrator dp5 or dop853");
+    o.integrator = integrator::Flags {
+        integrator: a.integrator,
+        steps_per_period: a.steps_per_period,
+        rtol: a.rtol,
+        atol: a.atol,
     }
-    if kind != "rk4" && a.steps_per_period.is_some() {
-        anyhow::bail!("--steps-per-period applies to --integrator rk4");
-    }
-    o.integrator = if kind == "rk4" {
-        let file = match o.integrator {
-            IntegratorChoice::Rk4 { steps_per_period } => steps_per_period,
-            _ => None,
-        };
-        IntegratorChoice::Rk4 {
-            steps_per_period: a.steps_per_period.or(file),
-        }
-    } else {
-        // The model file's tolerances carry over to the other Dormand–Prince pair.
-        let (rtol, atol) = o.integrator.tolerances().unwrap_or((1e-8, 1e-10));
-        let (rtol, atol) = (a.rtol.unwrap_or(rtol), a.atol.unwrap_or(atol));
-        if !(rtol > 0.0 && rtol.is_finite() && atol > 0.0 && atol.is_finite()) {
-            anyhow::bail!("--rtol and --atol must be positive");
-        }
-        if kind == "dp5" {
-            IntegratorChoice::Dp5 { rtol, atol }
-        } else {
-            IntegratorChoice::Dop853 { rtol, atol }
-        }
-    };
+    .apply(o.integrator)?;
     o.validate()?;
     Ok(o)
 }

@@ -7,19 +7,9 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use vocesc_core::model::IntegratorChoice;
 
+use crate::cli::integrator::IntegratorArg;
 use crate::map::{self, case::Averaged, onset, Map, Settings};
 use crate::sweep::Shard;
-
-/// The full loop's integrator.
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum IntegratorArg {
-    /// Fixed-step RK4 with --steps-per-period steps per dither period.
-    Rk4,
-    /// Adaptive Dormand–Prince 5(4).
-    Dp5,
-    /// Adaptive Dormand–Prince 8(5,3).
-    Dop853,
-}
 
 /// Options of `vocesc map`.
 #[derive(clap::Args)]
@@ -66,16 +56,17 @@ pub struct MapArgs {
     /// describing the loop; outlined in the figures [default: 0.1].
     #[arg(long, value_name = "E")]
     pub tolerance: Option<f64>,
-    /// Integrator of the full loop [default: rk4 with 128 steps per period at every ω].
+    /// Integrator of the full loop [default: rk4 with 128 steps per period at every ω, whatever
+    /// the model file's simulation.integrator].
     #[arg(long, value_enum)]
     pub integrator: Option<IntegratorArg>,
     /// RK4 steps per dither period [default: 128, one per metric-grid sample].
     #[arg(long, value_name = "N")]
     pub steps_per_period: Option<u64>,
-    /// Relative tolerance of dp5/dop853 [default: 1e-8].
+    /// Relative tolerance of dp5/dop853 [default: 1e-8, not the model file's].
     #[arg(long)]
     pub rtol: Option<f64>,
-    /// Absolute tolerance of dp5/dop853 [default: 1e-10].
+    /// Absolute tolerance of dp5/dop853 [default: 1e-10, not the model file's].
     #[arg(long)]
     pub atol: Option<f64>,
     /// Output directory [default: results/(model file stem)/map].
@@ -97,42 +88,17 @@ pub struct MapArgs {
     pub quiet: bool,
 }
 
-fn integrator(a: &MapArgs) -> Result<Option<IntegratorChoice>> {
-    let kind = match a.integrator {
-        None if a.rtol.is_some() || a.atol.is_some() => {
-            bail!("--rtol/--atol apply to --integrator dp5 or dop853")
-        }
-        None => {
-            return Ok(a.steps_per_period.map(|n| IntegratorChoice::Rk4 {
-                steps_per_period: Some(n),
-            }))
-        }
-        Some(k) => k,
-    };
-    match kind {
-        IntegratorArg::Rk4 => {
-            if a.rtol.is_some() || a.atol.is_some() {
-                bail!("--rtol/--atol apply to --integrator dp5 or dop853");
-            }
-            Ok(Some(IntegratorChoice::Rk4 {
-                steps_per_period: Some(a.steps_per_period.unwrap_or(map::DEFAULT_STEPS_PER_PERIOD)),
-            }))
-        }
-        IntegratorArg::Dp5 | IntegratorArg::Dop853 => {
-            if a.steps_per_period.is_some() {
-                bail!("--steps-per-period applies to --integrator rk4");
-            }
-            let (rtol, atol) = (a.rtol.unwrap_or(1e-8), a.atol.unwrap_or(1e-10));
-            if !(rtol > 0.0 && rtol.is_finite() && atol > 0.0 && atol.is_finite()) {
-                bail!("--rtol and --atol must be positive");
-            }
-            Ok(Some(if matches!(kind, IntegratorArg::Dp5) {
-                IntegratorChoice::Dp5 { rtol, atol }
-            } else {
-                IntegratorChoice::Dop853 { rtol, atol }
-            }))
-        }
+/// The map's integrator: its own default ([`map::DEFAULT_STEPS_PER_PERIOD`] RK4 steps per
+/// period at every ω, not the model file's), with the flags applied as `vocesc simulate`
+/// applies them to a model file's.
+fn integrator(a: &MapArgs) -> Result<IntegratorChoice> {
+    crate::cli::integrator::Flags {
+        integrator: a.integrator,
+        steps_per_period: a.steps_per_period,
+        rtol: a.rtol,
+        atol: a.atol,
     }
+    .apply(map::default_integrator())
 }
 
 fn statuses(counts: &std::collections::BTreeMap<crate::sweep::case::Status, usize>) -> String {
@@ -222,7 +188,7 @@ fn run_inner(a: MapArgs) -> Result<()> {
     let loaded = vocesc_core::Model::load(model).map_err(crate::sweep::SweepError::from)?;
     let mut settings = Settings {
         t_end: a.t_end,
-        integrator,
+        integrator: Some(integrator),
         shard,
         ..Settings::for_model(&loaded)
     };

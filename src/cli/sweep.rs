@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 
+use crate::cli::integrator::{self, IntegratorArg};
 use crate::sweep::{self, merge, Shard, Sweep};
 
 /// Options of `vocesc sweep`.
@@ -25,9 +26,13 @@ Ranges: lo:hi:lin:n or lo:hi:log:n (n values, both ends included; log needs lo a
 or a list a,b,c. The first --vary varies slowest.\n\n\
 A case that diverges, stalls or is refused by the model file's checks is a row with its status \
 (ok, diverged, step_size_underflow, too_many_steps, rejected, panicked), the time it stopped and \
-a message; the sweep goes on.",
+a message; the sweep goes on.\n\n\
+Every case runs with the model file's [simulation] integrator and tolerances unless --integrator, \
+--steps-per-period, --rtol or --atol override them, as they override `vocesc simulate`'s: a row \
+is, bit for bit, the `vocesc simulate` run of its case's model file with the same flags.",
     after_help = "Examples:\n  vocesc sweep models/mass_spring.toml --vary k=1:100:log:16 --vary omega=25:400:log:16\n  \
 vocesc sweep models/flapper.toml --vary 'c[1]=0.5,1,2' --vary omega=50:200:lin:4 --t-end 2\n  \
+vocesc sweep models/mass_spring.toml --vary k=2:10:log:40 --vary a=0.2:0.4:lin:25 --integrator dop853 --rtol 1e-11 --atol 1e-13\n  \
 vocesc sweep models/mass_spring.toml --vary k=1:100:log:16 --shard 2/4 --out s2   # one of 4 jobs\n  \
 vocesc sweep --merge s1 s2 s3 s4 --out whole"
 )]
@@ -41,6 +46,20 @@ pub struct SweepArgs {
     /// End time in seconds of every case [default: the model's simulation.t_end].
     #[arg(long, value_name = "T")]
     pub t_end: Option<f64>,
+    /// Integrator of every case's closed loop, as `vocesc simulate --integrator` [default: the
+    /// model file's simulation.integrator].
+    #[arg(long, value_enum)]
+    pub integrator: Option<IntegratorArg>,
+    /// RK4 steps per dither period [default: the model file's, else the smallest with
+    /// h ≤ 1e-4 s].
+    #[arg(long, value_name = "N")]
+    pub steps_per_period: Option<u64>,
+    /// Relative tolerance of dp5/dop853 [default: the model file's, else 1e-8].
+    #[arg(long)]
+    pub rtol: Option<f64>,
+    /// Absolute tolerance of dp5/dop853 [default: the model file's, else 1e-10].
+    #[arg(long)]
+    pub atol: Option<f64>,
     /// Output directory [default: results/(model file stem)/sweep].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -53,7 +72,7 @@ pub struct SweepArgs {
     pub shard: Option<String>,
     /// Join the sweep.csv of these shard folders into --out (checks they are shards of one
     /// sweep, with no case missing or twice).
-    #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["model", "vary", "t_end", "jobs", "shard"])]
+    #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["model", "vary", "t_end", "integrator", "steps_per_period", "rtol", "atol", "jobs", "shard"])]
     pub merge: Vec<PathBuf>,
     /// Print nothing but errors.
     #[arg(long, short)]
@@ -163,7 +182,17 @@ fn run_inner(a: SweepArgs) -> Result<()> {
         bail!("--jobs 0: give at least 1 worker thread");
     }
     let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
-    let sw = Sweep::new(model, &a.vary, a.t_end, shard)?;
+    let mut sw = Sweep::new(model, &a.vary, a.t_end, shard)?;
+    let flags = integrator::Flags {
+        integrator: a.integrator,
+        steps_per_period: a.steps_per_period,
+        rtol: a.rtol,
+        atol: a.atol,
+    };
+    if flags.any() {
+        let choice = flags.apply(sw.model.simulation.integrator)?;
+        sw = sw.with_integrator(choice);
+    }
     let out = a.out.clone().unwrap_or_else(|| {
         let stem = model
             .file_stem()

@@ -59,6 +59,13 @@ pub const DEFAULT_POINTS: (usize, usize) = (16, 16);
 /// the loop's sampling as much again; see `benches/map.rs`), so DOP853 at the accuracy the
 /// flapper needs buys little.
 pub const DEFAULT_STEPS_PER_PERIOD: u64 = 128;
+/// The map's default integrator: RK4 at [`DEFAULT_STEPS_PER_PERIOD`] steps per period.
+pub fn default_integrator() -> IntegratorChoice {
+    IntegratorChoice::Rk4 {
+        steps_per_period: Some(DEFAULT_STEPS_PER_PERIOD),
+    }
+}
+
 /// Default tolerance on the largest error, in each coordinate's unit.
 pub const DEFAULT_TOLERANCE: f64 = 0.1;
 /// Most points along one axis.
@@ -234,9 +241,7 @@ impl Map {
             format!("k={}", values(own.1, settings.k_range, settings.points.1)),
         ];
         let sweep = Sweep::new(model_file, &vary, settings.t_end, settings.shard)?;
-        let integrator = settings.integrator.unwrap_or(IntegratorChoice::Rk4 {
-            steps_per_period: Some(DEFAULT_STEPS_PER_PERIOD),
-        });
+        let integrator = settings.integrator.unwrap_or_else(default_integrator);
         Ok(Map {
             sweep,
             settings,
@@ -262,22 +267,6 @@ impl Map {
     /// The integrator as `vocesc simulate` flags (`--integrator rk4 --steps-per-period 128`),
     /// for messages and for the tests that rerun a case.
     pub fn integrator_flags(&self) -> Vec<String> {
-        match self.integrator {
-            IntegratorChoice::Rk4 { steps_per_period } => {
-                let mut f = vec!["--integrator".into(), "rk4".into()];
-                if let Some(n) = steps_per_period {
-                    f.extend(["--steps-per-period".into(), n.to_string()]);
-                }
-                f
-            }
-            IntegratorChoice::Dp5 { rtol, atol } | IntegratorChoice::Dop853 { rtol, atol } => vec![
-                "--integrator".into(),
-                self.integrator.name().into(),
-                "--rtol".into(),
-                format!("{rtol:?}"),
-                "--atol".into(),
-                format!("{atol:?}"),
-            ],
-        }
+        crate::cli::integrator::flags_of(self.integrator)
     }
 }

@@ -85,6 +85,9 @@ impl Sweep {
         if let Some(t) = self.t_end {
             options.t_end = t;
         }
+        if let Some(i) = self.integrator {
+            options.integrator = i;
+        }
         options.validate()?;
         Ok((model, options))
     }

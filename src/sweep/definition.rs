@@ -28,6 +28,8 @@ pub fn of(sweep: &Sweep) -> Json {
         "model_file": sweep.model_file.display().to_string(),
         "model_fnv1a64": format!("{:016x}", fnv1a(&sweep.text)),
         "t_end": sweep.t_end.map(cell),
+        // null: the model file's (a definition written before the flags existed has none).
+        "integrator": sweep.integrator.map(|i| crate::cli::integrator::flags_of(i).join(" ")),
         "cases": sweep.cases(),
         "vary": sweep.vary.iter().map(|v| json!({
             "name": v.name,
@@ -101,6 +103,18 @@ pub fn difference(found: &Json, wanted: &Json, ignore_shard: bool) -> Option<Str
             "it ran with {}, not {}",
             t_end(found),
             t_end(wanted)
+        ));
+    }
+    if found["integrator"] != wanted["integrator"] {
+        let integrator = |d: &Json| {
+            d["integrator"]
+                .as_str()
+                .map_or("the model file's integrator".into(), String::from)
+        };
+        return Some(format!(
+            "it ran with {}, not {}",
+            integrator(found),
+            integrator(wanted)
         ));
     }
     if found["columns"] != wanted["columns"] {

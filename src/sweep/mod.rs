@@ -22,6 +22,7 @@ pub mod vary;
 
 use std::path::{Path, PathBuf};
 
+use vocesc_core::model::IntegratorChoice;
 use vocesc_core::Model;
 
 pub use error::{Result, SweepError};
@@ -92,6 +93,9 @@ pub struct Sweep {
     pub t_end: Option<f64>,
     /// `--shard`, if given.
     pub shard: Option<Shard>,
+    /// The integrator of every case, if the command line overrides the model file's
+    /// ([`Sweep::with_integrator`]).
+    pub integrator: Option<IntegratorChoice>,
 }
 
 impl Sweep {
@@ -144,7 +148,15 @@ impl Sweep {
             vary: parsed,
             t_end,
             shard,
+            integrator: None,
         })
+    }
+
+    /// The sweep with every case run by `integrator` instead of the model file's (as
+    /// `vocesc simulate --integrator ...` runs a file).
+    pub fn with_integrator(mut self, integrator: IntegratorChoice) -> Sweep {
+        self.integrator = Some(integrator);
+        self
     }
 
     /// Number of cases of the whole sweep (all shards).

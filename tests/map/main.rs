@@ -122,11 +122,24 @@ const SMALL: [&str; 8] = [
 /// trajectory.csv and averaged.csv.
 #[test]
 fn rows_equal_single_simulate_runs_bit_for_bit() {
+    rows_equal_simulate_with(&[], &["--integrator", "rk4", "--steps-per-period", "128"]);
+}
+
+/// The same with the integrator flags given to the map: each is the `vocesc simulate` flag of
+/// the same name, and the run is the one `summary.json` says it is.
+#[test]
+fn rows_equal_simulate_runs_with_the_same_integrator_flags() {
+    let flags = ["--integrator", "dop853", "--rtol", "1e-9", "--atol", "1e-11"];
+    rows_equal_simulate_with(&flags, &flags);
+}
+
+fn rows_equal_simulate_with(map_flags: &[&str], simulate_flags: &[&str]) {
     let g = scratch("rows");
     let out = g.path().join("map");
     let model = model_path("mass_spring");
     let mut args = vec!["map", s(&model)];
     args.extend(SMALL);
+    args.extend(map_flags);
     args.extend(["--out", s(&out), "--quiet"]);
     ok(&args);
     let (header, rows) = table(&out);
@@ -138,22 +151,23 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
         std::fs::create_dir_all(&dir).unwrap();
         let file = dir.join("case.toml");
         std::fs::write(&file, mass_spring_at(omega, k)).unwrap();
-        ok(&[
-            "simulate",
-            s(&file),
-            "--t-end",
-            "3",
-            "--integrator",
-            "rk4",
-            "--steps-per-period",
-            "128",
-            "--out",
-            s(&dir),
-            "--quiet",
-        ]);
+        let mut sim = vec!["simulate", s(&file), "--t-end", "3"];
+        sim.extend(simulate_flags);
+        sim.extend(["--out", s(&dir), "--quiet"]);
+        ok(&sim);
         let summary: Json =
             serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
                 .unwrap();
+        let settings = &summary["settings"];
+        assert_eq!(settings["integrator"], simulate_flags[1], "{settings}");
+        if let Some(r) = simulate_flags.iter().position(|f| *f == "--rtol") {
+            let rtol: f64 = simulate_flags[r + 1].parse().unwrap();
+            assert_eq!(settings["rtol"].as_f64(), Some(rtol), "{settings}");
+        }
+        assert_eq!(
+            row[col(&header, "steps_closed_loop")],
+            summary["stats"]["closed_loop"]["steps"].to_string()
+        );
         let m = &summary["metrics"];
         let pairs = [
             ("final_error", &m["final_error"]),

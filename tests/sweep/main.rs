@@ -111,9 +111,20 @@ fn edited_mass_spring(k: &str, alpha: &str, q0: &str) -> String {
 
 #[test]
 fn rows_equal_single_simulate_runs_bit_for_bit() {
+    rows_equal_simulate_with(&[]);
+}
+
+/// The same with the integrator flags, given to both commands: each case is the `vocesc
+/// simulate` run of those flags, and the run is the one `summary.json` says it is.
+#[test]
+fn rows_equal_simulate_runs_with_the_same_integrator_flags() {
+    rows_equal_simulate_with(&["--integrator", "dop853", "--rtol", "1e-9", "--atol", "1e-11"]);
+}
+
+fn rows_equal_simulate_with(flags: &[&str]) {
     let g = scratch("bits");
     let out = g.path().join("sweep");
-    ok(&[
+    let mut args = vec![
         "sweep",
         s(&model_path("mass_spring")),
         "--vary",
@@ -127,7 +138,9 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
         "--out",
         s(&out),
         "--quiet",
-    ]);
+    ];
+    args.extend(flags);
+    ok(&args);
     let (header, rows) = table(&out);
     assert_eq!(rows.len(), 12);
     let (status, stop) = (col(&header, "status"), col(&header, "stop_time"));
@@ -137,18 +150,19 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
         let file = g.path().join(format!("case{}.toml", row[0]));
         std::fs::write(&file, edited_mass_spring(k, alpha, q0)).unwrap();
         let dir = g.path().join(format!("case{}", row[0]));
-        let o = run(&[
-            "simulate",
-            s(&file),
-            "--t-end",
-            "2",
-            "--out",
-            s(&dir),
-            "--quiet",
-        ]);
+        let mut sim = vec!["simulate", s(&file), "--t-end", "2", "--out", s(&dir), "--quiet"];
+        sim.extend(flags);
+        let o = run(&sim);
         let summary: Json =
             serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
                 .unwrap();
+        if let Some(i) = flags.iter().position(|f| *f == "--integrator") {
+            assert_eq!(summary["settings"]["integrator"], flags[i + 1]);
+        }
+        if let Some(i) = flags.iter().position(|f| *f == "--rtol") {
+            let rtol: f64 = flags[i + 1].parse().unwrap();
+            assert_eq!(summary["settings"]["rtol"].as_f64(), Some(rtol));
+        }
         if !o.status.success() {
             // The same failure, at the same time.
             failed += 1;
@@ -635,6 +649,15 @@ fn bad_input_gets_a_clear_error() {
     );
     fails(&["--vary", "k=1,2", "--shard", "3/2"], "expected I/N");
     fails(&["--vary", "k=1,2", "--jobs", "0"], "--jobs 0");
+    // mass_spring's file names rk4, which has no tolerances.
+    fails(
+        &["--vary", "k=1,2", "--rtol", "1e-9"],
+        "--rtol/--atol apply to --integrator dp5 or dop853",
+    );
+    fails(
+        &["--vary", "k=1,2", "--integrator", "dp5", "--steps-per-period", "64"],
+        "--steps-per-period applies to --integrator rk4",
+    );
     fails(&[], "give at least one --vary");
     // Another sweep into the folder of this one is refused, saying what differs.
     ok(&[
@@ -663,6 +686,25 @@ fn bad_input_gets_a_clear_error() {
         s(&out),
     ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("it ran with --t-end 0.5, not --t-end 0.7"));
+    let o = run(&[
+        "sweep",
+        s(&model),
+        "--vary",
+        "k=1,2",
+        "--t-end",
+        "0.5",
+        "--integrator",
+        "dop853",
+        "--out",
+        s(&out),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains(
+            "it ran with the model file's integrator, not --integrator dop853 --rtol 1e-8 --atol 1e-10"
+        ),
+        "{stderr}"
+    );
     let o = run(&["sweep", "--merge", s(&out)]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("--merge needs --out"));
 }
