@@ -55,7 +55,9 @@ impl Flags {
     /// dp5 and dop853), else RK4's default step and [`DEFAULT_TOLERANCES`]. A flag that does
     /// not apply to the kind is refused.
     pub fn apply(&self, base: IntegratorChoice) -> Result<IntegratorChoice> {
-        let kind = self.integrator.map_or_else(|| base.name(), IntegratorArg::name);
+        let kind = self
+            .integrator
+            .map_or_else(|| base.name(), IntegratorArg::name);
         if kind == "rk4" && (self.rtol.is_some() || self.atol.is_some()) {
             bail!("--rtol/--atol apply to --integrator dp5 or dop853");
         }

@@ -78,9 +78,26 @@ impl Sweep {
         toml::to_string(&doc).unwrap_or_default()
     }
 
+    /// The model of case `case`: the sweep's model with the values written in where only
+    /// gains vary ([`super::Slot::set_in_model`]: the same model, without printing and parsing
+    /// a file per case), else [`Sweep::case_text`] parsed.
+    pub fn case_model(&self, case: usize) -> vocesc_core::Result<Model> {
+        let mut model = self.model.clone();
+        let direct = self
+            .vary
+            .iter()
+            .zip(self.values(case))
+            .all(|(v, x)| v.slot.set_in_model(&mut model, x));
+        if direct {
+            Ok(model)
+        } else {
+            Model::parse(&self.case_text(case), &self.model.file, &self.model.name)
+        }
+    }
+
     /// The model and run settings of case `case`.
     pub fn case_setup(&self, case: usize) -> vocesc_core::Result<(Model, RunOptions)> {
-        let model = Model::parse(&self.case_text(case), &self.model.file, &self.model.name)?;
+        let model = self.case_model(case)?;
         let mut options = RunOptions::from_model(&model);
         if let Some(t) = self.t_end {
             options.t_end = t;
@@ -193,6 +210,42 @@ impl Sweep {
                     _ => (Status::Rejected, String::new()),
                 };
                 (status, f.system.to_string(), t, None, none, f.to_string())
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+
+    /// Gains written straight into the model give the model that the edited file parses to,
+    /// field for field (their Debug text prints every f64 so that it reads back to its bits),
+    /// whether the file writes the gain as a number or an expression.
+    #[test]
+    fn gains_set_directly_are_the_parsed_file() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+        for (file, vary) in [
+            ("mass_spring.toml", vec!["k=2:10:log:7", "a=0.2:0.4:lin:3"]),
+            (
+                "flapper.toml",
+                vec!["c[2]=0.5,1.5", "a[1]=0.1,0.3", "k=1,3"],
+            ),
+        ] {
+            let vary: Vec<String> = vary.into_iter().map(String::from).collect();
+            let sweep = Sweep::new(&root.join(file), &vary, None, None).unwrap();
+            for case in 0..sweep.cases() {
+                let direct = sweep.case_model(case).unwrap();
+                let parsed =
+                    Model::parse(&sweep.case_text(case), &sweep.model.file, &sweep.model.name)
+                        .unwrap();
+                assert_eq!(
+                    format!("{direct:?}"),
+                    format!("{parsed:?}"),
+                    "{file} case {case}"
+                );
             }
         }
     }

@@ -124,6 +124,43 @@ impl Slot {
     }
 }
 
+impl Slot {
+    /// Write `value` straight into `model` where that gives the model that parsing the edited
+    /// file gives: k, c[i] and a[i], which the file then holds as numbers (read back to the same
+    /// f64: [`Slot::set`] writes TOML floats, whose text round-trips) and which parsing checks
+    /// no further. `false` for every other slot: ω is range-checked and moves a baseline, a
+    /// parameter moves every expression written in its terms, and an initial value is
+    /// resolved with the file; those cases parse their file.
+    pub fn set_in_model(&self, model: &mut Model, value: f64) -> bool {
+        let number = vocesc_core::model::Value {
+            expr: vocesc_core::expr::Expr::Num(value),
+            value,
+        };
+        let slot = match self {
+            Slot::Esc {
+                key: "k",
+                index: None,
+            } => Some(&mut model.gains.k),
+            Slot::Esc {
+                key: "c",
+                index: Some(i),
+            } => model.gains.c.get_mut(*i),
+            Slot::Esc {
+                key: "a",
+                index: Some(i),
+            } => model.gains.a.get_mut(*i),
+            _ => None,
+        };
+        match slot {
+            Some(v) => {
+                *v = number;
+                true
+            }
+            None => false,
+        }
+    }
+}
+
 /// `name[3]` -> ("name", Some(3)) (1-based as written); `name` -> ("name", None).
 fn split_index(s: &str) -> (String, Option<usize>) {
     if let Some(open) = s.find('[') {

@@ -129,7 +129,14 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
 /// the same name, and the run is the one `summary.json` says it is.
 #[test]
 fn rows_equal_simulate_runs_with_the_same_integrator_flags() {
-    let flags = ["--integrator", "dop853", "--rtol", "1e-9", "--atol", "1e-11"];
+    let flags = [
+        "--integrator",
+        "dop853",
+        "--rtol",
+        "1e-9",
+        "--atol",
+        "1e-11",
+    ];
     rows_equal_simulate_with(&flags, &flags);
 }
 

@@ -118,15 +118,23 @@ fn rows_equal_single_simulate_runs_bit_for_bit() {
 /// simulate` run of those flags, and the run is the one `summary.json` says it is.
 #[test]
 fn rows_equal_simulate_runs_with_the_same_integrator_flags() {
-    rows_equal_simulate_with(&["--integrator", "dop853", "--rtol", "1e-9", "--atol", "1e-11"]);
+    rows_equal_simulate_with(&[
+        "--integrator",
+        "dop853",
+        "--rtol",
+        "1e-9",
+        "--atol",
+        "1e-11",
+    ]);
 }
 
 fn rows_equal_simulate_with(flags: &[&str]) {
     let g = scratch("bits");
     let out = g.path().join("sweep");
+    let model = model_path("mass_spring");
     let mut args = vec![
         "sweep",
-        s(&model_path("mass_spring")),
+        s(&model),
         "--vary",
         "k=2,12.5,400",
         "--vary",
@@ -150,7 +158,15 @@ fn rows_equal_simulate_with(flags: &[&str]) {
         let file = g.path().join(format!("case{}.toml", row[0]));
         std::fs::write(&file, edited_mass_spring(k, alpha, q0)).unwrap();
         let dir = g.path().join(format!("case{}", row[0]));
-        let mut sim = vec!["simulate", s(&file), "--t-end", "2", "--out", s(&dir), "--quiet"];
+        let mut sim = vec![
+            "simulate",
+            s(&file),
+            "--t-end",
+            "2",
+            "--out",
+            s(&dir),
+            "--quiet",
+        ];
         sim.extend(flags);
         let o = run(&sim);
         let summary: Json =
@@ -655,7 +671,14 @@ fn bad_input_gets_a_clear_error() {
         "--rtol/--atol apply to --integrator dp5 or dop853",
     );
     fails(
-        &["--vary", "k=1,2", "--integrator", "dp5", "--steps-per-period", "64"],
+        &[
+            "--vary",
+            "k=1,2",
+            "--integrator",
+            "dp5",
+            "--steps-per-period",
+            "64",
+        ],
         "--steps-per-period applies to --integrator rk4",
     );
     fails(&[], "give at least one --vary");
