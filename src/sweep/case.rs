@@ -223,7 +223,9 @@ mod tests {
 
     /// Gains written straight into the model give the model that the edited file parses to,
     /// field for field (their Debug text prints every f64 so that it reads back to its bits),
-    /// whether the file writes the gain as a number or an expression.
+    /// whether the file writes the gain as a number or an expression. Except where `[verify]`
+    /// pins were read from: the file's own lines for the direct model, the reprinted text's
+    /// (no comments) for the parsed one; no run reads them, so they are compared without.
     #[test]
     fn gains_set_directly_are_the_parsed_file() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
@@ -237,10 +239,25 @@ mod tests {
             let vary: Vec<String> = vary.into_iter().map(String::from).collect();
             let sweep = Sweep::new(&root.join(file), &vary, None, None).unwrap();
             for case in 0..sweep.cases() {
-                let direct = sweep.case_model(case).unwrap();
-                let parsed =
+                let mut direct = sweep.case_model(case).unwrap();
+                let mut parsed =
                     Model::parse(&sweep.case_text(case), &sweep.model.file, &sweep.model.name)
                         .unwrap();
+                let pins = |m: &Model| {
+                    m.verify.as_ref().map(|v| {
+                        v.pins
+                            .iter()
+                            .flat_map(|t| {
+                                t.pins
+                                    .iter()
+                                    .map(|(q, e)| (q.value.clone(), e.value.clone()))
+                            })
+                            .collect::<Vec<_>>()
+                    })
+                };
+                assert_eq!(pins(&direct), pins(&parsed), "{file} case {case}");
+                direct.verify = None;
+                parsed.verify = None;
                 assert_eq!(
                     format!("{direct:?}"),
                     format!("{parsed:?}"),
