@@ -12,7 +12,14 @@ pub const LONG_ABOUT: &str = "Propose ESC gains that meet the targets. Every can
 allowed ranges is first judged on the averaged system alone: the linearization at its equilibrium \
 (slowest eigenvalue), the averaged system's settling time into the loop's 5% band, the lifted \
 trajectory's ripple (≈ 2|a|/ω), a peak force, and the validity indicators of first-order averaging \
-(largest < 1 required). The candidates predicted to meet every target with a 10% margin that lie \
+(largest < 1 required). Where those indicators say averaging does not hold (largest ≥ 1), the \
+candidate is judged by the loop's exact periodic orbit instead (as `vocesc orbit` finds it, from a \
+short warm-up run): it must be stable (Floquet multipliers inside the unit circle) with its mean \
+within the settling band of the target, its settling time is estimated from the Floquet decay \
+rate (the time the slowest mode takes to bring the period mean into the band), and its ripple and \
+peak force are the orbit's. Which judge was used is printed for the proposal, and the full-loop \
+run of an orbit-judged candidate is held to the settling rule with the orbit's decay rate. The \
+candidates predicted to meet every target with a 10% margin that lie \
 nearest the model file's gains are then run as full loops (as `vocesc simulate` runs a model file); \
 the first that meets the targets, measured, is the proposal. It is printed with the predicted and \
 measured values side by side and written as DIR/<stem>_tuned.toml: the model file's text with the \
@@ -120,6 +127,10 @@ pub fn table(tuner: &Tuner, p: &Prediction, m: &Measured) -> String {
         sig(p.force),
         sig(m.force)
     );
+    let _ = writeln!(out, "  {}", p.judge.words(p.validity));
+    if let Some(o) = &p.orbit {
+        let _ = writeln!(out, "  {}", o.words());
+    }
     let _ = writeln!(
         out,
         "  slowest averaged eigenvalue {:.4}{:+.4}i (slowest mode alone: {:.3} s); largest \
@@ -158,8 +169,8 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             })
             .collect();
         eprintln!(
-            "tuning {}: {}; {total} candidates on the averaged system, then up to {} full-loop \
-             runs ...",
+            "tuning {}: {}; {total} candidates on the averaged system (or on the exact periodic \
+             orbit where averaging does not hold), then up to {} full-loop runs ...",
             tuner.sweep.model.name,
             ranges.join(", "),
             tune::CONFIRM
@@ -169,7 +180,7 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
         let b = indicatif::ProgressBar::new(total as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} averaged candidates {elapsed} (eta {eta})",
+                "{bar:30} {pos}/{len} candidates {elapsed} (eta {eta})",
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
@@ -186,6 +197,7 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
         }
     };
     let (outcome, unpredicted) = tuner.search_within(&progress, tune::PREDICTION_SECONDS);
+    let (judged, by_orbit) = (outcome.judged(), outcome.by_orbit());
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -203,6 +215,7 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             prediction,
             measured,
             tried,
+            ..
         } => {
             let stem = a
                 .model
@@ -232,6 +245,21 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
                         tried.len(),
                         tried.iter().filter(|(_, m)| tuner.measured_ok(m)).count()
                     );
+                    for (p, m) in &tried {
+                        println!(
+                            "    {}: {}; measured settling {}",
+                            tuner.describe(&p.values),
+                            p.judge.words(p.validity),
+                            settle_text(m.settle)
+                        );
+                    }
+                }
+                if by_orbit > 0 {
+                    println!(
+                        "  {by_orbit} of {total} candidates judged by the exact periodic orbit \
+                         (averaging does not hold there), {} by the averaged system",
+                        judged - by_orbit
+                    );
                 }
                 println!(
                     "  wrote {} in {:.1} s",
@@ -246,15 +274,21 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             tried,
             admissible,
             unstable,
-            invalid,
+            by_orbit,
+            orbit_unstable,
+            orbit_off_target,
+            ..
         } => {
             let mut why = String::new();
             let _ = write!(
                 why,
                 "no gains in the ranges meet the targets ({admissible} of {total} candidates \
-                 have a stable averaged loop inside the validity region; {unstable} unstable or \
-                 without an isolated equilibrium, {invalid} stable but outside the validity \
-                 region"
+                 admissible; {} judged by the averaged system, {unstable} of them unstable or \
+                 without an isolated equilibrium; {by_orbit} judged by the exact periodic orbit \
+                 (averaging does not hold there), {orbit_unstable} of them without a stable \
+                 orbit, {orbit_off_target} with a stable orbit whose mean is outside the \
+                 settling band",
+                judged - by_orbit
             );
             if !tried.is_empty() {
                 let _ = write!(
@@ -270,7 +304,7 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
                 .filter(|(c, _)| *c)
                 .map(|(_, q)| q.as_str())
                 .collect();
-            if !cyclic.is_empty() && unstable > 0 {
+            if !cyclic.is_empty() && unstable > 0 && by_orbit < judged {
                 let _ = write!(
                     why,
                     "\n  {} cyclic (f and J do not depend on its position): left out of the \

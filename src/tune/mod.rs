@@ -1,5 +1,6 @@
 //! `vocesc tune`: gains that meet a settling time (and optionally a ripple and a peak force),
-//! found on the averaged system and confirmed by full-loop runs.
+//! found on the averaged system (or, where averaging does not hold, on the loop's exact periodic
+//! orbit) and confirmed by full-loop runs.
 //!
 //! 1. **Grid.** Each tuned gain (default k, ω and every a_i, each within ×1/10…×10 of the
 //!    model file's value; `--vary` restricts, extends or fixes them) takes a few log-spaced values;
@@ -12,11 +13,20 @@
 //!    (plus T/2, the lag of the loop's trailing period means) is the predicted settling time; the
 //!    lifted trajectory's ripple at the equilibrium (≈ 2|a|/ω); and a peak force
 //!    max_t |c_i ū| + √((c_i k J(q̄))² + (a_i ω)²) along the average.
+//!    **Where averaging does not hold** (largest validity indicator ≥
+//!    [`verify::validity::FAILS_FROM`]) the candidate is judged by its exact periodic orbit
+//!    instead ([`vocesc_core::orbit`], Newton from a short warm-up run of [`ORBIT_WARM_UP_PERIODS`]
+//!    periods, then from averaging's equilibrium): it must be stable (every nontrivial Floquet
+//!    multiplier inside the unit circle), its mean within the settling band of q*, and its
+//!    settling time is estimated from the Floquet decay rate σ = −ln max|μ| / T as
+//!    ln(‖q0 − q̄‖ / (band − ‖q̄ − q*‖)) / σ + T/2, the time the slowest mode takes to bring the
+//!    period mean from the initial state into the band. Ripple and peak force are the orbit's.
 //! 3. **Choice.** Of the candidates predicted to meet every target with a margin (×[`MARGIN`]),
 //!    the nearest to the model file's gains (sum of squared log ratios).
 //! 4. **Confirmation.** The nearest [`CONFIRM`] of them run as full loops (as `vocesc simulate`
 //!    runs the model file) in parallel; the first that meets every target, measured, is the
-//!    proposal.
+//!    proposal. A run of an orbit-judged candidate is held to the settling rule with the orbit's
+//!    decay rate as its slowest mode (the averaged linearization does not describe it).
 
 pub mod file;
 pub use crate::linear;
@@ -26,6 +36,7 @@ use std::path::Path;
 use rayon::prelude::*;
 use vocesc_core::integrate::{integrate, Options};
 use vocesc_core::metrics::settling_time;
+use vocesc_core::orbit::{find_orbit, warm_up, Orbit, PeriodMap, Settings, Stability};
 use vocesc_core::{Model, Plant};
 
 use crate::sweep::{vary, Slot, Sweep};
@@ -63,7 +74,72 @@ pub struct Knob {
     pub hi: f64,
 }
 
-/// What the averaged system predicts for one candidate.
+/// Which system judged a candidate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Judge {
+    /// The averaged system: averaging holds (largest validity indicator below
+    /// [`verify::validity::FAILS_FROM`]).
+    Averaged,
+    /// The loop's exact periodic orbit: averaging does not hold.
+    Orbit,
+}
+
+impl Judge {
+    /// In words, with the largest validity indicator `validity`.
+    pub fn words(&self, validity: f64) -> String {
+        match self {
+            Judge::Averaged => "judged by the averaged system".into(),
+            Judge::Orbit => format!(
+                "judged by the exact periodic orbit (averaging does not hold: largest validity \
+                 indicator {})",
+                sig(validity)
+            ),
+        }
+    }
+}
+
+/// What the exact periodic orbit says about a candidate where averaging does not hold.
+#[derive(Clone, Debug)]
+pub struct OrbitVerdict {
+    /// The orbit's stability; `None` when Newton found no orbit (see `failure`).
+    pub stability: Option<Stability>,
+    /// ‖q̄ − q*‖ over the coordinates with a minimizer, q̄ the orbit's mean.
+    pub offset: f64,
+    /// The settling band: 5% of ‖q0 − q*‖.
+    pub band: f64,
+    /// −ln max|μ| / T (1/s): positive when perturbations decay.
+    pub decay_rate: f64,
+    /// The largest modulus of a nontrivial Floquet multiplier.
+    pub max_multiplier: f64,
+    /// Why no orbit was found.
+    pub failure: Option<String>,
+}
+
+impl OrbitVerdict {
+    /// Stable, with its mean inside the settling band.
+    pub fn admissible(&self) -> bool {
+        self.stability == Some(Stability::Stable) && self.offset < self.band
+    }
+
+    /// In words, for the printed table.
+    pub fn words(&self) -> String {
+        match (&self.stability, &self.failure) {
+            (Some(s), _) => format!(
+                "exact orbit {}: max|μ| {:.6}, decay rate {} 1/s, mean offset from q* {} (band {})",
+                s.words(),
+                self.max_multiplier,
+                sig(self.decay_rate),
+                sig(self.offset),
+                sig(self.band)
+            ),
+            (None, Some(why)) => format!("no periodic orbit found: {why}"),
+            (None, None) => "no periodic orbit found".into(),
+        }
+    }
+}
+
+/// What the averaged system (or, where averaging does not hold, the exact orbit) predicts for one
+/// candidate.
 #[derive(Clone, Debug)]
 pub struct Prediction {
     /// Sweep case index.
@@ -74,7 +150,8 @@ pub struct Prediction {
     pub slowest: nalgebra::Complex<f64>,
     /// ln(‖q0 − q*‖/band)/|Re λ|: the settling time of the slowest mode alone.
     pub linear_settle: f64,
-    /// The averaged system's settling time (+T/2); `None` if it does not settle by t_end.
+    /// The averaged system's settling time (+T/2), or the orbit's estimate when the orbit judged;
+    /// `None` if it does not settle by t_end.
     pub settle: Option<f64>,
     /// Largest predicted peak-to-peak ripple over the coordinates.
     pub ripple: f64,
@@ -84,6 +161,10 @@ pub struct Prediction {
     pub validity: f64,
     /// Σ ln²(value/own).
     pub distance: f64,
+    /// Which system judged it.
+    pub judge: Judge,
+    /// The exact orbit's verdict (only when `judge` is [`Judge::Orbit`]).
+    pub orbit: Option<OrbitVerdict>,
 }
 
 /// What a full-loop run measured.
@@ -125,6 +206,10 @@ pub enum Outcome {
         measured: Measured,
         /// The other confirmed candidates.
         tried: Vec<(Prediction, Measured)>,
+        /// Candidates predicted (within the budget).
+        judged: usize,
+        /// Of those, how many the exact orbit judged.
+        by_orbit: usize,
     },
     /// Nothing in the ranges meets the targets.
     NotMet {
@@ -132,13 +217,37 @@ pub enum Outcome {
         shortfalls: Vec<Shortfall>,
         /// Candidates that were predicted to pass but failed the full loop.
         tried: Vec<(Prediction, Measured)>,
-        /// Candidates with a stable average inside the validity region.
+        /// Candidates with a stable average inside the validity region, or (where averaging
+        /// does not hold) a stable exact orbit whose mean is in the settling band.
         admissible: usize,
-        /// Candidates whose averaged linearization has Re λ ≥ 0 (or no equilibrium was found).
+        /// Candidates judged by the averaged system whose linearization has Re λ ≥ 0 (or no
+        /// equilibrium was found).
         unstable: usize,
-        /// Stable candidates outside the validity region (largest indicator ≥ 1).
-        invalid: usize,
+        /// Candidates judged by the exact orbit (largest validity indicator ≥ 1).
+        by_orbit: usize,
+        /// Of those, how many have no stable orbit (unstable, undetermined or not found).
+        orbit_unstable: usize,
+        /// Of those, how many have a stable orbit whose mean is outside the settling band.
+        orbit_off_target: usize,
+        /// Candidates predicted (within the budget).
+        judged: usize,
     },
+}
+
+impl Outcome {
+    /// How many candidates were predicted.
+    pub fn judged(&self) -> usize {
+        match self {
+            Outcome::Found { judged, .. } | Outcome::NotMet { judged, .. } => *judged,
+        }
+    }
+
+    /// How many of them the exact orbit judged (averaging does not hold there).
+    pub fn by_orbit(&self) -> usize {
+        match self {
+            Outcome::Found { by_orbit, .. } | Outcome::NotMet { by_orbit, .. } => *by_orbit,
+        }
+    }
 }
 
 /// A tuning problem: the model, the knobs and the targets.
@@ -294,6 +403,14 @@ impl Tuner {
             .zip(&values)
             .map(|(k, v)| (v / k.own).abs().ln().powi(2))
             .sum();
+        let validity = verify::validity::indicators(&model)
+            .map(|v| v.largest_value())
+            .unwrap_or(f64::INFINITY);
+        if validity >= verify::validity::FAILS_FROM {
+            return Some(predict_by_orbit(
+                &model, &options, case, values, distance, validity,
+            ));
+        }
         let lin = linear::linearize(&model, options.average_nodes).ok()?;
         let n = model.n();
         let q0 = &model.initial.q;
@@ -305,9 +422,6 @@ impl Tuner {
         } else {
             f64::INFINITY
         };
-        let validity = verify::validity::indicators(&model)
-            .map(|v| v.largest_value())
-            .unwrap_or(f64::INFINITY);
         let mut p = Prediction {
             case,
             values,
@@ -318,6 +432,8 @@ impl Tuner {
             force: f64::INFINITY,
             validity,
             distance,
+            judge: Judge::Averaged,
+            orbit: None,
         };
         if sigma.is_nan() || sigma <= 0.0 || lin.residual > 1e-6 {
             return Some(p);
@@ -388,8 +504,27 @@ impl Tuner {
             && self.targets.max_force.map_or(true, |u| m.force <= u)
     }
 
+    /// Run candidate `p` as a full loop, as `vocesc simulate` runs its model file, holding it to
+    /// the settling rule with the slowest mode of its judge: the averaged linearization's, or,
+    /// when the exact orbit judged it, the orbit's Floquet decay rate.
+    pub fn measure_prediction(&self, p: &Prediction) -> Measured {
+        match &p.orbit {
+            Some(o) if o.decay_rate > 0.0 => self.measure_with(
+                p.case,
+                Some(crate::settle::Slowest::Decays { re: -o.decay_rate }),
+            ),
+            _ => self.measure(p.case),
+        }
+    }
+
     /// Run case `case` as a full loop, as `vocesc simulate` runs its model file.
     pub fn measure(&self, case: usize) -> Measured {
+        self.measure_with(case, None)
+    }
+
+    /// [`Tuner::measure`] with the settling rule's slowest mode given (`None`: the averaged
+    /// linearization's).
+    fn measure_with(&self, case: usize, slowest: Option<crate::settle::Slowest>) -> Measured {
         let failed = |why: String| Measured {
             settle: None,
             ripple: f64::INFINITY,
@@ -401,7 +536,10 @@ impl Tuner {
             Err(e) => return failed(e.to_string()),
         };
         match vocesc_core::simulate(&model, &options) {
-            Ok(run) => measured(&run),
+            Ok(run) => match slowest {
+                None => measured(&run),
+                Some(slowest) => measured_with(&run, &slowest),
+            },
             Err(f) => failed(f.to_string()),
         }
     }
@@ -448,15 +586,22 @@ impl Tuner {
         let mut passing: Vec<&Prediction> = preds.iter().filter(|p| self.predicted_ok(p)).collect();
         passing.sort_by(|a, b| a.distance.total_cmp(&b.distance));
         let chosen: Vec<&Prediction> = passing.into_iter().take(CONFIRM).collect();
-        let runs: Vec<Measured> = chosen.par_iter().map(|p| self.measure(p.case)).collect();
+        let runs: Vec<Measured> = chosen
+            .par_iter()
+            .map(|p| self.measure_prediction(p))
+            .collect();
         let mut tried: Vec<(Prediction, Measured)> =
             chosen.into_iter().cloned().zip(runs).collect::<Vec<_>>();
+        let judged = preds.len();
+        let by_orbit = preds.iter().filter(|p| p.judge == Judge::Orbit).count();
         if let Some(i) = tried.iter().position(|(_, m)| self.measured_ok(m)) {
             let (prediction, measured) = tried.remove(i);
             return Outcome::Found {
                 prediction,
                 measured,
                 tried,
+                judged,
+                by_orbit,
             };
         }
         let shortfalls = if tried.is_empty() {
@@ -470,11 +615,20 @@ impl Tuner {
             admissible: preds.iter().filter(|p| admissible(p)).count(),
             unstable: preds
                 .iter()
+                .filter(|p| p.judge == Judge::Averaged)
                 .filter(|p| p.slowest.re.is_nan() || p.slowest.re >= 0.0)
                 .count(),
-            invalid: preds
+            by_orbit,
+            judged,
+            orbit_unstable: preds
                 .iter()
-                .filter(|p| p.slowest.re < 0.0 && p.validity >= verify::validity::FAILS_FROM)
+                .filter_map(|p| p.orbit.as_ref())
+                .filter(|o| o.stability != Some(Stability::Stable))
+                .count(),
+            orbit_off_target: preds
+                .iter()
+                .filter_map(|p| p.orbit.as_ref())
+                .filter(|o| o.stability == Some(Stability::Stable) && o.offset >= o.band)
                 .count(),
         }
     }
@@ -589,9 +743,16 @@ impl Tuner {
         if was.is_empty() {
             was.push("the file's own gains already meet the targets".into());
         }
+        let source = match p.judge {
+            Judge::Averaged => "the averaged system".to_string(),
+            Judge::Orbit => format!(
+                "the exact periodic orbit (averaging does not hold: largest validity indicator {})",
+                sig(p.validity)
+            ),
+        };
         let header = format!(
             "# Tuned by `{command}`: {}.\n\
-             # Predicted from the averaged system: settling {} s, ripple {}; measured by a full-loop \
+             # Predicted from {source}: settling {} s, ripple {}; measured by a full-loop \
              run: settling {} s, ripple {}.\n\
              # Everything below is the original file with those gains replaced.\n",
             was.join(", "),
@@ -624,7 +785,189 @@ pub fn grid(k: &Knob, per: usize) -> Vec<f64> {
 }
 
 fn admissible(p: &Prediction) -> bool {
-    p.slowest.re < 0.0 && p.validity < verify::validity::FAILS_FROM
+    match &p.orbit {
+        None => p.slowest.re < 0.0 && p.validity < verify::validity::FAILS_FROM,
+        Some(o) => o.admissible(),
+    }
+}
+
+/// Periods of the loop run from the initial state for Newton's first guess of an orbit-judged
+/// candidate: short, so that one candidate costs milliseconds (averaging's equilibrium is the
+/// second guess).
+pub const ORBIT_WARM_UP_PERIODS: usize = 200;
+
+/// The shooting settings of an orbit-judged candidate: looser than `vocesc orbit`'s (a verdict
+/// on stability, offset and decay rate, not a reference orbit), and a coarser dense period.
+pub fn orbit_settings() -> Settings {
+    Settings {
+        rtol: 1e-9,
+        atol: 1e-11,
+        tolerance: 1e-7,
+        max_iterations: 20,
+        samples: 256,
+        max_steps: 200_000,
+        ..Settings::default()
+    }
+}
+
+/// The exact orbit of `model`: Newton from the loop's state after [`ORBIT_WARM_UP_PERIODS`]
+/// periods, then from averaging's equilibrium `equilibrium` (when there is one). The reasons
+/// each start failed, when none converged.
+pub fn exact_orbit(model: &Model, equilibrium: Option<&[f64]>) -> Result<Orbit, String> {
+    let settings = orbit_settings();
+    let mut map = PeriodMap::new(model, settings.options()).map_err(|e| e.to_string())?;
+    let mut guesses: Vec<(&str, Vec<f64>)> = Vec::new();
+    let mut why = Vec::new();
+    match warm_up(&mut map, model, ORBIT_WARM_UP_PERIODS) {
+        Ok(x) => guesses.push(("the warm-up", x)),
+        Err(e) => why.push(format!("the warm-up diverged ({e})")),
+    }
+    if let Some(eq) = equilibrium.filter(|e| e.iter().all(|v| v.is_finite())) {
+        let mut x = eq.to_vec();
+        for (i, c) in map.cyclic().iter().enumerate() {
+            if *c {
+                x[i] = 0.0;
+            }
+        }
+        guesses.push(("averaging's equilibrium", x));
+    }
+    for (what, guess) in &guesses {
+        match find_orbit(&mut map, guess, &settings) {
+            Ok(orbit) => return Ok(orbit),
+            Err(e) => why.push(format!("from {what}: {e}")),
+        }
+    }
+    if why.is_empty() {
+        why.push("no starting guess".into());
+    }
+    Err(why.join("; "))
+}
+
+/// Judge a candidate where averaging does not hold by its exact orbit (module doc, step 2).
+fn predict_by_orbit(
+    model: &Model,
+    options: &vocesc_core::RunOptions,
+    case: usize,
+    values: Vec<f64>,
+    distance: f64,
+    validity: f64,
+) -> Prediction {
+    let n = model.n();
+    let q0 = &model.initial.q;
+    let d0 = distance_to_target(model, q0);
+    let band = 0.05 * d0;
+    // Averaging's linearization, for the table only (it does not decide here).
+    let lin = linear::linearize(model, options.average_nodes).ok();
+    let slowest = lin
+        .as_ref()
+        .map_or(nalgebra::Complex::new(f64::NAN, f64::NAN), |l| l.slowest);
+    let sigma = -slowest.re;
+    let linear_settle = if sigma > 0.0 && d0 > 0.0 {
+        (d0 / band).ln() / sigma
+    } else {
+        f64::INFINITY
+    };
+    let mut p = Prediction {
+        case,
+        values,
+        slowest,
+        linear_settle,
+        settle: None,
+        ripple: f64::INFINITY,
+        force: f64::INFINITY,
+        validity,
+        distance,
+        judge: Judge::Orbit,
+        orbit: None,
+    };
+    let equilibrium = lin
+        .as_ref()
+        .filter(|l| l.residual <= 1e-6)
+        .map(|l| &l.equilibrium[..]);
+    let orbit = match exact_orbit(model, equilibrium) {
+        Ok(o) => o,
+        Err(why) => {
+            p.orbit = Some(OrbitVerdict {
+                stability: None,
+                offset: f64::NAN,
+                band,
+                decay_rate: f64::NAN,
+                max_multiplier: f64::NAN,
+                failure: Some(why),
+            });
+            return p;
+        }
+    };
+    let mean = &orbit.mean[..n];
+    let offset = distance_to_target(model, mean);
+    let verdict = OrbitVerdict {
+        stability: Some(orbit.stability.clone()),
+        offset,
+        band,
+        decay_rate: orbit.decay_rate,
+        max_multiplier: orbit.max_multiplier,
+        failure: None,
+    };
+    if verdict.admissible() && orbit.decay_rate > 0.0 {
+        // The slowest mode brings the period mean from ‖q0 − q̄‖ to within band − offset of
+        // q̄; the loop's trailing period means lag by T/2, as on the averaged path.
+        let start: f64 = model
+            .minimizer
+            .iter()
+            .zip(q0.iter().zip(mean))
+            .filter_map(|(t, (q, m))| t.map(|_| (q - m).powi(2)))
+            .sum::<f64>()
+            .sqrt();
+        let t = (start / (band - offset)).ln().max(0.0) / orbit.decay_rate + orbit.period / 2.0;
+        p.settle = Some(t).filter(|&t| t <= options.t_end);
+    }
+    p.ripple = orbit_ripple(&orbit, n);
+    p.force = orbit_force(model, &orbit);
+    p.orbit = Some(verdict);
+    p
+}
+
+/// The largest peak-to-peak ripple of a position over the orbit; a cyclic position's about its
+/// advance (as the loop's metrics take it).
+fn orbit_ripple(orbit: &Orbit, n: usize) -> f64 {
+    let ripple = orbit.ripple();
+    let samples = &orbit.period_samples;
+    let rows = samples.len();
+    (0..n)
+        .map(|i| match orbit.drift[i] {
+            None => ripple[i],
+            Some(_) if rows > 1 => {
+                let first = samples.row(0)[i];
+                let slope = (samples.row(rows - 1)[i] - first) / (rows - 1) as f64;
+                let (lo, hi) = (0..rows)
+                    .map(|r| samples.row(r)[i] - slope * r as f64)
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                        (lo.min(v), hi.max(v))
+                    });
+                hi - lo
+            }
+            Some(_) => 0.0,
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Peak |u_i| = |c_i û + a_i ω cos ωt| over the orbit (the transient's is not predicted; the
+/// full-loop run measures it).
+fn orbit_force(model: &Model, orbit: &Orbit) -> f64 {
+    let n = model.n();
+    let Ok(law) = vocesc_core::EscLaw::from_model(model) else {
+        return f64::INFINITY;
+    };
+    let s = &orbit.period_samples;
+    let mut peak = 0.0f64;
+    for r in 0..s.len() {
+        let row = s.row(r);
+        let d = law.dither(s.t[r]);
+        for i in 0..n {
+            peak = peak.max(law.force(i, row[2 * n], d).abs());
+        }
+    }
+    peak
 }
 
 /// ‖q − q*‖ over the coordinates with a minimizer (the loop's settling distance).
@@ -667,6 +1010,14 @@ pub const PREDICTION_STEP_BUDGET: u64 = 20_000;
 
 /// The measured values of a completed run.
 pub fn measured(run: &vocesc_core::Run) -> Measured {
+    measured_with(
+        run,
+        &crate::settle::Slowest::of(&run.model, run.options.average_nodes),
+    )
+}
+
+/// [`measured`], its settling time held to the rule with the slowest mode `slowest`.
+pub fn measured_with(run: &vocesc_core::Run, slowest: &crate::settle::Slowest) -> Measured {
     let n = run.model.n();
     let law = match vocesc_core::EscLaw::from_model(&run.model) {
         Ok(l) => l,
@@ -689,13 +1040,12 @@ pub fn measured(run: &vocesc_core::Run) -> Measured {
         }
     }
     // A settling time counts only when the settling rule accepts it (src/settle.rs).
-    let slowest = crate::settle::Slowest::of(&run.model, run.options.average_nodes);
     Measured {
         settle: crate::settle::proven(
             run.metrics.settling_time,
             run.options.t_end,
             run.options.period(),
-            &slowest,
+            slowest,
         ),
         ripple: run.metrics.ripple.iter().copied().fold(0.0, f64::max),
         force,

@@ -358,3 +358,156 @@ fn a_cyclic_coordinate_is_left_out_of_the_linearization() {
         );
     }
 }
+
+/// zoo/stiff.toml (ω_n = √(α/m) = 100 rad/s) made to settle within a test: c = 100, k = 50,
+/// ω = 150 rad/s (the validity indicators say first-order averaging does not hold: largest 4.19),
+/// started near its orbit (x = 1.2, û = α x_d / c = 100, so the transient stays in the orbit's
+/// basin; from x = 3, û = 0 the loop diverges within 0.1 s), t_end = 25 s. `vocesc orbit` on it: a
+/// stable periodic orbit with mean x = x_d, ripple 0.007198 and decay rate 0.270 1/s (averaging's
+/// linearization: 0.150 1/s); at the zoo file's own gains (c = 3, k = 5, ω = 50) the orbit is
+/// unstable (max|μ| = 1.0000189) where averaging's linearization says stable.
+fn stiff_near_its_orbit(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/zoo/stiff.toml"),
+    )
+    .unwrap();
+    let t = text
+        .replace("c = [3]\n", "c = [100]\n")
+        .replace("k = 5\n", "k = 50\n")
+        .replace("omega = 50\n", "omega = 150\n")
+        .replace("q = [3]\n", "q = [1.2]\n")
+        .replace("u_hat = 0\n", "u_hat = 100\n")
+        .replace("t_end = 5\n", "t_end = 25\n");
+    let model = Model::parse(&t, "stiff_orbit.toml", "stiff_orbit").unwrap();
+    assert_eq!(
+        (
+            model.gains.c[0].value,
+            model.gains.k.value,
+            model.gains.omega.value,
+            model.initial.q[0],
+            model.initial.u_hat,
+            model.simulation.t_end
+        ),
+        (100.0, 50.0, 150.0, 1.2, 100.0, 25.0),
+        "the replacements took"
+    );
+    let path = dir.join("stiff_orbit.toml");
+    std::fs::write(&path, t).unwrap();
+    path
+}
+
+/// Issue 30 item 6: where the validity indicators say averaging does not hold, tune judges the
+/// candidates by their exact periodic orbit, says so for the proposal, and the full-loop run of
+/// the written file agrees with the orbit: it settles within the target, and its last period's
+/// ripple is the orbit's. `--settle 12` is not met by the file's own k = 50 (the orbit's estimate
+/// is 11.1 s, over the 10% margin), so the proposal changes k; by the averaged system alone no
+/// candidate would be admissible here (exit 1).
+#[test]
+fn issue_30_tune_judges_by_the_exact_orbit_where_averaging_does_not_hold() {
+    let dir = scratch("orbit");
+    let model = stiff_near_its_orbit(dir.path());
+    let validity = verify::validity::indicators(&Model::load(&model).unwrap())
+        .unwrap()
+        .largest_value();
+    assert!(
+        validity >= verify::validity::FAILS_FROM,
+        "the plant must be outside averaging's validity region: largest indicator {validity}"
+    );
+    let o = run(&[
+        "tune",
+        s(&model),
+        "--settle",
+        "12",
+        "--vary",
+        "k=20:100",
+        "--vary",
+        "omega=150",
+        "--vary",
+        "a=0.3",
+        "--out",
+        s(dir.path()),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "tune: {}{stdout}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains(
+            "judged by the exact periodic orbit (averaging does not hold: largest validity \
+             indicator"
+        ),
+        "{stdout}"
+    );
+    assert!(stdout.contains("exact orbit stable"), "{stdout}");
+    assert!(
+        !stdout.contains("judged by the averaged system"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("64 of 64 candidates judged by the exact periodic orbit"),
+        "{stdout}"
+    );
+    let file = dir.path().join("stiff_orbit_tuned.toml");
+    let text = std::fs::read_to_string(&file).expect("the tuned file is written");
+    assert!(
+        text.contains("# Predicted from the exact periodic orbit"),
+        "{text}"
+    );
+    assert!(text.contains(": k 50.00 -> "), "the gains changed: {text}");
+    // The independent check: a full simulation of the written file settles within the target at
+    // the time the tuner wrote as measured ...
+    let summary = simulate(&file, &dir.path().join("sim"));
+    let t = settling(&summary);
+    assert!(
+        t <= 12.0,
+        "the tuned loop settles at {t} s, not within 12 s"
+    );
+    let measured = number_after(&text, "full-loop run: settling ");
+    assert!(
+        (measured - t).abs() <= 5e-4,
+        "{measured} written, {t} simulated"
+    );
+    // ... and its steady ripple is the orbit's: the orbit is the loop's steady state.
+    let ripple = summary["metrics"]["ripple"][0].as_f64().unwrap();
+    let predicted = number_after(&text, " s, ripple ");
+    assert!(
+        (predicted - ripple).abs() <= 2e-3 * ripple,
+        "orbit's ripple {predicted}, simulated {ripple}"
+    );
+}
+
+/// Where averaging holds (mass_spring), tune judges by the averaged system, as before issue 30.
+#[test]
+fn issue_30_mass_spring_is_still_judged_by_the_averaged_system() {
+    let dir = scratch("averaged");
+    let o = run(&[
+        "tune",
+        s(&model_path("mass_spring")),
+        "--settle",
+        "7",
+        "--vary",
+        "k=5",
+        "--vary",
+        "omega=50",
+        "--vary",
+        "a=0.3:3",
+        "--out",
+        s(dir.path()),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "tune: {}{stdout}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("judged by the averaged system"), "{stdout}");
+    assert!(!stdout.contains("exact periodic orbit"), "{stdout}");
+    assert!(!stdout.contains("exact orbit"), "{stdout}");
+    let text = std::fs::read_to_string(dir.path().join("mass_spring_tuned.toml")).unwrap();
+    assert!(
+        text.contains("# Predicted from the averaged system"),
+        "{text}"
+    );
+}
