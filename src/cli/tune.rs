@@ -140,6 +140,69 @@ pub fn table(tuner: &Tuner, p: &Prediction, m: &Measured) -> String {
     out
 }
 
+/// One row per predicted candidate: its gains, which system judged it, and the verdict.
+pub fn candidates_csv(tuner: &Tuner, candidates: &[Prediction]) -> String {
+    let mut out = String::from("case");
+    for k in &tuner.knobs {
+        let _ = write!(out, ",{}", k.name);
+    }
+    out.push_str(
+        ",judge,largest_validity_indicator,averaged_slowest_re,orbit_stability,orbit_offset,\
+         orbit_band,orbit_decay_rate,orbit_max_multiplier,predicted_settle,predicted_ripple,\
+         predicted_force,admissible,meets_targets\n",
+    );
+    let num = |v: f64| {
+        if v.is_finite() {
+            format!("{v:e}")
+        } else {
+            String::new()
+        }
+    };
+    for p in candidates {
+        let _ = write!(out, "{}", p.case);
+        for v in &p.values {
+            let _ = write!(out, ",{v:?}");
+        }
+        let judge = match p.judge {
+            tune::Judge::Averaged => "averaged",
+            tune::Judge::Orbit => "orbit",
+        };
+        let (stability, offset, band, rate, mu) = match &p.orbit {
+            None => (String::new(), f64::NAN, f64::NAN, f64::NAN, f64::NAN),
+            Some(o) => (
+                o.stability
+                    .as_ref()
+                    .map_or("not_found", |s| match s {
+                        vocesc_core::orbit::Stability::Stable => "stable",
+                        vocesc_core::orbit::Stability::Unstable => "unstable",
+                        vocesc_core::orbit::Stability::Undetermined => "undetermined",
+                    })
+                    .to_string(),
+                o.offset,
+                o.band,
+                o.decay_rate,
+                o.max_multiplier,
+            ),
+        };
+        let _ = writeln!(
+            out,
+            ",{judge},{},{},{stability},{},{},{},{},{},{},{},{},{}",
+            num(p.validity),
+            num(p.slowest.re),
+            num(offset),
+            num(band),
+            num(rate),
+            num(mu),
+            p.settle.map_or(String::new(), num),
+            num(p.ripple),
+            num(p.force),
+            tune::admissible(p),
+            tuner.predicted_ok(p)
+        );
+    }
+    out
+}
+
 /// Run `vocesc tune`.
 pub fn run(a: TuneArgs) -> Result<(), TuneError> {
     let started = std::time::Instant::now();
@@ -198,13 +261,27 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
     };
     let (outcome, unpredicted) = tuner.search_within(&progress, tune::PREDICTION_SECONDS);
     let (judged, by_orbit) = (outcome.judged(), outcome.by_orbit());
+    let stem = a
+        .model
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| std::path::Path::new("results").join(&stem));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let csv = out.join(format!("{stem}_candidates.csv"));
+    std::fs::write(&csv, candidates_csv(&tuner, outcome.candidates()))
+        .with_context(|| format!("cannot write {}", csv.display()))?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
     if unpredicted > 0 {
         eprintln!(
             "tune: {unpredicted} of {} candidates were not predicted within the budget ({} s of \
-             predictions: the averaged system is costly to evaluate here); the result covers \
+             predictions, nearest the file's gains first: the averaged system or the exact \
+             orbits are costly to evaluate here, or the machine is busy); the result covers \
              the others",
             tuner.sweep.cases(),
             tune::PREDICTION_SECONDS
@@ -217,17 +294,6 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             tried,
             ..
         } => {
-            let stem = a
-                .model
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "model".into());
-            let out = a
-                .out
-                .clone()
-                .unwrap_or_else(|| std::path::Path::new("results").join(&stem));
-            std::fs::create_dir_all(&out)
-                .with_context(|| format!("cannot create {}", out.display()))?;
             let path = out.join(format!("{stem}_tuned.toml"));
             let text = tuner.tuned_text(&prediction, &measured, &command_line(&a))?;
             std::fs::write(&path, text)
@@ -262,8 +328,9 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
                     );
                 }
                 println!(
-                    "  wrote {} in {:.1} s",
+                    "  wrote {} (and every candidate's verdict, with its judge, to {}) in {:.1} s",
                     path.display(),
+                    csv.display(),
                     started.elapsed().as_secs_f64()
                 );
             }

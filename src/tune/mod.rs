@@ -150,8 +150,9 @@ pub struct Prediction {
     pub slowest: nalgebra::Complex<f64>,
     /// ln(‖q0 − q*‖/band)/|Re λ|: the settling time of the slowest mode alone.
     pub linear_settle: f64,
-    /// The averaged system's settling time (+T/2), or the orbit's estimate when the orbit judged;
-    /// `None` if it does not settle by t_end.
+    /// The averaged system's settling time (+T/2), `None` if it does not settle by t_end; or,
+    /// when the orbit judged, its estimate (which may lie past t_end), `None` when the orbit is
+    /// not stable or its mean is outside the band.
     pub settle: Option<f64>,
     /// Largest predicted peak-to-peak ripple over the coordinates.
     pub ripple: f64,
@@ -206,10 +207,8 @@ pub enum Outcome {
         measured: Measured,
         /// The other confirmed candidates.
         tried: Vec<(Prediction, Measured)>,
-        /// Candidates predicted (within the budget).
-        judged: usize,
-        /// Of those, how many the exact orbit judged.
-        by_orbit: usize,
+        /// Every candidate predicted (within the budget), by case index.
+        candidates: Vec<Prediction>,
     },
     /// Nothing in the ranges meets the targets.
     NotMet {
@@ -229,24 +228,30 @@ pub enum Outcome {
         orbit_unstable: usize,
         /// Of those, how many have a stable orbit whose mean is outside the settling band.
         orbit_off_target: usize,
-        /// Candidates predicted (within the budget).
-        judged: usize,
+        /// Every candidate predicted (within the budget), by case index.
+        candidates: Vec<Prediction>,
     },
 }
 
 impl Outcome {
+    /// Every candidate predicted, by case index.
+    pub fn candidates(&self) -> &[Prediction] {
+        match self {
+            Outcome::Found { candidates, .. } | Outcome::NotMet { candidates, .. } => candidates,
+        }
+    }
+
     /// How many candidates were predicted.
     pub fn judged(&self) -> usize {
-        match self {
-            Outcome::Found { judged, .. } | Outcome::NotMet { judged, .. } => *judged,
-        }
+        self.candidates().len()
     }
 
     /// How many of them the exact orbit judged (averaging does not hold there).
     pub fn by_orbit(&self) -> usize {
-        match self {
-            Outcome::Found { by_orbit, .. } | Outcome::NotMet { by_orbit, .. } => *by_orbit,
-        }
+        self.candidates()
+            .iter()
+            .filter(|p| p.judge == Judge::Orbit)
+            .count()
     }
 }
 
@@ -563,20 +568,45 @@ impl Tuner {
         let done = std::sync::atomic::AtomicUsize::new(0);
         let skipped = std::sync::atomic::AtomicUsize::new(0);
         let start = std::time::Instant::now();
-        let preds: Vec<Prediction> = (0..total)
-            .into_par_iter()
-            .filter_map(|c| {
-                let p = if start.elapsed().as_secs_f64() > seconds {
-                    skipped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    None
-                } else {
-                    self.predict(c)
-                };
-                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                progress(d, total);
-                p
+        // Nearest the model file's gains first, one case at a time from a shared queue, so that
+        // a budget that runs out (costly averages, or orbits of slow candidates) leaves the
+        // farthest unpredicted, not an arbitrary half of the grid: the choice is the nearest.
+        let mut order: Vec<(f64, usize)> = (0..total)
+            .map(|c| {
+                let v = self.sweep.values(c);
+                let d: f64 = self
+                    .knobs
+                    .iter()
+                    .zip(&v)
+                    .map(|(k, v)| (v / k.own).abs().ln().powi(2))
+                    .sum();
+                (d, c)
             })
             .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let workers = rayon::current_num_threads().max(1);
+        let mut preds: Vec<Prediction> = (0..workers)
+            .into_par_iter()
+            .flat_map_iter(|_| {
+                let mut mine = Vec::new();
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&(_, c)) = order.get(i) else { break };
+                    let p = if start.elapsed().as_secs_f64() > seconds {
+                        skipped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        None
+                    } else {
+                        self.predict(c)
+                    };
+                    let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    progress(d, total);
+                    mine.extend(p);
+                }
+                mine
+            })
+            .collect();
+        preds.sort_by_key(|p| p.case);
         let skipped = skipped.into_inner();
         (self.decide(preds), skipped)
     }
@@ -592,7 +622,6 @@ impl Tuner {
             .collect();
         let mut tried: Vec<(Prediction, Measured)> =
             chosen.into_iter().cloned().zip(runs).collect::<Vec<_>>();
-        let judged = preds.len();
         let by_orbit = preds.iter().filter(|p| p.judge == Judge::Orbit).count();
         if let Some(i) = tried.iter().position(|(_, m)| self.measured_ok(m)) {
             let (prediction, measured) = tried.remove(i);
@@ -600,8 +629,7 @@ impl Tuner {
                 prediction,
                 measured,
                 tried,
-                judged,
-                by_orbit,
+                candidates: preds,
             };
         }
         let shortfalls = if tried.is_empty() {
@@ -619,7 +647,6 @@ impl Tuner {
                 .filter(|p| p.slowest.re.is_nan() || p.slowest.re >= 0.0)
                 .count(),
             by_orbit,
-            judged,
             orbit_unstable: preds
                 .iter()
                 .filter_map(|p| p.orbit.as_ref())
@@ -630,6 +657,7 @@ impl Tuner {
                 .filter_map(|p| p.orbit.as_ref())
                 .filter(|o| o.stability == Some(Stability::Stable) && o.offset >= o.band)
                 .count(),
+            candidates: preds,
         }
     }
 
@@ -784,7 +812,9 @@ pub fn grid(k: &Knob, per: usize) -> Vec<f64> {
     v
 }
 
-fn admissible(p: &Prediction) -> bool {
+/// Stable by its judge: the averaged linearization inside the validity region, or the exact
+/// orbit with its mean in the settling band.
+pub fn admissible(p: &Prediction) -> bool {
     match &p.orbit {
         None => p.slowest.re < 0.0 && p.validity < verify::validity::FAILS_FROM,
         Some(o) => o.admissible(),
@@ -918,8 +948,10 @@ fn predict_by_orbit(
             .filter_map(|(t, (q, m))| t.map(|_| (q - m).powi(2)))
             .sum::<f64>()
             .sqrt();
-        let t = (start / (band - offset)).ln().max(0.0) / orbit.decay_rate + orbit.period / 2.0;
-        p.settle = Some(t).filter(|&t| t <= options.t_end);
+        // Kept past t_end (unlike the averaged run's, which ends there), so that a shortfall
+        // can say how far off a slow orbit is; a target is never beyond t_end.
+        p.settle =
+            Some((start / (band - offset)).ln().max(0.0) / orbit.decay_rate + orbit.period / 2.0);
     }
     p.ripple = orbit_ripple(&orbit, n);
     p.force = orbit_force(model, &orbit);

@@ -456,6 +456,11 @@ fn issue_30_tune_judges_by_the_exact_orbit_where_averaging_does_not_hold() {
         "{text}"
     );
     assert!(text.contains(": k 50.00 -> "), "the gains changed: {text}");
+    // Every candidate's judge is recorded: here all by the orbit.
+    let csv = std::fs::read_to_string(dir.path().join("stiff_orbit_candidates.csv")).unwrap();
+    let judges = judges(&csv);
+    assert_eq!(judges.len(), 64, "{csv}");
+    assert!(judges.iter().all(|j| j == "orbit"), "{csv}");
     // The independent check: a full simulation of the written file settles within the target at
     // the time the tuner wrote as measured ...
     let summary = simulate(&file, &dir.path().join("sim"));
@@ -502,12 +507,30 @@ fn issue_30_mass_spring_is_still_judged_by_the_averaged_system() {
         "tune: {}{stdout}",
         String::from_utf8_lossy(&o.stderr)
     );
-    assert!(stdout.contains("judged by the averaged system"), "{stdout}");
-    assert!(!stdout.contains("exact periodic orbit"), "{stdout}");
+    // The proposal's line, under its table.
+    assert!(
+        stdout.contains("\n  judged by the averaged system\n"),
+        "{stdout}"
+    );
     assert!(!stdout.contains("exact orbit"), "{stdout}");
     let text = std::fs::read_to_string(dir.path().join("mass_spring_tuned.toml")).unwrap();
     assert!(
         text.contains("# Predicted from the averaged system"),
         "{text}"
     );
+    // Inside these ranges (a ≤ 3 at ω = 50) every candidate is inside the validity region.
+    let csv = std::fs::read_to_string(dir.path().join("mass_spring_candidates.csv")).unwrap();
+    let judges = judges(&csv);
+    assert_eq!(judges.len(), 64, "{csv}");
+    assert!(judges.iter().all(|j| j == "averaged"), "{csv}");
+}
+
+/// The judge column of a `_candidates.csv`.
+fn judges(csv: &str) -> Vec<String> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "judge").unwrap();
+    lines
+        .map(|l| l.split(',').nth(col).unwrap().to_string())
+        .collect()
 }
