@@ -322,7 +322,7 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
                 }
                 if by_orbit > 0 {
                     println!(
-                        "  {by_orbit} of {total} candidates judged by the exact periodic orbit \
+                        "  {by_orbit} of {judged} candidates judged by the exact periodic orbit \
                          (averaging does not hold there), {} by the averaged system",
                         judged - by_orbit
                     );
@@ -349,8 +349,8 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             let mut why = String::new();
             let _ = write!(
                 why,
-                "no gains in the ranges meet the targets ({admissible} of {total} candidates \
-                 admissible; {} judged by the averaged system, {unstable} of them unstable or \
+                "no gains in the ranges meet the targets ({admissible} of the {judged} \
+                 candidates predicted admissible; {} judged by the averaged system, {unstable} of them unstable or \
                  without an isolated equilibrium; {by_orbit} judged by the exact periodic orbit \
                  (averaging does not hold there), {orbit_unstable} of them without a stable \
                  orbit, {orbit_off_target} with a stable orbit whose mean is outside the \

@@ -826,6 +826,9 @@ pub fn admissible(p: &Prediction) -> bool {
 /// second guess).
 pub const ORBIT_WARM_UP_PERIODS: usize = 200;
 
+/// The fewest warm-up periods, however short the horizon.
+pub const ORBIT_MIN_WARM_UP_PERIODS: usize = 10;
+
 /// The shooting settings of an orbit-judged candidate: looser than `vocesc orbit`'s (a verdict
 /// on stability, offset and decay rate, not a reference orbit), and a coarser dense period.
 pub fn orbit_settings() -> Settings {
@@ -841,14 +844,20 @@ pub fn orbit_settings() -> Settings {
 }
 
 /// The exact orbit of `model`: Newton from the loop's state after [`ORBIT_WARM_UP_PERIODS`]
-/// periods, then from averaging's equilibrium `equilibrium` (when there is one). The reasons
+/// periods (at most a quarter of simulation.t_end, at least [`ORBIT_MIN_WARM_UP_PERIODS`]), then from averaging's equilibrium `equilibrium` (when there is one). The reasons
 /// each start failed, when none converged.
 pub fn exact_orbit(model: &Model, equilibrium: Option<&[f64]>) -> Result<Orbit, String> {
     let settings = orbit_settings();
     let mut map = PeriodMap::new(model, settings.options()).map_err(|e| e.to_string())?;
     let mut guesses: Vec<(&str, Vec<f64>)> = Vec::new();
     let mut why = Vec::new();
-    match warm_up(&mut map, model, ORBIT_WARM_UP_PERIODS) {
+    // At most a quarter of the run's horizon: a low-ω candidate's 200 periods can be longer than
+    // the run itself (the flapper at ω = 16.5: 76 s against t_end = 25 s).
+    let quarter = (model.simulation.t_end / 4.0 / map.period()).ceil() as usize;
+    let periods = ORBIT_WARM_UP_PERIODS
+        .min(quarter)
+        .max(ORBIT_MIN_WARM_UP_PERIODS);
+    match warm_up(&mut map, model, periods) {
         Ok(x) => guesses.push(("the warm-up", x)),
         Err(e) => why.push(format!("the warm-up diverged ({e})")),
     }
