@@ -23,7 +23,8 @@ candidates predicted to meet every target with a 10% margin that lie \
 nearest the model file's gains are then run as full loops (as `vocesc simulate` runs a model file); \
 the first that meets the targets, measured, is the proposal. It is printed with the predicted and \
 measured values side by side and written as DIR/<stem>_tuned.toml: the model file's text with the \
-changed gains and a comment saying how it was made.\n\n\
+changed gains and a comment saying how it was made. Every candidate predicted, with its judge \
+and verdict, is written to DIR/<stem>_candidates.csv (also when nothing meets the targets).\n\n\
 Tuned by default: k, omega and every a[i], each within ×1/10…×10 of the model file's value. \
 --vary NAME=lo:hi replaces a default range or adds a gain of [esc] (c[i]); NAME=value fixes it.\n\n\
 Exit status: 0 a proposal was written; 1 no gains in the ranges meet the targets (which target \
@@ -365,6 +366,11 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
                 );
             }
             why.push(')');
+            let _ = write!(
+                why,
+                "\n  every candidate's judge and verdict: {}",
+                csv.display()
+            );
             let cyclic: Vec<&str> = tune::linear::cyclic(&tuner.sweep.model)
                 .into_iter()
                 .zip(&tuner.sweep.model.coordinates)

@@ -192,6 +192,8 @@ fn help_says_how_and_the_exit_statuses() {
         "_tuned.toml",
         "Exit status: 0",
         "--vary",
+        "exact periodic orbit",
+        "_candidates.csv",
     ] {
         assert!(out.contains(needle), "{needle}: {out}");
     }
