@@ -12,11 +12,19 @@ pub const LONG_ABOUT: &str = "Propose ESC gains that meet the targets. Every can
 allowed ranges is first judged on the averaged system alone: the linearization at its equilibrium \
 (slowest eigenvalue), the averaged system's settling time into the loop's 5% band, the lifted \
 trajectory's ripple (≈ 2|a|/ω), a peak force, and the validity indicators of first-order averaging \
-(largest < 1 required). The candidates predicted to meet every target with a 10% margin that lie \
+(largest < 1 required). Where those indicators say averaging does not hold (largest ≥ 1), the \
+candidate is judged by the loop's exact periodic orbit instead (as `vocesc orbit` finds it, from a \
+short warm-up run): it must be stable (Floquet multipliers inside the unit circle) with its mean \
+within the settling band of the target, its settling time is estimated from the Floquet decay \
+rate (the time the slowest mode takes to bring the period mean into the band), and its ripple and \
+peak force are the orbit's. Which judge was used is printed for the proposal, and the full-loop \
+run of an orbit-judged candidate is held to the settling rule with the orbit's decay rate. The \
+candidates predicted to meet every target with a 10% margin that lie \
 nearest the model file's gains are then run as full loops (as `vocesc simulate` runs a model file); \
 the first that meets the targets, measured, is the proposal. It is printed with the predicted and \
 measured values side by side and written as DIR/<stem>_tuned.toml: the model file's text with the \
-changed gains and a comment saying how it was made.\n\n\
+changed gains and a comment saying how it was made. Every candidate predicted, with its judge \
+and verdict, is written to DIR/<stem>_candidates.csv (also when nothing meets the targets).\n\n\
 Tuned by default: k, omega and every a[i], each within ×1/10…×10 of the model file's value. \
 --vary NAME=lo:hi replaces a default range or adds a gain of [esc] (c[i]); NAME=value fixes it.\n\n\
 Exit status: 0 a proposal was written; 1 no gains in the ranges meet the targets (which target \
@@ -120,12 +128,79 @@ pub fn table(tuner: &Tuner, p: &Prediction, m: &Measured) -> String {
         sig(p.force),
         sig(m.force)
     );
+    let _ = writeln!(out, "  {}", p.judge.words(p.validity));
+    if let Some(o) = &p.orbit {
+        let _ = writeln!(out, "  {}", o.words());
+    }
     let _ = writeln!(
         out,
         "  slowest averaged eigenvalue {:.4}{:+.4}i (slowest mode alone: {:.3} s); largest \
          validity indicator {:.3}",
         p.slowest.re, p.slowest.im, p.linear_settle, p.validity
     );
+    out
+}
+
+/// One row per predicted candidate: its gains, which system judged it, and the verdict.
+pub fn candidates_csv(tuner: &Tuner, candidates: &[Prediction]) -> String {
+    let mut out = String::from("case");
+    for k in &tuner.knobs {
+        let _ = write!(out, ",{}", k.name);
+    }
+    out.push_str(
+        ",judge,largest_validity_indicator,averaged_slowest_re,orbit_stability,orbit_offset,\
+         orbit_band,orbit_decay_rate,orbit_max_multiplier,predicted_settle,predicted_ripple,\
+         predicted_force,admissible,meets_targets\n",
+    );
+    let num = |v: f64| {
+        if v.is_finite() {
+            format!("{v:e}")
+        } else {
+            String::new()
+        }
+    };
+    for p in candidates {
+        let _ = write!(out, "{}", p.case);
+        for v in &p.values {
+            let _ = write!(out, ",{v:?}");
+        }
+        let judge = match p.judge {
+            tune::Judge::Averaged => "averaged",
+            tune::Judge::Orbit => "orbit",
+        };
+        let (stability, offset, band, rate, mu) = match &p.orbit {
+            None => (String::new(), f64::NAN, f64::NAN, f64::NAN, f64::NAN),
+            Some(o) => (
+                o.stability
+                    .as_ref()
+                    .map_or("not_found", |s| match s {
+                        vocesc_core::orbit::Stability::Stable => "stable",
+                        vocesc_core::orbit::Stability::Unstable => "unstable",
+                        vocesc_core::orbit::Stability::Undetermined => "undetermined",
+                    })
+                    .to_string(),
+                o.offset,
+                o.band,
+                o.decay_rate,
+                o.max_multiplier,
+            ),
+        };
+        let _ = writeln!(
+            out,
+            ",{judge},{},{},{stability},{},{},{},{},{},{},{},{},{}",
+            num(p.validity),
+            num(p.slowest.re),
+            num(offset),
+            num(band),
+            num(rate),
+            num(mu),
+            p.settle.map_or(String::new(), num),
+            num(p.ripple),
+            num(p.force),
+            tune::admissible(p),
+            tuner.predicted_ok(p)
+        );
+    }
     out
 }
 
@@ -158,8 +233,8 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             })
             .collect();
         eprintln!(
-            "tuning {}: {}; {total} candidates on the averaged system, then up to {} full-loop \
-             runs ...",
+            "tuning {}: {}; {total} candidates on the averaged system (or on the exact periodic \
+             orbit where averaging does not hold), then up to {} full-loop runs ...",
             tuner.sweep.model.name,
             ranges.join(", "),
             tune::CONFIRM
@@ -169,7 +244,7 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
         let b = indicatif::ProgressBar::new(total as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} averaged candidates {elapsed} (eta {eta})",
+                "{bar:30} {pos}/{len} candidates {elapsed} (eta {eta})",
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
@@ -186,13 +261,28 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
         }
     };
     let (outcome, unpredicted) = tuner.search_within(&progress, tune::PREDICTION_SECONDS);
+    let (judged, by_orbit) = (outcome.judged(), outcome.by_orbit());
+    let stem = a
+        .model
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| std::path::Path::new("results").join(&stem));
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let csv = out.join(format!("{stem}_candidates.csv"));
+    std::fs::write(&csv, candidates_csv(&tuner, outcome.candidates()))
+        .with_context(|| format!("cannot write {}", csv.display()))?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
     if unpredicted > 0 {
         eprintln!(
             "tune: {unpredicted} of {} candidates were not predicted within the budget ({} s of \
-             predictions: the averaged system is costly to evaluate here); the result covers \
+             predictions, nearest the file's gains first: the averaged system or the exact \
+             orbits are costly to evaluate here, or the machine is busy); the result covers \
              the others",
             tuner.sweep.cases(),
             tune::PREDICTION_SECONDS
@@ -203,18 +293,8 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             prediction,
             measured,
             tried,
+            ..
         } => {
-            let stem = a
-                .model
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "model".into());
-            let out = a
-                .out
-                .clone()
-                .unwrap_or_else(|| std::path::Path::new("results").join(&stem));
-            std::fs::create_dir_all(&out)
-                .with_context(|| format!("cannot create {}", out.display()))?;
             let path = out.join(format!("{stem}_tuned.toml"));
             let text = tuner.tuned_text(&prediction, &measured, &command_line(&a))?;
             std::fs::write(&path, text)
@@ -232,10 +312,26 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
                         tried.len(),
                         tried.iter().filter(|(_, m)| tuner.measured_ok(m)).count()
                     );
+                    for (p, m) in &tried {
+                        println!(
+                            "    {}: {}; measured settling {}",
+                            tuner.describe(&p.values),
+                            p.judge.words(p.validity),
+                            settle_text(m.settle)
+                        );
+                    }
+                }
+                if by_orbit > 0 {
+                    println!(
+                        "  {by_orbit} of {judged} candidates judged by the exact periodic orbit \
+                         (averaging does not hold there), {} by the averaged system",
+                        judged - by_orbit
+                    );
                 }
                 println!(
-                    "  wrote {} in {:.1} s",
+                    "  wrote {} (and every candidate's verdict, with its judge, to {}) in {:.1} s",
                     path.display(),
+                    csv.display(),
                     started.elapsed().as_secs_f64()
                 );
             }
@@ -246,15 +342,21 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
             tried,
             admissible,
             unstable,
-            invalid,
+            by_orbit,
+            orbit_unstable,
+            orbit_off_target,
+            ..
         } => {
             let mut why = String::new();
             let _ = write!(
                 why,
-                "no gains in the ranges meet the targets ({admissible} of {total} candidates \
-                 have a stable averaged loop inside the validity region; {unstable} unstable or \
-                 without an isolated equilibrium, {invalid} stable but outside the validity \
-                 region"
+                "no gains in the ranges meet the targets ({admissible} of the {judged} \
+                 candidates predicted admissible; {} judged by the averaged system, {unstable} of them unstable or \
+                 without an isolated equilibrium; {by_orbit} judged by the exact periodic orbit \
+                 (averaging does not hold there), {orbit_unstable} of them without a stable \
+                 orbit, {orbit_off_target} with a stable orbit whose mean is outside the \
+                 settling band",
+                judged - by_orbit
             );
             if !tried.is_empty() {
                 let _ = write!(
@@ -264,13 +366,18 @@ pub fn run(a: TuneArgs) -> Result<(), TuneError> {
                 );
             }
             why.push(')');
+            let _ = write!(
+                why,
+                "\n  every candidate's judge and verdict: {}",
+                csv.display()
+            );
             let cyclic: Vec<&str> = tune::linear::cyclic(&tuner.sweep.model)
                 .into_iter()
                 .zip(&tuner.sweep.model.coordinates)
                 .filter(|(c, _)| *c)
                 .map(|(_, q)| q.as_str())
                 .collect();
-            if !cyclic.is_empty() && unstable > 0 {
+            if !cyclic.is_empty() && unstable > 0 && by_orbit < judged {
                 let _ = write!(
                     why,
                     "\n  {} cyclic (f and J do not depend on its position): left out of the \
