@@ -92,10 +92,17 @@ pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     (x, w)
 }
 
-/// The nodes s_j = sin θ of M-node Gauss–Chebyshev quadrature (all weights 1/M).
+/// The nodes s_j = sin θ of M-node Gauss–Chebyshev quadrature (all weights 1/M); for odd M the
+/// middle node is exactly 0 (its cosine of π/2 rounds to 6e-17).
 pub fn chebyshev_nodes(m: usize) -> Vec<f64> {
     (1..=m)
-        .map(|j| ((2 * j - 1) as f64 * std::f64::consts::PI / (2 * m) as f64).cos())
+        .map(|j| {
+            if 2 * j - 1 == m {
+                0.0
+            } else {
+                ((2 * j - 1) as f64 * std::f64::consts::PI / (2 * m) as f64).cos()
+            }
+        })
         .collect()
 }
 
@@ -196,17 +203,25 @@ impl QuadratureAverage {
 
     /// The average of a plant under a law, with `m` quadrature nodes.
     /// With kinks of f on the dither path ([`Plant::kink_count`] > 0) the phase is split at them
-    /// (module doc); otherwise `m`-node Gauss–Chebyshev.
+    /// (module doc); otherwise `m`-node Gauss–Chebyshev, or fewer nodes when f is a polynomial
+    /// of degree d < 2m in the velocities: ⌊d/2⌋ + 1, the fewest that are exact for it.
     pub fn from_parts(plant: Plant, law: EscLaw, m: usize) -> Self {
         let n = plant.n();
         let kinks = plant.kink_count();
         let plant_breaks = kinks + plant.soft_kink_count();
         let dense = plant.break_monotone()[..kinks].iter().any(|m| !m);
         let dithered = law.a().iter().any(|&a| a != 0.0);
-        let nodes = chebyshev_nodes(m.max(1));
-        let polynomial = plant
-            .velocity_degree()
-            .is_some_and(|d| (d as usize) < 2 * nodes.len());
+        let asked = m.max(1);
+        let degree = plant.velocity_degree();
+        let polynomial = degree.is_some_and(|d| (d as usize) < 2 * asked);
+        // M-node Gauss–Chebyshev is exact for polynomials in sin θ of degree ≤ 2M − 1, so f of
+        // degree d in the velocities needs only ⌊d/2⌋ + 1 of the M nodes (one for a linear f):
+        // the same mean to rounding, at a fraction of the evaluations.
+        let used = match degree {
+            Some(d) if polynomial && kinks == 0 => (d as usize / 2 + 1).min(asked),
+            _ => asked,
+        };
+        let nodes = chebyshev_nodes(used);
         let adaptive = dithered && (plant.soft_kink_count() > 0 || (kinks == 0 && !polynomial));
         let arcs = (kinks > 0 && dithered && !adaptive).then(|| {
             let (x, w) = gauss_legendre((m / 2).max(8));
@@ -891,10 +906,41 @@ mod tests {
         }
     }
 
+    /// The fewest Gauss–Chebyshev nodes exact for f's degree in the velocities give the exact
+    /// mean: ⟨(v + A s)^d⟩ by the binomial moments of sin θ, for d = 1..9 (⌊d/2⌋ + 1 nodes, not
+    /// the 32 asked for), within rounding.
+    #[test]
+    fn the_fewest_exact_nodes_give_the_binomial_moments() {
+        let (v, a): (f64, f64) = (0.3, 0.8);
+        for d in 1..=9u64 {
+            let binomial = |n: u64, k: u64| -> f64 {
+                (1..=k).map(|i| (n + 1 - i) as f64 / i as f64).product()
+            };
+            let want: f64 = (0..=d)
+                .map(|k| {
+                    binomial(d, k)
+                        * v.powi((d - k) as i32)
+                        * a.powi(k as i32)
+                        * sin_moment(k as u32)
+                })
+                .sum();
+            let mut avg = QuadratureAverage::new(&single(&format!("x_dot^{d}"), a), 32).unwrap();
+            assert!(!avg.is_adaptive() && !avg.splits_at_kinks());
+            assert!(avg.describe().ends_with(&format!("(M = {})", d / 2 + 1)));
+            let mut out = [0.0];
+            avg.mean_f_with_error(&[0.0], &[v], &mut out);
+            assert!(
+                (out[0] - want).abs() <= 1e-14 * want.abs(),
+                "degree {d}: {} vs {want}",
+                out[0]
+            );
+        }
+    }
+
     /// A polynomial in the velocities of degree ≥ 2M is beyond Gauss–Chebyshev's exactness and
     /// takes the adaptive rule: ⟨(v + A s)⁷⁰⟩ by the binomial moments of sin θ; degree 3 keeps
-    /// Gauss–Chebyshev, whose estimate is its rounding bound 2M·ε·⟨|f|⟩ (by hand for f = −1 + 0·v³:
-    /// 64ε). cargo-mutants: `velocity_degree` → Some(0) sent degree 70 to Gauss–Chebyshev, and
+    /// Gauss–Chebyshev, whose estimate is its rounding bound 2M·ε·⟨|f|⟩ (by hand for f = −1 + 0·v³,
+    /// M = 2 nodes: 4ε). cargo-mutants: `velocity_degree` → Some(0) sent degree 70 to Gauss–Chebyshev, and
     /// `2M·ε` → `2/M·ε` shrank the bound 1024-fold; no test looked.
     #[test]
     fn a_high_degree_polynomial_takes_the_adaptive_rule() {
@@ -913,7 +959,8 @@ mod tests {
         let mut out = [0.0];
         let est = cheb.mean_f_with_error(&[0.0], &[v], &mut out);
         assert_eq!(out[0], -1.0);
-        assert_eq!(est.error, 64.0 * f64::EPSILON, "{est:?}");
+        // Degree 3 takes M = 2 nodes (exact to degree 3): 2M·ε = 4ε.
+        assert_eq!(est.error, 4.0 * f64::EPSILON, "{est:?}");
         assert!(est.resolved);
     }
 
@@ -1004,13 +1051,20 @@ t_end = 1
     /// when f has no kink, Gauss–Legendre with M/2 nodes per arc when it has.
     #[test]
     fn the_description_names_the_rule_and_its_nodes() {
+        // Linear in the velocities: one node is exact; degree 5 needs three; degree 70 is past
+        // what 32 nodes can do exactly and takes the adaptive rule.
         let smooth = QuadratureAverage::new(&kinked("-x", "-y_dot"), 32).unwrap();
         assert!(!smooth.splits_at_kinks());
         let d = smooth.describe();
         assert!(
-            d.contains("Gauss–Chebyshev") && d.ends_with("(M = 32)"),
+            d.contains("Gauss–Chebyshev") && d.ends_with("(M = 1)"),
             "{d}"
         );
+        let quintic = QuadratureAverage::new(&kinked("-x - x_dot^5", "-y_dot^2"), 32).unwrap();
+        let d = quintic.describe();
+        assert!(d.ends_with("(M = 3)"), "{d}");
+        let high = QuadratureAverage::new(&kinked("-x - x_dot^70", "-y_dot"), 32).unwrap();
+        assert!(high.is_adaptive(), "{}", high.describe());
         let split = QuadratureAverage::new(&kinked("-x*abs(x_dot)", "-sat(2*y_dot)"), 32).unwrap();
         assert!(split.splits_at_kinks());
         let d = split.describe();

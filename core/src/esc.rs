@@ -267,7 +267,9 @@ impl ClosedLoop {
     /// read).
     #[inline(always)]
     fn dither(&mut self, t: f64) -> f64 {
-        for &(s, d) in &self.dither_cache {
+        // Newest first: a step's start is the last step's end, RK4's second midpoint the first.
+        for back in 1..=DITHER_CACHE {
+            let (s, d) = self.dither_cache[(self.dither_next + DITHER_CACHE - back) % DITHER_CACHE];
             if t == s {
                 return d;
             }
@@ -291,13 +293,18 @@ impl OdeSystem for ClosedLoop {
         let u_hat = x[2 * n];
         self.plant.f_and_j(&x[..2 * n], &mut self.fj_out);
         let (pos, rest) = dx.split_at_mut(n);
-        // One loop for both halves: a lone copy loop would become a memcpy call, which costs
-        // more than the handful of values it moves.
-        for i in 0..n.min(pos.len()).min(rest.len()) {
-            pos[i] = x[n + i];
-            rest[i] = self.law.acceleration(i, self.fj_out[i], u_hat, d);
+        let (acc, rate) = rest.split_at_mut(n);
+        // One zipped loop for both halves, free of bounds checks: a lone copy loop would become
+        // a memcpy call, which costs more than the handful of values it moves.
+        let terms = self.fj_out.iter().zip(&self.law.c).zip(&self.law.a);
+        for ((p, a), (&v, ((&f_i, &c_i), &a_i))) in
+            pos.iter_mut().zip(acc).zip(x[n..2 * n].iter().zip(terms))
+        {
+            *p = v;
+            // EscLaw::acceleration, in its order.
+            *a = f_i + c_i * u_hat + a_i * d;
         }
-        rest[n] = self.law.u_hat_rate(self.fj_out[n], d);
+        rate[0] = self.law.u_hat_rate(self.fj_out[n], d);
     }
 }
 

@@ -294,6 +294,70 @@ pub struct Tape {
     /// constant rows preloaded; empty until the first batched call.
     batch: Vec<f64>,
     batch_points: usize,
+    /// The same tape with one-byte register numbers over a fixed file of [`SMALL_REGS`], when
+    /// all registers fit (every model file so far): indexing an array of 256 by a `u8` needs
+    /// no bounds check, and inputs are copied in first, so an operand is one load with no
+    /// branch. Same instructions in the same order, so the same bits as the general loop.
+    small: Option<SmallTape>,
+}
+
+/// Registers of a [`SmallTape`]: every `u8` names one.
+const SMALL_REGS: usize = 256;
+
+#[derive(Clone, Debug)]
+struct SmallTape {
+    ops: Vec<Inst<u8>>,
+    /// `[inputs | constants | temporaries | unused]`, constants preloaded.
+    regs: Box<[f64; SMALL_REGS]>,
+    outputs: Vec<u8>,
+}
+
+impl SmallTape {
+    /// The small form of a tape whose `regs` (inputs, constants, temporaries) number at most
+    /// [`SMALL_REGS`]; None otherwise.
+    fn new(ops: &[Inst<u32>], regs: &[f64], outputs: &[u32]) -> Option<SmallTape> {
+        if regs.len() > SMALL_REGS {
+            return None;
+        }
+        let byte = |r: u32| u8::try_from(r).unwrap_or(u8::MAX);
+        let mut file = Box::new([0.0; SMALL_REGS]);
+        file[..regs.len()].copy_from_slice(regs);
+        Some(SmallTape {
+            ops: ops.iter().map(|i| i.map(byte)).collect(),
+            regs: file,
+            outputs: outputs.iter().map(|&r| byte(r)).collect(),
+        })
+    }
+
+    /// Evaluate at `inputs` (missing ones NaN).
+    #[inline(always)]
+    fn eval(&mut self, n_inputs: usize, first_temp: usize, inputs: &[f64], outputs: &mut [f64]) {
+        let r = &mut *self.regs;
+        // By index, not `copy_from_slice`: a memcpy call costs more than a handful of moves.
+        for (i, reg) in r.iter_mut().take(n_inputs).enumerate() {
+            *reg = inputs.get(i).copied().unwrap_or(f64::NAN);
+        }
+        for (k, op) in self.ops.iter().enumerate() {
+            let v = match *op {
+                Inst::Add(a, b) => r[a as usize] + r[b as usize],
+                Inst::Sub(a, b) => r[a as usize] - r[b as usize],
+                Inst::Mul(a, b) => r[a as usize] * r[b as usize],
+                Inst::Div(a, b) => r[a as usize] / r[b as usize],
+                Inst::Neg(a) => -r[a as usize],
+                Inst::Powi(a, n) => r[a as usize].powi(n),
+                Inst::Powf(a, b) => pow(r[a as usize], r[b as usize]),
+                Inst::Call(f, a) => f.apply(r[a as usize]),
+                Inst::MulAdd(a, b, c) => r[a as usize] * r[b as usize] + r[c as usize],
+                Inst::MulSub(a, b, c) => r[a as usize] * r[b as usize] - r[c as usize],
+                Inst::SubMul(a, b, c) => r[c as usize] - r[a as usize] * r[b as usize],
+            };
+            // first_temp + k < SMALL_REGS by construction; the mask only tells the compiler.
+            r[(first_temp + k) % SMALL_REGS] = v;
+        }
+        for (out, &reg) in outputs.iter_mut().zip(&self.outputs) {
+            *out = r[reg as usize];
+        }
+    }
 }
 
 impl Tape {
@@ -362,12 +426,15 @@ impl Tape {
         let mut regs = vec![f64::NAN; n_inputs];
         regs.extend_from_slice(&c.const_values);
         regs.resize(first_temp + kept.len(), 0.0);
+        let ops: Vec<Inst<u32>> = kept.iter().map(|i| i.map(resolve)).collect();
+        let outputs: Vec<u32> = outs.into_iter().map(resolve).collect();
         Ok(Tape {
-            ops: kept.iter().map(|i| i.map(resolve)).collect(),
+            small: SmallTape::new(&ops, &regs, &outputs),
+            ops,
             regs,
             n_inputs,
             first_temp,
-            outputs: outs.into_iter().map(resolve).collect(),
+            outputs,
             batch: Vec::new(),
             batch_points: 0,
         })
@@ -412,6 +479,10 @@ impl Tape {
             self.outputs.len(),
             "Tape::eval: wrong number of outputs"
         );
+        if let Some(small) = &mut self.small {
+            small.eval(self.n_inputs, self.first_temp, inputs, outputs);
+            return;
+        }
         // Input registers are read straight from `inputs` (no copy: for a handful of values the
         // memcpy call would cost more than the arithmetic). Missing inputs read as NaN.
         let n_in = self.n_inputs;

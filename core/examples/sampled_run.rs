@@ -1,0 +1,75 @@
+//! One model's closed loop sampled as `simulate` samples it (the output times and the
+//! 128-per-period metric grid, through `run_sampled`), repeated; prints the best wall time, the
+//! integrator's statistics and the output samples as one JSON line. Used by
+//! `bench/scipy_compare.py` (the error over every output sample) and for profiling
+//! (`valgrind --tool=callgrind`).
+//!
+//! Usage: `cargo run --release --example sampled_run -- MODEL.toml (rk4 N | dp5 RTOL ATOL |
+//! dop853 RTOL ATOL) [REPEATS]`
+
+use std::time::Instant;
+
+use vocesc_core::esc::ClosedLoop;
+use vocesc_core::model::IntegratorChoice;
+use vocesc_core::simulate::{metric_times, output_times, run_sampled, RunOptions};
+use vocesc_core::Model;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let usage =
+        "usage: sampled_run MODEL.toml (rk4 N | dp5 RTOL ATOL | dop853 RTOL ATOL) [REPEATS]";
+    let model = Model::load(args.first().ok_or_else(|| anyhow::anyhow!(usage))?)?;
+    let mut run = RunOptions::from_model(&model);
+    let arg = |i: usize| -> anyhow::Result<f64> {
+        Ok(args.get(i).ok_or_else(|| anyhow::anyhow!(usage))?.parse()?)
+    };
+    let rest = match args.get(1).map(String::as_str) {
+        Some("rk4") => {
+            run.integrator = IntegratorChoice::Rk4 {
+                steps_per_period: Some(arg(2)? as u64),
+            };
+            3
+        }
+        Some("dp5") => {
+            run.integrator = IntegratorChoice::Dp5 {
+                rtol: arg(2)?,
+                atol: arg(3)?,
+            };
+            4
+        }
+        Some("dop853") => {
+            run.integrator = IntegratorChoice::Dop853 {
+                rtol: arg(2)?,
+                atol: arg(3)?,
+            };
+            4
+        }
+        _ => anyhow::bail!(usage),
+    };
+    let repeats = args.get(rest).map_or(Ok(20), |s| s.parse::<usize>())?;
+    let opts = run.integrator_options();
+    let out_t = output_times(run.t_end, run.samples);
+    let fine_t = metric_times(run.t_end, run.period());
+    let x0 = model.initial_state();
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..repeats.max(1) {
+        let mut sys = ClosedLoop::new(&model)?;
+        let start = Instant::now();
+        let outcome = run_sampled(&mut sys, &x0, &out_t, &fine_t, &opts);
+        best = best.min(start.elapsed().as_secs_f64());
+        last = Some(outcome);
+    }
+    let outcome = last.ok_or_else(|| anyhow::anyhow!("no run"))?;
+    if let Some(e) = outcome.error() {
+        anyhow::bail!("{e}");
+    }
+    let s = outcome.sampled();
+    let rows: Vec<&[f64]> = (0..s.output.len()).map(|i| s.output.row(i)).collect();
+    println!(
+        "{}",
+        serde_json::json!({"seconds": best, "steps": s.stats.steps, "rhs_evals": s.stats.rhs_evals,
+                           "t": s.output.t, "x": rows})
+    );
+    Ok(())
+}
