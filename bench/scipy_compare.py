@@ -75,9 +75,55 @@ def dop853_at_scipy_accuracy(ref, t_sp, err_sp):
     return None
 
 
+def sampled(method, *args, repeats=200):
+    """vocesc through `core/examples/sampled_run.rs`: the output samples and the metric grid, as
+    `simulate` samples a run (best of `repeats`)."""
+    exe = os.path.join(ROOT, "target", "release", "examples", "sampled_run")
+    out = subprocess.run([exe, MODEL, method, *map(repr, args), str(repeats)], check=True,
+                         capture_output=True, text=True).stdout
+    r = json.loads(out)
+    # CPU time where the example could read it: the machine is often shared.
+    secs = r["cpu_seconds"] if r.get("cpu_seconds") is not None else r["seconds"]
+    return secs, np.array(r["t"]), np.array(r["x"]), r["rhs_evals"]
+
+
+def trajectory_ratio():
+    """Issue 31's table: the largest |x - x_ref| over all 2501 output samples, x_ref from RK4 at
+    h = T/12570 (checked here against scipy DOP853 at rtol 1e-13), scipy solve_ivp DOP853 at
+    rtol 1e-10 (atol 1e-12) with t_eval against vocesc DOP853 sampled as simulate samples a run,
+    down an rtol ladder until its error is at most scipy's."""
+    _, t, ref, _ = sampled("rk4", 12570, repeats=1)
+    x_ref = ref[:, 0]
+    fine = solve_ivp(rhs, (0.0, T_END), [3.0, 0.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-15,
+                     t_eval=t).y[0]
+    print(f"trajectory reference: RK4 at T/12570; its largest difference from scipy DOP853 at "
+          f"rtol 1e-13 over the {len(t)} samples is {np.max(np.abs(fine - x_ref)):.1e}")
+    best, sol = float("inf"), None
+    for _ in range(3):
+        # CPU time of this process on both sides: the machine is often shared.
+        start = time.thread_time()
+        sol = solve_ivp(rhs, (0.0, T_END), [3.0, 0.0, 0.0], method="DOP853", rtol=1e-10,
+                        atol=1e-12, t_eval=t)
+        best = min(best, time.thread_time() - start)
+    err_sp = np.max(np.abs(sol.y[0] - x_ref))
+    print(f"scipy DOP853 rtol 1e-10, atol 1e-12, t_eval: {best * 1e3:8.2f} ms CPU, {sol.nfev} RHS "
+          f"calls, largest error {err_sp:.2e}")
+    for rtol in [1e-10, 5e-11, 2e-11, 1e-11, 5e-12]:
+        secs, _, x, evals = sampled("dop853", rtol, rtol / 100)
+        err = np.max(np.abs(x[:, 0] - x_ref))
+        print(f"  vocesc DOP853 rtol {rtol:.0e}, atol {rtol / 100:.0e}, sampled: {secs * 1e3:7.3f} "
+              f"ms CPU, {evals} RHS calls, largest error {err:.2e}")
+        if err <= err_sp:
+            print(f"single-run ratio at equal or smaller trajectory error (scipy / vocesc): "
+                  f"{best / secs:.0f}x (issue 31's target >= 250x)")
+            return
+    print("vocesc DOP853 did not reach scipy's trajectory error on the ladder")
+
+
 def main():
     subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "vocesc-core", "--example",
-                    "final_state"], cwd=ROOT, check=True)
+                    "final_state", "--example", "sampled_run"], cwd=ROOT, check=True)
+    trajectory_ratio()
     ref = solve_ivp(rhs, (0.0, T_END), [3.0, 0.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13).y[:, -1]
     t_sp, y_sp, nfev = scipy_run(1e-10, 1e-12)
     err_sp = np.max(np.abs(y_sp - ref))

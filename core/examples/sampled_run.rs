@@ -1,6 +1,8 @@
 //! One model's closed loop sampled as `simulate` samples it (the output times and the
-//! 128-per-period metric grid, through `run_sampled`), repeated; prints the best wall time, the
-//! integrator's statistics and the output samples as one JSON line. Used by
+//! 128-per-period metric grid, through `run_sampled`), repeated; prints the best wall time and
+//! the mean CPU time per run of this thread (from /proc/thread-self/schedstat, where there is
+//! one: on a shared machine wall time measures the neighbours), the integrator's statistics and
+//! the output samples as one JSON line. Used by
 //! `bench/scipy_compare.py` (the error over every output sample) and for profiling
 //! (`valgrind --tool=callgrind`).
 //!
@@ -53,13 +55,21 @@ fn main() -> anyhow::Result<()> {
     let x0 = model.initial_state();
     let mut best = f64::INFINITY;
     let mut last = None;
-    for _ in 0..repeats.max(1) {
+    let repeats = repeats.max(1);
+    let cpu0 = thread_cpu_seconds();
+    for _ in 0..repeats {
         let mut sys = ClosedLoop::new(&model)?;
         let start = Instant::now();
         let outcome = run_sampled(&mut sys, &x0, &out_t, &fine_t, &opts);
         best = best.min(start.elapsed().as_secs_f64());
         last = Some(outcome);
     }
+    // The kernel updates this counter at ticks and switches, so only a total over many runs is
+    // exact enough: the mean CPU time per run.
+    let cpu = match (cpu0, thread_cpu_seconds()) {
+        (Some(a), Some(b)) if b > a => Some((b - a) / repeats as f64),
+        _ => None,
+    };
     let outcome = last.ok_or_else(|| anyhow::anyhow!("no run"))?;
     if let Some(e) = outcome.error() {
         anyhow::bail!("{e}");
@@ -68,8 +78,16 @@ fn main() -> anyhow::Result<()> {
     let rows: Vec<&[f64]> = (0..s.output.len()).map(|i| s.output.row(i)).collect();
     println!(
         "{}",
-        serde_json::json!({"seconds": best, "steps": s.stats.steps, "rhs_evals": s.stats.rhs_evals,
+        serde_json::json!({"seconds": best, "cpu_seconds": cpu,
+                           "steps": s.stats.steps, "rhs_evals": s.stats.rhs_evals,
                            "t": s.output.t, "x": rows})
     );
     Ok(())
+}
+
+/// CPU time of this thread so far (s): the first field of /proc/thread-self/schedstat (ns).
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
 }
