@@ -13,7 +13,9 @@
 //! ⟨g(sin θ)⟩_θ = (1/π)∫₋₁¹ g(s)/√(1−s²) ds, computed with M-node Gauss–Chebyshev quadrature,
 //! s_j = cos((2j−1)π/(2M)), equal weights 1/M. This is the midpoint rule in θ with 2M points
 //! folded by the symmetry sin θ = sin(π−θ), so it costs M evaluations of f and is **exact for
-//! polynomials in sin θ of degree ≤ 2M−1** (default M = 32: degree 63). For f with a kink along
+//! polynomials in sin θ of degree ≤ 2M−1** (default M = 32: degree 63); an f of degree d in the
+//! velocities gets only the ⌊d/2⌋ + 1 nodes that are exact for it (one for a linear f, as in
+//! mass_spring). For f with a kink along
 //! the dither path (|·|, as in the flapper) the error falls as O(M⁻²); for analytic f it falls
 //! geometrically.
 //!

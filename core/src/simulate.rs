@@ -31,7 +31,8 @@ pub struct RunOptions {
     pub integrator: IntegratorChoice,
     /// Divergence bound on every state component.
     pub bound: f64,
-    /// Gauss–Chebyshev nodes of the averaged system.
+    /// Gauss–Chebyshev nodes of the averaged system (at most: fewer when f is a polynomial in
+    /// the velocities whose degree fewer are exact for, [`QuadratureAverage::from_parts`]).
     pub average_nodes: usize,
     /// Where the run is, for a progress display in another thread (shared by clones).
     pub progress: Progress,
