@@ -298,7 +298,8 @@ pub struct Tape {
     /// all registers fit (every model file so far): indexing an array of 256 by a `u8` needs
     /// no bounds check, and inputs are copied in first, so an operand is one load with no
     /// branch. Same instructions in the same order, so the same bits as the general loop.
-    small: Option<SmallTape>,
+    /// Boxed: a [`Tape`] stays small where it is held by value.
+    small: Option<Box<SmallTape>>,
 }
 
 /// Registers of a [`SmallTape`]: every `u8` names one.
@@ -429,7 +430,7 @@ impl Tape {
         let ops: Vec<Inst<u32>> = kept.iter().map(|i| i.map(resolve)).collect();
         let outputs: Vec<u32> = outs.into_iter().map(resolve).collect();
         Ok(Tape {
-            small: SmallTape::new(&ops, &regs, &outputs),
+            small: SmallTape::new(&ops, &regs, &outputs).map(Box::new),
             ops,
             regs,
             n_inputs,
