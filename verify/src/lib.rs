@@ -189,9 +189,9 @@ pub enum Stage {
     /// The runs the checks share: the full loop and core's exact first-order average at the
     /// model's ω, and the closed form on the same output times.
     BaseRun,
-    /// Check `number` (1–6) of [`checks::ALL`], `id` as in [`checks::CHECK_IDS`].
+    /// Check `number` (1–7) of [`checks::ALL`], `id` as in [`checks::CHECK_IDS`].
     Check {
-        /// Its number, 1–6.
+        /// Its number, 1–7.
         number: usize,
         /// Its identifier.
         id: &'static str,

@@ -636,6 +636,12 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         ),
         );
     }
+    let _ = cx.averaged_equilibrium.set(super::AveragedEquilibrium {
+        closed: found.then(|| x.clone()),
+        quadrature: quad_equilibrium.clone(),
+        decay_rate: predicted,
+        max_real: max_re,
+    });
     let ripple = lifted::report_ripple(
         &mut r,
         model,

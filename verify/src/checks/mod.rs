@@ -1,4 +1,4 @@
-//! The six numerical checks of the derivation (issues 4, 9), each with named numbers, named
+//! The seven numerical checks of the derivation (issues 4, 9), each with named numbers, named
 //! sub-criteria ([`Criterion`]) and a verdict: pass exactly when every sub-criterion holds.
 
 mod assumptions;
@@ -7,6 +7,7 @@ mod closed_form;
 mod equilibrium;
 mod higher;
 mod lifted;
+mod periodic_orbit;
 mod trajectories;
 
 use std::sync::Arc;
@@ -25,6 +26,7 @@ pub use brackets::check_brackets;
 pub use closed_form::check_closed_form;
 pub use equilibrium::check_equilibrium;
 pub use higher::check_higher_order;
+pub use periodic_orbit::check_periodic_orbit;
 pub use trajectories::check_trajectories;
 
 /// Pass or fail, before expectations are applied.
@@ -51,7 +53,7 @@ pub struct Criterion {
 /// The result of one check.
 #[derive(Clone, Debug)]
 pub struct CheckResult {
-    /// Check number 1–5 as in the issue.
+    /// Check number 1–7 as in the issue.
     pub number: usize,
     /// Stable identifier used in `[verify.expect.<id>]`.
     pub id: &'static str,
@@ -157,13 +159,14 @@ impl CheckResult {
 pub const NOT_CARRIED_OUT: &str = "carried_out";
 
 /// The identifiers of the checks, in order.
-pub const CHECK_IDS: [&str; 6] = [
+pub const CHECK_IDS: [&str; 7] = [
     "brackets",
     "closed_form",
     "trajectories",
     "equilibrium",
     "assumptions",
     "higher_order",
+    "periodic_orbit",
 ];
 
 /// Why a run the checks share could not be made (shared, so it is cheap to clone).
@@ -223,6 +226,25 @@ pub struct Context<'a> {
     /// Check 3's verdict, left for check 4 (whose ripple criterion applies only where the
     /// averaged system describes the loop); the checks run in order.
     pub(crate) trajectories_verdict: std::sync::OnceLock<Verdict>,
+    /// Check 4's averaged equilibrium and its linearization, left for check 7 (which sets them
+    /// against the exact periodic orbit).
+    pub(crate) averaged_equilibrium: std::sync::OnceLock<AveragedEquilibrium>,
+}
+
+/// What check 4 found, for check 7: the averaged system's equilibrium (the closed form where it
+/// is the average, else the exact average), core's quadrature average's beside it, and the
+/// slowest decay rate the linearization predicts.
+#[derive(Clone, Debug)]
+pub(crate) struct AveragedEquilibrium {
+    /// The averaged system's equilibrium x̄* = (q*, q̇*, û*), when Newton found one.
+    pub(crate) closed: Option<Vec<f64>>,
+    /// The quadrature average's equilibrium, when found (the lifted ripple is predicted there).
+    pub(crate) quadrature: Option<Vec<f64>>,
+    /// −Re of the slowest eigenvalue of the averaged Jacobian, when the linearization decays
+    /// (NaN otherwise).
+    pub(crate) decay_rate: f64,
+    /// Largest real part of those eigenvalues (NaN when unknown).
+    pub(crate) max_real: f64,
 }
 
 /// Core's run of the full loop and its quadrature average with `options` (the base run, and
@@ -318,6 +340,7 @@ impl<'a> Context<'a> {
             closed_run,
             scaled: Default::default(),
             trajectories_verdict: std::sync::OnceLock::new(),
+            averaged_equilibrium: std::sync::OnceLock::new(),
         })
     }
 
@@ -359,14 +382,15 @@ impl<'a> Context<'a> {
 /// One check: its result on a context.
 pub type Check = fn(&Context) -> CheckResult;
 
-/// Every check, in the order of its id (1–6) and of the report.
-pub const ALL: [Check; 6] = [
+/// Every check, in the order of its id (1–7) and of the report.
+pub const ALL: [Check; 7] = [
     check_brackets,
     check_closed_form,
     check_trajectories,
     check_equilibrium,
     check_assumptions,
     check_higher_order,
+    check_periodic_orbit,
 ];
 
 /// Per-component (min, max) of a trajectory.

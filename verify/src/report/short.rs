@@ -112,6 +112,7 @@ pub(crate) fn short_title(id: &str) -> &'static str {
         "equilibrium" => "equilibrium",
         "assumptions" => "assumptions",
         "higher_order" => "higher order",
+        "periodic_orbit" => "periodic orbit",
         _ => "check",
     }
 }
