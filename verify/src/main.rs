@@ -14,7 +14,9 @@ use verify::cli::VerifyArgs;
 /// terms included) vs core's quadrature average, with the paper's Taylor form beside it; 3 full
 /// loop vs closed-form average at ω, 2ω, 4ω (Corollary 1); 4 equilibrium, eigenvalues and decay
 /// rate; 5 assumptions A2 and A3; 6 higher-order averaging (the O(1/ω) term vanishes; the
-/// O(1/ω²) correction and the lifted trajectories of orders 1 and 2). Expected failures are declared in the model file under
+/// O(1/ω²) correction and the lifted trajectories of orders 1 and 2); 7 the exact periodic
+/// orbit (shooting, Floquet multipliers) at ω, 2ω, 4ω against averaging's equilibrium, ripple
+/// and decay rate. Expected failures are declared in the model file under
 /// `[verify.expect.<check>]` (see the crate docs). Exit status 0: all checks pass or fail as
 /// declared; 1: a check failed; 2: bad input.
 #[derive(Parser, Debug)]

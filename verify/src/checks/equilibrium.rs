@@ -641,6 +641,10 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         quadrature: quad_equilibrium.clone(),
         decay_rate: predicted,
         max_real: max_re,
+        quadrature_max_real: match quadrature {
+            Some((true, re)) => re,
+            _ => f64::NAN,
+        },
     });
     let ripple = lifted::report_ripple(
         &mut r,

@@ -245,6 +245,8 @@ pub(crate) struct AveragedEquilibrium {
     pub(crate) decay_rate: f64,
     /// Largest real part of those eigenvalues (NaN when unknown).
     pub(crate) max_real: f64,
+    /// The same for the quadrature average at its equilibrium (NaN without one).
+    pub(crate) quadrature_max_real: f64,
 }
 
 /// Core's run of the full loop and its quadrature average with `options` (the base run, and

@@ -160,7 +160,9 @@ fn order_criterion(
     missing: Option<&str>,
 ) {
     let p = order(a, b);
-    r.num(id, if missing.is_some() { f64::NAN } else { p });
+    // An order is reported only where it is measured (NaN: no prediction, or at the floor).
+    let measured = missing.is_none() && a > floor_a && b > floor_b;
+    r.num(id, if measured { p } else { f64::NAN });
     let (holds, text) = if let Some(why) = missing {
         (false, format!("{what}: no prediction ({why})"))
     } else if !(a.is_finite() && b.is_finite()) {
@@ -231,6 +233,7 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
             quadrature: None,
             decay_rate: f64::NAN,
             max_real: f64::NAN,
+            quadrature_max_real: f64::NAN,
         });
     let settings = settings();
     let law = match EscLaw::from_model(model) {
@@ -264,27 +267,26 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
             }
         };
         map.set_law(law_k.clone());
-        let mut guesses: Vec<Guess> = Vec::new();
-        if let Some(prev) = found.last() {
-            guesses.push(("the orbit at the lower ω", prev.orbit.start.clone()));
-        }
-        if let Some(z) = &z_lift {
-            if let Some(x) = lifted_start(model, &law_k, z) {
-                guesses.push(("the lifted averaged equilibrium", x));
-            }
-        }
+        // The orbit the loop settles on, followed in ω: the lower ω's orbit first (the same
+        // branch), then the full loop's last state (its attractor; the flappers have an unstable
+        // orbit near the quadrature average's equilibrium and a stable one beside it), then the
+        // lifted averaged equilibrium.
         let mut tried = Vec::new();
         let mut orbit = None;
-        let mut used_run = false;
-        loop {
-            if guesses.is_empty() && !used_run {
-                used_run = true;
-                if let Some(x) = run_end(cx, factor, &law_k, &settings) {
-                    guesses.push(("the full loop's last state", x));
-                }
-            }
-            let Some((from, mut guess)) = (!guesses.is_empty()).then(|| guesses.remove(0)) else {
-                break;
+        for source in 0..3 {
+            let guess: Option<Guess> = match source {
+                0 => found
+                    .last()
+                    .map(|prev| ("the orbit at the lower ω", prev.orbit.start.clone())),
+                1 => run_end(cx, factor, &law_k, &settings)
+                    .map(|x| ("the full loop's last state", x)),
+                _ => z_lift
+                    .as_ref()
+                    .and_then(|z| lifted_start(model, &law_k, z))
+                    .map(|x| ("the lifted averaged equilibrium", x)),
+            };
+            let Some((from, mut guess)) = guess else {
+                continue;
             };
             if start.elapsed().as_secs_f64() > BUDGET_SECONDS {
                 tried.push(format!("budget of {BUDGET_SECONDS} s spent"));
@@ -303,6 +305,13 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
                 Err(e) => tried.push(format!("from {from}: {e}")),
             }
         }
+        if orbit.is_some() && !tried.is_empty() {
+            r.details.push(format!(
+                "ω = {}: Newton failed {}",
+                g(omega),
+                tried.join("; ")
+            ));
+        }
         let Some((orbit, from)) = orbit else {
             missing = Some(format!(
                 "no orbit at ω = {} ({})",
@@ -316,7 +325,8 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
             break;
         };
         let lifted = z_lift.as_ref().and_then(|z| {
-            let mut lift = Lift::new(Plant::new(model).ok()?, law_k.clone(), DEFAULT_PHASES).ok()?;
+            let mut lift =
+                Lift::new(Plant::new(model).ok()?, law_k.clone(), DEFAULT_PHASES).ok()?;
             Some(lift.predicted_ripple(z))
         });
         let leading = law_k.a().iter().map(|a| 2.0 * a.abs() / omega).collect();
@@ -374,8 +384,16 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
                 })
                 .collect::<Vec<_>>()
                 .join(", "),
-            at.ripple.iter().map(|v| g(*v)).collect::<Vec<_>>().join(", "),
-            at.leading.iter().map(|v| g(*v)).collect::<Vec<_>>().join(", "),
+            at.ripple
+                .iter()
+                .map(|v| g(*v))
+                .collect::<Vec<_>>()
+                .join(", "),
+            at.leading
+                .iter()
+                .map(|v| g(*v))
+                .collect::<Vec<_>>()
+                .join(", "),
             match &at.lifted {
                 Some(l) => format!(
                     " and the lifted [{}]",
@@ -454,7 +472,11 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
                 let d = o.mean[m] - x[m];
                 r.num(&format!("mean_offset_{}_{}", names[m], SUFFIX[k]), d);
                 let scaled = d.abs() / (1.0 + x[m].abs());
-                worst = worst.max(if scaled.is_nan() { f64::INFINITY } else { scaled });
+                worst = worst.max(if scaled.is_nan() {
+                    f64::INFINITY
+                } else {
+                    scaled
+                });
             }
             mean_err[k] = worst;
             mean_floor[k] = fixed_point_floor(o);
@@ -478,7 +500,9 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
             g(mean_err[2])
         ));
     }
-    let no_eq = eq.is_none().then_some("the averaged system has no equilibrium");
+    let no_eq = eq
+        .is_none()
+        .then_some("the averaged system has no equilibrium");
     for (id, (a, b)) in [("mean_order_1w_2w", (0, 1)), ("mean_order_2w_4w", (1, 2))] {
         order_criterion(
             &mut r,
@@ -500,7 +524,10 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
             .filter(|v| v.is_finite())
             .fold(0.0f64, |m, v| m.max(v.abs()));
         let mut worst = 0.0f64;
-        for predictions in [Some(&at.leading), at.lifted.as_ref()].into_iter().flatten() {
+        for predictions in [Some(&at.leading), at.lifted.as_ref()]
+            .into_iter()
+            .flatten()
+        {
             for i in 0..n {
                 let scale = predictions[i].abs().max(RIPPLE_FLOOR * largest);
                 let rel = if scale > 0.0 {
@@ -525,7 +552,10 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
         g(ripple_err[1]),
         g(ripple_err[2])
     ));
-    for (id, (a, b)) in [("ripple_order_1w_2w", (0, 1)), ("ripple_order_2w_4w", (1, 2))] {
+    for (id, (a, b)) in [
+        ("ripple_order_1w_2w", (0, 1)),
+        ("ripple_order_2w_4w", (1, 2)),
+    ] {
         order_criterion(
             &mut r,
             id,
@@ -546,9 +576,21 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
         rate_fl[k] = rate_floor(&at.orbit) / predicted;
         r.num(&format!("decay_error_{}", SUFFIX[k]), rate_err[k]);
     }
+    // For reference: the quadrature average's linearization (the exact first-order average,
+    // where the closed form is a Taylor form that may differ from it at a kink).
+    let quadrature_rate = -averaged.quadrature_max_real;
+    r.num("quadrature_decay_rate", quadrature_rate);
+    for (k, at) in found.iter().enumerate() {
+        r.num(
+            &format!("quadrature_decay_error_{}", SUFFIX[k]),
+            (at.orbit.decay_rate - quadrature_rate).abs() / quadrature_rate.abs(),
+        );
+    }
     r.details.push(format!(
-        "decay rate: averaged linearization {} 1/s; Floquet {} (ω), {} (2ω), {} (4ω) 1/s",
+        "decay rate: averaged linearization {} 1/s (quadrature average's {}); Floquet {} (ω), \
+         {} (2ω), {} (4ω) 1/s",
         g(predicted),
+        g(quadrature_rate),
         g(found[0].orbit.decay_rate),
         g(found[1].orbit.decay_rate),
         g(found[2].orbit.decay_rate)
@@ -602,6 +644,54 @@ fn note(r: &CheckResult, found: &[AtOmega], names: &[String], n: usize) -> Strin
     if failing.is_empty() {
         format!("{head} Averaging predicts its mean, ripple and decay rate, converging in 1/ω.")
     } else {
-        format!("{head} Averaging's prediction fails: {}.", failing.join(", "))
+        format!(
+            "{head} Averaging's prediction fails: {}.",
+            failing.join(", ")
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn criterion(errors: (f64, f64), floors: (f64, f64), missing: Option<&str>) -> CheckResult {
+        let mut r = CheckResult::new(7, "periodic_orbit", "t");
+        order_criterion(&mut r, "mean_order_1w_2w", "mean", errors, floors, missing);
+        r
+    }
+
+    /// An error falling at order 2 holds and is reported; at order 0.5 it fails.
+    #[test]
+    fn an_order_is_measured_above_the_floor() {
+        let r = criterion((4e-4, 1e-4), (1e-9, 1e-9), None);
+        assert!(r.criteria[0].holds);
+        assert!((r.number("mean_order_1w_2w").unwrap() - 2.0).abs() < 1e-12);
+        let r = criterion((4e-4, 2.8e-4), (1e-9, 1e-9), None);
+        assert!(!r.criteria[0].holds, "{}", r.criteria[0].text);
+    }
+
+    /// An error at the orbit's accuracy has no order: it holds, says so, and reports NaN (a
+    /// ratio of rounding errors, 10 or −7, is no measurement).
+    #[test]
+    fn an_error_at_the_floor_has_no_order() {
+        for (errors, floors) in [((3e-9, 2e-12), (2e-6, 2e-6)), ((4e-4, 1e-9), (1e-9, 2e-9))] {
+            let r = criterion(errors, floors, None);
+            let c = &r.criteria[0];
+            assert!(c.holds && c.text.contains("orbit's accuracy"), "{}", c.text);
+            assert!(r.number("mean_order_1w_2w").unwrap().is_nan());
+        }
+    }
+
+    /// No prediction, or an error that is not finite, fails: averaging said nothing to compare.
+    #[test]
+    fn no_prediction_fails() {
+        let r = criterion((f64::NAN, f64::NAN), (0.0, 0.0), Some("no equilibrium"));
+        assert!(!r.criteria[0].holds);
+        assert!(r.criteria[0]
+            .text
+            .contains("no prediction (no equilibrium)"));
+        let r = criterion((f64::INFINITY, 1.0), (0.0, 0.0), None);
+        assert!(!r.criteria[0].holds);
     }
 }

@@ -8,6 +8,7 @@ mod cli;
 mod expect;
 mod faults;
 mod latex;
+mod orbit;
 mod paper;
 mod report_json;
 mod sympy;
