@@ -405,8 +405,7 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
     }
     // Ripple scaling: the orbit's ripple itself falls as 1/ω (order 1).
     if found.len() == 3 {
-        for i in 0..n {
-            let q = &names[i];
+        for (i, q) in names.iter().enumerate().take(n) {
             let rr: Vec<f64> = found.iter().map(|a| a.ripple[i]).collect();
             r.num(&format!("ripple_scaling_{q}_1w_2w"), order(rr[0], rr[1]));
             r.num(&format!("ripple_scaling_{q}_2w_4w"), order(rr[1], rr[2]));
@@ -528,10 +527,10 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
             .into_iter()
             .flatten()
         {
-            for i in 0..n {
-                let scale = predictions[i].abs().max(RIPPLE_FLOOR * largest);
+            for (p, m) in predictions.iter().zip(&at.ripple) {
+                let scale = p.abs().max(RIPPLE_FLOOR * largest);
                 let rel = if scale > 0.0 {
-                    (at.ripple[i] - predictions[i]).abs() / scale
+                    (m - p).abs() / scale
                 } else {
                     0.0
                 };
