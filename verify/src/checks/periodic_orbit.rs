@@ -6,8 +6,9 @@
 //! - the predicted ripple, 2|A_i|/ω and the lifted trajectory's at the averaged equilibrium
 //!   ([`vocesc_core::lifted::Lift::predicted_ripple`]), against the orbit's peak-to-peak ripple
 //!   of q_i (a cyclic position's with its drift taken out);
-//! - the averaged linearization's slowest decay rate (check 4's) against the Floquet rate
-//!   −ln max|μ| / T.
+//! - the averaged linearization's slowest decay rate (check 4's −Re λ, a growth rate where it is
+//!   negative) against the Floquet rate −ln max|μ| / T, and whether both call the steady state
+//!   stable.
 //!
 //! Theory (one sine dither, smooth f and J): the averaged field has no O(1/ω) term, so the mean
 //! offset and the ripple's relative error fall as 1/ω² and the Floquet rate's error at least as
@@ -50,7 +51,7 @@ pub const MAX_ITERATIONS: usize = 20;
 pub const MAX_STEPS_PER_PERIOD: u64 = 20_000;
 
 /// Wall time after which no further guess is tried (the check is meant to cost well under it).
-pub const BUDGET_SECONDS: f64 = 2.0;
+pub const BUDGET_SECONDS: f64 = 1.0;
 
 /// How far above the orbit's own accuracy an error must be for its order to mean anything.
 pub const FLOOR_FACTOR: f64 = 100.0;
@@ -566,13 +567,19 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
     }
 
     // (c) Floquet rate against the averaged decay rate.
-    let predicted = averaged.decay_rate;
+    // −Re of the slowest eigenvalue: a growth rate (negative) where the linearization does not
+    // decay, set against the orbit's (−ln max|μ|/T < 0 when unstable) all the same.
+    let predicted = if eq.is_some() {
+        -averaged.max_real
+    } else {
+        f64::NAN
+    };
     r.num("predicted_decay_rate", predicted);
     let mut rate_err = [f64::NAN; 3];
     let mut rate_fl = [0.0; 3];
     for (k, at) in found.iter().enumerate() {
-        rate_err[k] = (at.orbit.decay_rate - predicted).abs() / predicted;
-        rate_fl[k] = rate_floor(&at.orbit) / predicted;
+        rate_err[k] = (at.orbit.decay_rate - predicted).abs() / predicted.abs();
+        rate_fl[k] = rate_floor(&at.orbit) / predicted.abs();
         r.num(&format!("decay_error_{}", SUFFIX[k]), rate_err[k]);
     }
     // For reference: the quadrature average's linearization (the exact first-order average,
@@ -596,8 +603,8 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
     ));
     let no_rate = if eq.is_none() {
         Some("the averaged system has no equilibrium")
-    } else if !averaged_stable {
-        Some("the averaged linearization does not decay")
+    } else if !predicted.is_finite() {
+        Some("the eigenvalues of the averaged linearization are unknown")
     } else {
         None
     };

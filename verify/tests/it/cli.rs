@@ -48,10 +48,10 @@ fn exit_0_when_every_check_passes() {
     // The default view: the averaged system, one line per check, the verdict in words.
     assert!(t.contains("u_hat' ="), "{t}");
     assert!(!t.contains("egg:") && !t.contains("ad^3 Z"), "{t}");
-    for n in 1..=6 {
+    for n in 1..=7 {
         assert!(t.contains(&format!("  {n}. ")), "check {n} missing: {t}");
     }
-    assert_eq!(t.matches("  PASS  ").count(), 6, "{t}");
+    assert_eq!(t.matches("  PASS  ").count(), 7, "{t}");
     assert!(
         t.contains("verdict: the paper's averaged system holds for this plant: yes — the loop approaches it as O(1/ω)"),
         "{t}"
@@ -67,11 +67,12 @@ fn exit_0_when_every_check_passes() {
 
 #[test]
 fn the_default_view_says_why_the_paper_does_not_hold() {
-    // The flapper (issue 13: its verdict line in the README): checks 3 and 4 fail as declared.
+    // The flapper (issue 13: its verdict line in the README): checks 3, 4 and 7 fail as
+    // declared.
     let o = verify(&[s(&model_path("flapper"))]);
     assert_eq!(code(&o), 0, "{}", text(&o));
     let t = text(&o);
-    assert_eq!(t.matches("EXPECTED FAIL").count(), 2, "{t}");
+    assert_eq!(t.matches("EXPECTED FAIL").count(), 3, "{t}");
     assert!(
         t.contains("holds for this plant: no — the closed-form averaged trajectory does not approach the full loop as O(1/ω)"),
         "{t}"
@@ -246,7 +247,8 @@ fn json_report_lists_orders_averaged_system_and_checks() {
         .count();
     assert_eq!(kinks, 7);
     let checks = v["checks"].as_array().unwrap();
-    assert_eq!(checks.len(), 6);
+    assert_eq!(checks.len(), 7);
+    assert_eq!(checks[6]["id"], "periodic_orbit");
     let closed = &checks[1];
     assert_eq!(closed["id"], "closed_form");
     assert_eq!(closed["verdict"], "pass");
@@ -305,7 +307,7 @@ fn colours_only_when_asked_and_never_with_no_color() {
     let coloured = summary(&v, Style { color: true });
     assert_eq!(
         coloured.matches("\x1b[32mPASS\x1b[0m").count(),
-        6,
+        7,
         "{coloured}"
     );
     // Stripped of its escapes, the coloured view is the plain one.
@@ -515,7 +517,7 @@ fn check_1_tells_the_references_rounding_from_a_wrong_bracket() {
 }
 
 /// verify tells a progress display each stage as it starts: the derivation, the shared runs,
-/// then checks 1–6 in the order of the report, each under the id its result carries; with
+/// then checks 1–7 in the order of the report, each under the id its result carries; with
 /// --derive-only, the derivation only; a model that does not load, nothing. The command line
 /// draws them only on a terminal: on a pipe stderr stays empty.
 #[test]
@@ -530,7 +532,7 @@ fn verify_tells_each_stage_as_it_starts() {
     .unwrap();
     let seen = seen.into_inner();
     let ids: Vec<&str> = v.results.iter().map(|(r, _)| r.id).collect();
-    assert_eq!(ids.len(), 6);
+    assert_eq!(ids.len(), 7);
     let mut want = vec![Stage::Derive, Stage::BaseRun];
     want.extend(
         ids.iter()
@@ -542,9 +544,9 @@ fn verify_tells_each_stage_as_it_starts() {
         seen.iter().map(ToString::to_string).collect::<Vec<_>>()[1..5],
         [
             "running the full loop and its exact average at ω",
-            "check 1 of 6: brackets",
-            "check 2 of 6: exact average",
-            "check 3 of 6: trajectories",
+            "check 1 of 7: brackets",
+            "check 2 of 7: exact average",
+            "check 3 of 7: trajectories",
         ]
     );
 
@@ -655,13 +657,17 @@ fn github_actions_get_annotations() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     let annotations: Vec<&str> = err.lines().filter(|l| l.starts_with("::error ")).collect();
-    assert_eq!(annotations.len(), 3, "{err}");
-    assert!(
-        annotations
-            .iter()
-            .any(|l| l.contains("quartic_J.toml,line=1,title=verify equilibrium::")),
-        "{err}"
-    );
+    // quartic_J fails checks 3, 4 and 7 (its orbit is neutral to the margin, its averaged
+    // linearization not stable), nothing declared.
+    assert_eq!(annotations.len(), 4, "{err}");
+    for check in ["equilibrium", "periodic_orbit"] {
+        assert!(
+            annotations
+                .iter()
+                .any(|l| l.contains(&format!("quartic_J.toml,line=1,title=verify {check}::"))),
+            "{err}"
+        );
+    }
     assert!(
         annotations
             .iter()
