@@ -636,6 +636,16 @@ pub fn check_equilibrium(cx: &Context) -> CheckResult {
         ),
         );
     }
+    let _ = cx.averaged_equilibrium.set(super::AveragedEquilibrium {
+        closed: found.then(|| x.clone()),
+        quadrature: quad_equilibrium.clone(),
+        decay_rate: predicted,
+        max_real: max_re,
+        quadrature_max_real: match quadrature {
+            Some((true, re)) => re,
+            _ => f64::NAN,
+        },
+    });
     let ripple = lifted::report_ripple(
         &mut r,
         model,
