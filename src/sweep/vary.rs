@@ -126,7 +126,7 @@ impl Slot {
 
 impl Slot {
     /// Write `value` straight into `model` where that gives the model that parsing the edited
-    /// file gives: k, c[i] and a[i], which the file then holds as numbers (read back to the same
+    /// file gives: k, `c[i]` and `a[i]`, which the file then holds as numbers (read back to the same
     /// f64: [`Slot::set`] writes TOML floats, whose text round-trips) and which parsing checks
     /// no further. `false` for every other slot: ω is range-checked and moves a baseline, a
     /// parameter moves every expression written in its terms, and an initial value is
