@@ -281,6 +281,78 @@ pub fn slowest_words(slowest: &Slowest) -> String {
     }
 }
 
+/// Wall-clock budget of the orbit a verdict consults (s).
+pub const ORBIT_SECONDS: f64 = 2.0;
+
+/// Where averaging gives no time constant (its equilibrium unstable, marginal or not found), what
+/// the loop's exact periodic orbit says, as a verdict's tail: the orbit Newton finds from the
+/// state the run reaches at its last period boundary before t_end, its stability and whether its
+/// mean is in the band. "" where averaging's slowest mode decays.
+pub fn orbit_words(run: &Run, slowest: &Slowest) -> String {
+    if matches!(slowest, Slowest::Decays { .. }) {
+        return String::new();
+    }
+    let (Some(band), model) = (run.metrics.settling_band, &run.model) else {
+        return String::new();
+    };
+    let settings = vocesc_core::orbit::Settings {
+        max_seconds: ORBIT_SECONDS,
+        ..Default::default()
+    };
+    let at_omega = vocesc_core::simulate::with_omega(model, run.options.omega);
+    let Ok(mut map) = vocesc_core::orbit::PeriodMap::new(&at_omega, settings.options()) else {
+        return String::new();
+    };
+    let periods = (run.options.t_end / map.period()).floor().max(1.0) as usize;
+    let found = vocesc_core::orbit::warm_up(&mut map, &at_omega, periods)
+        .map_err(|e| e.to_string())
+        .and_then(|guess| {
+            vocesc_core::orbit::find_orbit(&mut map, &guess, &settings).map_err(|e| e.to_string())
+        });
+    let orbit = match found {
+        Ok(o) => o,
+        Err(_) => {
+            return "; no exact periodic orbit was found from the run's end (`vocesc orbit` \
+                    says why)"
+                .into()
+        }
+    };
+    let error = model
+        .minimizer
+        .iter()
+        .enumerate()
+        .filter_map(|(i, t)| t.map(|t| (orbit.mean[i] - t).abs()))
+        .fold(0.0, f64::max);
+    let means: Vec<String> = model
+        .minimizer
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.is_some())
+        .map(|(i, _)| format!("{} = {}", model.coordinates[i], num(orbit.mean[i])))
+        .collect();
+    let place = if error <= band {
+        "inside the band"
+    } else {
+        "outside the band"
+    };
+    match orbit.stability {
+        vocesc_core::orbit::Stability::Stable => format!(
+            "; the exact periodic orbit the run heads for (`vocesc orbit`) is stable (max |μ| = \
+             {:.6}), with mean {} ({place}) and decay time constant {} s",
+            orbit.max_multiplier,
+            means.join(", "),
+            num(1.0 / orbit.decay_rate)
+        ),
+        _ => format!(
+            "; the exact periodic orbit found from the run's end (`vocesc orbit`) is {} (max |μ| \
+             = {:.6}), mean {} ({place})",
+            orbit.stability.words(),
+            orbit.max_multiplier,
+            means.join(", ")
+        ),
+    }
+}
+
 /// The verdict for `summary.json`: `{verdict, entered, required | run_to, why, slowest_re}`
 /// (null where it does not apply).
 pub fn json(verdict: &Settle, slowest: &Slowest) -> serde_json::Value {

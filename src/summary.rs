@@ -38,7 +38,11 @@ pub fn settle_words(run: &Run, verdict: &Settle, slowest: &Slowest, style: Style
         .collect();
     let t_end = run.options.t_end;
     let band = m.settling_band.unwrap_or(f64::NAN);
-    let tail = crate::settle::slowest_words(slowest);
+    let orbit = match verdict {
+        Settle::Undetermined { .. } | Settle::No { .. } => crate::settle::orbit_words(run, slowest),
+        _ => String::new(),
+    };
+    let tail = crate::settle::slowest_words(slowest) + &orbit;
     match verdict {
         Settle::NotAsked => {
             "settles at the target: not asked (the model file names no minimizer)".into()
@@ -58,7 +62,7 @@ pub fn settle_words(run: &Run, verdict: &Settle, slowest: &Slowest, style: Style
             run_to,
             why,
         } => format!(
-            "settles at the target ({}): {} — entered the band ±{} at t = {entered:.3} s, but {why}{}",
+            "settles at the target ({}): {} — entered the band ±{} at t = {entered:.3} s, but {why}{}{orbit}",
             targets.join(", "),
             paint(style, "undetermined", false),
             g(band),
