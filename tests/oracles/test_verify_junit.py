@@ -40,15 +40,17 @@ def test_junit_counts_match_the_run(tmp_path):
     suites = list(xml)
     assert [s.name for s in suites] == [
         str(ROOT / "models/mass_spring.toml"), str(ROOT / "models/zoo/quartic_J.toml"), str(bad)]
-    assert (xml.tests, xml.failures, xml.errors) == (18, 2, 1)
+    assert (xml.tests, xml.failures, xml.errors) == (20, 3, 1)
     by_name = {s.name: s for s in suites}
     mass, quartic, refused = (by_name[n] for n in (s.name for s in suites))
-    assert (mass.tests, mass.failures, mass.errors) == (10, 0, 0)
+    assert (mass.tests, mass.failures, mass.errors) == (11, 0, 0)
     assert sorted(c.name for c in mass if c.name.startswith("pin ")) == [
         "pin averaged.u_hat", "pin averaged.x", "pin averaged.x_dot"]
-    assert (quartic.tests, quartic.failures, quartic.errors) == (7, 2, 0)
+    assert (quartic.tests, quartic.failures, quartic.errors) == (8, 3, 0)
     failed = sorted(c.name for c in quartic if any(isinstance(r, junitparser.Failure) for r in c.result))
-    assert failed == ["3 trajectories", "4 equilibrium"]
+    # Check 7: the orbit is stable (max|μ| 1 − 1.6e-6) where the averaged linearization has a zero
+    # eigenvalue (J is quartic at q*), so their decay rates disagree.
+    assert failed == ["3 trajectories", "4 equilibrium", "7 periodic_orbit"]
     for case in quartic:
         for r in case.result:
             if isinstance(r, junitparser.Failure):
