@@ -396,3 +396,56 @@ fn crossing(branch: &Branch, previous: Option<f64>) -> Option<BranchEnd> {
         BranchEnd::MultiplierAtOne { at, multiplier: mu }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::orbit::{find_orbit, PeriodMap};
+
+    fn mass_spring() -> crate::Model {
+        crate::Model::parse(
+            include_str!("../../../models/mass_spring.toml"),
+            "mass_spring.toml",
+            "mass_spring",
+        )
+        .unwrap()
+    }
+
+    /// One pseudo-arclength step along mass_spring's branch in ω (from orbits at 50 and 49 rad/s)
+    /// lands on the branch: at the ω it returns, plain Newton at fixed ω (the natural corrector,
+    /// another code path) finds the same orbit, and the step is about as long as the secant.
+    #[test]
+    fn an_arclength_step_lands_on_the_branch() {
+        let model = mass_spring();
+        let settings = Settings::default();
+        let mut map = PeriodMap::new(&model, settings.options()).unwrap();
+        let base = map.law().clone();
+        let guess = [1.0, 0.0, 20.0 / 3.0];
+        let mut points = Vec::new();
+        for w in [50.0, 49.0] {
+            map.set_law(base.with_omega(w).unwrap());
+            let orbit = find_orbit(&mut map, &guess, &settings).unwrap();
+            points.push(BranchPoint {
+                value: w,
+                orbit,
+                arclength: false,
+            });
+        }
+        let branch = Branch {
+            parameter: Parameter::Omega,
+            points,
+            end: BranchEnd::Reached,
+        };
+        let free = free_indices(&map);
+        let (w, solved) =
+            arclength_step(&mut map, &base, Parameter::Omega, &branch, &free, &settings).unwrap();
+        // The secant in (x, ln ω) is dominated by ln ω here, so the step goes about as far again.
+        assert!((w - 49.0 * 49.0 / 50.0).abs() < 0.05, "ω = {w}");
+        map.set_law(base.with_omega(w).unwrap());
+        let natural = find_orbit(&mut map, &guess, &settings).unwrap();
+        for (a, b) in solved.x.iter().zip(&natural.start) {
+            assert!((a - b).abs() < 1e-8 * (1.0 + b.abs()), "{a} vs {b}");
+        }
+        assert!(solved.residual <= settings.tolerance);
+    }
+}
