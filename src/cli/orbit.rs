@@ -224,7 +224,7 @@ pub fn run(a: OrbitArgs) -> Result<(), OrbitFailure> {
     let settings = Settings {
         rtol: a.rtol,
         atol: a.atol,
-        max_seconds: a.budget.min(Settings::default().max_seconds),
+        max_seconds: a.budget,
         ..Settings::default()
     };
     let warm = a.warm_up.unwrap_or(model.simulation.t_end);
