@@ -29,11 +29,7 @@ pub struct Linearization {
 
 /// Whether coordinate `i` of `model` is cyclic: neither f nor J depends on its position.
 pub fn cyclic(model: &Model) -> Vec<bool> {
-    model
-        .coordinates
-        .iter()
-        .map(|q| !model.j.depends_on(q) && !model.f.iter().any(|e| e.depends_on(q)))
-        .collect()
+    vocesc_core::orbit::cyclic_coordinates(model)
 }
 
 /// The state indices that are unknowns and equations: all but the positions of cyclic

@@ -53,6 +53,16 @@ pub fn with_parameter(model: &Model, parameter: Parameter, value: f64) -> Model 
 }
 
 impl Prediction {
+    /// The predicted ripple of coordinate `i`: the lifted trajectory's where it could be built,
+    /// 2|A_i|/ω otherwise.
+    pub fn ripple(&self, i: usize) -> f64 {
+        if self.ripple_lifted[i].is_finite() {
+            self.ripple_lifted[i]
+        } else {
+            self.ripple_leading[i]
+        }
+    }
+
     /// Averaging's predictions for `model` (its own ω and k).
     pub fn of(model: &Model) -> Prediction {
         let n = model.n();
@@ -119,14 +129,6 @@ fn signed(v: f64) -> String {
     }
 }
 
-/// The state names q…, q̇…, û.
-fn state_names(model: &Model) -> Vec<String> {
-    let mut names = model.coordinates.clone();
-    names.extend((0..model.n()).map(|i| model.velocity(i)));
-    names.push("u_hat".into());
-    names
-}
-
 /// The multipliers in words: "0.99963 ± 0.00557i, 0.87148".
 pub fn multipliers_text(orbit: &Orbit) -> String {
     let mut out = Vec::new();
@@ -154,7 +156,7 @@ pub fn multipliers_text(orbit: &Orbit) -> String {
 /// The printed report of one orbit.
 pub fn summary(model: &Model, orbit: &Orbit, prediction: &Prediction) -> String {
     let n = model.n();
-    let names = state_names(model);
+    let names = model.state_names();
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -205,12 +207,7 @@ pub fn summary(model: &Model, orbit: &Orbit, prediction: &Prediction) -> String 
             num(orbit.max[c] - orbit.min[c])
         };
         let predicted = if c < n {
-            let lifted = prediction.ripple_lifted[c];
-            if lifted.is_finite() {
-                num(lifted)
-            } else {
-                num(prediction.ripple_leading[c])
-            }
+            num(prediction.ripple(c))
         } else {
             "".into()
         };
@@ -271,7 +268,7 @@ pub fn summary(model: &Model, orbit: &Orbit, prediction: &Prediction) -> String 
 pub fn write_csv(model: &Model, orbit: &Orbit, path: &Path) -> anyhow::Result<()> {
     let d = 2 * model.n() + 1;
     let mut out = String::from("t,phase");
-    for name in state_names(model) {
+    for name in model.state_names() {
         let _ = write!(out, ",{name}");
     }
     out.push('\n');
@@ -296,7 +293,7 @@ fn finite(v: f64) -> Value {
 /// The orbit and the predictions as JSON (docs/orbit.md).
 pub fn orbit_json(model: &Model, orbit: &Orbit, prediction: &Prediction) -> Value {
     let n = model.n();
-    let names = state_names(model);
+    let names = model.state_names();
     let states: Vec<Value> = names
         .iter()
         .enumerate()
@@ -374,11 +371,7 @@ pub fn write_branch_csv(
             };
             let mean = if cyc { f64::NAN } else { o.mean[i] };
             let avg = if cyc { f64::NAN } else { pred.equilibrium[i] };
-            let predicted = if pred.ripple_lifted[i].is_finite() {
-                pred.ripple_lifted[i]
-            } else {
-                pred.ripple_leading[i]
-            };
+            let predicted = pred.ripple(i);
             let _ = write!(
                 out,
                 ",{},{},{},{},{},{}",
@@ -499,16 +492,7 @@ pub fn branch_figure(
                 ),
                 line(
                     "averaging (lifted; ≈ 2|A|/ω)",
-                    predictions
-                        .iter()
-                        .map(|pr| {
-                            if pr.ripple_lifted[i].is_finite() {
-                                pr.ripple_lifted[i]
-                            } else {
-                                pr.ripple_leading[i]
-                            }
-                        })
-                        .collect(),
+                    predictions.iter().map(|pr| pr.ripple(i)).collect(),
                     Style::Secondary,
                 ),
             ],
@@ -635,11 +619,7 @@ pub fn branch_table(model: &Model, traced: &Traced, predictions: &[Prediction]) 
             } else if branch.points.iter().any(|b| b.orbit.drift[i].is_some()) {
                 let _ = write!(row, " {:>14}", "—");
             } else {
-                let predicted = if pr.ripple_lifted[i].is_finite() {
-                    pr.ripple_lifted[i]
-                } else {
-                    pr.ripple_leading[i]
-                };
+                let predicted = pr.ripple(i);
                 let _ = write!(
                     row,
                     " {:>14} {:>12} {:>12}",

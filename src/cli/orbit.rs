@@ -179,10 +179,8 @@ pub fn solve(
 }
 
 fn state_text(model: &Model, x: &[f64]) -> String {
-    let mut names = model.coordinates.clone();
-    names.extend((0..model.n()).map(|i| model.velocity(i)));
-    names.push("u_hat".into());
-    names
+    model
+        .state_names()
         .iter()
         .zip(x)
         .map(|(n, v)| format!("{n} = {v:.6e}"))
