@@ -11,7 +11,7 @@
 //! derivation of the brackets is the one independent restatement, on purpose.
 
 use crate::error::{Error, Result};
-use crate::integrate::OdeSystem;
+use crate::integrate::{OdeSystem, UPCOMING};
 use crate::model::Model;
 use crate::plant::Plant;
 
@@ -113,14 +113,14 @@ impl EscLaw {
     /// The phase at t.
     #[inline]
     pub fn phase(&self, t: f64) -> Phase {
-        let (sin, cos) = (self.omega * t).sin_cos();
+        let (sin, cos) = crate::trig::sin_cos(self.omega * t);
         Phase { t, sin, cos }
     }
 
     /// The dither signal d(t) = ω·cos ωt.
     #[inline(always)]
     pub fn dither(&self, t: f64) -> f64 {
-        self.omega * (self.omega * t).cos()
+        self.omega * crate::trig::cos(self.omega * t)
     }
 
     /// d at a phase already computed.
@@ -193,6 +193,11 @@ pub struct ClosedLoop {
     /// back), so those times are not evaluated twice.
     dither_cache: [(f64, f64); DITHER_CACHE],
     dither_next: usize,
+    /// ω·cos ωt at the times a stepper announced ([`OdeSystem::upcoming`]), consumed in order
+    /// from `ahead_next`.
+    ahead: [(f64, f64); UPCOMING],
+    ahead_len: usize,
+    ahead_next: usize,
 }
 
 impl ClosedLoop {
@@ -216,6 +221,9 @@ impl ClosedLoop {
             fj_out: vec![0.0; n + 1],
             dither_cache: [(f64::NAN, f64::NAN); DITHER_CACHE],
             dither_next: 0,
+            ahead: [(f64::NAN, f64::NAN); UPCOMING],
+            ahead_len: 0,
+            ahead_next: 0,
         })
     }
 
@@ -267,6 +275,13 @@ impl ClosedLoop {
     /// read).
     #[inline(always)]
     fn dither(&mut self, t: f64) -> f64 {
+        if self.ahead_next < self.ahead_len {
+            let (s, d) = self.ahead[self.ahead_next];
+            if t == s {
+                self.ahead_next += 1;
+                return d;
+            }
+        }
         // Newest first: a step's start is the last step's end, RK4's second midpoint the first.
         for back in 1..=DITHER_CACHE {
             let (s, d) = self.dither_cache[(self.dither_next + DITHER_CACHE - back) % DITHER_CACHE];
@@ -305,6 +320,18 @@ impl OdeSystem for ClosedLoop {
             *a = f_i + c_i * u_hat + a_i * d;
         }
         rate[0] = self.law.u_hat_rate(self.fj_out[n], d);
+    }
+
+    /// The dithers of all announced times in one loop: each cos is independent of the others,
+    /// so they pipeline (the same values as one at a time).
+    #[inline]
+    fn upcoming(&mut self, times: &[f64]) {
+        let m = times.len().min(UPCOMING);
+        for (slot, &t) in self.ahead.iter_mut().zip(&times[..m]) {
+            *slot = (t, self.law.dither(t));
+        }
+        self.ahead_len = m;
+        self.ahead_next = 0;
     }
 }
 
@@ -432,8 +459,13 @@ mod tests {
         let omega = 50.0;
         let law = EscLaw::new(vec![1.0], vec![0.1], 5.0, omega).unwrap();
         for t in [0.0, 0.01, 0.3, 1.7, 25.0] {
-            let want = omega * (omega * t).cos();
-            assert_eq!(law.dither(t).to_bits(), want.to_bits(), "t = {t}");
+            let want = law.dither(t);
+            // libm's cos, within two ulps (core's trig is within about one, then ω multiplies).
+            let libm = omega * (omega * t).cos();
+            assert!(
+                (want - libm).abs() <= 2.0 * f64::EPSILON * libm.abs().max(omega * 1e-3),
+                "t = {t}: {want} vs {libm}"
+            );
             assert_eq!(
                 law.dither_at(law.phase(t)).to_bits(),
                 want.to_bits(),

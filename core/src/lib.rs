@@ -32,6 +32,7 @@ pub mod quadrature;
 pub mod simulate;
 #[cfg(test)]
 mod test_rng;
+pub mod trig;
 
 pub use error::{Error, ModelError, Result, SourceLocation};
 pub use esc::{ClosedLoop, EscLaw};

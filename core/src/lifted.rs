@@ -89,7 +89,7 @@ impl Correction {
     pub fn eval(&self, theta: f64, out: &mut [f64]) {
         out.iter_mut().for_each(|o| *o = 0.0);
         for m in 1..=self.harmonics {
-            let (s, c) = (m as f64 * theta).sin_cos();
+            let (s, c) = crate::trig::sin_cos(m as f64 * theta);
             let inv = 1.0 / m as f64;
             for (k, o) in out.iter_mut().enumerate().take(self.dim) {
                 let idx = k * self.harmonics + m - 1;
@@ -281,7 +281,7 @@ impl Lift {
         let h = np / 2 - 1;
         let mut kernel = vec![0.0; np];
         for m in 0..h {
-            let (s, c) = ((m + 1) as f64 * theta).sin_cos();
+            let (s, c) = crate::trig::sin_cos((m + 1) as f64 * theta);
             let inv = 2.0 / (np * (m + 1)) as f64;
             let (ct, st) = (
                 &self.cos_table[m * np..(m + 1) * np],
@@ -307,7 +307,7 @@ impl Lift {
         for (y, z) in y.iter_mut().zip(z) {
             *y = z + *y / omega;
         }
-        self.dither_flow((omega * t).sin(), &y, out);
+        self.dither_flow(crate::trig::sin(omega * t), &y, out);
     }
 
     /// The lift of a sampled averaged trajectory (one that started at

@@ -98,6 +98,10 @@ impl<S: crate::integrate::OdeSystem + ?Sized> crate::integrate::OdeSystem for Pr
         }
         self.inner.rhs(t, x, dx)
     }
+    #[inline(always)]
+    fn upcoming(&mut self, times: &[f64]) {
+        self.inner.upcoming(times)
+    }
 }
 
 /// Share of the progress bar given to the full loop (the averaged system, integrated alongside,

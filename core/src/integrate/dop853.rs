@@ -476,6 +476,12 @@ impl Dop853Stepper {
         debug_assert_ne!(self.phase, Phase::Empty);
         let n = self.dim;
         let t = self.t;
+        // Stages 1..11, the last on the step end, then f at the end if the step is accepted.
+        let mut times = [t_next; STAGES];
+        for (ts, &c) in times.iter_mut().zip(&C[1..STAGES - 1]) {
+            *ts = t + c * h;
+        }
+        sys.upcoming(&times);
         for (s, &c) in C.iter().enumerate().take(STAGES).skip(1) {
             self.fill_stage(s, h);
             // c₁₂ = 1: the last stage sits exactly on the (possibly clipped) step end.
@@ -540,6 +546,11 @@ impl Dop853Stepper {
             return;
         }
         let (t, h, n) = (self.t, self.h, self.dim);
+        let mut times = [0.0; EXTENDED - FSAL - 1];
+        for (ts, &c) in times.iter_mut().zip(&C[FSAL + 1..]) {
+            *ts = t + c * h;
+        }
+        sys.upcoming(&times);
         for (s, &c) in C.iter().enumerate().skip(FSAL + 1) {
             self.fill_stage(s, h);
             sys.rhs(t + c * h, &self.stage, &mut self.k[s]);

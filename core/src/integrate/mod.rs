@@ -33,7 +33,16 @@ pub trait OdeSystem {
     fn dim(&self) -> usize;
     /// dx/dt at (t, x), written into dx (len dim). &mut self so systems can keep scratch buffers.
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]);
+    /// The times of the next [`OdeSystem::rhs`] calls, in order (at most [`UPCOMING`]), told
+    /// by a stepper before its stages: a system whose terms depend on t alone can compute them
+    /// together, which pipelines where one at a time waits on each. A hint; calls at other
+    /// times must still be answered.
+    #[inline(always)]
+    fn upcoming(&mut self, _times: &[f64]) {}
 }
+
+/// Most times one [`OdeSystem::upcoming`] call passes.
+pub const UPCOMING: usize = 16;
 
 impl<S: OdeSystem + ?Sized> OdeSystem for &mut S {
     fn dim(&self) -> usize {
@@ -41,6 +50,10 @@ impl<S: OdeSystem + ?Sized> OdeSystem for &mut S {
     }
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
         (**self).rhs(t, x, dx)
+    }
+    #[inline(always)]
+    fn upcoming(&mut self, times: &[f64]) {
+        (**self).upcoming(times)
     }
 }
 
@@ -50,6 +63,10 @@ impl<S: OdeSystem + ?Sized> OdeSystem for Box<S> {
     }
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
         (**self).rhs(t, x, dx)
+    }
+    #[inline(always)]
+    fn upcoming(&mut self, times: &[f64]) {
+        (**self).upcoming(times)
     }
 }
 
