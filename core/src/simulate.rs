@@ -92,7 +92,7 @@ impl<S: crate::integrate::OdeSystem + ?Sized> crate::integrate::OdeSystem for Pr
     }
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
         self.calls = self.calls.wrapping_add(1);
-        if self.calls % 4096 == 0 {
+        if self.calls.is_multiple_of(4096) {
             self.progress
                 .advance(self.offset + self.weight * t / self.t_end);
         }

@@ -9,10 +9,16 @@
 pub const REDUCED_UP_TO: f64 = 1.0e6;
 
 /// π/2 = P1 + P2 + P3, P1 and P2 with 33 significant bits (fdlibm's pio2_1, pio2_2, pio2_3).
-const P1: f64 = 1.570_796_326_734_125_614_17;
-const P2: f64 = 6.077_100_506_303_965_976_6e-11;
-const P3: f64 = 2.022_266_248_711_166_455_8e-21;
+const P1: f64 = 1.570_796_326_734_125_6;
+const P2: f64 = 6.077_100_506_303_966e-11;
+const P3: f64 = 2.022_266_248_711_166_5e-21;
 const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
+
+/// Whether x is reduced here (false for NaN and ±∞, which libm answers).
+#[inline(always)]
+fn in_range(x: f64) -> bool {
+    x.abs() <= REDUCED_UP_TO
+}
 
 /// Adding and subtracting 1.5·2^52 rounds to the nearest integer (ties to even) without a libm
 /// call (the x86-64 baseline has no rounding instruction).
@@ -36,7 +42,7 @@ fn signed(v: f64, negate: bool) -> f64 {
 /// with libm over |x| ≤ 10⁶).
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() <= REDUCED_UP_TO) {
+    if !in_range(x) {
         return x.sin_cos();
     }
     let (r, k) = reduce(x);
@@ -50,7 +56,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 /// cos x ([`sin_cos`]'s second value).
 #[inline]
 pub fn cos(x: f64) -> f64 {
-    if !(x.abs() <= REDUCED_UP_TO) {
+    if !in_range(x) {
         return x.cos();
     }
     let (r, k) = reduce(x);
@@ -61,7 +67,7 @@ pub fn cos(x: f64) -> f64 {
 /// sin x ([`sin_cos`]'s first value).
 #[inline]
 pub fn sin(x: f64) -> f64 {
-    if !(x.abs() <= REDUCED_UP_TO) {
+    if !in_range(x) {
         return x.sin();
     }
     let (r, k) = reduce(x);

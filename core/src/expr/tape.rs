@@ -537,7 +537,7 @@ impl Tape {
         if self.batch_points != m || self.batch.len() != self.regs.len() * m {
             self.batch.clear();
             for &r in &self.regs {
-                self.batch.extend(std::iter::repeat(r).take(m));
+                self.batch.extend(std::iter::repeat_n(r, m));
             }
             self.batch_points = m;
         }
