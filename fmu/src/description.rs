@@ -7,6 +7,7 @@ use uuid::Uuid;
 
 use crate::error::Error;
 use crate::log::LOG_CATEGORIES;
+use crate::units::base_unit;
 use crate::variables::{BaseType, Causality, Kind, Table};
 
 /// The GUID of the `kind` FMU built from the model text: a name-based (v5, SHA-1) UUID of the
@@ -89,47 +90,6 @@ pub fn unit_names(table: &Table) -> Vec<String> {
     let set: std::collections::BTreeSet<&String> =
         table.vars.iter().filter_map(|v| v.unit.as_ref()).collect();
     set.into_iter().cloned().collect()
-}
-
-/// SI base-unit exponents of a unit written as `a.b/c2` (factors m, s, kg, A, K, mol, cd, rad,
-/// N; an integer exponent after a factor; everything after `/` in the denominator), in the
-/// order of FMI's BaseUnit attributes; `None` if a factor is not one of these.
-pub fn base_unit(unit: &str) -> Option<[(&'static str, i32); 8]> {
-    let mut e = [
-        ("kg", 0),
-        ("m", 0),
-        ("s", 0),
-        ("A", 0),
-        ("K", 0),
-        ("mol", 0),
-        ("cd", 0),
-        ("rad", 0),
-    ];
-    let mut add = |name: &str, k: i32| e.iter_mut().find(|(n, _)| *n == name).map(|p| p.1 += k);
-    for (i, part) in unit.split('/').enumerate() {
-        let sign = if i == 0 { 1 } else { -1 };
-        for factor in part.split(['.', '*']) {
-            // `1` (a pure number, or the numerator of `1/s`) adds nothing.
-            if factor == "1" && i == 0 {
-                continue;
-            }
-            let split = factor.find(|c: char| c.is_ascii_digit() || c == '-');
-            let (name, exp) = match split {
-                Some(at) => (&factor[..at], factor[at..].parse::<i32>().ok()?),
-                None => (factor, 1),
-            };
-            let k = sign * exp;
-            match name {
-                "N" => {
-                    add("kg", k)?;
-                    add("m", k)?;
-                    add("s", -2 * k)?;
-                }
-                n => add(n, k)?,
-            }
-        }
-    }
-    Some(e)
 }
 
 /// An indenting XML writer into memory; its errors are I/O errors of a `Vec`, i.e. none in

@@ -11,6 +11,7 @@ pub mod description;
 mod error;
 pub mod ffi;
 pub mod fmi3;
+mod guard;
 pub mod instance;
 pub mod log;
 pub mod package;

@@ -92,6 +92,20 @@ impl Mode {
     pub fn from_u8(b: u8) -> Option<Mode> {
         Mode::ALL.get(b as usize).copied()
     }
+
+    /// The FMI 3.0 name of the state this mode stands for, for log lines of FMI 3.0 instances
+    /// (the FMI 3.0 state table on these modes is [`crate::fmi3::state`]).
+    pub fn fmi3_name(self) -> &'static str {
+        match self {
+            Mode::Instantiated => "Instantiated",
+            Mode::Initialization => "Initialization Mode",
+            Mode::StepComplete => "Step Mode",
+            Mode::StepFailed => "Step Mode (after fmi3Discard)",
+            Mode::Terminated => "Terminated",
+            Mode::Error => "the error state (after fmi3Error)",
+            Mode::Fatal => "the fatal state (after fmi3Fatal)",
+        }
+    }
 }
 
 /// The set of `modes` as a bit mask of [`Mode::bit`].

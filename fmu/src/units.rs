@@ -4,7 +4,7 @@
 //! unit) and ω·cos ωt per unit of time (rad counted as a pure number, as for a·ω).
 //!
 //! Dimensions are the exponents of FMI's base units (kg, m, s, A, K, mol, cd, rad), read from
-//! the model's unit strings by [`crate::description::base_unit`]. A symbol's dimension is its
+//! the model's unit strings by [`base_unit`]. A symbol's dimension is its
 //! coordinate's unit (a velocity's: that over the time unit), its `[parameter_info]` unit, or
 //! unknown. A sum with one side unknown takes the known side's dimension (a parameter
 //! subtracted from a coordinate has the coordinate's unit: `(x - x_desired)^2` is m2); a
@@ -15,7 +15,46 @@
 use vocesc_core::expr::{BinOp, Expr, Func};
 use vocesc_core::Model;
 
-use crate::description::base_unit;
+/// SI base-unit exponents of a unit written as `a.b/c2` (factors m, s, kg, A, K, mol, cd, rad,
+/// N; an integer exponent after a factor; everything after `/` in the denominator), in the
+/// order of FMI's BaseUnit attributes; `None` if a factor is not one of these.
+pub fn base_unit(unit: &str) -> Option<[(&'static str, i32); 8]> {
+    let mut e = [
+        ("kg", 0),
+        ("m", 0),
+        ("s", 0),
+        ("A", 0),
+        ("K", 0),
+        ("mol", 0),
+        ("cd", 0),
+        ("rad", 0),
+    ];
+    let mut add = |name: &str, k: i32| e.iter_mut().find(|(n, _)| *n == name).map(|p| p.1 += k);
+    for (i, part) in unit.split('/').enumerate() {
+        let sign = if i == 0 { 1 } else { -1 };
+        for factor in part.split(['.', '*']) {
+            // `1` (a pure number, or the numerator of `1/s`) adds nothing.
+            if factor == "1" && i == 0 {
+                continue;
+            }
+            let split = factor.find(|c: char| c.is_ascii_digit() || c == '-');
+            let (name, exp) = match split {
+                Some(at) => (&factor[..at], factor[at..].parse::<i32>().ok()?),
+                None => (factor, 1),
+            };
+            let k = sign * exp;
+            match name {
+                "N" => {
+                    add("kg", k)?;
+                    add("m", k)?;
+                    add("s", -2 * k)?;
+                }
+                n => add(n, k)?,
+            }
+        }
+    }
+    Some(e)
+}
 
 /// Base-unit exponents in the order of FMI's BaseUnit attributes.
 pub type Dim = [i32; 8];

@@ -1,6 +1,6 @@
 //! The FMI 3.0 co-simulation state machine of this FMU, on the instance's [`Mode`]s: which call
 //! is allowed in which state (FMI 3.0, section 4.2 "Co-Simulation", state machine of the calling
-//! sequence), and the standard's names of the states for log lines.
+//! sequence); the standard's names of the states are [`Mode::fmi3_name`].
 //!
 //! The FMU has no event mode (`hasEventMode="false"`), no clocks, no structural parameters and
 //! no intermediate update, so of the standard's states only Instantiated, Initialization Mode,
@@ -67,19 +67,6 @@ impl Call3 {
             }
             Call3::Unsupported => false,
         }
-    }
-}
-
-/// The FMI 3.0 name of a mode, for log lines.
-pub fn mode_name(mode: Mode) -> &'static str {
-    match mode {
-        Mode::Instantiated => "Instantiated",
-        Mode::Initialization => "Initialization Mode",
-        Mode::StepComplete => "Step Mode",
-        Mode::StepFailed => "Step Mode (after fmi3Discard)",
-        Mode::Terminated => "Terminated",
-        Mode::Error => "the error state (after fmi3Error)",
-        Mode::Fatal => "the fatal state (after fmi3Fatal)",
     }
 }
 
