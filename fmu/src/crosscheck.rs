@@ -1,24 +1,7 @@
-//! The files an exporting tool publishes for the FMI cross-check (modelica/fmi-cross-check,
-//! FMI-CROSS-CHECK-RULES.md, sections 9.1.4 and 9.1.5, and its Appendix B on CSV files), for
-//! both FMUs of a model file:
-//!
-//! ```text
-//! DIR/fmus/2.0/cs/linux64/vocesc/VERSION/MODEL/
-//!     MODEL.fmu       the FMU
-//!     MODEL_in.csv    its inputs over the run
-//!     MODEL_ref.csv   its outputs over the run (the reference solution)
-//!     MODEL_ref.opt   StartTime, StopTime, StepSize, RelTol
-//!     ReadMe.md       how the reference was computed
-//! ```
-//!
-//! MODEL is the model identifier (`<stem>_esc`, `<stem>_plant`). Inputs and outputs come from
-//! one in-process run of the closed loop (core's `simulate`, the model's own integrator and
-//! settings) on the dither's metric grid T/128: the ESC FMU gets J(t) and answers u(t), û(t);
-//! the plant FMU gets u(t) and answers q(t), q̇(t), J(t). So each FMU, run alone with its
-//! `_in.csv`, reproduces its part of the closed loop. The rules cap a CSV at 1 MB: rows are
-//! thinned to every s-th grid point (the same s for a FMU's two files) until the larger file
-//! fits; `_ref.opt` and the ReadMe say the spacing. Numbers are C floating-point literals with
-//! ten significant digits (time exactly), names quoted, the first column `"time"` from StartTime to StopTime.
+//! The FMI cross-check entries of both FMUs of a model file (`MODEL.fmu`, `_in.csv`, `_ref.csv`,
+//! `_ref.opt`, `ReadMe.md` under `fmus/2.0/cs/linux64/vocesc/VERSION/MODEL/`), from one
+//! in-process run of the closed loop, so each FMU run alone with its inputs reproduces its part.
+//! The layout, grid and CSV rules: docs/fmu.md.
 
 use std::path::{Path, PathBuf};
 

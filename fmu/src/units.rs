@@ -1,16 +1,6 @@
-//! Units the model file implies but does not write: that of the objective J, found by
-//! dimensional analysis of its expression, and the one derived from it: the learning rate k
-//! has the unit 1/(unit of J), since dû/dt = k·J·ω·cos ωt with û a pure number (c carries the force's
-//! unit) and ω·cos ωt per unit of time (rad counted as a pure number, as for a·ω).
-//!
-//! Dimensions are the exponents of FMI's base units (kg, m, s, A, K, mol, cd, rad), read from
-//! the model's unit strings by [`base_unit`]. A symbol's dimension is its
-//! coordinate's unit (a velocity's: that over the time unit), its `[parameter_info]` unit, or
-//! unknown. A sum with one side unknown takes the known side's dimension (a parameter
-//! subtracted from a coordinate has the coordinate's unit: `(x - x_desired)^2` is m2); a
-//! product or quotient needs both; an integer power scales; transcendental functions of a
-//! quantity give a pure number, `abs` keeps its argument's. Anything undecided or
-//! inconsistent (m + s) gives no unit rather than a wrong one.
+//! Units the model file implies but does not write: J's, by dimensional analysis of its
+//! expression, and k's, 1/(unit of J). A dimension is a vector of FMI base-unit exponents;
+//! anything undecided or inconsistent gives no unit rather than a wrong one (docs/fmu.md).
 
 use vocesc_core::expr::{BinOp, Expr, Func};
 use vocesc_core::Model;

@@ -12,8 +12,11 @@
 //! the packaged FMUs: those in `VOCESC_FMU_DIR` (scripts/test-fmu sets it; there must be at
 //! least one), else FMUs packaged here from the portable build
 //! (`target/x86_64-unknown-linux-gnu/release/libfmu.so`, made by scripts/build-fmu-library;
-//! without it that test says so and checks nothing). The name lists are the standards',
-//! written out here, not taken from the library.
+//! without it that test checks nothing and says so loudly on stderr). The name lists are the
+//! standards', written out here, not taken from the library.
+//!
+//! The docs' facts about the exports are checked here too: `docs/fmu.md` lists exactly the
+//! exported functions of each version, and `README.md` states their counts.
 
 mod common;
 
@@ -62,10 +65,16 @@ const FMI2_CS: [&str; 34] = [
 /// The newest glibc the shipped library may need (RHEL 8 and Ubuntu 20.04 have 2.28).
 const GLIBC_MAX: [u32; 2] = [2, 28];
 
-/// The portable build of scripts/build-fmu-library.
+/// The portable build of scripts/build-fmu-library, in its target folder
+/// (`$CARGO_TARGET_DIR`, relative to the workspace root, else `target`).
 fn portable_library() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../target/x86_64-unknown-linux-gnu/release/libfmu.so")
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let target = match std::env::var_os("CARGO_TARGET_DIR") {
+        Some(d) if Path::new(&d).is_absolute() => PathBuf::from(d),
+        Some(d) => root.join(d),
+        None => root.join("target"),
+    };
+    target.join("x86_64-unknown-linux-gnu/release/libfmu.so")
 }
 
 /// The cdylib built for this test: `libfmu.so` beside the test binary in `deps/` (the copy
@@ -204,11 +213,19 @@ fn packaged_libraries(scratch: &Path) -> Vec<(PathBuf, PathBuf)> {
         None => {
             let lib = portable_library();
             if !lib.is_file() {
-                println!(
-                    "not checked: {} missing (scripts/build-fmu-library builds it; \
-                     scripts/test-fmu checks the FMUs it packages)",
+                // Straight to stderr: libtest captures eprintln! of a passing test.
+                let note = format!(
+                    "\n*** the_packaged_library_runs_on_glibc_2_28_and_exports_only_fmi \
+                     CHECKED NOTHING ***\n\
+                     VOCESC_FMU_DIR is unset and the portable library {} is missing, so no \
+                     library that ships in an FMU was read (the glibc 2.28 limit is unchecked).\n\
+                     To check: `bash scripts/build-fmu-library` and run this test again, or \
+                     set VOCESC_FMU_DIR to a folder of .fmu files (scripts/test-fmu, which CI \
+                     runs, does: VOCESC_FMU_DIR=$target/fmu-hosts cargo test -p fmu --test \
+                     exports).\n",
                     lib.display()
                 );
+                let _ = std::io::Write::write_all(&mut std::io::stderr(), note.as_bytes());
                 return Vec::new();
             }
             let built = fmu::package::build(&common::model("mass_spring"), &lib, scratch)
@@ -241,7 +258,9 @@ fn packaged_libraries(scratch: &Path) -> Vec<(PathBuf, PathBuf)> {
 #[test]
 fn the_packaged_library_runs_on_glibc_2_28_and_exports_only_fmi() {
     let dir = common::scratch("vocesc exports ");
-    for (fmu, lib) in packaged_libraries(dir.path()) {
+    let libraries = packaged_libraries(dir.path());
+    println!("{} packaged libraries to check", libraries.len());
+    for (fmu, lib) in libraries {
         let needed = glibc_versions_needed(&lib);
         assert!(
             !needed.is_empty(),
@@ -262,4 +281,184 @@ fn the_packaged_library_runs_on_glibc_2_28_and_exports_only_fmi() {
         let problems = export_problems(&lib);
         assert!(problems.is_empty(), "{}: {problems:#?}", fmu.display());
     }
+}
+
+/// The docs' claims about the exports that do not hold for `exported` (the library's names):
+/// in `fmu_md` (docs/fmu.md) the sections `### FMI 2.0 (N)` and `### FMI 3.0 (N)`, whose
+/// bullets `- what (k): `name`, ...` together list exactly that version's exported functions,
+/// with N and each k the counts, and whose bullet starting `fmi3Error` lists exactly the
+/// `unsupported!` table of `unsupported_rs`; in `readme` every "N FMI 2.0 functions" and
+/// "N FMI 3.0 functions" (at least one of each) with N the exported count.
+fn docs_problems(
+    exported: &BTreeSet<String>,
+    fmu_md: &str,
+    readme: &str,
+    unsupported_rs: &str,
+) -> Vec<String> {
+    let mut problems = Vec::new();
+    for (version, prefix) in [("2.0", "fmi2"), ("3.0", "fmi3")] {
+        let want: BTreeSet<&str> = exported
+            .iter()
+            .map(String::as_str)
+            .filter(|n| n.starts_with(prefix))
+            .collect();
+        let heading = format!("### FMI {version} (");
+        let Some(start) = fmu_md.find(&heading) else {
+            problems.push(format!("docs/fmu.md has no `{heading}N)` section"));
+            continue;
+        };
+        let section = &fmu_md[start..];
+        let end = section[1..].find("\n#").map_or(section.len(), |e| e + 1);
+        let mut lines = section[..end].lines();
+        let stated = lines.next().and_then(|h| {
+            h.strip_prefix(&heading)?
+                .strip_suffix(')')?
+                .parse::<usize>()
+                .ok()
+        });
+        if stated != Some(want.len()) {
+            problems.push(format!(
+                "docs/fmu.md: `{heading}` states {stated:?}, the library exports {} {prefix} \
+                 functions",
+                want.len()
+            ));
+        }
+        let mut listed = BTreeSet::new();
+        let mut refused_listed = false;
+        for line in lines.filter_map(|l| l.strip_prefix("- ")) {
+            let Some((label, names)) = line.split_once("): ") else {
+                problems.push(format!("docs/fmu.md: bullet without `(count): `: {line}"));
+                continue;
+            };
+            let names: Vec<&str> = names.split(", ").map(|n| n.trim_matches('`')).collect();
+            let count = label
+                .rsplit_once('(')
+                .and_then(|(_, k)| k.parse::<usize>().ok());
+            if count != Some(names.len()) {
+                problems.push(format!(
+                    "docs/fmu.md: `{label})` states {count:?} but lists {} names",
+                    names.len()
+                ));
+            }
+            if label.starts_with("fmi3Error") {
+                refused_listed = true;
+                let table = unsupported_table(unsupported_rs);
+                let got: BTreeSet<&str> = names.iter().copied().collect();
+                if got != table {
+                    problems.push(format!(
+                        "docs/fmu.md: the fmi3Error list differs from the unsupported! table: \
+                         only in the docs {:?}, only in the table {:?}",
+                        got.difference(&table).collect::<Vec<_>>(),
+                        table.difference(&got).collect::<Vec<_>>()
+                    ));
+                }
+            }
+            for n in names {
+                if !listed.insert(n) {
+                    problems.push(format!("docs/fmu.md lists `{n}` twice"));
+                }
+            }
+        }
+        if prefix == "fmi3" && !refused_listed {
+            problems.push("docs/fmu.md: no `- fmi3Error ...` list of the refused functions".into());
+        }
+        for n in want.difference(&listed) {
+            problems.push(format!(
+                "docs/fmu.md does not list `{n}`, which the library exports"
+            ));
+        }
+        for n in listed.difference(&want) {
+            problems.push(format!(
+                "docs/fmu.md lists `{n}`, which the library does not export"
+            ));
+        }
+        let phrase = format!(" FMI {version} functions");
+        let counts: Vec<Option<usize>> = readme
+            .match_indices(&phrase)
+            .map(|(at, _)| readme[..at].split_whitespace().last()?.parse().ok())
+            .collect();
+        if counts.is_empty() {
+            problems.push(format!("README.md never says \"N{phrase}\""));
+        }
+        for c in counts.into_iter().filter(|&c| c != Some(want.len())) {
+            problems.push(format!(
+                "README.md says {c:?}{phrase}, the library exports {}",
+                want.len()
+            ));
+        }
+    }
+    problems
+}
+
+/// The names in the `unsupported! { ... }` table: each entry's first identifier.
+fn unsupported_table(source: &str) -> BTreeSet<&str> {
+    let Some(at) = source.find("unsupported! {") else {
+        return BTreeSet::new();
+    };
+    source[at..]
+        .lines()
+        .skip(1)
+        .take_while(|l| *l != "}")
+        .filter_map(|l| {
+            let l = l.strip_prefix("    ")?;
+            let end = l
+                .find(|c: char| !c.is_ascii_alphanumeric())
+                .unwrap_or(l.len());
+            l.starts_with("fmi3").then(|| &l[..end])
+        })
+        .collect()
+}
+
+fn repo_file(path: &str) -> String {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn the_docs_list_exactly_the_exported_functions() {
+    let lib = library();
+    assert!(lib.exists(), "{} not built", lib.display());
+    let got = exported(&lib);
+    let problems = docs_problems(
+        &got,
+        &repo_file("../docs/fmu.md"),
+        &repo_file("README.md"),
+        &repo_file("src/fmi3/unsupported.rs"),
+    );
+    println!("docs checked against {} exported functions", got.len());
+    assert!(problems.is_empty(), "{problems:#?}");
+}
+
+/// The check above fails when the docs drift: a name missing from a list, a wrong count, a
+/// refused function listed as implemented.
+#[test]
+fn the_docs_check_notices_drift() {
+    let exported: BTreeSet<String> = ["fmi2A", "fmi2B", "fmi3C", "fmi3D"]
+        .map(String::from)
+        .into();
+    let table = "unsupported! {\n    fmi3D: fmi3DTYPE = WHY;\n}\n";
+    let md = "### FMI 2.0 (2)\n\n- all (2): `fmi2A`, `fmi2B`\n\n### FMI 3.0 (2)\n\n\
+              - implemented (1): `fmi3C`\n- fmi3Error (1): `fmi3D`\n\n## next\n";
+    let readme = "exports 2 FMI 2.0 functions and 2 FMI 3.0 functions";
+    assert_eq!(
+        docs_problems(&exported, md, readme, table),
+        Vec::<String>::new()
+    );
+    let drifted = [
+        md.replace(", `fmi2B`", ""),
+        md.replace("### FMI 3.0 (2)", "### FMI 3.0 (3)"),
+        md.replace(
+            "(1): `fmi3C`\n- fmi3Error (1): `fmi3D`",
+            "(2): `fmi3C`, `fmi3D`",
+        ),
+        md.replace("`fmi3C`", "`fmi3C`, `fmi3E`"),
+    ];
+    for bad in &drifted {
+        assert!(
+            !docs_problems(&exported, bad, readme, table).is_empty(),
+            "not noticed:\n{bad}"
+        );
+    }
+    let stale = "exports only the 1 FMI 2.0 functions";
+    assert!(!docs_problems(&exported, md, stale, table).is_empty());
 }

@@ -2,7 +2,7 @@
 //! served by the same [`Instance`] and slaves: here instantiation, lifecycle, FMU states,
 //! derivatives and stepping; the getters and setters are in [`crate::fmi3::values`], the
 //! functions of features this FMU lacks in [`crate::fmi3::unsupported`], both re-exported here.
-//! Each goes through [`crate::fmi3::call`] (state table, panic catching: no panic crosses
+//! Each goes through `fmi3::call` (state table, panic catching: no panic crosses
 //! `extern "C"`), and each signature is checked against its `fmi_sys::fmi3` typedef.
 //!
 //! # Safety

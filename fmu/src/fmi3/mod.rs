@@ -2,7 +2,7 @@
 //!
 //! [`state`] is the FMI 3.0 state table on the instance's modes, [`description`] the FMI 3.0
 //! modelDescription.xml and the value-reference mapping, [`ffi`] every exported fmi3 function
-//! (with [`values`] and [`unsupported`]; [`call`] is what they all go through).
+//! (with [`values`] and [`unsupported`]; `call` is what they all go through).
 
 mod call;
 pub mod description;

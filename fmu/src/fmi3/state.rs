@@ -1,14 +1,7 @@
-//! The FMI 3.0 co-simulation state machine of this FMU, on the instance's [`Mode`]s: which call
-//! is allowed in which state (FMI 3.0, section 4.2 "Co-Simulation", state machine of the calling
-//! sequence); the standard's names of the states are [`Mode::fmi3_name`].
-//!
-//! The FMU has no event mode (`hasEventMode="false"`), no clocks, no structural parameters and
-//! no intermediate update, so of the standard's states only Instantiated, Initialization Mode,
-//! Step Mode and Terminated occur, plus the error and fatal states every call can lead to. A
-//! step that returns fmi3Discard leaves the FMU "in the same state as before the call"
-//! (section 2.2.3): in Step Mode at lastSuccessfulTime, so fmi3DoStep may be retried with a
-//! shorter step (FMI 2.0's stepFailed allowed no further fmi2DoStep). Event Mode, Configuration
-//! Mode and Model Exchange calls are allowed in no state.
+//! The FMI 3.0 co-simulation state machine on the instance's [`Mode`]s: which call is allowed
+//! in which state (FMI 3.0 section 4.2); the states' FMI 3.0 names are [`Mode::fmi3_name`].
+//! Only Instantiated, Initialization Mode, Step Mode, Terminated, error and fatal occur, and a
+//! discarded step stays in Step Mode (docs/fmu.md says why).
 
 use crate::state::Mode;
 

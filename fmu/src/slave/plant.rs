@@ -1,7 +1,7 @@
 //! The plant of a model file as a co-simulation slave: q̈ = f(q, q̇) + u with u linear over a
-//! communication step, RK4 substeps inside it; outputs q, q̇ and J(q). f, J and ∇J are core's
-//! [`Plant`], compiled for the parameter values of [`Model::resolve_parameters`]; the steps are
-//! core's [`Rk4Stepper`].
+//! communication step, outputs q, q̇ and J(q). f, J and ∇J are core's [`Plant`], compiled for
+//! the values of [`Model::resolve_parameters`]; a step is core's adaptive DP5 ([`integrate`],
+//! method = 0) or fixed [`Rk4Stepper`] substeps (method = 1).
 
 use vocesc_core::expr::Tape;
 use vocesc_core::integrate::{integrate, IntegrateError, OdeSystem, Options, Rk4Stepper};
