@@ -33,7 +33,10 @@ const NO_DEPENDENCIES: &str = "providesPerElementDependencies is false: the depe
 /// `name(argument types after the instance): typedef = why;`.
 macro_rules! unsupported {
     ($($name:ident $(($($arg:ty),*))? : $ty:ident = $why:expr;)*) => {$(
-        #[doc = concat!(stringify!($name), ": fmi3Error with a log line (a feature this FMU does not have).")]
+        #[doc = concat!(
+            stringify!($name),
+            ": fmi3Error with a log line (a feature this FMU does not have)."
+        )]
         #[no_mangle]
         pub unsafe extern "C" fn $name(instance: fmi3Instance $($(, _: $arg)*)?) -> fmi3Status {
             unsafe {

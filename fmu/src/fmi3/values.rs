@@ -13,7 +13,10 @@ use crate::instance::Status;
 /// A getter of a type this FMU has variables of: the state check, `nValues` = the number of
 /// value references, the arrays as slices (`vr`, `out`), then `body`.
 macro_rules! getter {
-    ($(#[$doc:meta])* $name:ident, $typedef:ident, $t:ty, |$inst:ident, $vr:ident, $out:ident| $body:block) => {
+    (
+        $(#[$doc:meta])* $name:ident, $typedef:ident, $t:ty,
+        |$inst:ident, $vr:ident, $out:ident| $body:block
+    ) => {
         $(#[$doc])*
         #[no_mangle]
         pub unsafe extern "C" fn $name(
@@ -38,7 +41,10 @@ macro_rules! getter {
 
 /// A setter of a type this FMU has variables of, as [`getter!`] with the values (`v`) read.
 macro_rules! setter {
-    ($(#[$doc:meta])* $name:ident, $typedef:ident, $t:ty, |$inst:ident, $vr:ident, $v:ident| $body:block) => {
+    (
+        $(#[$doc:meta])* $name:ident, $typedef:ident, $t:ty,
+        |$inst:ident, $vr:ident, $v:ident| $body:block
+    ) => {
         $(#[$doc])*
         #[no_mangle]
         pub unsafe extern "C" fn $name(
