@@ -1,7 +1,7 @@
-//! The two guards every exported FMI function (both versions) goes through: [`guarded`] runs a
-//! call on a live instance so that no panic crosses `extern "C"` and a failure is logged and
-//! moves the instance to its error state; [`slice`] and [`slice_mut`] turn C arrays into
-//! slices, refusing NULL with a nonzero count.
+//! What every exported FMI function of both versions goes through: [`guarded`] runs a call on
+//! a live instance so that no panic crosses `extern "C"` and a failure is logged and moves the
+//! instance to its error state; [`slice`] and [`slice_mut`] turn C arrays into slices,
+//! refusing NULL with a nonzero count.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 

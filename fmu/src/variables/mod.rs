@@ -1,6 +1,7 @@
 //! The one description of each FMU's variables. The modelDescription.xml is written from it
 //! ([`crate::description`]) and the instance reads and writes values through it
-//! ([`crate::instance`]), so the two cannot drift apart.
+//! ([`crate::instance`]), so the two cannot drift apart. [`Table::new`] takes each kind's
+//! variables from [`esc`] or [`plant`], where their value references are numbered.
 
 use vocesc_core::Model;
 
