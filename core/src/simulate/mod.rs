@@ -1,17 +1,25 @@
 //! One run: the full closed loop and its averaged system from the same initial state, sampled
 //! for output and on a fine grid for the metrics.
 
-use std::time::Instant;
-
-use crate::average::{Autonomous, AveragedField, QuadratureAverage};
+use crate::average::{AveragedField, QuadratureAverage};
 use crate::error::{Error, Result};
 use crate::esc::ClosedLoop;
 use crate::integrate::{IntegrateError, Options, Stats, Trajectory};
 use crate::lifted::{lift_within, LiftedRun};
-use crate::metrics::{self, Metrics};
+use crate::metrics::Metrics;
 use crate::model::{IntegratorChoice, Model, DEFAULT_MAX_STEP};
 
 pub use crate::metrics::METRIC_SAMPLES_PER_PERIOD;
+
+mod grid;
+mod pair;
+mod progress;
+mod sampled;
+
+use grid::RunGrid;
+use pair::{run_pair, PairFailure, SERIAL_GRID_VALUES};
+pub use progress::Progress;
+pub use sampled::{metric_times, output_times, run_sampled, Outcome};
 
 /// Most output samples a run keeps in memory; also the default number of metric-grid samples
 /// kept in [`Sampled::fine`] (the last ones: 31,250 dither periods). The metrics see the whole grid
@@ -40,73 +48,6 @@ pub struct RunOptions {
     /// is shorter). The metrics are computed on the whole grid as it is produced.
     pub fine_kept: usize,
 }
-
-/// The fraction of a run done, written by the simulator and read by a display (another thread).
-/// Every clone shares one counter; comparing two is always equal (it is not a setting).
-#[derive(Clone, Debug, Default)]
-pub struct Progress(std::sync::Arc<std::sync::atomic::AtomicU64>);
-
-impl PartialEq for Progress {
-    fn eq(&self, _: &Progress) -> bool {
-        true
-    }
-}
-
-impl Progress {
-    /// The fraction done, in [0, 1].
-    pub fn fraction(&self) -> f64 {
-        f64::from_bits(self.0.load(std::sync::atomic::Ordering::Relaxed))
-    }
-
-    fn set(&self, f: f64) {
-        self.0.store(
-            f.clamp(0.0, 1.0).to_bits(),
-            std::sync::atomic::Ordering::Relaxed,
-        );
-    }
-
-    /// Move forward to `f` (never back: a system integrated again does not rewind the display).
-    /// Non-negative f64s order as their bits do.
-    fn advance(&self, f: f64) {
-        self.0.fetch_max(
-            f.clamp(0.0, 1.0).to_bits(),
-            std::sync::atomic::Ordering::Relaxed,
-        );
-    }
-}
-
-/// An ODE system that reports its time to a [`Progress`] every 4096 right-hand sides, as the
-/// fraction `offset + weight·t/t_end`.
-struct Probed<'a, S: ?Sized> {
-    inner: &'a mut S,
-    progress: &'a Progress,
-    offset: f64,
-    weight: f64,
-    t_end: f64,
-    calls: u32,
-}
-
-impl<S: crate::integrate::OdeSystem + ?Sized> crate::integrate::OdeSystem for Probed<'_, S> {
-    fn dim(&self) -> usize {
-        self.inner.dim()
-    }
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
-        self.calls = self.calls.wrapping_add(1);
-        if self.calls.is_multiple_of(4096) {
-            self.progress
-                .advance(self.offset + self.weight * t / self.t_end);
-        }
-        self.inner.rhs(t, x, dx)
-    }
-    #[inline(always)]
-    fn upcoming(&mut self, times: &[f64]) {
-        self.inner.upcoming(times)
-    }
-}
-
-/// Share of the progress bar given to the full loop (the averaged system, integrated alongside,
-/// and the end of the run get the rest).
-const FULL_LOOP_SHARE: f64 = 0.8;
 
 impl RunOptions {
     /// The model file's own settings.
@@ -323,190 +264,6 @@ impl RunFailure {
     }
 }
 
-/// Output sample times: `samples` evenly spaced points on [0, t_end].
-pub fn output_times(t_end: f64, samples: usize) -> Vec<f64> {
-    let last = (samples - 1) as f64;
-    (0..samples)
-        .map(|i| {
-            if i + 1 == samples {
-                t_end
-            } else {
-                t_end * i as f64 / last
-            }
-        })
-        .collect()
-}
-
-/// The metric grid: spacing T/128 ending exactly at t_end.
-pub fn metric_times(t_end: f64, period: f64) -> Vec<f64> {
-    let dt = period / METRIC_SAMPLES_PER_PERIOD as f64;
-    let k = (t_end / dt).floor() as usize;
-    (0..=k).map(|i| t_end - (k - i) as f64 * dt).collect()
-}
-
-/// How one integration ended: it reached its last sample, or it stopped early (diverged at a
-/// time, step size underflow, step limit) and keeps what it computed before. Simulate, compare
-/// and verify all read their runs through this.
-#[derive(Debug)]
-pub enum Outcome {
-    /// Every sample was computed.
-    Completed(Sampled),
-    /// The integrator stopped at the time its error names.
-    Stopped {
-        /// Why and when.
-        error: IntegrateError,
-        /// The samples computed before.
-        partial: Sampled,
-    },
-}
-
-impl Outcome {
-    /// The samples, complete or partial.
-    pub fn sampled(&self) -> &Sampled {
-        match self {
-            Outcome::Completed(s) | Outcome::Stopped { partial: s, .. } => s,
-        }
-    }
-
-    /// Why it stopped, if it did.
-    pub fn error(&self) -> Option<&IntegrateError> {
-        match self {
-            Outcome::Completed(_) => None,
-            Outcome::Stopped { error, .. } => Some(error),
-        }
-    }
-
-    /// The samples and, if the run stopped early, why.
-    pub fn into_parts(self) -> (Sampled, Option<IntegrateError>) {
-        match self {
-            Outcome::Completed(s) => (s, None),
-            Outcome::Stopped { error, partial } => (partial, Some(error)),
-        }
-    }
-}
-
-/// Integrate `sys` on the union of the two time grids, each sample put in its own list as it
-/// is computed.
-pub fn run_sampled<S: crate::integrate::OdeSystem + ?Sized>(
-    sys: &mut S,
-    x0: &[f64],
-    output: &[f64],
-    fine: &[f64],
-    opts: &Options,
-) -> Outcome {
-    // Merge the two sorted grids, remembering which list each time came from.
-    let mut times = Vec::with_capacity(output.len() + fine.len());
-    let mut from_output = Vec::with_capacity(times.capacity());
-    let (mut i, mut j) = (0, 0);
-    while i < output.len() || j < fine.len() {
-        if j >= fine.len() || (i < output.len() && output[i] <= fine[j]) {
-            times.push(output[i]);
-            from_output.push(true);
-            i += 1;
-        } else {
-            times.push(fine[j]);
-            from_output.push(false);
-            j += 1;
-        }
-    }
-    let mut sink = SplitSink {
-        from_output: &from_output,
-        k: 0,
-        output: Trajectory::new(sys.dim()),
-        fine: Trajectory::new(sys.dim()),
-    };
-    let start = Instant::now();
-    let result = crate::integrate::integrate_into(sys, 0.0, x0, times.as_slice(), opts, &mut sink);
-    let seconds = start.elapsed().as_secs_f64();
-    match result {
-        Ok(stats) => Outcome::Completed(Sampled {
-            output: sink.output,
-            fine: sink.fine,
-            stats,
-            seconds,
-        }),
-        Err(e) => {
-            // As `integrate` reports it: the error holds every sample in merged order, and
-            // an error before any sampling (bad input) leaves both lists empty.
-            let e = match e.partial() {
-                Some(_) => e.with_partial(sink.merged()),
-                None => e,
-            };
-            let (output, fine) = match e.partial() {
-                Some(_) => (sink.output, sink.fine),
-                None => Default::default(),
-            };
-            let partial = Sampled {
-                output,
-                fine,
-                stats: e.stats().unwrap_or_default(),
-                seconds,
-            };
-            Outcome::Stopped { error: e, partial }
-        }
-    }
-}
-
-/// [`run_sampled`]'s samples, each put in its list (output or metric grid) as it is computed.
-struct SplitSink<'a> {
-    from_output: &'a [bool],
-    k: usize,
-    output: Trajectory,
-    fine: Trajectory,
-}
-
-impl SplitSink<'_> {
-    /// The samples so far in their merged order.
-    fn merged(&self) -> Trajectory {
-        let dim = self.output.dim;
-        let mut all = Trajectory::new(dim);
-        let (mut i, mut j) = (0, 0);
-        for &out in &self.from_output[..self.k] {
-            let (list, at) = if out {
-                i += 1;
-                (&self.output, i - 1)
-            } else {
-                j += 1;
-                (&self.fine, j - 1)
-            };
-            all.t.push(list.t[at]);
-            all.x.extend_from_slice(list.row(at));
-        }
-        all
-    }
-}
-
-impl crate::integrate::Sink for SplitSink<'_> {
-    fn reserve(&mut self, dim: usize, samples: usize) -> std::result::Result<(), IntegrateError> {
-        let outputs = self.from_output.iter().filter(|&&o| o).count();
-        // The same checks, and errors, as one trajectory of all the samples.
-        samples
-            .checked_mul(dim)
-            .ok_or(IntegrateError::OutputOverflow { samples, dim })?;
-        for (list, len) in [
-            (&mut self.output, outputs),
-            (&mut self.fine, samples - outputs),
-        ] {
-            *list = Trajectory::new(dim);
-            list.t
-                .try_reserve_exact(len)
-                .and_then(|_| list.x.try_reserve_exact(len * dim))
-                .map_err(|error| IntegrateError::Allocation { samples, error })?;
-        }
-        Ok(())
-    }
-
-    fn sample(&mut self, t: f64, x: &[f64]) {
-        let list = if self.from_output[self.k] {
-            &mut self.output
-        } else {
-            &mut self.fine
-        };
-        list.push(t, x);
-        self.k += 1;
-    }
-}
-
 /// Options of the averaged system's integrator: it is usually smooth and slow, so an adaptive
 /// method with a tight tolerance is both faster and more accurate than the loop's fixed step.
 /// Its step budget is a small multiple of the full loop's ([`AVERAGED_STEP_BUDGET`]).
@@ -686,402 +443,11 @@ pub fn simulate_with(
     })
 }
 
-/// The output times and the metric grid of a run, merged in time order (an output time first
-/// when the two are equal, as [`run_sampled`] merges them) and computed on demand: only the
-/// output times are stored, with their places in the merged order.
-///
-/// The integrator reads the times in order (validation, then sampling), so [`RunGrid::locate`]
-/// starts from where the last call ended (`hint`) and is O(1) per call then; a far jump falls
-/// back to a binary search. The hint is per grid, so each thread of a run has its own grid
-/// (a clone: only the output times are stored).
-#[derive(Clone)]
-struct RunGrid {
-    output: Vec<f64>,
-    /// `place[i]`: the index of output time i in the merged order.
-    place: Vec<usize>,
-    t_end: f64,
-    dt: f64,
-    /// The metric grid is t_end − (k_max − j)·dt, j = 0..=k_max ([`metric_times`]).
-    k_max: usize,
-    /// The number of output times placed before the merged index of the last call.
-    hint: std::cell::Cell<usize>,
-    /// The merged times themselves, for a short run ([`RunGrid::with_merged`]): then a time is
-    /// read by index, not located.
-    merged: Option<std::sync::Arc<[f64]>>,
-}
-
-impl RunGrid {
-    fn new(options: &RunOptions) -> Self {
-        let output = output_times(options.t_end, options.samples);
-        let t_end = options.t_end;
-        let dt = options.period() / METRIC_SAMPLES_PER_PERIOD as f64;
-        let k_max = (t_end / dt).floor() as usize;
-        let mut g = RunGrid {
-            output,
-            place: Vec::new(),
-            t_end,
-            dt,
-            k_max,
-            hint: std::cell::Cell::new(0),
-            merged: None,
-        };
-        // Metric times strictly before each output time: the grid is non-decreasing in j and
-        // the output times are sorted, so one walk counts them all.
-        let mut before = 0;
-        g.place = (0..g.output.len())
-            .map(|i| {
-                let s = g.output[i];
-                while before <= g.k_max && g.fine(before) < s {
-                    before += 1;
-                }
-                i + before
-            })
-            .collect();
-        g
-    }
-
-    /// The grid with its merged times stored (`len()` values), as [`SampleTimes::at`] gives
-    /// them; for a run short enough that they fit beside its other buffers.
-    ///
-    /// [`SampleTimes::at`]: crate::integrate::SampleTimes::at
-    fn with_merged(mut self) -> Self {
-        let len = self.output.len() + self.fine_len();
-        let mut times = Vec::with_capacity(len);
-        let mut i = 0;
-        for m in 0..len {
-            if self.place.get(i) == Some(&m) {
-                times.push(self.output[i]);
-                i += 1;
-            } else {
-                times.push(self.fine(m - i));
-            }
-        }
-        self.merged = Some(times.into());
-        self
-    }
-
-    fn fine(&self, j: usize) -> f64 {
-        self.t_end - (self.k_max - j) as f64 * self.dt
-    }
-
-    fn fine_len(&self) -> usize {
-        self.k_max + 1
-    }
-
-    /// Output index of merged sample `m`, or the metric-grid index.
-    fn locate(&self, m: usize) -> Result<usize, usize> {
-        // `before`: the number of output times whose place is below m (`place` is strictly
-        // increasing): a few steps from the last call's, else a binary search.
-        let len = self.place.len();
-        let mut before = self.hint.get().min(len);
-        // Most calls: m is the one after the last, and the hint is right as it is.
-        let below = before == 0 || self.place[before - 1] < m;
-        if below && (before == len || self.place[before] >= m) {
-            return if self.place.get(before) == Some(&m) {
-                Ok(before)
-            } else {
-                Err(m - before)
-            };
-        }
-        let mut found = false;
-        for _ in 0..4 {
-            if before > 0 && self.place[before - 1] >= m {
-                before -= 1;
-            } else if before < len && self.place[before] < m {
-                before += 1;
-            } else {
-                found = true;
-                break;
-            }
-        }
-        if !found {
-            before = self.place.partition_point(|&p| p < m);
-        }
-        self.hint.set(before);
-        if self.place.get(before) == Some(&m) {
-            Ok(before)
-        } else {
-            Err(m - before)
-        }
-    }
-}
-
-impl crate::integrate::SampleTimes for RunGrid {
-    fn len(&self) -> usize {
-        self.output.len() + self.fine_len()
-    }
-    #[inline]
-    fn at(&self, m: usize) -> f64 {
-        if let Some(times) = &self.merged {
-            return times[m];
-        }
-        match self.locate(m) {
-            Ok(i) => self.output[i],
-            Err(j) => self.fine(j),
-        }
-    }
-}
-
-/// The last `cap` samples of the metric grid, in a ring.
-struct FineTail {
-    cap: usize,
-    traj: Trajectory,
-    next: usize,
-}
-
-impl FineTail {
-    fn new(dim: usize, cap: usize, total: usize) -> Self {
-        let mut traj = Trajectory::new(dim);
-        let keep = cap.min(total);
-        traj.t.reserve_exact(keep);
-        traj.x.reserve_exact(keep * dim);
-        FineTail { cap, traj, next: 0 }
-    }
-
-    #[inline]
-    fn push(&mut self, t: f64, x: &[f64]) {
-        if self.cap == 0 {
-            return;
-        }
-        if self.traj.len() < self.cap {
-            self.traj.t.push(t);
-            self.traj.x.extend_from_slice(x);
-        } else {
-            let d = self.traj.dim;
-            self.traj.t[self.next] = t;
-            self.traj.x[self.next * d..(self.next + 1) * d].copy_from_slice(x);
-            self.next = (self.next + 1) % self.cap;
-        }
-    }
-
-    fn into_trajectory(mut self) -> Trajectory {
-        let d = self.traj.dim;
-        self.traj.t.rotate_left(self.next);
-        self.traj.x.rotate_left(self.next * d);
-        self.traj
-    }
-}
-
-/// How one side of a pair run failed: the error and its output samples so far (large, but
-/// made at most twice a run).
-enum PairFailure {
-    Full(IntegrateError, Trajectory),
-    Averaged(IntegrateError, Trajectory),
-}
-
-/// Both systems of a run, each with its share of the metrics.
-struct Pair {
-    full: Side,
-    averaged: Side,
-}
-
-/// One side of a pair run.
-type Side = std::result::Result<(Sampled, metrics::MetricStream), PairFailure>;
-
-/// Metric-grid samples of q sent from the full loop to the averaged system per message.
-const DEVIATION_CHUNK: usize = 1024;
-
-/// Integrate the full loop (on a second thread) and the averaged system (on this one) at once
-/// over `grid`, each sample consumed as it is produced: output samples kept, metric-grid samples
-/// fed to the metrics and kept in a [`FineTail`]; the full loop's q at each grid time goes to
-/// the averaged side through a bounded channel, for the deviation between the two.
-#[allow(clippy::too_many_arguments, clippy::result_large_err)]
-fn run_pair(
-    model: &Model,
-    options: &RunOptions,
-    grid: &RunGrid,
-    sys: &mut ClosedLoop,
-    averaged: &mut dyn AveragedField,
-    x0: &[f64],
-    averaged_opts: &Options,
-) -> Pair {
-    let n = model.n();
-    // A short run's full-loop q on the whole metric grid fits in a few MB: both systems then
-    // run one after the other on this thread, the channel holding every chunk (no thread to
-    // start, no handing over). A longer run uses a second thread and a bounded channel.
-    let serial =
-        n > 0 && grid.fine_len().saturating_mul(n) <= SERIAL_GRID_VALUES && !threads_forced();
-    let capacity = if serial {
-        // One chunk per DEVIATION_CHUNK grid samples: the full side never waits.
-        grid.fine_len() / DEVIATION_CHUNK + 2
-    } else {
-        4
-    };
-    let (send, receive) = std::sync::mpsc::sync_channel::<Vec<f64>>(capacity);
-    // The grid remembers where it was last read, so each thread reads its own.
-    let full_grid = grid.clone();
-    {
-        let full_side = move || {
-            let grid = &full_grid;
-            let control = ClosedLoop::new(model).expect("built once already");
-            let mut stream = metrics::MetricStream::new(model);
-            let mut probed = Probed {
-                inner: &mut *sys,
-                progress: &options.progress,
-                offset: 0.0,
-                weight: FULL_LOOP_SHARE,
-                t_end: options.t_end,
-                calls: 0,
-            };
-            let mut sink = PairSink::new(grid, x0.len(), options.fine_kept);
-            let mut chunk = Vec::with_capacity(DEVIATION_CHUNK * n);
-            let mut connected = true;
-            let start = Instant::now();
-            let result = crate::integrate::integrate_into(
-                &mut probed,
-                0.0,
-                x0,
-                grid,
-                &options.integrator_options(),
-                &mut |t: f64, x: &[f64]| {
-                    if sink.sample(t, x) {
-                        stream.full(t, x, &mut |t, x, u| control.control(t, x, u));
-                        if connected {
-                            for &q in &x[..n] {
-                                chunk.push(q);
-                            }
-                            if chunk.len() == DEVIATION_CHUNK * n {
-                                let full_chunk = std::mem::replace(
-                                    &mut chunk,
-                                    Vec::with_capacity(DEVIATION_CHUNK * n),
-                                );
-                                // The averaged side stopped (it failed): keep integrating.
-                                connected = send.send(full_chunk).is_ok();
-                            }
-                        }
-                    }
-                },
-            );
-            if connected && !chunk.is_empty() {
-                let _ = send.send(chunk);
-            }
-            drop(send);
-            let seconds = start.elapsed().as_secs_f64();
-            match result {
-                Ok(stats) => Ok((sink.into_sampled(stats, seconds), stream)),
-                Err(e) => Err(PairFailure::Full(e, sink.output)),
-            }
-        };
-        let averaged_side = || {
-            let mut plant = ClosedLoop::new(model).expect("built once already");
-            let mut stream = metrics::MetricStream::new(model);
-            let mut auto = Autonomous(&mut *averaged);
-            let mut sink = PairSink::new(grid, x0.len(), options.fine_kept);
-            // The chunk of the full loop's q being read, and where.
-            let (mut pending, mut read) = (Vec::<f64>::new(), 0);
-            let start = Instant::now();
-            let result = crate::integrate::integrate_into(
-                &mut auto,
-                0.0,
-                x0,
-                grid,
-                averaged_opts,
-                &mut |t: f64, x: &[f64]| {
-                    let _ = t;
-                    if sink.sample(t, x) {
-                        stream.averaged(x, plant.plant_mut());
-                        if read == pending.len() {
-                            if let Ok(c) = receive.recv() {
-                                (pending, read) = (c, 0);
-                            }
-                        }
-                        // Chunks hold whole samples of n values.
-                        if let Some(q) = pending.get(read..read + n) {
-                            stream.deviation(q, x);
-                            read += n;
-                        }
-                    }
-                },
-            );
-            drop(receive);
-            let seconds = start.elapsed().as_secs_f64();
-            match result {
-                Ok(stats) => Ok((sink.into_sampled(stats, seconds), stream)),
-                Err(e) => Err(PairFailure::Averaged(e, sink.output)),
-            }
-        };
-        let (full, averaged) = if serial {
-            let full = full_side();
-            (full, averaged_side())
-        } else {
-            std::thread::scope(|scope| {
-                let full = scope.spawn(full_side);
-                let averaged = averaged_side();
-                (full.join().expect("the full loop's thread"), averaged)
-            })
-        };
-        Pair { full, averaged }
-    }
-}
-
-/// Most full-loop values (metric-grid samples × n) of a run whose two systems run one after
-/// the other ([`run_pair`]): 2^20 (8 MB, a 25 s mass_spring run at ω = 50 needs 25,466).
-const SERIAL_GRID_VALUES: usize = 1 << 20;
-
-/// One system's samples in the merged order of a [`RunGrid`]: output samples kept, metric-grid
-/// samples kept in a [`FineTail`].
-struct PairSink<'a> {
-    grid: &'a RunGrid,
-    m: usize,
-    next_output: usize,
-    output: Trajectory,
-    fine: FineTail,
-}
-
-impl<'a> PairSink<'a> {
-    fn new(grid: &'a RunGrid, dim: usize, fine_kept: usize) -> Self {
-        let mut output = Trajectory::new(dim);
-        output.t.reserve_exact(grid.output.len());
-        output.x.reserve_exact(grid.output.len() * dim);
-        PairSink {
-            grid,
-            m: 0,
-            next_output: 0,
-            output,
-            fine: FineTail::new(dim, fine_kept, grid.fine_len()),
-        }
-    }
-
-    /// Take the next sample; true when it is on the metric grid.
-    #[inline]
-    fn sample(&mut self, t: f64, x: &[f64]) -> bool {
-        let m = self.m;
-        self.m += 1;
-        if self.grid.place.get(self.next_output) == Some(&m) {
-            self.next_output += 1;
-            self.output.t.push(t);
-            self.output.x.extend_from_slice(x);
-            false
-        } else {
-            self.fine.push(t, x);
-            true
-        }
-    }
-
-    fn into_sampled(self, stats: crate::integrate::Stats, seconds: f64) -> Sampled {
-        Sampled {
-            output: self.output,
-            fine: self.fine.into_trajectory(),
-            stats,
-            seconds,
-        }
-    }
-}
-
-/// Whether a test asks even a short run to use two threads (never outside tests).
-#[cfg(not(test))]
-fn threads_forced() -> bool {
-    false
-}
-
-#[cfg(test)]
-fn threads_forced() -> bool {
-    tests::FORCE_THREADS.with(|f| f.get())
-}
-
 #[cfg(test)]
 mod tests {
+    use super::progress::FULL_LOOP_SHARE;
     use super::*;
+    use crate::average::Autonomous;
 
     thread_local! {
         /// Set by a test to run even a short run's two systems on two threads.
@@ -1151,7 +517,7 @@ mod tests {
     #[test]
     fn a_failing_averaged_system_keeps_the_completed_full_loop() {
         let model = Model::parse(
-            include_str!("../../tests/fixtures/mass_spring.toml"),
+            include_str!("../../../tests/fixtures/mass_spring.toml"),
             "mass_spring.toml",
             "mass_spring",
         )
@@ -1183,7 +549,7 @@ mod tests {
     /// file's rtol and atol; its output agrees with DP5 at a tighter tolerance, in fewer steps.
     #[test]
     fn a_model_file_selects_dop853_for_the_full_loop() {
-        let text = include_str!("../../tests/fixtures/mass_spring.toml");
+        let text = include_str!("../../../tests/fixtures/mass_spring.toml");
         let adaptive = |name: &str, tol: &str| {
             let t = text.replace(
                 "[simulation]\n",
@@ -1252,7 +618,7 @@ mod tests {
     #[test]
     fn progress_is_reported_to_another_thread() {
         let model = Model::parse(
-            include_str!("../../tests/fixtures/mass_spring.toml"),
+            include_str!("../../../tests/fixtures/mass_spring.toml"),
             "mass_spring.toml",
             "mass_spring",
         )
@@ -1298,7 +664,7 @@ mod tests {
 
     fn mass_spring() -> Model {
         Model::parse(
-            include_str!("../../tests/fixtures/mass_spring.toml"),
+            include_str!("../../../tests/fixtures/mass_spring.toml"),
             "mass_spring.toml",
             "mass_spring",
         )
@@ -1447,7 +813,7 @@ mod tests {
     #[test]
     fn a_crawling_averaged_system_falls_back_to_fixed_steps() {
         let model = Model::parse(
-            include_str!("../../tests/fixtures/mass_spring.toml"),
+            include_str!("../../../tests/fixtures/mass_spring.toml"),
             "mass_spring.toml",
             "mass_spring",
         )
