@@ -1,44 +1,8 @@
 //! Averaged systems of the closed loop, behind one interface ([`AveragedField`]).
 //!
-//! Core provides the exact first-order VOC average for any f ([`QuadratureAverage`]):
-//!
-//! q̄' = q̄̇,  q̄̇' = ⟨f(q̄, q̄̇ + A·sin θ)⟩_θ + C·ū,  ū' = −(k/2)·∇J(q̄)·A,
-//!
-//! where ⟨·⟩_θ is the mean over θ uniform on [0, 2π). Pulling Z back along the flow of the
-//! dither field gives F = Σ_j sin(ωt)^j/j!·ad_Ŷ^j Z; its period mean is the field above. When f is
-//! quadratic in q̇ this is exactly the paper's Z + ¼\[Ŷ,\[Ŷ,Z\]\] (eq. x̄-dot): the ¼·M22·A term is the
-//! second-order Taylor term of ⟨f(q, q̇ + A s)⟩ because ⟨sin²θ⟩ = ½.
-//!
-//! # Quadrature
-//! ⟨g(sin θ)⟩_θ = (1/π)∫₋₁¹ g(s)/√(1−s²) ds, computed with M-node Gauss–Chebyshev quadrature,
-//! s_j = cos((2j−1)π/(2M)), equal weights 1/M. This is the midpoint rule in θ with 2M points
-//! folded by the symmetry sin θ = sin(π−θ), so it costs M evaluations of f and is **exact for
-//! polynomials in sin θ of degree ≤ 2M−1** (default M = 32: degree 63); an f of degree d in the
-//! velocities gets only the ⌊d/2⌋ + 1 nodes that are exact for it (one for a linear f, as in
-//! mass_spring). For f with a kink along
-//! the dither path (|·|, as in the flapper) the error falls as O(M⁻²); for analytic f it falls
-//! geometrically.
-//!
-//! # Kinks placed exactly
-//! When f has kinks that the dither can cross (`abs`, `sign`, `sat` of a velocity; see
-//! [`crate::plant::velocity_kinks`]) the mean is instead taken as (1/π)∫_{−π/2}^{π/2} g(sin φ) dφ
-//! (the same fold), split at every φ where a kink argument changes sign, with L-node
-//! Gauss–Legendre on each arc (L = M/2, at least 8). The arcs are found by sampling each kink
-//! argument at [`KINK_SAMPLES`] + 1 phases and refining every sign change by regula falsi (exact
-//! in one step when the argument is affine in sin φ, as v + A sin φ is). On each arc the integrand
-//! is smooth, so the mean is accurate to rounding (≈ 1e-14) instead of O(M⁻²), and — what matters
-//! for integrating it — it is a continuous function of the state: ⟨sign(v + A sin θ)⟩ =
-//! (2/π)·asin(v/A) rather than a staircase with a jump at every node crossing. A kink argument
-//! affine in the velocities is monotone on the fold and changes sign at most once; any other
-//! (sin(1000·v)) is sampled at its own rate ([`crate::quadrature::KinkFinder`]).
-//!
-//! # Steep smooth terms: adaptive, with an error estimate
-//! When f is not a polynomial in the velocities away from its kinks (tanh(50·v), exp(−(v/v_s)²),
-//! atan, 1/(1 + v²); [`crate::plant::velocity_soft_kinks`]) the mean is taken by adaptive
-//! Gauss–Kronrod over the same fold, split also where those steep arguments change sign, to about
-//! 1e-12 ([`crate::quadrature`]). [`QuadratureAverage::mean_f_with_error`] returns the estimate
-//! on every path; inside an integration ([`QuadratureAverage::mean_f`]) the kink search has a
-//! budget, and a state over it is counted and said ([`AveragedField::resolution_note`]).
+//! The one idea: the exact first-order VOC average is the mean of f(q, q̇ + A·sin θ) over the
+//! dither phase θ, taken by Gauss–Chebyshev quadrature in s = sin θ (split exactly at kinks, and
+//! adaptive where f is steep). docs/numerics.md gives the derivation and the error of each rule.
 
 use crate::error::Result;
 use crate::esc::EscLaw;

@@ -1,47 +1,10 @@
 //! The lifted trajectory: the averaged solution mapped back to the closed loop, ripple included,
 //! and the ripple it predicts at the averaged equilibrium.
 //!
-//! # What is lifted, and how
-//! The loop of paper eq. (3) is ẋ = Z(x) + Ŷ(x)·ω cos ωt with x = (q, q̇, û),
-//! Z = (q̇, f(q, q̇) + C û, 0) and Ŷ = (0, A, k J(q)). The dither field Ŷ can be followed exactly
-//! for any "time" s, because q does not move along it:
-//!
-//! Φ_s(q, v, û) = (q, v + A s, û + k J(q) s).
-//!
-//! **Step 1 (the VOC change of variables).** Write x = Φ_{sin ωt}(y). The fast forcing drops out
-//! and y obeys y' = F(ωt, y) with the *transformed field* (s = sin θ)
-//!
-//! F(θ, y) = ( v + A s,  f(q, v + A s) + C (û + k J(q) s),  −k s ∇J(q)·(v + A s) ).
-//!
-//! Its mean over the phase θ, ⟨F⟩(y), is core's exact first-order average
-//! ([`crate::average::QuadratureAverage`]).
-//!
-//! **Step 2 (the first near-identity correction).** y is not ⟨F⟩'s solution: it also wiggles
-//! with the phase. The wiggle is, to first order in 1/ω, w(ωt, y)/ω with w the zero-mean
-//! antiderivative in θ of F(θ, y) − ⟨F⟩(y). It is computed numerically: F is sampled at
-//! θ_j = 2πj/N (N = [`DEFAULT_PHASES`] = 64 by default), a discrete Fourier transform gives
-//! F ≈ a₀ + Σ_m a_m cos mθ + b_m sin mθ, and
-//!
-//! w(θ, y) = Σ_m (a_m sin mθ − b_m cos mθ)/m.
-//!
-//! F depends on θ only through sin θ, so for f polynomial in the velocities F is a trigonometric
-//! polynomial and the transform is exact once N exceeds twice its degree.
-//!
-//! **Step 3 (the lift).** Let z solve the averaged system z' = ⟨F⟩(z) from the *shifted* start
-//! z(0) = x(0) − w(0, x(0))/ω ([`Lift::averaged_start`]). The lifted trajectory is
-//!
-//! x_lift(t) = Φ_{sin ωt}( z(t) + w(ωt, z(t))/ω ).
-//!
-//! With one sine dither the O(1/ω) term of the averaged field vanishes (w is odd about θ = π/2,
-//! F is even, so ⟨∂F/∂y·w⟩ = 0), hence x − x_lift = O(1/ω²) on a fixed horizon for smooth f: the
-//! lifted trajectory converges at second order in 1/ω, the bare average z at first order.
-//!
-//! # Ripple prediction
-//! At an equilibrium z* of the averaged system the lifted q oscillates as
-//! q*_i + w_{q,i}(ωt, z*)/ω (Φ does not move q), so the predicted peak-to-peak ripple of q_i over
-//! one period is max_θ − min_θ of w_{q,i}(θ, z*)/ω ([`Lift::predicted_ripple`], on a grid of
-//! [`RIPPLE_GRID`] phases). Since F_q − ⟨F_q⟩ = A sin θ, this is 2|A_i|/ω: the leading-order
-//! ripple, known before any simulation of the loop.
+//! The one idea: x_lift(t) = Φ_{sin ωt}(z(t) + w(ωt, z(t))/ω), with Φ the exact flow of the dither
+//! field, z the averaged solution and w the zero-mean antiderivative in θ of the transformed
+//! field (a discrete Fourier transform over [`DEFAULT_PHASES`] phases). It converges at second
+//! order in 1/ω where the bare average converges at first; docs/numerics.md has the derivation.
 
 use crate::average::{Autonomous, QuadratureAverage};
 use crate::error::{Error, Result};
