@@ -14,6 +14,9 @@ const PASSES: usize = 7;
 
 type Node = Box<dyn Fn(&[f64]) -> f64>;
 
+/// A hand-written f and J: x = (q, q̇) in, (f…, J) out.
+type Hand = fn(&[f64], &mut [f64]);
+
 /// The closure tree of `e`: inputs by position, parameters folded to numbers.
 fn closure(e: &Expr, inputs: &[String], model: &Model) -> Node {
     match e {
@@ -84,7 +87,7 @@ fn hand_mass_spring(x: &[f64], out: &mut [f64]) {
     out[1] = (x[0] - 1.0) * (x[0] - 1.0);
 }
 
-fn run(name: &str, hand: Option<fn(&[f64], &mut [f64])>) {
+fn run(name: &str, hand: Option<Hand>) {
     let path = format!("{}/../models/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     let model = Model::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let mut plant = Plant::new(&model).expect("the shipped model compiles");
