@@ -9,7 +9,7 @@ closer to the exact loop by orders of magnitude), m(h) - m* = C h^2 + o(h^2), so
 estimate of the error at h is E(h) = (4/3)|m(h) - m(h/2)|. The test asserts, per case and
 metric, 0.8 E(h) <= |m(h) - m*| <= 1.25 E(h) (measured: 1.01 to 1.05 E(h)): the error is what
 the O(h^2) model predicts, pinned on both sides (an error of another order, or a master that
-ignores k, falls outside). README.md ("Past one machine") gives the numbers this measures.
+ignores k, falls outside). docs/sweep.md ("Past one machine") describes the example.
 """
 
 import csv

@@ -30,7 +30,7 @@ def test_validate_finds_no_problems(stem, kind):
     assert problems == [], problems
 
 
-# The CoSimulation capability flags, as decided (README "Use the FMU" says what each means).
+# The CoSimulation capability flags, as decided (docs/fmu.md says what each means).
 FLAGS = {
     "needsExecutionTool": "false",
     "canBeInstantiatedOnlyOncePerProcess": "false",
