@@ -20,7 +20,7 @@ Per case it reports the last-period means of q and u_hat (trapezoid over the las
 period ending at t_end), as `final_mean_q[...]` and `final_mean_u_hat` in vocesc's sweep.csv.
 Give a t_end that is a whole number of periods, so both windows are the same interval. The
 co-simulation differs from vocesc's in-process run by the master's coupling error, O(h^2) (first
-order hold); README.md ("Past one machine") states the tolerance and how tests/hosts/
+order hold); docs/sweep.md ("Past one machine") states the tolerance and how tests/hosts/
 test_dask_sweep.py derives it from a halving of h.
 
 Usage (FMUs from `vocesc fmu models/mass_spring.toml --out fmus`):

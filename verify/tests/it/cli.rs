@@ -67,7 +67,7 @@ fn exit_0_when_every_check_passes() {
 
 #[test]
 fn the_default_view_says_why_the_paper_does_not_hold() {
-    // The flapper (issue 13: its verdict line in the README): checks 3, 4 and 7 fail as
+    // The flapper (issue 13: its verdict line in docs/verify.md): checks 3, 4 and 7 fail as
     // declared.
     let o = verify(&[s(&model_path("flapper"))]);
     assert_eq!(code(&o), 0, "{}", text(&o));
