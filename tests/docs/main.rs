@@ -109,7 +109,11 @@ fn every_subcommand_has_one_readme_section_and_one_contents_entry() {
 
     let sections = command_sections(&md);
     let section_set: BTreeSet<String> = sections.iter().cloned().collect();
-    assert_eq!(sections.len(), section_set.len(), "a command has two sections: {sections:?}");
+    assert_eq!(
+        sections.len(),
+        section_set.len(),
+        "a command has two sections: {sections:?}"
+    );
     assert_eq!(
         help, section_set,
         "vocesc --help's subcommands (left) and README.md's `### vocesc NAME` sections (right)"
