@@ -152,7 +152,7 @@ fn suttner2022_as_written_in_the_paper_blows_up_on_the_pendulum() {
 
 #[test]
 fn baseline_section_errors_are_located() {
-    let good = std::fs::read_to_string(super::model_path("compare_mass_spring")).unwrap();
+    let good = std::fs::read_to_string(crate::common::model_path("compare_mass_spring")).unwrap();
     for (from, to, message) in [
         (
             "kind = \"ge2021\"",

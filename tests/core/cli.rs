@@ -1,21 +1,8 @@
 //! The `vocesc` binary: real runs, files and exit codes.
 
-use assert_cmd::Command;
 use std::path::Path;
 
-use super::model_path;
-
-fn vocesc() -> Command {
-    Command::cargo_bin("vocesc").expect("the vocesc binary is built for its tests")
-}
-
-/// A fresh scratch folder, removed when the guard drops.
-fn scratch(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("vocesc-cli-{name}-"))
-        .tempdir()
-        .expect("a scratch folder")
-}
+use crate::common::{model_path, scratch, vocesc};
 
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use super::model_path;
+use crate::common::{model_path, scratch};
 use vocesc::plot::Style;
 
 /// Decode a PNG: (width, height, RGB rows).
@@ -49,10 +49,7 @@ fn range(y: &[f64]) -> (f64, f64) {
 
 #[test]
 fn simulate_figure_has_every_panel_and_matches_the_csv() {
-    let guard = tempfile::Builder::new()
-        .prefix("vocesc-fig-")
-        .tempdir()
-        .expect("a scratch folder");
+    let guard = scratch("fig");
     let out = guard.path().to_path_buf();
     let status = Command::new(env!("CARGO_BIN_EXE_vocesc"))
         .args([
@@ -110,10 +107,7 @@ fn simulate_figure_has_every_panel_and_matches_the_csv() {
 
 #[test]
 fn comparison_figure_shows_both_controllers() {
-    let guard = tempfile::Builder::new()
-        .prefix("vocesc-cmpfig-")
-        .tempdir()
-        .expect("a scratch folder");
+    let guard = scratch("cmpfig");
     let out = guard.path().to_path_buf();
     let status = Command::new(env!("CARGO_BIN_EXE_vocesc"))
         .args(["compare", model_path("compare_pendulum").to_str().unwrap()])

@@ -8,14 +8,10 @@ mod paper;
 mod reproduce;
 mod settle;
 
-use std::path::PathBuf;
+#[path = "../common/mod.rs"]
+mod common;
 
-/// Path of a shipped model file.
-pub fn model_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(format!("{name}.toml"))
-}
+use common::model_path;
 
 /// Load a shipped model.
 pub fn model(name: &str) -> vocesc_core::Model {

@@ -3,12 +3,11 @@
 
 use std::process::Command;
 
+use crate::common::{model_path, scratch};
+
 #[test]
 fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
-    let guard = tempfile::Builder::new()
-        .prefix("vocesc-repro-")
-        .tempdir()
-        .expect("a scratch folder");
+    let guard = scratch("repro");
     let out = guard.path().to_path_buf();
     let models = concat!(env!("CARGO_MANIFEST_DIR"), "/models");
     let result = Command::new(env!("CARGO_BIN_EXE_vocesc"))
@@ -81,18 +80,11 @@ fn reproduce_writes_a_report_with_computed_verdicts_and_figures() {
 /// still counts, and a model that is absent is named in the verdict's reason.
 #[test]
 fn claims_look_scenarios_up_by_model_name() {
-    let guard = tempfile::Builder::new()
-        .prefix("vocesc-repro-names-")
-        .tempdir()
-        .expect("a scratch folder");
+    let guard = scratch("repro-names");
     let base = guard.path().to_path_buf();
     let (models, out) = (base.join("models"), base.join("out"));
     std::fs::create_dir_all(&models).unwrap();
-    std::fs::copy(
-        super::model_path("mass_spring"),
-        models.join("renamed_file.toml"),
-    )
-    .unwrap();
+    std::fs::copy(model_path("mass_spring"), models.join("renamed_file.toml")).unwrap();
     let report = vocesc::reproduce::reproduce(&models, &out, &|_, _, _| {}).unwrap();
     // The output folder still follows the file.
     assert!(out.join("renamed_file").join("figure.png").exists());
@@ -121,14 +113,11 @@ fn claims_look_scenarios_up_by_model_name() {
 /// 23.38 s (of 25 s); pinned to ±0.5 s so that a change in the settling rule shows.
 #[test]
 fn claim_numbers_sit_at_the_averaged_equilibrium() {
-    let guard = tempfile::Builder::new()
-        .prefix("vocesc-repro-numbers-")
-        .tempdir()
-        .expect("a scratch folder");
+    let guard = scratch("repro-numbers");
     let (models, out) = (guard.path().join("models"), guard.path().join("out"));
     std::fs::create_dir_all(&models).unwrap();
     for stem in ["mass_spring", "inverted_pendulum"] {
-        std::fs::copy(super::model_path(stem), models.join(format!("{stem}.toml"))).unwrap();
+        std::fs::copy(model_path(stem), models.join(format!("{stem}.toml"))).unwrap();
     }
     let report = vocesc::reproduce::reproduce(&models, &out, &|_, _, _| {}).unwrap();
     let run = |stem: &str| {

@@ -3,10 +3,9 @@
 //! only for the longest of 10 dither periods, 20% of the run and 3 time constants of the slowest
 //! mode, and an unstable averaged equilibrium is said with its doubling time.
 
-use assert_cmd::Command;
 use serde_json::Value;
 
-use super::model_path;
+use crate::common::{model_path, scratch, vocesc};
 
 /// The real root of the monic cubic s³ + b s² + c s + d in [lo, hi] (a sign change), by
 /// bisection, and the real part of the other two roots, −(b + r)/2 (their sum is −b − r).
@@ -27,12 +26,8 @@ fn cubic(b: f64, c: f64, d: f64, (mut lo, mut hi): (f64, f64)) -> (f64, f64) {
 
 /// `vocesc simulate` at `t_end`: its verdict line and summary.json's `settles`.
 fn simulate(model: &std::path::Path, t_end: &str) -> (String, Value) {
-    let guard = tempfile::Builder::new()
-        .prefix("vocesc-settle-")
-        .tempdir()
-        .expect("a scratch folder");
-    let out = Command::cargo_bin("vocesc")
-        .unwrap()
+    let guard = scratch("settle");
+    let out = vocesc()
         .args([
             "simulate",
             model.to_str().unwrap(),

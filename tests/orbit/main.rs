@@ -5,36 +5,13 @@
 //! dû/dt = kJ·ω cos ωt only odd ones, and the plant maps odd harmonics to odd harmonics), a
 //! half-wave symmetry the orbit keeps.
 
-use std::path::{Path, PathBuf};
-use std::process::Output;
+use std::path::PathBuf;
 
-use assert_cmd::Command;
 use serde_json::Value as Json;
 
-fn model_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(format!("{name}.toml"))
-}
-
-fn scratch(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("vocesc-orbit-{name}-"))
-        .tempdir()
-        .expect("a scratch folder")
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::cargo_bin("vocesc")
-        .expect("the vocesc binary is built for its tests")
-        .args(args)
-        .output()
-        .expect("vocesc runs")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+#[path = "../common/mod.rs"]
+mod common;
+use common::{model_path, run, s, scratch};
 
 /// Peak-to-peak of x's first harmonic on mass_spring at ω (m = 1, α = 20, β = 2, a = 0.3).
 fn first_harmonic_ripple(omega: f64) -> f64 {

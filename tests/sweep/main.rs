@@ -2,61 +2,16 @@
 //! case, resuming, shards and merging, and bad input.
 
 use std::path::{Path, PathBuf};
-use std::process::Output;
 
-use assert_cmd::Command;
 use serde_json::Value as Json;
 
-fn model_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(format!("{name}.toml"))
-}
-
-fn vocesc() -> Command {
-    Command::cargo_bin("vocesc").expect("the vocesc binary is built for its tests")
-}
-
-fn scratch(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("vocesc-sweep-{name}-"))
-        .tempdir()
-        .expect("a scratch folder")
-}
-
-fn run(args: &[&str]) -> Output {
-    vocesc().args(args).output().expect("vocesc runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let o = run(args);
-    assert!(
-        o.status.success(),
-        "vocesc {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+#[path = "../common/mod.rs"]
+mod common;
+use common::{col, model_path, ok, run, s, scratch, text_table};
 
 /// (header, rows) of a sweep.csv, cells as text.
 fn table(dir: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
-    let mut lines = text.lines();
-    let split = |l: &str| l.split(',').map(String::from).collect::<Vec<_>>();
-    let header = split(lines.next().unwrap());
-    (header, lines.map(split).collect())
-}
-
-fn col(header: &[String], name: &str) -> usize {
-    header
-        .iter()
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+    text_table(&dir.join("sweep.csv"))
 }
 
 /// The metrics of a summary.json flattened as the test reads them: `name`, `name[coordinate]`,

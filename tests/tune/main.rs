@@ -3,36 +3,13 @@
 //! linearization against the characteristic polynomial of the averaged mass_spring derived by hand.
 
 use std::path::{Path, PathBuf};
-use std::process::Output;
 
-use assert_cmd::Command;
 use serde_json::Value as Json;
 use vocesc_core::Model;
 
-fn model_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(format!("{name}.toml"))
-}
-
-fn vocesc() -> Command {
-    Command::cargo_bin("vocesc").expect("the vocesc binary is built for its tests")
-}
-
-fn scratch(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("vocesc-tune-{name}-"))
-        .tempdir()
-        .expect("a scratch folder")
-}
-
-fn run(args: &[&str]) -> Output {
-    vocesc().args(args).output().expect("vocesc runs")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+#[path = "../common/mod.rs"]
+mod common;
+use common::{model_path, run, s, scratch};
 
 /// `vocesc simulate FILE` into `out`; its summary.json.
 fn simulate(file: &Path, out: &Path) -> Json {
