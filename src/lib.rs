@@ -10,6 +10,7 @@ pub mod cli;
 pub mod error;
 pub mod figures;
 pub mod files;
+pub mod integrator;
 pub mod linear;
 pub mod map;
 pub mod orbit;

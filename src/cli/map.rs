@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use vocesc_core::model::IntegratorChoice;
 
-use crate::cli::integrator::IntegratorArg;
+use crate::integrator::IntegratorArg;
 use crate::map::{self, case::Averaged, onset, Map, Settings};
 use crate::sweep::Shard;
 
@@ -92,7 +92,7 @@ pub struct MapArgs {
 /// period at every ω, not the model file's), with the flags applied as `vocesc simulate`
 /// applies them to a model file's.
 fn integrator(a: &MapArgs) -> Result<IntegratorChoice> {
-    crate::cli::integrator::Flags {
+    crate::integrator::Flags {
         integrator: a.integrator,
         steps_per_period: a.steps_per_period,
         rtol: a.rtol,

@@ -4,7 +4,6 @@
 pub mod compare;
 pub mod failure;
 pub mod fmu;
-pub mod integrator;
 pub mod map;
 pub mod orbit;
 pub mod reproduce;

@@ -9,8 +9,8 @@ use vocesc_core::model::IntegratorChoice;
 use vocesc_core::{Model, RunOptions};
 
 use crate::cli::failure::Failure;
-use crate::cli::integrator::{self, IntegratorArg};
 use crate::files;
+use crate::integrator::{self, IntegratorArg};
 use crate::summary::Style;
 
 /// Which averaged system `simulate` runs beside the loop.

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 
-use crate::cli::integrator::{self, IntegratorArg};
+use crate::integrator::{self, IntegratorArg};
 use crate::sweep::{self, merge, Shard, Sweep};
 
 /// Options of `vocesc sweep`.

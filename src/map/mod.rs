@@ -267,6 +267,6 @@ impl Map {
     /// The integrator as `vocesc simulate` flags (`--integrator rk4 --steps-per-period 128`),
     /// for messages and for the tests that rerun a case.
     pub fn integrator_flags(&self) -> Vec<String> {
-        crate::cli::integrator::flags_of(self.integrator)
+        crate::integrator::flags_of(self.integrator)
     }
 }

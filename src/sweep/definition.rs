@@ -29,7 +29,7 @@ pub fn of(sweep: &Sweep) -> Json {
         "model_fnv1a64": format!("{:016x}", fnv1a(&sweep.text)),
         "t_end": sweep.t_end.map(cell),
         // null: the model file's (a definition written before the flags existed has none).
-        "integrator": sweep.integrator.map(|i| crate::cli::integrator::flags_of(i).join(" ")),
+        "integrator": sweep.integrator.map(|i| crate::integrator::flags_of(i).join(" ")),
         "cases": sweep.cases(),
         "vary": sweep.vary.iter().map(|v| json!({
             "name": v.name,
