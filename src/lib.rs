@@ -1,10 +1,11 @@
 //! # vocesc — the application side of the toolkit
 //!
 //! The physics, model files and simulator live in [`vocesc_core`]; this crate holds what only the
-//! `vocesc` binary needs: subcommands of other crates ([`cli`]), figures ([`plot`], [`figures`]),
-//! the files a run leaves in its folder ([`files`]), what `simulate` and `compare` print
-//! ([`summary`]), the reproduction of the paper ([`reproduce`]), parameter sweeps ([`sweep`]), gain tuning ([`tune`]) and
-//! their errors ([`error`]).
+//! `vocesc` binary needs: its subcommands ([`cli`], one file each, and the [`integrator`] flags
+//! they share), figures ([`plot`], [`figures`]), the files a run leaves in its folder
+//! ([`files`]), what `simulate` and `compare` print ([`summary`], [`settle`]), the reproduction
+//! of the paper ([`reproduce`]), parameter sweeps ([`sweep`]), the validity [`map`], periodic
+//! orbits ([`orbit`]), gain tuning ([`tune`], [`linear`]) and their errors ([`error`]).
 
 pub mod cli;
 pub mod error;

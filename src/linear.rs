@@ -1,12 +1,9 @@
 //! The averaged system near its equilibrium: Newton for x̄* = (q*, 0, ū*), the Jacobian of
-//! core's [`QuadratureAverage`] by central differences, and its eigenvalues. The slowest
-//! eigenvalue (largest real part) sets how fast the averaged loop settles.
-//!
-//! A coordinate on which neither f nor J depends (cyclic, such as the flapper's wing angle φ) has
-//! no equilibrium position: the averaged field does not depend on it, so its position is left out
-//! of the unknowns, its equation q̇ᵢ = dqᵢ/dt out of the equations (its velocity may settle at a
-//! non-zero value: a relative equilibrium), and both out of the linearization — as verify's
-//! check 4 does with the closed form.
+//! core's [`QuadratureAverage`] by central differences, and its eigenvalues; the slowest
+//! (largest real part) sets how fast the averaged loop settles. A cyclic coordinate (neither f
+//! nor J depends on it, such as the flapper's wing angle φ) has no equilibrium position, so its
+//! position and its q̇ᵢ = dqᵢ/dt equation are left out (a relative equilibrium), as verify's
+//! check 4 does.
 
 use nalgebra::{Complex, DMatrix, DVector};
 use vocesc_core::average::{AveragedField, QuadratureAverage};

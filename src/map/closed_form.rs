@@ -1,11 +1,6 @@
-//! The closed form's trajectory, integrated once per k of a map and shared along the ω axis.
-//!
-//! The closed form Z + Σ ⟨sin^j⟩/j!·ad^j Z is a first-order average: ω does not enter it (the
-//! dither's integral sin ωt has amplitude 1 at every ω), and every case of a map starts from the
-//! model's initial state and is compared on the same output times. So the cases of one k share
-//! one trajectory, to the bit; integrating it once per k instead of once per case saves the
-//! (ω-independent) cost of all but one of each column of the map, which for a model with kinks
-//! (fixed steps of 1e-4 s) is a large share of a low-ω case.
+//! The closed form's trajectory, integrated once per k of a map and shared along the ω axis: the
+//! closed form Z + Σ ⟨sin^j⟩/j!·ad^j Z is a first-order average, which ω does not enter, so the
+//! cases of one k share one trajectory, to the bit (docs/map.md).
 
 use std::sync::{Arc, Mutex};
 

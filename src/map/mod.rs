@@ -1,25 +1,14 @@
-//! `vocesc map`: the validity map of averaging. A sweep over multipliers of the model's ω and
-//! k (log-spaced) in which every case runs the full loop once, as `vocesc simulate` runs it, and
-//! measures how far each averaged model is from it: the closed form (verify's
-//! Z + Σ ⟨sin^j⟩/j!·ad^j Z), the exact first-order average (core's quadrature average, the one
-//! `simulate` integrates beside the loop) and the lifted trajectory (that average mapped back
-//! through the dither flow and the first near-identity correction).
-//!
-//! The error is taken between the loop itself and each model at the run's output times (not
-//! against the loop's period mean): the output grid is what a run keeps in bounded memory at any
-//! ω (a period mean would need the fine grid, which a long run does not keep), it is what a
-//! user compares when they look at a run, and the lifted trajectory predicts the loop itself,
-//! ripple included, so one measure serves all three models. For the first-order averages the
-//! ripple is part of the error; it falls with ω like the averaging error itself.
+//! `vocesc map`: the validity map of averaging. A [`Sweep`] of `omega` and `k` (multipliers of
+//! the model's own, log-spaced) in which every case runs the full loop once, as `vocesc simulate`
+//! runs it, and measures how far each averaged model (the closed form, the exact first-order
+//! average, the lifted trajectory) is from the loop at the run's output times. Its table is read,
+//! resumed and merged by the sweep's machinery; why the error is measured this way is in
+//! docs/map.md.
 //!
 //! - [`case`]: one case: the runs, the errors, its CSV row;
-//! - [`mod@run`]: the parallel loop, resuming, shards and merging (on the sweep's table machinery);
+//! - [`mod@run`]: the parallel loop, resuming, shards and merging;
 //! - [`closed_form`]: the closed form's trajectory, once per k (ω does not enter it);
 //! - [`figure`]: one PNG per averaged model.
-//!
-//! The map is a [`Sweep`] of `omega` and `k` (so a case's model file is the sweep's, and its
-//! table is read, resumed and merged by [`crate::sweep::table`] and
-//! [`crate::sweep::definition`]); its own columns follow the sweep's metric columns.
 
 pub mod case;
 pub mod closed_form;

@@ -1,27 +1,8 @@
-//! Figure layer over `plotters`: stacked time-series panels rendered to PNG.
-//!
-//! A [`Figure`] is a title, a shared x axis and a list of [`Panel`]s drawn
-//! one above the other. Every panel has its own y axis, its own legend and an
-//! optional horizontal reference line; the x axis (tick labels and label) is
-//! drawn only once, under the bottom panel, and all panels share the same
-//! x range so that events line up vertically.
-//!
-//! Long series are thinned with [`decimate()`] (min/max per pixel column)
-//! before drawing, so a fast oscillation still shows its true envelope and
-//! runs with millions of samples draw quickly.
-//!
-//! The work is split by job:
-//!
-//! * this file: the public model ([`Style`], [`Series`], [`Panel`],
-//!   [`Figure`], [`PlotError`]) and the entry points [`render`] and
-//!   [`render_to_buffer`];
-//! * `layout.rs`: finite data, panel heights, size checks, padded ranges and
-//!   the plan of a figure (what goes where), all pure computation;
-//! * `ticks.rs`: how many tick labels an axis gets and how they are printed;
-//! * `legend.rs`: legend entries, the head-room that keeps data clear of the
-//!   legend, and drawing the legend;
-//! * `decimate.rs`: min/max decimation of long series;
-//! * `draw.rs`: the plotters drawing of a planned figure.
+//! Figure layer over `plotters`: stacked time-series panels rendered to PNG. A [`Figure`] is a
+//! title, one shared x axis and [`Panel`]s drawn one above the other, each with its own y axis and
+//! legend. A figure is planned first (`layout.rs`, with `ticks.rs`, `legend.rs` and
+//! `decimate.rs`: pure computation) and only then drawn (`draw.rs`); this file holds the public
+//! model and the entry points [`render`] and [`render_to_buffer`].
 
 mod decimate;
 mod draw;

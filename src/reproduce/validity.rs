@@ -1,8 +1,7 @@
-//! The flapper's validity map in REPORT.md: a coarse `vocesc map` of the flapper (ω ×1/4, ×1,
-//! ×4, ×16, ×64, ×256 at k ×1/2 and ×1, 5 s, RK4 at 128 steps per period: about 10 CPU-seconds,
-//! where the default 16 × 16 map takes about two CPU-minutes) and the sentences REPORT.md
-//! writes from its table: from which ω the first-order average describes the loop, and what
-//! the loop does there.
+//! The flapper's validity map in REPORT.md: a coarse `vocesc map` of the flapper (a few ω
+//! multipliers at k ×1/2 and ×1, short and on RK4, so that it is cheap; its cost is in
+//! docs/map.md) and the sentences REPORT.md writes from its table: from which ω the first-order
+//! average describes the loop, and what the loop does there.
 
 use std::path::{Path, PathBuf};
 

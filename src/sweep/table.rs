@@ -1,12 +1,6 @@
 //! `sweep.csv`: one row per case, written (and flushed) as each case finishes, read back to
-//! resume.
-//!
-//! Columns: `case` (its index in the whole sweep), the varied names, `status`, `failed_system`,
-//! `stop_time` (when the run stopped: the divergence time), every metric of `summary.json`
-//! (vectors one column per coordinate, `ripple[x]`; nested objects dotted, `lyapunov.max`), the
-//! steps of both systems, and `message` (why a case failed). Numbers are written as
-//! `summary.json` writes them (shortest text that reads back to the same bits); an empty cell is
-//! JSON's null (no target, not settled, not finite) or a case that has no metrics.
+//! resume. Numbers are written as `summary.json` writes them (shortest text that reads back to the
+//! same bits). Its columns are listed in docs/sweep.md.
 
 use std::io::Write;
 use std::path::Path;

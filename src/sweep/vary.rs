@@ -1,13 +1,8 @@
 //! What a sweep varies: a name of the model file (a gain, a `[parameters]` entry, an initial
-//! value) and the values it takes (`lo:hi:lin|log:n` or a list `a,b,c`).
-//!
-//! Names follow the model file: `k`, `omega`, `c[i]` and `a[i]` (1-based, as the paper's c₁;
-//! plain `c` and `a` for one coordinate) from `[esc]`; a parameter by its name; `initial.q[i]`,
-//! `initial.q_dot[i]`, `initial.u_hat` from `[initial]`. A section prefix (`esc.`,
-//! `parameters.`, `initial.`) may always be written, and must be where a bare name is both a
-//! gain and a parameter. A case is the model file with the varied entries replaced by numbers,
-//! so everything written in terms of a varied parameter (a minimizer, a gain, another
-//! parameter) moves with it, exactly as if the file had been edited.
+//! value, as `vocesc sweep --help` lists them) and the values it takes (`lo:hi:lin|log:n` or a
+//! list `a,b,c`). A case is the model file with the varied entries replaced by numbers, so
+//! everything written in terms of a varied parameter moves with it, as if the file had been
+//! edited.
 
 use vocesc_core::Model;
 
