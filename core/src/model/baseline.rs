@@ -3,7 +3,7 @@
 
 use std::ops::Range;
 
-use super::build::{scalar, scalar_vec, Cx};
+use super::read::{scalar, scalar_vec, Cx};
 use super::schema::{RawBaseline, RawScalar, SScalar, SVec};
 use super::{Model, Parameter};
 use crate::error::Result;

@@ -13,6 +13,7 @@ use crate::expr::Expr;
 pub mod baseline;
 mod build;
 pub mod map;
+mod read;
 mod schema;
 pub mod verify;
 
