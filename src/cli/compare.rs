@@ -23,6 +23,8 @@ pub enum VariantArg {
 }
 
 /// Options of `vocesc compare`.
+// The field docs are the --help text: `[..]` and `<..>` there are plain text, not links or HTML.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(clap::Args)]
 pub struct CompareArgs {
     /// Model file with a [baseline] section, e.g. models/compare_pendulum.toml.

@@ -26,6 +26,8 @@ pub enum AveragedArg {
 }
 
 /// Options of `vocesc simulate`.
+// The field docs are the --help text: `[..]` and `<..>` there are plain text, not links or HTML.
+#[allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 #[derive(clap::Args)]
 pub struct SimulateArgs {
     /// Model file (TOML), e.g. models/mass_spring.toml.
