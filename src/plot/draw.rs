@@ -9,23 +9,17 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use super::data::FigureData;
 use super::layout::{
-    plan_figure, FigureData, FigurePlan, PanelPlan, Trace, DESC_PX, LEFT_MARGIN, PANEL_GAP,
-    RIGHT_MARGIN, TICK_PX, TITLE_BAND, X_BAND,
+    plan_figure, FigurePlan, PanelPlan, Trace, LEFT_MARGIN, PANEL_GAP, RIGHT_MARGIN, TITLE_BAND,
+    X_BAND,
 };
 use super::legend::draw_legend;
+use super::text::{text_style, DESC_PX, FONT, TICK_PX};
 use super::{Figure, REFERENCE_COLOR};
-
-/// Font family resolved through fontconfig (DejaVu Sans on most Linux systems).
-const FONT: &str = "sans-serif";
 
 /// A panel's chart: the panel's data coordinates mapped onto its plot area.
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
-
-/// Black text in the figure font, `px` pixels high.
-pub(super) fn text_style(px: u32) -> TextStyle<'static> {
-    (FONT, px).into_font().color(&BLACK)
-}
 
 /// Plans `fig` (with its finite `data` and panel `heights`) for `root` and
 /// draws it there.

@@ -1,15 +1,15 @@
 //! Layout: what goes where in a figure, worked out before anything is drawn.
 //!
-//! [`prepare`] keeps the finite data of a [`Figure`] and its extents;
-//! [`plan_figure`] turns that into a [`FigurePlan`]: axis ranges, tick
-//! formats, pixel sizes, legends and the decimated points of every series.
-//! Nothing here draws; text is measured through a [`Measure`] lent by the
-//! drawing step, so the plan does not depend on a drawing backend.
+//! [`plan_figure`] turns a figure's finite data ([`FigureData`]) into a
+//! [`FigurePlan`]: axis ranges, tick formats, pixel sizes, legends and the
+//! decimated points of every series. Nothing here draws.
 
+use super::data::{FigureData, PanelData, SeriesData};
 use super::decimate::{decimated, zigzags};
 use super::legend::{legend_headroom, Legend};
+use super::text::{widest, Measure, DESC_PX, TICK_PX};
 use super::ticks::{tick_labels, x_label_count, y_label_count, TickFormat};
-use super::{Figure, Panel, PlotError, Series, Style};
+use super::{Figure, Panel, Style};
 
 /// Height in pixels of the band above the panels that holds the title.
 pub(super) const TITLE_BAND: u32 = 44;
@@ -29,133 +29,11 @@ const MIN_PLOT_WIDTH: u32 = 40;
 /// Largest image accepted, in pixels (guards the pixel buffer size).
 const MAX_PIXELS: u64 = 1 << 27;
 
-/// Tick label size in pixels.
-pub(super) const TICK_PX: u32 = 15;
-/// Axis label size in pixels.
-pub(super) const DESC_PX: u32 = 17;
 /// Title size in pixels.
 const TITLE_PX: u32 = 22;
-/// Legend text size in pixels.
-pub(super) const LEGEND_PX: u32 = 15;
 
 /// Error message for a y range that cannot be mapped to pixels.
 const Y_RANGE_TOO_LARGE: &str = "y range is too large to plot";
-
-/// Measures the width in pixels of a text set in the figure font at the
-/// given pixel size.
-pub(super) type Measure<'a> = &'a dyn Fn(&str, u32) -> Result<u32, String>;
-
-/// Width in pixels of the widest of `texts` at `px` pixels (0 for none).
-///
-/// # Errors
-///
-/// When a text cannot be measured (font problem).
-pub(super) fn widest<'t>(
-    texts: impl IntoIterator<Item = &'t str>,
-    px: u32,
-    measure: Measure,
-) -> Result<u32, String> {
-    let mut w = 0;
-    for text in texts {
-        w = w.max(measure(text, px)?);
-    }
-    Ok(w)
-}
-
-/// Finite data of one series, ready to draw.
-pub(super) struct SeriesData {
-    /// Legend label (empty: not listed).
-    pub(super) label: String,
-    /// Colour and line style.
-    pub(super) style: Style,
-    /// Times of the finite points.
-    pub(super) t: Vec<f64>,
-    /// Values of the finite points.
-    pub(super) y: Vec<f64>,
-}
-
-/// Finite data of one panel and its raw y extent.
-pub(super) struct PanelData {
-    /// The panel's series, in the panel's order.
-    series: Vec<SeriesData>,
-    /// Smallest finite y, reference line included.
-    y_min: f64,
-    /// Largest finite y, reference line included.
-    y_max: f64,
-}
-
-/// Finite data of a whole figure.
-pub(super) struct FigureData {
-    /// One entry per panel, top to bottom.
-    panels: Vec<PanelData>,
-    /// Smallest and largest finite t over all series.
-    x_range: (f64, f64),
-}
-
-/// Keeps the finite points of every series and checks that nothing is empty.
-///
-/// # Errors
-///
-/// [`PlotError::Empty`] for a figure without panels (naming the figure) or a
-/// panel without any finite point (naming the panel's y label).
-pub(super) fn prepare(fig: &Figure) -> Result<FigureData, PlotError> {
-    if fig.panels.is_empty() {
-        return Err(PlotError::Empty(format!(
-            "figure \"{}\" has no panels",
-            fig.title
-        )));
-    }
-    let panels = fig
-        .panels
-        .iter()
-        .map(panel_data)
-        .collect::<Result<Vec<_>, _>>()?;
-    let times = panels.iter().flat_map(|p| &p.series).flat_map(|s| &s.t);
-    Ok(FigureData {
-        x_range: extent(times.copied()),
-        panels,
-    })
-}
-
-/// The finite data of one panel; its y extent covers a finite reference line
-/// too, so the line is always in view.
-fn panel_data(panel: &Panel) -> Result<PanelData, PlotError> {
-    let series: Vec<SeriesData> = panel.series.iter().map(finite_series).collect();
-    if series.iter().all(|s| s.t.is_empty()) {
-        return Err(PlotError::Empty(panel.y_label.clone()));
-    }
-    let reference = panel.reference.iter().map(|(r, _)| *r);
-    let values = series.iter().flat_map(|s| s.y.iter().copied());
-    let (y_min, y_max) = extent(values.chain(reference.filter(|r| r.is_finite())));
-    Ok(PanelData {
-        series,
-        y_min,
-        y_max,
-    })
-}
-
-/// The points of `s` where both `t` and `y` are finite.
-fn finite_series(s: &Series) -> SeriesData {
-    let (t, y) =
-        s.t.iter()
-            .zip(&s.y)
-            .filter(|(t, y)| t.is_finite() && y.is_finite())
-            .map(|(&t, &y)| (t, y))
-            .unzip();
-    SeriesData {
-        label: s.label.clone(),
-        style: s.style,
-        t,
-        y,
-    }
-}
-
-/// Smallest and largest of `values` (`(inf, -inf)` for none).
-fn extent(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-        (lo.min(v), hi.max(v))
-    })
-}
 
 /// Splits `height` into one height per panel (the bottom one also holds the
 /// x-label band, the top one sits under the title band).
@@ -473,7 +351,6 @@ fn thin_if_envelope(trace: &mut Trace, plot_w: u32) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plot::tests::sine_figure;
 
     #[test]
     fn y_range_is_padded_and_constant_is_symmetric() {
@@ -482,14 +359,5 @@ mod tests {
         assert!(lo < 3.0 && hi > 3.0 && ((3.0 - lo) - (hi - 3.0)).abs() < 1e-12);
         assert!(hi - lo < 1.0);
         assert_eq!(padded_range(0.0, 0.0), (-0.5, 0.5));
-    }
-
-    #[test]
-    fn reference_line_widens_the_y_range() {
-        let mut fig = sine_figure(300, 100, 50);
-        fig.panels[0].reference = Some((5.0, String::new()));
-        let data = prepare(&fig).unwrap();
-        assert_eq!(data.panels[0].y_max, 5.0);
-        assert!(data.panels[0].y_min < -0.9);
     }
 }

@@ -5,8 +5,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::draw::text_style;
-use super::layout::{widest, Measure, SeriesData, LEGEND_PX};
+use super::data::SeriesData;
+use super::text::{text_style, widest, Measure, LEGEND_PX};
 use super::{Style, REFERENCE_COLOR};
 
 /// Gap in pixels between the legend box and the plot area's top-right corner.

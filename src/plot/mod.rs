@@ -1,13 +1,16 @@
 //! Figure layer over `plotters`: stacked time-series panels rendered to PNG. A [`Figure`] is a
 //! title, one shared x axis and [`Panel`]s drawn one above the other, each with its own y axis and
-//! legend. A figure is planned first (`layout.rs`, with `ticks.rs`, `legend.rs` and
-//! `decimate.rs`: pure computation) and only then drawn (`draw.rs`); this file holds the public
-//! model and the entry points [`render`] and [`render_to_buffer`].
+//! legend. A figure is first reduced to its finite data (`data.rs`), then planned (`layout.rs`,
+//! with `ticks.rs`, `legend.rs`, `decimate.rs` and the text sizes of `text.rs`: pure
+//! computation), and only then drawn (`draw.rs`); this file holds the public model and the entry
+//! points [`render`] and [`render_to_buffer`].
 
+mod data;
 mod decimate;
 mod draw;
 mod layout;
 mod legend;
+mod text;
 mod ticks;
 
 use std::path::Path;
@@ -15,8 +18,9 @@ use std::path::Path;
 use plotters::backend::RGBPixel;
 use plotters::prelude::*;
 
+use data::prepare;
 pub use decimate::decimate;
-use layout::{check_size, panel_heights, prepare, TITLE_BAND, X_BAND};
+use layout::{check_size, panel_heights, TITLE_BAND, X_BAND};
 
 /// Colour of the reference line (near-black, dashed).
 const REFERENCE_COLOR: RGBColor = RGBColor(60, 60, 60);
