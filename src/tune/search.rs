@@ -182,6 +182,9 @@ impl Tuner {
         })
     }
 
+    /// Predict case `case`: from the averaged system, or, where averaging does not hold (largest
+    /// validity indicator ≥ [`verify::validity::FAILS_FROM`]), from its exact orbit. `None` when
+    /// the case's model is refused.
     pub fn predict(&self, case: usize) -> Option<Prediction> {
         let (model, options) = self.sweep.case_setup(case).ok()?;
         let values = self.sweep.values(case);
