@@ -35,7 +35,7 @@ use vocesc_core::plant::{affine_in, velocity_kinks, velocity_soft_kinks};
 use vocesc_core::quadrature::{gauss_kronrod, Estimate, KinkFinder};
 use vocesc_core::{Model, Plant};
 
-use crate::bracket::Fields;
+use crate::fields::Fields;
 use crate::normal::{rational_to_expr, Atom, Mono, Poly};
 use crate::rational::Rational;
 

@@ -34,7 +34,7 @@ use vocesc_core::average::AveragedField;
 use vocesc_core::expr::{add, mul, Expr, Tape};
 use vocesc_core::{Model, Plant};
 
-use crate::bracket::Fields;
+use crate::fields::Fields;
 use crate::exact::{mono_expr, PHASE};
 use crate::normal::{Atom, Poly};
 

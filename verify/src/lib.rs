@@ -22,17 +22,21 @@
 //! # Ok::<(), vocesc_core::Error>(())
 //! ```
 
+pub mod ad;
 pub mod average;
 pub mod bracket;
 pub mod canon;
 pub mod checks;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod exact;
 pub mod expect;
+pub mod fields;
 pub mod higher;
 pub mod lang;
 pub mod linalg;
 pub mod normal;
+mod number;
 pub mod numeric;
 pub mod pins;
 pub mod rational;

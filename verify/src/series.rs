@@ -28,7 +28,7 @@
 use vocesc_core::expr::{BinOp, Expr, Func};
 use vocesc_core::{Model, Plant};
 
-use crate::bracket::{average_weight, Order};
+use crate::ad::{average_weight, Order};
 
 /// Largest estimated remainder of the series past the cut, relative to the size of the sum, for
 /// which the Taylor form still counts as converged.
@@ -108,7 +108,7 @@ impl Series {
 
     /// The verdict in words, when the Taylor form is not the averaged system (`None` otherwise).
     pub fn problem(&self) -> Option<String> {
-        let g = crate::checks::g;
+        let g = crate::number::g;
         match self {
             Series::Ends { .. } | Series::Converges { .. } => None,
             Series::Diverges {

@@ -5,7 +5,7 @@
 use vocesc_core::expr::Expr;
 
 use super::{g, ranges, CheckResult, Context};
-use crate::bracket::nonsmooth_in;
+use crate::fields::nonsmooth_in;
 use crate::normal::Poly;
 
 /// Total grid points of the A3 check (split evenly over the coordinates J depends on).

@@ -19,7 +19,7 @@ use vocesc_core::{Model, Run};
 
 use super::trajectories::{max_q_error, order, order_reached};
 use super::{compared, g, CheckResult, Verdict};
-use crate::bracket::nonsmooth_in;
+use crate::fields::nonsmooth_in;
 
 /// Lowest acceptable observed order of the lifted trajectory on smooth models (theory: 2).
 pub const MIN_LIFTED_ORDER: f64 = 1.8;

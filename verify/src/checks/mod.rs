@@ -18,6 +18,8 @@ use vocesc_core::integrate::{IntegrateError, Options, Trajectory};
 use vocesc_core::simulate::{run_sampled, Outcome};
 use vocesc_core::{Model, Plant, Run, RunFailure, RunOptions};
 
+pub(crate) use crate::number::g;
+
 use crate::average::ClosedForm;
 use crate::bracket::Derivation;
 
@@ -418,14 +420,6 @@ pub(crate) fn compared(v: f64, op: &str, bound: f64, holds: bool) -> String {
     }
 }
 
-/// Format a number for reports.
-pub(crate) fn g(v: f64) -> String {
-    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
-        format!("{v:.4}")
-    } else {
-        format!("{v:.3e}")
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -10,7 +10,8 @@ use std::fmt::Write;
 use serde_json::{json, Value};
 use vocesc_core::expr::Expr;
 
-use crate::bracket::{Derivation, Zero};
+use crate::ad::Zero;
+use crate::bracket::Derivation;
 use crate::canon::Printer;
 use crate::checks::{g, Verdict};
 use crate::lang::RunInfo;

@@ -181,7 +181,7 @@ pub fn verdict(v: &Verification) -> String {
     match (t_holds, e_holds) {
         (Some(true), Some(true)) => {
             let (t, e) = (traj.unwrap(), equi.unwrap());
-            let g = |n: Option<f64>| n.map(crate::checks::g).unwrap_or_default();
+            let g = |n: Option<f64>| n.map(crate::number::g).unwrap_or_default();
             let mut s = format!(
                 "{head} yes — the loop approaches it as O(1/ω) (observed orders {}, {}) and its \
                  equilibrium is stable (largest Re λ = {})",

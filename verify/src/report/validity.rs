@@ -4,7 +4,7 @@ use std::fmt::Write;
 
 use serde_json::{json, Value};
 
-use crate::checks::g;
+use crate::number::g;
 use crate::validity::{Reading, Validity, FAILS_FROM, HOLDS_BELOW};
 
 /// The text block, printed after the derivation and before the checks.
