@@ -1,23 +1,12 @@
 //! The canonical printed form of an expression, shared by the text, LaTeX and JSON reports.
 //!
-//! An expression is brought to the polynomial normal form of [`crate::normal`] and written back
-//! as a sum of products in a fixed order, so the same field always prints the same way and reads
-//! like the paper (−k·a₁·(x − x_d), 2k(x_d − x)·ẋ):
-//!
-//! - in a product: the numeric coefficient first, then `pi`, then the parameters and gains in
-//!   model order (the model's parameters, then c1…, a1…, k as verify names them), then what
-//!   depends on no state (sign(a2/I_F)), then a factored sum, then the state names in state order,
-//!   then functions of the state; negative powers go to a denominator;
-//! - in a sum: terms by the states they contain (state order, lower powers first), terms free of
-//!   the state last; the sign of each term in front of it;
-//! - like terms and powers are collected (the normal form does that), u·sign(u) is written |u|,
-//!   a factor common to all terms is pulled out (and the sum inside turned so that its first term
-//!   is positive, the sign going in front), and a factor common to some terms is pulled out of
-//!   them when that makes the printed text shorter.
-//!
-//! The printed text is the same expression: it re-parses (core's parser) to the normal form it
-//! came from (`verify/tests/it/canon.rs` checks that on every shipped model). Where the normal
-//! form cannot be computed (overflow, too many terms) the expression is printed as it is.
+//! The one idea: an expression is brought to the polynomial normal form of [`crate::normal`] and
+//! written back as a sum of products in a fixed order (numbers, `pi`, parameters and gains in
+//! model order, state-free factors, factored sums, states, functions of the state; signs in front,
+//! u·sign(u) as |u|, common factors pulled out), so the same field always prints the same way and
+//! reads like the paper. The printed text re-parses to the normal form it came from
+//! (`verify/tests/it/canon.rs`); where the normal form cannot be computed the expression is
+//! printed as it is.
 
 use std::collections::BTreeMap;
 

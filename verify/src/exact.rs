@@ -1,33 +1,14 @@
-//! The exact first-order average ⟨F⟩ of the pulled-back field, in closed form, also where f has
-//! kinks on the dither path (|·|, sign, sat of a velocity).
+//! The exact first-order average ⟨F⟩ of the pulled-back field
+//! F(θ, x) = Z(x + sŶ) − s·(∂Ŷ/∂x)·Z(x + sŶ), s = sin θ, in closed form, also where f has kinks
+//! on the dither path (|·|, sign, sat of a velocity).
 //!
-//! With the flow of Ŷ for time s = sin θ, Φ_s(x) = x + s·Ŷ(x) (exact: Ŷ = (0, A, k J(q)) does not
-//! change along itself), the loop pulled back along the dither is y' = F(θ, y) with
-//!
-//! F(θ, x) = Z(x + s Ŷ(x)) − s·(∂Ŷ/∂x)·Z(x + s Ŷ(x)),  s = sin θ,
-//!
-//! and its first-order average is ⟨F⟩ = (1/2π)∫ F dθ. Each component of F is expanded into
-//! monomials (normal form of [`crate::normal`], where |u| = u·sign(u)) and every monomial is
-//! averaged on its own:
-//!
-//! - s^n times factors free of s: ⟨sin^n θ⟩ = (n−1)!!/n!! for even n, 0 for odd n;
-//! - s^n·sign(α + β s) (one kink argument, affine in s; all velocities move as v + A s): the
-//!   phase splits where α + β sin θ = 0, and integrating sin^n over each arc gives
-//!   ⟨s^n sign(α + β s)⟩ = sign(β)^n·K_n(σ), σ = sat(α/|β|), with
-//!   K_0 = (2/π)·asin σ, K_1 = (2/π)·√(1 − σ²),
-//!   K_n = (2/(nπ))·(−σ)^{n−1}·√(1 − σ²) + ((n−1)/n)·K_{n−2}.
-//!   sat makes this one formula for every state: for |α| ≥ |β| the dither never reaches the kink
-//!   and it reduces to sign(α)·⟨s^n⟩. E.g. ⟨|v + A s|⟩ = (2/π)(v·asin(v/A) + √(A² − v²)) for
-//!   |v| ≤ A and |v| otherwise, ⟨sign(v + A s)⟩ = (2/π)·asin(v/A);
-//! - sin/cos of an argument affine in s, times s^0 or s^1 (Bessel functions):
-//!   ⟨sin(α + β s)⟩ = J₀(β) sin α, ⟨cos(α + β s)⟩ = J₀(β) cos α, ⟨s sin(α + β s)⟩ = J₁(β) cos α,
-//!   ⟨s cos(α + β s)⟩ = −J₁(β) sin α;
-//! - anything else (two different kinks in one monomial, s inside another function, …) is kept
-//!   as a term of F and averaged numerically ([`ExactField`]: core's adaptive Gauss–Kronrod rule,
-//!   split where a kink or steep argument of those terms changes sign, with an error estimate);
-//!   each such term is listed with the reason.
-//!
-//! The result is independent of core's quadrature average and is checked against it (check 2).
+//! The one idea: each component of F is expanded into monomials (normal form of
+//! [`crate::normal`], where |u| = u·sign(u)) and every monomial is averaged on its own — s^n by its
+//! moment, s^n·sign(α + β s) by splitting the phase where the kink argument crosses 0 (one formula
+//! for every state through sat), sin/cos of an argument affine in s by Bessel functions — and
+//! anything else is kept as a labelled term averaged numerically ([`ExactField`]). The formulas are
+//! in `docs/verify.md`. The result is independent of core's quadrature average and is checked
+//! against it (check 2).
 
 use vocesc_core::average::AveragedField;
 use vocesc_core::expr::{add, call, div, mul, neg, sub, Expr, Func, Tape};
@@ -261,7 +242,8 @@ fn two_over_pi() -> Expr {
     div(Expr::Num(2.0), Expr::sym("pi"))
 }
 
-/// K_n(σ) of the module doc.
+/// K_n(σ), with ⟨s^n sign(α + β s)⟩ = sign(β)^n·K_n(σ), σ = sat(α/|β|): K_0 = (2/π)·asin σ,
+/// K_1 = (2/π)·√(1 − σ²), K_n = (2/(nπ))·(−σ)^{n−1}·√(1 − σ²) + ((n−1)/n)·K_{n−2}.
 fn kink_moment(n: i64, sigma: &Expr) -> Expr {
     let root = || {
         call(

@@ -1,25 +1,11 @@
 //! Expectations declared in a model file's `[verify]` table, and the outcome of each check
 //! against them.
 //!
-//! ```toml
-//! [verify.expect.trajectories]             # a check id: brackets, closed_form, trajectories,
-//! verdict = "fail"                         #   equilibrium, assumptions, higher_order; only
-//! reason = "what fails, with the numbers"  #   "fail" is accepted
-//! failing = ["order_1w_2w", "order_2w_4w"] # exactly the sub-criteria that fail
-//! # Each number: its measured value and a two-sided tolerance, `rel` (of |value|) and/or `abs`.
-//! numbers = { max_q_error_4w = { value = 188.77, rel = 0.05 }, order_2w_4w = { value = -0.0024, abs = 0.05 } }
-//! ```
-//!
-//! Every check reports its sub-criteria ([`crate::checks::Criterion`]: `order_1w_2w`,
-//! `equilibrium_found`, ...) and fails when one of them fails. A declared failure is accepted
-//! only while the check fails in exactly the declared way: every sub-criterion listed in
-//! `failing` fails, every other one holds, and every declared number lies within
-//! value ± max(`abs`, `rel`·|value|) (a NaN or infinite value must be measured as such). Otherwise
-//! the outcome is a failure that names each number or sub-criterion that moved, with the place in
-//! the model file where it is declared; a number moving in either direction is noticed, so a fix
-//! shows up as well as a regression. Names that the check does not report are located errors
-//! (exit status 2) that list the valid ones, and so are the removed one-sided bounds `at_least` /
-//! `at_most` (core refuses them, showing this form).
+//! The one idea: a declared failure is two-sided. It is accepted only while the check fails in
+//! exactly the declared way — the sub-criteria listed in `failing` fail, every other one holds,
+//! and every declared number lies within value ± max(`abs`, `rel`·|value|) — so a fix shows up as
+//! well as a regression. Names the check does not report are located errors (exit status 2). The
+//! format, with an example, is in `docs/verify.md` and `models/README.md`.
 
 use vocesc_core::model::verify::ExpectEntry;
 use vocesc_core::{Model, SourceLocation};

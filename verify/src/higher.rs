@@ -1,31 +1,13 @@
 //! Higher-order averaging of the pulled-back loop: the O(1/ω) term of the averaged field
 //! vanishes under one sine dither, and the first correction that does not, O(1/ω²).
 //!
-//! In the fast time τ = ωt the pulled-back loop ([`crate::exact`]) is dy/dτ = ε·F(τ, y),
-//! ε = 1/ω, with F 2π-periodic in τ through s = sin τ only. The near-identity transformation
-//! y = z + ε·u₁(τ, z) + ε²·u₂(τ, z) (Sanders, Verhulst & Murdock, ch. 2–3) turns it into
-//! dz/dτ = ε·g₁(z) + ε²·g₂(z) + ε³·g₃(z) + O(ε⁴), order by order:
-//!
-//! - ∂u₁/∂τ = F − g₁,  g₁ = ⟨F⟩ (the first-order average);
-//! - ∂u₂/∂τ = DF·u₁ − Du₁·g₁ − g₂,  g₂ = ⟨DF·u₁⟩;
-//! - g₃ = ⟨DF·u₂ + ½·D²F(u₁, u₁)⟩,
-//!
-//! with u₁, u₂ the zero-mean antiderivatives (D = ∂/∂z; ⟨Du₁⟩ = ⟨Du₂⟩ = 0). **g₂ vanishes for one
-//! sine dither:** τ ↦ π − τ keeps sin τ, so F(π − τ) = F(τ) while the zero-mean antiderivative
-//! turns sign, u₁(π − τ) = −u₁(τ); hence ⟨DF·u₁⟩ = −⟨DF·u₁⟩ = 0. In the slow time the averaged
-//! field is therefore z' = g₁ + g₃/ω² with no 1/ω term, and the lifted trajectory
-//! x ≈ Φ_{sin ωt}(z + u₁/ω + u₂/ω²) (Φ_s = the flow of Ŷ, x + s·Ŷ) follows the loop to O(1/ω³)
-//! on a fixed horizon, against O(1/ω²) for the first-order lift Φ(z + u₁/ω) with z' = g₁.
-//!
-//! Two routes compute the same terms:
-//! - [`Symbolic`], when every component of F is a polynomial in s (f smooth in the velocities,
-//!   so no kink moves with the dither): F is a trigonometric polynomial in τ, and the means,
-//!   antiderivatives and products above are exact operations on its harmonics; z-derivatives are
-//!   core's structural derivatives; g₂ ≡ 0 is decided by the normal form of [`crate::normal`].
-//! - [`Spectral`], for any f: F, DF and D²F (structural, almost everywhere at kinks) at N phases
-//!   τ_j = 2πj/N; means are sample means and antiderivatives are taken harmonic by harmonic of
-//!   the discrete Fourier series (spectrally accurate for smooth f; at a kink the harmonics decay
-//!   only algebraically, which the report says).
+//! In the fast time τ = ωt the loop is dy/dτ = ε·F(τ, y), ε = 1/ω; the near-identity
+//! transformation y = z + ε·u₁ + ε²·u₂ (Sanders, Verhulst & Murdock, ch. 2–3) gives
+//! dz/dτ = ε·g₁ + ε²·g₂ + ε³·g₃ + …, with g₁ = ⟨F⟩, g₂ = ⟨DF·u₁⟩,
+//! g₃ = ⟨DF·u₂ + ½·D²F(u₁, u₁)⟩ and u₁, u₂ zero-mean antiderivatives. The one idea: τ ↦ π − τ
+//! keeps sin τ and turns u₁ around, so g₂ = 0 and the slow field is z' = g₁ + g₃/ω². Two routes
+//! compute the same terms: [`Symbolic`] (exact harmonics, when F is polynomial in sin τ) and
+//! [`Spectral`] (N phases, any f).
 
 use std::collections::BTreeMap;
 use std::f64::consts::TAU;
@@ -34,8 +16,8 @@ use vocesc_core::average::AveragedField;
 use vocesc_core::expr::{add, mul, Expr, Tape};
 use vocesc_core::{Model, Plant};
 
-use crate::fields::Fields;
 use crate::exact::{mono_expr, PHASE};
+use crate::fields::Fields;
 use crate::normal::{Atom, Poly};
 
 /// One harmonic of a trigonometric polynomial in τ: cos kτ (k = 0: the constant) or sin kτ.

@@ -1,18 +1,18 @@
 //! # verify — the paper's Lie brackets and closed-form averaged system, derived and checked
 //!
 //! For a model file (see `models/README.md`), [`bracket::derive`] forms the drift Z and the
-//! dither field Ŷ of paper eq. (3) with the parameters kept as symbols, computes
-//! ad_Ŷ^j Z = \[Ŷ, ad_Ŷ^{j−1} Z\] (convention of eq. lie_bracket) until it is identically zero, and
-//! the closed-form average Z + Σ_{j even} (⟨sin^j⟩/j!)·ad_Ŷ^j Z (eq. x̄-dot when ad³ = 0).
-//! "Identically zero" is decided by the canonical polynomial normal form of [`normal`]; the
-//! e-graph ([`lang`], crate `egg`) only makes the printed expressions short. The five
-//! [`checks`] then test the derivation numerically against core's physics — the drift and dither
-//! field of its `ClosedLoop`, its `Plant`, its exact quadrature average and its simulator.
+//! dither field Ŷ of paper eq. (3) with the parameters kept as symbols ([`fields`]), computes
+//! ad_Ŷ^j Z = \[Ŷ, ad_Ŷ^{j−1} Z\] until it is identically zero ([`ad`]), and the closed-form
+//! average Z + Σ_{j even} (⟨sin^j⟩/j!)·ad_Ŷ^j Z (eq. x̄-dot when ad³ = 0). "Identically zero" is
+//! decided by the normal form of [`normal`]; the e-graph ([`lang`], crate `egg`) only makes the
+//! printed expressions short. The seven [`checks`] then test the derivation numerically against
+//! core's physics; what each does is in `docs/verify.md`.
 //!
-//! The symbolic derivation ([`bracket`], [`lang`], [`normal`]) is deliberately independent of
-//! core's `EscLaw` and `Plant`: it restates eq. (3) from the model's expressions, so that the
-//! numerical checks compare core against a second statement of the law rather than against
-//! itself. [`cli`] is the command line (`verify MODEL`, or `vocesc verify MODEL`).
+//! The one idea: the symbolic derivation is deliberately independent of core's `EscLaw` and
+//! `Plant` — it restates eq. (3) from the model's expressions — so the checks compare core against
+//! a second statement of the law rather than against itself. The command line (`verify MODEL`,
+//! or `vocesc verify MODEL`) is the module `cli`, behind the default feature `cli`: the library
+//! builds without clap, anyhow and indicatif.
 //!
 //! ```
 //! let model = vocesc_core::Model::parse(
@@ -193,7 +193,7 @@ pub enum Stage {
     /// The runs the checks share: the full loop and core's exact first-order average at the
     /// model's ω, and the closed form on the same output times.
     BaseRun,
-    /// Check `number` (1–7) of [`checks::ALL`], `id` as in [`checks::CHECK_IDS`].
+    /// Check `number` (1–7) of [`checks::run_all`], `id` as in [`checks::CHECK_IDS`].
     Check {
         /// Its number, 1–7.
         number: usize,
@@ -210,7 +210,7 @@ impl std::fmt::Display for Stage {
             Stage::Check { number, id } => write!(
                 f,
                 "check {number} of {}: {}",
-                checks::ALL.len(),
+                checks::CHECK_IDS.len(),
                 report::short::short_title(id)
             ),
         }
@@ -289,12 +289,11 @@ fn checked(
         timings.base_run = t.elapsed().as_secs_f64();
         base_failure = cx.base.as_ref().err().map(|e| e.to_string());
         let mut raw = Vec::new();
-        for (i, (check, id)) in checks::ALL.iter().zip(checks::CHECK_IDS).enumerate() {
-            progress(Stage::Check { number: i + 1, id });
-            let t = Instant::now();
-            let mut r = check(&cx);
+        for (mut r, seconds) in
+            checks::run_all(&cx, |number, id| progress(Stage::Check { number, id }))
+        {
             r.list_criteria();
-            timings.checks.push((r.id, t.elapsed().as_secs_f64()));
+            timings.checks.push((r.id, seconds));
             raw.push(r);
         }
         expectations.validate(&raw)?;

@@ -1,29 +1,13 @@
 //! Whether the bracket series Σ_j ⟨sin^j θ⟩/j!·ad_Ŷ^j Z (the paper's Taylor form, cut at the
 //! maximum order) converges, when ad^j Z does not vanish.
 //!
-//! The series is the Taylor series in the dither amplitude of the pulled-back field
-//! F(θ, x) = Z(x + sŶ) − s·∂Ŷ/∂x·Z(x + sŶ), s = sin θ ∈ [−1, 1] ([`crate::exact`]), and it
-//! reaches the velocities only (the dither moves q̇ by A·s; û enters Z linearly). So it converges
-//! on the whole sweep exactly when f is analytic in s on a disc of radius > 1, and two estimates
-//! say whether it is:
-//!
-//! - **the radius**, from the non-polynomial factors of f whose argument P moves with the dither
-//!   (P(s) = α + β·s, β = Σ_i ∂P/∂q̇_i·A_i): tanh P has poles at P = ±iπ/2 (radius π/2 in P, the
-//!   nearest over every real α), atan P branch points at ±i (1), tan P poles at the odd multiples
-//!   of π/2, 1/P, ln P, √P and P^e (e not a natural number) a singularity at P = 0, asin P at ±1
-//!   (the last three: the distance from α at the sampled state); exp, sin, cos, sinh, cosh and
-//!   the Bessel functions are entire. The radius in s is that distance over |β|: for
-//!   tanh(κ·q̇), π/(2|κ|) in q̇ against the dither's reach |A|. abs, sign and sat are kinks, which
-//!   the bracket series takes almost everywhere and [`crate::exact`] splits exactly; they are
-//!   not judged here;
-//! - **the ratio of successive terms**: the largest component of (⟨sin^j⟩/j!)·ad^j Z at the
-//!   sampled states (the initial state and the minimizer at rest), for the last two even orders
-//!   kept; a ratio ≥ 1 diverges, and a geometric tail (ratio r: last·r/(1 − r)) above
-//!   [`CUT_TOLERANCE`] of the sum's size has not converged at the cut.
-//!
-//! Either estimate alone decides "diverges"; the radius is reported first because it names the
-//! factor. When the series diverges or has not converged, the Taylor form is not the averaged
-//! system: the reports show the exact average ⟨F⟩ instead, and the checks integrate it.
+//! The one idea: the series is the Taylor series of the pulled-back field in the dither amplitude
+//! s = sin θ ∈ [−1, 1], so it converges on the whole sweep exactly when f is analytic in s on a
+//! disc of radius > 1. Two estimates decide: the radius of f's non-polynomial factors whose
+//! argument moves with the dither (tanh, atan, tan, 1/P, ln, √, P^e, asin; kinks are left to
+//! [`crate::exact`]) against the dither's reach, and the ratio of the last two even terms with the
+//! tail it implies ([`CUT_TOLERANCE`]). Where the series diverges or has not converged, the Taylor
+//! form is not the averaged system: the reports show the exact average instead.
 
 use vocesc_core::expr::{BinOp, Expr, Func};
 use vocesc_core::{Model, Plant};

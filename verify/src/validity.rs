@@ -1,94 +1,23 @@
 //! Validity indicators: dimensionless numbers, from the model alone, that say how far a loop is
 //! from the regime where first-order averaging describes it (issue 9, part 4).
 //!
-//! # What is measured
-//! Pulled back along the dither (s = sin ωt), the loop state y = (q, q̇, û) obeys y' = F(θ, y),
-//!
-//! F = (q̇ + A s,  f(q, q̇ + A s) + C(û + k J(q) s),  −k s ∇J(q)·(q̇ + A s))
-//!
-//! (the transformed field of [`crate::exact`]). First-order averaging replaces F by its phase
-//! mean ⟨F⟩; it is accurate when F changes little over one dither period T = 2π/ω along the
-//! solution, i.e. when T·L ≪ 1 for a Lipschitz constant L of F in y. The Jacobian ∂F/∂y has
-//! blocks of different units (q, q̇ and û have their own), so a single norm of it depends on the
-//! units chosen. What does not depend on units are its **cycles**: a product of entries
-//! ∂F_a/∂y_b·∂F_b/∂y_c·…·∂F_z/∂y_a around a closed path, of units 1/sᵐ for a path of m
-//! entries; its m-th root is a rate, and T times that rate is dimensionless. Each indicator below
-//! is one cycle of ∂F/∂y (or the spectral radius of a block, which is built from the block's
-//! cycles), named for the physics it carries:
-//!
-//! | term | cycle of ∂F/∂y | number |
-//! |---|---|---|
-//! | damping/drag | q̇ → q̇ (∂F_q̇/∂q̇ = ∂f/∂q̇) | T·ρ(∂f/∂q̇) |
-//! | stiffness | q → q̇ → q (∂f/∂q · I) | T·√ρ(∂f/∂q) |
-//! | learning loop gain | q̇ → û → q̇ (−k s ∇J · C) | T·√(k·\|C·∇J\|) |
-//! | learning rate | q → û → q̇ → q (−k s (q̇ + A s)ᵀ∇²J · C · I) | T·(k·max_s \|s·(q̇ + A s)ᵀ∇²J C\|)^⅓ |
-//! | resonance | the linearized plant driven at ω | ρ((K − ω²I + iωB)⁻¹(K + iωB)) |
-//! | plant faster than the dither | the linearized plant's fastest mode ω_n = max \|λ\| | 2ω_n/ω |
-//!
-//! The rest of the block ∂F_q̇/∂q, C·k s ∇Jᵀ, closes the cycle q → q̇ → q with the same
-//! magnitude k·|s|·|C·∇J| as the loop-gain cycle, so it is not counted twice.
-//! ρ is the spectral radius (similarity invariant, so unit free for n > 1 too). The first four
-//! are maximized over s ∈ [−1, 1] (33 phases) at the representative states: the initial state
-//! and the minimizer q* (coordinates without one keep their initial value) at q̇ = 0. Derivatives
-//! of f are central differences on core's [`Plant::f`]; a stencil that straddles a kink of f
-//! ([`Plant::kinks`]) is skipped, and the damping term also takes the phase-mean damping
-//! ∂⟨f⟩/∂q̇ of core's kink-split [`QuadratureAverage::mean_f`], which is finite at a Coulomb
-//! friction kink (the describing-function gain 2μ/(πA)) where the pointwise derivative is not.
-//!
-//! The resonance term asks how much the plant itself bends the dither: averaging assumes the
-//! force A·ω cos ωt goes entirely into velocity, q̇ ≈ q̄̇ + A sin ωt (pure inertia). For the
-//! plant linearized at the state, q̈ = −K q − B q̇ + u with K = −∂⟨f⟩/∂q and B = −∂⟨f⟩/∂q̇,
-//! the velocity response to the dither is (iω)²(K − ω²I + iωB)⁻¹ times the inertial one; the
-//! term is the spectral radius of the relative deviation, (K − ω²I + iωB)⁻¹(K + iωB). It is
-//! ≈ ω_n²/ω² + β/ω far above the natural frequencies and peaks near ω = ω_n (the shipped
-//! `compare_mass_spring` runs at ω = 3.2 against ω_n = √10: 1.18).
-//!
-//! The last term says in words what the stiffness and damping terms imply: averaging needs the
-//! dither faster than the plant, and from ω_n = ω/2 on (2ω_n/ω ≥ 1) the plant's fastest mode
-//! follows the dither instead of averaging it (a spring k = 10⁴ against ω = 50: ω_n = 100,
-//! 2ω_n/ω = 4). With |λ| ≤ B + √K it is at most (2/π)·max(damping, stiffness), so it never
-//! decides the reading alone; it names the cause.
-//!
-//! All terms scale as 1/ω for large ω (the resonance term as 1/ω or faster), so doubling ω
-//! halves the largest one.
-//!
-//! # Reading, and why these thresholds
-//! [`Reading`]: *averaging holds* when the largest number is below [`HOLDS_BELOW`] = 0.1,
-//! *marginal* up to [`FAILS_FROM`] = 1, *does not hold* from 1 on, naming the largest term.
-//! T·L = 1 means the fastest rate of the pulled-back field is ω/2π, i.e. the field changes by a
-//! factor e within one dither period: there is no time-scale separation left to average over.
-//! Measured over the shipped models at ω, 2ω and 4ω (check 3's runs; the relative error is
-//! max_t |q_i − q̄_i| over the loop's range of q_i, worst coordinate, of core's exact
-//! first-order average against the full loop; `verify/tests/it/validity.rs`):
-//!
-//! | largest number | cases | relative error |
-//! |---|---|---|
-//! | < 0.1 (holds) | friction_drag 4ω (0.079) | 0.007 |
-//! | 0.1 – 1 (marginal) | mass_spring, the pendulums, friction_drag (0.16 – 0.97) | 0.007 – 0.063 |
-//! | ≥ 1 (does not hold) | compare_mass_spring(_cubic) (2.5 – 118), the flappers (1.26 – 5.3) | 0.12 – 7.7 |
-//! | ≥ 1 (false alarm) | compare_pendulum, inverted_pendulum at ω (1.26, linear damping β·T) | 0.038 |
-//!
-//! So: "holds" has meant an error below 1% of the distance travelled, "marginal" a few percent
-//! (averaging is usable and its error still visibly O(1/ω)), and every case with an error of 10%
-//! or more — exactly the models whose check 3 is a declared expected failure — reads "does not
-//! hold". The one overlap is linear damping: the pendulums at ω = 50 have β·T = 1.26 and only a
-//! 3.8% error, the flappers at 4ω (wing drag 2k_d2·|φ̇|·T = 1.26 – 1.32) are off by several
-//! ranges. A linear damper shifts the dither's phase without rectifying it; the nonlinear drag
-//! turns the dither into a mean force. A threshold cannot separate equal numbers, so the reading
-//! errs on the side of "does not hold" there.
-//!
-//! Spearman's rank correlation of the largest number with the relative error is 0.83 over all
-//! 27 cases and 0.90 without the flappers, whose error *grows* with ω (the z error of ~10 m does
-//! not shrink, check 3's declared failure) while every number here falls as 1/ω; the test pins
-//! both, and the per-model values.
+//! The one idea: pulled back along the dither, the loop is y' = F(θ, y), and averaging needs F
+//! to change little within one dither period T. ∂F/∂y mixes units (q, q̇, û), but its cycles —
+//! products of entries around a closed path, to the power one over its length — are rates, so
+//! T times each is unit free. Each [`Term`] is one such cycle (damping, stiffness, learning loop
+//! gain, learning rate), the plant's resonance with the dither, or the plant's speed against the
+//! dither; [`Reading`] names the largest against [`HOLDS_BELOW`] and [`FAILS_FROM`]. The table of
+//! terms, why these thresholds and what they measured on the shipped models are in
+//! `docs/verify.md`; `verify/tests/it/validity.rs` pins the rank correlation with check 3's
+//! errors.
 
 use nalgebra::{Complex, DMatrix};
 use vocesc_core::average::QuadratureAverage;
 use vocesc_core::{EscLaw, Model, Plant};
 
-/// Below this largest number, "averaging holds" (module doc).
+/// Below this largest number, "averaging holds" (why: docs/verify.md).
 pub const HOLDS_BELOW: f64 = 0.1;
-/// From this largest number on, "averaging does not hold" (module doc).
+/// From this largest number on, "averaging does not hold" (why: docs/verify.md).
 pub const FAILS_FROM: f64 = 1.0;
 /// Phases s = cos(jπ/PHASES), j = 0..=PHASES, at which the orbit terms are evaluated.
 pub const PHASES: usize = 32;

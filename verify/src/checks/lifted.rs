@@ -1,18 +1,11 @@
 //! The lifted trajectory (core's [`vocesc_core::lifted`]) held against the full loop, for
 //! check 3, and the ripple it predicts at the averaged equilibrium, for check 4.
 //!
-//! Check 3 already runs the full loop and core's quadrature average at ω, 2ω and 4ω; for each,
-//! the averaged system is integrated once more from the shifted start z(0) = x(0) − w(0, x(0))/ω
-//! (the lift must reproduce x(0) exactly, and an unshifted start would cost an O(1/ω) error) and
-//! lifted on the same output samples. On models whose f and J are smooth the lifted error must
-//! fall at least as (1/ω)^[`MIN_LIFTED_ORDER`]; with abs/sign the orders are reported as
-//! measured.
-//!
-//! Check 4 compares the predicted ripple at the quadrature average's equilibrium with the
-//! measured ripple of the base run. The comparison is a criterion only when check 3 passed on the
-//! same model (the averaged system describes the loop there); check 3 leaves its verdict in the
-//! shared [`super::Context`] for it (the checks run in order; recomputing check 3 would double
-//! its cost).
+//! Check 3 integrates the averaged system once more per ω from the shifted start
+//! z(0) = x(0) − w(0, x(0))/ω (the one state that lifts to x(0)); on smooth f and J the lifted
+//! error must fall at least as (1/ω)^[`MIN_LIFTED_ORDER`]. Check 4's ripple comparison is a
+//! criterion only when check 3 passed on the same model: check 4 is handed check 3's verdict as an
+//! argument ([`super::run_all`]).
 
 use vocesc_core::lifted::{Lift, DEFAULT_PHASES};
 use vocesc_core::{Model, Run};

@@ -4,9 +4,11 @@
 mod assumptions;
 mod brackets;
 mod closed_form;
+mod decay;
 mod equilibrium;
 mod higher;
 mod lifted;
+mod newton;
 mod periodic_orbit;
 mod trajectories;
 
@@ -225,9 +227,6 @@ pub struct Context<'a> {
     pub closed_run: Result<Trajectory, RunError>,
     /// The runs at 2ω and 4ω, made on first use and shared by checks 3 and 6.
     scaled: [std::sync::OnceLock<Result<Run, RunError>>; 2],
-    /// Check 3's verdict, left for check 4 (whose ripple criterion applies only where the
-    /// averaged system describes the loop); the checks run in order.
-    pub(crate) trajectories_verdict: std::sync::OnceLock<Verdict>,
     /// Check 4's averaged equilibrium and its linearization, left for check 7 (which sets them
     /// against the exact periodic orbit).
     pub(crate) averaged_equilibrium: std::sync::OnceLock<AveragedEquilibrium>,
@@ -343,7 +342,6 @@ impl<'a> Context<'a> {
             base,
             closed_run,
             scaled: Default::default(),
-            trajectories_verdict: std::sync::OnceLock::new(),
             averaged_equilibrium: std::sync::OnceLock::new(),
         })
     }
@@ -383,19 +381,34 @@ impl<'a> Context<'a> {
     }
 }
 
-/// One check: its result on a context.
-pub type Check = fn(&Context) -> CheckResult;
-
-/// Every check, in the order of its id (1–7) and of the report.
-pub const ALL: [Check; 7] = [
-    check_brackets,
-    check_closed_form,
-    check_trajectories,
-    check_equilibrium,
-    check_assumptions,
-    check_higher_order,
-    check_periodic_orbit,
-];
+/// Run every check on `cx`, in the order of its number (1–7, as [`CHECK_IDS`]) and of the
+/// report, telling `starting` each check's number and id as it starts; each result with its
+/// wall time (s). This is the one place the order and the data between the checks are
+/// written: check 4 takes check 3's verdict as an argument.
+pub fn run_all(
+    cx: &Context,
+    mut starting: impl FnMut(usize, &'static str),
+) -> Vec<(CheckResult, f64)> {
+    let mut done = Vec::with_capacity(CHECK_IDS.len());
+    let mut run = |check: &dyn Fn() -> CheckResult| {
+        let number = done.len() + 1;
+        starting(number, CHECK_IDS[number - 1]);
+        let t = std::time::Instant::now();
+        let r = check();
+        debug_assert_eq!((r.number, r.id), (number, CHECK_IDS[number - 1]));
+        let verdict = r.verdict;
+        done.push((r, t.elapsed().as_secs_f64()));
+        verdict
+    };
+    run(&|| check_brackets(cx));
+    run(&|| check_closed_form(cx));
+    let trajectories = run(&|| check_trajectories(cx));
+    run(&|| check_equilibrium(cx, Some(trajectories)));
+    run(&|| check_assumptions(cx));
+    run(&|| check_higher_order(cx));
+    run(&|| check_periodic_orbit(cx));
+    done
+}
 
 /// Per-component (min, max) of a trajectory.
 pub(crate) fn ranges(traj: &Trajectory) -> Vec<(f64, f64)> {
@@ -419,7 +432,6 @@ pub(crate) fn compared(v: f64, op: &str, bound: f64, holds: bool) -> String {
         format!("{}, not {op} {}", g(v), g(bound))
     }
 }
-
 
 #[cfg(test)]
 mod tests {

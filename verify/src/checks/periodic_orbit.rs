@@ -1,27 +1,12 @@
 //! Check 7: the loop's exact periodic steady state (core's [`vocesc_core::orbit`]) at ω, 2ω and
-//! 4ω, against what averaging predicts for it, with the observed orders in 1/ω:
+//! 4ω, against what averaging predicts for it — check 4's averaged equilibrium against the orbit's
+//! mean, the predicted ripple against its peak-to-peak, the averaged decay rate against the Floquet
+//! rate −ln max|μ|/T — with the observed orders in 1/ω (at least [`MIN_ORDER`]).
 //!
-//! - the averaged equilibrium x̄* (check 4's) against the orbit's period mean, per coordinate
-//!   (a cyclic coordinate by its velocity: the drift per period over T);
-//! - the predicted ripple, 2|A_i|/ω and the lifted trajectory's at the averaged equilibrium
-//!   ([`vocesc_core::lifted::Lift::predicted_ripple`]), against the orbit's peak-to-peak ripple
-//!   of q_i (a cyclic position's with its drift taken out);
-//! - the averaged linearization's slowest decay rate (check 4's −Re λ, a growth rate where it is
-//!   negative) against the Floquet rate −ln max|μ| / T, and whether both call the steady state
-//!   stable.
-//!
-//! Theory (one sine dither, smooth f and J): the averaged field has no O(1/ω) term, so the mean
-//! offset and the ripple's relative error fall as 1/ω² and the Floquet rate's error at least as
-//! 1/ω; the criteria ask for [`MIN_ORDER`], the order check 3 asks of the trajectories. An error
-//! already at the orbit's own accuracy (its Newton residual and the integrator's tolerance,
-//! amplified by 1/|1 − max|μ||) has no order to measure: such a criterion holds and says so
-//! (mass_spring's mean offset is 0 by symmetry). An orbit that is not found, or a loop that
-//! diverges within a period, leaves the check not carried out and undetermined: the averaged
-//! system is then not contradicted, only not tested.
-//!
-//! Cost: each orbit is a few Newton steps of one period each; the guesses are tried in turn,
-//! within [`MAX_ITERATIONS`] Newton iterations, [`MAX_STEPS_PER_PERIOD`] integrator steps per
-//! period and a wall-time budget of [`BUDGET_SECONDS`] for the whole check.
+//! The one idea: an error already at the orbit's own accuracy (its Newton residual and the
+//! integrator's tolerance, amplified by 1/|1 − max|μ||) has no order to measure, so such a
+//! criterion holds and says so; an orbit that is not found leaves the check undetermined. Cost is
+//! bounded by [`MAX_ITERATIONS`], [`MAX_STEPS_PER_PERIOD`] and [`BUDGET_SECONDS`].
 
 use std::time::Instant;
 
@@ -222,8 +207,9 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
     let n = model.n();
     let names = model.state_names();
     if cx.averaged_equilibrium.get().is_none() {
-        // Check 4 leaves its equilibrium here when the checks run in order.
-        let _ = super::check_equilibrium(cx);
+        // Check 4 leaves its equilibrium here when the checks run in order; its ripple
+        // criterion (the only part that reads check 3's verdict) is not used here.
+        let _ = super::check_equilibrium(cx, None);
     }
     let averaged = cx
         .averaged_equilibrium

@@ -214,7 +214,6 @@ pub fn check_trajectories(cx: &Context) -> CheckResult {
          (smooth f only): observed order ≥ {}",
         lifted::MIN_LIFTED_ORDER
     );
-    let _ = cx.trajectories_verdict.set(r.verdict);
     if closed_ok && !lifted_ok {
         r.note = Some(
             "The closed form converges at first order, but the lifted trajectory does not reach \

@@ -104,7 +104,7 @@ fn check_line(out: &mut String, r: &CheckResult, o: &Outcome, style: Style, widt
 }
 
 /// A check's name in the one-line view.
-pub(crate) fn short_title(id: &str) -> &'static str {
+pub fn short_title(id: &str) -> &'static str {
     match id {
         "brackets" => "brackets",
         "closed_form" => "exact average",

@@ -237,7 +237,7 @@ fn check_1_reports_the_states_it_skipped_at_a_kink() {
 #[test]
 fn check_4_keeps_the_best_newton_start_of_the_quadrature_reference() {
     let model = shipped("flapper", None);
-    let r = with_context(&model, check_equilibrium);
+    let r = with_context(&model, |cx| check_equilibrium(cx, None));
     let residual = r
         .number("quadrature_residual")
         .expect("a quadrature reference");
@@ -266,7 +266,7 @@ fn check_4_keeps_the_best_newton_start_of_the_quadrature_reference() {
 #[test]
 fn check_4_the_newton_tolerance_scales_with_the_start_residual() {
     let model = shipped("mass_spring", Some(("alpha = 20 ", "alpha = 1e8 ")));
-    let r = with_context(&model, check_equilibrium);
+    let r = with_context(&model, |cx| check_equilibrium(cx, None));
     let residual = r.number("quadrature_residual").unwrap();
     assert!(
         (1e-8..=1e-5).contains(&residual),
@@ -293,7 +293,7 @@ fn check_4_a_start_at_the_equilibrium_to_rounding_is_found() {
          [initial]\nq = [0.1]\nq_dot = [0]\nu_hat = 0.3\n\
          [simulation]\nt_end = 1\nsamples = 101\nintegrator = \"rk4\"\nbound = 0.2\n",
     );
-    let r = with_context(&model, check_equilibrium);
+    let r = with_context(&model, |cx| check_equilibrium(cx, None));
     let residual = r.number("residual").unwrap();
     // 3·0.1 − 0.3 = 2^−54 = 5.55e-17 in doubles.
     assert!(
@@ -312,7 +312,7 @@ fn check_4_a_start_at_the_equilibrium_to_rounding_is_found() {
 #[test]
 fn check_4_the_averaged_equilibrium_sits_on_the_minimizer() {
     let model = shipped("mass_spring", None);
-    let r = with_context(&model, check_equilibrium);
+    let r = with_context(&model, |cx| check_equilibrium(cx, None));
     let offset = r.number("q_offset_from_minimizer").expect("an offset");
     assert!(
         (0.0..=1e-9).contains(&offset),
@@ -336,7 +336,7 @@ fn check_4_an_asymptote_is_no_equilibrium() {
          [initial]\nq = [3]\n\
          [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n",
     );
-    let r = with_context(&model, check_equilibrium);
+    let r = with_context(&model, |cx| check_equilibrium(cx, None));
     let found = r
         .criterion_named("equilibrium_found")
         .expect("the sub-criterion");
@@ -388,7 +388,7 @@ fn check_4_linearizes_mass_spring_to_its_characteristic_polynomial() {
     }
     let root = 0.5 * (lo + hi);
     let model = shipped("mass_spring", None);
-    let r = with_context(&model, check_equilibrium);
+    let r = with_context(&model, |cx| check_equilibrium(cx, None));
     let max_re = r.number("max_real_eigenvalue").unwrap();
     assert!(
         (max_re - root).abs() <= 1e-9,
@@ -460,7 +460,7 @@ fn checks_5_and_4_on_a_constant_j() {
     // eigenvalues −1 ± i and exactly 0 (a zero row). Largest real part 0 is not asymptotic
     // stability. cargo-mutants: `max_re < 0` → `<=` in check 4's wording called it "locally
     // asymptotically stable".
-    let e = with_context(&model, check_equilibrium);
+    let e = with_context(&model, |cx| check_equilibrium(cx, None));
     assert_eq!(
         e.number("max_real_eigenvalue"),
         Some(0.0),
@@ -751,7 +751,7 @@ fn check_4_a_coordinate_without_ripple_agrees() {
             );
             assert_eq!(t.number(&format!("max_q_error_{w}")), Some(x.max(y)), "{w}");
         }
-        check_equilibrium(cx)
+        check_equilibrium(cx, Some(t.verdict))
     });
     assert_eq!(r.number("predicted_ripple_y"), Some(0.0));
     assert_eq!(r.number("measured_ripple_y"), Some(0.0));
@@ -914,7 +914,9 @@ fn check_5_a3_counts_the_points_where_j_falls_below_its_minimum() {
 #[test]
 fn check_4_judges_the_decay_rate_by_measured_over_predicted() {
     use verify::checks::check_equilibrium;
-    let r = with_context(&shipped("mass_spring", None), check_equilibrium);
+    let r = with_context(&shipped("mass_spring", None), |cx| {
+        check_equilibrium(cx, None)
+    });
     let (measured, predicted) = (
         r.number("measured_decay_rate").unwrap(),
         r.number("predicted_decay_rate").unwrap(),
@@ -1017,7 +1019,7 @@ fn check_4_starts_newton_at_several_velocities_of_a_cyclic_coordinate() {
          [initial]\nq = [2, 0]\n\
          [simulation]\nt_end = 5\nsamples = 501\nintegrator = \"rk4\"\n";
     let model = written("check_probe_cyclic", body);
-    let r = with_context(&model, check_equilibrium);
+    let r = with_context(&model, |cx| check_equilibrium(cx, None));
     let found = r.criterion_named("equilibrium_found").unwrap();
     assert!(found.holds, "{} ({:?})", found.text, r.details);
     assert_eq!(r.number("q_offset_from_minimizer"), Some(0.0));
@@ -1045,7 +1047,7 @@ fn check_4_starts_newton_at_negative_velocities_of_a_cyclic_coordinate() {
             root - 0.5
         );
         let model = written(&format!("check_probe_cyclic_at_minus_{root}"), &body);
-        let r = with_context(&model, check_equilibrium);
+        let r = with_context(&model, |cx| check_equilibrium(cx, None));
         let found = r.criterion_named("equilibrium_found").unwrap();
         assert!(
             found.holds,
@@ -1104,7 +1106,7 @@ fn check_4_the_ripple_of_a_cyclic_coordinate_is_not_its_advance() {
             "{:?}",
             t.details
         );
-        check_equilibrium(cx)
+        check_equilibrium(cx, Some(t.verdict))
     });
     let advance = 2.0 * std::f64::consts::TAU / 50.0;
     assert!((advance - 0.2513).abs() < 1e-4);
@@ -1130,7 +1132,9 @@ fn check_4_the_ripple_of_a_cyclic_coordinate_is_not_its_advance() {
 /// STABLE_MARGIN = 0 passes eigenvalues_stable again (checked).
 #[test]
 fn check_4_a_zero_eigenvalue_to_rounding_is_not_stable() {
-    let r = with_context(&shipped("zoo/quartic_J", None), check_equilibrium);
+    let r = with_context(&shipped("zoo/quartic_J", None), |cx| {
+        check_equilibrium(cx, None)
+    });
     let re = r.number("max_real_eigenvalue").unwrap();
     assert!(re.abs() < 1e-6, "{re}");
     let stable = r.criterion_named("eigenvalues_stable").unwrap();
@@ -1181,7 +1185,9 @@ fn a_failed_assumption_is_not_called_a_defect() {
 /// naming the horizon that would decide (3τ = 3/0.0199 s). Before, check 4 failed the plant.
 #[test]
 fn check_4_a_decay_too_slow_for_the_horizon_is_undetermined() {
-    let r = with_context(&shipped("zoo/two_mass_sensor", None), check_equilibrium);
+    let r = with_context(&shipped("zoo/two_mass_sensor", None), |cx| {
+        check_equilibrium(cx, None)
+    });
     let re = r.number("max_real_eigenvalue").unwrap();
     assert!((re + 0.0199).abs() < 5e-4, "{re}");
     assert!(r.number("measured_decay_rate").unwrap().is_nan());
@@ -1196,4 +1202,40 @@ fn check_4_a_decay_too_slow_for_the_horizon_is_undetermined() {
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no run length in {}", c.text));
     assert!((said - want).abs() <= 1e-3 * want, "{said} against {want}");
+}
+
+/// Check 4 takes check 3's verdict as an argument (it used to read it from state check 3 left
+/// in the context, so running the checks in another order changed check 4 silently): its ripple
+/// sub-criterion is judged when told that check 3 passes, and does not apply when told that it
+/// fails or did not run. [`run_all`] hands check 4 check 3's own verdict.
+#[test]
+fn check_4_takes_check_3s_verdict_as_an_argument() {
+    use verify::checks::{check_equilibrium, run_all, Verdict};
+    let model = model("-2*(x - 2) - 2*x_dot");
+    with_context(&model, |cx| {
+        let ripple = |v: Option<Verdict>| {
+            let r = check_equilibrium(cx, v);
+            r.criterion_named("ripple").unwrap().text.clone()
+        };
+        let judged = ripple(Some(Verdict::Pass));
+        assert!(judged.ends_with("(check 3 passes)"), "{judged}");
+        for v in [Some(Verdict::Fail), None] {
+            let text = ripple(v);
+            assert!(
+                text.starts_with("does not apply (check 3 does not pass)"),
+                "{v:?}: {text}"
+            );
+        }
+        let all = run_all(cx, |_, _| {});
+        let ids: Vec<&str> = all.iter().map(|(r, _)| r.id).collect();
+        assert_eq!(ids, verify::checks::CHECK_IDS);
+        let (trajectories, equilibrium) = (&all[2].0, &all[3].0);
+        let text = &equilibrium.criterion_named("ripple").unwrap().text;
+        assert_eq!(
+            text.ends_with("(check 3 passes)"),
+            trajectories.verdict == Verdict::Pass,
+            "check 3 {:?}; check 4's ripple: {text}",
+            trajectories.verdict
+        );
+    });
 }

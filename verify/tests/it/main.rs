@@ -5,6 +5,7 @@ mod averaging;
 mod canon;
 mod checks;
 mod cli;
+mod docs;
 mod expect;
 mod faults;
 mod latex;
