@@ -17,7 +17,7 @@ use verify::cli::VerifyArgs;
 /// O(1/ω²) correction and the lifted trajectories of orders 1 and 2); 7 the exact periodic
 /// orbit (shooting, Floquet multipliers) at ω, 2ω, 4ω against averaging's equilibrium, ripple
 /// and decay rate. Expected failures are declared in the model file under
-/// `[verify.expect.<check>]` (see the crate docs). Exit status 0: all checks pass or fail as
+/// `[verify.expect.<check>]` (see docs/verify.md). Exit status 0: all checks pass or fail as
 /// declared; 1: a check failed; 2: bad input.
 #[derive(Parser, Debug)]
 #[command(name = "verify", version)]
