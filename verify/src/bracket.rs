@@ -14,11 +14,14 @@ use vocesc_core::expr::{add, mul, Expr};
 use vocesc_core::Model;
 
 use crate::ad::{average_weight, simplify_checked, Iterated, Order};
+#[cfg(test)]
+use crate::fields::U_HAT;
 use crate::fields::{is_zero_literal, ReservedName};
 use crate::lang::{Const, Limits, RunInfo};
 use crate::normal::Poly;
 use crate::rational::Rational;
 
+// The derivation carries its fields (`Derivation::fields`), so their type is named here too.
 pub use crate::fields::Fields;
 
 /// Default highest bracket order tried.
@@ -146,4 +149,33 @@ pub fn derive(model: &Model, max_order: usize, limits: &Limits) -> Result<Deriva
         averaged_mismatched,
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fields::U_HAT;
+
+    /// A parameter named like the ESC state û is refused by the derivation, by name, with the
+    /// message of [`ReservedName`] (the fields refuse it, the derivation says so).
+    #[test]
+    fn a_parameter_named_like_the_esc_state_is_refused() {
+        let text = "name = \"clash\"\n[parameters]\nu_hat = 1\n\
+             [plant]\ncoordinates = [\"x\"]\nf = [\"-u_hat*x - x_dot\"]\nJ = \"(x - 2)^2\"\n\
+             [esc]\nc = [1]\na = [0.1]\nk = 0.5\nomega = 40\n[initial]\nq = [2]\n\
+             [simulation]\nt_end = 5\n";
+        let model = Model::parse(text, "clash.toml", "clash").unwrap();
+        let e = derive(&model, DEFAULT_MAX_ORDER, &Limits::default()).unwrap_err();
+        assert_eq!(
+            e,
+            DeriveError::ReservedName {
+                name: U_HAT.to_string()
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "the name `u_hat` is reserved for the ESC state û; rename the parameter or coordinate"
+        );
+        assert_eq!(e.to_string(), Fields::of(&model).unwrap_err().to_string());
+    }
 }
