@@ -14,8 +14,6 @@ use vocesc_core::expr::{add, mul, Expr};
 use vocesc_core::Model;
 
 use crate::ad::{average_weight, simplify_checked, Iterated, Order};
-#[cfg(test)]
-use crate::fields::U_HAT;
 use crate::fields::{is_zero_literal, ReservedName};
 use crate::lang::{Const, Limits, RunInfo};
 use crate::normal::Poly;
