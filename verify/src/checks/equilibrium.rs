@@ -18,7 +18,7 @@ use super::newton::{
     central_jacobian, difference_jacobian, distance_tolerance, newton, newton_distance,
     newton_system, Eval,
 };
-use super::{compared, g, CheckResult, Context, Verdict};
+use super::{compared, g, AveragedEquilibrium, CheckResult, Context, Verdict};
 use crate::average::unknown_name;
 
 /// Fraction of the largest eigenvalue's size by which the slowest real part must be below 0
@@ -29,6 +29,15 @@ pub const STABLE_MARGIN: f64 = 1e-6;
 /// run): the ripple criterion applies only where check 3 passes, since only there does the
 /// averaged system describe the loop.
 pub fn check_equilibrium(cx: &Context, trajectories: Option<Verdict>) -> CheckResult {
+    check_and_equilibrium(cx, trajectories).0
+}
+
+/// [`check_equilibrium`], and the averaged equilibrium it found, for check 7 (all unknown when
+/// the check could not be carried out).
+pub(crate) fn check_and_equilibrium(
+    cx: &Context,
+    trajectories: Option<Verdict>,
+) -> (CheckResult, AveragedEquilibrium) {
     let mut r = CheckResult::new(
         4,
         "equilibrium",
@@ -36,13 +45,14 @@ pub fn check_equilibrium(cx: &Context, trajectories: Option<Verdict>) -> CheckRe
     );
     let mut system = match AveragedSystem::of(cx, &mut r) {
         Ok(s) => s,
-        Err(why) => return r.failed(why),
+        Err(why) => return (r.failed(why), AveragedEquilibrium::unknown()),
     };
     let x_start = initial_guess(cx);
     let (mut fx, mut jx) = (vec![0.0; x_start.len()], vec![0.0; x_start.len().pow(2)]);
     let AveragedSystem { field, jac, shape } = &mut system;
     let Some((x, res, r0)) = best_newton(field, jac, shape, &x_start, &mut fx, &mut jx) else {
-        return r.failed("no start for Newton's method".into());
+        let r = r.failed("no start for Newton's method".into());
+        return (r, AveragedEquilibrium::unknown());
     };
     let tol = 1e-8 * (1.0 + r0);
     let eq = closed_equilibrium(&mut r, cx, &mut system, x, res, tol, (&mut fx, &mut jx));
@@ -52,7 +62,7 @@ pub fn check_equilibrium(cx: &Context, trajectories: Option<Verdict>) -> CheckRe
     let (measured, averaged_measured) = measured_decay(cx, &system.shape.cyclic, &eq.x);
     let rates = report_rates(&mut r, measured, averaged_measured, lin.predicted);
     let decay = decay_criterion(&mut r, cx.options.t_end, &rates, lin.predicted);
-    let _ = cx.averaged_equilibrium.set(super::AveragedEquilibrium {
+    let averaged = AveragedEquilibrium {
         closed: eq.found.then(|| eq.x.clone()),
         quadrature: quad_equilibrium.clone(),
         decay_rate: lin.predicted,
@@ -61,7 +71,7 @@ pub fn check_equilibrium(cx: &Context, trajectories: Option<Verdict>) -> CheckRe
             Some((true, re)) => re,
             _ => f64::NAN,
         },
-    });
+    };
     let ripple = lifted::report_ripple(
         &mut r,
         cx.model,
@@ -93,7 +103,7 @@ pub fn check_equilibrium(cx: &Context, trajectories: Option<Verdict>) -> CheckRe
         SAME_METHOD_RATIO.1,
         lifted::RIPPLE_TOLERANCE
     );
-    r
+    (r, averaged)
 }
 
 /// A field or its Jacobian, owned (a compiled tape or the exact average).

@@ -227,12 +227,9 @@ pub struct Context<'a> {
     pub closed_run: Result<Trajectory, RunError>,
     /// The runs at 2ω and 4ω, made on first use and shared by checks 3 and 6.
     scaled: [std::sync::OnceLock<Result<Run, RunError>>; 2],
-    /// Check 4's averaged equilibrium and its linearization, left for check 7 (which sets them
-    /// against the exact periodic orbit).
-    pub(crate) averaged_equilibrium: std::sync::OnceLock<AveragedEquilibrium>,
 }
 
-/// What check 4 found, for check 7: the averaged system's equilibrium (the closed form where it
+/// What check 4 found, handed to check 7 by [`run_all`]: the averaged system's equilibrium (the closed form where it
 /// is the average, else the exact average), core's quadrature average's beside it, and the
 /// slowest decay rate the linearization predicts.
 #[derive(Clone, Debug)]
@@ -248,6 +245,19 @@ pub(crate) struct AveragedEquilibrium {
     pub(crate) max_real: f64,
     /// The same for the quadrature average at its equilibrium (NaN without one).
     pub(crate) quadrature_max_real: f64,
+}
+
+impl AveragedEquilibrium {
+    /// Nothing found: no equilibrium, every rate unknown.
+    pub(crate) fn unknown() -> Self {
+        AveragedEquilibrium {
+            closed: None,
+            quadrature: None,
+            decay_rate: f64::NAN,
+            max_real: f64::NAN,
+            quadrature_max_real: f64::NAN,
+        }
+    }
 }
 
 /// Core's run of the full loop and its quadrature average with `options` (the base run, and
@@ -342,7 +352,6 @@ impl<'a> Context<'a> {
             base,
             closed_run,
             scaled: Default::default(),
-            averaged_equilibrium: std::sync::OnceLock::new(),
         })
     }
 
@@ -384,13 +393,14 @@ impl<'a> Context<'a> {
 /// Run every check on `cx`, in the order of its number (1–7, as [`CHECK_IDS`]) and of the
 /// report, telling `starting` each check's number and id as it starts; each result with its
 /// wall time (s). This is the one place the order and the data between the checks are
-/// written: check 4 takes check 3's verdict as an argument.
+/// written: check 4 takes check 3's verdict, and check 7 check 4's averaged equilibrium, as
+/// arguments.
 pub fn run_all(
     cx: &Context,
     mut starting: impl FnMut(usize, &'static str),
 ) -> Vec<(CheckResult, f64)> {
     let mut done = Vec::with_capacity(CHECK_IDS.len());
-    let mut run = |check: &dyn Fn() -> CheckResult| {
+    let mut run = |check: &mut dyn FnMut() -> CheckResult| {
         let number = done.len() + 1;
         starting(number, CHECK_IDS[number - 1]);
         let t = std::time::Instant::now();
@@ -400,13 +410,18 @@ pub fn run_all(
         done.push((r, t.elapsed().as_secs_f64()));
         verdict
     };
-    run(&|| check_brackets(cx));
-    run(&|| check_closed_form(cx));
-    let trajectories = run(&|| check_trajectories(cx));
-    run(&|| check_equilibrium(cx, Some(trajectories)));
-    run(&|| check_assumptions(cx));
-    run(&|| check_higher_order(cx));
-    run(&|| check_periodic_orbit(cx));
+    run(&mut || check_brackets(cx));
+    run(&mut || check_closed_form(cx));
+    let trajectories = run(&mut || check_trajectories(cx));
+    let mut averaged = AveragedEquilibrium::unknown();
+    run(&mut || {
+        let (r, found) = equilibrium::check_and_equilibrium(cx, Some(trajectories));
+        averaged = found;
+        r
+    });
+    run(&mut || check_assumptions(cx));
+    run(&mut || check_higher_order(cx));
+    run(&mut || periodic_orbit::check_against(cx, &averaged));
     done
 }
 
@@ -458,5 +473,27 @@ mod tests {
             ],
         };
         assert_eq!(ranges(&traj), [(-2.0, 3.0), (0.0, 0.0), (5.0, 5.0)]);
+    }
+
+    /// Check 7 takes check 4's averaged equilibrium as an argument (it used to read it from
+    /// state check 4 left in the context): on mass_spring, which has one, check 7's
+    /// `equilibrium_predicted` holds when handed it and fails when handed none, and [`run_all`]
+    /// hands check 7 what check 4 found.
+    #[test]
+    fn check_7_takes_check_4s_equilibrium_as_an_argument() {
+        let path = format!("{}/../models/mass_spring.toml", env!("CARGO_MANIFEST_DIR"));
+        let model = crate::symbolic_gains(&Model::load(path).unwrap());
+        let derivation =
+            crate::bracket::derive(&model, 8, &crate::lang::Limits::default()).unwrap();
+        let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+        let cx = Context::new(&model, &derivation, closed).unwrap();
+        let (_, found) = equilibrium::check_and_equilibrium(&cx, None);
+        assert!(found.closed.is_some());
+        let predicted = |r: &CheckResult| r.criterion_named("equilibrium_predicted").unwrap().holds;
+        assert!(predicted(&periodic_orbit::check_against(&cx, &found)));
+        let none = periodic_orbit::check_against(&cx, &AveragedEquilibrium::unknown());
+        assert!(!predicted(&none));
+        let all = run_all(&cx, |_, _| {});
+        assert!(predicted(&all[6].0), "{:?}", all[6].0.details);
     }
 }

@@ -188,8 +188,16 @@ fn order_criterion(
     r.criterion(id, holds, text);
 }
 
-/// Run check 7.
+/// Run check 7, with check 4's averaged equilibrium computed here ([`super::run_all`] hands it
+/// the one check 4 found instead).
 pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
+    // Check 4's ripple criterion, the only part of it that reads check 3's verdict, is not used.
+    let (_, averaged) = super::equilibrium::check_and_equilibrium(cx, None);
+    check_against(cx, &averaged)
+}
+
+/// Run check 7 against `averaged`, check 4's averaged equilibrium on the same model.
+pub(crate) fn check_against(cx: &Context, averaged: &AveragedEquilibrium) -> CheckResult {
     let mut r = CheckResult::new(
         7,
         "periodic_orbit",
@@ -206,22 +214,6 @@ pub fn check_periodic_orbit(cx: &Context) -> CheckResult {
     let model = cx.model;
     let n = model.n();
     let names = model.state_names();
-    if cx.averaged_equilibrium.get().is_none() {
-        // Check 4 leaves its equilibrium here when the checks run in order; its ripple
-        // criterion (the only part that reads check 3's verdict) is not used here.
-        let _ = super::check_equilibrium(cx, None);
-    }
-    let averaged = cx
-        .averaged_equilibrium
-        .get()
-        .cloned()
-        .unwrap_or(AveragedEquilibrium {
-            closed: None,
-            quadrature: None,
-            decay_rate: f64::NAN,
-            max_real: f64::NAN,
-            quadrature_max_real: f64::NAN,
-        });
     let settings = settings();
     let law = match EscLaw::from_model(model) {
         Ok(l) => l,
