@@ -4,9 +4,11 @@
 mod assumptions;
 mod brackets;
 mod closed_form;
+mod decay;
 mod equilibrium;
 mod higher;
 mod lifted;
+mod newton;
 mod periodic_orbit;
 mod trajectories;
 
@@ -17,6 +19,8 @@ use vocesc_core::expr::{Expr, Tape};
 use vocesc_core::integrate::{IntegrateError, Options, Trajectory};
 use vocesc_core::simulate::{run_sampled, Outcome};
 use vocesc_core::{Model, Plant, Run, RunFailure, RunOptions};
+
+pub(crate) use crate::number::g;
 
 use crate::average::ClosedForm;
 use crate::bracket::Derivation;
@@ -223,15 +227,9 @@ pub struct Context<'a> {
     pub closed_run: Result<Trajectory, RunError>,
     /// The runs at 2ω and 4ω, made on first use and shared by checks 3 and 6.
     scaled: [std::sync::OnceLock<Result<Run, RunError>>; 2],
-    /// Check 3's verdict, left for check 4 (whose ripple criterion applies only where the
-    /// averaged system describes the loop); the checks run in order.
-    pub(crate) trajectories_verdict: std::sync::OnceLock<Verdict>,
-    /// Check 4's averaged equilibrium and its linearization, left for check 7 (which sets them
-    /// against the exact periodic orbit).
-    pub(crate) averaged_equilibrium: std::sync::OnceLock<AveragedEquilibrium>,
 }
 
-/// What check 4 found, for check 7: the averaged system's equilibrium (the closed form where it
+/// What check 4 found, handed to check 7 by [`run_all`]: the averaged system's equilibrium (the closed form where it
 /// is the average, else the exact average), core's quadrature average's beside it, and the
 /// slowest decay rate the linearization predicts.
 #[derive(Clone, Debug)]
@@ -247,6 +245,19 @@ pub(crate) struct AveragedEquilibrium {
     pub(crate) max_real: f64,
     /// The same for the quadrature average at its equilibrium (NaN without one).
     pub(crate) quadrature_max_real: f64,
+}
+
+impl AveragedEquilibrium {
+    /// Nothing found: no equilibrium, every rate unknown.
+    pub(crate) fn unknown() -> Self {
+        AveragedEquilibrium {
+            closed: None,
+            quadrature: None,
+            decay_rate: f64::NAN,
+            max_real: f64::NAN,
+            quadrature_max_real: f64::NAN,
+        }
+    }
 }
 
 /// Core's run of the full loop and its quadrature average with `options` (the base run, and
@@ -341,8 +352,6 @@ impl<'a> Context<'a> {
             base,
             closed_run,
             scaled: Default::default(),
-            trajectories_verdict: std::sync::OnceLock::new(),
-            averaged_equilibrium: std::sync::OnceLock::new(),
         })
     }
 
@@ -381,19 +390,40 @@ impl<'a> Context<'a> {
     }
 }
 
-/// One check: its result on a context.
-pub type Check = fn(&Context) -> CheckResult;
-
-/// Every check, in the order of its id (1–7) and of the report.
-pub const ALL: [Check; 7] = [
-    check_brackets,
-    check_closed_form,
-    check_trajectories,
-    check_equilibrium,
-    check_assumptions,
-    check_higher_order,
-    check_periodic_orbit,
-];
+/// Run every check on `cx`, in the order of its number (1–7, as [`CHECK_IDS`]) and of the
+/// report, telling `starting` each check's number and id as it starts; each result with its
+/// wall time (s). This is the one place the order and the data between the checks are
+/// written: check 4 takes check 3's verdict, and check 7 check 4's averaged equilibrium, as
+/// arguments.
+pub fn run_all(
+    cx: &Context,
+    mut starting: impl FnMut(usize, &'static str),
+) -> Vec<(CheckResult, f64)> {
+    let mut done = Vec::with_capacity(CHECK_IDS.len());
+    let mut run = |check: &mut dyn FnMut() -> CheckResult| {
+        let number = done.len() + 1;
+        starting(number, CHECK_IDS[number - 1]);
+        let t = std::time::Instant::now();
+        let r = check();
+        debug_assert_eq!((r.number, r.id), (number, CHECK_IDS[number - 1]));
+        let verdict = r.verdict;
+        done.push((r, t.elapsed().as_secs_f64()));
+        verdict
+    };
+    run(&mut || check_brackets(cx));
+    run(&mut || check_closed_form(cx));
+    let trajectories = run(&mut || check_trajectories(cx));
+    let mut averaged = AveragedEquilibrium::unknown();
+    run(&mut || {
+        let (r, found) = equilibrium::check_and_equilibrium(cx, Some(trajectories));
+        averaged = found;
+        r
+    });
+    run(&mut || check_assumptions(cx));
+    run(&mut || check_higher_order(cx));
+    run(&mut || periodic_orbit::check_against(cx, &averaged));
+    done
+}
 
 /// Per-component (min, max) of a trajectory.
 pub(crate) fn ranges(traj: &Trajectory) -> Vec<(f64, f64)> {
@@ -415,15 +445,6 @@ pub(crate) fn compared(v: f64, op: &str, bound: f64, holds: bool) -> String {
         format!("{} {op} {}", g(v), g(bound))
     } else {
         format!("{}, not {op} {}", g(v), g(bound))
-    }
-}
-
-/// Format a number for reports.
-pub(crate) fn g(v: f64) -> String {
-    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
-        format!("{v:.4}")
-    } else {
-        format!("{v:.3e}")
     }
 }
 
@@ -452,5 +473,27 @@ mod tests {
             ],
         };
         assert_eq!(ranges(&traj), [(-2.0, 3.0), (0.0, 0.0), (5.0, 5.0)]);
+    }
+
+    /// Check 7 takes check 4's averaged equilibrium as an argument (it used to read it from
+    /// state check 4 left in the context): on mass_spring, which has one, check 7's
+    /// `equilibrium_predicted` holds when handed it and fails when handed none, and [`run_all`]
+    /// hands check 7 what check 4 found.
+    #[test]
+    fn check_7_takes_check_4s_equilibrium_as_an_argument() {
+        let path = format!("{}/../models/mass_spring.toml", env!("CARGO_MANIFEST_DIR"));
+        let model = crate::symbolic_gains(&Model::load(path).unwrap());
+        let derivation =
+            crate::bracket::derive(&model, 8, &crate::lang::Limits::default()).unwrap();
+        let closed = ClosedForm::new(&model, &derivation.averaged, "closed form").unwrap();
+        let cx = Context::new(&model, &derivation, closed).unwrap();
+        let (_, found) = equilibrium::check_and_equilibrium(&cx, None);
+        assert!(found.closed.is_some());
+        let predicted = |r: &CheckResult| r.criterion_named("equilibrium_predicted").unwrap().holds;
+        assert!(predicted(&periodic_orbit::check_against(&cx, &found)));
+        let none = periodic_orbit::check_against(&cx, &AveragedEquilibrium::unknown());
+        assert!(!predicted(&none));
+        let all = run_all(&cx, |_, _| {});
+        assert!(predicted(&all[6].0), "{:?}", all[6].0.details);
     }
 }

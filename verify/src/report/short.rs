@@ -104,7 +104,7 @@ fn check_line(out: &mut String, r: &CheckResult, o: &Outcome, style: Style, widt
 }
 
 /// A check's name in the one-line view.
-pub(crate) fn short_title(id: &str) -> &'static str {
+pub fn short_title(id: &str) -> &'static str {
     match id {
         "brackets" => "brackets",
         "closed_form" => "exact average",
@@ -181,7 +181,7 @@ pub fn verdict(v: &Verification) -> String {
     match (t_holds, e_holds) {
         (Some(true), Some(true)) => {
             let (t, e) = (traj.unwrap(), equi.unwrap());
-            let g = |n: Option<f64>| n.map(crate::checks::g).unwrap_or_default();
+            let g = |n: Option<f64>| n.map(crate::number::g).unwrap_or_default();
             let mut s = format!(
                 "{head} yes — the loop approaches it as O(1/ω) (observed orders {}, {}) and its \
                  equilibrium is stable (largest Re λ = {})",
