@@ -116,13 +116,33 @@ def trajectory_ratio():
         if err <= err_sp:
             print(f"single-run ratio at equal or smaller trajectory error (scipy / vocesc): "
                   f"{best / secs:.0f}x (issue 31's target >= 250x)")
+            process_ratio(best, rtol)
             return
     print("vocesc DOP853 did not reach scipy's trajectory error on the ladder")
+
+
+def process_ratio(scipy_cpu, rtol):
+    """The whole `vocesc simulate` process at that rtol (parse, both systems, metrics, CSV and
+    JSON, with and without the figure), best wall time of 10, against scipy's run alone."""
+    exe = os.path.join(ROOT, "target", "release", "vocesc")
+    out = os.path.join(ROOT, "target", "bench-simulate")
+    base = [exe, "simulate", MODEL, "--integrator", "dop853", "--rtol", repr(rtol),
+            "--atol", repr(rtol / 100), "--quiet", "--out", out]
+    for label, extra, target in [("with figure.png", [], ""),
+                                 ("--no-figure", ["--no-figure"], " (issue 31's target >= 40x)")]:
+        best = float("inf")
+        for _ in range(10):
+            start = time.perf_counter()
+            subprocess.run(base + extra, check=True)
+            best = min(best, time.perf_counter() - start)
+        print(f"  whole vocesc simulate process, {label}: {best * 1e3:7.2f} ms wall; scipy's run "
+              f"alone / this: {scipy_cpu / best:.0f}x{target}")
 
 
 def main():
     subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "vocesc-core", "--example",
                     "final_state", "--example", "sampled_run"], cwd=ROOT, check=True)
+    subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "vocesc"], cwd=ROOT, check=True)
     trajectory_ratio()
     ref = solve_ivp(rhs, (0.0, T_END), [3.0, 0.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-13).y[:, -1]
     t_sp, y_sp, nfev = scipy_run(1e-10, 1e-12)

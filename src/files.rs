@@ -71,6 +71,14 @@ pub fn write_run_with(
     lifted: Option<&vocesc_core::integrate::Trajectory>,
     dir: &Path,
 ) -> Result<Written> {
+    let data = write_run_data(run, dir)?;
+    let figure = figures::run_figure_with(run, lifted, &dir.join(RUN_FIGURE)).map(|()| RUN_FIGURE);
+    Ok(Written { data, figure })
+}
+
+/// [`write_run`] without the figure: the trajectories and the summary (`simulate --no-figure`).
+/// Returns the names of the files written.
+pub fn write_run_data(run: &Run, dir: &Path) -> Result<Vec<&'static str>> {
     create_dir(dir)?;
     let names = run.model.state_names();
     output::write_csv(&dir.join(TRAJECTORY), &names, &run.full.output)?;
@@ -79,11 +87,7 @@ pub fn write_run_with(
     let (verdict, slowest) = crate::settle::judge(run);
     summary["settles"] = crate::settle::json(&verdict, &slowest);
     output::write_json(&dir.join(SUMMARY), &summary)?;
-    let figure = figures::run_figure_with(run, lifted, &dir.join(RUN_FIGURE)).map(|()| RUN_FIGURE);
-    Ok(Written {
-        data: vec![TRAJECTORY, AVERAGED, SUMMARY],
-        figure,
-    })
+    Ok(vec![TRAJECTORY, AVERAGED, SUMMARY])
 }
 
 /// Write what a failed run computed into `dir` (created if needed): the samples before the

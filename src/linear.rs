@@ -82,7 +82,7 @@ pub fn equilibrium(model: &Model, field: &mut dyn AveragedField) -> (Vec<f64>, f
             x0[n + i] = v0;
         }
         let (xs, r) = newton(field, x0, &free);
-        if best.as_ref().map_or(true, |b| r < b.1 || b.1.is_nan()) {
+        if best.as_ref().is_none_or(|b| r < b.1 || b.1.is_nan()) {
             best = Some((xs, r));
         }
     }

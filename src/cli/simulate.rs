@@ -63,6 +63,10 @@ pub struct SimulateArgs {
     /// first near-identity correction, ripple included) on figure.png.
     #[arg(long)]
     pub lifted: bool,
+    /// Write the trajectories and summary.json but not figure.png, which takes most of a short
+    /// run's time (a figure.png left from an earlier run is removed).
+    #[arg(long, conflicts_with = "lifted")]
+    pub no_figure: bool,
     /// Print nothing but errors.
     #[arg(long, short, conflicts_with = "verbose")]
     pub quiet: bool,
@@ -159,16 +163,23 @@ pub fn run(a: SimulateArgs) -> Result<(), Failure> {
             } else {
                 None
             };
-            let written = files::write_run_with(&run, lifted.as_ref(), &out)?;
-            if let Err(e) = &written.figure {
-                eprintln!("warning: no figure: {e}");
-            }
+            let written = if a.no_figure {
+                // A figure of an earlier run would no longer show this one.
+                let _ = std::fs::remove_file(out.join(files::RUN_FIGURE));
+                files::write_run_data(&run, &out)?
+            } else {
+                let written = files::write_run_with(&run, lifted.as_ref(), &out)?;
+                if let Err(e) = &written.figure {
+                    eprintln!("warning: no figure: {e}");
+                }
+                written.files()
+            };
             if !a.quiet {
                 print!(
                     "{}",
                     crate::summary::simulate_summary(&run, a.verbose, Style::detect())
                 );
-                println!("  wrote {}", files::listing(&out, &written.files()));
+                println!("  wrote {}", files::listing(&out, &written));
             }
             Ok(())
         }

@@ -231,9 +231,12 @@ impl Map {
                 cells.push(stop);
                 cells.push(cell(wx));
                 cells.push(cell(kx));
-                cells.extend(std::iter::repeat(String::new()).take(metric_columns(model).len()));
+                cells.extend(std::iter::repeat_n(
+                    String::new(),
+                    metric_columns(model).len(),
+                ));
                 for _ in Averaged::ALL {
-                    cells.extend(std::iter::repeat(String::new()).take(2 + 2 * n));
+                    cells.extend(std::iter::repeat_n(String::new(), 2 + 2 * n));
                 }
                 cells.extend([String::new(), String::new(), String::new(), text_cell(msg)]);
             };

@@ -139,7 +139,7 @@ impl Sweep {
         cells.push(stop);
         match metrics {
             Some(m) => cells.extend(m),
-            None => cells.extend(std::iter::repeat(String::new()).take(columns)),
+            None => cells.extend(std::iter::repeat_n(String::new(), columns)),
         }
         cells.push(steps.2);
         cells.push(steps.0);

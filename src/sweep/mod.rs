@@ -178,6 +178,6 @@ impl Sweep {
 
     /// Whether case `case` belongs to this run's shard.
     pub fn in_shard(&self, case: usize) -> bool {
-        self.shard.map_or(true, |s| s.contains(case))
+        self.shard.is_none_or(|s| s.contains(case))
     }
 }

@@ -209,19 +209,16 @@ impl Tuner {
     pub fn predicted_ok(&self, p: &Prediction) -> bool {
         admissible(p)
             && p.settle.is_some_and(|t| t <= MARGIN * self.targets.settle)
-            && self.targets.ripple.map_or(true, |r| p.ripple <= MARGIN * r)
-            && self
-                .targets
-                .max_force
-                .map_or(true, |u| p.force <= MARGIN * u)
+            && self.targets.ripple.is_none_or(|r| p.ripple <= MARGIN * r)
+            && self.targets.max_force.is_none_or(|u| p.force <= MARGIN * u)
     }
 
     /// Whether a measurement meets every target.
     pub fn measured_ok(&self, m: &Measured) -> bool {
         m.failure.is_none()
             && m.settle.is_some_and(|t| t <= self.targets.settle)
-            && self.targets.ripple.map_or(true, |r| m.ripple <= r)
-            && self.targets.max_force.map_or(true, |u| m.force <= u)
+            && self.targets.ripple.is_none_or(|r| m.ripple <= r)
+            && self.targets.max_force.is_none_or(|u| m.force <= u)
     }
 
     /// Run candidate `p` as a full loop, as `vocesc simulate` runs its model file, holding it to
@@ -381,8 +378,8 @@ impl Tuner {
     fn predicted_shortfalls(&self, preds: &[Prediction]) -> Vec<Shortfall> {
         let t = &self.targets;
         let settle_ok = |p: &Prediction| p.settle.is_some_and(|s| s <= MARGIN * t.settle);
-        let ripple_ok = |p: &Prediction| t.ripple.map_or(true, |r| p.ripple <= MARGIN * r);
-        let force_ok = |p: &Prediction| t.max_force.map_or(true, |u| p.force <= MARGIN * u);
+        let ripple_ok = |p: &Prediction| t.ripple.is_none_or(|r| p.ripple <= MARGIN * r);
+        let force_ok = |p: &Prediction| t.max_force.is_none_or(|u| p.force <= MARGIN * u);
         let best = |target: &'static str,
                     wanted: f64,
                     value: &dyn Fn(&Prediction) -> f64,

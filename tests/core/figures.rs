@@ -47,6 +47,45 @@ fn range(y: &[f64]) -> (f64, f64) {
         })
 }
 
+/// `--no-figure` writes the same data files and no figure, and removes one an earlier run left.
+#[test]
+fn simulate_without_the_figure_writes_the_same_data() {
+    let guard = scratch("nofig");
+    let (with, without) = (guard.path().join("with"), guard.path().join("without"));
+    let simulate = |out: &Path, extra: &[&str]| {
+        let status = Command::new(env!("CARGO_BIN_EXE_vocesc"))
+            .args(["simulate", model_path("mass_spring").to_str().unwrap()])
+            .args(["--t-end", "2", "--quiet", "--out"])
+            .arg(out)
+            .args(extra)
+            .status()
+            .unwrap();
+        assert!(status.success());
+    };
+    simulate(&with, &[]);
+    std::fs::create_dir_all(&without).unwrap();
+    std::fs::write(without.join("figure.png"), b"an earlier run's figure").unwrap();
+    simulate(&without, &["--no-figure"]);
+    assert!(with.join("figure.png").is_file());
+    assert!(
+        !without.join("figure.png").exists(),
+        "the stale figure is removed"
+    );
+    for data in ["trajectory.csv", "averaged.csv"] {
+        assert_eq!(
+            std::fs::read(with.join(data)).unwrap(),
+            std::fs::read(without.join(data)).unwrap(),
+            "{data}"
+        );
+    }
+    // The summary differs only in the wall-clock seconds.
+    let summary = |dir: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    };
+    assert_eq!(summary(&with)["settles"], summary(&without)["settles"]);
+    assert_eq!(summary(&with)["metrics"], summary(&without)["metrics"]);
+}
+
 #[test]
 fn simulate_figure_has_every_panel_and_matches_the_csv() {
     let guard = scratch("fig");

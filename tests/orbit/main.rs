@@ -5,8 +5,6 @@
 //! dû/dt = kJ·ω cos ωt only odd ones, and the plant maps odd harmonics to odd harmonics), a
 //! half-wave symmetry the orbit keeps.
 
-use std::path::PathBuf;
-
 use serde_json::Value as Json;
 
 #[path = "../common/mod.rs"]
@@ -113,10 +111,18 @@ fn continuation_in_omega_follows_the_analytic_ripple() {
 
 #[test]
 fn no_orbit_is_exit_1_with_the_best_residual() {
-    // sign(sin(1000·ẋ)) switches faster than Newton's linear model of P holds.
-    let dir = scratch("sign-sin");
-    let zoo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/zoo/sign_sin.toml");
-    let o = run(&["orbit", s(&zoo), "--warm-up", "1", "--out", s(dir.path())]);
+    // x'' = 1 + a·ω cos ωt with c = 0: ẋ grows by T every period, so no periodic orbit exists.
+    // (sign_sin, used before, only made Newton fail; it converges there since core's own trig.)
+    let dir = scratch("drift");
+    let model = dir.path().join("drift.toml");
+    std::fs::write(
+        &model,
+        "[plant]\ncoordinates = [\"x\"]\nf = [\"1\"]\nJ = \"(x - 1)^2\"\n\
+         minimizer = { x = 1 }\n[esc]\nc = [0]\na = [0.3]\nk = 5\nomega = 50\n\
+         [initial]\nq = [0]\n[simulation]\nt_end = 1\n",
+    )
+    .unwrap();
+    let o = run(&["orbit", s(&model), "--warm-up", "1", "--out", s(dir.path())]);
     assert_eq!(
         o.status.code(),
         Some(1),

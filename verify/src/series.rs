@@ -273,7 +273,7 @@ fn nearest_singularity(model: &Model, plant: &Plant) -> Result<Option<Singular>,
                 reach,
                 why,
             };
-            if s.ratio().is_finite() && best.as_ref().map_or(true, |b| s.ratio() < b.ratio()) {
+            if s.ratio().is_finite() && best.as_ref().is_none_or(|b| s.ratio() < b.ratio()) {
                 best = Some(s);
             }
         }
@@ -332,7 +332,7 @@ fn term_ratio(
         } else {
             f64::INFINITY
         };
-        if worst.map_or(true, |w| ratio > w.0 || ratio.is_nan()) {
+        if worst.is_none_or(|w| ratio > w.0 || ratio.is_nan()) {
             worst = Some((ratio, remainder));
         }
     }

@@ -235,7 +235,7 @@ pub fn check_brackets(cx: &Context) -> CheckResult {
             beyond = Some((worst_beyond, worst_estimate));
         }
         // The reference resolves the bracket when its own error stays below the bracket's size.
-        let resolved = beyond.map_or(true, |(_, e)| e < 1.0);
+        let resolved = beyond.is_none_or(|(_, e)| e < 1.0);
         let holds = err <= tol || beyond.is_some_and(|(b, e)| b <= tol && e < 1.0);
         // The numerical side did not resolve the bracket: that says nothing against the
         // derivation, so the failure is undetermined, not a defect.

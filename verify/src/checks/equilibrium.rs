@@ -262,7 +262,7 @@ fn best_newton(
             }
         }
         let (xs, res, r0) = newton(field, jac, x0, shape.system(), fx, jx);
-        if best.as_ref().map_or(true, |b| res < b.1) {
+        if best.as_ref().is_none_or(|b| res < b.1) {
             best = Some((xs, res, r0));
         }
     }

@@ -152,7 +152,7 @@ pub fn verdict(v: &Verification) -> String {
     // A loop that does not run leaves nothing to compare: say so rather than blame the checks
     // that needed its trajectory (check 1 samples a box of its own and still finds defects).
     if let Some(why) = &v.base_failure {
-        if defects.first().map_or(true, |r| r.id != "brackets") {
+        if defects.first().is_none_or(|r| r.id != "brackets") {
             return format!(
                 "the paper's averaged system cannot be judged for this plant: the full loop does \
                  not run at these gains ({why}), so there is no trajectory to compare it with"
