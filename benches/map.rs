@@ -1,6 +1,5 @@
-//! Benchmark: issue 11's map targets, "the default `vocesc map models/mass_spring.toml` in
-//! ≤ 15 s, and `vocesc map models/flapper.toml` over ω ×1/4 … ×256 and a 5 s horizon in
-//! ≤ 120 s" (wall, 2 cores).
+//! Benchmark: issue 31's map targets, "the flapper map over ×1/4…×256, 5 s, ≤ 60 s wall;
+//! mass_spring's default map ≤ 5 s" (2 cores; issue 11 had asked for 120 s and 15 s).
 //!
 //! Printed, all measured in this run:
 //!
@@ -54,7 +53,7 @@ const TARGETS: [Target; 3] = [
         model: "mass_spring",
         t_end: None,
         flags: &[],
-        seconds: 15.0,
+        seconds: 5.0,
     },
     // The tool's default range, which mass_spring's file narrows (for the record: the columns
     // ω ×16 … ×256 are nine tenths of the cost).
@@ -68,7 +67,7 @@ const TARGETS: [Target; 3] = [
         model: "flapper",
         t_end: Some(5.0),
         flags: &["--omega-range", "0.25:256", "--t-end", "5"],
-        seconds: 120.0,
+        seconds: 60.0,
     },
 ];
 
