@@ -60,6 +60,7 @@ pub fn cos(x: f64) -> f64 {
         return x.cos();
     }
     let (r, k) = reduce(x);
+    // Both series, then a select: cheaper than a mispredicted branch on the quadrant.
     let (s, c) = (sin_series(r), cos_series(r));
     signed(if k & 1 != 0 { s } else { c }, (k + 1) & 2 != 0)
 }

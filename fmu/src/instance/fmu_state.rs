@@ -28,6 +28,11 @@ impl Instance {
     /// fmi2GetFMUstate: a new handle, or `existing` overwritten.
     pub fn get_state(&mut self, existing: StateHandle) -> Result<StateHandle, CallError> {
         let snap = self.snapshot();
+        self.store(snap, existing)
+    }
+
+    /// `snap` in a new handle, or in `existing` (which must be this instance's).
+    fn store(&mut self, snap: Snapshot, existing: StateHandle) -> Result<StateHandle, CallError> {
         if existing.is_null() {
             let b = Box::new(snap);
             let h = &*b as *const Snapshot as StateHandle;
@@ -164,18 +169,6 @@ impl Instance {
         let s = self
             .decode(bytes)
             .map_err(|e| CallError::new(e.to_string()))?;
-        if existing.is_null() {
-            let b = Box::new(s);
-            let h = &*b as *const Snapshot as StateHandle;
-            self.states.push(b);
-            Ok(h)
-        } else {
-            let i = self.position(existing).ok_or_else(|| CallError {
-                status: Status::Error,
-                message: "FMUstate was not created by this instance".into(),
-            })?;
-            *self.states[i] = s;
-            Ok(existing)
-        }
+        self.store(s, existing)
     }
 }
