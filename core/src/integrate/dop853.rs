@@ -18,7 +18,7 @@ use super::adaptive::{self, Control, Embedded};
 use super::dp5::{scaled, tolerances};
 use super::{
     check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, SampleTimes, Sink,
-    Stats,
+    StateBuf, Stats,
 };
 
 /// Stages of the step (12), with f at the step end (13), with the dense-output stages (16).
@@ -287,20 +287,23 @@ enum Phase {
 /// from there, and the first stage when it is retried from the same start after a rejection;
 /// this assumes the same system is passed each time (call [`Dop853Stepper::reset`] when
 /// switching).
+///
+/// `B` holds each state-sized vector: `Vec<f64>` (the public stepper, any dimension) or an
+/// array, which the adaptive driver uses for small dimensions ([`StateBuf`]).
 #[derive(Clone, Debug)]
-pub struct Dop853Stepper {
+pub struct Dop853Stepper<B = Vec<f64>> {
     dim: usize,
     rtol: f64,
-    atol: Vec<f64>,
+    atol: B,
     /// Stages k₁..k₁₆, one buffer each.
-    k: Vec<Vec<f64>>,
-    /// Per component, the step's dense-output coefficients `[Δ, h k₁ − Δ, c, r₁, r₂, r₃, r₄]`
-    /// of [`Dop853Stepper::dense`] (`r_m = h Σ d_mj k_j`), set once per step by `prepare`, so
-    /// each sample costs only the polynomial.
-    coef: Vec<f64>,
-    stage: Vec<f64>,
-    x0: Vec<f64>,
-    x1: Vec<f64>,
+    k: [B; EXTENDED],
+    /// The step's dense-output coefficients `[Δ, h k₁ − Δ, c, r₁, r₂, r₃, r₄]` of
+    /// [`Dop853Stepper::dense`] (`r_m = h Σ d_mj k_j`), one buffer per coefficient, set once per
+    /// step by `prepare`, so each sample costs only the polynomial.
+    coef: [B; COEFFICIENTS],
+    stage: B,
+    x0: B,
+    x1: B,
     t: f64,
     h: f64,
     t_next: f64,
@@ -313,16 +316,29 @@ impl Dop853Stepper {
     /// Stepper for dimension `dim` with error weights from `rtol` and `atol` (length 1,
     /// broadcast, or `dim`); the same checks and errors as [`super::Dp5Stepper::new`].
     pub fn new(dim: usize, rtol: f64, atol: &[f64]) -> Result<Self, IntegrateError> {
-        let atol = tolerances(dim, rtol, atol)?;
+        Self::with_buffers(dim, rtol, atol)
+    }
+}
+
+impl<B: StateBuf> Dop853Stepper<B> {
+    /// [`Dop853Stepper::new`] with buffers of type `B` (an array's length must be `dim`).
+    pub(crate) fn with_buffers(
+        dim: usize,
+        rtol: f64,
+        atol: &[f64],
+    ) -> Result<Self, IntegrateError> {
+        let weights = tolerances(dim, rtol, atol)?;
+        let mut atol = B::zeroed(dim);
+        atol.as_mut().copy_from_slice(&weights);
         Ok(Self {
             dim,
             rtol,
             atol,
-            k: vec![vec![0.0; dim]; EXTENDED],
-            coef: vec![0.0; COEFFICIENTS * dim],
-            stage: vec![0.0; dim],
-            x0: vec![0.0; dim],
-            x1: vec![0.0; dim],
+            k: std::array::from_fn(|_| B::zeroed(dim)),
+            coef: std::array::from_fn(|_| B::zeroed(dim)),
+            stage: B::zeroed(dim),
+            x0: B::zeroed(dim),
+            x1: B::zeroed(dim),
             t: 0.0,
             h: 0.0,
             t_next: 0.0,
@@ -369,10 +385,11 @@ impl Dop853Stepper {
     ) -> Result<f64, IntegrateError> {
         check_step_args(self.dim, sys.dim(), t, h, x.len(), out.len())?;
         // Reuse a stage only when it was computed for exactly this (t, x).
-        let retry = self.phase != Phase::Empty && adaptive::same_point(t, x, self.t, &self.x0);
+        let retry =
+            self.phase != Phase::Empty && adaptive::same_point(t, x, self.t, self.x0.as_ref());
         if !retry {
-            let continued =
-                self.phase >= Phase::Finished && adaptive::same_point(t, x, self.t_next, &self.x1);
+            let continued = self.phase >= Phase::Finished
+                && adaptive::same_point(t, x, self.t_next, self.x1.as_ref());
             if continued {
                 self.accept();
             } else {
@@ -381,7 +398,7 @@ impl Dop853Stepper {
         }
         let err = self.attempt(sys, h, t + h);
         self.finish(sys);
-        out.copy_from_slice(&self.x1);
+        out.copy_from_slice(self.x1.as_ref());
         Ok(err)
     }
 
@@ -421,10 +438,17 @@ impl Dop853Stepper {
         Ok(())
     }
 
+    /// The dimension, a constant when `B` is an array.
+    #[inline(always)]
+    fn n(&self) -> usize {
+        self.x0.as_ref().len()
+    }
+
     fn load_start<S: OdeSystem + ?Sized>(&mut self, sys: &mut S, t: f64, x: &[f64]) {
-        self.x0.copy_from_slice(&x[..self.dim]);
+        let n = self.n();
+        self.x0.as_mut().copy_from_slice(&x[..n]);
         self.t = t;
-        sys.rhs(t, &self.x0, &mut self.k[0]);
+        sys.rhs(t, self.x0.as_ref(), self.k[0].as_mut());
         self.evals += 1;
         self.phase = Phase::Loaded;
     }
@@ -457,10 +481,10 @@ impl Dop853Stepper {
     /// 0.0, as it always has.
     #[inline]
     fn fill<const S: usize>(&mut self, h: f64) {
-        let n = self.dim;
-        let k: [&[f64]; S] = std::array::from_fn(|j| &self.k[j][..n]);
-        let x0 = &self.x0[..n];
-        for (i, o) in self.stage[..n].iter_mut().enumerate() {
+        let n = self.n();
+        let k: [&[f64]; S] = std::array::from_fn(|j| &self.k[j].as_ref()[..n]);
+        let x0 = &self.x0.as_ref()[..n];
+        for (i, o) in self.stage.as_mut()[..n].iter_mut().enumerate() {
             let mut sum = 0.0;
             for (j, kj) in k.iter().enumerate() {
                 let a = A[S][j];
@@ -474,7 +498,7 @@ impl Dop853Stepper {
 
     fn attempt_step<S: OdeSystem + ?Sized>(&mut self, sys: &mut S, h: f64, t_next: f64) -> f64 {
         debug_assert_ne!(self.phase, Phase::Empty);
-        let n = self.dim;
+        let n = self.n();
         let t = self.t;
         // Stages 1..11, the last on the step end, then f at the end if the step is accepted.
         let mut times = [t_next; STAGES];
@@ -486,13 +510,14 @@ impl Dop853Stepper {
             self.fill_stage(s, h);
             // c₁₂ = 1: the last stage sits exactly on the (possibly clipped) step end.
             let ts = if s == STAGES - 1 { t_next } else { t + c * h };
-            sys.rhs(ts, &self.stage, &mut self.k[s]);
+            sys.rhs(ts, self.stage.as_ref(), self.k[s].as_mut());
         }
         self.evals += (STAGES - 1) as u64;
 
-        let x0 = &self.x0[..n];
-        let x1 = &mut self.x1[..n];
-        let k: [&[f64]; STAGES] = std::array::from_fn(|j| &self.k[j][..n]);
+        let x0 = &self.x0.as_ref()[..n];
+        let x1 = &mut self.x1.as_mut()[..n];
+        let atol = &self.atol.as_ref()[..n];
+        let k: [&[f64]; STAGES] = std::array::from_fn(|j| &self.k[j].as_ref()[..n]);
         let (mut err5, mut err3) = (0.0, 0.0);
         let mut finite = true;
         for i in 0..n {
@@ -506,7 +531,7 @@ impl Dop853Stepper {
             let xn = x0[i] + h * sb;
             x1[i] = xn;
             finite &= xn.is_finite();
-            let sc = self.atol[i] + self.rtol * x0[i].abs().max(xn.abs());
+            let sc = atol[i] + self.rtol * x0[i].abs().max(xn.abs());
             err5 += scaled(s5, sc).powi(2);
             err3 += scaled(s3, sc).powi(2);
         }
@@ -533,7 +558,7 @@ impl Dop853Stepper {
     fn finish_step<S: OdeSystem + ?Sized>(&mut self, sys: &mut S) {
         debug_assert!(self.phase >= Phase::Attempted);
         if self.phase == Phase::Attempted {
-            sys.rhs(self.t_next, &self.x1, &mut self.k[FSAL]);
+            sys.rhs(self.t_next, self.x1.as_ref(), self.k[FSAL].as_mut());
             self.evals += 1;
             self.phase = Phase::Finished;
         }
@@ -545,7 +570,7 @@ impl Dop853Stepper {
         if self.phase == Phase::Dense {
             return;
         }
-        let (t, h, n) = (self.t, self.h, self.dim);
+        let (t, h, n) = (self.t, self.h, self.n());
         let mut times = [0.0; EXTENDED - FSAL - 1];
         for (ts, &c) in times.iter_mut().zip(&C[FSAL + 1..]) {
             *ts = t + c * h;
@@ -553,27 +578,34 @@ impl Dop853Stepper {
         sys.upcoming(&times);
         for (s, &c) in C.iter().enumerate().skip(FSAL + 1) {
             self.fill_stage(s, h);
-            sys.rhs(t + c * h, &self.stage, &mut self.k[s]);
+            sys.rhs(t + c * h, self.stage.as_ref(), self.k[s].as_mut());
         }
         self.evals += (EXTENDED - FSAL - 1) as u64;
-        let (x0, x1) = (&self.x0[..n], &self.x1[..n]);
-        let (k1, k13) = (&self.k[0][..n], &self.k[FSAL][..n]);
-        let k: [&[f64]; EXTENDED] = std::array::from_fn(|j| &self.k[j][..n]);
-        for (i, c) in self.coef.chunks_exact_mut(COEFFICIENTS).enumerate() {
+        let (x0, x1) = (&self.x0.as_ref()[..n], &self.x1.as_ref()[..n]);
+        let (k1, k13) = (&self.k[0].as_ref()[..n], &self.k[FSAL].as_ref()[..n]);
+        let k: [&[f64]; EXTENDED] = std::array::from_fn(|j| &self.k[j].as_ref()[..n]);
+        let [c0, c1, c2, r1, r2, r3, r4] = &mut self.coef;
+        let mut r = [r1, r2, r3, r4].map(|b| &mut b.as_mut()[..n]);
+        let (c0, c1, c2) = (
+            &mut c0.as_mut()[..n],
+            &mut c1.as_mut()[..n],
+            &mut c2.as_mut()[..n],
+        );
+        for i in 0..n {
             let dy = x1[i] - x0[i];
             let b = h * k1[i] - dy;
-            c[0] = dy;
-            c[1] = b;
-            c[2] = dy - h * k13[i] - b;
+            c0[i] = dy;
+            c1[i] = b;
+            c2[i] = dy - h * k13[i] - b;
             // r_m = h Σ_j d_mj k_j, summed over j in order from 0 (zero coefficients skipped).
-            for (row, r) in D.iter().zip(&mut c[3..]) {
+            for (row, rm) in D.iter().zip(&mut r) {
                 let mut sum = 0.0;
                 for (&d, kj) in row.iter().zip(&k) {
                     if d != 0.0 {
                         sum += d * kj[i];
                     }
                 }
-                *r = sum * h;
+                rm[i] = sum * h;
             }
         }
         self.phase = Phase::Dense;
@@ -583,28 +615,29 @@ impl Dop853Stepper {
     #[inline]
     fn interpolate(&self, theta: f64, out: &mut [f64]) {
         debug_assert_eq!(self.phase, Phase::Dense);
-        let n = self.dim;
+        let n = self.n();
         let s = 1.0 - theta;
-        for ((o, &x0), c) in out[..n]
-            .iter_mut()
-            .zip(&self.x0[..n])
-            .zip(self.coef.chunks_exact(COEFFICIENTS))
-        {
-            let p = c[3] + theta * (c[4] + s * (c[5] + theta * c[6]));
-            *o = x0 + theta * (c[0] + s * (c[1] + theta * (c[2] + s * p)));
+        let x0 = &self.x0.as_ref()[..n];
+        let c: [&[f64]; COEFFICIENTS] = std::array::from_fn(|m| &self.coef[m].as_ref()[..n]);
+        for (i, o) in out[..n].iter_mut().enumerate() {
+            let p = c[3][i] + theta * (c[4][i] + s * (c[5][i] + theta * c[6][i]));
+            *o = x0[i] + theta * (c[0][i] + s * (c[1][i] + theta * (c[2][i] + s * p)));
         }
     }
 
     /// Starting step (Hairer, Nørsett & Wanner, II.4) for an eighth-order method; the same
     /// heuristic as DP5's with the exponent 1/8. Requires a loaded start; one evaluation.
     fn first_step<S: OdeSystem + ?Sized>(&mut self, sys: &mut S, h_max: f64, span: f64) -> f64 {
-        let n = self.dim;
+        let n = self.n();
         let nf = n as f64;
         let (mut d0, mut d1) = (0.0, 0.0);
-        for i in 0..n {
-            let sc = self.atol[i] + self.rtol * self.x0[i].abs();
-            d0 += scaled(self.x0[i], sc).powi(2);
-            d1 += scaled(self.k[0][i], sc).powi(2);
+        {
+            let (x0, atol, k1) = (self.x0.as_ref(), self.atol.as_ref(), self.k[0].as_ref());
+            for i in 0..n {
+                let sc = atol[i] + self.rtol * x0[i].abs();
+                d0 += scaled(x0[i], sc).powi(2);
+                d1 += scaled(k1[i], sc).powi(2);
+            }
         }
         let (d0, d1) = ((d0 / nf).sqrt(), (d1 / nf).sqrt());
         let mut h0 = if d0 < 1e-5 || d1 < 1e-5 {
@@ -616,15 +649,22 @@ impl Dop853Stepper {
             h0 = 1e-6;
         }
         h0 = h0.min(h_max).min(span);
-        for i in 0..n {
-            self.stage[i] = self.x0[i] + h0 * self.k[0][i];
+        {
+            let (x0, k1) = (self.x0.as_ref(), self.k[0].as_ref());
+            for (i, o) in self.stage.as_mut()[..n].iter_mut().enumerate() {
+                *o = x0[i] + h0 * k1[i];
+            }
         }
-        sys.rhs(self.t + h0, &self.stage, &mut self.k[1]);
+        sys.rhs(self.t + h0, self.stage.as_ref(), self.k[1].as_mut());
         self.evals += 1;
         let mut d2 = 0.0;
-        for i in 0..n {
-            let sc = self.atol[i] + self.rtol * self.x0[i].abs();
-            d2 += scaled(self.k[1][i] - self.k[0][i], sc).powi(2);
+        {
+            let (x0, atol) = (self.x0.as_ref(), self.atol.as_ref());
+            let (k1, k2) = (self.k[0].as_ref(), self.k[1].as_ref());
+            for i in 0..n {
+                let sc = atol[i] + self.rtol * x0[i].abs();
+                d2 += scaled(k2[i] - k1[i], sc).powi(2);
+            }
         }
         let d2 = (d2 / nf).sqrt() / h0;
         let dm = d1.max(d2);
@@ -642,7 +682,7 @@ impl Dop853Stepper {
     }
 }
 
-impl Embedded for Dop853Stepper {
+impl<B: StateBuf> Embedded for Dop853Stepper<B> {
     const CONTROL: Control = CONTROL;
     fn load<S: OdeSystem + ?Sized>(&mut self, sys: &mut S, t: f64, x: &[f64]) {
         self.load_start(sys, t, x)
@@ -671,7 +711,7 @@ impl Embedded for Dop853Stepper {
         self.phase = Phase::Loaded;
     }
     fn end_state(&self) -> &[f64] {
-        &self.x1
+        self.x1.as_ref()
     }
     fn last_nonfinite(&self) -> bool {
         self.nonfinite
@@ -699,8 +739,22 @@ pub(crate) fn integrate_dop853<S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K
     opts: &Options,
     sink: &mut K,
 ) -> Result<Stats, IntegrateError> {
-    let mut st = Dop853Stepper::new(x0.len(), p.rtol, p.atol)?;
-    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
+    macro_rules! fixed {
+        ($($n:literal)*) => {
+            match x0.len() {
+                $($n => {
+                    let mut st = Dop853Stepper::<[f64; $n]>::with_buffers($n, p.rtol, p.atol)?;
+                    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
+                })*
+                n => {
+                    let mut st = Dop853Stepper::new(n, p.rtol, p.atol)?;
+                    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
+                }
+            }
+        };
+    }
+    // The closed loops of one, two and three coordinates (2n + 1 states).
+    fixed!(3 5 7)
 }
 
 #[cfg(test)]

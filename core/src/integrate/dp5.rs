@@ -9,7 +9,7 @@
 use super::adaptive::{self, Control, Embedded};
 use super::{
     check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, SampleTimes, Sink,
-    Stats, Tolerance,
+    StateBuf, Stats, Tolerance,
 };
 
 // Nodes (c6 = c7 = 1, so stages 6 and 7 are evaluated at the step end).
@@ -85,14 +85,14 @@ enum Phase {
 /// retried from the same start after a rejection; this assumes the same system
 /// is passed each time (call [`Dp5Stepper::reset`] when switching).
 #[derive(Clone, Debug)]
-pub struct Dp5Stepper {
+pub struct Dp5Stepper<B = Vec<f64>> {
     dim: usize,
     rtol: f64,
-    atol: Vec<f64>,
-    k: [Vec<f64>; 7],
-    stage: Vec<f64>,
-    x0: Vec<f64>,
-    x1: Vec<f64>,
+    atol: B,
+    k: [B; 7],
+    stage: B,
+    x0: B,
+    x1: B,
     t: f64,
     h: f64,
     t_next: f64,
@@ -100,10 +100,10 @@ pub struct Dp5Stepper {
     /// The last attempt produced a non-finite state or error estimate.
     nonfinite: bool,
     evals: u64,
-    /// Per component, the step's dense-output coefficients `[Δ, b, c, d]` of
-    /// [`Dp5Stepper::dense_into`], set by [`Dp5Stepper::prepare_dense`] once per step that
-    /// holds samples, so each sample costs only the polynomial.
-    coef: Vec<f64>,
+    /// The step's dense-output coefficients `[Δ, b, c, d]` of [`Dp5Stepper::dense_into`], one
+    /// buffer per coefficient, set by [`Dp5Stepper::prepare_dense`] once per step that holds
+    /// samples, so each sample costs only the polynomial.
+    coef: [B; 4],
 }
 
 impl Dp5Stepper {
@@ -115,23 +115,42 @@ impl Dp5Stepper {
     /// [`IntegrateError::BadTolerance`] for negative or non-finite tolerances, or
     /// [`IntegrateError::NoTolerance`] for a component whose tolerance is zero both ways.
     pub fn new(dim: usize, rtol: f64, atol: &[f64]) -> Result<Self, IntegrateError> {
-        let atol = tolerances(dim, rtol, atol)?;
+        Self::with_buffers(dim, rtol, atol)
+    }
+}
+
+impl<B: StateBuf> Dp5Stepper<B> {
+    /// [`Dp5Stepper::new`] with buffers of type `B` (an array's length must be `dim`).
+    pub(crate) fn with_buffers(
+        dim: usize,
+        rtol: f64,
+        atol: &[f64],
+    ) -> Result<Self, IntegrateError> {
+        let weights = tolerances(dim, rtol, atol)?;
+        let mut atol = B::zeroed(dim);
+        atol.as_mut().copy_from_slice(&weights);
         Ok(Self {
             dim,
             rtol,
             atol,
-            k: std::array::from_fn(|_| vec![0.0; dim]),
-            stage: vec![0.0; dim],
-            x0: vec![0.0; dim],
-            x1: vec![0.0; dim],
+            k: std::array::from_fn(|_| B::zeroed(dim)),
+            stage: B::zeroed(dim),
+            x0: B::zeroed(dim),
+            x1: B::zeroed(dim),
             t: 0.0,
             h: 0.0,
             t_next: 0.0,
             phase: Phase::Empty,
             nonfinite: false,
             evals: 0,
-            coef: vec![0.0; 4 * dim],
+            coef: std::array::from_fn(|_| B::zeroed(dim)),
         })
+    }
+
+    /// The dimension, a constant when `B` is an array.
+    #[inline(always)]
+    fn n(&self) -> usize {
+        self.x0.as_ref().len()
     }
 
     /// State dimension this stepper was built for.
@@ -170,10 +189,11 @@ impl Dp5Stepper {
     ) -> Result<f64, IntegrateError> {
         check_step_args(self.dim, sys.dim(), t, h, x.len(), out.len())?;
         // Reuse a stage only when it was computed for exactly this (t, x).
-        let retry = self.phase != Phase::Empty && adaptive::same_point(t, x, self.t, &self.x0);
+        let retry =
+            self.phase != Phase::Empty && adaptive::same_point(t, x, self.t, self.x0.as_ref());
         if !retry {
-            let continued =
-                self.phase == Phase::Attempted && adaptive::same_point(t, x, self.t_next, &self.x1);
+            let continued = self.phase == Phase::Attempted
+                && adaptive::same_point(t, x, self.t_next, self.x1.as_ref());
             if continued {
                 self.accept();
             } else {
@@ -181,7 +201,7 @@ impl Dp5Stepper {
             }
         }
         let err = self.attempt(sys, h, t + h);
-        out.copy_from_slice(&self.x1);
+        out.copy_from_slice(self.x1.as_ref());
         Ok(err)
     }
 
@@ -213,9 +233,10 @@ impl Dp5Stepper {
 
     /// Sets the step start and evaluates the first stage there.
     pub(crate) fn load<S: OdeSystem + ?Sized>(&mut self, sys: &mut S, t: f64, x: &[f64]) {
-        self.x0.copy_from_slice(&x[..self.dim]);
+        let n = self.n();
+        self.x0.as_mut().copy_from_slice(&x[..n]);
         self.t = t;
-        sys.rhs(t, &self.x0, &mut self.k[0]);
+        sys.rhs(t, self.x0.as_ref(), self.k[0].as_mut());
         self.evals += 1;
         self.phase = Phase::Loaded;
     }
@@ -232,7 +253,7 @@ impl Dp5Stepper {
 
     /// End state `x1` of the last attempt.
     pub(crate) fn end_state(&self) -> &[f64] {
-        &self.x1
+        self.x1.as_ref()
     }
 
     /// Whether the last attempt failed by producing non-finite numbers.
@@ -250,11 +271,11 @@ impl Dp5Stepper {
         t_next: f64,
     ) -> f64 {
         debug_assert_ne!(self.phase, Phase::Empty);
-        let n = self.dim;
+        let n = self.n();
         let t = self.t;
-        let x0 = &self.x0[..n];
-        let st = &mut self.stage[..n];
-        let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
+        let x0 = &self.x0.as_ref()[..n];
+        let st = &mut self.stage.as_mut()[..n];
+        let [k1, k2, k3, k4, k5, k6, k7] = self.k.each_mut().map(|b| b.as_mut());
 
         let k1 = &k1[..n];
         for (i, s) in st.iter_mut().enumerate() {
@@ -287,7 +308,7 @@ impl Dp5Stepper {
         sys.rhs(t_next, st, k6);
 
         let k6 = &k6[..n];
-        let x1 = &mut self.x1[..n];
+        let x1 = &mut self.x1.as_mut()[..n];
         for (i, s) in x1.iter_mut().enumerate() {
             *s = x0[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
         }
@@ -295,7 +316,7 @@ impl Dp5Stepper {
         self.evals += 6;
 
         let k7 = &k7[..n];
-        let atol = &self.atol[..n];
+        let atol = &self.atol.as_ref()[..n];
         let rtol = self.rtol;
         let mut acc = 0.0;
         let mut finite = true;
@@ -324,10 +345,10 @@ impl Dp5Stepper {
     /// Continuous extension at θ; buffers already validated.
     #[inline]
     pub(crate) fn dense_into(&self, theta: f64, out: &mut [f64]) {
-        let n = self.dim;
+        let n = self.n();
         let h = self.h;
-        let (x0, x1) = (&self.x0[..n], &self.x1[..n]);
-        let [k1, _, k3, k4, k5, k6, k7] = &self.k;
+        let (x0, x1) = (&self.x0.as_ref()[..n], &self.x1.as_ref()[..n]);
+        let [k1, _, k3, k4, k5, k6, k7] = self.k.each_ref().map(|b| b.as_ref());
         let (k1, k3, k4, k5, k6, k7) = (&k1[..n], &k3[..n], &k4[..n], &k5[..n], &k6[..n], &k7[..n]);
         let s = 1.0 - theta;
         for (i, o) in out[..n].iter_mut().enumerate() {
@@ -344,33 +365,32 @@ impl Dp5Stepper {
     /// The per-component coefficients of [`Dp5Stepper::dense_into`] for the last attempt, the
     /// same expressions, so [`Dp5Stepper::dense_prepared`] gives its bits.
     pub(crate) fn prepare_dense(&mut self) {
-        let n = self.dim;
+        let n = self.n();
         let h = self.h;
-        let (x0, x1) = (&self.x0[..n], &self.x1[..n]);
-        let [k1, _, k3, k4, k5, k6, k7] = &self.k;
+        let (x0, x1) = (&self.x0.as_ref()[..n], &self.x1.as_ref()[..n]);
+        let [k1, _, k3, k4, k5, k6, k7] = self.k.each_ref().map(|b| b.as_ref());
         let (k1, k3, k4, k5, k6, k7) = (&k1[..n], &k3[..n], &k4[..n], &k5[..n], &k6[..n], &k7[..n]);
-        for (i, c4) in self.coef.chunks_exact_mut(4).enumerate() {
+        let [cd, cb, cc, cdd] = self.coef.each_mut().map(|b| &mut b.as_mut()[..n]);
+        for i in 0..n {
             let dy = x1[i] - x0[i];
             let b = h * k1[i] - dy;
             let c = dy - h * k7[i] - b;
             let d =
                 h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
-            c4.copy_from_slice(&[dy, b, c, d]);
+            (cd[i], cb[i], cc[i], cdd[i]) = (dy, b, c, d);
         }
     }
 
     /// [`Dp5Stepper::dense_into`] from the coefficients of [`Dp5Stepper::prepare_dense`].
     #[inline]
     pub(crate) fn dense_prepared(&self, theta: f64, out: &mut [f64]) {
-        let n = self.dim;
+        let n = self.n();
         let s = 1.0 - theta;
-        for ((o, &x0), c4) in out[..n]
-            .iter_mut()
-            .zip(&self.x0[..n])
-            .zip(self.coef.chunks_exact(4))
-        {
-            let (dy, b, c, d) = (c4[0], c4[1], c4[2], c4[3]);
-            *o = x0 + theta * (dy + s * (b + theta * (c + s * d)));
+        let x0 = &self.x0.as_ref()[..n];
+        let [cd, cb, cc, cdd] = self.coef.each_ref().map(|b| &b.as_ref()[..n]);
+        for (i, o) in out[..n].iter_mut().enumerate() {
+            let (dy, b, c, d) = (cd[i], cb[i], cc[i], cdd[i]);
+            *o = x0[i] + theta * (dy + s * (b + theta * (c + s * d)));
         }
     }
 
@@ -383,12 +403,12 @@ impl Dp5Stepper {
         h_max: f64,
         span: f64,
     ) -> f64 {
-        let n = self.dim;
+        let n = self.n();
         let nf = n as f64;
-        let x0 = &self.x0[..n];
-        let atol = &self.atol[..n];
+        let x0 = &self.x0.as_ref()[..n];
+        let atol = &self.atol.as_ref()[..n];
         let [k1, k2, ..] = &mut self.k;
-        let k1 = &k1[..n];
+        let (k1, k2) = (&k1.as_ref()[..n], k2.as_mut());
 
         let (mut d0, mut d1) = (0.0, 0.0);
         for i in 0..n {
@@ -407,7 +427,7 @@ impl Dp5Stepper {
         }
         h0 = h0.min(h_max).min(span);
 
-        let st = &mut self.stage[..n];
+        let st = &mut self.stage.as_mut()[..n];
         for (i, s) in st.iter_mut().enumerate() {
             *s = x0[i] + h0 * k1[i];
         }
@@ -497,11 +517,25 @@ pub(crate) fn integrate_dp5<S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: S
     opts: &Options,
     sink: &mut K,
 ) -> Result<Stats, IntegrateError> {
-    let mut st = Dp5Stepper::new(x0.len(), p.rtol, p.atol)?;
-    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
+    macro_rules! fixed {
+        ($($n:literal)*) => {
+            match x0.len() {
+                $($n => {
+                    let mut st = Dp5Stepper::<[f64; $n]>::with_buffers($n, p.rtol, p.atol)?;
+                    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
+                })*
+                n => {
+                    let mut st = Dp5Stepper::new(n, p.rtol, p.atol)?;
+                    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
+                }
+            }
+        };
+    }
+    // The closed loops and averaged systems of one, two and three coordinates (2n + 1 states).
+    fixed!(3 5 7)
 }
 
-impl Embedded for Dp5Stepper {
+impl<B: StateBuf> Embedded for Dp5Stepper<B> {
     const CONTROL: Control = Control {
         safety: SAFETY,
         min_factor: MIN_FACTOR,

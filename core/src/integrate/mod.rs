@@ -616,6 +616,27 @@ impl SampleTimes for [f64] {
     }
 }
 
+/// Storage of one state-sized vector inside a stepper: a `Vec` for any dimension, or an array
+/// when the dimension is known when compiled, so that the stage loops unroll and lose their
+/// bounds checks. Both run the same arithmetic in the same order.
+pub trait StateBuf: Clone + std::fmt::Debug + AsRef<[f64]> + AsMut<[f64]> {
+    /// Zeros of length `dim` (an array's own length; `dim` must equal it).
+    fn zeroed(dim: usize) -> Self;
+}
+
+impl StateBuf for Vec<f64> {
+    fn zeroed(dim: usize) -> Self {
+        vec![0.0; dim]
+    }
+}
+
+impl<const N: usize> StateBuf for [f64; N] {
+    fn zeroed(dim: usize) -> Self {
+        debug_assert_eq!(dim, N);
+        [0.0; N]
+    }
+}
+
 /// Where [`integrate_into`] puts each sample, in time order.
 pub trait Sink {
     /// Called once before the first sample with the state dimension and the number of samples.

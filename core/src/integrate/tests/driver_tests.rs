@@ -598,3 +598,61 @@ fn inconsistent_trajectory_does_not_panic_in_accessors() {
     assert_eq!(tr.last(), None);
     assert_eq!(tr.iter().count(), 0);
 }
+
+/// The adaptive pairs keep small states in arrays (`StateBuf`): for each such dimension the
+/// driver through arrays gives the same bits as through `Vec`s, samples inside steps, rejected
+/// steps and the clipped last step included. A forced van der Pol chain of `n` states with a
+/// tolerance per component, started with a step too long to pass, and kicked at t = 1.5.
+#[test]
+fn array_and_vec_steppers_give_the_same_bits() {
+    use crate::integrate::adaptive::{drive, Embedded};
+    use crate::integrate::{Dop853Stepper, Dp5Stepper, StateBuf};
+
+    fn chain(n: usize) -> FnSystem<impl FnMut(f64, &[f64], &mut [f64])> {
+        FnSystem::new(n, move |t: f64, x: &[f64], dx: &mut [f64]| {
+            for i in 0..n {
+                let next = x[(i + 1) % n];
+                let kick = 40.0 * (30.0 * (t - 1.5)).tanh();
+                dx[i] = next + 3.0 * (1.0 - x[i] * x[i]) * x[i] - 0.5 * (7.0 * t).cos() + kick;
+            }
+        })
+    }
+    fn run<P: Embedded>(mut st: P, n: usize) -> (Vec<u64>, Stats) {
+        let x0: Vec<f64> = (0..n).map(|i| 0.3 + 0.1 * i as f64).collect();
+        let times: Vec<f64> = (0..=300).map(|k| k as f64 * 0.01).collect();
+        let mut out = Trajectory::default();
+        let opts = Options::dop853(1e-9, 1e-11);
+        let mut sys = chain(n);
+        let stats = drive(
+            &mut st,
+            &mut sys,
+            0.0,
+            &x0,
+            &times[..],
+            Some(0.5),
+            0.5,
+            &opts,
+            &mut out,
+        )
+        .unwrap();
+        (out.x.iter().map(|v| v.to_bits()).collect(), stats)
+    }
+    fn same<B: StateBuf>(n: usize) {
+        let atol: Vec<f64> = (0..n).map(|i| 1e-11 * (1 + i) as f64).collect();
+        for rtol in [1e-6, 1e-9] {
+            let (a, sa) = run(Dop853Stepper::<B>::with_buffers(n, rtol, &atol).unwrap(), n);
+            let (v, sv) = run(Dop853Stepper::new(n, rtol, &atol).unwrap(), n);
+            assert!(a == v, "DOP853, n = {n}, rtol {rtol}: the samples differ");
+            assert_eq!((sa.steps, sa.rejected), (sv.steps, sv.rejected));
+            assert!(sa.rejected > 0, "DOP853, n = {n}: no step was rejected");
+            let (a, sa) = run(Dp5Stepper::<B>::with_buffers(n, rtol, &atol).unwrap(), n);
+            let (v, sv) = run(Dp5Stepper::new(n, rtol, &atol).unwrap(), n);
+            assert!(a == v, "DP5, n = {n}, rtol {rtol}: the samples differ");
+            assert_eq!((sa.steps, sa.rejected), (sv.steps, sv.rejected));
+            assert!(sa.rejected > 0, "DP5, n = {n}: no step was rejected");
+        }
+    }
+    same::<[f64; 3]>(3);
+    same::<[f64; 5]>(5);
+    same::<[f64; 7]>(7);
+}
