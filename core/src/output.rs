@@ -13,11 +13,122 @@ use crate::simulate::{Run, RunFailure, RunOptions, Sampled};
 /// Format a number for CSV: shortest round-trip text, exponent form for very small or large
 /// magnitudes so columns stay readable.
 pub fn number(v: f64) -> String {
+    let mut s = Vec::new();
+    push_number(&mut s, v);
+    String::from_utf8(s).unwrap_or_default()
+}
+
+/// Whether [`number`] writes `v` in exponent form.
+fn exponent_form(v: f64) -> bool {
+    !(v == 0.0 || (1e-4..1e15).contains(&v.abs()) || !v.is_finite())
+}
+
+/// Whether two shortest decimals may be equally close to `v`, where zmij and std break the tie
+/// differently: only when `v`'s exact decimal expansion has at most 18 significant digits (the
+/// midpoint of two 17-digit decimals), or `v` is an integer of 2^53 or more.
+fn may_tie(v: f64) -> bool {
     let a = v.abs();
-    if v == 0.0 || (1e-4..1e15).contains(&a) || !v.is_finite() {
-        format!("{v}")
+    if a >= 2f64.powi(53) {
+        return true;
+    }
+    let bits = a.to_bits();
+    let (biased, fraction) = ((bits >> 52) as i32, bits & ((1 << 52) - 1));
+    let (m, e) = if biased == 0 {
+        (fraction, -1074)
     } else {
-        format!("{v:e}")
+        (fraction | (1 << 52), biased - 1075)
+    };
+    let tz = m.trailing_zeros() as i32;
+    // v = odd · 2^-k; with k ≤ 0 an integer below 2^53, written exactly.
+    let k = -(e + tz);
+    if k <= 0 {
+        return false;
+    }
+    // Exactly odd · 5^k / 10^k: that many digits, at least 5^k's.
+    k <= 27 && u128::from(m >> tz) * 5u128.pow(k as u32) < 10u128.pow(18)
+}
+
+/// Appends [`number`]`(v)`: the text of `format!("{v}")`, or of `format!("{v:e}")` in exponent
+/// form, from zmij's shortest digits (the digits std finds, about ten times slower, but for how
+/// a tie is broken: there std writes it, [`may_tie`]).
+pub fn push_number(out: &mut Vec<u8>, v: f64) {
+    let mut buffer = zmij::Buffer::new();
+    let fast = v.is_finite() && v != 0.0 && !may_tie(v);
+    let text = if fast {
+        buffer.format_finite(v).as_bytes()
+    } else {
+        &[]
+    };
+    if fast && !exponent_form(v) {
+        // zmij writes this range as std does, but for the ".0" of an integer.
+        out.extend_from_slice(text.strip_suffix(b".0").unwrap_or(text));
+        return;
+    }
+    // zmij's text as sign, digits and an exponent: value = 0.d₁d₂… × 10^point.
+    let (negative, body) = match text.split_first() {
+        Some((b'-', rest)) => (true, rest),
+        _ => (false, text),
+    };
+    let (mantissa, exponent) = match body.iter().position(|&b| b == b'e' || b == b'E') {
+        Some(i) => (
+            &body[..i],
+            std::str::from_utf8(&body[i + 1..])
+                .ok()
+                .and_then(|e| e.parse::<i32>().ok()),
+        ),
+        None => (body, Some(0)),
+    };
+    let mut digits = [0u8; 32];
+    let (Some(exponent), true) = (exponent, fast && mantissa.len() <= digits.len()) else {
+        let text = if exponent_form(v) {
+            format!("{v:e}")
+        } else {
+            format!("{v}")
+        };
+        out.extend_from_slice(text.as_bytes());
+        return;
+    };
+    let mut len = 0;
+    let mut point = mantissa.len() as i32;
+    for &b in mantissa {
+        if b == b'.' {
+            point = len as i32;
+        } else {
+            digits[len] = b;
+            len += 1;
+        }
+    }
+    let lead = digits[..len].iter().take_while(|&&d| d == b'0').count();
+    let trail = digits[lead..len]
+        .iter()
+        .rev()
+        .take_while(|&&d| d == b'0')
+        .count();
+    let digits = &digits[lead..len - trail];
+    let point = point - lead as i32 + exponent;
+    let n = digits.len();
+    if negative {
+        out.push(b'-');
+    }
+    if exponent_form(v) {
+        out.push(digits[0]);
+        if n > 1 {
+            out.push(b'.');
+            out.extend_from_slice(&digits[1..]);
+        }
+        out.push(b'e');
+        out.extend_from_slice((point - 1).to_string().as_bytes());
+    } else if point <= 0 {
+        out.extend_from_slice(b"0.");
+        out.extend(std::iter::repeat_n(b'0', (-point) as usize));
+        out.extend_from_slice(digits);
+    } else if point as usize >= n {
+        out.extend_from_slice(digits);
+        out.extend(std::iter::repeat_n(b'0', point as usize - n));
+    } else {
+        out.extend_from_slice(&digits[..point as usize]);
+        out.push(b'.');
+        out.extend_from_slice(&digits[point as usize..]);
     }
 }
 
@@ -35,14 +146,16 @@ pub fn write_csv(path: &Path, names: &[String], traj: &Trajectory) -> Result<()>
         line.push_str(n);
     }
     writeln!(w, "{line}").map_err(err)?;
+    let mut row = Vec::new();
     for k in 0..traj.len() {
-        line.clear();
-        line.push_str(&number(traj.t[k]));
+        row.clear();
+        push_number(&mut row, traj.t[k]);
         for &v in traj.row(k) {
-            line.push(',');
-            line.push_str(&number(v));
+            row.push(b',');
+            push_number(&mut row, v);
         }
-        writeln!(w, "{line}").map_err(err)?;
+        row.push(b'\n');
+        w.write_all(&row).map_err(err)?;
     }
     w.flush().map_err(err)
 }
@@ -221,4 +334,92 @@ pub fn comparison_table(c: &crate::compare::Comparison) -> String {
         let _ = writeln!(out, "  note: {f}");
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What [`number`] has always meant, by std's formatter.
+    fn by_std(v: f64) -> String {
+        if exponent_form(v) {
+            format!("{v:e}")
+        } else {
+            format!("{v}")
+        }
+    }
+
+    /// The CSV text is std's text, byte for byte: over random bit patterns (every exponent,
+    /// subnormals included), random decimals near the form boundaries, and the edge values.
+    #[test]
+    fn numbers_are_written_as_std_writes_them() {
+        let mut rng = crate::test_rng::Rng::new(7);
+        let mut values = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1 + 0.2,
+            1e-4,
+            1e-4 - 1e-20,
+            1e15,
+            1e15 - 0.125,
+            123456789012345.6,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -2.5e-310,
+            9.999999999999999e14,
+            100.0,
+            1e22,
+            1e23,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            // Ties, which zmij breaks the other way: 23418405720187.5625 and its like.
+            f64::from_bits(0x42b5_4c85_c110_7b90),
+            f64::from_bits(0xc2d9_464a_a139_1748),
+            9.136620021500723e14,
+        ];
+        for _ in 0..200_000 {
+            let bits = (rng.unit() * 2f64.powi(52)) as u64 | ((rng.below(1 << 12) as u64) << 52);
+            values.push(f64::from_bits(bits));
+        }
+        for _ in 0..100_000 {
+            let e = rng.range(-8.0, 18.0);
+            let digits = 1 + rng.below(17) as i32;
+            let m = (rng.unit() * 10f64.powi(digits)).round();
+            values.push(m * 10f64.powf(e.floor() - f64::from(digits)));
+        }
+        let mut wrong = 0;
+        for &v in &values {
+            let (got, want) = (number(v), by_std(v));
+            if got != want {
+                wrong += 1;
+                if wrong <= 5 {
+                    eprintln!("{:e} ({:#018x}): {got} vs std's {want}", v, v.to_bits());
+                }
+            }
+        }
+        assert_eq!(
+            wrong,
+            0,
+            "{wrong} of {} numbers differ from std's",
+            values.len()
+        );
+        // A trajectory's numbers take the fast path: of those between 1e-6 and 1e12 in size that
+        // are not integers, few go through std.
+        let typical: Vec<f64> = values
+            .iter()
+            .copied()
+            .filter(|v| (1e-6..1e12).contains(&v.abs()) && v.fract() != 0.0)
+            .collect();
+        let slow = typical.iter().filter(|&&v| may_tie(v)).count();
+        eprintln!("{slow} of {} typical numbers through std", typical.len());
+        assert!(
+            slow * 100 <= typical.len(),
+            "{slow} of {} through std",
+            typical.len()
+        );
+    }
 }
