@@ -114,6 +114,9 @@ impl<F: AveragedField + ?Sized> OdeSystem for Autonomous<'_, F> {
     }
 }
 
+/// Most Gauss–Chebyshev nodes evaluated one at a time rather than in one batched tape pass.
+const SERIAL_NODES: usize = 2;
+
 /// The exact first-order average of the closed loop, by quadrature over one dither phase.
 #[derive(Clone, Debug)]
 pub struct QuadratureAverage {
@@ -398,6 +401,22 @@ impl QuadratureAverage {
         // Per node the arithmetic is that of one `Plant::f` call, and the sum runs over the
         // nodes in order from 0.0, so the mean is the same bits as a loop over the nodes.
         let (n, m) = (self.n, self.nodes.len());
+        if m <= SERIAL_NODES {
+            // Node by node with the plain tape: for this few the batch costs more than it saves.
+            // The same arithmetic per node and the same sums, so the same bits.
+            self.inputs[..n].copy_from_slice(q);
+            out.iter_mut().for_each(|o| *o = 0.0);
+            for j in 0..m {
+                Self::dither_inputs(&mut self.inputs, n, q_dot, self.law.a(), self.nodes[j]);
+                self.plant.f(&self.inputs, &mut self.f_out);
+                for (o, &v) in out.iter_mut().zip(&self.f_out) {
+                    *o += v;
+                }
+            }
+            let w = 1.0 / m as f64;
+            out.iter_mut().for_each(|o| *o *= w);
+            return;
+        }
         let (rows_q, rows_v) = self.batch_in.split_at_mut(n * m);
         for (row, &qi) in rows_q.chunks_exact_mut(m).zip(q) {
             row.fill(qi);

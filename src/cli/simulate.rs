@@ -198,22 +198,24 @@ pub fn run(a: SimulateArgs) -> Result<(), Failure> {
 }
 
 /// A progress bar for one simulation, drawn from another thread once the run has taken more than
-/// two seconds (short runs stay quiet); it ends when dropped.
+/// two seconds (short runs stay quiet); it ends when dropped, at once (a run of 10 ms must not
+/// wait out the display's 100 ms tick).
 struct ProgressDisplay {
-    done: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// Dropped to stop the display: its thread wakes on the disconnection.
+    stop: Option<std::sync::mpsc::Sender<()>>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
 impl ProgressDisplay {
     fn start(progress: vocesc_core::simulate::Progress) -> ProgressDisplay {
-        use std::sync::atomic::Ordering;
-        let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let flag = done.clone();
+        use std::sync::mpsc::RecvTimeoutError;
+        let (stop, stopped) = std::sync::mpsc::channel::<()>();
         let thread = std::thread::spawn(move || {
             let start = std::time::Instant::now();
             let mut bar: Option<indicatif::ProgressBar> = None;
-            while !flag.load(Ordering::Relaxed) {
-                std::thread::sleep(std::time::Duration::from_millis(100));
+            while let Err(RecvTimeoutError::Timeout) =
+                stopped.recv_timeout(std::time::Duration::from_millis(100))
+            {
                 if start.elapsed() < std::time::Duration::from_secs(2) {
                     continue;
                 }
@@ -239,7 +241,7 @@ impl ProgressDisplay {
             }
         });
         ProgressDisplay {
-            done,
+            stop: Some(stop),
             thread: Some(thread),
         }
     }
@@ -247,7 +249,7 @@ impl ProgressDisplay {
 
 impl Drop for ProgressDisplay {
     fn drop(&mut self) {
-        self.done.store(true, std::sync::atomic::Ordering::Relaxed);
+        drop(self.stop.take());
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
