@@ -108,7 +108,7 @@ def trajectory_ratio():
     err_sp = np.max(np.abs(sol.y[0] - x_ref))
     print(f"scipy DOP853 rtol 1e-10, atol 1e-12, t_eval: {best * 1e3:8.2f} ms CPU, {sol.nfev} RHS "
           f"calls, largest error {err_sp:.2e}")
-    for rtol in [1e-10, 5e-11, 2e-11, 1e-11, 5e-12]:
+    for rtol in [1e-10, 8e-11, 6e-11, 5e-11, 2e-11, 1e-11, 5e-12]:
         secs, _, x, evals = sampled("dop853", rtol, rtol / 100)
         err = np.max(np.abs(x[:, 0] - x_ref))
         print(f"  vocesc DOP853 rtol {rtol:.0e}, atol {rtol / 100:.0e}, sampled: {secs * 1e3:7.3f} "

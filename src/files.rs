@@ -15,6 +15,7 @@ use vocesc_core::simulate::{Run, RunFailure};
 
 use crate::error::{Error, Result};
 use crate::figures;
+use crate::settle::{Settle, Slowest};
 
 /// The closed loop's output samples.
 pub const TRAJECTORY: &str = "trajectory.csv";
@@ -62,30 +63,37 @@ pub fn create_dir(dir: &Path) -> Result<()> {
 /// the figure. A data file that cannot be written is an error; a figure that cannot be drawn is
 /// reported in [`Written::figure`].
 pub fn write_run(run: &Run, dir: &Path) -> Result<Written> {
-    write_run_with(run, None, dir)
+    write_run_with(run, None, &crate::settle::judge(run), dir)
 }
 
-/// [`write_run`], with the lifted trajectory overlaid on the figure when given.
+/// [`write_run`], with the lifted trajectory overlaid on the figure when given and the settling
+/// verdict already judged ([`crate::settle::judge`], which may solve for a periodic orbit: once
+/// a run is enough).
 pub fn write_run_with(
     run: &Run,
     lifted: Option<&vocesc_core::integrate::Trajectory>,
+    judged: &(Settle, Slowest),
     dir: &Path,
 ) -> Result<Written> {
-    let data = write_run_data(run, dir)?;
+    let data = write_run_data(run, judged, dir)?;
     let figure = figures::run_figure_with(run, lifted, &dir.join(RUN_FIGURE)).map(|()| RUN_FIGURE);
     Ok(Written { data, figure })
 }
 
-/// [`write_run`] without the figure: the trajectories and the summary (`simulate --no-figure`).
+/// [`write_run`] without the figure: the trajectories and the summary (`simulate --no-figure`),
+/// with the run's settling verdict.
 /// Returns the names of the files written.
-pub fn write_run_data(run: &Run, dir: &Path) -> Result<Vec<&'static str>> {
+pub fn write_run_data(
+    run: &Run,
+    (verdict, slowest): &(Settle, Slowest),
+    dir: &Path,
+) -> Result<Vec<&'static str>> {
     create_dir(dir)?;
     let names = run.model.state_names();
     output::write_csv(&dir.join(TRAJECTORY), &names, &run.full.output)?;
     output::write_csv(&dir.join(AVERAGED), &names, &run.averaged.output)?;
     let mut summary = output::summary_json(run);
-    let (verdict, slowest) = crate::settle::judge(run);
-    summary["settles"] = crate::settle::json(&verdict, &slowest);
+    summary["settles"] = crate::settle::json(verdict, slowest);
     output::write_json(&dir.join(SUMMARY), &summary)?;
     Ok(vec![TRAJECTORY, AVERAGED, SUMMARY])
 }

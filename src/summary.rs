@@ -19,14 +19,8 @@ fn paint(style: Style, word: &str, good: bool) -> String {
     }
 }
 
-/// Whether the loop settles, in words: `settles at the target: yes — …`, `undetermined — …` or
-/// `no — …` ([`crate::settle`]'s rule), or that the model names no target.
-pub fn settle_verdict(run: &Run, style: Style) -> String {
-    let (verdict, slowest) = crate::settle::judge(run);
-    settle_words(run, &verdict, &slowest, style)
-}
-
-/// [`settle_verdict`] for a verdict already judged.
+/// Whether the loop settles, in words, from its verdict ([`crate::settle::judge`]): `settles at
+/// the target: yes — …`, `undetermined — …` or `no — …`, or that the model names no target.
 pub fn settle_words(run: &Run, verdict: &Settle, slowest: &Slowest, style: Style) -> String {
     let m = &run.metrics;
     let model = &run.model;
@@ -95,8 +89,14 @@ fn g(v: f64) -> String {
     }
 }
 
-/// The summary of one run; `verbose` adds step counts, effort, deviation and the Lyapunov rate.
-pub fn simulate_summary(run: &Run, verbose: bool, style: Style) -> String {
+/// The summary of one run, with its settling verdict as judged ([`crate::settle::judge`]);
+/// `verbose` adds step counts, effort, deviation and the Lyapunov rate.
+pub fn simulate_summary(
+    run: &Run,
+    (verdict, slowest): &(Settle, Slowest),
+    verbose: bool,
+    style: Style,
+) -> String {
     let m = &run.metrics;
     let model = &run.model;
     let mut out = String::new();
@@ -157,7 +157,11 @@ pub fn simulate_summary(run: &Run, verbose: bool, style: Style) -> String {
             100.0 * m.lyapunov.fraction_nonpositive
         );
     }
-    let _ = writeln!(out, "  verdict: {}", settle_verdict(run, style));
+    let _ = writeln!(
+        out,
+        "  verdict: {}",
+        settle_words(run, verdict, slowest, style)
+    );
     out
 }
 

@@ -163,12 +163,14 @@ pub fn run(a: SimulateArgs) -> Result<(), Failure> {
             } else {
                 None
             };
+            // Judged once, for summary.json and the printed summary.
+            let judged = crate::settle::judge(&run);
             let written = if a.no_figure {
                 // A figure of an earlier run would no longer show this one.
                 let _ = std::fs::remove_file(out.join(files::RUN_FIGURE));
-                files::write_run_data(&run, &out)?
+                files::write_run_data(&run, &judged, &out)?
             } else {
-                let written = files::write_run_with(&run, lifted.as_ref(), &out)?;
+                let written = files::write_run_with(&run, lifted.as_ref(), &judged, &out)?;
                 if let Err(e) = &written.figure {
                     eprintln!("warning: no figure: {e}");
                 }
@@ -177,7 +179,7 @@ pub fn run(a: SimulateArgs) -> Result<(), Failure> {
             if !a.quiet {
                 print!(
                     "{}",
-                    crate::summary::simulate_summary(&run, a.verbose, Style::detect())
+                    crate::summary::simulate_summary(&run, &judged, a.verbose, Style::detect())
                 );
                 println!("  wrote {}", files::listing(&out, &written));
             }
