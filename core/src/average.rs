@@ -409,8 +409,10 @@ impl QuadratureAverage {
             for j in 0..m {
                 Self::dither_inputs(&mut self.inputs, n, q_dot, self.law.a(), self.nodes[j]);
                 self.plant.f(&self.inputs, &mut self.f_out);
-                for (o, &v) in out.iter_mut().zip(&self.f_out) {
+                // Each node's f kept as the batch keeps it, for the rounding estimate.
+                for (i, (o, &v)) in out.iter_mut().zip(&self.f_out).enumerate() {
                     *o += v;
+                    self.batch_out[i * m + j] = v;
                 }
             }
             let w = 1.0 / m as f64;

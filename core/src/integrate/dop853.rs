@@ -327,15 +327,15 @@ impl<B: StateBuf> Dop853Stepper<B> {
         rtol: f64,
         atol: &[f64],
     ) -> Result<Self, IntegrateError> {
-        let weights = tolerances(dim, rtol, atol)?;
-        let mut atol = B::zeroed(dim);
-        atol.as_mut().copy_from_slice(&weights);
+        let atol = B::from_slice(&tolerances(dim, rtol, atol)?);
         Ok(Self {
             dim,
             rtol,
             atol,
             k: std::array::from_fn(|_| B::zeroed(dim)),
-            coef: std::array::from_fn(|_| B::zeroed(dim)),
+            // Made on the first step with samples inside it (a run that samples only step ends, such
+            // as a plant FMU's step, never needs them).
+            coef: std::array::from_fn(|_| B::unallocated()),
             stage: B::zeroed(dim),
             x0: B::zeroed(dim),
             x1: B::zeroed(dim),
@@ -571,6 +571,9 @@ impl<B: StateBuf> Dop853Stepper<B> {
             return;
         }
         let (t, h, n) = (self.t, self.h, self.n());
+        if self.coef[0].as_ref().len() != n {
+            self.coef = std::array::from_fn(|_| B::zeroed(n));
+        }
         let mut times = [0.0; EXTENDED - FSAL - 1];
         for (ts, &c) in times.iter_mut().zip(&C[FSAL + 1..]) {
             *ts = t + c * h;

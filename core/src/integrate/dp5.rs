@@ -126,9 +126,7 @@ impl<B: StateBuf> Dp5Stepper<B> {
         rtol: f64,
         atol: &[f64],
     ) -> Result<Self, IntegrateError> {
-        let weights = tolerances(dim, rtol, atol)?;
-        let mut atol = B::zeroed(dim);
-        atol.as_mut().copy_from_slice(&weights);
+        let atol = B::from_slice(&tolerances(dim, rtol, atol)?);
         Ok(Self {
             dim,
             rtol,
@@ -143,7 +141,9 @@ impl<B: StateBuf> Dp5Stepper<B> {
             phase: Phase::Empty,
             nonfinite: false,
             evals: 0,
-            coef: std::array::from_fn(|_| B::zeroed(dim)),
+            // Made on the first step with samples inside it (a run that samples only step ends, such
+            // as a plant FMU's step, never needs them).
+            coef: std::array::from_fn(|_| B::unallocated()),
         })
     }
 
@@ -366,6 +366,9 @@ impl<B: StateBuf> Dp5Stepper<B> {
     /// same expressions, so [`Dp5Stepper::dense_prepared`] gives its bits.
     pub(crate) fn prepare_dense(&mut self) {
         let n = self.n();
+        if self.coef[0].as_ref().len() != n {
+            self.coef = std::array::from_fn(|_| B::zeroed(n));
+        }
         let h = self.h;
         let (x0, x1) = (&self.x0.as_ref()[..n], &self.x1.as_ref()[..n]);
         let [k1, _, k3, k4, k5, k6, k7] = self.k.each_ref().map(|b| b.as_ref());

@@ -622,17 +622,36 @@ impl SampleTimes for [f64] {
 pub trait StateBuf: Clone + std::fmt::Debug + AsRef<[f64]> + AsMut<[f64]> {
     /// Zeros of length `dim` (an array's own length; `dim` must equal it).
     fn zeroed(dim: usize) -> Self;
+    /// A copy of `v` (an array's own length).
+    fn from_slice(v: &[f64]) -> Self;
+    /// Storage not needed yet: an empty `Vec` (no allocation), or the array itself. A buffer
+    /// whose length is not the dimension is made with [`StateBuf::zeroed`] on first use.
+    fn unallocated() -> Self;
 }
 
 impl StateBuf for Vec<f64> {
     fn zeroed(dim: usize) -> Self {
         vec![0.0; dim]
     }
+    fn from_slice(v: &[f64]) -> Self {
+        v.to_vec()
+    }
+    fn unallocated() -> Self {
+        Vec::new()
+    }
 }
 
 impl<const N: usize> StateBuf for [f64; N] {
     fn zeroed(dim: usize) -> Self {
         debug_assert_eq!(dim, N);
+        [0.0; N]
+    }
+    fn from_slice(v: &[f64]) -> Self {
+        let mut a = [0.0; N];
+        a.copy_from_slice(v);
+        a
+    }
+    fn unallocated() -> Self {
         [0.0; N]
     }
 }
