@@ -50,7 +50,7 @@ fn may_tie(v: f64) -> bool {
 
 /// Appends [`number`]`(v)`: the text of `format!("{v}")`, or of `format!("{v:e}")` in exponent
 /// form, from zmij's shortest digits (the digits std finds, about ten times slower, but for how
-/// a tie is broken: there std writes it, [`may_tie`]).
+/// a tie is broken: there std writes it).
 pub fn push_number(out: &mut Vec<u8>, v: f64) {
     let mut buffer = zmij::Buffer::new();
     let fast = v.is_finite() && v != 0.0 && !may_tie(v);
