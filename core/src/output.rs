@@ -52,19 +52,26 @@ fn may_tie(v: f64) -> bool {
 /// form, from zmij's shortest digits (the digits std finds, about ten times slower, but for how
 /// a tie is broken: there std writes it).
 pub fn push_number(out: &mut Vec<u8>, v: f64) {
-    let mut buffer = zmij::Buffer::new();
-    let fast = v.is_finite() && v != 0.0 && !may_tie(v);
-    let text = if fast {
-        buffer.format_finite(v).as_bytes()
-    } else {
-        &[]
+    let by_std = |out: &mut Vec<u8>| {
+        let text = if exponent_form(v) {
+            format!("{v:e}")
+        } else {
+            format!("{v}")
+        };
+        out.extend_from_slice(text.as_bytes());
     };
-    if fast && !exponent_form(v) {
+    if !v.is_finite() || v == 0.0 || may_tie(v) {
+        return by_std(out);
+    }
+    let mut buffer = zmij::Buffer::new();
+    let text = buffer.format_finite(v).as_bytes();
+    if !exponent_form(v) {
         // zmij writes this range as std does, but for the ".0" of an integer.
         out.extend_from_slice(text.strip_suffix(b".0").unwrap_or(text));
         return;
     }
-    // zmij's text as sign, digits and an exponent: value = 0.d₁d₂… × 10^point.
+    // std's d.ddde±x from zmij's text (fixed, as 0.0000123, or with an exponent): its digits,
+    // and the decimal exponent of the first nonzero one.
     let (negative, body) = match text.split_first() {
         Some((b'-', rest)) => (true, rest),
         _ => (false, text),
@@ -79,14 +86,8 @@ pub fn push_number(out: &mut Vec<u8>, v: f64) {
         None => (body, Some(0)),
     };
     let mut digits = [0u8; 32];
-    let (Some(exponent), true) = (exponent, fast && mantissa.len() <= digits.len()) else {
-        let text = if exponent_form(v) {
-            format!("{v:e}")
-        } else {
-            format!("{v}")
-        };
-        out.extend_from_slice(text.as_bytes());
-        return;
+    let (Some(exponent), true) = (exponent, mantissa.len() <= digits.len()) else {
+        return by_std(out);
     };
     let mut len = 0;
     let mut point = mantissa.len() as i32;
@@ -105,31 +106,17 @@ pub fn push_number(out: &mut Vec<u8>, v: f64) {
         .take_while(|&&d| d == b'0')
         .count();
     let digits = &digits[lead..len - trail];
-    let point = point - lead as i32 + exponent;
-    let n = digits.len();
     if negative {
         out.push(b'-');
     }
-    if exponent_form(v) {
-        out.push(digits[0]);
-        if n > 1 {
-            out.push(b'.');
-            out.extend_from_slice(&digits[1..]);
-        }
-        out.push(b'e');
-        out.extend_from_slice((point - 1).to_string().as_bytes());
-    } else if point <= 0 {
-        out.extend_from_slice(b"0.");
-        out.extend(std::iter::repeat_n(b'0', (-point) as usize));
-        out.extend_from_slice(digits);
-    } else if point as usize >= n {
-        out.extend_from_slice(digits);
-        out.extend(std::iter::repeat_n(b'0', point as usize - n));
-    } else {
-        out.extend_from_slice(&digits[..point as usize]);
+    out.push(digits[0]);
+    if digits.len() > 1 {
         out.push(b'.');
-        out.extend_from_slice(&digits[point as usize..]);
+        out.extend_from_slice(&digits[1..]);
     }
+    out.push(b'e');
+    let power = point - lead as i32 + exponent - 1;
+    out.extend_from_slice(power.to_string().as_bytes());
 }
 
 /// Write a trajectory as CSV with header `t,<names...>`.
