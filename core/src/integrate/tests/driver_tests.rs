@@ -656,3 +656,36 @@ fn array_and_vec_steppers_give_the_same_bits() {
     same::<[f64; 5]>(5);
     same::<[f64; 7]>(7);
 }
+
+/// The starting step is Hairer, Nørsett & Wanner's (II.4) for each pair, worked by hand on
+/// x' = −50x from x = 1 (rtol = atol = 1e-12, so sc = 2e-12): h0 = 0.01·d0/d1 = 2e-4, then
+/// d2 = |f(x0 + h0 f0) − f0|/(sc·h0) = 0.5/(sc·h0) and h = min(100·h0, (0.01/max(d1, d2))^(1/(p+1)))
+/// with p + 1 = 8 for DOP853 and 5 for DP5. Here d2 decides h, so its weights are pinned too
+/// (cargo-mutants: `atol + rtol·|x0|` → `atol · rtol·|x0|` in d2 survived).
+#[test]
+fn the_starting_step_is_the_textbook_one() {
+    use crate::integrate::adaptive::Embedded;
+    use crate::integrate::{Dop853Stepper, Dp5Stepper};
+    fn start<P: Embedded>(mut st: P) -> f64 {
+        let mut sys = FnSystem::new(1, |_t: f64, x: &[f64], dx: &mut [f64]| dx[0] = -50.0 * x[0]);
+        st.load(&mut sys, 0.0, &[1.0]);
+        st.initial_step(&mut sys, f64::INFINITY, 10.0)
+    }
+    let sc: f64 = 2e-12;
+    let (d1, h0): (f64, f64) = (50.0 / sc, 2e-4);
+    let d2 = 0.5 / (sc * h0);
+    assert!(d2 > d1);
+    for (got, order) in [
+        (
+            start(Dop853Stepper::new(1, 1e-12, &[1e-12]).unwrap()),
+            8.0_f64,
+        ),
+        (start(Dp5Stepper::new(1, 1e-12, &[1e-12]).unwrap()), 5.0),
+    ] {
+        let want = (100.0 * h0).min((0.01 / d2).powf(1.0 / order));
+        assert!(
+            (got - want).abs() <= 1e-12 * want,
+            "order {order}: starting step {got:e}, by hand {want:e}"
+        );
+    }
+}
