@@ -4,7 +4,7 @@
 
 use super::{
     describe_violation, first_violation, is_positive, is_positive_finite, IntegrateError,
-    OdeSystem, Options, SampleTimes, Sink, Stats, Trajectory, Violation,
+    OdeSystem, Options, SampleTimes, Sink, StateBuf, Stats, Trajectory, Violation,
 };
 
 /// Whether (t, x) is bit for bit the point (t0, x0) a stage was computed at: the steppers
@@ -57,6 +57,61 @@ pub(crate) trait Embedded {
     fn last_nonfinite(&self) -> bool;
     /// Right-hand side evaluations so far.
     fn rhs_evals(&self) -> u64;
+}
+
+/// An embedded pair whose stepper can keep its vectors in any [`StateBuf`].
+pub(crate) trait Pair {
+    /// The pair's stepper over buffers `B`.
+    type Stepper<B: StateBuf>: Embedded;
+    /// A stepper for `dim` components (an array's length must be `dim`), with the checks and
+    /// errors of [`super::Dp5Stepper::new`].
+    fn build<B: StateBuf>(
+        dim: usize,
+        rtol: f64,
+        atol: &[f64],
+    ) -> Result<Self::Stepper<B>, IntegrateError>;
+}
+
+/// Method parameters borrowed from [`super::Method::Dp5`] or [`super::Method::Dop853`].
+pub(crate) struct Params<'a> {
+    pub rtol: f64,
+    pub atol: &'a [f64],
+    pub h_init: Option<f64>,
+    pub h_max: f64,
+}
+
+/// [`drive`] with pair `P`'s stepper, its vectors in arrays for 3, 5 and 7 components (the
+/// closed loops and averaged systems of one, two and three coordinates: 2n + 1 states) and in
+/// `Vec`s otherwise; input already passed `validate_common`.
+pub(crate) fn drive_pair<
+    P: Pair,
+    S: OdeSystem + ?Sized,
+    T: SampleTimes + ?Sized,
+    K: Sink + ?Sized,
+>(
+    sys: &mut S,
+    t0: f64,
+    x0: &[f64],
+    times: &T,
+    p: &Params<'_>,
+    opts: &Options,
+    sink: &mut K,
+) -> Result<Stats, IntegrateError> {
+    macro_rules! fixed {
+        ($($n:literal)*) => {
+            match x0.len() {
+                $($n => {
+                    let mut st = P::build::<[f64; $n]>($n, p.rtol, p.atol)?;
+                    drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
+                })*
+                n => {
+                    let mut st = P::build::<Vec<f64>>(n, p.rtol, p.atol)?;
+                    drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
+                }
+            }
+        };
+    }
+    fixed!(3 5 7)
 }
 
 /// Adaptive driver; input already passed `validate_common`, and `st` was built for `x0.len()`.

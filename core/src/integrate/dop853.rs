@@ -16,10 +16,7 @@
 
 use super::adaptive::{self, Control, Embedded};
 use super::dp5::{scaled, tolerances};
-use super::{
-    check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, SampleTimes, Sink,
-    StateBuf, Stats,
-};
+use super::{check_step_args, is_positive_finite, IntegrateError, OdeSystem, StateBuf};
 
 /// Stages of the step (12), with f at the step end (13), with the dense-output stages (16).
 const STAGES: usize = 12;
@@ -724,40 +721,18 @@ impl<B: StateBuf> Embedded for Dop853Stepper<B> {
     }
 }
 
-/// Method parameters borrowed from [`super::Method::Dop853`].
-pub(crate) struct Dop853Params<'a> {
-    pub rtol: f64,
-    pub atol: &'a [f64],
-    pub h_init: Option<f64>,
-    pub h_max: f64,
-}
+/// DOP853 for the adaptive driver ([`adaptive::drive_pair`]).
+pub(crate) struct Dop853;
 
-/// Adaptive driver; input already passed `validate_common`.
-pub(crate) fn integrate_dop853<S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink + ?Sized>(
-    sys: &mut S,
-    t0: f64,
-    x0: &[f64],
-    times: &T,
-    p: &Dop853Params<'_>,
-    opts: &Options,
-    sink: &mut K,
-) -> Result<Stats, IntegrateError> {
-    macro_rules! fixed {
-        ($($n:literal)*) => {
-            match x0.len() {
-                $($n => {
-                    let mut st = Dop853Stepper::<[f64; $n]>::with_buffers($n, p.rtol, p.atol)?;
-                    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
-                })*
-                n => {
-                    let mut st = Dop853Stepper::new(n, p.rtol, p.atol)?;
-                    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
-                }
-            }
-        };
+impl adaptive::Pair for Dop853 {
+    type Stepper<B: StateBuf> = Dop853Stepper<B>;
+    fn build<B: StateBuf>(
+        dim: usize,
+        rtol: f64,
+        atol: &[f64],
+    ) -> Result<Dop853Stepper<B>, IntegrateError> {
+        Dop853Stepper::with_buffers(dim, rtol, atol)
     }
-    // The closed loops of one, two and three coordinates (2n + 1 states).
-    fixed!(3 5 7)
 }
 
 #[cfg(test)]

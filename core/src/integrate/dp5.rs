@@ -7,10 +7,7 @@
 //! the cubic Hermite interpolant through both step ends plus a θ²(1−θ)² correction.
 
 use super::adaptive::{self, Control, Embedded};
-use super::{
-    check_step_args, is_positive_finite, IntegrateError, OdeSystem, Options, SampleTimes, Sink,
-    StateBuf, Stats, Tolerance,
-};
+use super::{check_step_args, is_positive_finite, IntegrateError, OdeSystem, StateBuf, Tolerance};
 
 // Nodes (c6 = c7 = 1, so stages 6 and 7 are evaluated at the step end).
 const C2: f64 = 1.0 / 5.0;
@@ -502,40 +499,18 @@ pub(crate) fn scaled(a: f64, sc: f64) -> f64 {
     }
 }
 
-/// Method parameters borrowed from [`super::Method::Dp5`].
-pub(crate) struct Dp5Params<'a> {
-    pub rtol: f64,
-    pub atol: &'a [f64],
-    pub h_init: Option<f64>,
-    pub h_max: f64,
-}
+/// DP5 for the adaptive driver ([`adaptive::drive_pair`]).
+pub(crate) struct Dp5;
 
-/// Adaptive driver; input already passed `validate_common`.
-pub(crate) fn integrate_dp5<S: OdeSystem + ?Sized, T: SampleTimes + ?Sized, K: Sink + ?Sized>(
-    sys: &mut S,
-    t0: f64,
-    x0: &[f64],
-    times: &T,
-    p: &Dp5Params<'_>,
-    opts: &Options,
-    sink: &mut K,
-) -> Result<Stats, IntegrateError> {
-    macro_rules! fixed {
-        ($($n:literal)*) => {
-            match x0.len() {
-                $($n => {
-                    let mut st = Dp5Stepper::<[f64; $n]>::with_buffers($n, p.rtol, p.atol)?;
-                    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
-                })*
-                n => {
-                    let mut st = Dp5Stepper::new(n, p.rtol, p.atol)?;
-                    adaptive::drive(&mut st, sys, t0, x0, times, p.h_init, p.h_max, opts, sink)
-                }
-            }
-        };
+impl adaptive::Pair for Dp5 {
+    type Stepper<B: StateBuf> = Dp5Stepper<B>;
+    fn build<B: StateBuf>(
+        dim: usize,
+        rtol: f64,
+        atol: &[f64],
+    ) -> Result<Dp5Stepper<B>, IntegrateError> {
+        Dp5Stepper::with_buffers(dim, rtol, atol)
     }
-    // The closed loops and averaged systems of one, two and three coordinates (2n + 1 states).
-    fixed!(3 5 7)
 }
 
 impl<B: StateBuf> Embedded for Dp5Stepper<B> {

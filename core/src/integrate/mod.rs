@@ -728,39 +728,25 @@ where
             atol,
             h_init,
             h_max,
-        } => dp5::integrate_dp5(
-            sys,
-            t0,
-            x0,
-            times,
-            &dp5::Dp5Params {
-                rtol: *rtol,
-                atol,
-                h_init: *h_init,
-                h_max: *h_max,
-            },
-            opts,
-            sink,
-        ),
-        Method::Dop853 {
+        }
+        | Method::Dop853 {
             rtol,
             atol,
             h_init,
             h_max,
-        } => dop853::integrate_dop853(
-            sys,
-            t0,
-            x0,
-            times,
-            &dop853::Dop853Params {
+        } => {
+            let p = adaptive::Params {
                 rtol: *rtol,
                 atol,
                 h_init: *h_init,
                 h_max: *h_max,
-            },
-            opts,
-            sink,
-        ),
+            };
+            if matches!(opts.method, Method::Dp5 { .. }) {
+                adaptive::drive_pair::<dp5::Dp5, _, _, _>(sys, t0, x0, times, &p, opts, sink)
+            } else {
+                adaptive::drive_pair::<dop853::Dop853, _, _, _>(sys, t0, x0, times, &p, opts, sink)
+            }
+        }
     }
 }
 
