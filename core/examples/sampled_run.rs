@@ -7,11 +7,14 @@
 //! (`valgrind --tool=callgrind`).
 //!
 //! Usage: `cargo run --release --example sampled_run -- MODEL.toml (rk4 N | dp5 RTOL ATOL |
-//! dop853 RTOL ATOL) [REPEATS]`
+//! dop853 RTOL ATOL | averaged) [REPEATS]`; `averaged` runs the averaged system as `simulate`
+//! does (DP5 at rtol 1e-10, atol 1e-12, the file's quadrature nodes).
 
 use std::time::Instant;
 
+use vocesc_core::average::{Autonomous, QuadratureAverage};
 use vocesc_core::esc::ClosedLoop;
+use vocesc_core::integrate::Options;
 use vocesc_core::model::IntegratorChoice;
 use vocesc_core::simulate::{metric_times, output_times, run_sampled, RunOptions};
 use vocesc_core::Model;
@@ -19,13 +22,15 @@ use vocesc_core::Model;
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let usage =
-        "usage: sampled_run MODEL.toml (rk4 N | dp5 RTOL ATOL | dop853 RTOL ATOL) [REPEATS]";
+        "usage: sampled_run MODEL.toml (rk4 N | dp5 RTOL ATOL | dop853 RTOL ATOL | averaged) [REPEATS]";
     let model = Model::load(args.first().ok_or_else(|| anyhow::anyhow!(usage))?)?;
     let mut run = RunOptions::from_model(&model);
     let arg = |i: usize| -> anyhow::Result<f64> {
         Ok(args.get(i).ok_or_else(|| anyhow::anyhow!(usage))?.parse()?)
     };
+    let averaged = args.get(1).map(String::as_str) == Some("averaged");
     let rest = match args.get(1).map(String::as_str) {
+        Some("averaged") => 2,
         Some("rk4") => {
             run.integrator = IntegratorChoice::Rk4 {
                 steps_per_period: Some(arg(2)? as u64),
@@ -49,7 +54,14 @@ fn main() -> anyhow::Result<()> {
         _ => anyhow::bail!(usage),
     };
     let repeats = args.get(rest).map_or(Ok(20), |s| s.parse::<usize>())?;
-    let opts = run.integrator_options();
+    let opts = if averaged {
+        // As simulate's averaged_options.
+        let mut a = Options::dp5(1e-10, 1e-12).with_max_steps(100_000);
+        a.bound = run.bound;
+        a
+    } else {
+        run.integrator_options()
+    };
     let out_t = output_times(run.t_end, run.samples);
     let fine_t = metric_times(run.t_end, run.period());
     let x0 = model.initial_state();
@@ -58,9 +70,16 @@ fn main() -> anyhow::Result<()> {
     let repeats = repeats.max(1);
     let cpu0 = thread_cpu_seconds();
     for _ in 0..repeats {
-        let mut sys = ClosedLoop::new(&model)?;
-        let start = Instant::now();
-        let outcome = run_sampled(&mut sys, &x0, &out_t, &fine_t, &opts);
+        let start;
+        let outcome = if averaged {
+            let mut avg = QuadratureAverage::new(&model, run.average_nodes)?;
+            start = Instant::now();
+            run_sampled(&mut Autonomous(&mut avg), &x0, &out_t, &fine_t, &opts)
+        } else {
+            let mut sys = ClosedLoop::new(&model)?;
+            start = Instant::now();
+            run_sampled(&mut sys, &x0, &out_t, &fine_t, &opts)
+        };
         best = best.min(start.elapsed().as_secs_f64());
         last = Some(outcome);
     }
