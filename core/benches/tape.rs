@@ -1,12 +1,13 @@
-//! Benchmark: one evaluation of a plant's f and J, three ways, on mass_spring and on the
-//! flapper: core's tape ([`Plant::f_and_j`]), a closure tree built here from the same
-//! expressions (issue 31's alternative: each node a boxed closure calling its children), and
+//! Benchmark: one evaluation of a plant's f and J, four ways, on mass_spring and on the
+//! flapper: core's tape ([`Plant::f_and_j`], native code on x86-64), the same expressions'
+//! tape interpreted (`Tape::eval_interpreted`, the loop the native code replaced), a closure
+//! tree built here (issue 31's alternative: each node a boxed closure calling its children), and
 //! for mass_spring a hand-written Rust function. Prints ns per evaluation (best of several
 //! passes) and the ratios to the hand-written one. Run with `cargo bench --bench tape`.
 
 use std::time::Instant;
 
-use vocesc_core::expr::{BinOp, Expr, Func};
+use vocesc_core::expr::{BinOp, Expr, Func, Tape};
 use vocesc_core::{Model, Plant};
 
 const EVALS: usize = 2_000_000;
@@ -102,8 +103,18 @@ fn run(name: &str, hand: Option<Hand>) {
         .chain(std::iter::once(&model.j))
         .map(|e| closure(e, &inputs, &model))
         .collect();
+    let exprs: Vec<Expr> = model
+        .f
+        .iter()
+        .chain(std::iter::once(&model.j))
+        .cloned()
+        .collect();
+    let names: Vec<&str> = inputs.iter().map(String::as_str).collect();
+    let mut interpreted =
+        Tape::compile(&exprs, &names, &|s| model.parameter(s)).unwrap_or_else(|e| panic!("{e}"));
     let x0: Vec<f64> = (0..2 * n).map(|i| 0.3 + 0.1 * i as f64).collect();
     let (t_tape, s_tape) = time(&x0, |x, out| plant.f_and_j(x, out), n + 1);
+    let (t_interp, s_interp) = time(&x0, |x, out| interpreted.eval_interpreted(x, out), n + 1);
     let (t_tree, s_tree) = time(
         &x0,
         |x, out| {
@@ -118,26 +129,35 @@ fn run(name: &str, hand: Option<Hand>) {
         n + 1
     );
     println!("  tape         : {t_tape:6.2} ns/eval");
+    println!("  interpreted  : {t_interp:6.2} ns/eval  (the tape without native code)");
     println!("  closure tree : {t_tree:6.2} ns/eval");
     if let Some(h) = hand {
         let (t_hand, s_hand) = time(&x0, h, n + 1);
         println!("  hand-written : {t_hand:6.2} ns/eval");
         println!(
-            "  ratios to hand-written: tape {:.2}, closure tree {:.2} (issue 31's target: tape <= 1.3)",
+            "  ratios to hand-written: tape {:.2}, interpreted {:.2}, closure tree {:.2} (issue 31's target: tape <= 1.3)",
             t_tape / t_hand,
+            t_interp / t_hand,
             t_tree / t_hand
         );
         let rel = |a: f64| ((a - s_hand) / s_hand).abs();
         println!(
-            "  sums agree: tape {:.1e}, tree {:.1e} relative",
+            "  sums agree: tape {:.1e}, interpreted {:.1e}, tree {:.1e} relative",
             rel(s_tape),
+            rel(s_interp),
             rel(s_tree)
         );
     } else {
-        println!("  ratio closure tree / tape: {:.2}", t_tree / t_tape);
         println!(
-            "  sums agree: {:.1e} relative",
-            ((s_tree - s_tape) / s_tape).abs()
+            "  ratios to the tape: interpreted {:.2}, closure tree {:.2}",
+            t_interp / t_tape,
+            t_tree / t_tape
+        );
+        let rel = |a: f64| ((a - s_tape) / s_tape).abs();
+        println!(
+            "  sums agree: interpreted {:.1e}, tree {:.1e} relative",
+            rel(s_interp),
+            rel(s_tree)
         );
     }
 }

@@ -14,6 +14,8 @@
 mod ast;
 mod diff;
 mod error;
+#[cfg(all(target_arch = "x86_64", unix))]
+mod jit;
 mod lex;
 mod parse;
 mod print;

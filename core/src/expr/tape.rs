@@ -23,7 +23,7 @@ impl std::error::Error for UnknownSymbol {}
 /// One instruction, generic over how registers are named: compile time uses
 /// [`Slot`], the finished tape plain `u32` register indices.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-enum Inst<R> {
+pub(super) enum Inst<R> {
     Add(R, R),
     Sub(R, R),
     Mul(R, R),
@@ -311,6 +311,25 @@ struct SmallTape {
     /// `[inputs | constants | temporaries | unused]`, constants preloaded.
     regs: Box<[f64; SMALL_REGS]>,
     outputs: Vec<u8>,
+    /// The same instructions as native code ([`super::jit`]), where the platform has it.
+    #[cfg(all(target_arch = "x86_64", unix))]
+    native: Native,
+}
+
+/// Interpreted calls after which a tape gets native code: most of the tapes a run builds are
+/// evaluated a few times, and mapping code costs a few system calls.
+#[cfg(all(target_arch = "x86_64", unix))]
+const NATIVE_AFTER: u32 = 64;
+
+/// Whether a [`SmallTape`] has native code yet.
+#[cfg(all(target_arch = "x86_64", unix))]
+#[derive(Clone, Debug)]
+enum Native {
+    /// Interpreted so far, this many calls.
+    Pending(u32),
+    Ready(std::sync::Arc<super::jit::Code>),
+    /// Executable memory was refused: interpreted for good.
+    Unavailable,
 }
 
 impl SmallTape {
@@ -323,16 +342,77 @@ impl SmallTape {
         let byte = |r: u32| u8::try_from(r).unwrap_or(u8::MAX);
         let mut file = Box::new([0.0; SMALL_REGS]);
         file[..regs.len()].copy_from_slice(regs);
+        let ops: Vec<Inst<u8>> = ops.iter().map(|i| i.map(byte)).collect();
+        let outputs: Vec<u8> = outputs.iter().map(|&r| byte(r)).collect();
         Some(SmallTape {
-            ops: ops.iter().map(|i| i.map(byte)).collect(),
+            #[cfg(all(target_arch = "x86_64", unix))]
+            native: Native::Pending(0),
+            ops,
             regs: file,
-            outputs: outputs.iter().map(|&r| byte(r)).collect(),
+            outputs,
         })
     }
 
-    /// Evaluate at `inputs` (missing ones NaN).
+    /// Evaluate at `inputs` (missing ones NaN): by native code where there is some (from the
+    /// [`NATIVE_AFTER`]-th call on) and the slices have the tape's lengths, otherwise
+    /// interpreted.
     #[inline(always)]
     fn eval(&mut self, n_inputs: usize, first_temp: usize, inputs: &[f64], outputs: &mut [f64]) {
+        #[cfg(all(target_arch = "x86_64", unix))]
+        match &mut self.native {
+            Native::Ready(code) => {
+                if inputs.len() >= n_inputs && outputs.len() >= self.outputs.len() {
+                    // SAFETY: the file holds all SMALL_REGS registers the u8 numbers can name,
+                    // the inputs at least the n_inputs the code reads, the outputs room for all.
+                    unsafe {
+                        code.call(
+                            self.regs.as_mut_ptr(),
+                            inputs.as_ptr(),
+                            outputs.as_mut_ptr(),
+                        )
+                    };
+                    return;
+                }
+            }
+            Native::Pending(calls) => {
+                *calls += 1;
+                if *calls >= NATIVE_AFTER {
+                    self.compile_native(n_inputs, first_temp);
+                }
+            }
+            Native::Unavailable => {}
+        }
+        self.interpret(n_inputs, first_temp, inputs, outputs);
+    }
+
+    /// Make the native code now (or learn that there can be none).
+    #[cfg(all(target_arch = "x86_64", unix))]
+    #[cold]
+    fn compile_native(&mut self, n_inputs: usize, first_temp: usize) {
+        self.native = match super::jit::Code::new(&self.ops, n_inputs, first_temp, &self.outputs) {
+            Some(code) => Native::Ready(code.into()),
+            None => Native::Unavailable,
+        };
+    }
+
+    /// Whether [`SmallTape::eval`] runs native code (when the slices have the tape's lengths).
+    #[cfg(test)]
+    fn has_native_code(&self) -> bool {
+        #[cfg(all(target_arch = "x86_64", unix))]
+        return matches!(self.native, Native::Ready(_));
+        #[cfg(not(all(target_arch = "x86_64", unix)))]
+        return false;
+    }
+
+    /// [`SmallTape::eval`] by the interpreter loop.
+    #[inline(always)]
+    fn interpret(
+        &mut self,
+        n_inputs: usize,
+        first_temp: usize,
+        inputs: &[f64],
+        outputs: &mut [f64],
+    ) {
         let r = &mut *self.regs;
         // By index, not `copy_from_slice`: a memcpy call costs more than a handful of moves.
         for (i, reg) in r.iter_mut().take(n_inputs).enumerate() {
@@ -484,6 +564,23 @@ impl Tape {
             small.eval(self.n_inputs, self.first_temp, inputs, outputs);
             return;
         }
+        self.eval_general(inputs, outputs);
+    }
+
+    /// [`Tape::eval`] without native code: the interpreter, which native code must match bit
+    /// for bit (for tests and the tape benchmark).
+    #[doc(hidden)]
+    pub fn eval_interpreted(&mut self, inputs: &[f64], outputs: &mut [f64]) {
+        if let Some(small) = &mut self.small {
+            small.interpret(self.n_inputs, self.first_temp, inputs, outputs);
+            return;
+        }
+        self.eval_general(inputs, outputs);
+    }
+
+    /// The interpreter over the general register file (registers beyond [`SMALL_REGS`]).
+    #[inline(always)]
+    fn eval_general(&mut self, inputs: &[f64], outputs: &mut [f64]) {
         // Input registers are read straight from `inputs` (no copy: for a handful of values the
         // memcpy call would cost more than the arithmetic). Missing inputs read as NaN.
         let n_in = self.n_inputs;
@@ -674,6 +771,93 @@ mod tests {
 
     /// Batched evaluation equals one `eval` per point, bit for bit (NaNs as NaNs), including
     /// outputs that are inputs or constants and a second call with another point count.
+    /// Native code ([`super::super::jit`]) against the interpreter, bit for bit (NaN for NaN:
+    /// IEEE leaves the payload of a NaN from two NaN operands open): 400 random tapes of 1–4
+    /// outputs over every function and power, at points with zeros of both signs, infinities,
+    /// NaN, huge and tiny values, and a tape of more than 128 registers (long displacements).
+    #[test]
+    fn native_code_matches_the_interpreter_bit_for_bit() {
+        #[cfg(all(target_arch = "x86_64", unix))]
+        const NATIVE_AFTER_CALLS: u32 = NATIVE_AFTER;
+        #[cfg(not(all(target_arch = "x86_64", unix)))]
+        const NATIVE_AFTER_CALLS: u32 = 0;
+        let mut rng = Rng::new(0x5EED_7A9E);
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -2.5,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            1e300,
+            -1e-300,
+            5e-324,
+            0.7,
+            3.0,
+        ];
+        let inputs = ["x", "y", "z"];
+        let mut native = 0;
+        let mut tapes: Vec<Vec<Expr>> = (0..400)
+            .map(|_| {
+                let outs = 1 + rng.below(4);
+                (0..outs).map(|_| random_tree(&mut rng, 6)).collect()
+            })
+            .collect();
+        // 120 chained sums and products: registers beyond 128, a call among them.
+        let mut long = p("x");
+        for i in 0..120 {
+            long = if i % 2 == 0 {
+                Expr::Bin(
+                    BinOp::Add,
+                    Box::new(long),
+                    Box::new(Expr::Num(i as f64 + 0.5)),
+                )
+            } else {
+                Expr::Bin(BinOp::Mul, Box::new(long), Box::new(p("sin(y) + 1.25")))
+            };
+        }
+        tapes.push(vec![long, p("z"), p("pi")]);
+        for exprs in &tapes {
+            let mut tape = Tape::compile(exprs, &inputs, &consts).unwrap();
+            let mut a = vec![0.0; exprs.len()];
+            let mut b = vec![0.0; exprs.len()];
+            // Past the interpreted first calls.
+            for _ in 0..NATIVE_AFTER_CALLS {
+                tape.eval(&[0.1, 0.2, 0.3], &mut a);
+            }
+            if tape.small.as_ref().is_some_and(|s| s.has_native_code()) {
+                native += 1;
+            }
+            for k in 0..24 {
+                let pt: Vec<f64> = (0..3)
+                    .map(|i| {
+                        if k < 12 {
+                            specials[(k + 5 * i) % specials.len()]
+                        } else {
+                            rng.range(-4.0, 4.0)
+                        }
+                    })
+                    .collect();
+                tape.eval(&pt, &mut a);
+                tape.eval_interpreted(&pt, &mut b);
+                for (o, (x, y)) in a.iter().zip(&b).enumerate() {
+                    assert!(
+                        x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()),
+                        "output {o} of {exprs:?} at {pt:?}: native {x:e}, interpreter {y:e}"
+                    );
+                }
+            }
+        }
+        if cfg!(all(target_arch = "x86_64", unix)) {
+            assert_eq!(
+                native,
+                tapes.len(),
+                "every tape should have native code here"
+            );
+        }
+    }
+
     #[test]
     fn batch_matches_eval_bit_for_bit() {
         let mut rng = Rng::new(0x5eed_ba7c);
