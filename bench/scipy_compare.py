@@ -116,6 +116,11 @@ def trajectory_ratio():
         if err <= err_sp:
             print(f"single-run ratio at equal or smaller trajectory error (scipy / vocesc): "
                   f"{best / secs:.0f}x (issue 31's target >= 250x)")
+            hand_secs, _, x_hand, _ = sampled("hand-dop853", rtol, rtol / 100)
+            print(f"  the same run with the right-hand side written out in Rust (no tape, no ESC "
+                  f"glue): {hand_secs * 1e3:7.3f} ms CPU, largest error "
+                  f"{np.max(np.abs(x_hand[:, 0] - x_ref)):.2e}; scipy / it: "
+                  f"{best / hand_secs:.0f}x, the model file's run / it: {secs / hand_secs:.2f}")
             process_ratio(best, rtol)
             return
     print("vocesc DOP853 did not reach scipy's trajectory error on the ladder")

@@ -2,15 +2,13 @@
 //! (scipy DOP853's accuracy in `bench/scipy_compare.py`) against RK4 at the model's step, both
 //! through the model file: once to the final state only, and once sampled as `simulate` samples
 //! a run (2501 output samples and the 128-per-period metric grid, through `run_sampled`), which
-//! is what a sweep case costs. The same sampled run with the loop's right-hand side written out
-//! in Rust (no tape, no ESC glue) is the floor that work on the model's side can reach. Prints
-//! best-of wall times and the ratios.
+//! is what a sweep case costs. Prints best-of wall times and the ratios.
 //! Run with `cargo bench -p vocesc-core --bench dop853`.
 
 use std::time::Instant;
 
 use vocesc_core::esc::ClosedLoop;
-use vocesc_core::integrate::{integrate, OdeSystem, Options};
+use vocesc_core::integrate::{integrate, Options};
 use vocesc_core::simulate::{metric_times, output_times, run_sampled, RunOptions};
 use vocesc_core::Model;
 
@@ -25,24 +23,6 @@ fn best<T>(mut f: impl FnMut() -> T) -> (f64, T) {
         best = best.min(start.elapsed().as_secs_f64());
     }
     (best, out)
-}
-
-/// The mass_spring closed loop (paper eq. mass: m = 1, α = 20, β = 2, c = 3, a = 0.3, k = 5,
-/// ω = 50, x_d = 1) written out by hand, with the dither as the model's law computes it.
-struct HandLoop;
-
-impl OdeSystem for HandLoop {
-    fn dim(&self) -> usize {
-        3
-    }
-    #[inline(always)]
-    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
-        let d = 50.0 * vocesc_core::trig::cos(50.0 * t);
-        let e = x[0] - 1.0;
-        dx[0] = x[1];
-        dx[1] = -20.0 * x[0] - 2.0 * x[1] + 3.0 * x[2] + 0.3 * d;
-        dx[2] = 5.0 * (e * e) * d;
-    }
 }
 
 fn main() {
@@ -76,11 +56,6 @@ fn main() {
     let (t_rk4_end, s_rk4_end) = best(|| final_state(&rk4));
     let (t_dop_s, s_dop_s) = best(|| sampled(&dop));
     let (t_rk4_s, s_rk4_s) = best(|| sampled(&rk4));
-    let (t_hand_s, s_hand_s) = best(|| {
-        run_sampled(&mut HandLoop, &x0, &out_t, &fine_t, &dop)
-            .sampled()
-            .stats
-    });
     println!(
         "mass_spring closed loop to t = {t_end} s (best of {REPEATS}); sampled = {} output + {} metric samples",
         out_t.len(),
@@ -102,19 +77,10 @@ fn main() {
     );
     line("DOP853 rtol 1e-10, sampled", t_dop_s, s_dop_s);
     line("RK4 at the model's h, sampled", t_rk4_s, s_rk4_s);
-    line(
-        "DOP853 rtol 1e-10, sampled, RHS by hand",
-        t_hand_s,
-        s_hand_s,
-    );
     println!(
         "  ratio RK4/DOP853: final state {:.1}x, sampled {:.1}x; sampling costs DOP853 {:.1}x its bare run",
         t_rk4_end / t_dop_end,
         t_rk4_s / t_dop_s,
         t_dop_s / t_dop_end
-    );
-    println!(
-        "  ratio sampled DOP853 model file / RHS by hand: {:.2}x (the rest is the integrator and the sampling)",
-        t_dop_s / t_hand_s
     );
 }

@@ -7,14 +7,17 @@
 //! (`valgrind --tool=callgrind`).
 //!
 //! Usage: `cargo run --release --example sampled_run -- MODEL.toml (rk4 N | dp5 RTOL ATOL |
-//! dop853 RTOL ATOL | averaged) [REPEATS]`; `averaged` runs the averaged system as `simulate`
-//! does (DP5 at rtol 1e-10, atol 1e-12, the file's quadrature nodes).
+//! dop853 RTOL ATOL | hand-dop853 RTOL ATOL | averaged) [REPEATS]`. `averaged` runs the averaged
+//! system as `simulate` does (DP5 at rtol 1e-10, atol 1e-12, the file's quadrature nodes);
+//! `hand-dop853` runs mass_spring's closed loop with its right-hand side written out in Rust
+//! instead of the model file's (no tape, no ESC glue): the floor that work on the model's side
+//! can reach, for `bench/scipy_compare.py`.
 
 use std::time::Instant;
 
 use vocesc_core::average::{Autonomous, QuadratureAverage};
 use vocesc_core::esc::ClosedLoop;
-use vocesc_core::integrate::Options;
+use vocesc_core::integrate::{OdeSystem, Options};
 use vocesc_core::model::IntegratorChoice;
 use vocesc_core::simulate::{metric_times, output_times, run_sampled, RunOptions};
 use vocesc_core::Model;
@@ -22,13 +25,20 @@ use vocesc_core::Model;
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let usage =
-        "usage: sampled_run MODEL.toml (rk4 N | dp5 RTOL ATOL | dop853 RTOL ATOL | averaged) [REPEATS]";
+        "usage: sampled_run MODEL.toml (rk4 N | dp5 RTOL ATOL | dop853 RTOL ATOL | hand-dop853 RTOL ATOL | averaged) [REPEATS]";
     let model = Model::load(args.first().ok_or_else(|| anyhow::anyhow!(usage))?)?;
     let mut run = RunOptions::from_model(&model);
     let arg = |i: usize| -> anyhow::Result<f64> {
         Ok(args.get(i).ok_or_else(|| anyhow::anyhow!(usage))?.parse()?)
     };
     let averaged = args.get(1).map(String::as_str) == Some("averaged");
+    let hand = args.get(1).map(String::as_str) == Some("hand-dop853");
+    if hand && model.name != "mass_spring" {
+        anyhow::bail!(
+            "hand-dop853 is mass_spring's right-hand side, not {}'s",
+            model.name
+        );
+    }
     let rest = match args.get(1).map(String::as_str) {
         Some("averaged") => 2,
         Some("rk4") => {
@@ -44,7 +54,7 @@ fn main() -> anyhow::Result<()> {
             };
             4
         }
-        Some("dop853") => {
+        Some("dop853" | "hand-dop853") => {
             run.integrator = IntegratorChoice::Dop853 {
                 rtol: arg(2)?,
                 atol: arg(3)?,
@@ -71,7 +81,10 @@ fn main() -> anyhow::Result<()> {
     let cpu0 = thread_cpu_seconds();
     for _ in 0..repeats {
         let start;
-        let outcome = if averaged {
+        let outcome = if hand {
+            start = Instant::now();
+            run_sampled(&mut HandLoop, &x0, &out_t, &fine_t, &opts)
+        } else if averaged {
             let mut avg = QuadratureAverage::new(&model, run.average_nodes)?;
             start = Instant::now();
             run_sampled(&mut Autonomous(&mut avg), &x0, &out_t, &fine_t, &opts)
@@ -102,6 +115,24 @@ fn main() -> anyhow::Result<()> {
                            "t": s.output.t, "x": rows})
     );
     Ok(())
+}
+
+/// The mass_spring closed loop (paper eq. mass: m = 1, α = 20, β = 2, c = 3, a = 0.3, k = 5,
+/// ω = 50, x_d = 1) written out by hand, with the dither as the model's law computes it.
+struct HandLoop;
+
+impl OdeSystem for HandLoop {
+    fn dim(&self) -> usize {
+        3
+    }
+    #[inline(always)]
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
+        let d = 50.0 * vocesc_core::trig::cos(50.0 * t);
+        let e = x[0] - 1.0;
+        dx[0] = x[1];
+        dx[1] = -20.0 * x[0] - 2.0 * x[1] + 3.0 * x[2] + 0.3 * d;
+        dx[2] = 5.0 * (e * e) * d;
+    }
 }
 
 /// CPU time of this thread so far (s): the first field of /proc/thread-self/schedstat (ns).
