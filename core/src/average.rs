@@ -117,6 +117,13 @@ impl<F: AveragedField + ?Sized> OdeSystem for Autonomous<'_, F> {
 /// Most Gauss–Chebyshev nodes evaluated one at a time rather than in one batched tape pass.
 const SERIAL_NODES: usize = 2;
 
+/// Most Gauss–Chebyshev nodes for which the whole averaged field is one tape
+/// ([`QuadratureAverage::fused`]).
+const FUSED_NODES: usize = 4;
+
+/// Name of û among the fused field's inputs: not an identifier, so no model name can clash.
+const U_HAT_INPUT: &str = "#u_hat";
+
 /// The exact first-order average of the closed loop, by quadrature over one dither phase.
 #[derive(Clone, Debug)]
 pub struct QuadratureAverage {
@@ -151,6 +158,11 @@ pub struct QuadratureAverage {
     /// Whether some kink argument is not monotone along the dither path (its average can have
     /// kinks in the state as dense as its sign changes).
     dense: bool,
+    /// The whole field (q̇, ⟨f⟩ + C·û, −(k/2)·∇J·A) as one tape over (q, q̇, û), where the mean
+    /// is plain Gauss–Chebyshev on at most [`FUSED_NODES`] nodes: the same operations in the
+    /// same order as the node loop and [`QuadratureAverage::assemble`], so the same bits, in one
+    /// call ([`fused_field`]).
+    fused: Option<crate::expr::Tape>,
 }
 
 /// Quadrature split at the kinks: Gauss–Legendre on each arc between sign changes.
@@ -196,7 +208,11 @@ impl QuadratureAverage {
             let (x, w) = gauss_legendre((m / 2).max(8));
             ArcRule { x, w }
         });
+        let fused = (!adaptive && arcs.is_none() && nodes.len() <= FUSED_NODES)
+            .then(|| fused_field(&plant, &law, &nodes))
+            .flatten();
         QuadratureAverage {
+            fused,
             n,
             plant,
             law,
@@ -515,11 +531,74 @@ impl AveragedField for QuadratureAverage {
     }
 
     fn field(&mut self, x: &[f64], dx: &mut [f64]) {
+        if let Some(tape) = &mut self.fused {
+            self.calls += 1;
+            tape.eval(x, dx);
+            return;
+        }
+        self.field_by_parts(x, dx);
+    }
+}
+
+impl QuadratureAverage {
+    /// [`AveragedField::field`] without the fused tape: the mean over the nodes, then
+    /// [`QuadratureAverage::assemble`].
+    pub fn field_by_parts(&mut self, x: &[f64], dx: &mut [f64]) {
         let n = self.n;
         let mut mean = std::mem::take(&mut self.g_out);
         self.mean_f(&x[..n], &x[n..2 * n], &mut mean);
         self.assemble(x, mean, dx);
     }
+}
+
+/// The averaged field as one tape over (q, q̇, û), written as the node loop of
+/// [`QuadratureAverage::mean_f_chebyshev`] and [`QuadratureAverage::assemble`] compute it:
+/// f at q̇ + (a·s_j) (the product a·s_j a number, as there), summed from 0.0 in node order and
+/// times 1/M, plus c·û; and −(k/2)·k folded, times Σ ∂J/∂q_i·a_i summed in order (an iterator
+/// sum starts from −0.0, which adds exactly). None if it does not compile (it compiles wherever
+/// the plant's own tapes do).
+fn fused_field(plant: &Plant, law: &EscLaw, nodes: &[f64]) -> Option<crate::expr::Tape> {
+    use crate::expr::{BinOp, Expr};
+    let n = plant.n();
+    let bin = |op, a: Expr, b: Expr| Expr::Bin(op, Box::new(a), Box::new(b));
+    let velocities = &plant.inputs()[n..2 * n];
+    let w = 1.0 / nodes.len() as f64;
+    let u = Expr::sym(U_HAT_INPUT);
+    let mut out: Vec<Expr> = velocities.iter().map(|v| Expr::sym(v)).collect();
+    for (i, f) in plant.f_exprs().iter().enumerate() {
+        let mut sum = Expr::num(0.0);
+        for &s in nodes {
+            let dithered = f.substitute(&|name| {
+                velocities
+                    .iter()
+                    .position(|v| v == name)
+                    .map(|k| bin(BinOp::Add, Expr::sym(name), Expr::num(law.a()[k] * s)))
+            });
+            sum = bin(BinOp::Add, sum, dithered);
+        }
+        let mean = bin(BinOp::Mul, sum, Expr::num(w));
+        out.push(bin(
+            BinOp::Add,
+            mean,
+            bin(BinOp::Mul, Expr::num(law.c()[i]), u.clone()),
+        ));
+    }
+    let mut g_dot_a: Option<Expr> = None;
+    for (g, &a) in plant.grad_j_exprs().iter().zip(law.a()) {
+        let term = bin(BinOp::Mul, g.clone(), Expr::num(a));
+        g_dot_a = Some(match g_dot_a {
+            None => term,
+            Some(sum) => bin(BinOp::Add, sum, term),
+        });
+    }
+    out.push(bin(
+        BinOp::Mul,
+        Expr::num(-0.5 * law.k()),
+        g_dot_a.unwrap_or(Expr::num(-0.0)),
+    ));
+    let mut inputs: Vec<&str> = plant.inputs().iter().map(String::as_str).collect();
+    inputs.push(U_HAT_INPUT);
+    plant.compile(&out, &inputs, "the averaged field").ok()
 }
 
 impl QuadratureAverage {
@@ -540,6 +619,94 @@ impl QuadratureAverage {
 
 #[cfg(test)]
 mod tests {
+    /// The fused field is the same bits as the field by parts (the node loop and `assemble`)
+    /// on every shipped and zoo model whose mean is Gauss–Chebyshev on at most FUSED_NODES
+    /// nodes, at 40 random states; the others keep the parts. And on mass_spring it is the paper's
+    /// averaged system written out (eq. mass: f linear in ẋ, so ⟨f⟩ = f): (ẋ, −20x − 2ẋ + 3û,
+    /// −(5/2)·2(x − 1)·0.3).
+    #[test]
+    fn the_fused_field_is_the_field_by_parts_bit_for_bit() {
+        use super::*;
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../models");
+        let mut files: Vec<std::path::PathBuf> = ["", "/zoo"]
+            .iter()
+            .flat_map(|d| std::fs::read_dir(format!("{root}{d}")).unwrap())
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+            .collect();
+        files.sort();
+        let mut models: Vec<Model> = files.iter().map(|f| Model::load(f).unwrap()).collect();
+        // Degree 5 and 7 in the velocity: 3 and 4 nodes, where 1/M is not a power of two.
+        models.push(single("-x - 0.1*x_dot^5 + 0.3*x*x_dot^2", 0.7));
+        models.push(single("-x - 0.05*x_dot^7 + sin(x)*x_dot^3", 0.9));
+        let mut rng = crate::test_rng::Rng::new(0xF05E);
+        let mut fused = Vec::new();
+        let mut nodes = Vec::new();
+        for (k, model) in models.iter().enumerate() {
+            let file = files.get(k).cloned().unwrap_or_else(|| "single".into());
+            let mut avg = QuadratureAverage::new(model, DEFAULT_NODES).unwrap();
+            let plain_chebyshev = !avg.is_adaptive() && !avg.splits_at_kinks();
+            assert_eq!(
+                avg.fused.is_some(),
+                plain_chebyshev && avg.nodes.len() <= FUSED_NODES,
+                "{}",
+                file.display()
+            );
+            if avg.fused.is_none() {
+                continue;
+            }
+            fused.push(model.name.clone());
+            nodes.push(avg.nodes.len());
+            let dim = avg.dim();
+            let (mut a, mut b) = (vec![0.0; dim], vec![0.0; dim]);
+            for _ in 0..40 {
+                let x: Vec<f64> = (0..dim).map(|_| rng.range(-3.0, 3.0)).collect();
+                avg.field(&x, &mut a);
+                avg.field_by_parts(&x, &mut b);
+                for (i, (p, q)) in a.iter().zip(&b).enumerate() {
+                    assert!(
+                        p.to_bits() == q.to_bits() || (p.is_nan() && q.is_nan()),
+                        "{} component {i} at {x:?}: fused {p:e}, by parts {q:e}",
+                        model.name
+                    );
+                }
+            }
+        }
+        for name in [
+            "mass_spring",
+            "pendulum",
+            "two_mass_chain",
+            "duffing_hardening",
+        ] {
+            assert!(
+                fused.contains(&name.to_string()),
+                "{name} is not fused: {fused:?}"
+            );
+        }
+        for m in 1..=FUSED_NODES {
+            assert!(
+                nodes.contains(&m),
+                "no fused field has {m} nodes: {nodes:?}"
+            );
+        }
+        let model = Model::load(format!("{root}/mass_spring.toml")).unwrap();
+        let mut avg = QuadratureAverage::new(&model, DEFAULT_NODES).unwrap();
+        let mut dx = [0.0; 3];
+        let (x, v, u) = (0.4, -1.2, 2.5);
+        avg.field(&[x, v, u], &mut dx);
+        let want = [
+            v,
+            -20.0 * x - 2.0 * v + 3.0 * u,
+            -2.5 * 2.0 * (x - 1.0) * 0.3,
+        ];
+        for (g, w) in dx.iter().zip(want) {
+            assert!(
+                (g - w).abs() <= 1e-14 * w.abs().max(1.0),
+                "{dx:?} against {want:?}"
+            );
+        }
+    }
+
     /// The kink finder against asin: the root of sin φ − s on a bracket of one kink-sample
     /// spacing (π/64, as the kink finder gives it) and on the whole half-period, to a few ulp,
     /// in few evaluations: Illinois converges superlinearly, where plain regula falsi keeps one

@@ -42,6 +42,10 @@ pub struct Plant {
     soft_count: usize,
     /// The degree of f as a polynomial in the velocities (None: not a polynomial in them).
     velocity_degree: Option<u32>,
+    /// The expressions of f and of ∇J, for systems that compile their own tapes from them (the
+    /// averaged field's one tape, [`crate::average::QuadratureAverage`]).
+    f_exprs: Vec<Expr>,
+    grad_j_exprs: Vec<Expr>,
 }
 
 /// The arguments g of f's kinks that a velocity dither can cross: every `abs(g)` and `sign(g)`
@@ -244,6 +248,8 @@ impl Plant {
             f: compile(&model.f, &state, "f")?,
             j: compile(std::slice::from_ref(&model.j), &q, "J")?,
             grad_j: compile(&model.grad_j(), &q, "the gradient of J")?,
+            f_exprs: model.f.clone(),
+            grad_j_exprs: model.grad_j(),
             inputs,
             names,
             values: values.to_vec(),
@@ -255,6 +261,16 @@ impl Plant {
     /// (parameters folded in as constants). `what` names the expressions in the error.
     pub fn compile(&self, exprs: &[Expr], inputs: &[&str], what: &str) -> Result<Tape> {
         compile_with(&self.names, &self.values, exprs, inputs, what)
+    }
+
+    /// The expressions of f_1..f_n over (q, q̇).
+    pub fn f_exprs(&self) -> &[Expr] {
+        &self.f_exprs
+    }
+
+    /// The expressions of ∂J/∂q_1..∂J/∂q_n over q.
+    pub fn grad_j_exprs(&self) -> &[Expr] {
+        &self.grad_j_exprs
     }
 
     /// Number of coordinates n.
