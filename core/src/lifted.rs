@@ -50,9 +50,15 @@ pub struct Correction {
 impl Correction {
     /// w(θ, y), written into `out` (len 2n + 1).
     pub fn eval(&self, theta: f64, out: &mut [f64]) {
+        self.eval_harmonics(|m| crate::trig::sin_cos(m as f64 * theta), out);
+    }
+
+    /// [`Correction::eval`] with (sin mθ, cos mθ) for m = 1, 2, … from `phase`.
+    #[inline(always)]
+    fn eval_harmonics(&self, phase: impl Fn(usize) -> (f64, f64), out: &mut [f64]) {
         out.iter_mut().for_each(|o| *o = 0.0);
         for m in 1..=self.harmonics {
-            let (s, c) = crate::trig::sin_cos(m as f64 * theta);
+            let (s, c) = phase(m);
             let inv = 1.0 / m as f64;
             for (k, o) in out.iter_mut().enumerate().take(self.dim) {
                 let idx = k * self.harmonics + m - 1;
@@ -296,11 +302,10 @@ impl Lift {
         let mut row = vec![0.0; self.dim()];
         let mut lo = vec![f64::INFINITY; n];
         let mut hi = vec![f64::NEG_INFINITY; n];
+        let table = ripple_phases(w.harmonics);
+        let h = w.harmonics;
         for k in 0..RIPPLE_GRID {
-            w.eval(
-                std::f64::consts::TAU * k as f64 / RIPPLE_GRID as f64,
-                &mut row,
-            );
+            w.eval_harmonics(|m| table[k * h + m - 1], &mut row);
             for i in 0..n {
                 lo[i] = lo[i].min(row[i] / omega);
                 hi[i] = hi[i].max(row[i] / omega);
@@ -308,6 +313,30 @@ impl Lift {
         }
         hi.iter().zip(&lo).map(|(h, l)| h - l).collect()
     }
+}
+
+/// (sin mθ_k, cos mθ_k) at θ_k = 2πk/[`RIPPLE_GRID`] for m = 1..=`harmonics` (row k), computed
+/// as [`Correction::eval`] computes them, once per process and harmonic count: every run's
+/// predicted ripple takes the same 512·h values, which were most of its cost.
+fn ripple_phases(harmonics: usize) -> std::sync::Arc<Vec<(f64, f64)>> {
+    use std::sync::{Arc, Mutex};
+    static TABLES: Mutex<Vec<(usize, Arc<Vec<(f64, f64)>>)>> = Mutex::new(Vec::new());
+    let mut tables = TABLES
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some((_, t)) = tables.iter().find(|(h, _)| *h == harmonics) {
+        return Arc::clone(t);
+    }
+    let table: Arc<Vec<(f64, f64)>> = Arc::new(
+        (0..RIPPLE_GRID)
+            .flat_map(|k| {
+                let theta = std::f64::consts::TAU * k as f64 / RIPPLE_GRID as f64;
+                (1..=harmonics).map(move |m| crate::trig::sin_cos(m as f64 * theta))
+            })
+            .collect(),
+    );
+    tables.push((harmonics, Arc::clone(&table)));
+    table
 }
 
 /// Options of the averaged system's integrator for a lift: the same as the simulator's averaged
@@ -531,6 +560,28 @@ t_end = 1
             for (g, a) in got.iter().zip(law.a()) {
                 let want = 2.0 * a.abs() / law.omega();
                 assert!(close(*g, want, 1e-9), "{stem}: {got:?} vs {want}");
+            }
+            // The shared phase table gives the bits of `Correction::eval` at every grid phase,
+            // also for the table's second user and a state off the equilibrium.
+            for z in [m.initial_state(), m.initial_state().iter().map(|v| v + 0.3).collect()] {
+                let w = lift.correction(&z);
+                let n = m.n();
+                let mut row = vec![0.0; lift.dim()];
+                let (mut lo, mut hi) = (vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);
+                for k in 0..RIPPLE_GRID {
+                    w.eval(std::f64::consts::TAU * k as f64 / RIPPLE_GRID as f64, &mut row);
+                    for i in 0..n {
+                        lo[i] = lo[i].min(row[i] / law.omega());
+                        hi[i] = hi[i].max(row[i] / law.omega());
+                    }
+                }
+                let want: Vec<f64> = hi.iter().zip(&lo).map(|(h, l)| h - l).collect();
+                let got = lift.predicted_ripple(&z);
+                assert_eq!(
+                    got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    want.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "{stem}: {got:?} against {want:?}"
+                );
             }
         }
     }
