@@ -320,7 +320,9 @@ impl Lift {
 /// predicted ripple takes the same 512·h values, which were most of its cost.
 fn ripple_phases(harmonics: usize) -> std::sync::Arc<Vec<(f64, f64)>> {
     use std::sync::{Arc, Mutex};
-    static TABLES: Mutex<Vec<(usize, Arc<Vec<(f64, f64)>>)>> = Mutex::new(Vec::new());
+    /// One table: the harmonic count and its values.
+    type Table = (usize, Arc<Vec<(f64, f64)>>);
+    static TABLES: Mutex<Vec<Table>> = Mutex::new(Vec::new());
     let mut tables = TABLES
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner());
