@@ -565,13 +565,19 @@ t_end = 1
             }
             // The shared phase table gives the bits of `Correction::eval` at every grid phase,
             // also for the table's second user and a state off the equilibrium.
-            for z in [m.initial_state(), m.initial_state().iter().map(|v| v + 0.3).collect()] {
+            for z in [
+                m.initial_state(),
+                m.initial_state().iter().map(|v| v + 0.3).collect(),
+            ] {
                 let w = lift.correction(&z);
                 let n = m.n();
                 let mut row = vec![0.0; lift.dim()];
                 let (mut lo, mut hi) = (vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);
                 for k in 0..RIPPLE_GRID {
-                    w.eval(std::f64::consts::TAU * k as f64 / RIPPLE_GRID as f64, &mut row);
+                    w.eval(
+                        std::f64::consts::TAU * k as f64 / RIPPLE_GRID as f64,
+                        &mut row,
+                    );
                     for i in 0..n {
                         lo[i] = lo[i].min(row[i] / law.omega());
                         hi[i] = hi[i].max(row[i] / law.omega());
