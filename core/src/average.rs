@@ -543,7 +543,7 @@ impl AveragedField for QuadratureAverage {
 impl QuadratureAverage {
     /// [`AveragedField::field`] without the fused tape: the mean over the nodes, then
     /// [`QuadratureAverage::assemble`].
-    pub fn field_by_parts(&mut self, x: &[f64], dx: &mut [f64]) {
+    fn field_by_parts(&mut self, x: &[f64], dx: &mut [f64]) {
         let n = self.n;
         let mut mean = std::mem::take(&mut self.g_out);
         self.mean_f(&x[..n], &x[n..2 * n], &mut mean);
