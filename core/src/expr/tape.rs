@@ -858,6 +858,52 @@ mod tests {
         }
     }
 
+    /// A tape gets native code on its NATIVE_AFTER-th call, not before (most tapes are evaluated
+    /// a few times, and mapping code costs system calls), and dropping it unmaps the code:
+    /// 20,000 tapes made native and dropped leave no executable anonymous memory behind (a leak
+    /// would be 80 MB of it; other tests' live code is far less).
+    #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+    #[test]
+    fn native_code_comes_on_the_64th_call_and_goes_with_the_tape() {
+        let exprs = [p("x*y + sin(x)"), p("x - 2*y")];
+        let mut out = [0.0; 2];
+        let mut tape = Tape::compile(&exprs, &["x", "y"], &consts).unwrap();
+        for call in 1..=NATIVE_AFTER {
+            let native_before = tape.small.as_ref().is_some_and(|s| s.has_native_code());
+            assert!(!native_before, "native code before call {call}");
+            tape.eval(&[0.5, 0.25], &mut out);
+        }
+        assert!(tape.small.as_ref().is_some_and(|s| s.has_native_code()));
+        /// Bytes of anonymous read-and-execute mappings of this process.
+        fn anonymous_code() -> usize {
+            let maps = std::fs::read_to_string("/proc/self/maps").unwrap();
+            maps.lines()
+                .filter_map(|l| {
+                    let f: Vec<&str> = l.split_whitespace().collect();
+                    (f.len() == 5 && f[1] == "r-xp").then(|| {
+                        let (a, b) = f[0].split_once('-').unwrap();
+                        let hex = |s: &str| usize::from_str_radix(s, 16).unwrap();
+                        hex(b) - hex(a)
+                    })
+                })
+                .sum()
+        }
+        let before = anonymous_code();
+        for _ in 0..20_000 {
+            let mut t = tape.clone();
+            t.small.as_mut().unwrap().native = Native::Pending(0);
+            for _ in 0..NATIVE_AFTER {
+                t.eval(&[0.5, 0.25], &mut out);
+            }
+            assert!(t.small.as_ref().is_some_and(|s| s.has_native_code()));
+        }
+        let after = anonymous_code();
+        assert!(
+            after < before + (16 << 20),
+            "executable anonymous memory went from {before} to {after} bytes"
+        );
+    }
+
     #[test]
     fn batch_matches_eval_bit_for_bit() {
         let mut rng = Rng::new(0x5eed_ba7c);
