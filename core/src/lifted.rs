@@ -564,11 +564,18 @@ t_end = 1
                 assert!(close(*g, want, 1e-9), "{stem}: {got:?} vs {want}");
             }
             // The shared phase table gives the bits of `Correction::eval` at every grid phase,
-            // also for the table's second user and a state off the equilibrium.
-            for z in [
-                m.initial_state(),
-                m.initial_state().iter().map(|v| v + 0.3).collect(),
+            // also for the table's second user, a state off the equilibrium and other harmonic
+            // counts (a table of its own each).
+            for (phases, z) in [
+                (DEFAULT_PHASES, m.initial_state()),
+                (16, m.initial_state()),
+                (
+                    DEFAULT_PHASES,
+                    m.initial_state().iter().map(|v| v + 0.3).collect(),
+                ),
+                (12, m.initial_state()),
             ] {
+                let mut lift = Lift::from_model(&m, phases).unwrap();
                 let w = lift.correction(&z);
                 let n = m.n();
                 let mut row = vec![0.0; lift.dim()];
