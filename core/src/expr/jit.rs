@@ -1,4 +1,4 @@
-//! Native code for small tapes on x86-64 Linux and macOS.
+//! Native code for small tapes on x86-64 Unix systems (Linux, macOS, the BSDs).
 //!
 //! The one idea: each tape instruction becomes the SSE2 scalar instruction that the
 //! interpreter's `match` arm executes (`addsd`, `mulsd`, …, a call for `powi`, `pow` and the

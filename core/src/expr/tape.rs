@@ -769,8 +769,6 @@ mod tests {
         }
     }
 
-    /// Batched evaluation equals one `eval` per point, bit for bit (NaNs as NaNs), including
-    /// outputs that are inputs or constants and a second call with another point count.
     /// Native code ([`super::super::jit`]) against the interpreter, bit for bit (NaN for NaN:
     /// IEEE leaves the payload of a NaN from two NaN operands open): 400 random tapes of 1–4
     /// outputs over every function and power, at points with zeros of both signs, infinities,
@@ -904,6 +902,8 @@ mod tests {
         );
     }
 
+    /// Batched evaluation equals one `eval` per point, bit for bit (NaNs as NaNs), including
+    /// outputs that are inputs or constants and a second call with another point count.
     #[test]
     fn batch_matches_eval_bit_for_bit() {
         let mut rng = Rng::new(0x5eed_ba7c);
