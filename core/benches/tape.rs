@@ -3,7 +3,7 @@
 //! tape interpreted (`Tape::eval_interpreted`, the loop the native code replaced), a closure
 //! tree built here (issue 31's alternative: each node a boxed closure calling its children), and
 //! for mass_spring a hand-written Rust function. Prints ns per evaluation (best of several
-//! passes) and the ratios to the hand-written one. Run with `cargo bench --bench tape`.
+//! passes, the ways taking turns within each) and the ratios to the hand-written one. Run with `cargo bench --bench tape`.
 
 use std::time::Instant;
 
@@ -62,25 +62,26 @@ fn closure(e: &Expr, inputs: &[String], model: &Model) -> Node {
     }
 }
 
-/// Best time per evaluation of `eval` over [`PASSES`] passes of [`EVALS`] evaluations at
-/// inputs that move a little each time (so nothing is hoisted), and the sum of its outputs.
+/// Time per evaluation of `eval` over one pass of [`EVALS`] evaluations at inputs that move a
+/// little each time (so nothing is hoisted), and the sum of its outputs.
 fn time(x0: &[f64], mut eval: impl FnMut(&[f64], &mut [f64]), outputs: usize) -> (f64, f64) {
-    let mut best = f64::INFINITY;
-    let mut sum = 0.0;
     let mut x = x0.to_vec();
     let mut out = vec![0.0; outputs];
-    for _ in 0..PASSES {
-        x.copy_from_slice(x0);
-        sum = 0.0;
-        let start = Instant::now();
-        for _ in 0..EVALS {
-            eval(std::hint::black_box(&x), &mut out);
-            sum += out.iter().sum::<f64>();
-            x[0] += 1e-9;
-        }
-        best = best.min(start.elapsed().as_secs_f64());
+    let mut sum = 0.0;
+    let start = Instant::now();
+    for _ in 0..EVALS {
+        eval(std::hint::black_box(&x), &mut out);
+        sum += out.iter().sum::<f64>();
+        x[0] += 1e-9;
     }
-    (best / EVALS as f64 * 1e9, sum)
+    (start.elapsed().as_secs_f64() / EVALS as f64 * 1e9, sum)
+}
+
+/// Keep the faster of `best` and a new (time, sum).
+fn keep(best: &mut (f64, f64), new: (f64, f64)) {
+    if new.0 < best.0 {
+        *best = new;
+    }
 }
 
 fn hand_mass_spring(x: &[f64], out: &mut [f64]) {
@@ -113,17 +114,33 @@ fn run(name: &str, hand: Option<Hand>) {
     let mut interpreted =
         Tape::compile(&exprs, &names, &|s| model.parameter(s)).unwrap_or_else(|e| panic!("{e}"));
     let x0: Vec<f64> = (0..2 * n).map(|i| 0.3 + 0.1 * i as f64).collect();
-    let (t_tape, s_tape) = time(&x0, |x, out| plant.f_and_j(x, out), n + 1);
-    let (t_interp, s_interp) = time(&x0, |x, out| interpreted.eval_interpreted(x, out), n + 1);
-    let (t_tree, s_tree) = time(
-        &x0,
-        |x, out| {
-            for (o, t) in out.iter_mut().zip(&trees) {
-                *o = t(x);
-            }
-        },
-        n + 1,
-    );
+    // The ways take turns within each pass, so a host that slows down for a while slows all of
+    // them alike; the best pass of each counts.
+    let none = (f64::INFINITY, 0.0);
+    let (mut tape, mut interp, mut tree, mut by_hand) = (none, none, none, none);
+    for _ in 0..PASSES {
+        keep(&mut tape, time(&x0, |x, out| plant.f_and_j(x, out), n + 1));
+        keep(
+            &mut interp,
+            time(&x0, |x, out| interpreted.eval_interpreted(x, out), n + 1),
+        );
+        keep(
+            &mut tree,
+            time(
+                &x0,
+                |x, out| {
+                    for (o, t) in out.iter_mut().zip(&trees) {
+                        *o = t(x);
+                    }
+                },
+                n + 1,
+            ),
+        );
+        if let Some(h) = hand {
+            keep(&mut by_hand, time(&x0, h, n + 1));
+        }
+    }
+    let ((t_tape, s_tape), (t_interp, s_interp), (t_tree, s_tree)) = (tape, interp, tree);
     println!(
         "{name}: f and J, {} outputs (best of {PASSES} × {EVALS})",
         n + 1
@@ -131,8 +148,8 @@ fn run(name: &str, hand: Option<Hand>) {
     println!("  tape         : {t_tape:6.2} ns/eval");
     println!("  interpreted  : {t_interp:6.2} ns/eval  (the tape without native code)");
     println!("  closure tree : {t_tree:6.2} ns/eval");
-    if let Some(h) = hand {
-        let (t_hand, s_hand) = time(&x0, h, n + 1);
+    if hand.is_some() {
+        let (t_hand, s_hand) = by_hand;
         println!("  hand-written : {t_hand:6.2} ns/eval");
         println!(
             "  ratios to hand-written: tape {:.2}, interpreted {:.2}, closure tree {:.2} (issue 31's target: tape <= 1.3)",
