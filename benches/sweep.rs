@@ -221,12 +221,8 @@ fn main() {
             .sampled()
             .stats
     });
-    let averaged_opts = {
-        // As simulate's averaged_options (floor budget).
-        let mut a = Options::dp5(1e-10, 1e-12).with_max_steps(100_000);
-        a.bound = o.bound;
-        a
-    };
+    // simulate's, with the floor of its step budget.
+    let averaged_opts = vocesc_core::simulate::averaged_options(o.bound, 0);
     let t_avg = best(repeats, || {
         let mut avg = QuadratureAverage::new(m, o.average_nodes).expect("averages");
         run_sampled(

@@ -17,9 +17,11 @@ use std::time::Instant;
 
 use vocesc_core::average::{Autonomous, QuadratureAverage};
 use vocesc_core::esc::ClosedLoop;
-use vocesc_core::integrate::{OdeSystem, Options};
+use vocesc_core::integrate::OdeSystem;
 use vocesc_core::model::IntegratorChoice;
-use vocesc_core::simulate::{metric_times, output_times, run_sampled, RunOptions};
+use vocesc_core::simulate::{
+    averaged_options, metric_times, output_times, run_sampled, RunOptions,
+};
 use vocesc_core::Model;
 
 fn main() -> anyhow::Result<()> {
@@ -65,10 +67,8 @@ fn main() -> anyhow::Result<()> {
     };
     let repeats = args.get(rest).map_or(Ok(20), |s| s.parse::<usize>())?;
     let opts = if averaged {
-        // As simulate's averaged_options.
-        let mut a = Options::dp5(1e-10, 1e-12).with_max_steps(100_000);
-        a.bound = run.bound;
-        a
+        // simulate's, with the floor of its step budget.
+        averaged_options(run.bound, 0)
     } else {
         run.integrator_options()
     };

@@ -549,12 +549,26 @@ impl QuadratureAverage {
         self.mean_f(&x[..n], &x[n..2 * n], &mut mean);
         self.assemble(x, mean, dx);
     }
+
+    /// The averaged field from ⟨f⟩ (`mean`, which becomes the scratch buffer again).
+    fn assemble(&mut self, x: &[f64], mut mean: Vec<f64>, dx: &mut [f64]) {
+        let n = self.n;
+        let u = x[2 * n];
+        dx[..n].copy_from_slice(&x[n..2 * n]);
+        for i in 0..n {
+            dx[n + i] = mean[i] + self.law.c()[i] * u;
+        }
+        self.plant.grad_j(&x[..n], &mut mean);
+        let g_dot_a: f64 = mean.iter().zip(self.law.a()).map(|(g, a)| g * a).sum();
+        dx[2 * n] = -0.5 * self.law.k() * g_dot_a;
+        self.g_out = mean;
+    }
 }
 
 /// The averaged field as one tape over (q, q̇, û), written as the node loop of
 /// [`QuadratureAverage::mean_f_chebyshev`] and [`QuadratureAverage::assemble`] compute it:
 /// f at q̇ + (a·s_j) (the product a·s_j a number, as there), summed from 0.0 in node order and
-/// times 1/M, plus c·û; and −(k/2)·k folded, times Σ ∂J/∂q_i·a_i summed in order (an iterator
+/// times 1/M, plus c·û; and −0.5·k folded, times Σ ∂J/∂q_i·a_i summed in order (an iterator
 /// sum starts from −0.0, which adds exactly). None if it does not compile (it compiles wherever
 /// the plant's own tapes do).
 fn fused_field(plant: &Plant, law: &EscLaw, nodes: &[f64]) -> Option<crate::expr::Tape> {
@@ -599,22 +613,6 @@ fn fused_field(plant: &Plant, law: &EscLaw, nodes: &[f64]) -> Option<crate::expr
     let mut inputs: Vec<&str> = plant.inputs().iter().map(String::as_str).collect();
     inputs.push(U_HAT_INPUT);
     plant.compile(&out, &inputs, "the averaged field").ok()
-}
-
-impl QuadratureAverage {
-    /// The averaged field from ⟨f⟩ (`mean`, which becomes the scratch buffer again).
-    fn assemble(&mut self, x: &[f64], mut mean: Vec<f64>, dx: &mut [f64]) {
-        let n = self.n;
-        let u = x[2 * n];
-        dx[..n].copy_from_slice(&x[n..2 * n]);
-        for i in 0..n {
-            dx[n + i] = mean[i] + self.law.c()[i] * u;
-        }
-        self.plant.grad_j(&x[..n], &mut mean);
-        let g_dot_a: f64 = mean.iter().zip(self.law.a()).map(|(g, a)| g * a).sum();
-        dx[2 * n] = -0.5 * self.law.k() * g_dot_a;
-        self.g_out = mean;
-    }
 }
 
 #[cfg(test)]

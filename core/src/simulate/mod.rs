@@ -267,7 +267,7 @@ impl RunFailure {
 /// Options of the averaged system's integrator: it is usually smooth and slow, so an adaptive
 /// method with a tight tolerance is both faster and more accurate than the loop's fixed step.
 /// Its step budget is a small multiple of the full loop's ([`AVERAGED_STEP_BUDGET`]).
-fn averaged_options(bound: f64, full_steps: u64) -> Options {
+pub fn averaged_options(bound: f64, full_steps: u64) -> Options {
     let mut o = Options::dp5(1e-10, 1e-12).with_max_steps(averaged_step_budget(full_steps));
     o.bound = bound;
     o
